@@ -1,0 +1,65 @@
+cmake_minimum_required(VERSION 3.16)
+project(reglab VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(REGLAB_WERROR "Treat warnings as errors on reglab's own targets" ON)
+set(REGLAB_WITH_FREENECT2 auto CACHE STRING "Build the kinect2 live mode: auto, ON or OFF")
+option(REGLAB_BUILD_TESTS "Build the tests" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+include(GNUInstallDirs)
+set(REGLAB_PLUGIN_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/reglab/plugins")
+set(REGLAB_PLUGIN_OUTPUT_DIR "${CMAKE_BINARY_DIR}/${CMAKE_INSTALL_LIBDIR}/reglab/plugins")
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/${CMAKE_INSTALL_LIBDIR}")
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/bin")
+# Installed binaries find libreglab next to them.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+set(CMAKE_BUILD_RPATH_USE_ORIGIN ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# Debian's VTK (pulled in by PCL's config) links MPI::MPI_C; declare it first.
+find_package(MPI QUIET COMPONENTS C)  # needs the C language
+find_package(PCL 1.10 REQUIRED COMPONENTS common io kdtree search features filters keypoints registration sample_consensus)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Boost 1.70 REQUIRED COMPONENTS filesystem)
+find_package(OpenMP REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+include(cmake/reglab_add_plugin.cmake)
+
+# PCL through one interface target whose headers are SYSTEM (no warnings from them).
+add_library(reglab_pcl INTERFACE)
+target_include_directories(reglab_pcl SYSTEM INTERFACE ${PCL_INCLUDE_DIRS})
+target_link_libraries(reglab_pcl INTERFACE ${PCL_LIBRARIES})
+target_compile_definitions(reglab_pcl INTERFACE ${PCL_DEFINITIONS})
+
+add_subdirectory(core)
+add_subdirectory(plugins)
+add_subdirectory(cli)
+if(REGLAB_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/reglabConfig.cmake.in "${CMAKE_BINARY_DIR}/reglabConfig.cmake"
+  INSTALL_DESTINATION "${CMAKE_INSTALL_LIBDIR}/cmake/reglab")
+write_basic_package_version_file("${CMAKE_BINARY_DIR}/reglabConfigVersion.cmake" COMPATIBILITY SameMinorVersion)
+install(FILES "${CMAKE_BINARY_DIR}/reglabConfig.cmake" "${CMAKE_BINARY_DIR}/reglabConfigVersion.cmake"
+              cmake/reglab_add_plugin.cmake
+        DESTINATION "${CMAKE_INSTALL_LIBDIR}/cmake/reglab")
+install(EXPORT reglabTargets NAMESPACE reglab:: DESTINATION "${CMAKE_INSTALL_LIBDIR}/cmake/reglab")
+install(DIRECTORY pipelines/ DESTINATION "${CMAKE_INSTALL_DATADIR}/reglab/pipelines")

@@ -1,0 +1,6 @@
+add_executable(reglab_cli main.cpp commands.cpp)
+set_target_properties(reglab_cli PROPERTIES OUTPUT_NAME reglab)
+target_link_libraries(reglab_cli PRIVATE reglab CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(reglab_cli PRIVATE REGLAB_VERSION="${PROJECT_VERSION}")
+reglab_target_warnings(reglab_cli)
+install(TARGETS reglab_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

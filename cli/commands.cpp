@@ -1,0 +1,216 @@
+#include "commands.hpp"
+
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "reglab/cloud.hpp"
+#include "reglab/metrics.hpp"
+#include "reglab/pipeline.hpp"
+#include "reglab/registry.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace reglab::cli {
+
+namespace {
+
+Registry make_registry(const Global& g) {
+  Registry r = Registry::with_default_paths(g.plugin_paths);
+  return r;
+}
+
+json params_json(const ParamTable& table) {
+  json arr = json::array();
+  for (const auto& s : table.specs()) {
+    json p = {{"name", s.name}, {"type", to_string(s.type)}, {"default", s.default_str()}, {"doc", s.doc}};
+    if (!s.unit.empty()) p["unit"] = s.unit;
+    if (s.min) p["min"] = *s.min;
+    if (s.max) p["max"] = *s.max;
+    if (!s.choices.empty()) p["choices"] = s.choices;
+    arr.push_back(p);
+  }
+  return arr;
+}
+
+json matrix_json(const Eigen::Isometry3d& T) {
+  json m = json::array();
+  for (int r = 0; r < 4; ++r) {
+    json row = json::array();
+    for (int c = 0; c < 4; ++c) row.push_back(T.matrix()(r, c));
+    m.push_back(row);
+  }
+  return m;
+}
+
+void print_table(const PluginInfo& info, const std::string& library) {
+  std::cout << info.name << " (" << to_string(info.kind) << ", version " << info.version << ")\n  " << info.summary
+            << "\n  library: " << library << "\n";
+  if (info.params.specs().empty()) {
+    std::cout << "  no parameters\n";
+    return;
+  }
+  size_t w = 4;
+  for (const auto& s : info.params.specs()) w = std::max(w, s.name.size());
+  std::cout << "\n  " << std::left << std::setw(static_cast<int>(w)) << "name" << "  " << std::setw(7) << "type"
+            << "  " << std::setw(12) << "default" << "  " << std::setw(24) << "range" << "  doc\n";
+  for (const auto& s : info.params.specs())
+    std::cout << "  " << std::setw(static_cast<int>(w)) << s.name << "  " << std::setw(7) << to_string(s.type) << "  "
+              << std::setw(12) << s.default_str() << "  " << std::setw(24) << s.range_str() << "  " << s.doc << "\n";
+  std::cout << "\n  lengths accept 0.03, 3cm, 30mm or 6res (multiples of the measured cloud resolution)\n";
+}
+
+}  // namespace
+
+int cmd_plugins(const Global& g, const PluginsOptions& o) {
+  const Registry registry = make_registry(g);
+  std::optional<Kind> kind;
+  if (!o.kind.empty()) {
+    kind = kind_from_string(o.kind);
+    if (!kind)
+      throw InputError("unknown plugin kind '" + o.kind + "'",
+                       "use one of source, filter, detector, descriptor, aligner, refiner");
+  }
+  std::vector<const PluginEntry*> shown;
+  for (const auto& e : registry.entries())
+    if ((!kind || e.info->kind == *kind) && (o.name.empty() || e.info->name == o.name)) shown.push_back(&e);
+  if (!o.name.empty() && shown.empty()) {
+    std::vector<std::string> all;
+    for (const auto& e : registry.entries()) all.push_back(e.info->name);
+    const std::string guess = did_you_mean(o.name, all);
+    throw InputError("no plugin named '" + o.name + "'",
+                     guess.empty() ? "run `reglab plugins` to list them" : "did you mean '" + guess + "'?");
+  }
+  if (g.json) {
+    json arr = json::array();
+    for (const auto* e : shown)
+      arr.push_back({{"name", e->info->name},
+                     {"kind", to_string(e->info->kind)},
+                     {"version", e->info->version},
+                     {"library", e->library},
+                     {"summary", e->info->summary},
+                     {"params", params_json(e->info->params)}});
+    std::cout << arr.dump(2) << "\n";
+    return 0;
+  }
+  if (!o.name.empty()) {
+    for (const auto* e : shown) print_table(*e->info, e->library);
+    return 0;
+  }
+  for (Kind k : {Kind::Source, Kind::Filter, Kind::Detector, Kind::Descriptor, Kind::Aligner, Kind::Refiner}) {
+    bool header = false;
+    for (const auto* e : shown) {
+      if (e->info->kind != k) continue;
+      if (!header) std::cout << to_string(k) << ":\n", header = true;
+      std::cout << "  " << std::left << std::setw(22) << e->info->name << e->info->summary << "\n";
+    }
+  }
+  if (!registry.diagnostics().empty()) {
+    std::cout << "\nnot loaded:\n";
+    for (const auto& d : registry.diagnostics()) std::cout << "  " << d << "\n";
+  }
+  if (shown.empty()) std::cout << "no plugins found in: " << [&] {
+      std::string s;
+      for (const auto& d : registry.directories()) s += (s.empty() ? "" : ", ") + d;
+      return s;
+    }() << "\n";
+  return 0;
+}
+
+int cmd_validate(const Global& g, const std::string& file) {
+  Registry registry = make_registry(g);
+  const PipelineSpec spec = load_pipeline(file, registry, {g.allow_pipeline_plugin_paths});
+  std::cout << file << ": valid pipeline '" << spec.name << "'\n";
+  auto line = [](const char* what, const StageSpec& s) { std::cout << "  " << what << ": " << s.plugin << "\n"; };
+  for (const auto& f : spec.preprocess) line("filter", f);
+  if (spec.detector) line("detector", *spec.detector);
+  if (spec.descriptor) line("descriptor", *spec.descriptor);
+  if (spec.aligner) line("aligner", *spec.aligner);
+  if (spec.refiner) line("refiner", *spec.refiner);
+  return 0;
+}
+
+int cmd_run(const Global& g, const RunOptions& o) {
+  Registry registry = make_registry(g);
+  const PipelineSpec spec = load_pipeline(o.pipeline, registry, {g.allow_pipeline_plugin_paths});
+  std::optional<Eigen::Isometry3d> truth;
+  if (!o.truth.empty()) truth = load_transform(o.truth);
+  Eigen::Isometry3d init = Eigen::Isometry3d::Identity();
+  if (!o.init.empty()) init = load_transform(o.init);
+  if (!o.output.empty()) {
+    std::error_code ec;
+    if (fs::exists(o.output, ec) && !fs::is_directory(o.output, ec))
+      throw InputError("the output path exists and is not a directory", "give a directory for -o", {o.output});
+  }
+  const Frame source = load_frame(o.source);
+  const Frame target = load_frame(o.target);
+  const Pipeline pipeline(spec, registry);
+  const PairResult r = pipeline.run(source, target, init);
+
+  double total = 0;
+  for (const auto& [_, s] : r.timings_s) total += s;
+  json out = {{"pipeline", spec.name},
+              {"source", o.source},
+              {"target", o.target},
+              {"T_target_source", matrix_json(r.T_target_source)},
+              {"fitness", r.fitness},
+              {"inlier_rmse", r.inlier_rmse},
+              {"converged", r.converged},
+              {"source_points", r.source.cloud->size()},
+              {"target_points", r.target.cloud->size()},
+              {"source_keypoints", r.source_keypoints},
+              {"target_keypoints", r.target_keypoints}};
+  if (!r.converged) out["reason"] = r.reason;
+  json timings = json::object();
+  for (const auto& [stage, s] : r.timings_s) timings[stage] = s;
+  timings["total"] = total;
+  out["timings_s"] = timings;
+  if (r.align) out["coarse_inliers"] = r.align->inliers.size();
+  if (r.refine) {
+    out["refine_iterations"] = r.refine->iterations;
+    out["rmse_per_iteration"] = r.refine->rmse_per_iteration;
+  }
+  if (truth) {
+    out["rotation_error_deg"] = rotation_error_deg(r.T_target_source, *truth);
+    out["translation_error_m"] = translation_error_m(r.T_target_source, *truth);
+  }
+
+  if (!o.output.empty()) {
+    fs::create_directories(o.output);
+    auto aligned = transformed(*remove_non_finite(*source.cloud), r.T_target_source);
+    save_cloud((fs::path(o.output) / "aligned_source.ply").string(), *aligned);
+    Cloud merged = *remove_non_finite(*target.cloud);
+    merged += *aligned;
+    save_cloud((fs::path(o.output) / "merged.ply").string(), merged);
+    std::ofstream((fs::path(o.output) / "result.json").string()) << out.dump(2) << "\n";
+  }
+
+  if (g.json) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::cout << "pipeline " << spec.name << ": " << o.source << " -> " << o.target << "\n";
+    std::cout << "points after preprocessing: source " << r.source.cloud->size() << ", target "
+              << r.target.cloud->size();
+    if (spec.detector) std::cout << "; key points: " << r.source_keypoints << ", " << r.target_keypoints;
+    std::cout << "\nT_target_source:\n" << std::fixed << std::setprecision(6);
+    for (int i = 0; i < 4; ++i) {
+      std::cout << " ";
+      for (int j = 0; j < 4; ++j) std::cout << " " << std::setw(10) << r.T_target_source.matrix()(i, j);
+      std::cout << "\n";
+    }
+    std::cout << "fitness:     " << r.fitness << "\ninlier_rmse: " << r.inlier_rmse << " m\nconverged:   "
+              << (r.converged ? "yes" : "no (" + r.reason + ")") << "\ntimings:    ";
+    for (const auto& [stage, s] : r.timings_s) std::cout << " " << stage << " " << std::setprecision(3) << s << " s,";
+    std::cout << " total " << total << " s\n";
+    if (truth)
+      std::cout << std::setprecision(4) << "rotation error:    " << out["rotation_error_deg"].get<double>()
+                << " deg\ntranslation error: " << out["translation_error_m"].get<double>() << " m\n";
+    if (!o.output.empty()) std::cout << "wrote " << o.output << "/{aligned_source.ply, merged.ply, result.json}\n";
+  }
+  return r.converged ? 0 : 1;
+}
+
+}  // namespace reglab::cli

@@ -1,0 +1,26 @@
+#pragma once
+// The reglab command: each subcommand is a function over parsed options.
+#include <string>
+#include <vector>
+
+namespace reglab::cli {
+
+struct Global {
+  std::vector<std::string> plugin_paths;
+  bool allow_pipeline_plugin_paths = false;
+  bool json = false;
+};
+
+struct PluginsOptions {
+  std::string kind, name;
+};
+int cmd_plugins(const Global& g, const PluginsOptions& o);
+
+int cmd_validate(const Global& g, const std::string& file);
+
+struct RunOptions {
+  std::string pipeline, source, target, truth, init, output;
+};
+int cmd_run(const Global& g, const RunOptions& o);
+
+}  // namespace reglab::cli

@@ -1,0 +1,80 @@
+// reglab: command-line entry. Parses arguments and calls core; exit codes:
+// 0 success, 1 runtime failure (e.g. registration did not converge), 2 bad input.
+#include <pcl/console/print.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "commands.hpp"
+#include "reglab/errors.hpp"
+
+int main(int argc, char** argv) {
+  using namespace reglab::cli;
+  CLI::App app{"reglab: coarse-to-dense registration of RGB-D point clouds, plugin-based, YAML-configured"};
+  app.set_version_flag("--version", std::string("reglab ") + REGLAB_VERSION);
+  app.require_subcommand(1);
+  Global g;
+  int verbosity = 0;
+  bool quiet = false;
+  app.add_option("--plugin-path", g.plugin_paths, "extra plugin directory, searched first (repeatable)")
+      ->type_name("DIR");
+  app.add_flag("-v,--verbose", verbosity, "more detail on stderr (-vv for debug)");
+  app.add_flag("-q,--quiet", quiet, "only errors on stderr");
+
+  PluginsOptions po;
+  auto* plugins = app.add_subcommand("plugins", "list plugins, or print one plugin's parameter table");
+  plugins->add_option("--kind", po.kind, "only this kind: source, filter, detector, descriptor, aligner, refiner");
+  plugins->add_option("NAME", po.name, "print this plugin's parameters");
+  plugins->add_flag("--json", g.json, "machine-readable output");
+
+  std::string validate_file;
+  auto* validate = app.add_subcommand("validate", "check a pipeline file without running it (exit 2 when invalid)");
+  validate->add_option("FILE", validate_file, "pipeline YAML file")->required();
+  validate->add_flag("--allow-pipeline-plugin-paths", g.allow_pipeline_plugin_paths,
+                     "let the file add plugin directories (loading a library runs its code)");
+
+  RunOptions ro;
+  auto* run = app.add_subcommand("run", "register a source cloud onto a target cloud with a pipeline");
+  run->add_option("PIPELINE", ro.pipeline, "pipeline YAML file")->required();
+  run->add_option("--source", ro.source, "source cloud (.pcd or .ply)")->required();
+  run->add_option("--target", ro.target, "target cloud (.pcd or .ply)")->required();
+  run->add_option("--truth", ro.truth, "ground-truth T_target_source: a text file with a 4x4 matrix, row-major");
+  run->add_option("--init", ro.init, "initial T_target_source for a refine-only pipeline (4x4 text file)");
+  run->add_option("-o,--output", ro.output, "write aligned_source.ply, merged.ply and result.json here");
+  run->add_flag("--json", g.json, "print the result as one JSON object on stdout");
+  run->add_flag("--allow-pipeline-plugin-paths", g.allow_pipeline_plugin_paths,
+                "let the pipeline add plugin directories (loading a library runs its code)");
+
+  // global options (-v, --plugin-path, ...) may also follow the subcommand
+  for (auto* sub : {plugins, validate, run}) sub->fallthrough();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+
+  auto logger = spdlog::stderr_color_mt("reglab");
+  spdlog::set_default_logger(logger);
+  spdlog::set_pattern("%^[%l]%$ %v");
+  spdlog::set_level(quiet ? spdlog::level::err
+                          : verbosity >= 2 ? spdlog::level::debug
+                          : verbosity == 1 ? spdlog::level::info
+                                           : spdlog::level::warn);
+  pcl::console::setVerbosityLevel(verbosity >= 2 ? pcl::console::L_DEBUG : pcl::console::L_ALWAYS);
+
+  try {
+    if (*plugins) return cmd_plugins(g, po);
+    if (*validate) return cmd_validate(g, validate_file);
+    if (*run) return cmd_run(g, ro);
+  } catch (const reglab::InputError& e) {
+    std::cerr << "reglab: error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "reglab: failed: " << e.what() << "\n";
+    return 1;
+  }
+  return 2;
+}

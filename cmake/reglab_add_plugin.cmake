@@ -1,0 +1,37 @@
+# reglab_add_plugin(<name> KIND <kind> SOURCES <files...> [LIBS <targets...>])
+#
+# Builds one plugin as a shared library (MODULE) named reglab_<kind>_<name>.
+# In reglab's own tree it goes to the build tree's plugin folder and is installed
+# with reglab; in a third-party project it goes to the project's build folder
+# (set REGLAB_PLUGIN_OUTPUT_DIR to change that) and is loaded with --plugin-path.
+function(reglab_add_plugin name)
+  cmake_parse_arguments(ARG "" "KIND" "SOURCES;LIBS" ${ARGN})
+  if(NOT ARG_KIND)
+    message(FATAL_ERROR "reglab_add_plugin(${name}): KIND is required (source, filter, detector, descriptor, aligner, refiner)")
+  endif()
+  set(target reglab_${ARG_KIND}_${name})
+  add_library(${target} MODULE ${ARG_SOURCES})
+  if(TARGET reglab::reglab)
+    target_link_libraries(${target} PRIVATE reglab::reglab ${ARG_LIBS})
+  else()
+    target_link_libraries(${target} PRIVATE reglab ${ARG_LIBS})
+  endif()
+  set_target_properties(${target} PROPERTIES PREFIX "lib" CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+  if(REGLAB_PLUGIN_OUTPUT_DIR)
+    set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${REGLAB_PLUGIN_OUTPUT_DIR}")
+  endif()
+  if(COMMAND reglab_target_warnings)
+    reglab_target_warnings(${target})
+  endif()
+  if(REGLAB_PLUGIN_INSTALL_DIR AND PROJECT_NAME STREQUAL "reglab")
+    install(TARGETS ${target} LIBRARY DESTINATION "${REGLAB_PLUGIN_INSTALL_DIR}")
+  endif()
+  set_property(GLOBAL APPEND PROPERTY REGLAB_PLUGIN_TARGETS ${target})
+endfunction()
+
+function(reglab_target_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  if(REGLAB_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()

@@ -1,0 +1,28 @@
+add_library(reglab SHARED
+  src/cloud.cpp
+  src/errors.cpp
+  src/interfaces.cpp
+  src/matching.cpp
+  src/metrics.cpp
+  src/params.cpp
+  src/pipeline.cpp
+  src/registry.cpp
+  src/synthetic.cpp
+  src/yaml_util.cpp
+)
+add_library(reglab::reglab ALIAS reglab)
+target_include_directories(reglab PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# PCL's headers are part of the ABI (Cloud); consumers get them as SYSTEM includes.
+target_include_directories(reglab SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
+target_link_libraries(reglab PUBLIC Eigen3::Eigen ${PCL_LIBRARIES} yaml-cpp spdlog::spdlog Boost::filesystem
+                                    OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
+target_compile_definitions(reglab PRIVATE
+  REGLAB_BUILD_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}"
+  REGLAB_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${REGLAB_PLUGIN_INSTALL_DIR}"
+  REGLAB_VERSION="${PROJECT_VERSION}")
+set_target_properties(reglab PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+reglab_target_warnings(reglab)
+install(TARGETS reglab EXPORT reglabTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/reglab DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

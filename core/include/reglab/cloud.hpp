@@ -1,0 +1,38 @@
+#pragma once
+// Small cloud utilities every stage needs: resolution, validity, transforms, I/O.
+#include <string>
+
+#include "reglab/types.hpp"
+
+namespace reglab {
+
+bool is_finite(const Point& p);
+size_t count_finite(const Cloud& cloud);
+bool has_normals(const Cloud& cloud);  // at least one finite normal
+bool has_colour(const Cloud& cloud);   // at least one non-black point
+
+// Mean distance to the nearest neighbour over finite points (PCL's
+// computeCloudResolution), estimated on up to 5000 evenly spaced points.
+// Cached per cloud object, so every stage can ask for it.
+double cloud_resolution(const Cloud::ConstPtr& cloud);
+double cloud_resolution(const Frame& frame);
+
+// A copy without non-finite points (unorganized).
+Cloud::Ptr remove_non_finite(const Cloud& cloud);
+// Transforms points and normals.
+Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T);
+
+// Reads a PCD or PLY file. Throws InputError (exit 2) for a missing file, a
+// directory, an unknown extension, an unreadable/truncated file, an empty cloud
+// or one without a finite point. Missing normals are NaN, missing colour is black.
+Cloud::Ptr load_cloud(const std::string& path);
+// Writes PLY (binary) or PCD (binary) by extension. Throws RuntimeError on failure.
+void save_cloud(const std::string& path, const Cloud& cloud);
+Frame load_frame(const std::string& path);
+
+// A 4x4 matrix (16 numbers, row-major, whitespace or commas) from a text file.
+Eigen::Isometry3d load_transform(const std::string& path);
+// Checks that a 4x4 matrix is a rigid transform; throws InputError naming `what`.
+Eigen::Isometry3d to_isometry(const Eigen::Matrix4d& m, const std::string& what);
+
+}  // namespace reglab

@@ -1,0 +1,26 @@
+#pragma once
+// Descriptor matching in descriptor space: exact kNN, mutual check, ratio test.
+// Aligners call this; they do not reimplement it.
+#include <vector>
+
+#include "reglab/types.hpp"
+
+namespace reglab {
+
+struct MatchOptions {
+  int k = 1;            // candidates kept per source descriptor
+  bool mutual = false;  // keep (i, j) only when i is also j's nearest source
+  float ratio = 1.0f;   // Lowe's ratio test d1/d2 < ratio; 1 disables it
+  int threads = 0;      // 0 = all cores
+};
+
+// For every valid source descriptor, its k nearest valid target descriptors,
+// nearest first (exact, L2). Invalid descriptors get an empty list.
+std::vector<std::vector<Correspondence>> knn_match(const Descriptors& source, const Descriptors& target, int k,
+                                                   int threads = 0);
+
+// Correspondences after the mutual check and ratio test; with k > 1 (and no
+// mutual/ratio filtering) every candidate is returned.
+std::vector<Correspondence> match(const Descriptors& source, const Descriptors& target, const MatchOptions& options);
+
+}  // namespace reglab

@@ -1,0 +1,71 @@
+#pragma once
+// A pipeline: preprocess filters -> detector -> descriptor -> aligner -> refiner,
+// read from YAML (DESIGN section 5) and validated against the plugins' tables.
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "reglab/registry.hpp"
+
+namespace reglab {
+
+struct StageSpec {
+  std::string plugin;
+  Params params;
+  Location where;
+};
+
+struct PipelineSpec {
+  std::string file;
+  std::string name;
+  std::vector<StageSpec> preprocess;
+  std::optional<StageSpec> detector, descriptor, aligner, refiner;
+  std::vector<std::string> plugin_paths;  // only honoured with allow_plugin_paths
+};
+
+struct PipelineLoadOptions {
+  bool allow_plugin_paths = false;  // --allow-pipeline-plugin-paths
+};
+
+// Parses and validates a pipeline file. Every problem is an InputError with
+// file:line:column. Plugin paths the file declares are added to `registry`
+// (only when allowed) before plugin names are resolved.
+PipelineSpec load_pipeline(const std::string& file, Registry& registry, const PipelineLoadOptions& options = {});
+PipelineSpec parse_pipeline(const std::string& yaml_text, const std::string& file_name, Registry& registry,
+                            const PipelineLoadOptions& options = {});
+
+struct PairResult {
+  Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();
+  double fitness = 0, inlier_rmse = 0;
+  bool converged = false;
+  std::string reason;  // when not converged
+  std::vector<std::pair<std::string, double>> timings_s;  // stage name -> seconds, in order
+  Frame source, target;                                   // after preprocessing
+  size_t source_keypoints = 0, target_keypoints = 0;
+  std::optional<AlignResult> align;
+  std::optional<RefineResult> refine;
+};
+
+class Pipeline {
+ public:
+  Pipeline(const PipelineSpec& spec, const Registry& registry);
+  const PipelineSpec& spec() const { return spec_; }
+
+  Frame preprocess(const Frame& frame) const;
+  // Registers source onto target. `T_init` seeds the refiner when there is no
+  // coarse stage (identity otherwise).
+  PairResult run(const Frame& source, const Frame& target,
+                 const Eigen::Isometry3d& T_init = Eigen::Isometry3d::Identity()) const;
+
+ private:
+  PipelineSpec spec_;
+  std::vector<std::shared_ptr<Filter>> filters_;
+  std::shared_ptr<Detector> detector_;
+  std::shared_ptr<Descriptor> descriptor_;
+  std::shared_ptr<Aligner> aligner_;
+  std::shared_ptr<Refiner> refiner_;
+};
+
+}  // namespace reglab

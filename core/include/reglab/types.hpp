@@ -1,0 +1,79 @@
+#pragma once
+// Core data types shared by the core library and every plugin (the plugin ABI).
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+namespace reglab {
+
+// Colour and normals travel with the points; missing normals are NaN.
+using Point = pcl::PointXYZRGBNormal;
+using Cloud = pcl::PointCloud<Point>;
+
+struct CameraIntrinsics {
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  int width = 0, height = 0;
+  double min_depth = 0, max_depth = 0;  // metres; 0 = unknown
+};
+
+struct Frame {
+  std::string id;
+  Cloud::ConstPtr cloud;  // organized (width x height) when it came from a camera
+  std::optional<CameraIntrinsics> intrinsics;
+  std::optional<Eigen::Isometry3d> T_world_frame;  // ground truth, when the source knows it
+  double timestamp = 0;
+};
+
+// Key points are indices into the frame's cloud plus their positions and scores.
+struct Keypoints {
+  std::vector<int> indices;
+  std::vector<Eigen::Vector3f> positions;
+  std::vector<float> scores;
+  size_t size() const { return indices.size(); }
+};
+
+// One column per key point (dim x n). A key point without a usable descriptor
+// (invalid local frame, empty neighbourhood) has valid[i] == false; its column is
+// zero and never reaches matching.
+struct Descriptors {
+  Eigen::MatrixXf data;
+  std::vector<bool> valid;
+  std::string metric = "l2";
+  long dim() const { return data.rows(); }
+  long size() const { return data.cols(); }
+};
+
+struct Correspondence {
+  int source = -1, target = -1;  // indices into the key points of each side
+  float distance = 0;            // descriptor distance
+};
+
+struct FeatureSet {
+  const Frame* frame = nullptr;
+  const Keypoints* keypoints = nullptr;
+  const Descriptors* descriptors = nullptr;
+};
+
+struct AlignResult {
+  Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();
+  std::vector<Correspondence> correspondences, inliers;
+  bool converged = false;
+  int iterations = 0;
+  std::string reason;  // why it did not converge, when it did not
+};
+
+struct RefineResult {
+  Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();
+  double fitness = 0, inlier_rmse = 0;
+  bool converged = false;
+  int iterations = 0;
+  std::vector<double> rmse_per_iteration;
+  std::string reason;
+};
+
+}  // namespace reglab

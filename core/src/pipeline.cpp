@@ -1,0 +1,187 @@
+#include "reglab/pipeline.hpp"
+
+#include <spdlog/spdlog.h>
+#include <yaml-cpp/yaml.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "reglab/cloud.hpp"
+#include "reglab/metrics.hpp"
+#include "reglab/yaml_util.hpp"
+
+namespace fs = std::filesystem;
+
+namespace reglab {
+
+namespace {
+
+const std::vector<std::string> kTopKeys = {"reglab",   "name",    "preprocess", "detector",
+                                           "descriptor", "aligner", "refiner",    "plugin_paths"};
+
+StageSpec parse_stage(const YAML::Node& node, Kind kind, const std::string& file, const Registry& registry) {
+  const Location where = yaml_location(file, node);
+  std::string plugin;
+  YAML::Node params;
+  if (node.IsScalar()) {
+    plugin = node.Scalar();
+  } else if (node.IsMap() && node.size() == 1) {
+    auto it = node.begin();
+    plugin = it->first.Scalar();
+    params = it->second;
+  } else {
+    throw InputError(std::string("a ") + to_string(kind) + " stage must name one plugin",
+                     "write e.g. `" + std::string(to_string(kind)) + ": {name: {param: value}}`", where);
+  }
+  const Location plugin_where = node.IsMap() ? yaml_location(file, node.begin()->first) : where;
+  const PluginEntry& entry = registry.require(kind, plugin, plugin_where);
+  StageSpec stage{plugin, entry.info->params.defaults(), plugin_where};
+  if (params && !params.IsNull()) {
+    if (!params.IsMap())
+      throw InputError("the parameters of '" + plugin + "' must be a map",
+                       "write `" + plugin + ": {key: value}`, or `reglab plugins " + plugin + "` for its keys",
+                       yaml_location(file, params));
+    read_params(entry.info->params, params, file, plugin, stage.params);
+  }
+  return stage;
+}
+
+}  // namespace
+
+PipelineSpec parse_pipeline(const std::string& text, const std::string& file, Registry& registry,
+                            const PipelineLoadOptions& options) {
+  const YAML::Node root = parse_yaml(text, file);
+  if (!root.IsMap())
+    throw InputError("a pipeline file must be a YAML map", "start with `reglab: 1` and the stages", {file, 1, 1});
+  check_keys(root, kTopKeys, file, "pipeline");
+  PipelineSpec spec;
+  spec.file = file;
+  spec.name = fs::path(file).stem().string();
+  if (const auto v = root["reglab"]) {
+    if (!v.IsScalar() || v.Scalar() != "1")
+      throw InputError("unsupported pipeline format version '" + (v.IsScalar() ? v.Scalar() : "?") + "'",
+                       "write `reglab: 1`", yaml_location(file, v));
+  }
+  if (const auto v = root["name"]) spec.name = scalar(v, file, "name");
+  if (const auto v = root["plugin_paths"]) {
+    if (!options.allow_plugin_paths)
+      throw InputError("this pipeline adds plugin paths, which would load and run code from them",
+                       "pass --allow-pipeline-plugin-paths if you trust it, or remove `plugin_paths`",
+                       yaml_location(file, v));
+    for (const auto& item : string_list(v, file, "plugin_paths")) {
+      fs::path p(item);
+      if (p.is_relative()) p = fs::path(file).parent_path() / p;
+      spec.plugin_paths.push_back(p.string());
+      registry.add_directory(p.string());
+    }
+  }
+  if (const auto v = root["preprocess"]) {
+    if (!v.IsSequence())
+      throw InputError("`preprocess` must be a list of filters", "write `preprocess:\\n  - voxel_grid: {leaf: 1cm}`",
+                       yaml_location(file, v));
+    for (const auto& item : v) spec.preprocess.push_back(parse_stage(item, Kind::Filter, file, registry));
+  }
+  if (const auto v = root["detector"]) spec.detector = parse_stage(v, Kind::Detector, file, registry);
+  if (const auto v = root["descriptor"]) spec.descriptor = parse_stage(v, Kind::Descriptor, file, registry);
+  if (const auto v = root["aligner"]) spec.aligner = parse_stage(v, Kind::Aligner, file, registry);
+  if (const auto v = root["refiner"]) spec.refiner = parse_stage(v, Kind::Refiner, file, registry);
+
+  const bool d = spec.detector.has_value(), f = spec.descriptor.has_value(), a = spec.aligner.has_value();
+  if ((d || f || a) && !(d && f && a)) {
+    const char* missing = !d ? "detector" : !f ? "descriptor" : "aligner";
+    throw InputError(std::string("coarse alignment needs a detector, a descriptor and an aligner; `") + missing +
+                         "` is missing",
+                     std::string("add a `") + missing + "` stage, or remove the coarse stages to refine only",
+                     {file, 1, 1});
+  }
+  if (!a && !spec.refiner.has_value())
+    throw InputError("the pipeline has neither coarse alignment nor a refiner",
+                     "add `detector`, `descriptor` and `aligner`, or a `refiner`", {file, 1, 1});
+  return spec;
+}
+
+PipelineSpec load_pipeline(const std::string& file, Registry& registry, const PipelineLoadOptions& options) {
+  return parse_pipeline(read_text_file(file), file, registry, options);
+}
+
+// ---- running ---------------------------------------------------------------
+
+Pipeline::Pipeline(const PipelineSpec& spec, const Registry& registry) : spec_(spec) {
+  for (const auto& s : spec.preprocess) filters_.push_back(registry.create<Filter>(s.plugin, s.params));
+  if (spec.detector) detector_ = registry.create<Detector>(spec.detector->plugin, spec.detector->params);
+  if (spec.descriptor) descriptor_ = registry.create<Descriptor>(spec.descriptor->plugin, spec.descriptor->params);
+  if (spec.aligner) aligner_ = registry.create<Aligner>(spec.aligner->plugin, spec.aligner->params);
+  if (spec.refiner) refiner_ = registry.create<Refiner>(spec.refiner->plugin, spec.refiner->params);
+}
+
+Frame Pipeline::preprocess(const Frame& frame) const {
+  Frame f = frame;
+  for (size_t i = 0; i < filters_.size(); ++i) {
+    f = filters_[i]->apply(f);
+    if (!f.cloud || count_finite(*f.cloud) == 0)
+      throw InputError("frame '" + frame.id + "' has no points left after filter '" + spec_.preprocess[i].plugin + "'",
+                       "loosen that filter's parameters", spec_.preprocess[i].where);
+  }
+  return f;
+}
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+}  // namespace
+
+PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const {
+  PairResult r;
+  auto t0 = Clock::now();
+  r.source = preprocess(source);
+  r.target = preprocess(target);
+  r.timings_s.emplace_back("preprocess", seconds_since(t0));
+
+  Eigen::Isometry3d T = T_init;
+  bool converged = true;
+  if (aligner_) {
+    t0 = Clock::now();
+    const Keypoints ks = detector_->detect(r.source), kt = detector_->detect(r.target);
+    r.timings_s.emplace_back("detect", seconds_since(t0));
+    r.source_keypoints = ks.size();
+    r.target_keypoints = kt.size();
+    spdlog::info("key points: source {}, target {}", ks.size(), kt.size());
+    t0 = Clock::now();
+    const Descriptors ds = descriptor_->describe(r.source, ks), dt = descriptor_->describe(r.target, kt);
+    r.timings_s.emplace_back("describe", seconds_since(t0));
+    t0 = Clock::now();
+    r.align = aligner_->align({&r.source, &ks, &ds}, {&r.target, &kt, &dt});
+    r.timings_s.emplace_back("align", seconds_since(t0));
+    if (r.align->converged) {
+      T = r.align->T_target_source;
+    } else {
+      converged = false;
+      r.reason = "coarse alignment failed: " + r.align->reason;
+    }
+  }
+  if (refiner_) {
+    t0 = Clock::now();
+    r.refine = refiner_->refine(r.source, r.target, T);
+    r.timings_s.emplace_back("refine", seconds_since(t0));
+    T = r.refine->T_target_source;
+    r.fitness = r.refine->fitness;
+    r.inlier_rmse = r.refine->inlier_rmse;
+    if (!r.refine->converged) {
+      converged = false;
+      if (!r.reason.empty()) r.reason += "; ";
+      r.reason += "refinement did not converge: " + r.refine->reason;
+    }
+  } else {
+    const double resolution = cloud_resolution(r.source);
+    const Fit fit = evaluate_fit(*r.source.cloud, *r.target.cloud, T, 3 * resolution);
+    r.fitness = fit.fitness;
+    r.inlier_rmse = fit.inlier_rmse;
+  }
+  r.T_target_source = T;
+  r.converged = converged;
+  return r;
+}
+
+}  // namespace reglab

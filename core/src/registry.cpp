@@ -1,0 +1,134 @@
+#include "reglab/registry.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <boost/dll/shared_library.hpp>
+#include <cstdlib>
+#include <dlfcn.h>
+#include <filesystem>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace reglab {
+
+namespace {
+bool looks_like_library(const fs::path& p) {
+  const std::string ext = p.extension().string();
+  return ext == ".so" || ext == ".dylib" || ext == ".dll";
+}
+}  // namespace
+
+Registry Registry::with_default_paths(const std::vector<std::string>& extra) {
+  Registry r;
+  for (const auto& d : extra) r.add_directory(d);
+  if (const char* env = std::getenv("REGLAB_PLUGIN_PATH")) {
+    std::stringstream ss(env);
+    for (std::string d; std::getline(ss, d, ':');)
+      if (!d.empty()) r.add_directory(d);
+  }
+#ifdef REGLAB_BUILD_PLUGIN_DIR
+  r.add_directory(REGLAB_BUILD_PLUGIN_DIR);
+#endif
+#ifdef REGLAB_INSTALL_PLUGIN_DIR
+  r.add_directory(REGLAB_INSTALL_PLUGIN_DIR);
+#endif
+  return r;
+}
+
+void Registry::add_directory(const std::string& dir) {
+  std::error_code ec;
+  const fs::path canonical = fs::weakly_canonical(dir, ec);
+  const std::string key = ec ? dir : canonical.string();
+  if (std::find(directories_.begin(), directories_.end(), key) != directories_.end()) return;
+  directories_.push_back(key);
+  if (!fs::is_directory(key, ec)) {
+    spdlog::debug("plugin directory {} does not exist; skipped", key);
+    return;
+  }
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(key, ec))
+    if (e.is_regular_file(ec) && looks_like_library(e.path())) files.push_back(e.path());
+  std::sort(files.begin(), files.end());  // deterministic order
+  for (const auto& f : files) add_library(f.string());
+}
+
+bool Registry::add_library(const std::string& file) {
+  auto skip = [&](const std::string& why) {
+    diagnostics_.push_back(file + ": skipped: " + why);
+    spdlog::warn("plugin library {} skipped: {}", file, why);
+    return false;
+  };
+  auto lib = std::make_shared<boost::dll::shared_library>();
+  try {
+    // RTLD_NODELETE: clouds and other data a plugin allocated (their shared_ptr
+    // control blocks point into its code) may outlive every plugin object.
+    lib->load(file, static_cast<boost::dll::load_mode::type>(RTLD_LAZY | RTLD_LOCAL | RTLD_NODELETE));
+  } catch (const std::exception& e) {
+    return skip(std::string("cannot be loaded (") + e.what() + ")");
+  }
+  const char* symbol = BOOST_PP_STRINGIZE(REGLAB_PLUGIN_SYMBOL);
+  if (!lib->has(symbol)) return skip(std::string("not a reglab plugin (no '") + symbol + "' symbol)");
+  const PluginInfo* info = nullptr;
+  try {
+    auto& fn = lib->get_alias<PluginInfoFn>(symbol);
+    // The abi member is first; read it before touching anything whose layout may differ.
+    const void* raw = &fn();
+    const int abi = *static_cast<const int*>(raw);
+    if (abi != kAbiVersion)
+      return skip("built for plugin ABI " + std::to_string(abi) + ", this reglab uses ABI " +
+                  std::to_string(kAbiVersion) + "; rebuild it against this reglab");
+    info = static_cast<const PluginInfo*>(raw);
+  } catch (const std::exception& e) {
+    return skip(std::string("its plugin information could not be read (") + e.what() + ")");
+  }
+  if (info->name.empty() || !info->create) return skip("its plugin information is incomplete");
+  if (const PluginEntry* prev = find(info->kind, info->name)) {
+    diagnostics_.push_back(file + ": " + to_string(info->kind) + " '" + info->name + "' already loaded from " +
+                           prev->library + "; this copy is ignored");
+    spdlog::info("{}: duplicate {} '{}' ignored (first from {})", file, to_string(info->kind), info->name,
+                 prev->library);
+    return false;
+  }
+  entries_.push_back({info, file, lib});
+  return true;
+}
+
+const PluginEntry* Registry::find(Kind kind, const std::string& name) const {
+  for (const auto& e : entries_)
+    if (e.info->kind == kind && e.info->name == name) return &e;
+  return nullptr;
+}
+
+std::vector<std::string> Registry::names(Kind kind) const {
+  std::vector<std::string> n;
+  for (const auto& e : entries_)
+    if (e.info->kind == kind) n.push_back(e.info->name);
+  std::sort(n.begin(), n.end());
+  return n;
+}
+
+const PluginEntry& Registry::require(Kind kind, const std::string& name, const Location& where) const {
+  if (const PluginEntry* e = find(kind, name)) return *e;
+  const auto known = names(kind);
+  std::string list;
+  for (const auto& n : known) list += (list.empty() ? "" : ", ") + n;
+  const std::string guess = did_you_mean(name, known);
+  std::string fix = known.empty() ? std::string("no ") + to_string(kind) +
+                                        " plugins were found; check --plugin-path and REGLAB_PLUGIN_PATH"
+                                  : "known " + std::string(to_string(kind)) + " plugins: " + list;
+  if (!guess.empty()) fix = "did you mean '" + guess + "'? (" + fix + ")";
+  throw InputError(std::string("unknown ") + to_string(kind) + " plugin '" + name + "'", fix, where);
+}
+
+std::shared_ptr<PluginObject> Registry::create_object(Kind kind, const std::string& name, const Params& params) const {
+  const PluginEntry& e = require(kind, name);
+  std::unique_ptr<PluginObject> raw = e.info->create(params);
+  if (!raw) throw RuntimeError("plugin " + name + " returned no object");
+  std::shared_ptr<void> keep = e.handle;
+  // The deleter holds the library handle: the code of the object outlives it.
+  return std::shared_ptr<PluginObject>(raw.release(), [keep](PluginObject* p) { delete p; });
+}
+
+}  // namespace reglab

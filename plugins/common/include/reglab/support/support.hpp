@@ -1,0 +1,44 @@
+#pragma once
+// Shared by in-tree plugins; not part of the plugin ABI.
+#include <pcl/point_types.h>
+
+#include <string>
+
+#include "reglab/cloud.hpp"
+#include "reglab/params.hpp"
+
+namespace reglab::support {
+
+// OpenMP thread count for a `threads` parameter (0 = all cores).
+int threads(long long requested);
+
+// A length parameter in metres, resolving "Nres" against the frame's resolution.
+// Warns (once per plugin and parameter) when the radius is below the resolution.
+double length_m(const Params& p, const std::string& name, const Frame& frame, const std::string& plugin);
+
+// The cloud of the frame with normals: the frame's own when it has them,
+// otherwise estimated (radius = 3 x resolution) with a warning naming the filter to add.
+Cloud::ConstPtr with_normals(const Frame& frame, const std::string& plugin);
+// Estimates normals on `cloud` in place (PCL NormalEstimationOMP), oriented to the sensor origin.
+void estimate_normals(Cloud& cloud, double radius, int knn, int threads);
+
+// The finite points of a frame, and for each the index in the frame's cloud.
+struct FiniteView {
+  Cloud::Ptr cloud;
+  std::vector<int> original;
+};
+FiniteView finite_view(const Frame& frame);
+
+// Key point positions as a cloud of the frame's points (index order of `kp`).
+Cloud::Ptr keypoint_cloud(const Frame& frame, const Keypoints& kp);
+// Builds Keypoints from indices into the frame's cloud; drops non-finite ones.
+Keypoints keypoints_from_indices(const Frame& frame, const std::vector<int>& indices,
+                                 const std::vector<float>& scores = {});
+
+// Logs a warning only the first time a given key is seen in this process.
+void warn_once(const std::string& key, const std::string& message);
+
+// Throws InputError when the frame cannot be processed at all (no cloud, no finite point).
+void require_points(const Frame& frame, size_t min_points, const std::string& plugin);
+
+}  // namespace reglab::support

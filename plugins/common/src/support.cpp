@@ -1,0 +1,127 @@
+#include "reglab/support/support.hpp"
+
+#include <pcl/features/normal_3d_omp.h>
+#include <pcl/search/kdtree.h>
+#include <spdlog/spdlog.h>
+
+#include <mutex>
+#include <set>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace reglab::support {
+
+int threads(long long requested) {
+#ifdef _OPENMP
+  return requested > 0 ? static_cast<int>(requested) : omp_get_max_threads();
+#else
+  (void)requested;
+  return 1;
+#endif
+}
+
+void warn_once(const std::string& key, const std::string& message) {
+  static std::mutex mutex;
+  static std::set<std::string> seen;
+  std::lock_guard<std::mutex> lock(mutex);
+  if (seen.insert(key).second) spdlog::warn("{}", message);
+}
+
+double length_m(const Params& p, const std::string& name, const Frame& frame, const std::string& plugin) {
+  const Length l = p.length(name);
+  const double res = cloud_resolution(frame);
+  const double m = l.metres(res);
+  if (res > 0 && m > 0 && m < res)
+    warn_once(plugin + "." + name,
+              plugin + ": " + name + " = " + std::to_string(m) + " m is below the cloud resolution (" +
+                  std::to_string(res) + " m); few or no neighbours will be found. Use at least 1res, e.g. " + name +
+                  ": 5res");
+  return m;
+}
+
+void estimate_normals(Cloud& cloud, double radius, int knn, int nthreads) {
+  auto input = std::make_shared<Cloud>(cloud);
+  input->is_dense = count_finite(cloud) == cloud.size();
+  pcl::NormalEstimationOMP<Point, Point> ne(nthreads);
+  ne.setInputCloud(input);
+  ne.setSearchMethod(std::make_shared<pcl::search::KdTree<Point>>());
+  if (knn > 0)
+    ne.setKSearch(knn);
+  else
+    ne.setRadiusSearch(radius);
+  const Eigen::Vector4f o = cloud.sensor_origin_;
+  ne.setViewPoint(o.x(), o.y(), o.z());
+  pcl::PointCloud<Point> out;
+  ne.compute(out);
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    cloud[i].normal_x = out[i].normal_x;
+    cloud[i].normal_y = out[i].normal_y;
+    cloud[i].normal_z = out[i].normal_z;
+    cloud[i].curvature = out[i].curvature;
+  }
+}
+
+Cloud::ConstPtr with_normals(const Frame& frame, const std::string& plugin) {
+  if (has_normals(*frame.cloud)) return frame.cloud;
+  warn_once(plugin + ".normals",
+            plugin + " needs normals and the cloud has none: estimating them (radius 3res). Add `- normals: "
+                     "{radius: 3res}` to `preprocess` to choose how.");
+  auto cloud = std::make_shared<Cloud>(*frame.cloud);
+  estimate_normals(*cloud, 3 * cloud_resolution(frame), 0, threads(0));
+  return cloud;
+}
+
+FiniteView finite_view(const Frame& frame) {
+  FiniteView v;
+  v.cloud = std::make_shared<Cloud>();
+  const Cloud& c = *frame.cloud;
+  v.cloud->reserve(c.size());
+  v.original.reserve(c.size());
+  for (size_t i = 0; i < c.size(); ++i)
+    if (is_finite(c[i])) {
+      v.cloud->push_back(c[i]);
+      v.original.push_back(static_cast<int>(i));
+    }
+  v.cloud->width = static_cast<uint32_t>(v.cloud->size());
+  v.cloud->height = 1;
+  v.cloud->is_dense = true;
+  v.cloud->sensor_origin_ = c.sensor_origin_;
+  v.cloud->sensor_orientation_ = c.sensor_orientation_;
+  return v;
+}
+
+Cloud::Ptr keypoint_cloud(const Frame& frame, const Keypoints& kp) {
+  auto c = std::make_shared<Cloud>();
+  c->reserve(kp.size());
+  for (int i : kp.indices) c->push_back((*frame.cloud)[static_cast<size_t>(i)]);
+  c->width = static_cast<uint32_t>(c->size());
+  c->height = 1;
+  return c;
+}
+
+Keypoints keypoints_from_indices(const Frame& frame, const std::vector<int>& indices, const std::vector<float>& scores) {
+  Keypoints kp;
+  const Cloud& cloud = *frame.cloud;
+  for (size_t n = 0; n < indices.size(); ++n) {
+    const int i = indices[n];
+    if (i < 0 || static_cast<size_t>(i) >= cloud.size() || !is_finite(cloud[static_cast<size_t>(i)])) continue;
+    kp.indices.push_back(i);
+    kp.positions.push_back(cloud[static_cast<size_t>(i)].getVector3fMap());
+    kp.scores.push_back(n < scores.size() ? scores[n] : 0.0f);
+  }
+  return kp;
+}
+
+void require_points(const Frame& frame, size_t min_points, const std::string& plugin) {
+  if (!frame.cloud || frame.cloud->empty())
+    throw InputError(plugin + ": frame '" + frame.id + "' has no points", "give a non-empty cloud");
+  const size_t n = count_finite(*frame.cloud);
+  if (n < min_points)
+    throw InputError(plugin + ": frame '" + frame.id + "' has " + std::to_string(n) + " finite points, at least " +
+                         std::to_string(min_points) + " are needed",
+                     "check the input cloud and the preprocessing filters");
+}
+
+}  // namespace reglab::support

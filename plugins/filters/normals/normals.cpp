@@ -1,0 +1,33 @@
+// Surface normals and curvature by PCA of each point's neighbourhood (PCL
+// NormalEstimationOMP), oriented towards the sensor origin.
+#include "reglab/plugin.hpp"
+#include "reglab/support/support.hpp"
+
+namespace {
+
+class Normals : public reglab::Filter {
+ public:
+  explicit Normals(const reglab::Params& p) : p_(p) {}
+
+  reglab::Frame apply(const reglab::Frame& frame) const override {
+    reglab::support::require_points(frame, 3, "normals");
+    const int k = static_cast<int>(p_.integer("k"));
+    const double radius = k > 0 ? 0.0 : reglab::support::length_m(p_, "radius", frame, "normals");
+    // keeps the cloud's layout (organized clouds stay organized; NaN points get NaN normals)
+    auto cloud = std::make_shared<reglab::Cloud>(*frame.cloud);
+    reglab::support::estimate_normals(*cloud, radius, k, reglab::support::threads(p_.integer("threads")));
+    reglab::Frame f = frame;
+    f.cloud = cloud;
+    return f;
+  }
+
+ private:
+  reglab::Params p_;
+};
+
+}  // namespace
+
+REGLAB_PLUGIN(Normals, "normals", "1.0.0", "Normals and curvature by local PCA (PCL NormalEstimationOMP)",
+              {reglab::p_length("radius", "3res", 1e-4, 10.0, "neighbourhood radius"),
+               reglab::p_int("k", 0, 0, 1000, "use the k nearest neighbours instead of a radius (0 = use radius)"),
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})

@@ -1,0 +1,40 @@
+// Statistical outlier removal (Rusu et al. 2008, PCL StatisticalOutlierRemoval):
+// drops points whose mean distance to their k neighbours is more than
+// stddev_mul standard deviations above the cloud's mean.
+#include <pcl/filters/statistical_outlier_removal.h>
+
+#include "reglab/plugin.hpp"
+#include "reglab/support/support.hpp"
+
+namespace {
+
+class StatisticalOutlier : public reglab::Filter {
+ public:
+  explicit StatisticalOutlier(const reglab::Params& p) : p_(p) {}
+
+  reglab::Frame apply(const reglab::Frame& frame) const override {
+    reglab::support::require_points(frame, 2, "statistical_outlier");
+    auto input = reglab::remove_non_finite(*frame.cloud);
+    pcl::StatisticalOutlierRemoval<reglab::Point> sor;
+    sor.setInputCloud(input);
+    sor.setMeanK(static_cast<int>(std::min<long long>(p_.integer("mean_k"), static_cast<long long>(input->size()) - 1)));
+    sor.setStddevMulThresh(p_.real("stddev_mul"));
+    auto out = std::make_shared<reglab::Cloud>();
+    sor.filter(*out);
+    out->sensor_origin_ = frame.cloud->sensor_origin_;
+    out->sensor_orientation_ = frame.cloud->sensor_orientation_;
+    reglab::Frame f = frame;
+    f.cloud = out;
+    return f;
+  }
+
+ private:
+  reglab::Params p_;
+};
+
+}  // namespace
+
+REGLAB_PLUGIN(StatisticalOutlier, "statistical_outlier", "1.0.0",
+              "Removes sparse outliers by neighbour-distance statistics (PCL StatisticalOutlierRemoval)",
+              {reglab::p_int("mean_k", 50, 1, 10000, "neighbours used for the mean distance (PCL tutorial: 50)"),
+               reglab::p_double("stddev_mul", 1.0, 0.0, 100.0, "threshold in standard deviations above the mean")})

@@ -1,0 +1,79 @@
+#include "test_support.hpp"
+
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace reglab::test {
+
+const Registry& registry() {
+  static const Registry r = [] {
+    Registry reg;
+    reg.add_directory(REGLAB_TEST_PLUGIN_DIR);
+    return reg;
+  }();
+  return r;
+}
+
+static std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+static std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+CliResult run_cli(const std::vector<std::string>& args) {
+  static int counter = 0;
+  const std::string dir = temp_dir("cli_io_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+  std::string cmd = quote(REGLAB_CLI_PATH);
+  for (const auto& a : args) cmd += " " + quote(a);
+  const std::string out = dir + "/out.txt", err = dir + "/err.txt";
+  cmd += " >" + quote(out) + " 2>" + quote(err);
+  const int status = std::system(cmd.c_str());
+  CliResult r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+std::string temp_dir(const std::string& name) {
+  const fs::path p = fs::path(REGLAB_BINARY_DIR) / "test_tmp" / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+void write_file(const std::string& path, const std::string& text) {
+  fs::create_directories(fs::path(path).parent_path());
+  std::ofstream(path, std::ios::binary) << text;
+}
+
+std::optional<std::string> shared_data(const std::string& relative) {
+  std::vector<fs::path> roots;
+  if (const char* env = std::getenv("REGLAB_SHARED_DATA")) roots.emplace_back(env);
+  roots.push_back(fs::path(REGLAB_SOURCE_DIR) / ".." / "shared" / "data");
+  for (const auto& r : roots)
+    if (fs::exists(r / relative)) return (r / relative).string();
+  return std::nullopt;
+}
+
+Frame frame_of(Cloud::Ptr cloud, const std::string& id) {
+  Frame f;
+  f.id = id;
+  f.cloud = std::move(cloud);
+  return f;
+}
+
+}  // namespace reglab::test
