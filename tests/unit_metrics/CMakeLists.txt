@@ -1,0 +1,1 @@
+reglab_add_test_suite(metrics_tests test_metrics.cpp)
