@@ -15,6 +15,7 @@
 #include <array>
 #include <cstring>
 #include <deque>
+#include <map>
 #include <mutex>
 #include <sstream>
 
@@ -127,6 +128,131 @@ static bool has_field(const pcl::PCLPointCloud2& c, const std::string& name) {
   return std::any_of(c.fields.begin(), c.fields.end(), [&](const pcl::PCLPointField& f) { return f.name == name; });
 }
 
+// PCL's readers trust their headers and can crash on garbage or truncated
+// files; check the header and the data size ourselves before handing over.
+static void check_pcd_header(const std::string& path) {
+  const Location where{path};
+  const std::string fix = "check that the file is a complete PCD file (re-export or re-copy it)";
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  std::vector<std::string> fields, sizes, types, counts;
+  long long width = -1, height = 1, points = -1;
+  std::string data;
+  size_t header_bytes = 0;
+  int line_no = 0;
+  while (data.empty() && std::getline(in, line)) {
+    ++line_no;
+    header_bytes += line.size() + 1;
+    if (line.size() > 4096 || line.find('\0') != std::string::npos)
+      throw InputError("not a PCD file (binary data where the header should be)", fix, {path, line_no, 0});
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ls(line);
+    std::string key;
+    ls >> key;
+    std::vector<std::string> values;
+    for (std::string v; ls >> v;) values.push_back(v);
+    auto number = [&](long long& out) {
+      char* end = nullptr;
+      if (values.size() != 1) throw InputError("malformed PCD header line '" + line + "'", fix, {path, line_no, 0});
+      out = std::strtoll(values[0].c_str(), &end, 10);
+      if (*end != '\0' || out < 0) throw InputError("malformed PCD header line '" + line + "'", fix, {path, line_no, 0});
+    };
+    if (key == "VERSION" || key == "VIEWPOINT") continue;
+    if (key == "FIELDS") fields = values;
+    else if (key == "SIZE") sizes = values;
+    else if (key == "TYPE") types = values;
+    else if (key == "COUNT") counts = values;
+    else if (key == "WIDTH") number(width);
+    else if (key == "HEIGHT") number(height);
+    else if (key == "POINTS") number(points);
+    else if (key == "DATA") data = values.empty() ? "?" : values[0];
+    else throw InputError("not a PCD file (unexpected header line '" + line.substr(0, 60) + "')", fix, {path, line_no, 0});
+  }
+  if (data.empty()) throw InputError("not a PCD file (no DATA line in the header)", fix, where);
+  if (fields.empty() || sizes.size() != fields.size() || types.size() != fields.size() ||
+      (!counts.empty() && counts.size() != fields.size()))
+    throw InputError("malformed PCD header (FIELDS, SIZE, TYPE and COUNT disagree)", fix, where);
+  if (width < 0) throw InputError("malformed PCD header (no WIDTH)", fix, where);
+  if (points < 0) points = width * height;
+  if (points != width * height)
+    throw InputError("malformed PCD header (POINTS " + std::to_string(points) + " is not WIDTH x HEIGHT)", fix, where);
+  if (points == 0) throw InputError("the cloud has no points", "give a non-empty cloud", where);
+  if (data != "ascii" && data != "binary" && data != "binary_compressed")
+    throw InputError("unknown PCD DATA type '" + data + "'", fix, where);
+  long long step = 0;
+  for (size_t i = 0; i < fields.size(); ++i) {
+    const long long size = std::strtoll(sizes[i].c_str(), nullptr, 10);
+    const long long count = counts.empty() ? 1 : std::strtoll(counts[i].c_str(), nullptr, 10);
+    if (size <= 0 || size > 8 || count <= 0) throw InputError("malformed PCD header (bad SIZE or COUNT)", fix, where);
+    step += size * count;
+  }
+  std::error_code ec;
+  const auto file_size = static_cast<long long>(fs::file_size(path, ec));
+  const long long available = file_size - static_cast<long long>(header_bytes);
+  if (data == "binary" && available < points * step)
+    throw InputError("the file is truncated (" + std::to_string(std::max(0LL, available)) + " of " +
+                         std::to_string(points * step) + " bytes of point data)",
+                     fix, where);
+  if (data == "binary_compressed" && available < 8)
+    throw InputError("the file is truncated (no compressed data)", fix, where);
+}
+
+static void check_ply_header(const std::string& path) {
+  const Location where{path};
+  const std::string fix = "check that the file is a complete PLY file (re-export or re-copy it)";
+  std::ifstream in(path, std::ios::binary);
+  std::string line;
+  if (!std::getline(in, line) || line.rfind("ply", 0) != 0)
+    throw InputError("not a PLY file (it does not start with 'ply')", fix, {path, 1, 1});
+  bool vertex = false, end = false, binary = false;
+  long long vertices = 0, vertex_bytes = 0;
+  bool in_vertex = false, has_list_in_vertex = false;
+  int line_no = 1;
+  size_t header_bytes = line.size() + 1;
+  while (!end && std::getline(in, line)) {
+    ++line_no;
+    header_bytes += line.size() + 1;
+    if (line.size() > 4096) throw InputError("not a PLY file (header line too long)", fix, {path, line_no, 0});
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::string key;
+    ls >> key;
+    if (key == "format") {
+      std::string f;
+      ls >> f;
+      binary = f != "ascii";
+    } else if (key == "element") {
+      std::string name;
+      long long n = -1;
+      ls >> name >> n;
+      in_vertex = name == "vertex";
+      if (in_vertex) vertex = true, vertices = n;
+      if (n < 0) throw InputError("malformed PLY element line '" + line + "'", fix, {path, line_no, 0});
+    } else if (key == "property" && in_vertex) {
+      std::string type;
+      ls >> type;
+      static const std::map<std::string, int> sizes = {
+          {"char", 1},  {"uchar", 1},  {"int8", 1},   {"uint8", 1},   {"short", 2},   {"ushort", 2},
+          {"int16", 2}, {"uint16", 2}, {"int", 4},    {"uint", 4},    {"int32", 4},   {"uint32", 4},
+          {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
+      if (type == "list") has_list_in_vertex = true;
+      else if (auto it = sizes.find(type); it != sizes.end()) vertex_bytes += it->second;
+      else throw InputError("unknown PLY property type '" + type + "'", fix, {path, line_no, 0});
+    } else if (key == "end_header") {
+      end = true;
+    }
+  }
+  if (!end) throw InputError("not a PLY file (no end_header)", fix, where);
+  if (!vertex || vertices == 0) throw InputError("the PLY file has no vertices", "give a non-empty cloud", where);
+  std::error_code ec;
+  const auto available = static_cast<long long>(fs::file_size(path, ec)) - static_cast<long long>(header_bytes);
+  if (binary && !has_list_in_vertex && available < vertices * vertex_bytes)
+    throw InputError("the file is truncated (" + std::to_string(std::max(0LL, available)) + " of " +
+                         std::to_string(vertices * vertex_bytes) + " bytes of vertex data)",
+                     fix, where);
+}
+
 Cloud::Ptr load_cloud(const std::string& path) {
   const Location where{path};
   std::error_code ec;
@@ -139,6 +265,11 @@ Cloud::Ptr load_cloud(const std::string& path) {
   if (ext != ".pcd" && ext != ".ply")
     throw InputError("unknown cloud format '" + ext + "'", "give a .pcd or .ply file", where);
   if (fs::file_size(path, ec) == 0) throw InputError("the file is empty", "give a non-empty .pcd or .ply file", where);
+
+  if (ext == ".pcd")
+    check_pcd_header(path);
+  else
+    check_ply_header(path);
 
   pcl::PCLPointCloud2 blob;
   Eigen::Vector4f origin = Eigen::Vector4f::Zero();

@@ -1,0 +1,115 @@
+#include <filesystem>
+
+#include "reglab/cloud.hpp"
+#include "reglab/metrics.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+using Catch::Matchers::Contains;
+
+TEST_CASE("cloud resolution is the mean nearest-neighbour spacing") {
+  auto c = std::make_shared<Cloud>();
+  for (int i = 0; i < 50; ++i)
+    for (int j = 0; j < 50; ++j) {
+      Point p;
+      p.x = i * 0.01f, p.y = j * 0.01f, p.z = 1;
+      c->push_back(p);
+    }
+  CHECK(cloud_resolution(c) == Approx(0.01).epsilon(1e-3));
+  CHECK(cloud_resolution(c) == Approx(0.01).epsilon(1e-3));  // cached
+  auto scene = make_synthetic_scene({0.02});
+  CHECK(cloud_resolution(scene) == Approx(0.02).epsilon(0.15));
+}
+
+TEST_CASE("rotation and translation errors") {
+  const auto A = make_transform(10, Eigen::Vector3d::UnitZ(), {1, 2, 3});
+  const auto B = make_transform(13, Eigen::Vector3d::UnitZ(), {1, 2, 3.5});
+  CHECK(rotation_error_deg(A, B) == Approx(3.0).epsilon(1e-6));
+  CHECK(translation_error_m(A, B) == Approx(0.5));
+  CHECK(rotation_error_deg(A, A) == Approx(0.0).margin(1e-6));
+  CHECK_FALSE(registration_success(A, B));  // RTE 0.5 m > 0.3 m
+  CHECK(registration_success(A, make_transform(12, Eigen::Vector3d::UnitZ(), {1, 2.2, 3})));
+  CHECK_FALSE(registration_success(A, make_transform(30, Eigen::Vector3d::UnitX(), {1, 2, 3})));
+}
+
+TEST_CASE("evaluate_fit measures fitness and inlier RMSE") {
+  auto src = make_synthetic_scene({0.03});
+  const auto T = make_transform(0, Eigen::Vector3d::UnitZ(), {0.004, 0, 0});
+  const Fit exact = evaluate_fit(*src, *transformed(*src, T), T, 0.01);
+  CHECK(exact.fitness == Approx(1.0));
+  CHECK(exact.inlier_rmse == Approx(0).margin(1e-6));
+  const Fit off = evaluate_fit(*src, *transformed(*src, T), Eigen::Isometry3d::Identity(), 0.01);
+  CHECK(off.fitness == Approx(1.0));
+  CHECK(off.inlier_rmse == Approx(0.004).epsilon(0.05));
+}
+
+TEST_CASE("load_cloud rejects bad files with one clear error") {
+  const std::string dir = test::temp_dir("cloud_io");
+  auto expect = [](const std::string& path, const std::string& text) {
+    try {
+      load_cloud(path);
+      FAIL("no error for " << path);
+    } catch (const InputError& e) {
+      CHECK_THAT(e.what(), Contains(path));
+      CHECK_THAT(e.what(), Contains(text));
+    }
+  };
+  expect(dir + "/missing.pcd", "no such file");
+  expect(dir, "is a directory");
+  test::write_file(dir + "/notes.txt", "hello");
+  expect(dir + "/notes.txt", "unknown cloud format");
+  test::write_file(dir + "/empty.pcd", "");
+  expect(dir + "/empty.pcd", "empty");
+  test::write_file(dir + "/garbage.pcd", "this is not a point cloud\n\x01\x02\x03");
+  expect(dir + "/garbage.pcd", "not a PCD file");
+  test::write_file(dir + "/garbage.ply", "ply\nformat ascii 1.0\nelement vertex 3\nend_header\n1 2\n");
+  expect(dir + "/garbage.ply", "");
+  // a binary PCD cut in the middle of its data
+  auto scene = make_synthetic_scene({0.05});
+  save_cloud(dir + "/full.pcd", *scene);
+  const auto size = std::filesystem::file_size(dir + "/full.pcd");
+  std::filesystem::copy_file(dir + "/full.pcd", dir + "/cut.pcd");
+  std::filesystem::resize_file(dir + "/cut.pcd", size / 2);
+  expect(dir + "/cut.pcd", "");
+  // all NaN
+  auto nan = std::make_shared<Cloud>();
+  nan->resize(10);
+  for (auto& p : *nan) p.x = p.y = p.z = std::numeric_limits<float>::quiet_NaN();
+  nan->is_dense = false;
+  save_cloud(dir + "/nan.pcd", *nan);
+  expect(dir + "/nan.pcd", "no finite point");
+  // empty cloud with a valid header
+  test::write_file(dir + "/zero.pcd",
+                   "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 0\nHEIGHT 1\nPOINTS 0\nDATA ascii\n");
+  expect(dir + "/zero.pcd", "");
+}
+
+TEST_CASE("save and load keep points, colour and normals") {
+  const std::string dir = test::temp_dir("cloud_roundtrip");
+  auto scene = make_synthetic_scene({0.05});
+  for (const char* ext : {".pcd", ".ply"}) {
+    save_cloud(dir + "/scene" + ext, *scene);
+    auto back = load_cloud(dir + "/scene" + ext);
+    REQUIRE(back->size() == scene->size());
+    CHECK((*back)[7].x == Approx((*scene)[7].x));
+    CHECK((*back)[7].normal_z == Approx((*scene)[7].normal_z));
+    CHECK((*back)[7].r == (*scene)[7].r);
+    CHECK(has_normals(*back));
+    CHECK(has_colour(*back));
+  }
+}
+
+TEST_CASE("load_transform reads a 4x4 matrix and rejects non-rigid ones") {
+  const std::string dir = test::temp_dir("transform_io");
+  test::write_file(dir + "/T.txt", "0 -1 0 1\n1 0 0 2\n0 0 1 3\n0 0 0 1\n");
+  const auto T = load_transform(dir + "/T.txt");
+  CHECK(T.translation().y() == Approx(2));
+  CHECK(rotation_error_deg(T, make_transform(90, Eigen::Vector3d::UnitZ(), {1, 2, 3})) == Approx(0).margin(1e-6));
+  test::write_file(dir + "/bad.txt", "2 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n");
+  CHECK_THROWS_AS(load_transform(dir + "/bad.txt"), InputError);
+  test::write_file(dir + "/short.txt", "1 0 0\n");
+  CHECK_THROWS_AS(load_transform(dir + "/short.txt"), InputError);
+  test::write_file(dir + "/word.txt", "1 0 0 x\n");
+  CHECK_THROWS_WITH(load_transform(dir + "/word.txt"), Contains("word.txt:1"));
+}

@@ -1,0 +1,89 @@
+#include "reglab/matching.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+
+static Descriptors make(std::initializer_list<std::vector<float>> cols) {
+  Descriptors d;
+  const long dim = static_cast<long>(cols.begin()->size());
+  d.data.resize(dim, static_cast<long>(cols.size()));
+  long j = 0;
+  for (const auto& c : cols) {
+    for (long i = 0; i < dim; ++i) d.data(i, j) = c[static_cast<size_t>(i)];
+    ++j;
+  }
+  d.valid.assign(cols.size(), true);
+  return d;
+}
+
+TEST_CASE("knn_match finds exact nearest neighbours in order") {
+  const Descriptors s = make({{0, 0}, {10, 10}});
+  const Descriptors t = make({{9, 9}, {1, 0}, {0, 3}});
+  const auto knn = knn_match(s, t, 2);
+  REQUIRE(knn.size() == 2);
+  REQUIRE(knn[0].size() == 2);
+  CHECK(knn[0][0].target == 1);
+  CHECK(knn[0][0].distance == Approx(1.0f));
+  CHECK(knn[0][1].target == 2);
+  CHECK(knn[0][1].distance == Approx(3.0f));
+  CHECK(knn[1][0].target == 0);
+  CHECK(knn[1][0].distance == Approx(std::sqrt(2.0f)));
+  CHECK(knn[1][0].source == 1);
+}
+
+TEST_CASE("invalid descriptors never match") {
+  Descriptors s = make({{0, 0}, {5, 5}});
+  Descriptors t = make({{0, 0}, {5, 5}});
+  s.valid[1] = false;
+  t.valid[0] = false;
+  const auto knn = knn_match(s, t, 1);
+  CHECK(knn[1].empty());
+  REQUIRE(knn[0].size() == 1);
+  CHECK(knn[0][0].target == 1);  // the only valid target
+  t.data(0, 1) = std::numeric_limits<float>::quiet_NaN();
+  const auto none = match(s, t, {});
+  CHECK(none.empty());  // a NaN column is treated as invalid
+}
+
+TEST_CASE("mutual check keeps only reciprocal pairs") {
+  // s0 and s1 both nearest to t0; t0's nearest is s1
+  const Descriptors s = make({{0, 0}, {1, 0}});
+  const Descriptors t = make({{1.2f, 0}, {10, 10}});
+  MatchOptions o;
+  o.mutual = true;
+  const auto m = match(s, t, o);
+  REQUIRE(m.size() == 1);
+  CHECK(m[0].source == 1);
+  CHECK(m[0].target == 0);
+  o.mutual = false;
+  CHECK(match(s, t, o).size() == 2);
+}
+
+TEST_CASE("ratio test drops ambiguous matches") {
+  const Descriptors s = make({{0, 0}, {5, 0}});
+  const Descriptors t = make({{1, 0}, {-1.05f, 0}, {5, 0.1f}, {100, 0}});
+  MatchOptions o;
+  o.ratio = 0.8f;
+  const auto m = match(s, t, o);
+  REQUIRE(m.size() == 1);  // s0 is ambiguous (1 vs 1.05), s1 is clear
+  CHECK(m[0].source == 1);
+  CHECK(m[0].target == 2);
+}
+
+TEST_CASE("matching agrees with brute force on random descriptors, whatever the thread count") {
+  std::srand(3);
+  Descriptors s, t;
+  s.data = Eigen::MatrixXf::Random(33, 700);
+  t.data = Eigen::MatrixXf::Random(33, 650);
+  s.valid.assign(700, true);
+  t.valid.assign(650, true);
+  const auto a = knn_match(s, t, 3, 1), b = knn_match(s, t, 3, 2);
+  for (long i = 0; i < 700; i += 37) {
+    Eigen::Index best;
+    const float d = (t.data.colwise() - s.data.col(i)).colwise().norm().minCoeff(&best);
+    CHECK(a[static_cast<size_t>(i)][0].target == best);
+    CHECK(a[static_cast<size_t>(i)][0].distance == Approx(d).epsilon(1e-4));
+  }
+  for (size_t i = 0; i < a.size(); ++i)
+    for (size_t k = 0; k < 3; ++k) CHECK(a[i][k].target == b[i][k].target);
+}
