@@ -1,0 +1,160 @@
+// 3D SIFT key points (PCL SIFTKeypoint, after Lowe 2004): extrema of a
+// difference-of-Gaussians scale space of a scalar field over the points, with
+// the cloud voxel-downsampled once per octave. The scalar field is the colour
+// intensity when the cloud has colour, otherwise the surface curvature (PCL's
+// PointNormal example) or the depth z (PCL's PointXYZ example).
+#include <pcl/keypoints/sift_keypoint.h>
+#include <pcl/search/kdtree.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "reglab/plugin.hpp"
+#include "reglab/support/support.hpp"
+
+namespace {
+
+enum class Field { Colour, Curvature, Z };
+
+const char* to_string(Field f) {
+  switch (f) {
+    case Field::Colour: return "colour";
+    case Field::Curvature: return "curvature";
+    case Field::Z: return "z";
+  }
+  return "?";
+}
+
+class Sift3d : public reglab::Detector {
+ public:
+  explicit Sift3d(const reglab::Params& p) : p_(p) {}
+
+  reglab::Keypoints detect(const reglab::Frame& frame) const override {
+    reglab::support::require_points(frame, 1, "sift3d");
+    const Field field = choose_field(frame);
+    const double min_scale = reglab::support::length_m(p_, "min_scale", frame, "sift3d");
+    const int nthreads = reglab::support::threads(p_.integer("threads"));
+
+    reglab::Frame source = frame;
+    if (field == Field::Curvature) source.cloud = curvature_cloud(frame, nthreads);
+    const auto view = reglab::support::finite_view(source);
+    // PCL stops at an octave with fewer than 25 points; below that nothing is found.
+    if (view.cloud->size() < 25) return {};
+
+    auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZI>>();
+    cloud->resize(view.cloud->size());
+    for (size_t i = 0; i < view.cloud->size(); ++i) {
+      const reglab::Point& q = (*view.cloud)[i];
+      pcl::PointXYZI& o = (*cloud)[i];
+      o.x = q.x;
+      o.y = q.y;
+      o.z = q.z;
+      switch (field) {
+        case Field::Colour: o.intensity = (0.299f * q.r + 0.587f * q.g + 0.114f * q.b) / 255.0f; break;
+        case Field::Curvature: o.intensity = std::isfinite(q.curvature) ? q.curvature : 0.0f; break;
+        case Field::Z: o.intensity = q.z; break;
+      }
+    }
+    cloud->width = static_cast<uint32_t>(cloud->size());
+    cloud->height = 1;
+    cloud->is_dense = true;
+
+    pcl::SIFTKeypoint<pcl::PointXYZI, pcl::PointWithScale> sift;
+    sift.setInputCloud(cloud);
+    sift.setSearchMethod(std::make_shared<pcl::search::KdTree<pcl::PointXYZI>>());
+    sift.setScales(static_cast<float>(min_scale), static_cast<int>(p_.integer("octaves")),
+                   static_cast<int>(p_.integer("scales_per_octave")));
+    sift.setMinimumContrast(static_cast<float>(contrast(field)));
+    pcl::PointCloud<pcl::PointWithScale> out;
+    sift.compute(out);
+
+    // SIFT reports voxel centroids of its octaves, not cloud points: each becomes
+    // the nearest finite point; when several land on one, the largest scale wins.
+    pcl::search::KdTree<pcl::PointXYZI> tree;
+    tree.setInputCloud(cloud);
+    std::map<int, float> best;  // view index -> scale
+    std::vector<int> nn(1);
+    std::vector<float> d2(1);
+    for (const auto& k : out) {
+      if (!std::isfinite(k.x) || !std::isfinite(k.y) || !std::isfinite(k.z) || !std::isfinite(k.scale)) continue;
+      pcl::PointXYZI s;
+      s.x = k.x;
+      s.y = k.y;
+      s.z = k.z;
+      if (tree.nearestKSearch(s, 1, nn, d2) != 1) continue;
+      auto it = best.find(nn[0]);
+      if (it == best.end())
+        best.emplace(nn[0], k.scale);
+      else
+        it->second = std::max(it->second, k.scale);
+    }
+    std::vector<int> original;
+    std::vector<float> scores;
+    for (const auto& [idx, scale] : best) {
+      original.push_back(view.original[static_cast<size_t>(idx)]);
+      scores.push_back(scale);
+    }
+    spdlog::debug("sift3d: {} key points on {} ({} points, intensity {})", original.size(), frame.id,
+                  cloud->size(), to_string(field));
+    return reglab::support::keypoints_from_indices(frame, original, scores);
+  }
+
+ private:
+  Field choose_field(const reglab::Frame& frame) const {
+    const std::string& want = p_.str("intensity");
+    if (want == "colour") {
+      if (!reglab::has_colour(*frame.cloud))
+        throw reglab::InputError("sift3d: intensity: colour, but frame '" + frame.id + "' has no colour (all black)",
+                                 "use intensity: curvature (or z, or auto) for clouds without colour");
+      return Field::Colour;
+    }
+    if (want == "curvature") return Field::Curvature;
+    if (want == "z") return Field::Z;
+    return reglab::has_colour(*frame.cloud) ? Field::Colour : Field::Curvature;
+  }
+
+  // min_contrast < 0 selects a default per field: the fields live on different
+  // scales (colour in [0, 1], curvature in [0, 1/3], z in metres).
+  double contrast(Field field) const {
+    const double c = p_.real("min_contrast");
+    if (c >= 0) return c;
+    switch (field) {
+      case Field::Colour: return 0.01;
+      case Field::Curvature: return 0.01;
+      case Field::Z: return 0.003;
+    }
+    return 0.0;
+  }
+
+  // The frame with normals whose curvature is usable; generated normals often
+  // carry none (all zero), which would make the whole field flat.
+  reglab::Cloud::ConstPtr curvature_cloud(const reglab::Frame& frame, int nthreads) const {
+    auto cloud = reglab::support::with_normals(frame, "sift3d");
+    float max_curvature = 0;
+    for (const auto& q : *cloud)
+      if (std::isfinite(q.curvature)) max_curvature = std::max(max_curvature, q.curvature);
+    if (max_curvature > 0) return cloud;
+    reglab::support::warn_once("sift3d.curvature",
+                               "sift3d: intensity curvature and the cloud's normals carry no curvature: "
+                               "re-estimating normals (radius 3res)");
+    auto c = std::make_shared<reglab::Cloud>(*cloud);
+    reglab::support::estimate_normals(*c, 3 * reglab::cloud_resolution(frame), 0, nthreads);
+    return c;
+  }
+
+  reglab::Params p_;
+};
+
+}  // namespace
+
+REGLAB_PLUGIN(Sift3d, "sift3d", "1.0.0", "3D SIFT key points on colour, curvature or z (PCL SIFTKeypoint)",
+              {reglab::p_enum("intensity", "auto", {"auto", "colour", "curvature", "z"},
+                              "scalar field of the scale space (auto: colour when present, else curvature)"),
+               reglab::p_length("min_scale", "1res", 1e-4, 10.0, "standard deviation of the smallest scale"),
+               reglab::p_int("octaves", 6, 1, 32, "number of octaves (the scale doubles per octave)"),
+               reglab::p_int("scales_per_octave", 4, 1, 64, "scales computed per octave"),
+               reglab::p_double("min_contrast", -1.0, -1.0, 1e6,
+                                "minimum |DoG| of a key point (-1 = per field: colour 0.01, curvature 0.01, z 0.003)"),
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads for normal estimation (SIFT itself is serial)")})
