@@ -10,6 +10,11 @@
 #include "commands.hpp"
 #include "reglab/errors.hpp"
 
+namespace reglab::cli {  // simulate.cpp
+CLI::App* add_simulate_command(CLI::App& app);
+int cmd_simulate(const Global& g);
+}  // namespace reglab::cli
+
 int main(int argc, char** argv) {
   using namespace reglab::cli;
   CLI::App app{"reglab: coarse-to-dense registration of RGB-D point clouds, plugin-based, YAML-configured"};
@@ -47,8 +52,10 @@ int main(int argc, char** argv) {
   run->add_flag("--allow-pipeline-plugin-paths", g.allow_pipeline_plugin_paths,
                 "let the pipeline add plugin directories (loading a library runs its code)");
 
+  auto* simulate = add_simulate_command(app);
+
   // global options (-v, --plugin-path, ...) may also follow the subcommand
-  for (auto* sub : {plugins, validate, run}) sub->fallthrough();
+  for (auto* sub : {plugins, validate, run, simulate}) sub->fallthrough();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -69,6 +76,7 @@ int main(int argc, char** argv) {
     if (*plugins) return cmd_plugins(g, po);
     if (*validate) return cmd_validate(g, validate_file);
     if (*run) return cmd_run(g, ro);
+    if (*simulate) return cmd_simulate(g);
   } catch (const reglab::InputError& e) {
     std::cerr << "reglab: error: " << e.what() << "\n";
     return 2;

@@ -1,0 +1,84 @@
+// `reglab simulate`: writes simulated Kinect V2 frames and their ground-truth
+// poses in a layout that the kinect2 source's replay mode, TUM tools and
+// Open3D read back (the kinect2 plugin's `record` parameter does the writing).
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <filesystem>
+#include <iostream>
+#include <map>
+
+#include "commands.hpp"
+#include "reglab/errors.hpp"
+#include "reglab/registry.hpp"
+
+namespace fs = std::filesystem;
+
+namespace reglab::cli {
+
+namespace {
+struct SimulateOptions {
+  std::string scene = "room", trajectory = "pan360", poses, output;
+  int views = 24;
+  long long seed = 1;
+  bool no_noise = false;
+  std::vector<std::string> set;
+};
+SimulateOptions simulate_options;
+}  // namespace
+
+CLI::App* add_simulate_command(CLI::App& app) {
+  auto& o = simulate_options;
+  auto* sub = app.add_subcommand("simulate", "write simulated Kinect V2 frames (PCD, depth/colour PNG) with TUM and Redwood poses");
+  sub->add_option("--scene", o.scene, "'room' (built-in furnished room) or a .ply/.obj mesh")->capture_default_str();
+  sub->add_option("--views", o.views, "number of views (pan360, path)")->capture_default_str();
+  sub->add_option("--trajectory", o.trajectory, "pan360, path or poses")->capture_default_str();
+  sub->add_option("--poses", o.poses, "poses file for --trajectory poses (TUM, 16 numbers a line, or .log)");
+  sub->add_option("--seed", o.seed, "noise seed: the same seed gives the same frames")->capture_default_str();
+  sub->add_flag("--no-noise", o.no_noise, "exact depth (every noise term off)");
+  sub->add_option("--set", o.set, "any kinect2 parameter as KEY=VALUE, e.g. --set tilt=-20deg (repeatable)")
+      ->type_name("KEY=VALUE");
+  sub->add_option("-o,--output", o.output, "output folder")->required();
+  return sub;
+}
+
+int cmd_simulate(const Global& g) {
+  const auto& o = simulate_options;
+  std::error_code ec;
+  if (fs::exists(o.output, ec) && !fs::is_directory(o.output, ec))
+    throw InputError("the output path exists and is not a directory", "give a directory for -o", {o.output});
+  const Registry registry = Registry::with_default_paths(g.plugin_paths);
+  const PluginEntry& entry = registry.require(Kind::Source, "kinect2");
+  std::map<std::string, std::string> params = {{"mode", "simulate"},
+                                               {"scene", o.scene},
+                                               {"views", std::to_string(o.views)},
+                                               {"trajectory", o.trajectory},
+                                               {"seed", std::to_string(o.seed)},
+                                               {"record", o.output}};
+  if (!o.poses.empty()) params["poses"] = o.poses;
+  if (o.no_noise) params["noise"] = "false";
+  for (const auto& kv : o.set) {
+    const auto eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw InputError("--set '" + kv + "' is not KEY=VALUE", "write e.g. --set tilt=-20deg");
+    params[kv.substr(0, eq)] = kv.substr(eq + 1);
+  }
+  auto source = registry.create<Source>("kinect2", entry.info->params.with(params, "simulate"));
+  const size_t n = source->size().value_or(0);
+  size_t written = 0;
+  const bool tty = ::isatty(2) != 0;
+  while (auto frame = source->next()) {
+    ++written;
+    if (tty)
+      std::cerr << "\rsimulate: frame " << written << "/" << n << std::flush;
+    else if (written % 10 == 0 || written == n)
+      std::cerr << "simulate: frame " << written << "/" << n << "\n";
+  }
+  if (tty) std::cerr << "\n";
+  std::cout << "wrote " << written << " frames to " << o.output
+            << "/{rgb,depth,cloud}/ with rgb.txt, depth.txt, groundtruth.txt (TUM), trajectory.log (Redwood), "
+               "intrinsics.yaml\n";
+  return 0;
+}
+
+}  // namespace reglab::cli

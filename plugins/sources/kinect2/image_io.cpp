@@ -1,0 +1,157 @@
+#include "image_io.hpp"
+
+#include <png.h>
+
+#include <csetjmp>
+#include <cstring>
+#include <cstdio>
+#include <memory>
+
+#include "reglab/errors.hpp"
+
+namespace reglab::kinect2 {
+
+namespace {
+
+struct File {
+  std::FILE* f = nullptr;
+  ~File() {
+    if (f) std::fclose(f);
+  }
+};
+
+void on_warning(png_structp, png_const_charp) {}  // libpng warnings are not ours to print
+
+struct Raw {
+  int width = 0, height = 0, bit_depth = 0, colour_type = 0, channels = 0;
+  std::vector<uint8_t> bytes;
+  std::string error;
+};
+
+// Reads the file as stored (after expanding palettes and low bit depths when
+// `expand`), so the caller can check the bit depth the file really has.
+bool read_raw(const std::string& path, bool expand, Raw& out) {
+  File file;
+  file.f = std::fopen(path.c_str(), "rb");
+  if (!file.f) {
+    out.error = "cannot open the PNG file";
+    return false;
+  }
+  png_byte sig[8];
+  if (std::fread(sig, 1, 8, file.f) != 8 || png_sig_cmp(sig, 0, 8) != 0) {
+    out.error = "not a PNG file";
+    return false;
+  }
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, on_warning);
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  if (!png || !info) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    out.error = "libpng could not start";
+    return false;
+  }
+  std::vector<png_bytep> rows;
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    out.error = "the PNG file is corrupt or truncated";
+    return false;
+  }
+  png_init_io(png, file.f);
+  png_set_sig_bytes(png, 8);
+  png_read_info(png, info);
+  out.width = static_cast<int>(png_get_image_width(png, info));
+  out.height = static_cast<int>(png_get_image_height(png, info));
+  out.bit_depth = png_get_bit_depth(png, info);
+  out.colour_type = png_get_color_type(png, info);
+  if (expand) {
+    if (out.colour_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
+    if (out.bit_depth < 8) png_set_expand_gray_1_2_4_to_8(png);
+    if (out.bit_depth == 16) png_set_strip_16(png);
+  } else if (out.bit_depth == 16) {
+    png_set_swap(png);  // PNG stores 16-bit samples big-endian
+  }
+  png_read_update_info(png, info);
+  out.channels = png_get_channels(png, info);
+  const size_t stride = png_get_rowbytes(png, info);
+  out.bytes.assign(stride * static_cast<size_t>(out.height), 0);
+  rows.resize(static_cast<size_t>(out.height));
+  for (int r = 0; r < out.height; ++r) rows[static_cast<size_t>(r)] = out.bytes.data() + stride * static_cast<size_t>(r);
+  png_read_image(png, rows.data());
+  png_read_end(png, nullptr);
+  png_destroy_read_struct(&png, &info, nullptr);
+  return true;
+}
+
+void write_png(const std::string& path, int width, int height, int bit_depth, int colour_type, const uint8_t* data,
+               size_t stride) {
+  File file;
+  file.f = std::fopen(path.c_str(), "wb");
+  if (!file.f) throw RuntimeError("cannot write " + path);
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, on_warning);
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  if (!png || !info) {
+    png_destroy_write_struct(&png, &info);
+    throw RuntimeError("libpng could not start writing " + path);
+  }
+  std::vector<png_bytep> rows(static_cast<size_t>(height));
+  for (int r = 0; r < height; ++r) rows[static_cast<size_t>(r)] = const_cast<png_bytep>(data + stride * static_cast<size_t>(r));
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    throw RuntimeError("libpng failed writing " + path);
+  }
+  png_init_io(png, file.f);
+  png_set_compression_level(png, 1);  // speed over size: frames are written as they are simulated
+  png_set_IHDR(png, info, static_cast<png_uint_32>(width), static_cast<png_uint_32>(height), bit_depth, colour_type,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  if (bit_depth == 16) png_set_swap(png);
+  png_write_image(png, rows.data());
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+}
+
+}  // namespace
+
+DepthImage read_depth_png(const std::string& path) {
+  Raw raw;
+  if (!read_raw(path, false, raw)) throw InputError(raw.error, "give a 16-bit single-channel depth PNG", {path});
+  if (raw.bit_depth != 16 || raw.colour_type != PNG_COLOR_TYPE_GRAY)
+    throw InputError("the depth image is " + std::to_string(raw.bit_depth) + "-bit with " +
+                         std::to_string(raw.channels) + " channel(s), not 16-bit single-channel",
+                     "depth PNGs must be 16-bit greyscale (TUM: depth x 5000, Redwood: millimetres)", {path});
+  DepthImage d;
+  d.width = raw.width;
+  d.height = raw.height;
+  d.data.resize(static_cast<size_t>(raw.width) * raw.height);
+  std::memcpy(d.data.data(), raw.bytes.data(), d.data.size() * 2);
+  return d;
+}
+
+ColourImage read_colour_png(const std::string& path) {
+  Raw raw;
+  if (!read_raw(path, true, raw)) throw InputError(raw.error, "give an 8-bit PNG colour image", {path});
+  ColourImage c;
+  c.width = raw.width;
+  c.height = raw.height;
+  c.rgb.resize(static_cast<size_t>(raw.width) * raw.height * 3);
+  const size_t n = static_cast<size_t>(raw.width) * raw.height;
+  for (size_t i = 0; i < n; ++i) {
+    const uint8_t* s = raw.bytes.data() + i * static_cast<size_t>(raw.channels);
+    const bool grey = raw.channels <= 2;
+    c.rgb[3 * i] = s[0];
+    c.rgb[3 * i + 1] = grey ? s[0] : s[1];
+    c.rgb[3 * i + 2] = grey ? s[0] : s[2];
+  }
+  return c;
+}
+
+void write_depth_png(const std::string& path, const DepthImage& image) {
+  write_png(path, image.width, image.height, 16, PNG_COLOR_TYPE_GRAY,
+            reinterpret_cast<const uint8_t*>(image.data.data()), static_cast<size_t>(image.width) * 2);
+}
+
+void write_colour_png(const std::string& path, const ColourImage& image) {
+  write_png(path, image.width, image.height, 8, PNG_COLOR_TYPE_RGB, image.rgb.data(),
+            static_cast<size_t>(image.width) * 3);
+}
+
+}  // namespace reglab::kinect2

@@ -1,0 +1,554 @@
+#include "replay.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "image_io.hpp"
+#include "reglab/cloud.hpp"
+#include "reglab/errors.hpp"
+#include "reglab/support/support.hpp"
+#include "reglab/yaml_util.hpp"
+#include "sim.hpp"
+
+namespace fs = std::filesystem;
+
+namespace reglab::kinect2 {
+
+namespace {
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// Splits a line into numbers; throws at file:line for a token that is not one.
+std::vector<double> numbers(const std::string& line, const std::string& file, int no, const std::string& expect) {
+  std::istringstream ls(line);
+  std::vector<double> v;
+  std::string tok;
+  while (ls >> tok) {
+    char* end = nullptr;
+    const double d = std::strtod(tok.c_str(), &end);
+    if (end == tok.c_str() || *end != '\0' || !std::isfinite(d))
+      throw InputError("malformed line: '" + tok + "' is not a number", expect, {file, no, 0});
+    v.push_back(d);
+  }
+  return v;
+}
+
+bool blank_or_comment(std::string& line) {
+  if (auto h = line.find('#'); h != std::string::npos) line.resize(h);
+  return line.find_first_not_of(" \t\r\n") == std::string::npos;
+}
+
+Eigen::Isometry3d pose_from_tum(const double* v, const std::string& file, int no) {
+  Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
+  if (std::abs(q.norm() - 1.0) > 1e-3)
+    throw InputError("the quaternion is not unit length (norm " + std::to_string(q.norm()) + ")",
+                     "write qx qy qz qw of a unit quaternion", {file, no, 0});
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = q.normalized().toRotationMatrix();
+  T.translation() = Eigen::Vector3d(v[0], v[1], v[2]);
+  return T;
+}
+
+struct Stamped {
+  double t = 0;
+  std::string value;
+  int line = 0;
+};
+
+// TUM list files (rgb.txt, depth.txt): "timestamp filename" a line.
+std::vector<Stamped> read_list(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw InputError("cannot open the list file", "a TUM folder has rgb.txt and depth.txt", {file});
+  std::vector<Stamped> out;
+  std::string line;
+  int no = 0;
+  while (std::getline(in, line)) {
+    ++no;
+    if (blank_or_comment(line)) continue;
+    std::istringstream ls(line);
+    std::string ts, name, extra;
+    ls >> ts >> name;
+    char* end = nullptr;
+    const double t = std::strtod(ts.c_str(), &end);
+    if (ts.empty() || *end != '\0' || name.empty() || (ls >> extra))
+      throw InputError("malformed line (expected 'timestamp filename')", "write one 'timestamp path' pair a line",
+                       {file, no, 0});
+    out.push_back({t, name, no});
+  }
+  return out;
+}
+
+struct StampedPose {
+  double t;
+  Eigen::Isometry3d T;
+};
+
+std::vector<StampedPose> read_groundtruth(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw InputError("cannot open the ground-truth file", "check the path", {file});
+  std::vector<StampedPose> out;
+  std::string line;
+  int no = 0;
+  const std::string expect = "each line is 'timestamp tx ty tz qx qy qz qw'";
+  while (std::getline(in, line)) {
+    ++no;
+    if (blank_or_comment(line)) continue;
+    const auto v = numbers(line, file, no, expect);
+    if (v.size() != 8)
+      throw InputError("malformed trajectory line: " + std::to_string(v.size()) + " numbers instead of 8", expect,
+                       {file, no, 0});
+    out.push_back({v[0], pose_from_tum(v.data() + 1, file, no)});
+  }
+  std::sort(out.begin(), out.end(), [](const StampedPose& a, const StampedPose& b) { return a.t < b.t; });
+  return out;
+}
+
+// Redwood / Open3D .log: "id id n" then four rows of the 4x4 T_world_frame.
+std::vector<std::pair<int, Eigen::Isometry3d>> read_log(const std::string& file) {
+  std::ifstream in(file);
+  if (!in) throw InputError("cannot open the trajectory", "check the path", {file});
+  std::vector<std::pair<int, Eigen::Isometry3d>> out;
+  std::string line;
+  int no = 0;
+  while (std::getline(in, line)) {
+    ++no;
+    if (blank_or_comment(line)) continue;
+    const auto head = numbers(line, file, no, "a .log entry starts with three integers, then 4 rows of 4 numbers");
+    if (head.size() != 3 || head[0] != std::floor(head[0]))
+      throw InputError("malformed trajectory line: expected three integers (frame ids) starting an entry",
+                       "a .log entry is a line 'i j n' followed by 4 rows of 4 numbers", {file, no, 0});
+    Eigen::Matrix4d m;
+    for (int r = 0; r < 4; ++r) {
+      if (!std::getline(in, line))
+        throw InputError("the trajectory ends inside an entry", "each entry has 4 matrix rows", {file, no + 1, 0});
+      ++no;
+      const auto row = numbers(line, file, no, "a matrix row has 4 numbers");
+      if (row.size() != 4)
+        throw InputError("malformed trajectory line: a matrix row has " + std::to_string(row.size()) +
+                             " numbers instead of 4",
+                         "each entry is 'i j n' then 4 rows of 4 numbers", {file, no, 0});
+      for (int c = 0; c < 4; ++c) m(r, c) = row[static_cast<size_t>(c)];
+    }
+    out.emplace_back(static_cast<int>(head[0]), to_isometry(m, file + ":" + std::to_string(no - 3)));
+  }
+  return out;
+}
+
+template <class T, class Key>
+const T* nearest(const std::vector<T>& sorted, double t, Key key, double max_dt) {
+  if (sorted.empty()) return nullptr;
+  auto it = std::lower_bound(sorted.begin(), sorted.end(), t, [&](const T& a, double x) { return key(a) < x; });
+  const T* best = nullptr;
+  double bd = max_dt;
+  for (auto c : {it, it == sorted.begin() ? it : std::prev(it)}) {
+    if (c == sorted.end()) continue;
+    const double d = std::abs(key(*c) - t);
+    if (d <= bd) bd = d, best = &*c;
+  }
+  return best;
+}
+
+std::vector<fs::path> files_in(const fs::path& dir, const std::vector<std::string>& exts) {
+  std::vector<fs::path> out;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (!e.is_regular_file()) continue;
+    const std::string ext = lower(e.path().extension().string());
+    if (std::find(exts.begin(), exts.end(), ext) != exts.end()) out.push_back(e.path());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::optional<CameraIntrinsics> read_intrinsics_yaml(const std::string& file, double* depth_scale) {
+  const YAML::Node root = parse_yaml(read_text_file(file), file);
+  if (!root.IsMap()) throw InputError("the intrinsics file is not a YAML map", "write fx: ..., fy: ..., cx: ..., cy: ...", {file});
+  check_keys(root, {"fx", "fy", "cx", "cy", "width", "height", "depth_scale", "min_depth", "max_depth"}, file,
+             "intrinsics");
+  CameraIntrinsics K;
+  auto num = [&](const char* key, double def, bool required) {
+    const YAML::Node n = root[key];
+    if (!n) {
+      if (required)
+        throw InputError(std::string("the intrinsics file has no '") + key + "'", "give fx, fy, cx and cy (pixels)",
+                         {file});
+      return def;
+    }
+    const std::string s = scalar(n, file, key);
+    char* end = nullptr;
+    const double d = std::strtod(s.c_str(), &end);
+    if (*end != '\0' || !std::isfinite(d) || d < 0)
+      throw InputError(std::string("'") + key + "' is not a non-negative number", "write a number",
+                       yaml_location(file, n));
+    return d;
+  };
+  K.fx = num("fx", 0, true);
+  K.fy = num("fy", 0, true);
+  K.cx = num("cx", 0, true);
+  K.cy = num("cy", 0, true);
+  K.width = static_cast<int>(num("width", 0, false));
+  K.height = static_cast<int>(num("height", 0, false));
+  K.min_depth = num("min_depth", 0, false);
+  K.max_depth = num("max_depth", 0, false);
+  if (K.fx <= 0 || K.fy <= 0)
+    throw InputError("fx and fy must be positive", "give the focal lengths in pixels", {file});
+  const double s = num("depth_scale", 0, false);
+  if (s > 0) *depth_scale = s;
+  return K;
+}
+
+}  // namespace
+
+std::vector<Eigen::Isometry3d> read_trajectory(const std::string& file) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) throw InputError("no such trajectory file", "check the path", {file});
+  std::vector<Eigen::Isometry3d> out;
+  if (lower(fs::path(file).extension().string()) == ".log") {
+    for (auto& [_, T] : read_log(file)) out.push_back(T);
+    return out;
+  }
+  std::ifstream in(file);
+  std::string line;
+  int no = 0;
+  const std::string expect = "write 'timestamp tx ty tz qx qy qz qw', 'tx ty tz qx qy qz qw' or 16 numbers a line";
+  while (std::getline(in, line)) {
+    ++no;
+    if (blank_or_comment(line)) continue;
+    const auto v = numbers(line, file, no, expect);
+    if (v.size() == 7 || v.size() == 8) {
+      out.push_back(pose_from_tum(v.data() + (v.size() - 7), file, no));
+    } else if (v.size() == 16) {
+      Eigen::Matrix4d m;
+      for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) m(r, c) = v[static_cast<size_t>(4 * r + c)];
+      out.push_back(to_isometry(m, file + ":" + std::to_string(no)));
+    } else {
+      throw InputError("malformed trajectory line: " + std::to_string(v.size()) + " numbers", expect, {file, no, 0});
+    }
+  }
+  return out;
+}
+
+Replay::Replay(const ReplayOptions& o) : options_(o) {
+  if (o.path.empty())
+    throw InputError("kinect2: mode replay needs a folder", "give `path: DIR` (TUM, Redwood, iai_kinect2 or PCD folder)");
+  std::error_code ec;
+  if (!fs::is_directory(o.path, ec))
+    throw InputError("no such folder", "give the folder of a recorded sequence as `path`", {o.path});
+  const fs::path dir(o.path);
+  double yaml_scale = 0;
+  const std::string kfile = !o.intrinsics.empty() ? o.intrinsics
+                            : fs::exists(dir / "intrinsics.yaml") ? (dir / "intrinsics.yaml").string()
+                                                                  : std::string();
+  if (!kfile.empty()) yaml_intrinsics_ = read_intrinsics_yaml(kfile, &yaml_scale);
+
+  format_ = o.format;
+  if (format_ == "auto") {
+    if (fs::exists(dir / "depth.txt") && fs::exists(dir / "rgb.txt"))
+      format_ = "tum";
+    else if (!files_in(dir, {".pcd", ".png"}).empty() && [&] {
+               for (const auto& f : files_in(dir, {".pcd", ".png"})) {
+                 const std::string s = f.filename().string();
+                 if (s.find("_cloud.pcd") != std::string::npos || s.find("_depth.png") != std::string::npos) return true;
+               }
+               return false;
+             }())
+      format_ = "iai_kinect2";
+    else if (fs::is_directory(dir / "depth") && !files_in(dir, {".log"}).empty())
+      format_ = "redwood";
+    else if (!files_in(dir, {".pcd"}).empty())
+      format_ = "pcd";
+    else
+      throw InputError("cannot tell the format of this folder",
+                       "expected rgb.txt + depth.txt (TUM), depth/ + *.log (Redwood), NNNN_cloud.pcd (iai_kinect2) "
+                       "or *.pcd files; or set `format`",
+                       {o.path});
+  }
+  scale_ = format_ == "tum" ? 5000 : 1000;
+  if (yaml_scale > 0) scale_ = yaml_scale;
+  if (o.depth_scale > 0) scale_ = o.depth_scale;
+
+  if (format_ == "tum")
+    open_tum();
+  else if (format_ == "redwood")
+    open_redwood();
+  else if (format_ == "iai_kinect2")
+    open_iai();
+  else
+    open_pcd();
+  if (!o.trajectory.empty()) assign_poses_by_order(o.trajectory);
+  if (items_.empty()) throw InputError("the folder holds no frames", "check the folder and `format`", {o.path});
+  spdlog::info("kinect2 replay: {} frames of {} from {}", items_.size(), format_, o.path);
+}
+
+void Replay::open_tum() {
+  const fs::path dir(options_.path);
+  const std::string depth_file = (dir / "depth.txt").string(), rgb_file = (dir / "rgb.txt").string();
+  for (const auto& f : {depth_file, rgb_file})
+    if (!fs::exists(f)) throw InputError("a TUM folder needs this file", "add it or set `format`", {f});
+  const auto depth = read_list(depth_file);
+  auto rgb = read_list(rgb_file);
+  std::sort(rgb.begin(), rgb.end(), [](const Stamped& a, const Stamped& b) { return a.t < b.t; });
+  std::vector<StampedPose> gt;
+  const fs::path gt_file = dir / "groundtruth.txt";
+  if (fs::exists(gt_file)) gt = read_groundtruth(gt_file.string());
+  const double dt = options_.max_time_difference;
+  for (const auto& d : depth) {
+    Item it;
+    it.timestamp = d.t;
+    it.depth = (dir / d.value).string();
+    it.id = fs::path(d.value).stem().string();
+    const Stamped* c = nearest(rgb, d.t, [](const Stamped& s) { return s.t; }, dt);
+    const StampedPose* p = gt.empty() ? nullptr : nearest(gt, d.t, [](const StampedPose& s) { return s.t; }, dt);
+    if (!c || (!gt.empty() && !p)) {
+      if (options_.skip_unmatched) continue;
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%.6f", d.t);
+      throw InputError(std::string("unmatched timestamp ") + buf + ": no " + (!c ? "rgb.txt image" : "groundtruth.txt pose") +
+                           " within " + std::to_string(dt) + " s",
+                       "raise `max_time_difference`, or set `skip_unmatched: true` to drop such frames",
+                       {depth_file, d.line, 0});
+    }
+    it.colour = (dir / c->value).string();
+    if (p) it.pose = p->T;
+    items_.push_back(std::move(it));
+  }
+}
+
+void Replay::open_redwood() {
+  const fs::path dir(options_.path);
+  if (!fs::is_directory(dir / "depth"))
+    throw InputError("a Redwood folder needs a depth/ folder of 16-bit PNGs", "add it or set `format`", {options_.path});
+  const auto depth = files_in(dir / "depth", {".png"});
+  std::vector<fs::path> colour;
+  for (const char* c : {"color", "colour", "image", "rgb"})
+    if (fs::is_directory(dir / c)) {
+      colour = files_in(dir / c, {".png"});
+      if (colour.empty() && !files_in(dir / c, {".jpg", ".jpeg"}).empty())
+        support::warn_once("kinect2.redwood.jpg", "kinect2 replay: colour images are JPEG, which replay does not read; "
+                                                  "frames come without colour (convert them to PNG)");
+      break;
+    }
+  for (size_t i = 0; i < depth.size(); ++i) {
+    Item it;
+    it.id = depth[i].stem().string();
+    it.depth = depth[i].string();
+    if (colour.size() == depth.size()) it.colour = colour[i].string();
+    it.timestamp = static_cast<double>(i) / 30.0;
+    items_.push_back(std::move(it));
+  }
+  if (options_.trajectory.empty()) {
+    const auto logs = files_in(dir, {".log"});
+    if (!logs.empty()) {
+      for (auto& [id, T] : read_log(logs.front().string()))
+        if (id >= 0 && static_cast<size_t>(id) < items_.size()) items_[static_cast<size_t>(id)].pose = T;
+    }
+  }
+}
+
+void Replay::open_iai() {
+  const fs::path dir(options_.path);
+  std::map<std::string, Item> by_index;
+  for (const auto& f : files_in(dir, {".pcd", ".png"})) {
+    const std::string s = f.filename().string();
+    const auto us = s.find('_');
+    if (us == std::string::npos) continue;
+    Item& it = by_index[s.substr(0, us)];
+    it.id = s.substr(0, us);
+    const std::string kind = s.substr(us + 1);
+    if (kind == "cloud.pcd") it.cloud = f.string();
+    else if (kind == "depth.png") it.depth = f.string();
+    else if (kind == "color.png") it.colour = f.string();
+  }
+  for (auto& [_, it] : by_index)
+    if (!it.cloud.empty() || !it.depth.empty()) {
+      it.timestamp = static_cast<double>(items_.size()) / 30.0;
+      items_.push_back(it);
+    }
+}
+
+void Replay::open_pcd() {
+  for (const auto& f : files_in(options_.path, {".pcd"})) {
+    Item it;
+    it.id = f.stem().string();
+    it.cloud = f.string();
+    it.timestamp = static_cast<double>(items_.size()) / 30.0;
+    items_.push_back(std::move(it));
+  }
+  if (options_.trajectory.empty()) {
+    const fs::path dir(options_.path);
+    for (const char* name : {"groundtruth.txt", "poses.txt", "trajectory.log"})
+      if (fs::exists(dir / name)) {
+        assign_poses_by_order((dir / name).string());
+        break;
+      }
+  }
+}
+
+void Replay::assign_poses_by_order(const std::string& file) {
+  const auto poses = read_trajectory(file);
+  if (poses.size() < items_.size())
+    throw InputError("the trajectory has " + std::to_string(poses.size()) + " poses for " +
+                         std::to_string(items_.size()) + " frames",
+                     "give one pose per frame, in frame order", {file});
+  for (size_t i = 0; i < items_.size(); ++i) items_[i].pose = poses[i];
+}
+
+CameraIntrinsics Replay::intrinsics_for(int width, int height, const std::string& file) const {
+  if (yaml_intrinsics_) {
+    CameraIntrinsics K = *yaml_intrinsics_;
+    if ((K.width && K.width != width) || (K.height && K.height != height))
+      throw InputError("the image is " + std::to_string(width) + "x" + std::to_string(height) +
+                           " but the intrinsics are for " + std::to_string(K.width) + "x" + std::to_string(K.height),
+                       "give intrinsics for this resolution", {file});
+    K.width = width, K.height = height;
+    return K;
+  }
+  const CameraIntrinsics k2 = kinect2_intrinsics(), ps = primesense_intrinsics();
+  if (options_.camera == "kinect2" || (options_.camera == "auto" && width == k2.width && height == k2.height)) {
+    if (width != k2.width || height != k2.height)
+      throw InputError("the image is not 512x424, Kinect V2 depth resolution", "give an intrinsics YAML file", {file});
+    return k2;
+  }
+  if (options_.camera == "primesense" || (options_.camera == "auto" && width == ps.width && height == ps.height)) {
+    CameraIntrinsics K = ps;
+    // the same focal length at another resolution scales with it (QVGA recordings)
+    const double s = static_cast<double>(width) / ps.width;
+    K.fx *= s, K.fy *= s, K.cx = (K.cx + 0.5) * s - 0.5, K.cy = (K.cy + 0.5) * s - 0.5;
+    K.width = width, K.height = height;
+    return K;
+  }
+  throw InputError("no intrinsics for a " + std::to_string(width) + "x" + std::to_string(height) + " image",
+                   "give `intrinsics: FILE.yaml` (fx, fy, cx, cy) or put intrinsics.yaml in the folder", {file});
+}
+
+Frame Replay::frame(size_t index) const {
+  const Item& it = items_.at(index);
+  Frame f;
+  f.id = it.id;
+  f.timestamp = it.timestamp;
+  f.T_world_frame = it.pose;
+  if (!it.cloud.empty()) {
+    Cloud::Ptr c = load_cloud(it.cloud);
+    if (c->height > 1) {
+      try {
+        f.intrinsics = intrinsics_for(static_cast<int>(c->width), static_cast<int>(c->height), it.cloud);
+      } catch (const InputError&) {
+        // an organized cloud is usable without intrinsics
+      }
+    }
+    f.cloud = c;
+    return f;
+  }
+  const DepthImage d = read_depth_png(it.depth);
+  const CameraIntrinsics K = intrinsics_for(d.width, d.height, it.depth);
+  ColourImage col;
+  if (!it.colour.empty()) {
+    col = read_colour_png(it.colour);
+    if (col.width != d.width || col.height != d.height) {
+      support::warn_once("kinect2.replay.colour_size",
+                         "kinect2 replay: colour images differ in size from depth (not registered); frames come without colour");
+      col = {};
+    }
+  }
+  auto cloud = std::make_shared<Cloud>(static_cast<uint32_t>(d.width), static_cast<uint32_t>(d.height));
+  cloud->is_dense = false;
+  constexpr float nan = std::numeric_limits<float>::quiet_NaN();
+  for (int v = 0; v < d.height; ++v)
+    for (int u = 0; u < d.width; ++u) {
+      const size_t i = static_cast<size_t>(v) * d.width + u;
+      Point& p = (*cloud)[i];
+      p.normal_x = p.normal_y = p.normal_z = p.curvature = nan;
+      p.r = p.g = p.b = 0;
+      p.a = 255;
+      if (d.data[i] == 0) {
+        p.x = p.y = p.z = nan;
+        continue;
+      }
+      const double z = d.data[i] / scale_;
+      p.x = static_cast<float>((u - K.cx) * z / K.fx);
+      p.y = static_cast<float>((v - K.cy) * z / K.fy);
+      p.z = static_cast<float>(z);
+      if (!col.rgb.empty()) p.r = col.rgb[3 * i], p.g = col.rgb[3 * i + 1], p.b = col.rgb[3 * i + 2];
+    }
+  f.intrinsics = K;
+  f.cloud = cloud;
+  return f;
+}
+
+// ---------------------------------------------------------------------------
+
+Recorder::Recorder(const std::string& dir, const CameraIntrinsics& K) : dir_(dir), K_(K) {
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    throw InputError("the output path exists and is not a folder", "give a folder", {dir});
+  for (const char* sub : {"rgb", "depth", "cloud"}) fs::create_directories(fs::path(dir) / sub, ec);
+  if (ec) throw RuntimeError("cannot create " + dir + ": " + ec.message());
+  std::ofstream y(fs::path(dir) / "intrinsics.yaml");
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "# camera of these frames; depth PNG value / depth_scale = metres\nfx: %.6f\nfy: %.6f\ncx: %.6f\n"
+                "cy: %.6f\nwidth: %d\nheight: %d\ndepth_scale: %g\nmin_depth: %g\nmax_depth: %g\n",
+                K.fx, K.fy, K.cx, K.cy, K.width, K.height, kDepthScale, K.min_depth, K.max_depth);
+  y << buf;
+  std::ofstream(fs::path(dir) / "rgb.txt") << "# colour images (registered to depth)\n# timestamp filename\n";
+  std::ofstream(fs::path(dir) / "depth.txt") << "# depth images, 16-bit, metres x 5000\n# timestamp filename\n";
+  std::ofstream(fs::path(dir) / "groundtruth.txt") << "# ground truth T_world_frame\n# timestamp tx ty tz qx qy qz qw\n";
+  std::ofstream(fs::path(dir) / "trajectory.log");
+}
+
+void Recorder::write(const Frame& frame) {
+  const Cloud& c = *frame.cloud;
+  const int W = static_cast<int>(c.width), H = static_cast<int>(c.height);
+  char name[32];
+  std::snprintf(name, sizeof name, "%06d", count_);
+  DepthImage d;
+  ColourImage col;
+  d.width = col.width = W;
+  d.height = col.height = H;
+  d.data.assign(static_cast<size_t>(W) * H, 0);
+  col.rgb.assign(static_cast<size_t>(W) * H * 3, 0);
+  for (size_t i = 0; i < c.size(); ++i) {
+    const Point& p = c[i];
+    if (!std::isfinite(p.z) || p.z <= 0) continue;
+    d.data[i] = static_cast<uint16_t>(std::min(65535.0, std::round(p.z * kDepthScale)));
+    col.rgb[3 * i] = p.r, col.rgb[3 * i + 1] = p.g, col.rgb[3 * i + 2] = p.b;
+  }
+  const fs::path dir(dir_);
+  write_depth_png((dir / "depth" / (std::string(name) + ".png")).string(), d);
+  write_colour_png((dir / "rgb" / (std::string(name) + ".png")).string(), col);
+  save_cloud((dir / "cloud" / (std::string(name) + ".pcd")).string(), c);
+  char ts[64];
+  std::snprintf(ts, sizeof ts, "%.6f", frame.timestamp);
+  std::ofstream(dir / "rgb.txt", std::ios::app) << ts << " rgb/" << name << ".png\n";
+  std::ofstream(dir / "depth.txt", std::ios::app) << ts << " depth/" << name << ".png\n";
+  if (frame.T_world_frame) {
+    const Eigen::Isometry3d& T = *frame.T_world_frame;
+    const Eigen::Quaterniond q(T.linear());
+    const Eigen::Vector3d t = T.translation();
+    char line[256];
+    std::snprintf(line, sizeof line, "%s %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", ts, t.x(), t.y(), t.z(), q.x(), q.y(),
+                  q.z(), q.w());
+    std::ofstream(dir / "groundtruth.txt", std::ios::app) << line;
+    std::ofstream log(dir / "trajectory.log", std::ios::app);
+    log << count_ << " " << count_ << " " << count_ + 1 << "\n";
+    for (int r = 0; r < 4; ++r) {
+      std::snprintf(line, sizeof line, "%.9f %.9f %.9f %.9f\n", T.matrix()(r, 0), T.matrix()(r, 1), T.matrix()(r, 2),
+                    T.matrix()(r, 3));
+      log << line;
+    }
+  }
+  ++count_;
+}
+
+}  // namespace reglab::kinect2
