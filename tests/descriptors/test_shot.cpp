@@ -1,0 +1,184 @@
+// SHOT / SHOT-colour on generated scenes: valid descriptors, matching a moved copy
+// against ground truth, invalid local frames reported as invalid (never NaN) and
+// summarised instead of printed per point.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "reglab/cloud.hpp"
+#include "reglab/matching.hpp"
+#include "reglab/metrics.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+
+namespace {
+
+Params shot_params(const std::map<std::string, std::string>& values = {}) {
+  return test::registry().require(Kind::Descriptor, "shot").info->params.with(values);
+}
+
+std::shared_ptr<Descriptor> shot(const std::map<std::string, std::string>& values = {}) {
+  return test::registry().create<Descriptor>("shot", shot_params(values));
+}
+
+// Every 7th point as a key point: the same points on a moved copy, so matching
+// measures the descriptor and not a detector's repeatability.
+Keypoints every_nth(const Frame& f, int n) {
+  std::vector<int> idx;
+  for (int i = 0; i < static_cast<int>(f.cloud->size()); i += n) idx.push_back(i);
+  Keypoints k;
+  for (int i : idx) {
+    k.indices.push_back(i);
+    k.positions.push_back((*f.cloud)[static_cast<size_t>(i)].getVector3fMap());
+    k.scores.push_back(0);
+  }
+  return k;
+}
+
+Frame scene(double spacing = 0.02, double noise = 0, uint64_t seed = 1) {
+  SyntheticSceneOptions o;
+  o.spacing = spacing;
+  o.noise = noise;
+  o.seed = seed;
+  return test::frame_of(make_synthetic_scene(o), "scene");
+}
+
+void check_columns(const Descriptors& d, long dim, size_t n) {
+  REQUIRE(d.dim() == dim);
+  REQUIRE(d.size() == static_cast<long>(n));
+  REQUIRE(d.valid.size() == n);
+  REQUIRE(d.data.allFinite());  // no NaN anywhere, valid or not
+  for (long i = 0; i < d.size(); ++i)
+    if (!d.valid[static_cast<size_t>(i)]) REQUIRE(d.data.col(i).isZero());
+}
+
+// Captures what is written to the process's stderr (where pcl::console prints) while `f` runs.
+template <class F>
+std::string stderr_of(F f) {
+  std::fflush(stderr);
+  const std::string path = test::temp_dir("shot_stderr") + "/err.txt";
+  std::FILE* file = std::fopen(path.c_str(), "w");
+  REQUIRE(file);
+  const int saved = dup(fileno(stderr));
+  dup2(fileno(file), fileno(stderr));
+  f();
+  std::fflush(stderr);
+  dup2(saved, fileno(stderr));
+  close(saved);
+  std::fclose(file);
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+TEST_CASE("shot gives valid 352-float descriptors on the generated scene", "[shot]") {
+  const Frame f = scene();
+  const Keypoints k = every_nth(f, 7);
+  const Descriptors d = shot()->describe(f, k);
+  check_columns(d, 352, k.size());
+  size_t valid = 0;
+  for (bool v : d.valid) valid += v;
+  // Every key point is on a densely sampled surface: at least 95% must be described.
+  CHECK(static_cast<double>(valid) >= 0.95 * static_cast<double>(k.size()));
+  // SHOT histograms are L2-normalised.
+  for (long i = 0; i < d.size(); ++i)
+    if (d.valid[static_cast<size_t>(i)]) REQUIRE(d.data.col(i).norm() == Approx(1.0).margin(1e-3));
+}
+
+TEST_CASE("shot matches a moved copy of the scene", "[shot]") {
+  const auto [angle, t] = GENERATE(table<double, double>({{5.0, 0.5}, {40.0, 1.5}}));
+  INFO("moved by " << angle << " deg about z and " << t << " m in x");
+  const Frame src = scene();
+  const Eigen::Isometry3d T = make_transform(angle, Eigen::Vector3d::UnitZ(), Eigen::Vector3d(t, 0, 0));
+  const Frame tgt = test::frame_of(transformed(*src.cloud, T), "moved");
+  const Keypoints ks = every_nth(src, 7), kt = every_nth(tgt, 7);
+  const auto d = shot();
+  const Descriptors ds = d->describe(src, ks), dt = d->describe(tgt, kt);
+  MatchOptions mo;
+  mo.mutual = true;
+  const auto c = match(ds, dt, mo);
+  REQUIRE(c.size() > 50);
+  const double rate = correspondence_success_rate(c, ks, kt, T, 0.02);
+  INFO("mutual matches " << c.size() << ", success rate " << rate);
+  // The brief's bar: more than half of the matches within tau = 2 cm of the truth.
+  CHECK(rate > 0.5);
+}
+
+TEST_CASE("shot-colour gives 1344 floats and needs colour", "[shot]") {
+  const Frame f = scene();
+  const Keypoints k = every_nth(f, 11);
+  const Descriptors d = shot({{"color", "true"}})->describe(f, k);
+  check_columns(d, 1344, k.size());
+  size_t valid = 0;
+  for (bool v : d.valid) valid += v;
+  CHECK(static_cast<double>(valid) >= 0.95 * static_cast<double>(k.size()));
+
+  auto grey = std::make_shared<Cloud>(*f.cloud);
+  for (auto& p : *grey) p.r = p.g = p.b = 0;
+  try {
+    shot({{"color", "true"}})->describe(test::frame_of(grey, "no_colour"), k);
+    FAIL("expected an InputError");
+  } catch (const InputError& e) {
+    CHECK_THAT(std::string(e.what()) + " " + e.fix(), Catch::Contains("color: false"));
+  }
+}
+
+TEST_CASE("shot marks key points without a local reference frame invalid, in one log line", "[shot]") {
+  const Frame f = scene();
+  Keypoints k = every_nth(f, 50);
+  // Key points far from the surface have no neighbours, hence no local frame.
+  const size_t good = k.size();
+  for (int i = 0; i < 20; ++i) {
+    k.indices.push_back(0);
+    k.positions.emplace_back(50.f + static_cast<float>(i), 50.f, 50.f);
+    k.scores.push_back(0);
+  }
+  Descriptors d;
+  const std::string err = stderr_of([&] { d = shot()->describe(f, k); });
+  check_columns(d, 352, k.size());
+  for (size_t i = good; i < k.size(); ++i) CHECK_FALSE(d.valid[i]);
+  // PCL prints one warning per such point; none of them may reach the console.
+  CHECK_THAT(err, !Catch::Contains("local reference frame is not valid"));
+  CHECK_THAT(err, !Catch::Contains("Neighborhood has less than 5"));
+}
+
+TEST_CASE("shot on degenerate input returns invalid columns, never NaN", "[shot]") {
+  auto c = std::make_shared<Cloud>();
+  for (int i = 0; i < 3; ++i) {
+    Point p;
+    p.x = 0.1f * static_cast<float>(i), p.y = 0, p.z = 1;
+    p.normal_x = 0, p.normal_y = 0, p.normal_z = -1;
+    c->push_back(p);
+  }
+  const Frame f = test::frame_of(c, "three_points");
+  Keypoints k;
+  for (int i = 0; i < 3; ++i) {
+    k.indices.push_back(i);
+    k.positions.push_back((*c)[static_cast<size_t>(i)].getVector3fMap());
+    k.scores.push_back(0);
+  }
+  const Descriptors d = shot({{"radius", "0.5"}})->describe(f, k);
+  check_columns(d, 352, 3);
+  for (bool v : d.valid) CHECK_FALSE(v);
+  CHECK(shot()->describe(f, Keypoints{}).size() == 0);
+}
+
+TEST_CASE("shot accepts a separate local reference frame radius", "[shot]") {
+  const Frame f = scene();
+  const Keypoints k = every_nth(f, 13);
+  const Descriptors a = shot({{"lrf_radius", "0"}})->describe(f, k);
+  const Descriptors b = shot({{"lrf_radius", "6res"}})->describe(f, k);
+  const Descriptors c = shot({{"lrf_radius", "9res"}})->describe(f, k);
+  check_columns(c, 352, k.size());
+  // 0 means "same as radius" (6res by default): identical descriptors.
+  CHECK((a.data - b.data).cwiseAbs().maxCoeff() < 1e-6f);
+  CHECK((a.data - c.data).cwiseAbs().maxCoeff() > 1e-3f);
+}
