@@ -4,6 +4,8 @@
 #include <pcl/search/kdtree.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cmath>
 #include <mutex>
 #include <set>
 
@@ -102,14 +104,23 @@ Cloud::Ptr keypoint_cloud(const Frame& frame, const Keypoints& kp) {
 }
 
 Keypoints keypoints_from_indices(const Frame& frame, const std::vector<int>& indices, const std::vector<float>& scores) {
-  Keypoints kp;
+  // Sorted by index and deduplicated: parallel detectors emit key points in a
+  // thread-dependent order, and the order feeds the aligner's random sampling.
+  std::vector<std::pair<int, float>> sorted;
   const Cloud& cloud = *frame.cloud;
   for (size_t n = 0; n < indices.size(); ++n) {
     const int i = indices[n];
     if (i < 0 || static_cast<size_t>(i) >= cloud.size() || !is_finite(cloud[static_cast<size_t>(i)])) continue;
+    const float score = n < scores.size() && std::isfinite(scores[n]) ? scores[n] : 0.0f;
+    sorted.emplace_back(i, score);
+  }
+  std::sort(sorted.begin(), sorted.end());
+  Keypoints kp;
+  for (const auto& [i, score] : sorted) {
+    if (!kp.indices.empty() && kp.indices.back() == i) continue;
     kp.indices.push_back(i);
     kp.positions.push_back(cloud[static_cast<size_t>(i)].getVector3fMap());
-    kp.scores.push_back(n < scores.size() ? scores[n] : 0.0f);
+    kp.scores.push_back(score);
   }
   return kp;
 }

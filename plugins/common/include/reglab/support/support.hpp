@@ -31,7 +31,8 @@ FiniteView finite_view(const Frame& frame);
 
 // Key point positions as a cloud of the frame's points (index order of `kp`).
 Cloud::Ptr keypoint_cloud(const Frame& frame, const Keypoints& kp);
-// Builds Keypoints from indices into the frame's cloud; drops non-finite ones.
+// Builds Keypoints from indices into the frame's cloud: sorted by index, deduplicated,
+// non-finite points dropped (so parallel detectors give a deterministic order).
 Keypoints keypoints_from_indices(const Frame& frame, const std::vector<int>& indices,
                                  const std::vector<float>& scores = {});
 

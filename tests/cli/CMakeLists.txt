@@ -1,0 +1,1 @@
+reglab_add_test_suite(cli_tests test_cli.cpp)

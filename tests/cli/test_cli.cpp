@@ -1,0 +1,184 @@
+// The reglab command as users meet it: help, listings, JSON, exit codes and
+// one clear message (file:line:column and a fix) for every kind of bad input.
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "reglab/cloud.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+using Catch::Matchers::Contains;
+
+namespace {
+const std::string kRefineOnly = "reglab: 1\nrefiner: {icp_point_to_plane: {max_correspondence_distance: 5cm}}\n";
+
+struct Files {
+  std::string dir, pipeline, source, target;
+};
+
+Files small_pair() {
+  Files f;
+  f.dir = test::temp_dir("cli_pair");
+  f.pipeline = f.dir + "/refine.yaml";
+  test::write_file(f.pipeline, kRefineOnly);
+  auto scene = make_synthetic_scene({0.03});
+  f.source = f.dir + "/source.pcd";
+  f.target = f.dir + "/target.ply";
+  save_cloud(f.source, *scene);
+  save_cloud(f.target, *transformed(*scene, make_transform(1, Eigen::Vector3d::UnitZ(), {0.01, 0, 0})));
+  test::write_file(f.dir + "/truth.txt", "0.9998477 -0.0174524 0 0.01\n0.0174524 0.9998477 0 0\n0 0 1 0\n0 0 0 1\n");
+  return f;
+}
+}  // namespace
+
+TEST_CASE("every command has --help and exits 0") {
+  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+           {"--help"}, {"plugins", "--help"}, {"validate", "--help"}, {"run", "--help"}}) {
+    const auto r = test::run_cli(args);
+    INFO(args[0]);
+    CHECK(r.exit_code == 0);
+    CHECK_THAT(r.out, Contains("Usage"));
+  }
+}
+
+TEST_CASE("bad arguments exit 2") {
+  CHECK(test::run_cli({}).exit_code == 2);
+  CHECK(test::run_cli({"frobnicate"}).exit_code == 2);
+  CHECK(test::run_cli({"run", "x.yaml"}).exit_code == 2);  // --source/--target missing
+  const auto k = test::run_cli({"plugins", "--kind", "detecter"});
+  CHECK(k.exit_code == 2);
+  CHECK_THAT(k.err, Contains("unknown plugin kind 'detecter'"));
+}
+
+TEST_CASE("plugins lists, describes and prints JSON") {
+  const auto list = test::run_cli({"plugins"});
+  CHECK(list.exit_code == 0);
+  CHECK_THAT(list.out, Contains("iss3d"));
+  CHECK_THAT(list.out, Contains("icp_point_to_plane"));
+  const auto one = test::run_cli({"plugins", "ransac"});
+  CHECK(one.exit_code == 0);
+  CHECK_THAT(one.out, Contains("correspondence_randomness"));
+  CHECK_THAT(one.out, Contains("2.5res"));
+  const auto js = test::run_cli({"plugins", "--kind", "detector", "--json"});
+  REQUIRE(js.exit_code == 0);
+  const auto j = nlohmann::json::parse(js.out);
+  REQUIRE(j.is_array());
+  bool iss = false;
+  for (const auto& p : j) {
+    CHECK(p["kind"] == "detector");
+    for (const char* key : {"name", "kind", "version", "library", "summary", "params"}) CHECK(p.contains(key));
+    if (p["name"] == "iss3d") {
+      iss = true;
+      CHECK_THAT(p["library"].get<std::string>(), Contains("libreglab_detector_iss3d.so"));
+    }
+  }
+  CHECK(iss);
+  const auto missing = test::run_cli({"plugins", "isss3d"});
+  CHECK(missing.exit_code == 2);
+  CHECK_THAT(missing.err, Contains("did you mean 'iss3d'"));
+}
+
+TEST_CASE("validate: a good file exits 0, YAML errors exit 2 with file:line:column") {
+  const std::string dir = test::temp_dir("cli_validate");
+  test::write_file(dir + "/good.yaml", kRefineOnly);
+  CHECK(test::run_cli({"validate", dir + "/good.yaml"}).exit_code == 0);
+  const std::vector<std::tuple<std::string, std::string, std::string>> cases = {
+      {"syntax.yaml", "reglab: 1\nrefiner: {icp_point_to_plane: {max_iterations: 5}\n", "YAML syntax error"},
+      {"key.yaml", "reglab: 1\nrefiner: icp_point_to_plane\nrefinr: x\n", "did you mean 'refiner'"},
+      {"plugin.yaml", "reglab: 1\nrefiner:\n  icp: {}\n", "unknown refiner plugin 'icp'"},
+      {"type.yaml", "reglab: 1\nrefiner:\n  icp_point_to_plane: {max_iterations: lots}\n", "expects int"},
+      {"range.yaml", "reglab: 1\nrefiner:\n  icp_point_to_plane: {max_iterations: 0}\n", "out of range"},
+  };
+  for (const auto& [file, text, expected] : cases) {
+    INFO(file);
+    test::write_file(dir + "/" + file, text);
+    const auto r = test::run_cli({"validate", dir + "/" + file});
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains(dir + "/" + file + ":"));  // file:line(:column)
+    CHECK_THAT(r.err, Contains(expected));
+    CHECK(r.out.empty());
+  }
+  const auto key = test::run_cli({"validate", dir + "/key.yaml"});
+  CHECK_THAT(key.err, Contains("key.yaml:3:1: unknown pipeline key 'refinr'"));
+  const auto range = test::run_cli({"validate", dir + "/range.yaml"});
+  CHECK_THAT(range.err, Contains("range.yaml:3:40"));
+  const auto none = test::run_cli({"validate", dir + "/nope.yaml"});
+  CHECK(none.exit_code == 2);
+  CHECK_THAT(none.err, Contains("no such file"));
+  CHECK(test::run_cli({"validate", dir}).exit_code == 2);  // a directory
+}
+
+TEST_CASE("run registers, prints JSON and writes the outputs") {
+  const Files f = small_pair();
+  const auto r = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "--truth",
+                                f.dir + "/truth.txt", "--json", "-o", f.dir + "/out"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* key : {"T_target_source", "fitness", "inlier_rmse", "converged", "timings_s",
+                          "rotation_error_deg", "translation_error_m"})
+    CHECK(j.contains(key));
+  CHECK(j["T_target_source"].size() == 4);
+  CHECK(j["T_target_source"][0].size() == 4);
+  CHECK(j["converged"] == true);
+  CHECK(j["timings_s"].contains("refine"));
+  CHECK(j["rotation_error_deg"].get<double>() < 0.2);     // a 1 degree, 1 cm offset refined by ICP
+  CHECK(j["translation_error_m"].get<double>() < 0.005);
+  CHECK(j["fitness"].get<double>() > 0.9);
+  namespace fs = std::filesystem;
+  CHECK(fs::file_size(f.dir + "/out/aligned_source.ply") > 0);
+  CHECK(fs::file_size(f.dir + "/out/merged.ply") > 0);
+  CHECK(nlohmann::json::parse(std::ifstream(f.dir + "/out/result.json"))["fitness"] == j["fitness"]);
+  const auto human = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target});
+  CHECK(human.exit_code == 0);
+  CHECK_THAT(human.out, Contains("T_target_source"));
+  CHECK_THAT(human.out, Contains("inlier_rmse"));
+  CHECK_THAT(human.out, Contains("refine"));
+}
+
+TEST_CASE("run: bad cloud files get one clear message and exit 2") {
+  const Files f = small_pair();
+  const std::string dir = f.dir;
+  test::write_file(dir + "/text.pcd", "hello, I am not a cloud\n");
+  test::write_file(dir + "/empty.ply", "");
+  auto nan = std::make_shared<Cloud>();
+  nan->resize(5);
+  for (auto& p : *nan) p.x = p.y = p.z = std::numeric_limits<float>::quiet_NaN();
+  nan->is_dense = false;
+  save_cloud(dir + "/nan.pcd", *nan);
+  std::filesystem::copy_file(f.source, dir + "/cut.pcd");
+  std::filesystem::resize_file(dir + "/cut.pcd", std::filesystem::file_size(f.source) / 3);
+  for (const auto& [path, text] : std::vector<std::pair<std::string, std::string>>{
+           {dir + "/missing.pcd", "no such file"},
+           {dir, "is a directory"},
+           {dir + "/text.pcd", "not a PCD file"},
+           {dir + "/empty.ply", "empty"},
+           {dir + "/nan.pcd", "no finite point"},
+           {dir + "/cut.pcd", "truncated"}}) {
+    INFO(path);
+    const auto r = test::run_cli({"run", f.pipeline, "--source", path, "--target", f.target});
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains(path));
+    CHECK_THAT(r.err, Contains(text));
+    CHECK_THAT(r.err, Contains("fix:"));
+    CHECK(r.out.empty());
+  }
+  const auto truth = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "--truth",
+                                    dir + "/text.pcd"});
+  CHECK(truth.exit_code == 2);
+  const auto out = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "-o", f.source});
+  CHECK(out.exit_code == 2);
+  CHECK_THAT(out.err, Contains("not a directory"));
+}
+
+TEST_CASE("pipeline plugin paths need --allow-pipeline-plugin-paths") {
+  const std::string dir = test::temp_dir("cli_plugin_paths");
+  test::write_file(dir + "/p.yaml", "reglab: 1\nplugin_paths: [" + std::string(REGLAB_TEST_PLUGIN_DIR) +
+                                        "]\nrefiner: icp_point_to_plane\n");
+  const auto refused = test::run_cli({"validate", dir + "/p.yaml"});
+  CHECK(refused.exit_code == 2);
+  CHECK_THAT(refused.err, Contains("--allow-pipeline-plugin-paths"));
+  CHECK(test::run_cli({"validate", dir + "/p.yaml", "--allow-pipeline-plugin-paths"}).exit_code == 0);
+}

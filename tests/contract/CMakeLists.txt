@@ -1,0 +1,1 @@
+reglab_add_test_suite(contract_tests test_contract.cpp)
