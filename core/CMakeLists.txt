@@ -1,5 +1,6 @@
 add_library(reglab SHARED
   src/cloud.cpp
+  src/data.cpp
   src/errors.cpp
   src/interfaces.cpp
   src/matching.cpp
@@ -19,7 +20,6 @@ target_include_directories(reglab SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_link_libraries(reglab PUBLIC Eigen3::Eigen ${PCL_LIBRARIES} yaml-cpp spdlog::spdlog Boost::filesystem
                                     OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
 target_compile_definitions(reglab PRIVATE
-  REGLAB_BUILD_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}"
   REGLAB_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${REGLAB_PLUGIN_INSTALL_DIR}"
   REGLAB_VERSION="${PROJECT_VERSION}")
 set_target_properties(reglab PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})

@@ -28,9 +28,11 @@ Registry Registry::with_default_paths(const std::vector<std::string>& extra) {
     for (std::string d; std::getline(ss, d, ':');)
       if (!d.empty()) r.add_directory(d);
   }
-#ifdef REGLAB_BUILD_PLUGIN_DIR
-  r.add_directory(REGLAB_BUILD_PLUGIN_DIR);
-#endif
+  // Next to this library: <libdir>/reglab/plugins is both the build tree's plugin
+  // folder and the install prefix's, so a moved install keeps working.
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&Registry::with_default_paths), &info) && info.dli_fname)
+    r.add_directory((fs::path(info.dli_fname).parent_path() / "reglab" / "plugins").string());
 #ifdef REGLAB_INSTALL_PLUGIN_DIR
   r.add_directory(REGLAB_INSTALL_PLUGIN_DIR);
 #endif

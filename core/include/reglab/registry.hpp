@@ -19,7 +19,8 @@ class Registry {
  public:
   Registry() = default;
   // Scans, in order: `extra` (e.g. --plugin-path), REGLAB_PLUGIN_PATH (colon
-  // separated), the build tree, the install prefix. The first name wins.
+  // separated), <folder of libreglab>/reglab/plugins (the build tree or the install
+  // prefix), the configured install prefix. The first name wins.
   static Registry with_default_paths(const std::vector<std::string>& extra = {});
 
   // Loads every plugin library in `dir` (not recursive). A missing directory is
