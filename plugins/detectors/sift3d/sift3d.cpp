@@ -37,11 +37,11 @@ class Sift3d : public reglab::Detector {
     const double min_scale = reglab::support::length_m(p_, "min_scale", frame, "sift3d");
     const int nthreads = reglab::support::threads(p_.integer("threads"));
 
+    // PCL stops at an octave with fewer than 25 points; below that nothing is found.
+    if (reglab::count_finite(*frame.cloud) < 25) return {};
     reglab::Frame source = frame;
     if (field == Field::Curvature) source.cloud = curvature_cloud(frame, nthreads);
     const auto view = reglab::support::finite_view(source);
-    // PCL stops at an octave with fewer than 25 points; below that nothing is found.
-    if (view.cloud->size() < 25) return {};
 
     auto cloud = std::make_shared<pcl::PointCloud<pcl::PointXYZI>>();
     cloud->resize(view.cloud->size());

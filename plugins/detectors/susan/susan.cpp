@@ -1,0 +1,145 @@
+// SUSAN key points in 3D (PCL SUSANKeypoint, after Smith & Brady 1997): the
+// "USAN" of a point is the part of its neighbourhood that looks like it (normal
+// within an angle, or colour within a threshold); corners are points whose USAN
+// covers less than half of the neighbourhood, the smaller the stronger.
+//
+// Two things PCL's defaults get wrong at Kinect scale, fixed here:
+// - its intensity test compares colours, and a cloud without colour has every
+//   point black, so every neighbour joins the USAN and nothing is ever found:
+//   without colour the intensity test is switched off and normals decide alone;
+// - its non-maximum suppression indexes the response cloud with indices of the
+//   input cloud (reads past the end) and keeps minima of the response: it is
+//   done here instead, keeping maxima of the response (smallest USAN).
+#include <pcl/keypoints/susan.h>
+#include <pcl/search/kdtree.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "reglab/plugin.hpp"
+#include "reglab/support/support.hpp"
+
+namespace {
+
+class Susan : public reglab::Detector {
+ public:
+  explicit Susan(const reglab::Params& p) : p_(p) {}
+
+  reglab::Keypoints detect(const reglab::Frame& frame) const override {
+    reglab::support::require_points(frame, 1, "susan");
+    const double radius = reglab::support::length_m(p_, "radius", frame, "susan");
+    const double distance = reglab::support::length_m(p_, "distance_threshold", frame, "susan");
+    const double normal_radius = reglab::support::length_m(p_, "normal_radius", frame, "susan");
+    const int nthreads = reglab::support::threads(p_.integer("threads"));
+
+    reglab::Frame with_n = frame;
+    if (normal_radius > 0) {
+      auto c = std::make_shared<reglab::Cloud>(*frame.cloud);
+      reglab::support::estimate_normals(*c, normal_radius, 0, nthreads);
+      with_n.cloud = c;
+    } else {
+      with_n.cloud = reglab::support::with_normals(frame, "susan");
+    }
+    const auto view = reglab::support::finite_view(with_n);
+    if (view.cloud->size() < 5) return {};
+
+    // PCL's test is 1 - n_i . n_0 <= t; the parameter is the angle between normals.
+    const float angular = static_cast<float>(1.0 - std::cos(p_.angle("angular_threshold")));
+    const bool colour = reglab::has_colour(*frame.cloud) && p_.real("intensity_threshold") >= 0;
+    const float intensity = colour ? static_cast<float>(p_.real("intensity_threshold")) : -1.0f;
+
+    // The constructor is the only place that sets PCL's line tolerance of the
+    // geometric validation (2 x distance threshold).
+    pcl::SUSANKeypoint<reglab::Point, pcl::PointXYZI, reglab::Point> susan(
+        static_cast<float>(radius), static_cast<float>(distance), angular, intensity);
+    susan.setInputCloud(view.cloud);
+    susan.setNormals(view.cloud);
+    susan.setSearchMethod(std::make_shared<pcl::search::KdTree<reglab::Point>>());
+    susan.setNonMaxSupression(false);
+    susan.setGeometricValidation(p_.boolean("geometric_validation"));
+    susan.setNumberOfThreads(static_cast<unsigned>(nthreads));
+    pcl::PointCloud<pcl::PointXYZI> response;
+    susan.compute(response);
+
+    // Response points are copies of input points: find their indices.
+    pcl::search::KdTree<reglab::Point> tree;
+    tree.setInputCloud(view.cloud);
+    std::vector<int> index(response.size(), -1);
+    std::vector<int> nn(1);
+    std::vector<float> d2(1);
+    for (size_t k = 0; k < response.size(); ++k) {
+      reglab::Point s;
+      s.x = response[k].x;
+      s.y = response[k].y;
+      s.z = response[k].z;
+      if (std::isfinite(s.x) && tree.nearestKSearch(s, 1, nn, d2) == 1) index[k] = nn[0];
+    }
+
+    std::vector<size_t> kept;
+    if (!p_.boolean("nonmax")) {
+      for (size_t k = 0; k < response.size(); ++k)
+        if (index[k] >= 0) kept.push_back(k);
+    } else if (!response.empty()) {
+      // A point is kept when no response within radius is larger; ties go to the
+      // lower input index so plateaus give one key point, independent of order.
+      auto rcloud = std::make_shared<pcl::PointCloud<pcl::PointXYZI>>(response);
+      pcl::search::KdTree<pcl::PointXYZI> rtree;
+      rtree.setInputCloud(rcloud);
+      std::vector<int> rn;
+      std::vector<float> rd;
+      for (size_t k = 0; k < response.size(); ++k) {
+        if (index[k] < 0 || !(response[k].intensity > 0)) continue;
+        rtree.radiusSearch(response[k], radius, rn, rd);
+        bool is_max = true;
+        for (int j : rn) {
+          const auto u = static_cast<size_t>(j);
+          if (u == k || index[u] < 0) continue;
+          if (response[u].intensity > response[k].intensity ||
+              (response[u].intensity == response[k].intensity && index[u] < index[k])) {
+            is_max = false;
+            break;
+          }
+        }
+        if (is_max) kept.push_back(k);
+      }
+    }
+    std::sort(kept.begin(), kept.end(), [&](size_t a, size_t b) { return index[a] < index[b]; });
+
+    std::vector<int> original;
+    std::vector<float> scores;
+    for (size_t k : kept) {
+      original.push_back(view.original[static_cast<size_t>(index[k])]);
+      scores.push_back(response[k].intensity);
+    }
+    if (original.empty())
+      reglab::support::warn_once(
+          "susan.none",
+          "susan: no key points on frame '" + frame.id + "' (" + std::to_string(view.cloud->size()) +
+              " points; radius " + std::to_string(radius) + " m, angular_threshold " +
+              std::to_string(p_.angle("angular_threshold") * 180.0 / M_PI) + " deg" +
+              (p_.boolean("geometric_validation") ? ", geometric_validation on" : "") +
+              "): returning none. Lower angular_threshold, raise radius" +
+              (p_.boolean("geometric_validation") ? ", or set geometric_validation: false" : "") +
+              " (further frames without key points are not reported)");
+    return reglab::support::keypoints_from_indices(frame, original, scores);
+  }
+
+ private:
+  reglab::Params p_;
+};
+
+}  // namespace
+
+REGLAB_PLUGIN(Susan, "susan", "1.0.0", "SUSAN corners on normals (and colour) in 3D (PCL SUSANKeypoint)",
+              {reglab::p_length("radius", "5res", 1e-4, 10.0, "neighbourhood of the USAN and of the non-maximum suppression"),
+               reglab::p_length("distance_threshold", "1res", 0.0, 10.0,
+                                "geometric validation: minimum nucleus-to-USAN-centroid distance (PCL: 1mm)"),
+               reglab::p_angle("angular_threshold", "45deg", 0.0, 180.0,
+                               "neighbours whose normal is within this angle join the USAN (PCL: 0.81deg)"),
+               reglab::p_double("intensity_threshold", 7.0, -1.0, 255.0,
+                                "neighbours within this grey level (0-255) join the USAN; -1 or no colour = off"),
+               reglab::p_bool("nonmax", true, "keep only local maxima of the response within radius"),
+               reglab::p_bool("geometric_validation", false, "keep only points whose USAN lies between nucleus and centroid"),
+               reglab::p_length("normal_radius", "0", 0.0, 10.0, "re-estimate normals with this radius (0 = the frame's normals, or 3res when it has none)"),
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads for normal estimation (PCL's SUSAN loop is serial)")})

@@ -1,0 +1,1 @@
+reglab_add_test_suite(detectors_tests test_detectors.cpp)

@@ -1,0 +1,195 @@
+// The harris3d, sift3d and susan detectors: defaults work at Kinect scale (1 cm
+// voxels), key points are frame indices with the frames' positions, results are
+// deterministic, and repeatability under a rigid move is a fraction in [0, 1].
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <memory>
+
+#include "reglab/cloud.hpp"
+#include "reglab/errors.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+using namespace reglab;
+
+Frame voxelized(Cloud::Ptr cloud, const std::string& id) {
+  const auto& entry = test::registry().require(Kind::Filter, "voxel_grid");
+  auto voxel = test::registry().create<Filter>("voxel_grid", entry.info->params.with({{"leaf", "1cm"}}));
+  return voxel->apply(test::frame_of(std::move(cloud), id));
+}
+
+std::shared_ptr<Detector> detector(const std::string& name) {
+  const auto& entry = test::registry().require(Kind::Detector, name);
+  // threads: 2 keeps the run independent of the machine; results must not depend on it anyway
+  return test::registry().create<Detector>(name, entry.info->params.with({{"threads", "2"}}));
+}
+
+std::shared_ptr<Detector> detector_with_defaults(const std::string& name) {
+  const auto& entry = test::registry().require(Kind::Detector, name);
+  return test::registry().create<Detector>(name, entry.info->params.defaults());
+}
+
+// The generated room at 1 cm spacing after a 1 cm voxel grid, and the same room
+// moved by 40 degrees about z and 0.5 m along x, re-voxelized after the move.
+struct ScenePair {
+  Eigen::Isometry3d T = make_transform(40, Eigen::Vector3d::UnitZ(), Eigen::Vector3d(0.5, 0, 0));
+  Frame source, target;
+};
+
+const ScenePair& scene_pair() {
+  static const ScenePair pair = [] {
+    ScenePair p;
+    SyntheticSceneOptions o;
+    o.spacing = 0.01;
+    auto scene = make_synthetic_scene(o);
+    p.source = voxelized(scene, "scene");
+    p.target = voxelized(transformed(*scene, p.T), "scene-moved");
+    return p;
+  }();
+  return pair;
+}
+
+// Fraction of source key points whose transformed position has a target key
+// point within eps (brute force: a few thousand key points at most).
+double repeatability(const Keypoints& src, const Keypoints& tgt, const Eigen::Isometry3d& T, double eps) {
+  if (src.size() == 0) return 0.0;
+  const Eigen::Isometry3f Tf = T.cast<float>();
+  size_t hits = 0;
+  for (const auto& p : src.positions) {
+    const Eigen::Vector3f q = Tf * p;
+    float best = std::numeric_limits<float>::max();
+    for (const auto& t : tgt.positions) best = std::min(best, (t - q).squaredNorm());
+    if (best <= eps * eps) ++hits;
+  }
+  return static_cast<double>(hits) / static_cast<double>(src.size());
+}
+
+void check_keypoints(const Frame& frame, const Keypoints& kp) {
+  REQUIRE(kp.indices.size() == kp.positions.size());
+  REQUIRE(kp.indices.size() == kp.scores.size());
+  std::vector<int> seen;
+  for (size_t i = 0; i < kp.size(); ++i) {
+    const int idx = kp.indices[i];
+    REQUIRE(idx >= 0);
+    REQUIRE(static_cast<size_t>(idx) < frame.cloud->size());
+    const Point& p = (*frame.cloud)[static_cast<size_t>(idx)];
+    REQUIRE(is_finite(p));
+    // exactly the cloud point, not a refined or voxel-centroid position
+    REQUIRE(kp.positions[i] == p.getVector3fMap());
+    REQUIRE(std::isfinite(kp.scores[i]));
+    seen.push_back(idx);
+  }
+  std::sort(seen.begin(), seen.end());
+  CHECK(std::adjacent_find(seen.begin(), seen.end()) == seen.end());  // no duplicate key points
+}
+
+}  // namespace
+
+TEST_CASE("detectors: defaults find key points on the 1 cm synthetic scene, deterministically", "[detectors]") {
+  const std::string name = GENERATE(as<std::string>{}, "harris3d", "sift3d", "susan");
+  INFO("detector " << name);
+  const Frame& scene = scene_pair().source;
+  auto det = detector(name);
+  const Keypoints a = det->detect(scene);
+  // Measured with the defaults: harris3d ~50, sift3d ~2100 (colour), susan ~50
+  // on ~110k points; the range is what "usable" means for a 1 cm frame.
+  INFO("key points: " << a.size() << " of " << scene.cloud->size() << " points");
+  CHECK(a.size() >= 10);
+  CHECK(a.size() <= 5000);
+  check_keypoints(scene, a);
+
+  const Keypoints b = det->detect(scene);
+  REQUIRE(a.indices == b.indices);
+  REQUIRE(a.scores == b.scores);
+}
+
+TEST_CASE("detectors: repeatability under 40 deg about z and 0.5 m is a fraction", "[detectors]") {
+  const std::string name = GENERATE(as<std::string>{}, "harris3d", "sift3d", "susan");
+  INFO("detector " << name);
+  const ScenePair& pair = scene_pair();
+  auto det = detector(name);
+  const Keypoints src = det->detect(pair.source);
+  const Keypoints tgt = det->detect(pair.target);
+  check_keypoints(pair.target, tgt);
+  REQUIRE(src.size() > 0);
+  REQUIRE(tgt.size() > 0);
+  const double r = repeatability(src, tgt, pair.T, 0.01);
+  WARN(name << ": repeatability at 1 cm = " << r << " (" << src.size() << " source, " << tgt.size()
+            << " target key points)");
+  CHECK(r >= 0.0);
+  CHECK(r <= 1.0);
+  // Identical geometry under a rigid move: a detector that found nothing in
+  // common would be broken, not weak (measured 0.35-0.7).
+  CHECK(r > 0.1);
+}
+
+TEST_CASE("detectors: defaults find key points on capture0001 at 1 cm", "[detectors][shared-data]") {
+  const auto path = test::shared_data("pcl-pairwise/capture0001.pcd");
+  if (!path) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd is absent");
+  static const Frame frame = voxelized(load_cloud(*path), "capture0001");
+  const std::string name = GENERATE(as<std::string>{}, "harris3d", "sift3d", "susan");
+  INFO("detector " << name);
+  // no parameters at all: the scale-aware defaults, normals estimated by the plugin
+  const Keypoints kp = detector_with_defaults(name)->detect(frame);
+  INFO("key points: " << kp.size() << " of " << frame.cloud->size() << " points");
+  CHECK(kp.size() >= 10);
+  CHECK(kp.size() <= 5000);
+  check_keypoints(frame, kp);
+}
+
+TEST_CASE("detectors: degenerate frames give an InputError or no key points", "[detectors]") {
+  const std::string name = GENERATE(as<std::string>{}, "harris3d", "sift3d", "susan");
+  INFO("detector " << name);
+  auto det = detector(name);
+  const auto outcome = [&](Cloud::Ptr cloud) {
+    try {
+      const Keypoints kp = det->detect(test::frame_of(cloud, "degenerate"));
+      check_keypoints(test::frame_of(cloud, "degenerate"), kp);
+      return std::string("ok");
+    } catch (const InputError&) {
+      return std::string("input error");
+    }
+  };
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  auto empty = std::make_shared<Cloud>();
+  CHECK(outcome(empty) == "input error");
+
+  auto all_nan = std::make_shared<Cloud>();
+  for (int i = 0; i < 10; ++i) {
+    Point p;
+    p.x = p.y = p.z = nan;
+    all_nan->push_back(p);
+  }
+  CHECK(outcome(all_nan) == "input error");
+
+  auto three = std::make_shared<Cloud>();
+  for (int i = 0; i < 3; ++i) {
+    Point p;
+    p.x = 0.01f * static_cast<float>(i);
+    p.y = 0.0f;
+    p.z = 1.0f;
+    p.normal_x = p.normal_y = p.normal_z = p.curvature = nan;
+    three->push_back(p);
+  }
+  const std::string r = outcome(three);
+  CHECK((r == "ok" || r == "input error"));
+}
+
+TEST_CASE("sift3d: intensity colour on a cloud without colour is an input error", "[detectors]") {
+  const auto& entry = test::registry().require(Kind::Detector, "sift3d");
+  auto det = test::registry().create<Detector>("sift3d", entry.info->params.with({{"intensity", "colour"}}));
+  auto cloud = std::make_shared<Cloud>();
+  for (int i = 0; i < 100; ++i) {
+    Point p;
+    p.x = 0.01f * static_cast<float>(i % 10);
+    p.y = 0.01f * static_cast<float>(i / 10);
+    p.z = 1.0f;
+    p.r = p.g = p.b = 0;
+    cloud->push_back(p);
+  }
+  CHECK_THROWS_AS(det->detect(test::frame_of(cloud, "grey")), InputError);
+}
