@@ -10,9 +10,10 @@
 #include "commands.hpp"
 #include "reglab/errors.hpp"
 
-namespace reglab::cli {  // simulate.cpp
+namespace reglab::cli {  // simulate.cpp, data_run.cpp
 CLI::App* add_simulate_command(CLI::App& app);
 int cmd_simulate(const Global& g);
+int cmd_run_or_data(const Global& g, const RunOptions& o, const std::string& data_file);
 }  // namespace reglab::cli
 
 int main(int argc, char** argv) {
@@ -43,8 +44,10 @@ int main(int argc, char** argv) {
   RunOptions ro;
   auto* run = app.add_subcommand("run", "register a source cloud onto a target cloud with a pipeline");
   run->add_option("PIPELINE", ro.pipeline, "pipeline YAML file")->required();
-  run->add_option("--source", ro.source, "source cloud (.pcd or .ply)")->required();
-  run->add_option("--target", ro.target, "target cloud (.pcd or .ply)")->required();
+  std::string run_data;
+  run->add_option("--source", ro.source, "source cloud (.pcd or .ply)");
+  run->add_option("--target", ro.target, "target cloud (.pcd or .ply)");
+  run->add_option("--data", run_data, "instead of --source/--target: a YAML data block (source plugin, frame indices)");
   run->add_option("--truth", ro.truth, "ground-truth T_target_source: a text file with a 4x4 matrix, row-major");
   run->add_option("--init", ro.init, "initial T_target_source for a refine-only pipeline (4x4 text file)");
   run->add_option("-o,--output", ro.output, "write aligned_source.ply, merged.ply and result.json here");
@@ -75,7 +78,7 @@ int main(int argc, char** argv) {
   try {
     if (*plugins) return cmd_plugins(g, po);
     if (*validate) return cmd_validate(g, validate_file);
-    if (*run) return cmd_run(g, ro);
+    if (*run) return cmd_run_or_data(g, ro, run_data);
     if (*simulate) return cmd_simulate(g);
   } catch (const reglab::InputError& e) {
     std::cerr << "reglab: error: " << e.what() << "\n";

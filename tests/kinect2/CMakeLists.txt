@@ -1,0 +1,3 @@
+find_package(PNG REQUIRED)
+reglab_add_test_suite(kinect2_tests test_kinect2.cpp)
+target_link_libraries(kinect2_tests PRIVATE PNG::PNG)
