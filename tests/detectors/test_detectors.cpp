@@ -105,6 +105,15 @@ TEST_CASE("detectors: defaults find key points on the 1 cm synthetic scene, dete
   const Keypoints b = det->detect(scene);
   REQUIRE(a.indices == b.indices);
   REQUIRE(a.scores == b.scores);
+
+  if (name == "harris3d") {
+    // PCL's parallel non-maximum suppression collects key points in thread order
+    const auto& entry = test::registry().require(Kind::Detector, name);
+    const Keypoints c =
+        test::registry().create<Detector>(name, entry.info->params.with({{"threads", "1"}}))->detect(scene);
+    REQUIRE(a.indices == c.indices);
+    REQUIRE(a.scores == c.scores);
+  }
 }
 
 TEST_CASE("detectors: repeatability under 40 deg about z and 0.5 m is a fraction", "[detectors]") {
