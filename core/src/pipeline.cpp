@@ -4,6 +4,8 @@
 #include <yaml-cpp/yaml.h>
 
 #include <chrono>
+#include <future>
+#include <tuple>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -130,26 +132,38 @@ Frame Pipeline::preprocess(const Frame& frame) const {
 namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Runs f(source side) and f(target side) concurrently: much of PCL's work
+// (tree building, serial sections) leaves the second core idle otherwise.
+template <class F>
+auto both(F f) {
+  auto other = std::async(std::launch::async, [&] { return f(1); });
+  auto first = f(0);
+  return std::make_pair(std::move(first), other.get());
+}
+
 }  // namespace
 
 PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const {
   PairResult r;
+  const Frame* inputs[2] = {&source, &target};
   auto t0 = Clock::now();
-  r.source = preprocess(source);
-  r.target = preprocess(target);
+  std::tie(r.source, r.target) = both([&](int i) { return preprocess(*inputs[i]); });
   r.timings_s.emplace_back("preprocess", seconds_since(t0));
+  const Frame* frames[2] = {&r.source, &r.target};
 
   Eigen::Isometry3d T = T_init;
   bool converged = true;
   if (aligner_) {
     t0 = Clock::now();
-    const Keypoints ks = detector_->detect(r.source), kt = detector_->detect(r.target);
+    const auto [ks, kt] = both([&](int i) { return detector_->detect(*frames[i]); });
     r.timings_s.emplace_back("detect", seconds_since(t0));
     r.source_keypoints = ks.size();
     r.target_keypoints = kt.size();
     spdlog::info("key points: source {}, target {}", ks.size(), kt.size());
     t0 = Clock::now();
-    const Descriptors ds = descriptor_->describe(r.source, ks), dt = descriptor_->describe(r.target, kt);
+    const Keypoints* keypoints[2] = {&ks, &kt};
+    const auto [ds, dt] = both([&](int i) { return descriptor_->describe(*frames[i], *keypoints[i]); });
     r.timings_s.emplace_back("describe", seconds_since(t0));
     t0 = Clock::now();
     r.align = aligner_->align({&r.source, &ks, &ds}, {&r.target, &kt, &dt});

@@ -41,7 +41,8 @@ struct PairResult {
   double fitness = 0, inlier_rmse = 0;
   bool converged = false;
   std::string reason;  // when not converged
-  std::vector<std::pair<std::string, double>> timings_s;  // stage name -> seconds, in order
+  // stage name -> wall seconds, in order; source and target run concurrently in each stage
+  std::vector<std::pair<std::string, double>> timings_s;
   Frame source, target;                                   // after preprocessing
   size_t source_keypoints = 0, target_keypoints = 0;
   std::optional<AlignResult> align;
