@@ -174,11 +174,11 @@ TEST_CASE("shot on degenerate input returns invalid columns, never NaN", "[shot]
 TEST_CASE("shot accepts a separate local reference frame radius", "[shot]") {
   const Frame f = scene();
   const Keypoints k = every_nth(f, 13);
-  const Descriptors a = shot({{"lrf_radius", "0"}})->describe(f, k);
-  const Descriptors b = shot({{"lrf_radius", "6res"}})->describe(f, k);
-  const Descriptors c = shot({{"lrf_radius", "9res"}})->describe(f, k);
+  const Descriptors a = shot({{"radius", "6res"}, {"lrf_radius", "0"}})->describe(f, k);
+  const Descriptors b = shot({{"radius", "6res"}, {"lrf_radius", "6res"}})->describe(f, k);
+  const Descriptors c = shot({{"radius", "6res"}, {"lrf_radius", "9res"}})->describe(f, k);
   check_columns(c, 352, k.size());
-  // 0 means "same as radius" (6res by default): identical descriptors.
+  // 0 means "same as radius": identical descriptors.
   CHECK((a.data - b.data).cwiseAbs().maxCoeff() < 1e-6f);
   CHECK((a.data - c.data).cwiseAbs().maxCoeff() > 1e-3f);
 }

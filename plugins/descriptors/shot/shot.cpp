@@ -172,8 +172,8 @@ class Shot : public reglab::Descriptor {
 REGLAB_PLUGIN(Shot, "shot", "1.0.0",
               "Signature of Histograms of OrienTations, 352 floats, or SHOT-colour, 1344 (Tombari 2010/2011, PCL "
               "SHOTEstimationOMP)",
-              {reglab::p_length("radius", "6res", 1e-4, 10.0,
-                                "descriptor support radius; 6res is about 4.5 cm after a 1 cm voxel grid"),
+              {reglab::p_length("radius", "10res", 1e-4, 10.0,
+                                "descriptor support radius; 10res is about 7.5 cm after a 1 cm voxel grid"),
                reglab::p_length("lrf_radius", "0", 0.0, 10.0, "local reference frame radius (0 = same as radius)"),
                reglab::p_bool("color", false, "SHOT-colour (1344 floats, adds CIELab colour); needs a coloured cloud"),
                reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})
