@@ -494,21 +494,30 @@ Recorder::Recorder(const std::string& dir, const CameraIntrinsics& K) : dir_(dir
     throw InputError("the output path exists and is not a folder", "give a folder", {dir});
   for (const char* sub : {"rgb", "depth", "cloud"}) fs::create_directories(fs::path(dir) / sub, ec);
   if (ec) throw RuntimeError("cannot create " + dir + ": " + ec.message());
-  std::ofstream y(fs::path(dir) / "intrinsics.yaml");
-  char buf[512];
-  std::snprintf(buf, sizeof buf,
-                "# camera of these frames; depth PNG value / depth_scale = metres\nfx: %.6f\nfy: %.6f\ncx: %.6f\n"
-                "cy: %.6f\nwidth: %d\nheight: %d\ndepth_scale: %g\nmin_depth: %g\nmax_depth: %g\n",
-                K.fx, K.fy, K.cx, K.cy, K.width, K.height, kDepthScale, K.min_depth, K.max_depth);
-  y << buf;
   std::ofstream(fs::path(dir) / "rgb.txt") << "# colour images (registered to depth)\n# timestamp filename\n";
   std::ofstream(fs::path(dir) / "depth.txt") << "# depth images, 16-bit, metres x 5000\n# timestamp filename\n";
   std::ofstream(fs::path(dir) / "groundtruth.txt") << "# ground truth T_world_frame\n# timestamp tx ty tz qx qy qz qw\n";
   std::ofstream(fs::path(dir) / "trajectory.log");
 }
 
+void Recorder::write_intrinsics(const CameraIntrinsics& K) const {
+  std::ofstream y(fs::path(dir_) / "intrinsics.yaml");
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "# camera of these frames; depth PNG value / depth_scale = metres\nfx: %.6f\nfy: %.6f\ncx: %.6f\n"
+                "cy: %.6f\nwidth: %d\nheight: %d\ndepth_scale: %g\nmin_depth: %g\nmax_depth: %g\n",
+                K.fx, K.fy, K.cx, K.cy, K.width, K.height, kDepthScale, K.min_depth, K.max_depth);
+  y << buf;
+}
+
 void Recorder::write(const Frame& frame) {
   const Cloud& c = *frame.cloud;
+  if (count_ == 0) {
+    // the first frame's own intrinsics (a replayed TUM sequence is not a Kinect V2)
+    CameraIntrinsics K = frame.intrinsics ? *frame.intrinsics : K_;
+    K.width = static_cast<int>(c.width), K.height = static_cast<int>(c.height);
+    if (frame.intrinsics || (K.width == K_.width && K.height == K_.height)) write_intrinsics(K);
+  }
   const int W = static_cast<int>(c.width), H = static_cast<int>(c.height);
   char name[32];
   std::snprintf(name, sizeof name, "%06d", count_);

@@ -58,6 +58,7 @@ class Recorder {
   static constexpr double kDepthScale = 5000;  // TUM convention: 0.2 mm steps, up to 13 m
 
  private:
+  void write_intrinsics(const CameraIntrinsics& K) const;
   std::string dir_;
   CameraIntrinsics K_;
   int count_ = 0;
