@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <sstream>
 
 #include "commands.hpp"
 #include "reglab/errors.hpp"
@@ -36,7 +37,7 @@ CLI::App* add_simulate_command(CLI::App& app) {
   sub->add_option("--poses", o.poses, "poses file for --trajectory poses (TUM, 16 numbers a line, or .log)");
   sub->add_option("--seed", o.seed, "noise seed: the same seed gives the same frames")->capture_default_str();
   sub->add_flag("--no-noise", o.no_noise, "exact depth (every noise term off)");
-  sub->add_option("--set", o.set, "any kinect2 parameter as KEY=VALUE, e.g. --set tilt=-20deg (repeatable)")
+  sub->add_option("--set", o.set, "any kinect2 parameter as KEY=VALUE, e.g. --set tilt=-20deg; lists split at ';': --set 'waypoints=0 0 1.4 0; 1 0 1.4 90' (repeatable)")
       ->type_name("KEY=VALUE");
   sub->add_option("-o,--output", o.output, "output folder")->required();
   return sub;
@@ -57,13 +58,27 @@ int cmd_simulate(const Global& g) {
                                                {"record", o.output}};
   if (!o.poses.empty()) params["poses"] = o.poses;
   if (o.no_noise) params["noise"] = "false";
+  // list parameters (waypoints, centre) take items separated by ';'
+  std::map<std::string, std::vector<std::string>> lists;
   for (const auto& kv : o.set) {
     const auto eq = kv.find('=');
     if (eq == std::string::npos || eq == 0)
       throw InputError("--set '" + kv + "' is not KEY=VALUE", "write e.g. --set tilt=-20deg");
-    params[kv.substr(0, eq)] = kv.substr(eq + 1);
+    const std::string key = kv.substr(0, eq), value = kv.substr(eq + 1);
+    const ParamSpec* spec = entry.info->params.find(key);
+    if (spec && spec->type == ParamType::List) {
+      std::vector<std::string> items;
+      std::stringstream ss(value);
+      for (std::string item; std::getline(ss, item, ';');)
+        if (item.find_first_not_of(' ') != std::string::npos) items.push_back(item);
+      lists[key] = items;
+    } else {
+      params[key] = value;
+    }
   }
-  auto source = registry.create<Source>("kinect2", entry.info->params.with(params, "simulate"));
+  Params p = entry.info->params.with(params, "simulate");
+  for (const auto& [key, items] : lists) entry.info->params.set_list(p, key, items, {}, "simulate");
+  auto source = registry.create<Source>("kinect2", p);
   const size_t n = source->size().value_or(0);
   size_t written = 0;
   const bool tty = ::isatty(2) != 0;
