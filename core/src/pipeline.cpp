@@ -5,7 +5,6 @@
 
 #include <chrono>
 #include <future>
-#include <tuple>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -118,10 +117,24 @@ Pipeline::Pipeline(const PipelineSpec& spec, const Registry& registry) : spec_(s
   if (spec.refiner) refiner_ = registry.create<Refiner>(spec.refiner->plugin, spec.refiner->params);
 }
 
+namespace {
+// An InputError a plugin raises without a location gets the YAML position of its stage.
+template <class F>
+auto at_stage(const StageSpec& stage, F f) {
+  try {
+    return f();
+  } catch (const InputError& e) {
+    if (!e.where().file.empty()) throw;
+    throw InputError(e.message(), e.fix(), stage.where);
+  }
+}
+
+}  // namespace
+
 Frame Pipeline::preprocess(const Frame& frame) const {
   Frame f = frame;
   for (size_t i = 0; i < filters_.size(); ++i) {
-    f = filters_[i]->apply(f);
+    f = at_stage(spec_.preprocess[i], [&] { return filters_[i]->apply(f); });
     if (!f.cloud || count_finite(*f.cloud) == 0)
       throw InputError("frame '" + frame.id + "' has no points left after filter '" + spec_.preprocess[i].plugin + "'",
                        "loosen that filter's parameters", spec_.preprocess[i].where);
@@ -132,41 +145,50 @@ Frame Pipeline::preprocess(const Frame& frame) const {
 namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-// Runs f(source side) and f(target side) concurrently: much of PCL's work
-// (tree building, serial sections) leaves the second core idle otherwise.
-template <class F>
-auto both(F f) {
-  auto other = std::async(std::launch::async, [&] { return f(1); });
-  auto first = f(0);
-  return std::make_pair(std::move(first), other.get());
-}
-
 }  // namespace
 
-PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const {
-  PairResult r;
-  const Frame* inputs[2] = {&source, &target};
+PreparedFrame Pipeline::prepare(const Frame& frame) const {
+  PreparedFrame p;
   auto t0 = Clock::now();
-  std::tie(r.source, r.target) = both([&](int i) { return preprocess(*inputs[i]); });
-  r.timings_s.emplace_back("preprocess", seconds_since(t0));
-  const Frame* frames[2] = {&r.source, &r.target};
+  p.frame = preprocess(frame);
+  p.preprocess_s = seconds_since(t0);
+  if (!aligner_) return p;
+  t0 = Clock::now();
+  p.keypoints = at_stage(*spec_.detector, [&] { return detector_->detect(p.frame); });
+  p.detect_s = seconds_since(t0);
+  t0 = Clock::now();
+  p.descriptors = at_stage(*spec_.descriptor, [&] { return descriptor_->describe(p.frame, p.keypoints); });
+  p.describe_s = seconds_since(t0);
+  return p;
+}
 
+PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const {
+  // Source and target are independent until alignment: prepare them concurrently,
+  // since much of PCL's work (tree building, serial sections) leaves a core idle.
+  auto other = std::async(std::launch::async, [&] { return prepare(target); });
+  const PreparedFrame s = prepare(source);
+  const PreparedFrame t = other.get();
+  return register_prepared(s, t, T_init);
+}
+
+PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFrame& t,
+                                       const Eigen::Isometry3d& T_init) const {
+  PairResult r;
+  r.source = s.frame;
+  r.target = t.frame;
+  r.timings_s.emplace_back("preprocess", std::max(s.preprocess_s, t.preprocess_s));
   Eigen::Isometry3d T = T_init;
   bool converged = true;
   if (aligner_) {
-    t0 = Clock::now();
-    const auto [ks, kt] = both([&](int i) { return detector_->detect(*frames[i]); });
-    r.timings_s.emplace_back("detect", seconds_since(t0));
-    r.source_keypoints = ks.size();
-    r.target_keypoints = kt.size();
-    spdlog::info("key points: source {}, target {}", ks.size(), kt.size());
-    t0 = Clock::now();
-    const Keypoints* keypoints[2] = {&ks, &kt};
-    const auto [ds, dt] = both([&](int i) { return descriptor_->describe(*frames[i], *keypoints[i]); });
-    r.timings_s.emplace_back("describe", seconds_since(t0));
-    t0 = Clock::now();
-    r.align = aligner_->align({&r.source, &ks, &ds}, {&r.target, &kt, &dt});
+    r.timings_s.emplace_back("detect", std::max(s.detect_s, t.detect_s));
+    r.timings_s.emplace_back("describe", std::max(s.describe_s, t.describe_s));
+    r.source_keypoints = s.keypoints.size();
+    r.target_keypoints = t.keypoints.size();
+    spdlog::info("key points: source {}, target {}", s.keypoints.size(), t.keypoints.size());
+    const auto t0 = Clock::now();
+    r.align = at_stage(*spec_.aligner, [&] {
+      return aligner_->align({&s.frame, &s.keypoints, &s.descriptors}, {&t.frame, &t.keypoints, &t.descriptors});
+    });
     r.timings_s.emplace_back("align", seconds_since(t0));
     if (r.align->converged) {
       T = r.align->T_target_source;
@@ -176,8 +198,8 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
     }
   }
   if (refiner_) {
-    t0 = Clock::now();
-    r.refine = refiner_->refine(r.source, r.target, T);
+    const auto t0 = Clock::now();
+    r.refine = at_stage(*spec_.refiner, [&] { return refiner_->refine(s.frame, t.frame, T); });
     r.timings_s.emplace_back("refine", seconds_since(t0));
     T = r.refine->T_target_source;
     r.fitness = r.refine->fitness;
@@ -188,8 +210,7 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
       r.reason += "refinement did not converge: " + r.refine->reason;
     }
   } else {
-    const double resolution = cloud_resolution(r.source);
-    const Fit fit = evaluate_fit(*r.source.cloud, *r.target.cloud, T, 3 * resolution);
+    const Fit fit = evaluate_fit(*s.frame.cloud, *t.frame.cloud, T, 3 * cloud_resolution(s.frame));
     r.fitness = fit.fitness;
     r.inlier_rmse = fit.inlier_rmse;
   }

@@ -41,12 +41,22 @@ struct PairResult {
   double fitness = 0, inlier_rmse = 0;
   bool converged = false;
   std::string reason;  // when not converged
-  // stage name -> wall seconds, in order; source and target run concurrently in each stage
+  // stage name -> seconds, in order; source and target are prepared concurrently, so
+  // preprocess/detect/describe report the longer of the two sides
   std::vector<std::pair<std::string, double>> timings_s;
   Frame source, target;                                   // after preprocessing
   size_t source_keypoints = 0, target_keypoints = 0;
   std::optional<AlignResult> align;
   std::optional<RefineResult> refine;
+};
+
+// One side of a pair after preprocessing, detection and description: computed
+// once, it can be registered against many others (a study's transforms, a sequence).
+struct PreparedFrame {
+  Frame frame;  // preprocessed
+  Keypoints keypoints;
+  Descriptors descriptors;
+  double preprocess_s = 0, detect_s = 0, describe_s = 0;
 };
 
 class Pipeline {
@@ -55,6 +65,13 @@ class Pipeline {
   const PipelineSpec& spec() const { return spec_; }
 
   Frame preprocess(const Frame& frame) const;
+  // Preprocesses, detects and describes one frame (detect/describe only when the
+  // pipeline has coarse stages).
+  PreparedFrame prepare(const Frame& frame) const;
+  // Aligns and refines two prepared frames. Timings report the preparation of
+  // both sides as the longer of the two (they run concurrently in run()).
+  PairResult register_prepared(const PreparedFrame& source, const PreparedFrame& target,
+                               const Eigen::Isometry3d& T_init = Eigen::Isometry3d::Identity()) const;
   // Registers source onto target. `T_init` seeds the refiner when there is no
   // coarse stage (identity otherwise).
   PairResult run(const Frame& source, const Frame& target,

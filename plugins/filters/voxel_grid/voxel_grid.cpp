@@ -16,7 +16,9 @@ class VoxelGrid : public reglab::Filter {
 
   reglab::Frame apply(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 1, "voxel_grid");
-    const double leaf = reglab::support::length_m(p_, "leaf", frame, "voxel_grid");
+    // not support::length_m: a leaf below the resolution is legal (it keeps every point)
+    const reglab::Length l = p_.length("leaf");
+    const double leaf = l.metres(l.in_resolution ? reglab::cloud_resolution(frame) : 0.0);
     auto input = reglab::remove_non_finite(*frame.cloud);
     // PCL's VoxelGrid silently returns its input when the voxel index would overflow 32 bits.
     Eigen::Vector4f lo, hi;

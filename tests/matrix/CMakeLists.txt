@@ -1,0 +1,1 @@
+reglab_add_test_suite(matrix_tests test_matrix.cpp)
