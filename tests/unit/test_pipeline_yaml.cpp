@@ -123,19 +123,8 @@ TEST_CASE("every pipeline shipped in pipelines/ validates") {
     if (e.path().extension() != ".yaml" || e.path().string().find("/studies/") != std::string::npos) continue;
     Registry r = test::registry();
     INFO(e.path());
-    // Plugins under construction elsewhere may be absent from this build: those files are skipped.
-    try {
-      load_pipeline(e.path().string(), r);
-      ++n;
-    } catch (const InputError& err) {
-      const std::string what = err.what();
-      if (what.find("unknown") != std::string::npos && what.find("plugin") != std::string::npos &&
-          what.find("parameter") == std::string::npos) {
-        WARN("not validated (plugin not built): " << what);
-        continue;
-      }
-      FAIL(what);
-    }
+    CHECK_NOTHROW(load_pipeline(e.path().string(), r));
+    ++n;
   }
-  CHECK(n >= 1);
+  CHECK(n >= 18);  // the sixteen paper combinations, paper-best and the core pipeline
 }
