@@ -337,6 +337,52 @@ Scene make_room() {
     b.aabb(V3(0.6f + i * 0.07f, Y - 0.12f, 0.2f), V3(0.64f + i * 0.07f, Y - 0.04f, 0.8f), white);
   b.aabb(V3(0.6f, Y - 0.1f, 0.15f), V3(1.41f, Y - 0.06f, 0.2f), white);
 
+  // +y wall: a wall shelf with objects, a clock, a framed picture, a coat stand
+  b.aabb(V3(-2.7f, Y - 0.25f, 1.45f), V3(-1.5f, Y, 1.48f), wood);
+  for (float x : {-2.6f, -1.6f}) b.aabb(V3(x - 0.02f, Y - 0.2f, 1.3f), V3(x + 0.02f, Y, 1.45f), dark_wood);
+  b.frustum(V3(-2.45f, Y - 0.12f, 1.48f), 0.06f, 0.03f, 0.25f, ceramic, 20);
+  b.box(V3(-2.1f, Y - 0.12f, 1.56f), V3(0.12f, 0.08f, 0.08f), painting_a, 0.2f);
+  b.sphere(V3(-1.75f, Y - 0.12f, 1.56f), 0.08f, orange, 10, 20);
+  for (int j = 0; j < 4; ++j) b.aabb(V3(-1.98f + j * 0.035f, Y - 0.2f, 1.48f), V3(-1.95f + j * 0.035f, Y - 0.04f, 1.70f - 0.03f * j), book_m[j]);
+  {
+    // the clock faces the room: a disc in the wall plane (a cylinder along y)
+    const int n = 32;
+    for (int i = 0; i < n; ++i) {
+      const float a0 = 2 * kPi * i / n, a1 = 2 * kPi * (i + 1) / n;
+      const V3 c0(0.3f, Y - 0.05f, 1.9f);
+      const V3 p0 = c0 + V3(0.17f * std::cos(a0), 0, 0.17f * std::sin(a0)), p1 = c0 + V3(0.17f * std::cos(a1), 0, 0.17f * std::sin(a1));
+      b.tri(c0, p0, p1, ceramic);
+      b.quad(p0, p1, p1 + V3(0, 0.05f, 0), p0 + V3(0, 0.05f, 0), black);
+    }
+    b.box(V3(0.3f, Y - 0.06f, 1.95f), V3(0.01f, 0.01f, 0.06f), black);
+    b.box(V3(0.34f, Y - 0.065f, 1.9f), V3(0.05f, 0.01f, 0.008f), black);
+  }
+  b.aabb(V3(1.55f, Y - 0.04f, 1.15f), V3(2.45f, Y, 1.85f), dark_wood);
+  b.aabb(V3(1.6f, Y - 0.045f, 1.2f), V3(2.4f, Y - 0.04f, 1.8f), painting_b);
+  b.cylinder(V3(-1.35f, Y - 0.3f, 0), 0.2f, 0.03f, black);
+  b.cylinder(V3(-1.35f, Y - 0.3f, 0.03f), 0.02f, 1.75f, dark_wood, 12);
+  for (int k = 0; k < 4; ++k) {
+    const float a = kPi / 4 + k * kPi / 2;
+    b.box(V3(-1.35f + 0.1f * std::cos(a), Y - 0.3f + 0.1f * std::sin(a), 1.7f), V3(0.1f, 0.012f, 0.012f), metal, a);
+    b.sphere(V3(-1.35f + 0.2f * std::cos(a), Y - 0.3f + 0.2f * std::sin(a), 1.72f), 0.02f, metal, 6, 10);
+  }
+  b.box(V3(-1.35f, Y - 0.2f, 1.3f), V3(0.12f, 0.06f, 0.3f), fabric_red, 0.3f);  // a coat
+
+  // the (-x, -y) corner: wall cabinet with objects, a corner shelf, a picture, a stool
+  b.aabb(V3(-2.9f, -Y, 1.35f), V3(-2.0f, -Y + 0.3f, 1.75f), white);
+  b.aabb(V3(-2.88f, -Y + 0.3f, 1.38f), V3(-2.47f, -Y + 0.31f, 1.72f), fabric_green);  // cabinet doors
+  b.aabb(V3(-2.43f, -Y + 0.3f, 1.38f), V3(-2.02f, -Y + 0.31f, 1.72f), fabric_red);
+  b.sphere(V3(-2.6f, -Y + 0.15f, 1.83f), 0.08f, yellow, 10, 20);
+  b.frustum(V3(-2.3f, -Y + 0.15f, 1.75f), 0.05f, 0.08f, 0.2f, ceramic, 20);
+  for (int j = 0; j < 3; ++j) b.aabb(V3(-X, -Y + 0.05f, 0.9f + 0.35f * j), V3(-X + 0.35f - 0.05f * j, -Y + 0.4f - 0.05f * j, 0.93f + 0.35f * j), wood);
+  b.box(V3(-X + 0.15f, -Y + 0.2f, 1.03f), V3(0.06f, 0.06f, 0.1f), book_m[2], 0.5f);
+  b.sphere(V3(-X + 0.12f, -Y + 0.15f, 1.33f), 0.06f, painting_a, 10, 16);
+  b.aabb(V3(-X, -2.1f, 1.2f), V3(-X + 0.03f, -1.6f, 1.9f), black);
+  b.aabb(V3(-X + 0.03f, -2.05f, 1.25f), V3(-X + 0.035f, -1.65f, 1.85f), yellow);
+  b.cylinder(V3(-2.3f, -1.7f, 0), 0.16f, 0.45f, dark_wood, 16);  // stool
+  b.torus(V3(-2.3f, -1.7f, 0.2f), 0.17f, 0.015f, metal);
+  b.aabb(V3(-2.45f, -1.85f, 0.45f), V3(-2.2f, -1.6f, 0.5f), book_m[5]);
+
   // dining table near (1.2, 1.0) with chairs and objects on it
   {
     const V3 c(1.3f, 1.0f, 0);
