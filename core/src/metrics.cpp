@@ -14,8 +14,11 @@ namespace reglab {
 
 double rotation_error_deg(const Eigen::Isometry3d& T_est, const Eigen::Isometry3d& T_gt) {
   const Eigen::Matrix3d dR = T_gt.linear().transpose() * T_est.linear();
-  const double c = std::clamp((dR.trace() - 1.0) / 2.0, -1.0, 1.0);
-  return std::acos(c) * 180.0 / M_PI;
+  // atan2 of the sine (from the skew part) and the cosine (from the trace): exact
+  // for small angles, where acos(trace) loses half the digits and turns float-level
+  // rounding into hundredths of a degree.
+  const Eigen::Vector3d axis(dR(2, 1) - dR(1, 2), dR(0, 2) - dR(2, 0), dR(1, 0) - dR(0, 1));
+  return std::atan2(0.5 * axis.norm(), (dR.trace() - 1.0) / 2.0) * 180.0 / M_PI;
 }
 
 double translation_error_m(const Eigen::Isometry3d& T_est, const Eigen::Isometry3d& T_gt) {

@@ -28,6 +28,10 @@ TEST_CASE("rotation and translation errors") {
   CHECK(rotation_error_deg(A, B) == Approx(3.0).epsilon(1e-6));
   CHECK(translation_error_m(A, B) == Approx(0.5));
   CHECK(rotation_error_deg(A, A) == Approx(0.0).margin(1e-6));
+  // small angles stay exact (acos of the trace would be off by ~0.01 deg here)
+  const auto tiny = make_transform(10.001, Eigen::Vector3d::UnitZ(), {1, 2, 3});
+  CHECK(rotation_error_deg(A, tiny) == Approx(0.001).epsilon(1e-4));
+  CHECK(rotation_error_deg(A, make_transform(190, Eigen::Vector3d::UnitZ(), {1, 2, 3})) == Approx(180.0));
   CHECK_FALSE(registration_success(A, B));  // RTE 0.5 m > 0.3 m
   CHECK(registration_success(A, make_transform(12, Eigen::Vector3d::UnitZ(), {1, 2.2, 3})));
   CHECK_FALSE(registration_success(A, make_transform(30, Eigen::Vector3d::UnitX(), {1, 2, 3})));

@@ -8,6 +8,7 @@
 // process-wide state), so the same seed gives the same result whatever the
 // thread count, and it stops early once `confidence` is reached.
 #include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -187,7 +188,11 @@ class Ransac : public reglab::Aligner {
     for (size_t c = 0; c < n_corr; ++c)
       if ((R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm() < thr2)
         r.inliers.push_back(r.correspondences[c]);
-    r.T_target_source.matrix() = best.T.cast<double>();
+    // the hypothesis is single precision: re-orthonormalise its rotation
+    const Eigen::Matrix3d Rd = best.T.topLeftCorner<3, 3>().cast<double>();
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(Rd, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    r.T_target_source.linear() = svd.matrixU() * svd.matrixV().transpose();
+    r.T_target_source.translation() = best.T.topRightCorner<3, 1>().cast<double>();
     const double fraction = static_cast<double>(best.inliers) / static_cast<double>(sources.size());
     const long min_inliers = p_.integer("min_inliers");
     if (best.inliers < min_inliers) {

@@ -132,7 +132,7 @@ class Susan : public reglab::Detector {
 }  // namespace
 
 REGLAB_PLUGIN(Susan, "susan", "1.0.0", "SUSAN corners on normals (and colour) in 3D (PCL SUSANKeypoint)",
-              {reglab::p_length("radius", "5res", 1e-4, 10.0, "neighbourhood of the USAN and of the non-maximum suppression"),
+              {reglab::p_length("radius", "4res", 1e-4, 10.0, "neighbourhood of the USAN and of the non-maximum suppression"),
                reglab::p_length("distance_threshold", "1res", 0.0, 10.0,
                                 "geometric validation: minimum nucleus-to-USAN-centroid distance (PCL: 1mm)"),
                reglab::p_angle("angular_threshold", "45deg", 0.0, 180.0,
