@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "reglab/cloud.hpp"
+#include "reglab/data.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/pipeline.hpp"
 #include "reglab/registry.hpp"
@@ -133,6 +134,42 @@ int cmd_validate(const Global& g, const std::string& file) {
   return 0;
 }
 
+namespace {
+
+// The two frames of a run, from files (--source/--target) or a data block (--data).
+struct RunInput {
+  Frame source, target;
+  std::string source_name, target_name;
+  std::optional<Eigen::Isometry3d> truth_from_data;  // from the frames' ground-truth poses
+};
+
+RunInput read_input(const RunOptions& o, Registry& registry) {
+  RunInput in;
+  if (!o.data.empty()) {
+    if (!o.source.empty() || !o.target.empty())
+      throw InputError("--data and --source/--target are alternatives",
+                       "give either --data DATA.yaml or --source and --target");
+    const DataSpec data = load_data(o.data, registry);
+    FramePair pair = load_pair(data, registry);
+    in.source_name = data.source.plugin + "[" + std::to_string(data.source_frame) + "] " + pair.source.id;
+    in.target_name = data.source.plugin + "[" + std::to_string(data.target_frame) + "] " + pair.target.id;
+    in.source = std::move(pair.source);
+    in.target = std::move(pair.target);
+    in.truth_from_data = pair.T_target_source;
+    return in;
+  }
+  if (o.source.empty() || o.target.empty())
+    throw InputError("run needs --source and --target, or --data",
+                     "give --source S.pcd --target T.pcd, or --data DATA.yaml (a source plugin and frame indices)");
+  in.source = load_frame(o.source);
+  in.target = load_frame(o.target);
+  in.source_name = o.source;
+  in.target_name = o.target;
+  return in;
+}
+
+}  // namespace
+
 int cmd_run(const Global& g, const RunOptions& o) {
   Registry registry = make_registry(g);
   const PipelineSpec spec = load_pipeline(o.pipeline, registry, {g.allow_pipeline_plugin_paths});
@@ -145,16 +182,17 @@ int cmd_run(const Global& g, const RunOptions& o) {
     if (fs::exists(o.output, ec) && !fs::is_directory(o.output, ec))
       throw InputError("the output path exists and is not a directory", "give a directory for -o", {o.output});
   }
-  const Frame source = load_frame(o.source);
-  const Frame target = load_frame(o.target);
+  const RunInput in = read_input(o, registry);
+  const bool truth_from_data = !truth && in.truth_from_data;
+  if (truth_from_data) truth = in.truth_from_data;
   const Pipeline pipeline(spec, registry);
-  const PairResult r = pipeline.run(source, target, init);
+  const PairResult r = pipeline.run(in.source, in.target, init);
 
   double total = 0;
   for (const auto& [_, s] : r.timings_s) total += s;
   json out = {{"pipeline", spec.name},
-              {"source", o.source},
-              {"target", o.target},
+              {"source", in.source_name},
+              {"target", in.target_name},
               {"T_target_source", matrix_json(r.T_target_source)},
               {"fitness", r.fitness},
               {"inlier_rmse", r.inlier_rmse},
@@ -163,6 +201,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
               {"target_points", r.target.cloud->size()},
               {"source_keypoints", r.source_keypoints},
               {"target_keypoints", r.target_keypoints}};
+  if (!o.data.empty()) out["data"] = o.data;
   if (!r.converged) out["reason"] = r.reason;
   json timings = json::object();
   for (const auto& [stage, s] : r.timings_s) timings[stage] = s;
@@ -174,15 +213,16 @@ int cmd_run(const Global& g, const RunOptions& o) {
     out["rmse_per_iteration"] = r.refine->rmse_per_iteration;
   }
   if (truth) {
+    out["T_target_source_truth"] = matrix_json(*truth);
     out["rotation_error_deg"] = rotation_error_deg(r.T_target_source, *truth);
     out["translation_error_m"] = translation_error_m(r.T_target_source, *truth);
   }
 
   if (!o.output.empty()) {
     fs::create_directories(o.output);
-    auto aligned = transformed(*remove_non_finite(*source.cloud), r.T_target_source);
+    auto aligned = transformed(*remove_non_finite(*in.source.cloud), r.T_target_source);
     save_cloud((fs::path(o.output) / "aligned_source.ply").string(), *aligned);
-    Cloud merged = *remove_non_finite(*target.cloud);
+    Cloud merged = *remove_non_finite(*in.target.cloud);
     merged += *aligned;
     save_cloud((fs::path(o.output) / "merged.ply").string(), merged);
     std::ofstream((fs::path(o.output) / "result.json").string()) << out.dump(2) << "\n";
@@ -191,7 +231,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
   if (g.json) {
     std::cout << out.dump(2) << "\n";
   } else {
-    std::cout << "pipeline " << spec.name << ": " << o.source << " -> " << o.target << "\n";
+    std::cout << "pipeline " << spec.name << ": " << in.source_name << " -> " << in.target_name << "\n";
     std::cout << "points after preprocessing: source " << r.source.cloud->size() << ", target "
               << r.target.cloud->size();
     if (spec.detector) std::cout << "; key points: " << r.source_keypoints << ", " << r.target_keypoints;
@@ -207,7 +247,8 @@ int cmd_run(const Global& g, const RunOptions& o) {
     std::cout << " total " << total << " s\n";
     if (truth)
       std::cout << std::setprecision(4) << "rotation error:    " << out["rotation_error_deg"].get<double>()
-                << " deg\ntranslation error: " << out["translation_error_m"].get<double>() << " m\n";
+                << " deg\ntranslation error: " << out["translation_error_m"].get<double>() << " m"
+                << (truth_from_data ? " (ground truth from the frames' poses)" : "") << "\n";
     if (!o.output.empty()) std::cout << "wrote " << o.output << "/{aligned_source.ply, merged.ply, result.json}\n";
   }
   return r.converged ? 0 : 1;

@@ -19,8 +19,19 @@ int cmd_plugins(const Global& g, const PluginsOptions& o);
 int cmd_validate(const Global& g, const std::string& file);
 
 struct RunOptions {
-  std::string pipeline, source, target, truth, init, output;
+  std::string pipeline, source, target, data, truth, init, output;
 };
+// --source/--target files, or --data DATA.yaml (frames from a source plugin,
+// ground truth from their poses unless --truth is given).
 int cmd_run(const Global& g, const RunOptions& o);
 
+}  // namespace reglab::cli
+
+namespace CLI {
+class App;
+}
+namespace reglab::cli {
+// simulate.cpp
+CLI::App* add_simulate_command(CLI::App& app);
+int cmd_simulate(const Global& g);
 }  // namespace reglab::cli

@@ -10,12 +10,6 @@
 #include "commands.hpp"
 #include "reglab/errors.hpp"
 
-namespace reglab::cli {  // simulate.cpp, data_run.cpp
-CLI::App* add_simulate_command(CLI::App& app);
-int cmd_simulate(const Global& g);
-int cmd_run_or_data(const Global& g, const RunOptions& o, const std::string& data_file);
-}  // namespace reglab::cli
-
 int main(int argc, char** argv) {
   using namespace reglab::cli;
   CLI::App app{"reglab: coarse-to-dense registration of RGB-D point clouds, plugin-based, YAML-configured"};
@@ -44,10 +38,9 @@ int main(int argc, char** argv) {
   RunOptions ro;
   auto* run = app.add_subcommand("run", "register a source cloud onto a target cloud with a pipeline");
   run->add_option("PIPELINE", ro.pipeline, "pipeline YAML file")->required();
-  std::string run_data;
   run->add_option("--source", ro.source, "source cloud (.pcd or .ply)");
   run->add_option("--target", ro.target, "target cloud (.pcd or .ply)");
-  run->add_option("--data", run_data, "instead of --source/--target: a YAML data block (source plugin, frame indices)");
+  run->add_option("--data", ro.data, "instead of --source/--target: a YAML data block (source plugin, frame indices)");
   run->add_option("--truth", ro.truth, "ground-truth T_target_source: a text file with a 4x4 matrix, row-major");
   run->add_option("--init", ro.init, "initial T_target_source for a refine-only pipeline (4x4 text file)");
   run->add_option("-o,--output", ro.output, "write aligned_source.ply, merged.ply and result.json here");
@@ -78,7 +71,7 @@ int main(int argc, char** argv) {
   try {
     if (*plugins) return cmd_plugins(g, po);
     if (*validate) return cmd_validate(g, validate_file);
-    if (*run) return cmd_run_or_data(g, ro, run_data);
+    if (*run) return cmd_run(g, ro);
     if (*simulate) return cmd_simulate(g);
   } catch (const reglab::InputError& e) {
     std::cerr << "reglab: error: " << e.what() << "\n";

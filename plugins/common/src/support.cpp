@@ -94,6 +94,18 @@ FiniteView finite_view(const Frame& frame) {
   return v;
 }
 
+Frame frame_with_normals(const Frame& frame, double normal_radius, int nthreads, const std::string& plugin) {
+  Frame f = frame;
+  if (normal_radius > 0) {
+    auto c = std::make_shared<Cloud>(*frame.cloud);
+    estimate_normals(*c, normal_radius, 0, nthreads);
+    f.cloud = c;
+  } else {
+    f.cloud = with_normals(frame, plugin);
+  }
+  return f;
+}
+
 Cloud::Ptr keypoint_cloud(const Frame& frame, const Keypoints& kp) {
   auto c = std::make_shared<Cloud>();
   c->reserve(kp.size());

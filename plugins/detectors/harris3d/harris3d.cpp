@@ -36,14 +36,7 @@ class Harris3d : public reglab::Detector {
 
     // Normals of the frame (or estimated once); HarrisKeypoint3D would otherwise
     // estimate them itself with its own radius and a single thread.
-    reglab::Frame with_n = frame;
-    if (normal_radius > 0) {
-      auto c = std::make_shared<reglab::Cloud>(*frame.cloud);
-      reglab::support::estimate_normals(*c, normal_radius, 0, nthreads);
-      with_n.cloud = c;
-    } else {
-      with_n.cloud = reglab::support::with_normals(frame, "harris3d");
-    }
+    const reglab::Frame with_n = reglab::support::frame_with_normals(frame, normal_radius, nthreads, "harris3d");
     // The finite points carry their normals; PCL needs a dense cloud for its tree.
     const auto view = reglab::support::finite_view(with_n);
     if (view.cloud->size() < 5) return {};

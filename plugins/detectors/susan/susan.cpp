@@ -33,14 +33,7 @@ class Susan : public reglab::Detector {
     const double normal_radius = reglab::support::length_m(p_, "normal_radius", frame, "susan");
     const int nthreads = reglab::support::threads(p_.integer("threads"));
 
-    reglab::Frame with_n = frame;
-    if (normal_radius > 0) {
-      auto c = std::make_shared<reglab::Cloud>(*frame.cloud);
-      reglab::support::estimate_normals(*c, normal_radius, 0, nthreads);
-      with_n.cloud = c;
-    } else {
-      with_n.cloud = reglab::support::with_normals(frame, "susan");
-    }
+    const reglab::Frame with_n = reglab::support::frame_with_normals(frame, normal_radius, nthreads, "susan");
     const auto view = reglab::support::finite_view(with_n);
     if (view.cloud->size() < 5) return {};
 

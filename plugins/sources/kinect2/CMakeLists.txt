@@ -19,13 +19,3 @@ if(NOT _k2_fn2 STREQUAL "OFF")
     message(STATUS "kinect2: libfreenect2 not found, mode live disabled")
   endif()
 endif()
-
-# Simulation speed benchmark (Google Benchmark), bench/simulate_bench.cpp.
-find_package(benchmark QUIET)
-if(benchmark_FOUND AND EXISTS "${PROJECT_SOURCE_DIR}/bench/simulate_bench.cpp" AND NOT TARGET reglab_bench_simulate)
-  add_executable(reglab_bench_simulate "${PROJECT_SOURCE_DIR}/bench/simulate_bench.cpp")
-  target_link_libraries(reglab_bench_simulate PRIVATE reglab benchmark::benchmark)
-  target_compile_definitions(reglab_bench_simulate PRIVATE REGLAB_BENCH_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}")
-  add_dependencies(reglab_bench_simulate reglab_source_kinect2)
-  reglab_target_warnings(reglab_bench_simulate)
-endif()

@@ -19,6 +19,9 @@ double length_m(const Params& p, const std::string& name, const Frame& frame, co
 // The cloud of the frame with normals: the frame's own when it has them,
 // otherwise estimated (radius = 3 x resolution) with a warning naming the filter to add.
 Cloud::ConstPtr with_normals(const Frame& frame, const std::string& plugin);
+// The frame with normals for a detector: estimated at `normal_radius` when it is
+// positive (the detector's own choice), otherwise with_normals().
+Frame frame_with_normals(const Frame& frame, double normal_radius, int threads, const std::string& plugin);
 // Estimates normals on `cloud` in place (PCL NormalEstimationOMP), oriented to the sensor origin.
 void estimate_normals(Cloud& cloud, double radius, int knn, int threads);
 

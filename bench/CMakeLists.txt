@@ -1,0 +1,11 @@
+# Benchmarks: speed is measured here, never in tests. Shell benchmarks
+# (pair.sh, matrix.sh) time the reglab command as a whole.
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  # one 512x424 frame of the kinect2 simulator
+  add_executable(reglab_bench_simulate simulate_bench.cpp)
+  target_link_libraries(reglab_bench_simulate PRIVATE reglab benchmark::benchmark)
+  target_compile_definitions(reglab_bench_simulate PRIVATE REGLAB_BENCH_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}")
+  add_dependencies(reglab_bench_simulate reglab_source_kinect2)
+  reglab_target_warnings(reglab_bench_simulate)
+endif()
