@@ -9,6 +9,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
+#include "reglab/metrics.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 
@@ -51,21 +52,6 @@ const ScenePair& scene_pair() {
     return p;
   }();
   return pair;
-}
-
-// Fraction of source key points whose transformed position has a target key
-// point within eps (brute force: a few thousand key points at most).
-double repeatability(const Keypoints& src, const Keypoints& tgt, const Eigen::Isometry3d& T, double eps) {
-  if (src.size() == 0) return 0.0;
-  const Eigen::Isometry3f Tf = T.cast<float>();
-  size_t hits = 0;
-  for (const auto& p : src.positions) {
-    const Eigen::Vector3f q = Tf * p;
-    float best = std::numeric_limits<float>::max();
-    for (const auto& t : tgt.positions) best = std::min(best, (t - q).squaredNorm());
-    if (best <= eps * eps) ++hits;
-  }
-  return static_cast<double>(hits) / static_cast<double>(src.size());
 }
 
 void check_keypoints(const Frame& frame, const Keypoints& kp) {
@@ -126,7 +112,7 @@ TEST_CASE("detectors: repeatability under 40 deg about z and 0.5 m is a fraction
   check_keypoints(pair.target, tgt);
   REQUIRE(src.size() > 0);
   REQUIRE(tgt.size() > 0);
-  const double r = repeatability(src, tgt, pair.T, 0.01);
+  const double r = reglab::repeatability(src, tgt, pair.T, 0.01);
   WARN(name << ": repeatability at 1 cm = " << r << " (" << src.size() << " source, " << tgt.size()
             << " target key points)");
   CHECK(r >= 0.0);
@@ -201,4 +187,36 @@ TEST_CASE("sift3d: intensity colour on a cloud without colour is an input error"
     cloud->push_back(p);
   }
   CHECK_THROWS_AS(det->detect(test::frame_of(cloud, "grey")), InputError);
+}
+
+TEST_CASE("detectors: ISS3D is at least as repeatable as SUSAN at 1 cm (the paper's ranking)", "[detectors]") {
+  // On a real Kinect frame (capture0001, as the paper) moved by 40 deg about z +
+  // 0.5 m and re-voxelized (so the moved copy is resampled). A simulated Kinect V2
+  // view is measured and reported too, without the ordering: there SUSAN is on a
+  // par (measured iss3d 0.69, susan 0.71). Not on the generated scene: its noise-free
+  // planes give ISS no saliency to rank (measured 0.09, against 0.66 on capture0001).
+  std::vector<std::pair<std::string, Cloud::Ptr>> frames;
+  {
+    const auto& entry = test::registry().require(Kind::Source, "kinect2");
+    auto source = test::registry().create<Source>("kinect2", entry.info->params.defaults());
+    frames.emplace_back("simulated kinect2 view", std::const_pointer_cast<Cloud>(source->next().value().cloud));
+  }
+  if (const auto path = test::shared_data("pcl-pairwise/capture0001.pcd"))
+    frames.emplace_back("capture0001", load_cloud(*path));
+  else
+    WARN("skipped the ISS3D >= SUSAN check: ../shared/data/pcl-pairwise/capture0001.pcd is absent");
+  const Eigen::Isometry3d T = make_transform(40, Eigen::Vector3d::UnitZ(), Eigen::Vector3d(0.5, 0, 0));
+  for (const auto& [label, cloud] : frames) {
+    const Frame source = voxelized(cloud, label), target = voxelized(transformed(*cloud, T), label + " moved");
+    double r[2];
+    const char* names[2] = {"iss3d", "susan"};
+    for (int d = 0; d < 2; ++d) {
+      auto det = detector(names[d]);
+      r[d] = reglab::repeatability(det->detect(source), det->detect(target), T, 0.01);
+      CHECK(r[d] >= 0.0);
+      CHECK(r[d] <= 1.0);
+    }
+    WARN(label << ": repeatability at 1 cm: iss3d " << r[0] << ", susan " << r[1]);
+    if (label == "capture0001") CHECK(r[0] >= r[1]);
+  }
 }
