@@ -5,6 +5,7 @@ add_library(reglab SHARED
   src/interfaces.cpp
   src/matching.cpp
   src/metrics.cpp
+  src/nearest.cpp
   src/params.cpp
   src/pipeline.cpp
   src/registry.cpp

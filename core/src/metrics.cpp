@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "reglab/cloud.hpp"
+#include "reglab/nearest.hpp"
 #include "reglab/errors.hpp"
 
 namespace reglab {
@@ -32,32 +33,26 @@ bool registration_success(const Eigen::Isometry3d& T_est, const Eigen::Isometry3
 
 Fit evaluate_fit(const Cloud& source, const Cloud& target, const Eigen::Isometry3d& T, double max_distance) {
   Fit fit;
-  auto tgt = remove_non_finite(target);
-  if (tgt->empty()) return fit;
-  pcl::KdTreeFLANN<Point> tree;
-  tree.setInputCloud(tgt);
+  const NearestNeighbours tree(target);
+  if (tree.size() == 0) return fit;
   const Eigen::Matrix3f R = T.linear().cast<float>();
   const Eigen::Vector3f t = T.translation().cast<float>();
+  std::vector<Eigen::Vector3f> queries;
+  queries.reserve(source.size());
+  for (const auto& p : source)
+    if (is_finite(p)) queries.push_back(R * p.getVector3fMap() + t);
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.nearest(queries, idx, d2);
   const double max_d2 = max_distance * max_distance;
-  size_t finite = 0, inliers = 0;
   double sum = 0;
-#pragma omp parallel for reduction(+ : finite, inliers, sum)
-  for (long i = 0; i < static_cast<long>(source.size()); ++i) {
-    const Point& p = source[static_cast<size_t>(i)];
-    if (!is_finite(p)) continue;
-    ++finite;
-    Point q;
-    q.getVector3fMap() = R * p.getVector3fMap() + t;
-    std::vector<int> idx(1);
-    std::vector<float> d2(1);
-    if (tree.nearestKSearch(q, 1, idx, d2) == 1 && d2[0] <= max_d2) {
-      ++inliers;
-      sum += d2[0];
+  for (size_t i = 0; i < queries.size(); ++i)
+    if (idx[i] >= 0 && d2[i] <= max_d2) {
+      ++fit.inliers;
+      sum += d2[i];
     }
-  }
-  fit.inliers = inliers;
-  fit.fitness = finite ? static_cast<double>(inliers) / finite : 0;
-  fit.inlier_rmse = inliers ? std::sqrt(sum / inliers) : 0;
+  fit.fitness = queries.empty() ? 0 : static_cast<double>(fit.inliers) / static_cast<double>(queries.size());
+  fit.inlier_rmse = fit.inliers ? std::sqrt(sum / static_cast<double>(fit.inliers)) : 0;
   return fit;
 }
 

@@ -5,12 +5,12 @@
 //
 // Written here rather than wrapping PCL's class to record the RMSE of every
 // iteration and to search correspondences in parallel.
-#include <pcl/kdtree/kdtree_flann.h>
-
 #include <Eigen/Cholesky>
 #include <cmath>
+#include <omp.h>
 
 #include "reglab/metrics.hpp"
+#include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
 
@@ -41,8 +41,7 @@ class IcpPointToPlane : public reglab::Refiner {
       r.reason = "fewer than 3 usable points (target points need finite normals)";
       return r;
     }
-    pcl::KdTreeFLANN<reglab::Point> tree;
-    tree.setInputCloud(tgt);
+    const reglab::NearestNeighbours tree(*tgt);
 
     const long max_iter = p_.integer("max_iterations");
     const double t_eps = p_.real("transformation_epsilon");
@@ -51,6 +50,9 @@ class IcpPointToPlane : public reglab::Refiner {
     double prev_rmse = -1;
     bool criteria = false;
     const long n = static_cast<long>(src->size());
+    std::vector<Eigen::Vector3f> moved(src->size());
+    std::vector<int> nn;
+    std::vector<float> nn_d2;
     for (long it = 0; it < max_iter; ++it) {
       const Eigen::Matrix3d R = T.linear();
       const Eigen::Vector3d t = T.translation();
@@ -58,38 +60,44 @@ class IcpPointToPlane : public reglab::Refiner {
       Eigen::Matrix<double, 6, 1> Jtr = Eigen::Matrix<double, 6, 1>::Zero();
       double sum_d2 = 0;
       long pairs = 0;
+      // all correspondences in one parallel batch, then the normal equations
+#pragma omp parallel for num_threads(nthreads) schedule(static)
+      for (long i = 0; i < n; ++i)
+        moved[static_cast<size_t>(i)] = (R * (*src)[static_cast<size_t>(i)].getVector3fMap().cast<double>() + t).cast<float>();
+      tree.nearest(moved, nn, nn_d2, nthreads);
+      struct Partial {
+        Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
+        Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
+        double s = 0;
+        long m = 0;
+      };
+      std::vector<Partial> partial(static_cast<size_t>(nthreads));
 #pragma omp parallel num_threads(nthreads)
       {
         Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
         Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
         double s = 0;
         long m = 0;
-        std::vector<int> idx(1);
-        std::vector<float> d2(1);
-        reglab::Point query;
 #pragma omp for schedule(static) nowait
         for (long i = 0; i < n; ++i) {
-          const Eigen::Vector3d p = R * (*src)[static_cast<size_t>(i)].getVector3fMap().cast<double>() + t;
-          query.getVector3fMap() = p.cast<float>();
-          if (tree.nearestKSearch(query, 1, idx, d2) != 1 || d2[0] > max_d2) continue;
-          const auto& q = (*tgt)[static_cast<size_t>(idx[0])];
+          const auto k = static_cast<size_t>(i);
+          if (nn[k] < 0 || nn_d2[k] > max_d2) continue;
+          const auto& q = (*tgt)[static_cast<size_t>(nn[k])];
+          const Eigen::Vector3d p = moved[k].cast<double>();
           const Eigen::Vector3d qn = q.getNormalVector3fMap().cast<double>();
           const double res = (p - q.getVector3fMap().cast<double>()).dot(qn);
           Eigen::Matrix<double, 6, 1> J;
           J << p.cross(qn), qn;
           A.noalias() += J * J.transpose();
           b.noalias() += J * res;
-          s += d2[0];
+          s += nn_d2[k];
           ++m;
         }
-#pragma omp critical
-        {
-          JtJ += A;
-          Jtr += b;
-          sum_d2 += s;
-          pairs += m;
-        }
+        // summed in thread order below, not in arrival order: reproducible results
+        Partial& mine = partial[static_cast<size_t>(omp_get_thread_num())];
+        mine.A = A, mine.b = b, mine.s = s, mine.m = m;
       }
+      for (const auto& p : partial) JtJ += p.A, Jtr += p.b, sum_d2 += p.s, pairs += p.m;
       if (pairs < 6) {
         r.reason = "only " + std::to_string(pairs) + " correspondences within max_correspondence_distance " +
                    std::to_string(max_d) + " m at iteration " + std::to_string(it);

@@ -1,0 +1,32 @@
+#pragma once
+// Exact nearest-neighbour search in 3D for many queries at once (FLANN k-d tree,
+// one parallel batch). Per-point queries through pcl::KdTreeFLANN inside an
+// OpenMP loop open a nested parallel region per query in FLANN; batching them is
+// what makes ICP iterations and fit evaluation cheap.
+#include <memory>
+#include <vector>
+
+#include "reglab/types.hpp"
+
+namespace reglab {
+
+class NearestNeighbours {
+ public:
+  // Indexes the finite points of `cloud`; results are indices into `cloud`.
+  explicit NearestNeighbours(const Cloud& cloud);
+  ~NearestNeighbours();
+  NearestNeighbours(const NearestNeighbours&) = delete;
+  NearestNeighbours& operator=(const NearestNeighbours&) = delete;
+
+  size_t size() const;
+  // For each query its nearest indexed point: index (-1 when the index is empty)
+  // and squared distance. `threads` 0 = all cores.
+  void nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index, std::vector<float>& sq_distance,
+               int threads = 0) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace reglab

@@ -1,0 +1,61 @@
+#include "reglab/nearest.hpp"
+
+#include <flann/flann.hpp>
+
+#include "reglab/cloud.hpp"
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace reglab {
+
+struct NearestNeighbours::Impl {
+  std::vector<float> xyz;       // packed finite points
+  std::vector<int> original;    // packed index -> cloud index
+  std::unique_ptr<flann::Index<flann::L2_Simple<float>>> index;
+};
+
+NearestNeighbours::NearestNeighbours(const Cloud& cloud) : impl_(std::make_unique<Impl>()) {
+  impl_->xyz.reserve(cloud.size() * 3);
+  for (size_t i = 0; i < cloud.size(); ++i)
+    if (is_finite(cloud[i])) {
+      impl_->xyz.insert(impl_->xyz.end(), {cloud[i].x, cloud[i].y, cloud[i].z});
+      impl_->original.push_back(static_cast<int>(i));
+    }
+  if (impl_->original.empty()) return;
+  flann::Matrix<float> data(impl_->xyz.data(), impl_->original.size(), 3);
+  impl_->index = std::make_unique<flann::Index<flann::L2_Simple<float>>>(data, flann::KDTreeSingleIndexParams(15));
+  impl_->index->buildIndex();
+}
+
+NearestNeighbours::~NearestNeighbours() = default;
+
+size_t NearestNeighbours::size() const { return impl_->original.size(); }
+
+void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index,
+                                std::vector<float>& sq_distance, int threads) const {
+  index.assign(queries.size(), -1);
+  sq_distance.assign(queries.size(), std::numeric_limits<float>::infinity());
+  if (!impl_->index || queries.empty()) return;
+  std::vector<float> q(queries.size() * 3);
+  for (size_t i = 0; i < queries.size(); ++i) {
+    q[3 * i] = queries[i].x();
+    q[3 * i + 1] = queries[i].y();
+    q[3 * i + 2] = queries[i].z();
+  }
+  flann::Matrix<float> qm(q.data(), queries.size(), 3);
+  flann::Matrix<int> im(index.data(), queries.size(), 1);
+  flann::Matrix<float> dm(sq_distance.data(), queries.size(), 1);
+  flann::SearchParams params(-1, 0.0f, true);  // exact
+#ifdef _OPENMP
+  params.cores = threads > 0 ? threads : omp_get_max_threads();
+#else
+  (void)threads;
+#endif
+  impl_->index->knnSearch(qm, im, dm, 1, params);
+  for (auto& i : index)
+    if (i >= 0) i = impl_->original[static_cast<size_t>(i)];
+}
+
+}  // namespace reglab
