@@ -2,6 +2,9 @@
 // -> replay round trip, replay of each supported layout on fixtures written
 // here, and bad inputs (file and line, exit code 2 through the CLI).
 #include <png.h>
+// libjpeg needs FILE and size_t declared first
+#include <cstdio>
+#include <jpeglib.h>
 
 #include <cmath>
 #include <filesystem>
@@ -85,6 +88,31 @@ void write_png8(const std::string& path, int w, int h, int channels, const std::
   img.format = channels == 3 ? PNG_FORMAT_RGB : PNG_FORMAT_GRAY;
   fs::create_directories(fs::path(path).parent_path());
   REQUIRE(png_image_write_to_file(&img, path.c_str(), 0, data.data(), 0, nullptr) != 0);
+}
+
+void write_jpeg(const std::string& path, int w, int h, const std::vector<uint8_t>& rgb) {
+  fs::create_directories(fs::path(path).parent_path());
+  FILE* f = std::fopen(path.c_str(), "wb");
+  REQUIRE(f != nullptr);
+  jpeg_compress_struct info{};
+  jpeg_error_mgr err{};
+  info.err = jpeg_std_error(&err);
+  jpeg_create_compress(&info);
+  jpeg_stdio_dest(&info, f);
+  info.image_width = static_cast<JDIMENSION>(w);
+  info.image_height = static_cast<JDIMENSION>(h);
+  info.input_components = 3;
+  info.in_color_space = JCS_RGB;
+  jpeg_set_defaults(&info);
+  jpeg_set_quality(&info, 95, TRUE);
+  jpeg_start_compress(&info, TRUE);
+  while (info.next_scanline < info.image_height) {
+    JSAMPROW row = const_cast<uint8_t*>(rgb.data()) + static_cast<size_t>(info.next_scanline) * w * 3;
+    jpeg_write_scanlines(&info, &row, 1);
+  }
+  jpeg_finish_compress(&info);
+  jpeg_destroy_compress(&info);
+  std::fclose(f);
 }
 
 // A small 64x48 depth/colour pair: a plane at `z` metres with a gradient colour.
@@ -355,6 +383,24 @@ TEST_CASE("replay: TUM, Redwood, iai_kinect2 and PCD folders", "[kinect2][replay
     CHECK(f.cloud->at(5, 5).g == 100);
     REQUIRE(f.T_world_frame);
     CHECK(f.T_world_frame->translation().x() == Approx(0.5));
+  }
+  SECTION("Redwood with JPEG colour (as Open3D's datasets ship it)") {
+    const std::string dir = reglab::test::temp_dir("k2_redwood_jpg");
+    reglab::test::write_file(dir + "/intrinsics.yaml", kIntrinsics);
+    write_png16(dir + "/depth/000000.png", kW, kH, plane_depth(2.0, 1000));
+    write_jpeg(dir + "/color/000000.jpg", kW, kH, gradient_rgb());
+    reglab::test::write_file(dir + "/trajectory.log", "0 0 1\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n");
+    const Frame f = *make_source({{"mode", "replay"}, {"path", dir}})->next();
+    CHECK(std::abs(static_cast<int>(f.cloud->at(5, 5).g) - 100) <= 4);  // lossy at quality 95
+    CHECK(std::abs(static_cast<int>(f.cloud->at(5, 5).b) - 200) <= 4);
+    // a JPEG cut short is an input error naming the file, not a crash or an exit()
+    reglab::test::write_file(dir + "/color/000000.jpg", "\xff\xd8\xff\xe0 not really a jpeg");
+    try {
+      (void)make_source({{"mode", "replay"}, {"path", dir}})->next();
+      FAIL("no error");
+    } catch (const reglab::InputError& e) {
+      CHECK_THAT(e.what(), Catch::Matchers::Contains("000000.jpg"));
+    }
   }
   SECTION("iai_kinect2: NNNN_cloud.pcd, or NNNN_depth.png in mm at 512x424") {
     const std::string dir = reglab::test::temp_dir("k2_iai");

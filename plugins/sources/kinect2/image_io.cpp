@@ -1,8 +1,12 @@
 #include "image_io.hpp"
 
 #include <png.h>
+// libjpeg needs FILE and size_t declared first
+#include <cstdio>
+#include <jpeglib.h>
 
 #include <csetjmp>
+#include <cctype>
 #include <cstring>
 #include <cstdio>
 #include <memory>
@@ -142,6 +146,60 @@ ColourImage read_colour_png(const std::string& path) {
     c.rgb[3 * i + 2] = grey ? s[0] : s[2];
   }
   return c;
+}
+
+namespace {
+// libjpeg reports fatal errors through error_exit, which must not return: jump
+// back and turn it into an InputError instead of letting it exit the process.
+struct JpegError {
+  jpeg_error_mgr mgr;
+  std::jmp_buf jump;
+  char message[JMSG_LENGTH_MAX];
+};
+void jpeg_error_exit(j_common_ptr info) {
+  auto* e = reinterpret_cast<JpegError*>(info->err);
+  (*info->err->format_message)(info, e->message);
+  std::longjmp(e->jump, 1);
+}
+void jpeg_quiet(j_common_ptr, int) {}
+}  // namespace
+
+static ColourImage read_colour_jpeg(const std::string& path) {
+  std::unique_ptr<FILE, int (*)(FILE*)> file(std::fopen(path.c_str(), "rb"), &std::fclose);
+  if (!file) throw InputError("cannot open the colour image", "check the path and permissions", {path});
+  jpeg_decompress_struct info{};
+  JpegError err{};
+  info.err = jpeg_std_error(&err.mgr);
+  err.mgr.error_exit = jpeg_error_exit;
+  err.mgr.emit_message = jpeg_quiet;
+  ColourImage c;
+  if (setjmp(err.jump)) {
+    jpeg_destroy_decompress(&info);
+    throw InputError(std::string("not a readable JPEG image (") + err.message + ")",
+                     "give a complete 8-bit JPEG or PNG colour image", {path});
+  }
+  jpeg_create_decompress(&info);
+  jpeg_stdio_src(&info, file.get());
+  jpeg_read_header(&info, TRUE);
+  info.out_color_space = JCS_RGB;
+  jpeg_start_decompress(&info);
+  c.width = static_cast<int>(info.output_width);
+  c.height = static_cast<int>(info.output_height);
+  c.rgb.resize(static_cast<size_t>(c.width) * c.height * 3);
+  while (info.output_scanline < info.output_height) {
+    JSAMPROW row = c.rgb.data() + static_cast<size_t>(info.output_scanline) * c.width * 3;
+    jpeg_read_scanlines(&info, &row, 1);
+  }
+  jpeg_finish_decompress(&info);
+  jpeg_destroy_decompress(&info);
+  return c;
+}
+
+ColourImage read_colour_image(const std::string& path) {
+  std::string ext = path.substr(path.find_last_of('.') == std::string::npos ? path.size() : path.find_last_of('.'));
+  for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (ext == ".jpg" || ext == ".jpeg") return read_colour_jpeg(path);
+  return read_colour_png(path);
 }
 
 void write_depth_png(const std::string& path, const DepthImage& image) {

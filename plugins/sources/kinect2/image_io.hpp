@@ -1,5 +1,5 @@
 #pragma once
-// PNG through libpng: 16-bit depth images and 8-bit colour images.
+// PNG through libpng (16-bit depth, 8-bit colour) and JPEG colour through libjpeg.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -19,6 +19,9 @@ struct ColourImage {
 DepthImage read_depth_png(const std::string& path);
 // Any 8-bit PNG (grey, grey+alpha, RGB, RGBA, palette) as RGB.
 ColourImage read_colour_png(const std::string& path);
+// A colour image by extension: .png (libpng) or .jpg/.jpeg (libjpeg); InputError
+// naming the file when it cannot be decoded.
+ColourImage read_colour_image(const std::string& path);
 // Throw RuntimeError when the file cannot be written.
 void write_depth_png(const std::string& path, const DepthImage& image);
 void write_colour_png(const std::string& path, const ColourImage& image);

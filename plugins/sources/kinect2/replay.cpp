@@ -333,10 +333,7 @@ void Replay::open_redwood() {
   std::vector<fs::path> colour;
   for (const char* c : {"color", "colour", "image", "rgb"})
     if (fs::is_directory(dir / c)) {
-      colour = files_in(dir / c, {".png"});
-      if (colour.empty() && !files_in(dir / c, {".jpg", ".jpeg"}).empty())
-        support::warn_once("kinect2.redwood.jpg", "kinect2 replay: colour images are JPEG, which replay does not read; "
-                                                  "frames come without colour (convert them to PNG)");
+      colour = files_in(dir / c, {".png", ".jpg", ".jpeg"});
       break;
     }
   for (size_t i = 0; i < depth.size(); ++i) {
@@ -454,7 +451,7 @@ Frame Replay::frame(size_t index) const {
   const CameraIntrinsics K = intrinsics_for(d.width, d.height, it.depth);
   ColourImage col;
   if (!it.colour.empty()) {
-    col = read_colour_png(it.colour);
+    col = read_colour_image(it.colour);
     if (col.width != d.width || col.height != d.height) {
       support::warn_once("kinect2.replay.colour_size",
                          "kinect2 replay: colour images differ in size from depth (not registered); frames come without colour");
