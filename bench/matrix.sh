@@ -9,13 +9,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 DEG=${1:-40}
 TX=${2:-0.5}
-REGLAB=${REGLAB:-build/bin/reglab}
-DATA=${REGLAB_SHARED_DATA:-../shared/data}/pcl-pairwise/capture0001.pcd
-[ -x "$REGLAB" ] || { echo "build first: scripts/build" >&2; exit 2; }
-[ -f "$DATA" ] || { echo "missing $DATA" >&2; exit 2; }
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-/usr/bin/python3 bench/make_moved.py "$DATA" "$work/moved.pcd" "$work/truth.txt" "$DEG" "$TX"
+. bench/common.sh
+bench_setup "$DEG" "$TX"
 printf "%-36s %6s %6s %7s %8s %6s %7s %7s %9s %9s %s\n" pipeline kp_src kp_tgt prep_s detect_s desc_s align_s refine_s rre_deg rte_cm converged
 for p in pipelines/paper/*.yaml pipelines/paper-best.yaml; do
   "$REGLAB" -q run "$p" --source "$DATA" --target "$work/moved.pcd" --truth "$work/truth.txt" --json > "$work/r.json" || true

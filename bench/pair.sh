@@ -7,15 +7,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PIPELINE=${1:-pipelines/iss3d-fpfh-ransac-icp_plane.yaml}
 RUNS=${2:-5}
-REGLAB=${REGLAB:-build/bin/reglab}
-DATA=${REGLAB_SHARED_DATA:-../shared/data}/pcl-pairwise/capture0001.pcd
-[ -x "$REGLAB" ] || { echo "build first: scripts/build" >&2; exit 2; }
-[ -f "$DATA" ] || { echo "missing $DATA" >&2; exit 2; }
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-/usr/bin/python3 bench/make_moved.py "$DATA" "$work/moved.pcd" "$work/truth.txt" 40 0.5
+. bench/common.sh
+bench_setup 40 0.5
 
-median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
 for i in $(seq "$RUNS"); do
   # interleaved so both see the same machine load
   "$REGLAB" -q run "$PIPELINE" --source "$DATA" --target "$work/moved.pcd" --truth "$work/truth.txt" --json \

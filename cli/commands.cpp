@@ -19,11 +19,6 @@ namespace reglab::cli {
 
 namespace {
 
-Registry make_registry(const Global& g) {
-  Registry r = Registry::with_default_paths(g.plugin_paths);
-  return r;
-}
-
 json params_json(const ParamTable& table) {
   json arr = json::array();
   for (const auto& s : table.specs()) {
@@ -67,7 +62,7 @@ void print_table(const PluginInfo& info, const std::string& library) {
 }  // namespace
 
 int cmd_plugins(const Global& g, const PluginsOptions& o) {
-  const Registry registry = make_registry(g);
+  const Registry registry = Registry::with_default_paths(g.plugin_paths);
   std::optional<Kind> kind;
   if (!o.kind.empty()) {
     kind = kind_from_string(o.kind);
@@ -122,7 +117,7 @@ int cmd_plugins(const Global& g, const PluginsOptions& o) {
 }
 
 int cmd_validate(const Global& g, const std::string& file) {
-  Registry registry = make_registry(g);
+  Registry registry = Registry::with_default_paths(g.plugin_paths);
   const PipelineSpec spec = load_pipeline(file, registry, {g.allow_pipeline_plugin_paths});
   std::cout << file << ": valid pipeline '" << spec.name << "'\n";
   auto line = [](const char* what, const StageSpec& s) { std::cout << "  " << what << ": " << s.plugin << "\n"; };
@@ -171,7 +166,7 @@ RunInput read_input(const RunOptions& o, Registry& registry) {
 }  // namespace
 
 int cmd_run(const Global& g, const RunOptions& o) {
-  Registry registry = make_registry(g);
+  Registry registry = Registry::with_default_paths(g.plugin_paths);
   const PipelineSpec spec = load_pipeline(o.pipeline, registry, {g.allow_pipeline_plugin_paths});
   std::optional<Eigen::Isometry3d> truth;
   if (!o.truth.empty()) truth = load_transform(o.truth);

@@ -1,6 +1,5 @@
 #include "reglab/metrics.hpp"
 
-#include <pcl/kdtree/kdtree_flann.h>
 
 #include <algorithm>
 #include <cmath>
@@ -117,44 +116,24 @@ namespace {
 std::vector<double> nearest_target_distances(const std::vector<Eigen::Vector3f>& source_keypoints,
                                              const std::vector<Eigen::Vector3f>& target_keypoints,
                                              const Eigen::Isometry3d& T_gt, const OverlapRestriction& overlap) {
-  auto make_tree = [](const Cloud::Ptr& c) {
-    auto tree = std::make_shared<pcl::KdTreeFLANN<Point>>();
-    if (!c->empty()) tree->setInputCloud(c);
-    return tree;
-  };
-  auto tgt = std::make_shared<Cloud>();
-  for (const auto& q : target_keypoints)
-    if (q.allFinite()) {
-      Point p;
-      p.getVector3fMap() = q;
-      tgt->push_back(p);
-    }
-  const auto tgt_tree = make_tree(tgt);
-  std::shared_ptr<pcl::KdTreeFLANN<Point>> overlap_tree;
-  Cloud::Ptr overlap_cloud;
-  if (overlap.target) {
-    overlap_cloud = remove_non_finite(*overlap.target);
-    overlap_tree = make_tree(overlap_cloud);
+  // Non-finite source key points count as not repeatable (and are outside any overlap).
+  std::vector<Eigen::Vector3f> moved;
+  std::vector<bool> finite;
+  for (const auto& k : source_keypoints) {
+    finite.push_back(k.allFinite());
+    moved.push_back(finite.back() ? Eigen::Vector3f((T_gt * k.cast<double>()).cast<float>()) : Eigen::Vector3f::Zero());
   }
-  const float overlap_d2 = static_cast<float>(overlap.distance * overlap.distance);
+  std::vector<int> idx, overlap_idx;
+  std::vector<float> d2, overlap_d2;
+  NearestNeighbours(target_keypoints).nearest(moved, idx, d2);
+  if (overlap.target) NearestNeighbours(*overlap.target).nearest(moved, overlap_idx, overlap_d2);
+  const float max_overlap_d2 = static_cast<float>(overlap.distance * overlap.distance);
   std::vector<double> out;
   out.reserve(source_keypoints.size());
-  std::vector<int> idx(1);
-  std::vector<float> d2(1);
-  for (const auto& k : source_keypoints) {
-    if (!k.allFinite()) {
-      if (!overlap.target) out.push_back(std::numeric_limits<double>::infinity());
-      continue;
-    }
-    Point q;
-    q.getVector3fMap() = (T_gt * k.cast<double>()).cast<float>();
-    if (overlap.target) {
-      if (overlap_cloud->empty() || overlap_tree->nearestKSearch(q, 1, idx, d2) != 1 || d2[0] > overlap_d2) continue;
-    }
-    if (!tgt->empty() && tgt_tree->nearestKSearch(q, 1, idx, d2) == 1)
-      out.push_back(std::sqrt(static_cast<double>(d2[0])));
-    else
-      out.push_back(std::numeric_limits<double>::infinity());
+  for (size_t i = 0; i < moved.size(); ++i) {
+    if (overlap.target && (!finite[i] || overlap_idx[i] < 0 || overlap_d2[i] > max_overlap_d2)) continue;
+    out.push_back(finite[i] && idx[i] >= 0 ? std::sqrt(static_cast<double>(d2[i]))
+                                           : std::numeric_limits<double>::infinity());
   }
   return out;
 }

@@ -23,6 +23,20 @@ NearestNeighbours::NearestNeighbours(const Cloud& cloud) : impl_(std::make_uniqu
       impl_->xyz.insert(impl_->xyz.end(), {cloud[i].x, cloud[i].y, cloud[i].z});
       impl_->original.push_back(static_cast<int>(i));
     }
+  build();
+}
+
+NearestNeighbours::NearestNeighbours(const std::vector<Eigen::Vector3f>& points) : impl_(std::make_unique<Impl>()) {
+  impl_->xyz.reserve(points.size() * 3);
+  for (size_t i = 0; i < points.size(); ++i)
+    if (points[i].allFinite()) {
+      impl_->xyz.insert(impl_->xyz.end(), {points[i].x(), points[i].y(), points[i].z()});
+      impl_->original.push_back(static_cast<int>(i));
+    }
+  build();
+}
+
+void NearestNeighbours::build() {
   if (impl_->original.empty()) return;
   flann::Matrix<float> data(impl_->xyz.data(), impl_->original.size(), 3);
   impl_->index = std::make_unique<flann::Index<flann::L2_Simple<float>>>(data, flann::KDTreeSingleIndexParams(15));

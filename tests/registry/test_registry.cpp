@@ -82,6 +82,9 @@ TEST_CASE("unknown plugin names list the known ones") {
   }
 }
 
+// Libraries are also loaded with RTLD_NODELETE (data a plugin allocated may outlive
+// its objects), so this checks the behaviour users rely on, not which of the two
+// mechanisms provides it.
 TEST_CASE("objects keep their library loaded after the registry is gone") {
   std::shared_ptr<Filter> filter;
   {

@@ -14,6 +14,8 @@ class NearestNeighbours {
  public:
   // Indexes the finite points of `cloud`; results are indices into `cloud`.
   explicit NearestNeighbours(const Cloud& cloud);
+  // Indexes the finite positions (key points); results are indices into `points`.
+  explicit NearestNeighbours(const std::vector<Eigen::Vector3f>& points);
   ~NearestNeighbours();
   NearestNeighbours(const NearestNeighbours&) = delete;
   NearestNeighbours& operator=(const NearestNeighbours&) = delete;
@@ -26,6 +28,7 @@ class NearestNeighbours {
 
  private:
   struct Impl;
+  void build();
   std::unique_ptr<Impl> impl_;
 };
 

@@ -94,6 +94,21 @@ FiniteView finite_view(const Frame& frame) {
   return v;
 }
 
+Cloud::Ptr surface_with_normals(const Frame& frame, const std::string& plugin) {
+  const auto cloud = with_normals(frame, plugin);
+  auto surface = std::make_shared<Cloud>();
+  surface->reserve(cloud->size());
+  for (const auto& q : *cloud)
+    if (is_finite(q) && std::isfinite(q.normal_x) && std::isfinite(q.normal_y) && std::isfinite(q.normal_z))
+      surface->push_back(q);
+  surface->width = static_cast<uint32_t>(surface->size());
+  surface->height = 1;
+  surface->is_dense = true;
+  surface->sensor_origin_ = cloud->sensor_origin_;
+  surface->sensor_orientation_ = cloud->sensor_orientation_;
+  return surface;
+}
+
 Frame frame_with_normals(const Frame& frame, double normal_radius, int nthreads, const std::string& plugin) {
   Frame f = frame;
   if (normal_radius > 0) {
@@ -106,10 +121,14 @@ Frame frame_with_normals(const Frame& frame, double normal_radius, int nthreads,
   return f;
 }
 
-Cloud::Ptr keypoint_cloud(const Frame& frame, const Keypoints& kp) {
+Cloud::Ptr keypoint_cloud(const Keypoints& kp) {
   auto c = std::make_shared<Cloud>();
   c->reserve(kp.size());
-  for (int i : kp.indices) c->push_back((*frame.cloud)[static_cast<size_t>(i)]);
+  for (const auto& pos : kp.positions) {
+    Point q;
+    q.getVector3fMap() = pos;
+    c->push_back(q);
+  }
   c->width = static_cast<uint32_t>(c->size());
   c->height = 1;
   return c;

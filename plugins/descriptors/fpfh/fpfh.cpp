@@ -21,19 +21,9 @@ class Fpfh : public reglab::Descriptor {
     if (kp.size() == 0) return d;
     reglab::support::require_points(frame, 1, "fpfh");
     const double radius = reglab::support::length_m(p_, "radius", frame, "fpfh");
-    const auto cloud = reglab::support::with_normals(frame, "fpfh");
-    // The search surface: finite points with finite normals.
-    auto surface = std::make_shared<reglab::Cloud>();
-    surface->reserve(cloud->size());
-    for (const auto& q : *cloud)
-      if (reglab::is_finite(q) && std::isfinite(q.normal_x)) surface->push_back(q);
+    const auto surface = reglab::support::surface_with_normals(frame, "fpfh");
     if (surface->empty()) return d;
-    auto keypoints = std::make_shared<reglab::Cloud>();
-    for (const auto& pos : kp.positions) {
-      reglab::Point q;
-      q.getVector3fMap() = pos;
-      keypoints->push_back(q);
-    }
+    const auto keypoints = reglab::support::keypoint_cloud(kp);
     pcl::FPFHEstimationOMP<reglab::Point, reglab::Point, pcl::FPFHSignature33> est(
         static_cast<unsigned>(reglab::support::threads(p_.integer("threads"))));
     est.setInputCloud(keypoints);

@@ -50,32 +50,16 @@ class Shot : public reglab::Descriptor {
     if (!(lrf_radius > 0)) lrf_radius = radius;
     const unsigned nthreads = static_cast<unsigned>(reglab::support::threads(p_.integer("threads")));
 
-    const auto cloud = reglab::support::with_normals(frame, "shot");
     // The search surface: finite points with finite normals (PCL warns per point
     // about NaN normals in a neighbourhood, and they carry no information).
-    auto surface = std::make_shared<reglab::Cloud>();
-    surface->reserve(cloud->size());
-    for (const auto& q : *cloud)
-      if (reglab::is_finite(q) && std::isfinite(q.normal_x) && std::isfinite(q.normal_y) && std::isfinite(q.normal_z))
-        surface->push_back(q);
-    surface->width = static_cast<uint32_t>(surface->size());
-    surface->height = 1;
-    surface->is_dense = true;
+    const auto surface = reglab::support::surface_with_normals(frame, "shot");
     if (surface->size() < kMinNeighbours) {
       spdlog::info("shot: frame '{}' has {} points with normals; all {} key points are marked invalid", frame.id,
                    surface->size(), kp.size());
       return d;
     }
 
-    auto keypoints = std::make_shared<reglab::Cloud>();
-    keypoints->reserve(kp.size());
-    for (const auto& pos : kp.positions) {
-      reglab::Point q;
-      q.getVector3fMap() = pos;
-      keypoints->push_back(q);
-    }
-    keypoints->width = static_cast<uint32_t>(keypoints->size());
-    keypoints->height = 1;
+    const auto keypoints = reglab::support::keypoint_cloud(kp);
 
     auto tree = std::make_shared<pcl::search::KdTree<reglab::Point>>();
     tree->setInputCloud(surface);

@@ -30,12 +30,7 @@ class IcpPointToPlane : public reglab::Refiner {
     const float max_d2 = static_cast<float>(max_d * max_d);
     const int nthreads = reglab::support::threads(p_.integer("threads"));
 
-    const auto tgt_normals = reglab::support::with_normals(target, "icp_point_to_plane");
-    auto tgt = std::make_shared<reglab::Cloud>();
-    tgt->reserve(tgt_normals->size());
-    for (const auto& q : *tgt_normals)
-      if (reglab::is_finite(q) && std::isfinite(q.normal_x) && std::isfinite(q.normal_y) && std::isfinite(q.normal_z))
-        tgt->push_back(q);
+    const auto tgt = reglab::support::surface_with_normals(target, "icp_point_to_plane");
     const auto src = reglab::remove_non_finite(*source.cloud);
     if (tgt->size() < 3 || src->size() < 3) {
       r.reason = "fewer than 3 usable points (target points need finite normals)";

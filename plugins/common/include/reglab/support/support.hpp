@@ -19,6 +19,10 @@ double length_m(const Params& p, const std::string& name, const Frame& frame, co
 // The cloud of the frame with normals: the frame's own when it has them,
 // otherwise estimated (radius = 3 x resolution) with a warning naming the filter to add.
 Cloud::ConstPtr with_normals(const Frame& frame, const std::string& plugin);
+// The finite points of the frame that have finite normals (normals estimated as
+// with_normals() when the frame has none), dense: the search surface of
+// descriptors and the target of point-to-plane ICP.
+Cloud::Ptr surface_with_normals(const Frame& frame, const std::string& plugin);
 // The frame with normals for a detector: estimated at `normal_radius` when it is
 // positive (the detector's own choice), otherwise with_normals().
 Frame frame_with_normals(const Frame& frame, double normal_radius, int threads, const std::string& plugin);
@@ -32,8 +36,8 @@ struct FiniteView {
 };
 FiniteView finite_view(const Frame& frame);
 
-// Key point positions as a cloud of the frame's points (index order of `kp`).
-Cloud::Ptr keypoint_cloud(const Frame& frame, const Keypoints& kp);
+// Key point positions as a cloud (order of `kp`): the input cloud of a descriptor.
+Cloud::Ptr keypoint_cloud(const Keypoints& kp);
 // Builds Keypoints from indices into the frame's cloud: sorted by index, deduplicated,
 // non-finite points dropped (so parallel detectors give a deterministic order).
 Keypoints keypoints_from_indices(const Frame& frame, const std::vector<int>& indices,
