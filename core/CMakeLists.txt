@@ -10,6 +10,7 @@ add_library(reglab SHARED
   src/pipeline.cpp
   src/registry.cpp
   src/synthetic.cpp
+  src/threads.cpp
   src/yaml_util.cpp
 )
 add_library(reglab::reglab ALIAS reglab)

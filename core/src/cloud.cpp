@@ -91,36 +91,17 @@ static double measure_resolution(const Cloud& cloud) {
 
 double cloud_resolution(const Cloud::ConstPtr& cloud) {
   if (!cloud || cloud->empty()) return 0;
-  // Keyed by address, size and a few sampled points: no ownership is kept, and a
-  // new cloud at a recycled address does not match.
-  struct Item {
-    const Cloud* address;
-    size_t size;
-    std::array<float, 6> probe;
-    double resolution;
-  };
-  const size_t n = cloud->size();
-  const std::array<float, 6> probe = {(*cloud)[0].x, (*cloud)[0].y, (*cloud)[n / 2].x,
-                                      (*cloud)[n / 2].z, (*cloud)[n - 1].y, (*cloud)[n - 1].z};
-  auto same = [&](const Item& it) {
-    return it.address == cloud.get() && it.size == n &&
-           std::memcmp(it.probe.data(), probe.data(), sizeof(float) * probe.size()) == 0;
-  };
-  static std::mutex mutex;
-  static std::deque<Item> cache;
-  {
-    std::lock_guard<std::mutex> lock(mutex);
-    for (const auto& it : cache)
-      if (same(it)) return it.resolution;
-  }
-  const double r = measure_resolution(*cloud);
-  std::lock_guard<std::mutex> lock(mutex);
-  if (cache.size() >= 64) cache.pop_front();
-  cache.push_back({cloud.get(), n, probe, r});
-  return r;
+  return measure_resolution(*cloud);
 }
 
-double cloud_resolution(const Frame& frame) { return cloud_resolution(frame.cloud); }
+double pair_resolution(double a, double b) {
+  if (a > 0 && b > 0) return 0.5 * (a + b);
+  return a > 0 ? a : b > 0 ? b : 0;
+}
+
+double cloud_resolution(const Frame& frame) {
+  return frame.resolution > 0 ? frame.resolution : cloud_resolution(frame.cloud);
+}
 
 // ---- I/O -------------------------------------------------------------------
 

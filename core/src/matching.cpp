@@ -1,4 +1,5 @@
 #include "reglab/matching.hpp"
+#include "reglab/threads.hpp"
 
 #include <algorithm>
 #include <limits>
@@ -32,7 +33,7 @@ Packed pack(const Descriptors& d) {
 
 int thread_count(int threads) {
 #ifdef _OPENMP
-  return threads > 0 ? threads : omp_get_max_threads();
+  return threads > 0 ? threads : thread_budget();
 #else
   (void)threads;
   return 1;

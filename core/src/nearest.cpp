@@ -1,4 +1,5 @@
 #include "reglab/nearest.hpp"
+#include "reglab/threads.hpp"
 
 #include <flann/flann.hpp>
 
@@ -63,7 +64,7 @@ void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std
   flann::Matrix<float> dm(sq_distance.data(), queries.size(), 1);
   flann::SearchParams params(-1, 0.0f, true);  // exact
 #ifdef _OPENMP
-  params.cores = threads > 0 ? threads : omp_get_max_threads();
+  params.cores = threads > 0 ? threads : thread_budget();
 #else
   (void)threads;
 #endif

@@ -11,6 +11,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/metrics.hpp"
+#include "reglab/threads.hpp"
 #include "reglab/yaml_util.hpp"
 
 namespace fs = std::filesystem;
@@ -134,26 +135,52 @@ auto at_stage(const StageSpec& stage, F f) {
 Frame Pipeline::preprocess(const Frame& frame) const {
   Frame f = frame;
   for (size_t i = 0; i < filters_.size(); ++i) {
+    f.resolution = 0;  // each filter sees its own input measured, not a stale value
     f = at_stage(spec_.preprocess[i], [&] { return filters_[i]->apply(f); });
     if (!f.cloud || count_finite(*f.cloud) == 0)
       throw InputError("frame '" + frame.id + "' has no points left after filter '" + spec_.preprocess[i].plugin + "'",
                        "loosen that filter's parameters", spec_.preprocess[i].where);
   }
+  f.resolution = cloud_resolution(f.cloud);
   return f;
 }
 
 namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Runs a(budget share 0) and b(share 1) concurrently when the calling thread's
+// budget allows two workers, one after the other otherwise.
+template <class A, class B>
+auto both(A a, B b) {
+  const int budget = thread_budget();
+  if (budget < 2) {
+    auto ra = a();
+    return std::make_pair(std::move(ra), b());
+  }
+  auto other = std::async(std::launch::async, [&] {
+    ThreadBudget scope(budget_share(budget, 2, 1));
+    return b();
+  });
+  ThreadBudget scope(budget_share(budget, 2, 0));
+  auto ra = a();
+  return std::make_pair(std::move(ra), other.get());
+}
+
+void log_resolved_lengths(const std::optional<StageSpec>& stage, const char* kind, double resolution) {
+  if (!stage || !spdlog::should_log(spdlog::level::info)) return;
+  for (const auto& [name, value] : stage->params.values())
+    if (const auto* l = std::get_if<Length>(&value); l && l->in_resolution)
+      spdlog::info("{} {}.{} = {} = {:.4g} m", kind, stage->plugin, name, l->str(), l->metres(resolution));
+}
 }  // namespace
 
-PreparedFrame Pipeline::prepare(const Frame& frame) const {
+PreparedFrame Pipeline::features(const Frame& preprocessed, double resolution) const {
   PreparedFrame p;
-  auto t0 = Clock::now();
-  p.frame = preprocess(frame);
-  p.preprocess_s = seconds_since(t0);
+  p.frame = preprocessed;
+  if (resolution > 0) p.frame.resolution = resolution;
   if (!aligner_) return p;
-  t0 = Clock::now();
+  auto t0 = Clock::now();
   p.keypoints = at_stage(*spec_.detector, [&] { return detector_->detect(p.frame); });
   p.detect_s = seconds_since(t0);
   t0 = Clock::now();
@@ -162,13 +189,31 @@ PreparedFrame Pipeline::prepare(const Frame& frame) const {
   return p;
 }
 
+PreparedFrame Pipeline::prepare(const Frame& frame, double resolution) const {
+  const auto t0 = Clock::now();
+  const Frame f = preprocess(frame);
+  const double preprocess_s = seconds_since(t0);
+  PreparedFrame p = features(f, resolution);
+  p.preprocess_s = preprocess_s;
+  return p;
+}
+
 PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const {
   // Source and target are independent until alignment: prepare them concurrently,
   // since much of PCL's work (tree building, serial sections) leaves a core idle.
-  auto other = std::async(std::launch::async, [&] { return prepare(target); });
-  const PreparedFrame s = prepare(source);
-  const PreparedFrame t = other.get();
-  return register_prepared(s, t, T_init);
+  auto timed_preprocess = [this](const Frame& f) {
+    const auto t0 = Clock::now();
+    Frame out = preprocess(f);
+    return std::make_pair(std::move(out), seconds_since(t0));
+  };
+  auto pre = both([&] { return timed_preprocess(source); }, [&] { return timed_preprocess(target); });
+  const double res = pair_resolution(pre.first.first.resolution, pre.second.first.resolution);
+  spdlog::info("resolution: source {:.4g} m, target {:.4g} m; the pair resolves Nres against {:.4g} m",
+               pre.first.first.resolution, pre.second.first.resolution, res);
+  auto prepared = both([&] { return features(pre.first.first, res); }, [&] { return features(pre.second.first, res); });
+  prepared.first.preprocess_s = pre.first.second;
+  prepared.second.preprocess_s = pre.second.second;
+  return register_prepared(prepared.first, prepared.second, T_init);
 }
 
 PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFrame& t,
@@ -176,6 +221,18 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
   PairResult r;
   r.source = s.frame;
   r.target = t.frame;
+  // one value for both sides of the pair, whatever each was prepared with
+  r.source.resolution = r.target.resolution = pair_resolution(s.frame.resolution, t.frame.resolution);
+  const double res = r.source.resolution;
+  log_resolved_lengths(spec_.detector, "detector", res);
+  log_resolved_lengths(spec_.descriptor, "descriptor", res);
+  log_resolved_lengths(spec_.aligner, "aligner", res);
+  log_resolved_lengths(spec_.refiner, "refiner", res);
+  if (s.frame.resolution > 0 && t.frame.resolution > 0 &&
+      std::abs(s.frame.resolution - t.frame.resolution) > 0.01 * res && aligner_)
+    spdlog::warn("source and target were described at different resolutions ({:.4g} m, {:.4g} m): "
+                 "prepare both with the same resolution so their Nres radii agree",
+                 s.frame.resolution, t.frame.resolution);
   r.timings_s.emplace_back("preprocess", std::max(s.preprocess_s, t.preprocess_s));
   Eigen::Isometry3d T = T_init;
   bool converged = true;
@@ -187,7 +244,7 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
     spdlog::info("key points: source {}, target {}", s.keypoints.size(), t.keypoints.size());
     const auto t0 = Clock::now();
     r.align = at_stage(*spec_.aligner, [&] {
-      return aligner_->align({&s.frame, &s.keypoints, &s.descriptors}, {&t.frame, &t.keypoints, &t.descriptors});
+      return aligner_->align({&r.source, &s.keypoints, &s.descriptors}, {&r.target, &t.keypoints, &t.descriptors});
     });
     r.timings_s.emplace_back("align", seconds_since(t0));
     if (r.align->converged) {
@@ -199,7 +256,7 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
   }
   if (refiner_) {
     const auto t0 = Clock::now();
-    r.refine = at_stage(*spec_.refiner, [&] { return refiner_->refine(s.frame, t.frame, T); });
+    r.refine = at_stage(*spec_.refiner, [&] { return refiner_->refine(r.source, r.target, T); });
     r.timings_s.emplace_back("refine", seconds_since(t0));
     T = r.refine->T_target_source;
     r.fitness = r.refine->fitness;
@@ -210,7 +267,7 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
       r.reason += "refinement did not converge: " + r.refine->reason;
     }
   } else {
-    const Fit fit = evaluate_fit(*s.frame.cloud, *t.frame.cloud, T, 3 * cloud_resolution(s.frame));
+    const Fit fit = evaluate_fit(*r.source.cloud, *r.target.cloud, T, 3 * res);
     r.fitness = fit.fitness;
     r.inlier_rmse = fit.inlier_rmse;
   }

@@ -41,7 +41,7 @@ TEST_CASE("bad libraries are skipped with the file and the reason, without crash
   for (const auto& line : d) all += line + "\n";
   CHECK_THAT(all, Contains("libgarbage.so: skipped: cannot be loaded"));
   CHECK_THAT(all, Contains("libreglab_test_not_a_plugin.so: skipped: not a reglab plugin"));
-  CHECK_THAT(all, Contains("libreglab_test_wrong_abi.so: skipped: built for plugin ABI 101"));
+  CHECK_THAT(all, Contains("libreglab_test_wrong_abi.so: skipped: built for plugin ABI " + std::to_string(reglab::kAbiVersion + 100)));
   CHECK_THAT(all, Contains("rebuild it against this reglab"));
 }
 

@@ -17,7 +17,15 @@ TEST_CASE("cloud resolution is the mean nearest-neighbour spacing") {
       c->push_back(p);
     }
   CHECK(cloud_resolution(c) == Approx(0.01).epsilon(1e-3));
-  CHECK(cloud_resolution(c) == Approx(0.01).epsilon(1e-3));  // cached
+  // a frame's stored resolution wins over measuring (the pipeline's one value per pair)
+  Frame f;
+  f.cloud = c;
+  CHECK(cloud_resolution(f) == Approx(0.01).epsilon(1e-3));
+  f.resolution = 0.05;
+  CHECK(cloud_resolution(f) == 0.05);
+  CHECK(pair_resolution(0.01, 0.03) == Approx(0.02));
+  CHECK(pair_resolution(0, 0.03) == Approx(0.03));
+  CHECK(pair_resolution(0, 0) == 0);
   auto scene = make_synthetic_scene({0.02});
   CHECK(cloud_resolution(scene) == Approx(0.02).epsilon(0.15));
 }

@@ -13,9 +13,14 @@ bool has_colour(const Cloud& cloud);   // at least one non-black point
 
 // Mean distance to the nearest neighbour over finite points (PCL's
 // computeCloudResolution), estimated on up to 5000 evenly spaced points.
-// Cached per cloud object, so every stage can ask for it.
+// Measures every time it is called (no cache keyed on addresses).
 double cloud_resolution(const Cloud::ConstPtr& cloud);
+// frame.resolution when set (the pipeline sets it once per frame after
+// preprocessing, one value per pair), otherwise measured on frame.cloud.
 double cloud_resolution(const Frame& frame);
+// The one resolution a pair resolves "Nres" against: the mean of the two measured
+// resolutions (either alone when the other is 0).
+double pair_resolution(double source_resolution, double target_resolution);
 
 // A copy without non-finite points (unorganized).
 Cloud::Ptr remove_non_finite(const Cloud& cloud);

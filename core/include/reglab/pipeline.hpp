@@ -64,16 +64,24 @@ class Pipeline {
   Pipeline(const PipelineSpec& spec, const Registry& registry);
   const PipelineSpec& spec() const { return spec_; }
 
+  // Applies the preprocess filters in order and measures the result's resolution
+  // once (frame.resolution). Filters see resolution 0 (their input is measured).
   Frame preprocess(const Frame& frame) const;
-  // Preprocesses, detects and describes one frame (detect/describe only when the
-  // pipeline has coarse stages).
-  PreparedFrame prepare(const Frame& frame) const;
-  // Aligns and refines two prepared frames. Timings report the preparation of
-  // both sides as the longer of the two (they run concurrently in run()).
+  // Detects and describes a preprocessed frame (only when the pipeline has coarse
+  // stages). `resolution` > 0 replaces the frame's own: pass the pair's one value.
+  PreparedFrame features(const Frame& preprocessed, double resolution = 0) const;
+  // preprocess() then features(): one side, computed once, registered against many.
+  // A study or sequence passes one `resolution` for all frames that meet in pairs.
+  PreparedFrame prepare(const Frame& frame, double resolution = 0) const;
+  // Aligns and refines two prepared frames. "Nres" lengths resolve against one
+  // value for the pair (pair_resolution of the two frames'). Timings report the
+  // preparation of both sides as the longer of the two.
   PairResult register_prepared(const PreparedFrame& source, const PreparedFrame& target,
                                const Eigen::Isometry3d& T_init = Eigen::Isometry3d::Identity()) const;
-  // Registers source onto target. `T_init` seeds the refiner when there is no
-  // coarse stage (identity otherwise).
+  // Registers source onto target: both sides preprocessed, the pair's resolution
+  // fixed, then features and registration. The sides run concurrently, each on
+  // its share of the calling thread's budget (reglab/threads.hpp). `T_init`
+  // seeds the refiner when there is no coarse stage (identity otherwise).
   PairResult run(const Frame& source, const Frame& target,
                  const Eigen::Isometry3d& T_init = Eigen::Isometry3d::Identity()) const;
 

@@ -27,6 +27,10 @@ struct Frame {
   std::optional<CameraIntrinsics> intrinsics;
   std::optional<Eigen::Isometry3d> T_world_frame;  // ground truth, when the source knows it
   double timestamp = 0;
+  // Metres that "Nres" lengths resolve against (DESIGN 4): measured once after
+  // preprocessing, one value for both frames of a pair. 0 = not measured yet
+  // (cloud_resolution() then measures the cloud itself).
+  double resolution = 0;
 };
 
 // Key points are indices into the frame's cloud plus their positions and scores.
@@ -74,6 +78,12 @@ struct RefineResult {
   int iterations = 0;
   std::vector<double> rmse_per_iteration;
   std::string reason;
+  // Information matrix of the final correspondences in the (rx, ry, rz, tx, ty, tz)
+  // parametrisation of the target frame (Open3D's get_information_matrix): sum over
+  // pairs of J^T J with J = [-[q]x | I]. Zero when there were none. Pose graphs
+  // weight their edges with it.
+  Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
+  size_t correspondences = 0;  // pairs in the final iteration
 };
 
 }  // namespace reglab

@@ -225,4 +225,4 @@ REGLAB_PLUGIN(
                    "hypotheses to draw (PCL's default 5000 often misses at Kinect scale; its tutorial uses 50000)"),
      reglab::p_double("confidence", 0.999, 0.0, 1.0, "stop once this probability of an all-inlier sample is reached (1 = never)"),
      reglab::p_int("seed", 42, 0, 9.2e18, "random seed: the same seed gives the same result"),
-     reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})
+     reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})

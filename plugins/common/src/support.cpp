@@ -1,5 +1,7 @@
 #include "reglab/support/support.hpp"
 
+#include "reglab/threads.hpp"
+
 #include <pcl/features/normal_3d_omp.h>
 #include <pcl/search/kdtree.h>
 #include <spdlog/spdlog.h>
@@ -17,7 +19,7 @@ namespace reglab::support {
 
 int threads(long long requested) {
 #ifdef _OPENMP
-  return requested > 0 ? static_cast<int>(requested) : omp_get_max_threads();
+  return requested > 0 ? static_cast<int>(requested) : reglab::thread_budget();
 #else
   (void)requested;
   return 1;

@@ -57,4 +57,4 @@ class Fpfh : public reglab::Descriptor {
 
 REGLAB_PLUGIN(Fpfh, "fpfh", "1.0.0", "Fast Point Feature Histograms, 33 bins (Rusu 2009, PCL FPFHEstimationOMP)",
               {reglab::p_length("radius", "5res", 1e-4, 10.0, "feature radius (must exceed the normals radius)"),
-               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})

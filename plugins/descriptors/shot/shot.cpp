@@ -160,4 +160,4 @@ REGLAB_PLUGIN(Shot, "shot", "1.0.0",
                                 "descriptor support radius; 10res is about 7.5 cm after a 1 cm voxel grid"),
                reglab::p_length("lrf_radius", "0", 0.0, 10.0, "local reference frame radius (0 = same as radius)"),
                reglab::p_bool("color", false, "SHOT-colour (1344 floats, adds CIELab colour); needs a coloured cloud"),
-               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})

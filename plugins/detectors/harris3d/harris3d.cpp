@@ -121,4 +121,4 @@ REGLAB_PLUGIN(Harris3d, "harris3d", "1.0.0", "3D Harris corners on normal covari
                reglab::p_bool("non_max_suppression", true, "keep only local maxima of the response within radius"),
                reglab::p_bool("refine", true, "move corners to the least-squares intersection of tangent planes, then snap to the nearest cloud point"),
                reglab::p_length("normal_radius", "0", 0.0, 10.0, "re-estimate normals with this radius (0 = the frame's normals, or 3res when it has none)"),
-               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})

@@ -82,4 +82,4 @@ REGLAB_PLUGIN(Iss3d, "iss3d", "1.0.0", "Intrinsic Shape Signatures key points (Z
                reglab::p_int("min_neighbors", 5, 1, 100000, "points needed in the salient neighbourhood"),
                reglab::p_length("border_radius", "0", 0.0, 10.0, "drop key points near borders (0 = keep, needs normals)"),
                reglab::p_angle("angle_threshold", "90deg", 0.0, 180.0, "border test angle (used with border_radius)"),
-               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})

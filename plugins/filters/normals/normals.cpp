@@ -30,4 +30,4 @@ class Normals : public reglab::Filter {
 REGLAB_PLUGIN(Normals, "normals", "1.0.0", "Normals and curvature by local PCA (PCL NormalEstimationOMP)",
               {reglab::p_length("radius", "3res", 1e-4, 10.0, "neighbourhood radius"),
                reglab::p_int("k", 0, 0, 1000, "use the k nearest neighbours instead of a radius (0 = use radius)"),
-               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})

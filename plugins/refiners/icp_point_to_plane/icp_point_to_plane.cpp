@@ -150,4 +150,4 @@ REGLAB_PLUGIN(IcpPointToPlane, "icp_point_to_plane", "1.0.0",
                                 "stop when the squared translation step (m^2) and squared rotation step (rad^2) are below this"),
                reglab::p_double("relative_rmse", 1e-6, 0.0, 1.0, "stop when the RMSE changes by less than this fraction"),
                reglab::p_bool("fail_after_max_iterations", false, "report not converged when max_iterations is reached"),
-               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = all cores)")})
+               reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})

@@ -9,7 +9,8 @@
 
 namespace reglab::support {
 
-// OpenMP thread count for a `threads` parameter (0 = all cores).
+// OpenMP thread count for a `threads` parameter (0 = the calling thread's share of
+// the process budget, reglab/threads.hpp).
 int threads(long long requested);
 
 // A length parameter in metres, resolving "Nres" against the frame's resolution.
