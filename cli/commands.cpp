@@ -1,5 +1,6 @@
 #include "commands.hpp"
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -167,7 +168,8 @@ RunInput read_input(const RunOptions& o, Registry& registry) {
 
 int cmd_run(const Global& g, const RunOptions& o) {
   Registry registry = Registry::with_default_paths(g.plugin_paths);
-  const PipelineSpec spec = load_pipeline(o.pipeline, registry, {g.allow_pipeline_plugin_paths});
+  const PipelineSpec spec = o.pipeline.empty() ? load_default_pipeline(registry)
+                                               : load_pipeline(o.pipeline, registry, {g.allow_pipeline_plugin_paths});
   std::optional<Eigen::Isometry3d> truth;
   if (!o.truth.empty()) truth = load_transform(o.truth);
   Eigen::Isometry3d init = Eigen::Isometry3d::Identity();
@@ -181,10 +183,11 @@ int cmd_run(const Global& g, const RunOptions& o) {
   const bool truth_from_data = !truth && in.truth_from_data;
   if (truth_from_data) truth = in.truth_from_data;
   const Pipeline pipeline(spec, registry);
+  // total: the wall time of the registration itself (file I/O excluded), not the
+  // sum of the stages (the two sides' stages overlap in time)
+  const auto t0 = std::chrono::steady_clock::now();
   const PairResult r = pipeline.run(in.source, in.target, init);
-
-  double total = 0;
-  for (const auto& [_, s] : r.timings_s) total += s;
+  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   json out = {{"pipeline", spec.name},
               {"source", in.source_name},
               {"target", in.target_name},

@@ -9,6 +9,7 @@
 
 #include "commands.hpp"
 #include "reglab/errors.hpp"
+#include "reglab/threads.hpp"
 
 int main(int argc, char** argv) {
   using namespace reglab::cli;
@@ -20,6 +21,10 @@ int main(int argc, char** argv) {
   bool quiet = false;
   app.add_option("--plugin-path", g.plugin_paths, "extra plugin directory, searched first (repeatable)")
       ->type_name("DIR");
+  int threads = 0;
+  app.add_option("--threads", threads, "thread budget of the whole command, split among concurrent work (0 = all cores)")
+      ->check(CLI::Range(0, 4096))
+      ->type_name("N");
   app.add_flag("-v,--verbose", verbosity, "more detail on stderr (-vv for debug)");
   app.add_flag("-q,--quiet", quiet, "only errors on stderr");
 
@@ -37,7 +42,7 @@ int main(int argc, char** argv) {
 
   RunOptions ro;
   auto* run = app.add_subcommand("run", "register a source cloud onto a target cloud with a pipeline");
-  run->add_option("PIPELINE", ro.pipeline, "pipeline YAML file")->required();
+  run->add_option("PIPELINE", ro.pipeline, "pipeline YAML file (default: pipelines/default.yaml, built in)");
   run->add_option("--source", ro.source, "source cloud (.pcd or .ply)");
   run->add_option("--target", ro.target, "target cloud (.pcd or .ply)");
   run->add_option("--data", ro.data, "instead of --source/--target: a YAML data block (source plugin, frame indices)");
@@ -66,6 +71,7 @@ int main(int argc, char** argv) {
                           : verbosity >= 2 ? spdlog::level::debug
                           : verbosity == 1 ? spdlog::level::info
                                            : spdlog::level::warn);
+  reglab::set_process_thread_budget(threads);
   pcl::console::setVerbosityLevel(verbosity >= 2 ? pcl::console::L_DEBUG : pcl::console::L_ALWAYS);
 
   try {

@@ -1,4 +1,10 @@
+# pipelines/default.yaml, built in (reglab::default_pipeline_yaml)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/pipelines/default.yaml")
+file(READ "${PROJECT_SOURCE_DIR}/pipelines/default.yaml" REGLAB_DEFAULT_PIPELINE_YAML)
+configure_file(src/default_pipeline.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp" @ONLY)
+
 add_library(reglab SHARED
+  "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp"
   src/cloud.cpp
   src/data.cpp
   src/errors.cpp

@@ -42,7 +42,7 @@ Fit evaluate_fit(const Cloud& source, const Cloud& target, const Eigen::Isometry
     if (is_finite(p)) queries.push_back(R * p.getVector3fMap() + t);
   std::vector<int> idx;
   std::vector<float> d2;
-  tree.nearest(queries, idx, d2);
+  tree.nearest(queries, idx, d2, 0, static_cast<float>(max_distance));
   const double max_d2 = max_distance * max_distance;
   double sum = 0;
   for (size_t i = 0; i < queries.size(); ++i)
@@ -126,7 +126,8 @@ std::vector<double> nearest_target_distances(const std::vector<Eigen::Vector3f>&
   std::vector<int> idx, overlap_idx;
   std::vector<float> d2, overlap_d2;
   NearestNeighbours(target_keypoints).nearest(moved, idx, d2);
-  if (overlap.target) NearestNeighbours(*overlap.target).nearest(moved, overlap_idx, overlap_d2);
+  if (overlap.target)
+    NearestNeighbours(*overlap.target).nearest(moved, overlap_idx, overlap_d2, 0, static_cast<float>(overlap.distance));
   const float max_overlap_d2 = static_cast<float>(overlap.distance * overlap.distance);
   std::vector<double> out;
   out.reserve(source_keypoints.size());

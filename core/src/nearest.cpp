@@ -2,6 +2,7 @@
 #include "reglab/threads.hpp"
 
 #include <flann/flann.hpp>
+#include <cmath>
 
 #include "reglab/cloud.hpp"
 
@@ -49,7 +50,7 @@ NearestNeighbours::~NearestNeighbours() = default;
 size_t NearestNeighbours::size() const { return impl_->original.size(); }
 
 void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index,
-                                std::vector<float>& sq_distance, int threads) const {
+                                std::vector<float>& sq_distance, int threads, float max_distance) const {
   index.assign(queries.size(), -1);
   sq_distance.assign(queries.size(), std::numeric_limits<float>::infinity());
   if (!impl_->index || queries.empty()) return;
@@ -68,7 +69,20 @@ void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std
 #else
   (void)threads;
 #endif
-  impl_->index->knnSearch(qm, im, dm, 1, params);
+  if (std::isfinite(max_distance) && max_distance >= 0) {
+    // Bounded: an exact k-d tree search for a query far from every point visits much
+    // of the tree before it can prove the nearest; a radius bound prunes that
+    // (ICP's far-off points on partial overlap were 10x slower than the rest).
+    params.max_neighbors = 1;
+    impl_->index->radiusSearch(qm, im, dm, max_distance * max_distance, params);
+    for (size_t i = 0; i < index.size(); ++i)
+      if (index[i] < 0 || static_cast<size_t>(index[i]) >= impl_->original.size()) {
+        index[i] = -1;
+        sq_distance[i] = std::numeric_limits<float>::infinity();
+      }
+  } else {
+    impl_->index->knnSearch(qm, im, dm, 1, params);
+  }
   for (auto& i : index)
     if (i >= 0) i = impl_->original[static_cast<size_t>(i)];
 }

@@ -20,8 +20,11 @@ namespace reglab {
 
 namespace {
 
-const std::vector<std::string> kTopKeys = {"reglab",   "name",    "preprocess", "detector",
-                                           "descriptor", "aligner", "refiner",    "plugin_paths"};
+const std::vector<std::string> kTopKeys = {"reglab",  "name",    "preprocess", "coarse_preprocess", "detector",
+                                           "descriptor", "aligner", "refiner",  "plugin_paths"};
+
+std::vector<StageSpec> parse_filters(const YAML::Node& v, const char* key, const std::string& file,
+                                     const Registry& registry);
 
 StageSpec parse_stage(const YAML::Node& node, Kind kind, const std::string& file, const Registry& registry) {
   const Location where = yaml_location(file, node);
@@ -48,6 +51,16 @@ StageSpec parse_stage(const YAML::Node& node, Kind kind, const std::string& file
     read_params(entry.info->params, params, file, plugin, stage.params);
   }
   return stage;
+}
+
+std::vector<StageSpec> parse_filters(const YAML::Node& v, const char* key, const std::string& file,
+                                     const Registry& registry) {
+  if (!v.IsSequence())
+    throw InputError(std::string("`") + key + "` must be a list of filters",
+                     std::string("write `") + key + ":\\n  - voxel_grid: {leaf: 1cm}`", yaml_location(file, v));
+  std::vector<StageSpec> out;
+  for (const auto& item : v) out.push_back(parse_stage(item, Kind::Filter, file, registry));
+  return out;
 }
 
 }  // namespace
@@ -79,18 +92,19 @@ PipelineSpec parse_pipeline(const std::string& text, const std::string& file, Re
       registry.add_directory(p.string());
     }
   }
-  if (const auto v = root["preprocess"]) {
-    if (!v.IsSequence())
-      throw InputError("`preprocess` must be a list of filters", "write `preprocess:\\n  - voxel_grid: {leaf: 1cm}`",
-                       yaml_location(file, v));
-    for (const auto& item : v) spec.preprocess.push_back(parse_stage(item, Kind::Filter, file, registry));
-  }
+  if (const auto v = root["preprocess"]) spec.preprocess = parse_filters(v, "preprocess", file, registry);
+  if (const auto v = root["coarse_preprocess"])
+    spec.coarse_preprocess = parse_filters(v, "coarse_preprocess", file, registry);
   if (const auto v = root["detector"]) spec.detector = parse_stage(v, Kind::Detector, file, registry);
   if (const auto v = root["descriptor"]) spec.descriptor = parse_stage(v, Kind::Descriptor, file, registry);
   if (const auto v = root["aligner"]) spec.aligner = parse_stage(v, Kind::Aligner, file, registry);
   if (const auto v = root["refiner"]) spec.refiner = parse_stage(v, Kind::Refiner, file, registry);
 
   const bool d = spec.detector.has_value(), f = spec.descriptor.has_value(), a = spec.aligner.has_value();
+  if (!spec.coarse_preprocess.empty() && !a)
+    throw InputError("`coarse_preprocess` prepares the cloud of the coarse stages, and the pipeline has none",
+                     "add `detector`, `descriptor` and `aligner`, or remove `coarse_preprocess`",
+                     yaml_location(file, root["coarse_preprocess"]));
   if ((d || f || a) && !(d && f && a)) {
     const char* missing = !d ? "detector" : !f ? "descriptor" : "aligner";
     throw InputError(std::string("coarse alignment needs a detector, a descriptor and an aligner; `") + missing +
@@ -104,6 +118,10 @@ PipelineSpec parse_pipeline(const std::string& text, const std::string& file, Re
   return spec;
 }
 
+PipelineSpec load_default_pipeline(Registry& registry) {
+  return parse_pipeline(default_pipeline_yaml(), kDefaultPipelineName, registry);
+}
+
 PipelineSpec load_pipeline(const std::string& file, Registry& registry, const PipelineLoadOptions& options) {
   return parse_pipeline(read_text_file(file), file, registry, options);
 }
@@ -112,6 +130,7 @@ PipelineSpec load_pipeline(const std::string& file, Registry& registry, const Pi
 
 Pipeline::Pipeline(const PipelineSpec& spec, const Registry& registry) : spec_(spec) {
   for (const auto& s : spec.preprocess) filters_.push_back(registry.create<Filter>(s.plugin, s.params));
+  for (const auto& s : spec.coarse_preprocess) coarse_filters_.push_back(registry.create<Filter>(s.plugin, s.params));
   if (spec.detector) detector_ = registry.create<Detector>(spec.detector->plugin, spec.detector->params);
   if (spec.descriptor) descriptor_ = registry.create<Descriptor>(spec.descriptor->plugin, spec.descriptor->params);
   if (spec.aligner) aligner_ = registry.create<Aligner>(spec.aligner->plugin, spec.aligner->params);
@@ -132,17 +151,29 @@ auto at_stage(const StageSpec& stage, F f) {
 
 }  // namespace
 
-Frame Pipeline::preprocess(const Frame& frame) const {
+namespace {
+Frame apply_filters(const Frame& frame, const std::vector<std::shared_ptr<Filter>>& filters,
+                    const std::vector<StageSpec>& specs) {
   Frame f = frame;
-  for (size_t i = 0; i < filters_.size(); ++i) {
+  for (size_t i = 0; i < filters.size(); ++i) {
     f.resolution = 0;  // each filter sees its own input measured, not a stale value
-    f = at_stage(spec_.preprocess[i], [&] { return filters_[i]->apply(f); });
+    f = at_stage(specs[i], [&] { return filters[i]->apply(f); });
     if (!f.cloud || count_finite(*f.cloud) == 0)
-      throw InputError("frame '" + frame.id + "' has no points left after filter '" + spec_.preprocess[i].plugin + "'",
-                       "loosen that filter's parameters", spec_.preprocess[i].where);
+      throw InputError("frame '" + frame.id + "' has no points left after filter '" + specs[i].plugin + "'",
+                       "loosen that filter's parameters", specs[i].where);
   }
   f.resolution = cloud_resolution(f.cloud);
   return f;
+}
+}  // namespace
+
+Frame Pipeline::preprocess(const Frame& frame) const {
+  return apply_filters(frame, filters_, spec_.preprocess);
+}
+
+Frame Pipeline::coarsen(const Frame& preprocessed) const {
+  if (coarse_filters_.empty()) return preprocessed;
+  return apply_filters(preprocessed, coarse_filters_, spec_.coarse_preprocess);
 }
 
 namespace {
@@ -175,44 +206,70 @@ void log_resolved_lengths(const std::optional<StageSpec>& stage, const char* kin
 }
 }  // namespace
 
-PreparedFrame Pipeline::features(const Frame& preprocessed, double resolution) const {
+PreparedFrame Pipeline::detect_describe(Frame dense, Frame coarse) const {
   PreparedFrame p;
-  p.frame = preprocessed;
-  if (resolution > 0) p.frame.resolution = resolution;
+  p.frame = std::move(dense);
+  p.coarse = std::move(coarse);
   if (!aligner_) return p;
   auto t0 = Clock::now();
-  p.keypoints = at_stage(*spec_.detector, [&] { return detector_->detect(p.frame); });
+  p.keypoints = at_stage(*spec_.detector, [&] { return detector_->detect(p.coarse); });
   p.detect_s = seconds_since(t0);
   t0 = Clock::now();
-  p.descriptors = at_stage(*spec_.descriptor, [&] { return descriptor_->describe(p.frame, p.keypoints); });
+  p.descriptors = at_stage(*spec_.descriptor, [&] { return descriptor_->describe(p.coarse, p.keypoints); });
   p.describe_s = seconds_since(t0);
   return p;
 }
 
-PreparedFrame Pipeline::prepare(const Frame& frame, double resolution) const {
+PreparedFrame Pipeline::features(const Frame& preprocessed, double resolution, double coarse_resolution) const {
+  Frame dense = preprocessed;
+  if (resolution > 0) dense.resolution = resolution;
+  const auto t0 = Clock::now();
+  Frame coarse = aligner_ ? coarsen(dense) : dense;
+  if (!coarse_filters_.empty() && coarse_resolution > 0) coarse.resolution = coarse_resolution;
+  const double coarsen_s = seconds_since(t0);
+  PreparedFrame p = detect_describe(std::move(dense), std::move(coarse));
+  p.preprocess_s = coarsen_s;
+  return p;
+}
+
+PreparedFrame Pipeline::prepare(const Frame& frame, double resolution, double coarse_resolution) const {
   const auto t0 = Clock::now();
   const Frame f = preprocess(frame);
   const double preprocess_s = seconds_since(t0);
-  PreparedFrame p = features(f, resolution);
-  p.preprocess_s = preprocess_s;
+  PreparedFrame p = features(f, resolution, coarse_resolution);
+  p.preprocess_s += preprocess_s;
   return p;
 }
 
 PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const {
   // Source and target are independent until alignment: prepare them concurrently,
   // since much of PCL's work (tree building, serial sections) leaves a core idle.
-  auto timed_preprocess = [this](const Frame& f) {
+  // The pair's one resolution (dense, and coarse) is fixed between the phases.
+  auto timed = [](auto f) {
     const auto t0 = Clock::now();
-    Frame out = preprocess(f);
+    auto out = f();
     return std::make_pair(std::move(out), seconds_since(t0));
   };
-  auto pre = both([&] { return timed_preprocess(source); }, [&] { return timed_preprocess(target); });
-  const double res = pair_resolution(pre.first.first.resolution, pre.second.first.resolution);
-  spdlog::info("resolution: source {:.4g} m, target {:.4g} m; the pair resolves Nres against {:.4g} m",
-               pre.first.first.resolution, pre.second.first.resolution, res);
-  auto prepared = both([&] { return features(pre.first.first, res); }, [&] { return features(pre.second.first, res); });
-  prepared.first.preprocess_s = pre.first.second;
-  prepared.second.preprocess_s = pre.second.second;
+  auto pre = both([&] { return timed([&] { return preprocess(source); }); },
+                  [&] { return timed([&] { return preprocess(target); }); });
+  Frame& s = pre.first.first;
+  Frame& t = pre.second.first;
+  const double res = pair_resolution(s.resolution, t.resolution);
+  spdlog::info("resolution: source {:.4g} m, target {:.4g} m; the pair resolves Nres against {:.4g} m", s.resolution,
+               t.resolution, res);
+  s.resolution = t.resolution = res;
+  auto c = both([&] { return timed([&] { return aligner_ ? coarsen(s) : s; }); },
+                [&] { return timed([&] { return aligner_ ? coarsen(t) : t; }); });
+  if (!coarse_filters_.empty()) {
+    const double coarse_res = pair_resolution(c.first.first.resolution, c.second.first.resolution);
+    spdlog::info("coarse resolution: source {:.4g} m, target {:.4g} m; the coarse stages resolve Nres against {:.4g} m",
+                 c.first.first.resolution, c.second.first.resolution, coarse_res);
+    c.first.first.resolution = c.second.first.resolution = coarse_res;
+  }
+  auto prepared = both([&] { return detect_describe(s, std::move(c.first.first)); },
+                       [&] { return detect_describe(t, std::move(c.second.first)); });
+  prepared.first.preprocess_s = pre.first.second + c.first.second;
+  prepared.second.preprocess_s = pre.second.second + c.second.second;
   return register_prepared(prepared.first, prepared.second, T_init);
 }
 
@@ -224,15 +281,21 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
   // one value for both sides of the pair, whatever each was prepared with
   r.source.resolution = r.target.resolution = pair_resolution(s.frame.resolution, t.frame.resolution);
   const double res = r.source.resolution;
-  log_resolved_lengths(spec_.detector, "detector", res);
-  log_resolved_lengths(spec_.descriptor, "descriptor", res);
-  log_resolved_lengths(spec_.aligner, "aligner", res);
+  // the coarse stages' frames: the same cloud as the dense ones without coarse_preprocess
+  Frame sc = s.coarse.cloud ? s.coarse : s.frame, tc = t.coarse.cloud ? t.coarse : t.frame;
+  const double coarse_res =
+      coarse_filters_.empty() ? res : pair_resolution(sc.resolution, tc.resolution);
+  sc.resolution = tc.resolution = coarse_res;
+  log_resolved_lengths(spec_.detector, "detector", coarse_res);
+  log_resolved_lengths(spec_.descriptor, "descriptor", coarse_res);
+  log_resolved_lengths(spec_.aligner, "aligner", coarse_res);
   log_resolved_lengths(spec_.refiner, "refiner", res);
-  if (s.frame.resolution > 0 && t.frame.resolution > 0 &&
-      std::abs(s.frame.resolution - t.frame.resolution) > 0.01 * res && aligner_)
-    spdlog::warn("source and target were described at different resolutions ({:.4g} m, {:.4g} m): "
-                 "prepare both with the same resolution so their Nres radii agree",
-                 s.frame.resolution, t.frame.resolution);
+  const Frame& sd = coarse_filters_.empty() ? s.frame : s.coarse;
+  const Frame& td = coarse_filters_.empty() ? t.frame : t.coarse;
+  if (aligner_ && sd.resolution > 0 && td.resolution > 0 && std::abs(sd.resolution - td.resolution) > 0.05 * coarse_res)
+    spdlog::warn("source and target were described at resolutions {:.4g} m and {:.4g} m: prepare both with one "
+                 "resolution (Pipeline::prepare's argument) so that their Nres radii agree",
+                 sd.resolution, td.resolution);
   r.timings_s.emplace_back("preprocess", std::max(s.preprocess_s, t.preprocess_s));
   Eigen::Isometry3d T = T_init;
   bool converged = true;
@@ -244,7 +307,7 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
     spdlog::info("key points: source {}, target {}", s.keypoints.size(), t.keypoints.size());
     const auto t0 = Clock::now();
     r.align = at_stage(*spec_.aligner, [&] {
-      return aligner_->align({&r.source, &s.keypoints, &s.descriptors}, {&r.target, &t.keypoints, &t.descriptors});
+      return aligner_->align({&sc, &s.keypoints, &s.descriptors}, {&tc, &t.keypoints, &t.descriptors});
     });
     r.timings_s.emplace_back("align", seconds_since(t0));
     if (r.align->converged) {

@@ -3,6 +3,7 @@
 // one parallel batch). Per-point queries through pcl::KdTreeFLANN inside an
 // OpenMP loop open a nested parallel region per query in FLANN; batching them is
 // what makes ICP iterations and fit evaluation cheap.
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -21,10 +22,12 @@ class NearestNeighbours {
   NearestNeighbours& operator=(const NearestNeighbours&) = delete;
 
   size_t size() const;
-  // For each query its nearest indexed point: index (-1 when the index is empty)
-  // and squared distance. `threads` 0 = all cores.
+  // For each query its nearest indexed point: index (-1 when the index is empty, or
+  // nothing lies within `max_distance`) and squared distance (infinity then).
+  // `threads` 0 = the caller's thread budget. A finite `max_distance` makes queries
+  // far from the data cheap: give it whenever farther pairs are discarded anyway.
   void nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index, std::vector<float>& sq_distance,
-               int threads = 0) const;
+               int threads = 0, float max_distance = std::numeric_limits<float>::infinity()) const;
 
  private:
   struct Impl;

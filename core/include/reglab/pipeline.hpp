@@ -21,6 +21,10 @@ struct PipelineSpec {
   std::string file;
   std::string name;
   std::vector<StageSpec> preprocess;
+  // Applied after `preprocess` to make the cloud the coarse stages (detector,
+  // descriptor, aligner) see; the refiner registers the `preprocess` output.
+  // Empty: the coarse stages see the preprocessed cloud itself.
+  std::vector<StageSpec> coarse_preprocess;
   std::optional<StageSpec> detector, descriptor, aligner, refiner;
   std::vector<std::string> plugin_paths;  // only honoured with allow_plugin_paths
 };
@@ -33,6 +37,10 @@ struct PipelineLoadOptions {
 // file:line:column. Plugin paths the file declares are added to `registry`
 // (only when allowed) before plugin names are resolved.
 PipelineSpec load_pipeline(const std::string& file, Registry& registry, const PipelineLoadOptions& options = {});
+// pipelines/default.yaml as built into the library, and that pipeline parsed.
+const char* default_pipeline_yaml();
+PipelineSpec load_default_pipeline(Registry& registry);
+constexpr const char* kDefaultPipelineName = "pipelines/default.yaml (built in)";
 PipelineSpec parse_pipeline(const std::string& yaml_text, const std::string& file_name, Registry& registry,
                             const PipelineLoadOptions& options = {});
 
@@ -53,8 +61,9 @@ struct PairResult {
 // One side of a pair after preprocessing, detection and description: computed
 // once, it can be registered against many others (a study's transforms, a sequence).
 struct PreparedFrame {
-  Frame frame;  // preprocessed
-  Keypoints keypoints;
+  Frame frame;   // preprocessed: what the refiner registers
+  Frame coarse;  // what detector, descriptor and aligner see (frame after coarse_preprocess)
+  Keypoints keypoints;  // indices into coarse.cloud
   Descriptors descriptors;
   double preprocess_s = 0, detect_s = 0, describe_s = 0;
 };
@@ -67,12 +76,16 @@ class Pipeline {
   // Applies the preprocess filters in order and measures the result's resolution
   // once (frame.resolution). Filters see resolution 0 (their input is measured).
   Frame preprocess(const Frame& frame) const;
-  // Detects and describes a preprocessed frame (only when the pipeline has coarse
-  // stages). `resolution` > 0 replaces the frame's own: pass the pair's one value.
-  PreparedFrame features(const Frame& preprocessed, double resolution = 0) const;
+  // Applies `coarse_preprocess` to a preprocessed frame and measures the result's
+  // resolution; the frame itself when the pipeline has none.
+  Frame coarsen(const Frame& preprocessed) const;
+  // Coarsens, detects and describes a preprocessed frame (detect/describe only when
+  // the pipeline has coarse stages). `resolution` / `coarse_resolution` > 0 replace
+  // the measured values of the dense / coarse frame: pass the pair's one value.
+  PreparedFrame features(const Frame& preprocessed, double resolution = 0, double coarse_resolution = 0) const;
   // preprocess() then features(): one side, computed once, registered against many.
-  // A study or sequence passes one `resolution` for all frames that meet in pairs.
-  PreparedFrame prepare(const Frame& frame, double resolution = 0) const;
+  // A study or sequence passes one value for all frames that meet in pairs.
+  PreparedFrame prepare(const Frame& frame, double resolution = 0, double coarse_resolution = 0) const;
   // Aligns and refines two prepared frames. "Nres" lengths resolve against one
   // value for the pair (pair_resolution of the two frames'). Timings report the
   // preparation of both sides as the longer of the two.
@@ -87,7 +100,9 @@ class Pipeline {
 
  private:
   PipelineSpec spec_;
-  std::vector<std::shared_ptr<Filter>> filters_;
+  // detect + describe on `coarse` (already coarsened, resolutions final)
+  PreparedFrame detect_describe(Frame dense, Frame coarse) const;
+  std::vector<std::shared_ptr<Filter>> filters_, coarse_filters_;
   std::shared_ptr<Detector> detector_;
   std::shared_ptr<Descriptor> descriptor_;
   std::shared_ptr<Aligner> aligner_;

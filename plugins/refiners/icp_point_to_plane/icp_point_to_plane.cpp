@@ -59,7 +59,7 @@ class IcpPointToPlane : public reglab::Refiner {
 #pragma omp parallel for num_threads(nthreads) schedule(static)
       for (long i = 0; i < n; ++i)
         moved[static_cast<size_t>(i)] = (R * (*src)[static_cast<size_t>(i)].getVector3fMap().cast<double>() + t).cast<float>();
-      tree.nearest(moved, nn, nn_d2, nthreads);
+      tree.nearest(moved, nn, nn_d2, nthreads, static_cast<float>(max_d));
       struct Partial {
         Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
         Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
