@@ -19,7 +19,8 @@ function(reglab_add_test_suite name)
   reglab_target_warnings(${name})
   get_property(plugins GLOBAL PROPERTY REGLAB_PLUGIN_TARGETS)
   add_dependencies(${name} reglab_cli ${plugins})
-  catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 600)
+  # --warn NoTests: a ctest whose name matches no Catch test case fails instead of passing empty
+  catch_discover_tests(${name} TEST_PREFIX "${name}: " EXTRA_ARGS --warn NoTests PROPERTIES TIMEOUT 600)
 endfunction()
 
 file(GLOB suite_dirs LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" "*")

@@ -237,7 +237,7 @@ TEST_CASE("noise: a fronto-parallel wall has the axial std of Fankhauser et al. 
   }
 }
 
-TEST_CASE("noise: off gives exact depth; flying pixels only near depth edges", "[kinect2][noise]") {
+TEST_CASE("noise: off gives exact depth and flying pixels only near depth edges", "[kinect2][noise]") {
   const std::string dir = reglab::test::temp_dir("k2_edges");
   // a wall at 3 m and a 1 x 1 m board at 1.5 m in front of it
   write_scene(dir, wall_at(3.0) + "v -0.5 -0.5 1.5\nv 0.5 -0.5 1.5\nv 0.5 0.5 1.5\nv -0.5 0.5 1.5\nf 1 2 3 4\nf 5 6 7 8\n");

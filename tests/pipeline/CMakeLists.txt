@@ -1,0 +1,1 @@
+reglab_add_test_suite(pipeline_tests test_pipeline.cpp)

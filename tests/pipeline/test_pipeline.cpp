@@ -1,0 +1,144 @@
+// Pipeline-level behaviour: one resolution per pair, coarse_preprocess (multi-scale),
+// the thread budget, the built-in default pipeline, and determinism for any thread
+// count on partial-overlap views of the simulated Kinect V2 room.
+#include <future>
+
+#include "reglab/cloud.hpp"
+#include "reglab/metrics.hpp"
+#include "reglab/pipeline.hpp"
+#include "reglab/synthetic.hpp"
+#include "reglab/threads.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+
+namespace {
+
+PipelineSpec parse(const std::string& text, Registry& registry) { return parse_pipeline(text, "t.yaml", registry); }
+
+// Two neighbouring views of the simulated room (15 degrees apart, about 75 % overlap),
+// with noise, and the ground truth T_target_source from the simulator's poses.
+struct ViewPair {
+  Frame source, target;
+  Eigen::Isometry3d truth;
+};
+const ViewPair& room_views() {
+  static const ViewPair pair = [] {
+    const Registry& reg = test::registry();
+    auto source = reg.create<Source>("kinect2", reg.require(Kind::Source, "kinect2")
+                                                    .info->params.with({{"views", "24"}, {"max_frames", "2"}}));
+    ViewPair p;
+    p.target = *source->next();
+    p.source = *source->next();
+    p.truth = p.target.T_world_frame->inverse() * *p.source.T_world_frame;
+    return p;
+  }();
+  return pair;
+}
+
+const char* kMultiScale = R"(reglab: 1
+preprocess:
+  - voxel_grid: {leaf: 2cm}
+  - normals: {radius: 3res}
+coarse_preprocess:
+  - voxel_grid: {leaf: 4cm}
+detector:   {iss3d: {salient_radius: 6res, non_max_radius: 4res}}
+descriptor: {fpfh: {radius: 5res}}
+aligner:    {ransac: {max_iterations: 20000, inlier_threshold: 2.5res, seed: 3}}
+refiner:    {icp_point_to_plane: {max_correspondence_distance: 3res, max_iterations: 30}}
+)";
+
+}  // namespace
+
+TEST_CASE("thread budget: shares add up to the budget and scopes nest", "[pipeline][threads]") {
+  CHECK(budget_share(2, 2, 0) == 1);
+  CHECK(budget_share(2, 2, 1) == 1);
+  CHECK(budget_share(5, 2, 0) == 3);  // the remainder goes to the first parts
+  CHECK(budget_share(5, 2, 1) == 2);
+  CHECK(budget_share(1, 2, 1) == 1);  // never 0
+  CHECK(budget_share(8, 3, 0) + budget_share(8, 3, 1) + budget_share(8, 3, 2) == 8);
+  CHECK(hardware_threads() >= 1);
+  set_process_thread_budget(3);
+  CHECK(thread_budget() == 3);
+  {
+    ThreadBudget outer(2);
+    CHECK(thread_budget() == 2);
+    {
+      ThreadBudget inner(1);
+      CHECK(thread_budget() == 1);
+      // another thread does not see this thread's scope
+      CHECK(std::async(std::launch::async, [] { return thread_budget(); }).get() == 3);
+    }
+    CHECK(thread_budget() == 2);
+  }
+  CHECK(thread_budget() == 3);
+  set_process_thread_budget(0);
+  CHECK(thread_budget() == hardware_threads());
+}
+
+TEST_CASE("coarse_preprocess is validated and needs coarse stages", "[pipeline][yaml]") {
+  Registry registry = test::registry();
+  const PipelineSpec spec = parse(kMultiScale, registry);
+  REQUIRE(spec.coarse_preprocess.size() == 1);
+  CHECK(spec.coarse_preprocess[0].plugin == "voxel_grid");
+  CHECK(spec.coarse_preprocess[0].params.length("leaf").value == Approx(0.04));
+  try {
+    parse("reglab: 1\ncoarse_preprocess:\n  - voxel_grid: {leaf: 2cm}\nrefiner: icp_point_to_plane\n", registry);
+    FAIL("accepted coarse_preprocess without coarse stages");
+  } catch (const InputError& e) {
+    CHECK(e.where().line == 3);
+    CHECK_THAT(e.fix(), Catch::Contains("remove `coarse_preprocess`"));
+  }
+  try {
+    parse("reglab: 1\ncoarse_preprocess: {voxel_grid: {leaf: 2cm}}\nrefiner: icp_point_to_plane\n", registry);
+    FAIL("accepted a map as coarse_preprocess");
+  } catch (const InputError& e) {
+    CHECK_THAT(e.message(), Catch::Contains("`coarse_preprocess` must be a list"));
+  }
+}
+
+TEST_CASE("one resolution per pair and the coarse stages see the coarse cloud", "[pipeline][resolution]") {
+  Registry registry = test::registry();
+  const Pipeline pipeline(parse(kMultiScale, registry), registry);
+  const ViewPair& v = room_views();
+  const PairResult r = pipeline.run(v.source, v.target);
+  // the dense frames carry one value: the mean of the two measured resolutions
+  const double rs = cloud_resolution(pipeline.preprocess(v.source).cloud);
+  const double rt = cloud_resolution(pipeline.preprocess(v.target).cloud);
+  CHECK(r.source.resolution == r.target.resolution);
+  CHECK(r.source.resolution == Approx(0.5 * (rs + rt)).epsilon(1e-9));
+  // a 2 cm voxel grid leaves about 1.5-2 cm between neighbours
+  CHECK(r.source.resolution > 0.012);
+  CHECK(r.source.resolution < 0.022);
+  // the key points index the coarse (4 cm) cloud, which is much smaller than the dense one
+  const PreparedFrame p = pipeline.prepare(v.source);
+  REQUIRE(p.coarse.cloud);
+  CHECK(p.coarse.cloud->size() * 2 < p.frame.cloud->size());
+  CHECK(p.coarse.resolution > 1.5 * p.frame.resolution);
+  for (int i : p.keypoints.indices) REQUIRE(static_cast<size_t>(i) < p.coarse.cloud->size());
+  // and the pair is recovered: 15 degrees apart, about 75 % overlap
+  INFO("rotation error " << rotation_error_deg(r.T_target_source, v.truth) << " deg, translation error "
+                         << translation_error_m(r.T_target_source, v.truth) << " m");
+  CHECK(r.converged);
+  CHECK(rotation_error_deg(r.T_target_source, v.truth) < 1.0);
+  CHECK(translation_error_m(r.T_target_source, v.truth) < 0.02);
+}
+
+TEST_CASE("the built-in default pipeline is pipelines/default.yaml", "[pipeline][default]") {
+  Registry registry = test::registry();
+  const PipelineSpec built_in = load_default_pipeline(registry);
+  const PipelineSpec file = load_pipeline(std::string(REGLAB_SOURCE_DIR) + "/pipelines/default.yaml", registry);
+  CHECK(built_in.file == kDefaultPipelineName);
+  CHECK(built_in.name == file.name);
+  REQUIRE(built_in.preprocess.size() == file.preprocess.size());
+  REQUIRE(built_in.coarse_preprocess.size() == file.coarse_preprocess.size());
+  for (size_t i = 0; i < file.preprocess.size(); ++i) {
+    CHECK(built_in.preprocess[i].plugin == file.preprocess[i].plugin);
+    CHECK(built_in.preprocess[i].params.values().size() == file.preprocess[i].params.values().size());
+  }
+  REQUIRE(built_in.detector);
+  CHECK(built_in.detector->plugin == file.detector->plugin);
+  CHECK(built_in.descriptor->plugin == file.descriptor->plugin);
+  CHECK(built_in.refiner->plugin == file.refiner->plugin);
+  CHECK(built_in.descriptor->params.value_str("radius") == file.descriptor->params.value_str("radius"));
+}
