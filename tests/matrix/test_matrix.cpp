@@ -1,8 +1,15 @@
 // The paper's matrix: every detector x descriptor x refiner pipeline of
 // pipelines/paper/ recovers known motions (rotation 5 and 40 degrees about a
 // tilted axis, combined with translations of 0.5 and 1.5 m) on a generated scene
-// pair with independent noise, and on ../shared/data/pcl-pairwise/capture0001.pcd
-// moved by the same motions (skipped when absent).
+// pair with independent noise, on ../shared/data/pcl-pairwise/capture0001.pcd
+// moved by the same motions (skipped when absent), and on partial overlap:
+// neighbouring views of the simulated Kinect V2 room, 15 and 30 degrees apart
+// (about 75 and 50 % overlap), with the simulator's ground truth.
+//
+// The shipped pipelines (paper-best.yaml, default.yaml) run exactly as shipped on
+// partial overlap: simulated room views 15/30/45 degrees apart, views inside the
+// real scanned mesh frag_115, and PCL's real consecutive captures (no ground truth:
+// the loop T_12 T_23 must agree with T_13).
 //
 // For test speed the pipelines run with a 2 cm voxel grid instead of the files'
 // 1 cm; their radii are multiples of the measured resolution, so they scale.
@@ -57,6 +64,7 @@ void check(const std::string& label, const PairResult& r, const Eigen::Isometry3
   INFO(label << ": rotation error " << rre << " deg, translation error " << rte << " m (tolerance " << tol.rre_deg
              << " deg, " << tol.rte_m << " m: " << tol.why << "); key points " << r.source_keypoints << "/"
              << r.target_keypoints << (r.converged ? "" : "; not converged: " + r.reason));
+  CHECK(r.converged);
   CHECK(rre < tol.rre_deg);
   CHECK(rte < tol.rte_m);
 }
@@ -73,10 +81,46 @@ Cloud::Ptr capture() {
   return cloud;
 }
 
+// Views of a 24-view 360-degree pan (15 degrees apart) of the simulated room, or of
+// a pan inside a mesh, all noise on; frames 0..n-1 of it.
+std::vector<Frame> pan_views(const std::string& scene, size_t first, size_t n) {
+  const Registry& reg = test::registry();
+  std::map<std::string, std::string> params = {{"views", "24"}, {"max_frames", std::to_string(first + n)}};
+  if (scene != "room") params["scene"] = scene;
+  auto source = reg.create<Source>("kinect2", reg.require(Kind::Source, "kinect2").info->params.with(params));
+  std::vector<Frame> frames;
+  for (size_t i = 0; i < first + n; ++i) {
+    auto f = source->next();
+    REQUIRE(f);
+    if (i >= first) frames.push_back(std::move(*f));
+  }
+  return frames;
+}
+
+const std::vector<Frame>& room_views() {
+  static const std::vector<Frame> views = pan_views("room", 0, 4);
+  return views;
+}
+
+Eigen::Isometry3d truth_of(const Frame& source, const Frame& target) {
+  return target.T_world_frame->inverse() * *source.T_world_frame;
+}
+
 void run_matrix(const std::string& detector, const std::string& descriptor, const std::string& refiner) {
   const Pipeline pipeline = paper_pipeline(detector + "-" + descriptor + "-" + refiner + ".yaml");
   const Tolerance tol = tolerance_for(detector, descriptor);
-  const std::string data = GENERATE(as<std::string>(), "generated", "capture0001");
+  const std::string data = GENERATE(as<std::string>(), "generated", "capture0001", "neighbours");
+  if (data == "neighbours") {
+    // partial overlap: views 1 and 2 onto view 0 (15 and 30 degrees of pan)
+    const auto& v = room_views();
+    const PreparedFrame target = pipeline.prepare(v[0]);
+    for (size_t k : {1, 2}) {
+      const PreparedFrame source = pipeline.prepare(v[k], target.frame.resolution);
+      check("room view " + std::to_string(k) + " onto view 0 (" + std::to_string(15 * k) + " deg apart)",
+            pipeline.register_prepared(source, target), truth_of(v[k], v[0]), tol);
+    }
+    return;
+  }
   if (data == "capture0001" && !test::shared_data("pcl-pairwise/capture0001.pcd"))
     REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd is absent");
   // generated: two scans of the same room with independent noise; the second seen after the motion
@@ -113,3 +157,76 @@ REGLAB_MATRIX_CASE("susan", "shot", "icp_point_to_point")
 REGLAB_MATRIX_CASE("susan", "shot", "icp_point_to_plane")
 REGLAB_MATRIX_CASE("susan", "fpfh", "icp_point_to_point")
 REGLAB_MATRIX_CASE("susan", "fpfh", "icp_point_to_plane")
+
+// ---- the shipped pipelines, exactly as shipped, on partial overlap -------------
+
+namespace {
+
+Pipeline shipped(const std::string& file) {
+  Registry registry = test::registry();
+  return Pipeline(load_pipeline(std::string(REGLAB_SOURCE_DIR) + "/pipelines/" + file, registry), registry);
+}
+
+// The issue's (and bench/partial_overlap.sh's) definition of a recovered pair.
+const Tolerance kShipped = {2.0, 0.05, "recovered: RRE < 2 deg and RTE < 5 cm"};
+
+// Views +1 .. +max_offset onto view 0 (15 degrees of pan apart each).
+void views_onto_first(const std::string& file, const std::vector<Frame>& views, const std::string& what,
+                      size_t max_offset) {
+  const Pipeline pipeline = shipped(file);
+  for (size_t k = 1; k < views.size() && k <= max_offset; ++k)
+    check(file + ": " + what + " view +" + std::to_string(k) + " (" + std::to_string(15 * k) + " deg apart)",
+          pipeline.run(views[k], views[0]), truth_of(views[k], views[0]), kShipped);
+}
+
+void captures_loop(const std::string& file) {
+  std::vector<Frame> c;
+  for (int k = 1; k <= 3; ++k) {
+    const auto path = test::shared_data("pcl-pairwise/capture000" + std::to_string(k) + ".pcd");
+    if (!path) REGLAB_SKIP("../shared/data/pcl-pairwise is absent");
+    c.push_back(load_frame(*path));
+  }
+  const Pipeline pipeline = shipped(file);
+  const PairResult r12 = pipeline.run(c[1], c[0]), r23 = pipeline.run(c[2], c[1]), r13 = pipeline.run(c[2], c[0]);
+  CHECK(r12.converged);
+  CHECK(r23.converged);
+  CHECK(r13.converged);
+  // no ground truth: consecutive registrations must compose to the direct one
+  const Eigen::Isometry3d loop = r12.T_target_source * r23.T_target_source;
+  INFO(file << ": loop T_12 T_23 vs T_13: " << rotation_error_deg(loop, r13.T_target_source) << " deg, "
+            << translation_error_m(loop, r13.T_target_source) << " m");
+  CHECK(rotation_error_deg(loop, r13.T_target_source) < 1.0);
+  CHECK(translation_error_m(loop, r13.T_target_source) < 0.02);
+}
+
+std::vector<Frame> frag_views() {
+  const auto mesh = test::shared_data("open3d/frag_115.ply");
+  if (!mesh) return {};
+  // views 8..11 of a 24-view pan from the mesh centre: the covered arc (about 57k points each)
+  return pan_views(*mesh, 8, 4);
+}
+
+}  // namespace
+
+// paper-best (ISS3D + SHOT, the paper's choice) is held to fewer pairs than the
+// default, because it misses the others today (measured, see the issue 8 note):
+// room views 45 degrees apart (about 30 % overlap: RANSAC finds no consensus) and
+// frag_115 views 30 and 45 degrees apart (too few ISS3D key points on the scan,
+// 40-60 at the coarse scale; the 45-degree pair lands up to 180 degrees off).
+#define REGLAB_SHIPPED_CASES(FILE, ROOM_MAX, FRAG_MAX)                                               \
+  TEST_CASE("shipped " FILE " on neighbouring room views up to " #ROOM_MAX " x 15 deg apart",         \
+            "[matrix][shipped]") {                                                                     \
+    views_onto_first(FILE, room_views(), "room", ROOM_MAX);                                            \
+  }                                                                                                    \
+  TEST_CASE("shipped " FILE " on views inside the scanned mesh frag_115 up to " #FRAG_MAX " x 15 deg", \
+            "[matrix][shipped]") {                                                                     \
+    const auto views = frag_views();                                                                   \
+    if (views.empty()) REGLAB_SKIP("../shared/data/open3d/frag_115.ply is absent");                    \
+    views_onto_first(FILE, views, "frag_115", FRAG_MAX);                                               \
+  }                                                                                                    \
+  TEST_CASE("shipped " FILE " on consecutive real captures (loop consistency)", "[matrix][shipped]") {  \
+    captures_loop(FILE);                                                                               \
+  }
+
+REGLAB_SHIPPED_CASES("paper-best.yaml", 2, 1)
+REGLAB_SHIPPED_CASES("default.yaml", 3, 3)
