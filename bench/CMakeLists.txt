@@ -9,3 +9,14 @@ if(benchmark_FOUND)
   add_dependencies(reglab_bench_simulate reglab_source_kinect2)
   reglab_target_warnings(reglab_bench_simulate)
 endif()
+
+if(benchmark_FOUND)
+  # ICP time per iteration, point-to-point vs point-to-plane, on a real capture pair
+  add_executable(reglab_bench_icp icp_bench.cpp)
+  target_link_libraries(reglab_bench_icp PRIVATE reglab benchmark::benchmark)
+  target_compile_definitions(reglab_bench_icp PRIVATE REGLAB_BENCH_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}"
+                                                      REGLAB_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(reglab_bench_icp reglab_refiner_icp_point_to_point reglab_refiner_icp_point_to_plane
+                   reglab_filter_voxel_grid reglab_filter_normals)
+  reglab_target_warnings(reglab_bench_icp)
+endif()

@@ -7,9 +7,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
+#include <limits>
 
 #include "reglab/plugin.hpp"
+#include "reglab/support/detectors.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
@@ -40,26 +41,15 @@ class Harris3d : public reglab::Detector {
     // The finite points carry their normals; PCL needs a dense cloud for its tree.
     const auto view = reglab::support::finite_view(with_n);
     if (view.cloud->size() < 5) return {};
-    if (method_of(p_.str("method")) == Harris::CURVATURE) {
-      // Normals from a generator or a mesh may come without curvature (all zero);
-      // the CURVATURE response would then be flat everywhere.
-      float max_curvature = 0;
-      for (const auto& q : *view.cloud)
-        if (std::isfinite(q.curvature)) max_curvature = std::max(max_curvature, q.curvature);
-      if (max_curvature <= 0) {
-        reglab::support::warn_once("harris3d.curvature",
-                                   "harris3d: method CURVATURE and the cloud's normals carry no curvature: "
-                                   "re-estimating normals (radius 3res, or normal_radius when given)");
-        const double r = normal_radius > 0 ? normal_radius : 3 * reglab::cloud_resolution(frame);
-        reglab::support::estimate_normals(*view.cloud, r, 0, nthreads);
-      }
-    }
+    reglab::Cloud::ConstPtr input = view.cloud;
+    if (method_of(p_.str("method")) == Harris::CURVATURE)
+      input = reglab::support::with_curvature(
+          view.cloud, normal_radius > 0 ? normal_radius : 3 * reglab::cloud_resolution(frame), nthreads, "harris3d");
 
-    auto tree = std::make_shared<pcl::search::KdTree<reglab::Point>>();
     Harris harris(method_of(p_.str("method")), static_cast<float>(radius), static_cast<float>(p_.real("threshold")));
-    harris.setInputCloud(view.cloud);
-    harris.setNormals(view.cloud);
-    harris.setSearchMethod(tree);
+    harris.setInputCloud(input);
+    harris.setNormals(input);
+    harris.setSearchMethod(std::make_shared<pcl::search::KdTree<reglab::Point>>());
     harris.setNonMaxSupression(p_.boolean("non_max_suppression"));
     harris.setRefine(p_.boolean("refine"));
     harris.setNumberOfThreads(static_cast<unsigned>(nthreads));
@@ -68,42 +58,29 @@ class Harris3d : public reglab::Detector {
     const auto indices = harris.getKeypointsIndices();
 
     // PCL's non-maximum suppression collects key points in thread order; refined
-    // positions leave the surface. Both are fixed below: every key point becomes
-    // the nearest finite cloud point (the best score wins when two land on one),
-    // sorted by index so that results do not depend on the thread count.
+    // positions leave the surface. Both are fixed by snapping: every refined corner
+    // becomes the nearest cloud point within radius (a refinement that left the
+    // neighbourhood, from a near-singular normal system, keeps its unrefined
+    // point), the best score wins when two land on one point, sorted by index.
     const bool moved = p_.boolean("refine") && p_.boolean("non_max_suppression");
     const float threshold = static_cast<float>(p_.real("threshold"));
-    std::map<int, float> best;  // view index -> score
-    std::vector<int> nn(1);
-    std::vector<float> d2(1);
+    const Eigen::Vector3f nowhere = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
+    std::vector<Eigen::Vector3f> positions;
+    std::vector<float> responses;
+    std::vector<int> unrefined;
     for (size_t k = 0; k < out.size(); ++k) {
       const pcl::PointXYZI& q = out[k];
       if (!std::isfinite(q.intensity) || q.intensity < threshold) continue;
-      int idx = k < indices->indices.size() ? indices->indices[k] : -1;
-      if (moved && std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z)) {
-        reglab::Point s;
-        s.x = q.x;
-        s.y = q.y;
-        s.z = q.z;
-        // A refinement that left the neighbourhood (near-singular normal system)
-        // keeps the unrefined point.
-        if (tree->nearestKSearch(s, 1, nn, d2) == 1 && d2[0] <= radius * radius) idx = nn[0];
-      }
-      if (idx < 0 || static_cast<size_t>(idx) >= view.original.size()) continue;
-      auto it = best.find(idx);
-      if (it == best.end())
-        best.emplace(idx, q.intensity);
-      else
-        it->second = std::max(it->second, q.intensity);
+      positions.push_back(moved ? q.getVector3fMap() : nowhere);
+      responses.push_back(q.intensity);
+      unrefined.push_back(k < indices->indices.size() ? indices->indices[k] : -1);
     }
+    const auto snapped = reglab::support::snap_to_cloud(*input, positions, responses, reglab::support::SnapTie::MaxScore,
+                                                        radius, unrefined, nthreads);
     std::vector<int> original;
-    std::vector<float> scores;
-    original.reserve(best.size());
-    scores.reserve(best.size());
-    for (const auto& [idx, score] : best) {
-      original.push_back(view.original[static_cast<size_t>(idx)]);
-      scores.push_back(score);
-    }
+    original.reserve(snapped.index.size());
+    for (int idx : snapped.index) original.push_back(view.original[static_cast<size_t>(idx)]);
+    const std::vector<float>& scores = snapped.score;
     return reglab::support::keypoints_from_indices(frame, original, scores);
   }
 

@@ -4,10 +4,89 @@
 #include <pcl/keypoints/iss_3d.h>
 #include <pcl/search/kdtree.h>
 
+#include <cmath>
+
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
+
+// PCL's ISSKeypoint3D with its detection loop replaced: PCL 1.13 keeps each
+// point's eigenvalue ratios in a per-thread scratch vector and copies it out even
+// for points it skipped (a negative smallest eigenvalue, a border point), and
+// leaves the slot of a skipped point uninitialised: such a point inherits the
+// values of whatever point the same thread saw last, or heap garbage. Which point
+// that is depends on how OpenMP splits the loop, so the key point set changed
+// with the thread count. Here every point's values are computed or set to "not
+// salient" on their own; the criteria are PCL's (same scatter matrix, same
+// thresholds, same non-maximum suppression), so results equal PCL's one-thread
+// results where PCL's are well defined.
+class DeterministicIss : public pcl::ISSKeypoint3D<reglab::Point, pcl::PointXYZ, reglab::Point> {
+ protected:
+  void detectKeypoints(PointCloudOut& output) override {
+    output.clear();
+    const auto& input = *this->input_;
+    const int n = static_cast<int>(input.size());
+    const int nthreads = static_cast<int>(std::max(1u, this->threads_));
+    std::vector<char> border(static_cast<size_t>(n), 0);
+    if (this->border_radius_ > 0.0) {
+      this->edge_points_ = this->getBoundaryPoints(*(this->input_->makeShared()), this->border_radius_,
+                                                   this->angle_threshold_);
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 256)
+      for (int i = 0; i < n; ++i) {
+        if (!pcl::isFinite(input[static_cast<size_t>(i)])) continue;
+        pcl::Indices nn;
+        std::vector<float> d2;
+        this->searchForNeighbors(i, this->border_radius_, nn, d2);
+        for (const auto j : nn)
+          if (this->edge_points_[j]) {
+            border[static_cast<size_t>(i)] = 1;
+            break;
+          }
+      }
+    }
+    // The smallest eigenvalue of salient points, 0 for every other point.
+    std::vector<double> third(static_cast<size_t>(n), 0.0);
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 256)
+    for (int i = 0; i < n; ++i) {
+      if (border[static_cast<size_t>(i)] || !pcl::isFinite(input[static_cast<size_t>(i)])) continue;
+      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+      this->getScatterMatrix(i, cov);
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(cov, Eigen::EigenvaluesOnly);
+      const double e1 = solver.eigenvalues()[2], e2 = solver.eigenvalues()[1], e3 = solver.eigenvalues()[0];
+      if (!std::isfinite(e1) || !std::isfinite(e2) || !std::isfinite(e3) || e3 < 0) continue;
+      if (e2 / e1 < this->gamma_21_ && e3 / e2 < this->gamma_32_) third[static_cast<size_t>(i)] = e3;
+    }
+    std::vector<char> is_max(static_cast<size_t>(n), 0);
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 256)
+    for (int i = 0; i < n; ++i) {
+      const double e = third[static_cast<size_t>(i)];
+      if (!(e > 0.0)) continue;
+      pcl::Indices nn;
+      std::vector<float> d2;
+      this->searchForNeighbors(i, this->non_max_radius_, nn, d2);
+      if (static_cast<int>(nn.size()) < this->min_neighbors_) continue;
+      bool max = true;
+      for (const auto j : nn)
+        if (e < third[static_cast<size_t>(j)]) {
+          max = false;
+          break;
+        }
+      is_max[static_cast<size_t>(i)] = max;
+    }
+    // in index order, not in the order threads finish
+    for (int i = 0; i < n; ++i)
+      if (is_max[static_cast<size_t>(i)]) {
+        pcl::PointXYZ p;
+        p.getVector3fMap() = input[static_cast<size_t>(i)].getVector3fMap();
+        output.push_back(p);
+        this->keypoints_indices_->indices.push_back(i);
+      }
+    output.header = input.header;
+    output.width = static_cast<uint32_t>(output.size());
+    output.height = 1;
+  }
+};
 
 class Iss3d : public reglab::Detector {
  public:
@@ -21,7 +100,7 @@ class Iss3d : public reglab::Detector {
     const double non_max = reglab::support::length_m(p_, "non_max_radius", frame, "iss3d");
     const double border = reglab::support::length_m(p_, "border_radius", frame, "iss3d");
     auto tree = std::make_shared<pcl::search::KdTree<reglab::Point>>();
-    pcl::ISSKeypoint3D<reglab::Point, pcl::PointXYZ, reglab::Point> iss;
+    DeterministicIss iss;
     iss.setInputCloud(view.cloud);
     iss.setSearchMethod(tree);
     iss.setSalientRadius(salient);

@@ -9,9 +9,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 
 #include "reglab/plugin.hpp"
+#include "reglab/support/detectors.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
@@ -72,30 +72,18 @@ class Sift3d : public reglab::Detector {
 
     // SIFT reports voxel centroids of its octaves, not cloud points: each becomes
     // the nearest finite point; when several land on one, the largest scale wins.
-    pcl::search::KdTree<pcl::PointXYZI> tree;
-    tree.setInputCloud(cloud);
-    std::map<int, float> best;  // view index -> scale
-    std::vector<int> nn(1);
-    std::vector<float> d2(1);
-    for (const auto& k : out) {
-      if (!std::isfinite(k.x) || !std::isfinite(k.y) || !std::isfinite(k.z) || !std::isfinite(k.scale)) continue;
-      pcl::PointXYZI s;
-      s.x = k.x;
-      s.y = k.y;
-      s.z = k.z;
-      if (tree.nearestKSearch(s, 1, nn, d2) != 1) continue;
-      auto it = best.find(nn[0]);
-      if (it == best.end())
-        best.emplace(nn[0], k.scale);
-      else
-        it->second = std::max(it->second, k.scale);
-    }
+    std::vector<Eigen::Vector3f> positions;
+    std::vector<float> scales;
+    for (const auto& k : out)
+      if (std::isfinite(k.scale)) {
+        positions.push_back(k.getVector3fMap());
+        scales.push_back(k.scale);
+      }
+    const auto snapped = reglab::support::snap_to_cloud(*view.cloud, positions, scales,
+                                                        reglab::support::SnapTie::MaxScore, 0, {}, nthreads);
     std::vector<int> original;
-    std::vector<float> scores;
-    for (const auto& [idx, scale] : best) {
-      original.push_back(view.original[static_cast<size_t>(idx)]);
-      scores.push_back(scale);
-    }
+    for (int idx : snapped.index) original.push_back(view.original[static_cast<size_t>(idx)]);
+    const std::vector<float>& scores = snapped.score;
     spdlog::debug("sift3d: {} key points on {} ({} points, intensity {})", original.size(), frame.id,
                   cloud->size(), to_string(field));
     return reglab::support::keypoints_from_indices(frame, original, scores);
@@ -128,20 +116,10 @@ class Sift3d : public reglab::Detector {
     return 0.0;
   }
 
-  // The frame with normals whose curvature is usable; generated normals often
-  // carry none (all zero), which would make the whole field flat.
+  // The frame with normals whose curvature is usable (see support::with_curvature).
   reglab::Cloud::ConstPtr curvature_cloud(const reglab::Frame& frame, int nthreads) const {
-    auto cloud = reglab::support::with_normals(frame, "sift3d");
-    float max_curvature = 0;
-    for (const auto& q : *cloud)
-      if (std::isfinite(q.curvature)) max_curvature = std::max(max_curvature, q.curvature);
-    if (max_curvature > 0) return cloud;
-    reglab::support::warn_once("sift3d.curvature",
-                               "sift3d: intensity curvature and the cloud's normals carry no curvature: "
-                               "re-estimating normals (radius 3res)");
-    auto c = std::make_shared<reglab::Cloud>(*cloud);
-    reglab::support::estimate_normals(*c, 3 * reglab::cloud_resolution(frame), 0, nthreads);
-    return c;
+    return reglab::support::with_curvature(reglab::support::with_normals(frame, "sift3d"),
+                                           3 * reglab::cloud_resolution(frame), nthreads, "sift3d");
   }
 
   reglab::Params p_;

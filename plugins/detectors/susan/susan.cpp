@@ -18,6 +18,7 @@
 #include <cmath>
 
 #include "reglab/plugin.hpp"
+#include "reglab/support/detectors.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
@@ -55,41 +56,41 @@ class Susan : public reglab::Detector {
     pcl::PointCloud<pcl::PointXYZI> response;
     susan.compute(response);
 
-    // Response points are copies of input points: find their indices.
-    pcl::search::KdTree<reglab::Point> tree;
-    tree.setInputCloud(view.cloud);
-    std::vector<int> index(response.size(), -1);
-    std::vector<int> nn(1);
-    std::vector<float> d2(1);
-    for (size_t k = 0; k < response.size(); ++k) {
-      reglab::Point s;
-      s.x = response[k].x;
-      s.y = response[k].y;
-      s.z = response[k].z;
-      if (std::isfinite(s.x) && tree.nearestKSearch(s, 1, nn, d2) == 1) index[k] = nn[0];
+    // Response points are copies of input points: find their indices (with
+    // duplicate points in the cloud the strongest response wins).
+    std::vector<Eigen::Vector3f> positions;
+    std::vector<float> strength;
+    positions.reserve(response.size());
+    strength.reserve(response.size());
+    for (const auto& q : response) {
+      positions.push_back(q.getVector3fMap());
+      strength.push_back(q.intensity);
     }
-
+    const auto snapped = reglab::support::snap_to_cloud(*view.cloud, positions, strength,
+                                                        reglab::support::SnapTie::MaxScore, 0, {}, nthreads);
+    const size_t m = snapped.index.size();
     std::vector<size_t> kept;
     if (!p_.boolean("nonmax")) {
-      for (size_t k = 0; k < response.size(); ++k)
-        if (index[k] >= 0) kept.push_back(k);
-    } else if (!response.empty()) {
+      for (size_t k = 0; k < m; ++k) kept.push_back(k);
+    } else if (m > 0) {
       // A point is kept when no response within radius is larger; ties go to the
       // lower input index so plateaus give one key point, independent of order.
-      auto rcloud = std::make_shared<pcl::PointCloud<pcl::PointXYZI>>(response);
-      pcl::search::KdTree<pcl::PointXYZI> rtree;
+      auto rcloud = std::make_shared<reglab::Cloud>();
+      for (int idx : snapped.index) rcloud->push_back((*view.cloud)[static_cast<size_t>(idx)]);
+      pcl::search::KdTree<reglab::Point> rtree;
       rtree.setInputCloud(rcloud);
       std::vector<int> rn;
       std::vector<float> rd;
-      for (size_t k = 0; k < response.size(); ++k) {
-        if (index[k] < 0 || !(response[k].intensity > 0)) continue;
-        rtree.radiusSearch(response[k], radius, rn, rd);
+      for (size_t k = 0; k < m; ++k) {
+        const float s = snapped.score[k];
+        if (!(s > 0)) continue;
+        rtree.radiusSearch((*rcloud)[k], radius, rn, rd);
         bool is_max = true;
         for (int j : rn) {
           const auto u = static_cast<size_t>(j);
-          if (u == k || index[u] < 0) continue;
-          if (response[u].intensity > response[k].intensity ||
-              (response[u].intensity == response[k].intensity && index[u] < index[k])) {
+          if (u == k) continue;
+          // snapped.index ascends, so u < k is the lower input index
+          if (snapped.score[u] > s || (snapped.score[u] == s && u < k)) {
             is_max = false;
             break;
           }
@@ -97,13 +98,12 @@ class Susan : public reglab::Detector {
         if (is_max) kept.push_back(k);
       }
     }
-    std::sort(kept.begin(), kept.end(), [&](size_t a, size_t b) { return index[a] < index[b]; });
 
     std::vector<int> original;
     std::vector<float> scores;
     for (size_t k : kept) {
-      original.push_back(view.original[static_cast<size_t>(index[k])]);
-      scores.push_back(response[k].intensity);
+      original.push_back(view.original[static_cast<size_t>(snapped.index[k])]);
+      scores.push_back(snapped.score[k]);
     }
     if (original.empty())
       reglab::support::warn_once(

@@ -1,0 +1,99 @@
+// Time per ICP iteration, point-to-point vs point-to-plane (issue 8.3: point-to-
+// point must be within 1.5x of point-to-plane), on a real pair: PCL's
+// capture0001.pcd -> capture0002.pcd, 1 cm voxel grid, normals at 3res, from
+// identity. Both run exactly `iterations` iterations (criteria off), so the time
+// per iteration is the time over the iterations the counter reports.
+// Run: build/bin/reglab_bench_icp [--benchmark_filter=...]
+// Data: ../shared/data (or $REGLAB_SHARED_DATA); the benchmark is skipped without it.
+#include <benchmark/benchmark.h>
+
+#include <cstdlib>
+#include <fstream>
+
+#include "reglab/cloud.hpp"
+#include "reglab/registry.hpp"
+
+namespace {
+
+const reglab::Registry& registry() {
+  static const reglab::Registry r = [] {
+    reglab::Registry reg;
+    reg.add_directory(REGLAB_BENCH_PLUGIN_DIR);
+    return reg;
+  }();
+  return r;
+}
+
+std::string data_dir() {
+  const char* env = std::getenv("REGLAB_SHARED_DATA");
+  return env ? env : std::string(REGLAB_BENCH_SOURCE_DIR) + "/../shared/data";
+}
+
+template <class T>
+std::shared_ptr<T> make(reglab::Kind kind, const std::string& name, const std::map<std::string, std::string>& v) {
+  return registry().create<T>(name, registry().require(kind, name).info->params.with(v));
+}
+
+struct Pair {
+  reglab::Frame source, target;
+  bool ok = false;
+};
+
+const Pair& pair() {
+  static const Pair p = [] {
+    Pair out;
+    const std::string a = data_dir() + "/pcl-pairwise/capture0001.pcd", b = data_dir() + "/pcl-pairwise/capture0002.pcd";
+    if (!std::ifstream(a) || !std::ifstream(b)) return out;
+    auto voxel = make<reglab::Filter>(reglab::Kind::Filter, "voxel_grid", {{"leaf", "1cm"}});
+    auto normals = make<reglab::Filter>(reglab::Kind::Filter, "normals", {{"radius", "3res"}});
+    auto prep = [&](const std::string& path) {
+      reglab::Frame f;
+      f.id = path;
+      f.cloud = reglab::load_cloud(path);
+      f = normals->apply(voxel->apply(f));
+      f.resolution = reglab::cloud_resolution(f.cloud);
+      return f;
+    };
+    out.source = prep(a);
+    out.target = prep(b);
+    const double res = reglab::pair_resolution(out.source.resolution, out.target.resolution);
+    out.source.resolution = out.target.resolution = res;
+    out.ok = true;
+    return out;
+  }();
+  return p;
+}
+
+void icp(benchmark::State& state, const std::string& name) {
+  const Pair& p = pair();
+  if (!p.ok) {
+    state.SkipWithError("../shared/data/pcl-pairwise/capture0001.pcd or capture0002.pcd absent");
+    return;
+  }
+  const long iterations = 20;
+  auto refiner = make<reglab::Refiner>(reglab::Kind::Refiner, name,
+                                       {{"max_iterations", std::to_string(iterations)},
+                                        {"transformation_epsilon", "0"},
+                                        {"relative_rmse", "0"},
+                                        {"threads", std::to_string(state.range(0))}});
+  int done = 0;
+  for (auto _ : state) {
+    const auto r = refiner->refine(p.source, p.target, Eigen::Isometry3d::Identity());
+    done = r.iterations;
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["iterations"] = done;
+  // seconds per ICP iteration (the whole refine call, setup included, over its iterations)
+  state.counters["per_iteration"] =
+      benchmark::Counter(static_cast<double>(done), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["source_points"] = static_cast<double>(p.source.cloud->size());
+}
+
+void point_to_point(benchmark::State& s) { icp(s, "icp_point_to_point"); }
+void point_to_plane(benchmark::State& s) { icp(s, "icp_point_to_plane"); }
+
+}  // namespace
+
+BENCHMARK(point_to_point)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(point_to_plane)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_MAIN();

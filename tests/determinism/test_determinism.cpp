@@ -1,0 +1,127 @@
+// Thread-count determinism (issues 8.5 and 10): every plugin with a `threads`
+// parameter gives bit-identical output with 1 and with 2 threads on a simulated
+// Kinect V2 view pair (key point sets and scores, descriptors, normals, T).
+// Bit-identical, not "close": results must not depend on the machine's cores.
+#include <cstring>
+
+#include "views.hpp"
+
+using namespace reglab;
+
+namespace {
+
+template <class T>
+std::shared_ptr<T> make(Kind kind, const std::string& name, std::map<std::string, std::string> values, int threads) {
+  values["threads"] = std::to_string(threads);
+  const auto& info = *test::registry().require(kind, name).info;
+  return test::registry().create<T>(name, info.params.with(values));
+}
+
+const test::ViewPair& views() { return test::kinect2_pair(24); }
+
+bool same_bits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0 || (std::isnan(a) && std::isnan(b)); }
+
+void require_same(const Keypoints& a, const Keypoints& b) {
+  REQUIRE(a.size() == b.size());
+  CHECK(a.indices == b.indices);
+  size_t differ = 0;
+  for (size_t i = 0; i < a.size(); ++i) differ += !same_bits(a.scores[i], b.scores[i]);
+  CHECK(differ == 0);
+}
+
+Keypoints detect(const std::string& name, const std::map<std::string, std::string>& values, int threads,
+                 const Frame& f) {
+  return make<Detector>(Kind::Detector, name, values, threads)->detect(f);
+}
+
+struct Features {
+  Keypoints kp;
+  Descriptors d;
+};
+
+Features features(const Frame& f, const std::string& descriptor, int threads) {
+  Features out;
+  out.kp = detect("iss3d", {}, 1, f);
+  out.d = make<Descriptor>(Kind::Descriptor, descriptor, {}, threads)->describe(f, out.kp);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("determinism: normals with 1 and 2 threads", "[determinism]") {
+  const Frame& f = views().source;
+  auto run = [&](int threads) { return make<Filter>(Kind::Filter, "normals", {{"radius", "3res"}}, threads)->apply(f); };
+  const Frame a = run(1), b = run(2);
+  REQUIRE(a.cloud->size() == b.cloud->size());
+  size_t differ = 0;
+  for (size_t i = 0; i < a.cloud->size(); ++i) {
+    const Point &p = (*a.cloud)[i], &q = (*b.cloud)[i];
+    differ += !same_bits(p.normal_x, q.normal_x) || !same_bits(p.normal_y, q.normal_y) ||
+              !same_bits(p.normal_z, q.normal_z) || !same_bits(p.curvature, q.curvature);
+  }
+  CHECK(differ == 0);
+}
+
+TEST_CASE("determinism: detectors with 1 and 2 threads", "[determinism]") {
+  const std::string name = GENERATE(as<std::string>(), "iss3d", "harris3d", "sift3d", "susan");
+  INFO(name);
+  for (const Frame* f : {&views().source, &views().target}) {
+    const Keypoints a = detect(name, {}, 1, *f), b = detect(name, {}, 2, *f);
+    INFO(f->id << ": " << a.size() << " vs " << b.size() << " key points");
+    REQUIRE(a.size() > 10);  // a set worth comparing
+    require_same(a, b);
+  }
+}
+
+TEST_CASE("determinism: iss3d with borders, harris3d without refinement, with 1 and 2 threads", "[determinism]") {
+  const Frame& f = views().source;
+  require_same(detect("iss3d", {{"border_radius", "3res"}}, 1, f), detect("iss3d", {{"border_radius", "3res"}}, 2, f));
+  require_same(detect("harris3d", {{"refine", "false"}}, 1, f), detect("harris3d", {{"refine", "false"}}, 2, f));
+  require_same(detect("harris3d", {{"method", "CURVATURE"}}, 1, f), detect("harris3d", {{"method", "CURVATURE"}}, 2, f));
+}
+
+TEST_CASE("determinism: descriptors with 1 and 2 threads", "[determinism]") {
+  const std::string name = GENERATE(as<std::string>(), "fpfh", "shot");
+  INFO(name);
+  const Features a = features(views().source, name, 1), b = features(views().source, name, 2);
+  REQUIRE(a.d.size() > 10);
+  CHECK(a.d.valid == b.d.valid);
+  REQUIRE(a.d.data.size() == b.d.data.size());
+  CHECK(std::memcmp(a.d.data.data(), b.d.data.data(), sizeof(float) * static_cast<size_t>(a.d.data.size())) == 0);
+}
+
+TEST_CASE("determinism: ransac with 1 and 2 threads", "[determinism]") {
+  const Features s = features(views().source, "fpfh", 1), t = features(views().target, "fpfh", 1);
+  const FeatureSet fs{&views().source, &s.kp, &s.d}, ft{&views().target, &t.kp, &t.d};
+  // confidence 1: all max_iterations hypotheses (several batches); and the default early exit
+  const std::string confidence = GENERATE(as<std::string>(), "1", "0.999");
+  auto run = [&](int threads) {
+    return make<Aligner>(Kind::Aligner, "ransac", {{"max_iterations", "3000"}, {"confidence", confidence}}, threads)
+        ->align(fs, ft);
+  };
+  const AlignResult a = run(1), b = run(2);
+  INFO("confidence " << confidence << ": " << a.inliers.size() << " inliers, " << a.iterations << " iterations");
+  REQUIRE(a.inliers.size() >= 3);
+  CHECK(a.iterations == b.iterations);
+  CHECK(a.inliers.size() == b.inliers.size());
+  CHECK(a.T_target_source.matrix() == b.T_target_source.matrix());
+}
+
+TEST_CASE("determinism: both ICPs with 1 and 2 threads", "[determinism]") {
+  const std::string name = GENERATE(as<std::string>(), "icp_point_to_point", "icp_point_to_plane");
+  const std::string kernel = GENERATE(as<std::string>(), "none", "huber");
+  INFO(name << ", robust_kernel " << kernel);
+  const test::ViewPair& p = views();
+  const Eigen::Isometry3d start =
+      make_transform(3, Eigen::Vector3d(0.3, 1, 0.2), Eigen::Vector3d(0.03, -0.02, 0.01)) * p.T_target_source;
+  auto run = [&](int threads) {
+    return make<Refiner>(Kind::Refiner, name, {{"robust_kernel", kernel}}, threads)->refine(p.source, p.target, start);
+  };
+  const RefineResult a = run(1), b = run(2);
+  REQUIRE(a.iterations > 2);
+  CHECK(a.iterations == b.iterations);
+  CHECK(a.rmse_per_iteration == b.rmse_per_iteration);
+  CHECK(a.T_target_source.matrix() == b.T_target_source.matrix());
+  CHECK(a.information == b.information);
+  CHECK(a.fitness == b.fitness);
+}

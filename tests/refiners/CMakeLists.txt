@@ -1,0 +1,1 @@
+reglab_add_test_suite(refiners_tests test_icp.cpp)

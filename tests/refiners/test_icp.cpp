@@ -1,0 +1,266 @@
+// The one ICP loop through both refiner plugins (issue 8.3, issue 10): partial
+// overlap (neighbouring simulated Kinect V2 views with the simulator's ground
+// truth; consecutive real captures), the shared parameter table, the Open3D
+// information matrix, and the credibility checks (fitness floor, degeneracy).
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <iostream>
+
+#include "reglab/metrics.hpp"
+#include "views.hpp"
+
+using namespace reglab;
+
+namespace {
+
+const std::vector<std::string> kRefiners = {"icp_point_to_point", "icp_point_to_plane"};
+
+// The truth moved by a small error: what a coarse aligner hands over.
+Eigen::Isometry3d perturbed(const Eigen::Isometry3d& T, double deg, const Eigen::Vector3d& t) {
+  return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
+}
+
+Cloud::Ptr grid_plane(double size, double step, double z, double noise_seed_offset = 0) {
+  auto c = std::make_shared<Cloud>();
+  const int n = static_cast<int>(size / step);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      Point p;
+      p.x = static_cast<float>(i * step + noise_seed_offset);
+      p.y = static_cast<float>(j * step);
+      p.z = static_cast<float>(z);
+      p.normal_x = 0, p.normal_y = 0, p.normal_z = 1;
+      c->push_back(p);
+    }
+  c->width = static_cast<uint32_t>(c->size());
+  c->height = 1;
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("both ICPs declare one parameter table", "[icp]") {
+  const auto& a = test::registry().require(Kind::Refiner, "icp_point_to_point").info->params.specs();
+  const auto& b = test::registry().require(Kind::Refiner, "icp_point_to_plane").info->params.specs();
+  REQUIRE(a.size() == b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    CHECK(a[i].name == b[i].name);
+    CHECK(a[i].doc == b[i].doc);
+    CHECK(a[i].default_str() == b[i].default_str());
+  }
+}
+
+TEST_CASE("ICP refines neighbouring simulated Kinect V2 views (partial overlap)", "[icp][partial]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  // 24 views: 15 degrees apart, about 75 % overlap; 12 views: 30 degrees, about 50 %
+  const int views = GENERATE(24, 12);
+  const test::ViewPair& pair = test::kinect2_pair(views);
+  // start 0.5 degrees and 1.5 cm off the truth, as after a coarse alignment
+  // (0.5 degrees move points 3 m away by 2.6 cm: within 3res = 5.7 cm at 2 cm voxels)
+  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  const RefineResult r = test::refiner(name)->refine(pair.source, pair.target, start);
+  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
+  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
+  INFO(name << ", " << views << " views: rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness
+            << ", iterations " << r.iterations << ", reason '" << r.reason << "'");
+  CHECK(r.converged);
+  // Stated tolerances: 0.1 degrees and 5 mm (a quarter of the voxel size).
+  CHECK(rre < 0.1);
+  CHECK(rte < 0.005);
+  CHECK(r.fitness > 0.3);
+  REQUIRE(r.rmse_per_iteration.size() == static_cast<size_t>(r.iterations));
+  CHECK(r.rmse_per_iteration.back() < r.rmse_per_iteration.front());
+  CHECK(r.correspondences == static_cast<size_t>(std::lround(r.fitness * static_cast<double>(count_finite(*pair.source.cloud)))));
+}
+
+TEST_CASE("ICP with robust kernels, reciprocal pairs and the normal test on neighbouring views", "[icp][partial]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  const std::map<std::string, std::string> option = GENERATE(
+      std::map<std::string, std::string>{{"robust_kernel", "huber"}},
+      std::map<std::string, std::string>{{"robust_kernel", "tukey"}, {"kernel_scale", "2res"}},
+      std::map<std::string, std::string>{{"use_reciprocal_correspondences", "true"}},
+      std::map<std::string, std::string>{{"max_normal_angle", "30deg"}});
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  const RefineResult r = test::refiner(name, option)->refine(pair.source, pair.target, start);
+  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
+  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
+  INFO(name << " " << option.begin()->first << ": rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness
+            << ", iterations " << r.iterations << ", reason '" << r.reason << "'");
+  CHECK(r.converged);
+  CHECK(rre < 0.1);
+  CHECK(rte < 0.005);
+}
+
+TEST_CASE("ICP on consecutive real captures: both estimators agree", "[icp][partial][real]") {
+  const auto a = test::capture(1), b = test::capture(2);
+  if (!a || !b) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd / capture0002.pcd absent");
+  Frame src = *a, tgt = *b;
+  src.resolution = tgt.resolution = pair_resolution(src.resolution, tgt.resolution);
+  std::vector<RefineResult> results;
+  for (const auto& name : kRefiners) {
+    // about 11 cm apart: point-to-point needs ~160 iterations from identity (its
+    // steps shrink as the pairs slide), point-to-plane ~35
+    results.push_back(test::refiner(name, {{"max_iterations", "300"}})->refine(src, tgt, Eigen::Isometry3d::Identity()));
+    const RefineResult& r = results.back();
+    INFO(name << ": fitness " << r.fitness << ", inlier rmse " << r.inlier_rmse << ", iterations " << r.iterations
+              << ", reason '" << r.reason << "', T\n" << r.T_target_source.matrix());
+    CHECK(r.converged);
+    CHECK(r.fitness > 0.5);
+  }
+  const double rre = rotation_error_deg(results[0].T_target_source, results[1].T_target_source);
+  const double rte = translation_error_m(results[0].T_target_source, results[1].T_target_source);
+  INFO("point-to-point vs point-to-plane: " << rre << " deg, " << rte << " m");
+  // measured: 0.1 deg and 2.5 mm apart (a third of the 7.6 mm resolution)
+  CHECK(rre < 0.25);
+  CHECK(rte < 0.005);
+  CHECK(results[0].T_target_source.translation().norm() > 0.05);  // it did move
+}
+
+TEST_CASE("ICP information matrix follows Open3D's convention", "[icp]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  const RefineResult r = test::refiner(name)->refine(pair.source, pair.target, pair.T_target_source);
+  REQUIRE(r.correspondences > 1000);
+  // Recomputed here from the definition: the final pairs by distance at the final T,
+  // J = [-[q]x | I] for each target point q, information = sum J^T J.
+  const double max_d = 3 * pair.source.resolution;
+  // point-to-plane pairs only with target points that have a normal
+  Cloud surface;
+  for (const auto& q : *pair.target.cloud)
+    if (is_finite(q) && (name == "icp_point_to_point" || q.getNormalVector3fMap().allFinite())) surface.push_back(q);
+  const NearestNeighbours tree(surface);
+  std::vector<Eigen::Vector3f> moved;
+  for (const auto& p : *pair.source.cloud)
+    if (is_finite(p)) moved.push_back((r.T_target_source.cast<float>() * p.getVector3fMap()));
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.nearest(moved, idx, d2, 1);
+  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Zero();
+  size_t pairs = 0;
+  for (size_t i = 0; i < moved.size(); ++i) {
+    if (idx[i] < 0 || d2[i] > max_d * max_d) continue;
+    const Eigen::Vector3d q = surface[static_cast<size_t>(idx[i])].getVector3fMap().cast<double>();
+    Eigen::Matrix<double, 3, 6> J;
+    J.leftCols<3>() << 0, q.z(), -q.y(), -q.z(), 0, q.x(), q.y(), -q.x(), 0;
+    J.rightCols<3>().setIdentity();
+    info += J.transpose() * J;
+    ++pairs;
+  }
+  // a pair or two may flip at the distance boundary between float roundings
+  CHECK(std::abs(static_cast<double>(r.correspondences) - static_cast<double>(pairs)) <= 2);
+  CHECK((r.information - info).norm() <= 1e-3 * info.norm());
+  CHECK(r.information.isApprox(r.information.transpose(), 1e-12));
+  CHECK(r.information(3, 3) == Approx(static_cast<double>(r.correspondences)));
+}
+
+TEST_CASE("ICP criteria: transformation_epsilon means one thing for both estimators", "[icp]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  // A step below 1e-2 m^2 (10 cm) and 1e-2 rad^2 (5.7 deg) stops at once; relative_rmse off.
+  const RefineResult loose = test::refiner(name, {{"transformation_epsilon", "1e-2"}, {"relative_rmse", "0"}})
+                                 ->refine(pair.source, pair.target, pair.T_target_source);
+  CHECK(loose.converged);
+  CHECK(loose.iterations == 1);
+  // Never met (0): runs to max_iterations, which fails only with fail_after_max_iterations.
+  const RefineResult strict = test::refiner(name, {{"transformation_epsilon", "0"}, {"relative_rmse", "0"},
+                                                   {"max_iterations", "7"}, {"fail_after_max_iterations", "true"}})
+                                  ->refine(pair.source, pair.target, pair.T_target_source);
+  CHECK(strict.iterations == 7);
+  CHECK_FALSE(strict.converged);
+  CHECK_THAT(strict.reason, Catch::Contains("max_iterations"));
+}
+
+TEST_CASE("ICP credibility: a plane slid within itself is degenerate, not converged", "[icp][credibility]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  // 1 m x 1 m plane on a 1 cm grid; the target is the same plane shifted 4 cm along x
+  // (less than half a... the pairs still find the plane everywhere)
+  auto src = grid_plane(1.0, 0.01, 1.0);
+  auto tgt = grid_plane(1.0, 0.01, 1.0, 0.04);
+  const RefineResult r = test::refiner(name, {{"max_correspondence_distance", "0.03"}})
+                             ->refine(test::frame_of(src, "plane"), test::frame_of(tgt, "slid"), Eigen::Isometry3d::Identity());
+  INFO("reason: " << r.reason << ", fitness " << r.fitness);
+  CHECK_FALSE(r.converged);
+  CHECK_THAT(r.reason, Catch::StartsWith("degenerate"));
+  CHECK(r.T_target_source.matrix().allFinite());
+}
+
+TEST_CASE("ICP credibility: a line against a shifted line is degenerate, not converged", "[icp][credibility]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  auto line = [](double shift) {
+    auto c = std::make_shared<Cloud>();
+    for (int i = 0; i < 200; ++i) {
+      Point p;
+      p.x = static_cast<float>(0.005 * i + shift), p.y = 0, p.z = 1;
+      c->push_back(p);
+    }
+    c->width = static_cast<uint32_t>(c->size());
+    c->height = 1;
+    return c;
+  };
+  const RefineResult r = test::refiner(name, {{"max_correspondence_distance", "0.05"}})
+                             ->refine(test::frame_of(line(0), "line"), test::frame_of(line(0.1), "shifted"),
+                                      Eigen::Isometry3d::Identity());
+  INFO("reason: " << r.reason);
+  CHECK_FALSE(r.converged);
+  CHECK_THAT(r.reason, Catch::StartsWith("degenerate"));
+  CHECK(r.T_target_source.matrix().allFinite());
+}
+
+TEST_CASE("ICP credibility: a refine-only start 180 degrees off ends not converged", "[icp][credibility]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  // turned half a turn about the vertical (camera y) axis through the view's middle
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  size_t n = 0;
+  for (const auto& p : *pair.source.cloud)
+    if (is_finite(p)) centre += p.getVector3fMap().cast<double>(), ++n;
+  centre /= static_cast<double>(n);
+  Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+  turn.translate(centre);
+  turn.rotate(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY()));
+  turn.translate(-centre);
+  const Eigen::Isometry3d start = pair.T_target_source * turn;
+  const RefineResult r = test::refiner(name)->refine(pair.source, pair.target, start);
+  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
+  INFO("rre " << rre << " deg, fitness " << r.fitness << ", reason '" << r.reason << "'");
+  REQUIRE(rre > 90);  // local refinement cannot undo half a turn
+  CHECK_FALSE(r.converged);
+  CHECK_FALSE(r.reason.empty());
+}
+
+TEST_CASE("debug: ICP on captures", "[.debug]") {
+  spdlog::set_level(spdlog::level::debug);
+  const auto a = test::capture(1), b = test::capture(2);
+  Frame src = *a, tgt = *b;
+  src.resolution = tgt.resolution = pair_resolution(src.resolution, tgt.resolution);
+  std::cerr << "source " << src.cloud->size() << " target " << tgt.cloud->size() << " res " << src.resolution << "\n";
+  for (const auto& name : kRefiners)
+    for (const std::string eps : {"1e-6", "0"}) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const RefineResult r = test::refiner(name, {{"relative_rmse", eps}, {"max_iterations", "200"}})->refine(src, tgt, Eigen::Isometry3d::Identity());
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      std::cerr << name << " rel " << eps << ": it " << r.iterations << " " << s << " s, fitness " << r.fitness
+                << " rmse " << r.inlier_rmse << " reason " << r.reason << "\n" << r.T_target_source.matrix() << "\n";
+    }
+  spdlog::set_level(spdlog::level::info);
+}
+
+TEST_CASE("debug: ICP on neighbouring views", "[.debug]") {
+  const int views = GENERATE(24, 12, 8);
+  const test::ViewPair& pair = test::kinect2_pair(views);
+  std::cerr << views << " views: source " << pair.source.cloud->size() << " target " << pair.target.cloud->size()
+            << " res " << pair.source.resolution << "\n";
+  spdlog::set_level(spdlog::level::debug);
+  for (const auto& name : kRefiners) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const RefineResult r = test::refiner(name)->refine(pair.source, pair.target, pair.T_target_source);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::cerr << name << " from truth: rre " << rotation_error_deg(r.T_target_source, pair.T_target_source) << " rte "
+              << translation_error_m(r.T_target_source, pair.T_target_source) << " it " << r.iterations << " "
+              << s << " s, fitness " << r.fitness << " reason " << r.reason << "\n";
+  }
+  spdlog::set_level(spdlog::level::info);
+}

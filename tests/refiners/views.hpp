@@ -1,0 +1,70 @@
+#pragma once
+// Partial-overlap test data for the refiner and determinism suites: neighbouring
+// simulated Kinect V2 views of the built-in room (ground truth from the
+// simulator's poses) and consecutive real captures, preprocessed as the shipped
+// pipelines do (1 cm voxel grid, normals at 3res), with one resolution per pair.
+#include <map>
+#include <mutex>
+
+#include "reglab/cloud.hpp"
+#include "reglab/data.hpp"
+#include "reglab/nearest.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+namespace reglab::test {
+
+inline Frame preprocess(const Frame& raw, const std::string& leaf) {
+  const Registry& reg = registry();
+  auto voxel = reg.create<Filter>("voxel_grid", reg.require(Kind::Filter, "voxel_grid").info->params.with({{"leaf", leaf}}));
+  auto normals = reg.create<Filter>("normals", reg.require(Kind::Filter, "normals").info->params.with({{"radius", "3res"}}));
+  Frame f = normals->apply(voxel->apply(raw));
+  f.resolution = cloud_resolution(f.cloud);
+  return f;
+}
+
+struct ViewPair {
+  Frame source, target;
+  Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();  // the truth
+};
+
+// Views `source` and `target` of a `views`-view pan of the room (360 / views
+// degrees apart per step), preprocessed; cached per process.
+inline const ViewPair& kinect2_pair(int views, int source = 1, int target = 0, int seed = 3) {
+  static std::mutex mutex;
+  static std::map<std::tuple<int, int, int, int>, ViewPair> cache;
+  std::lock_guard<std::mutex> lock(mutex);
+  const auto key = std::make_tuple(views, source, target, seed);
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second;
+  const std::string dir = temp_dir("views_" + std::to_string(views) + "_" + std::to_string(source) + "_" +
+                                   std::to_string(target) + "_" + std::to_string(seed));
+  write_file(dir + "/data.yaml", "reglab: 1\ndata:\n  source: {kinect2: {views: " + std::to_string(views) +
+                                     ", seed: " + std::to_string(seed) + "}}\n  frames: {source: " +
+                                     std::to_string(source) + ", target: " + std::to_string(target) + "}\n");
+  const FramePair raw = load_pair(load_data(dir + "/data.yaml", registry()), registry());
+  REQUIRE(raw.T_target_source);
+  ViewPair p;
+  p.source = preprocess(raw.source, "2cm");
+  p.target = preprocess(raw.target, "2cm");
+  const double res = pair_resolution(p.source.resolution, p.target.resolution);
+  p.source.resolution = p.target.resolution = res;
+  p.T_target_source = *raw.T_target_source;
+  return cache.emplace(key, p).first->second;
+}
+
+// ../shared/data/pcl-pairwise/captureNNNN.pcd preprocessed, or nullopt when absent.
+inline std::optional<Frame> capture(int k) {
+  char name[64];
+  std::snprintf(name, sizeof name, "pcl-pairwise/capture%04d.pcd", k);
+  const auto path = shared_data(name);
+  if (!path) return std::nullopt;
+  return preprocess(frame_of(load_cloud(*path), name), "1cm");
+}
+
+inline std::shared_ptr<Refiner> refiner(const std::string& name, const std::map<std::string, std::string>& values = {}) {
+  const auto& info = *registry().require(Kind::Refiner, name).info;
+  return registry().create<Refiner>(name, info.params.with(values));
+}
+
+}  // namespace reglab::test
