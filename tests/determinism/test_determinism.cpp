@@ -73,6 +73,27 @@ TEST_CASE("determinism: detectors with 1 and 2 threads", "[determinism]") {
   }
 }
 
+TEST_CASE("determinism: iss3d at 1 cm on a simulated view and on a real capture, 1 and 2 threads", "[determinism]") {
+  // PCL 1.13's ISS loop let skipped points inherit another point's eigenvalues
+  // (whichever the same thread saw last): at 1 cm, as paper-best runs, that changed
+  // the key point set with the thread count (capture0002: 2040 key points with 1
+  // thread, 2041 with 2; PCL warns of a negative eigenvalue at point 77537).
+  const std::string data = GENERATE(as<std::string>(), "simulated", "capture0001", "capture0002");
+  std::optional<Frame> f;
+  if (data == "simulated") {
+    const std::string dir = test::temp_dir("det_iss_1cm");
+    test::write_file(dir + "/data.yaml", "reglab: 1\ndata:\n  source: {kinect2: {views: 24, seed: 3}}\n  frames: {source: 1, target: 0}\n");
+    f = test::preprocess(load_pair(load_data(dir + "/data.yaml", test::registry()), test::registry()).source, "1cm");
+  } else {
+    f = test::capture(data == "capture0001" ? 1 : 2);
+    if (!f) REGLAB_SKIP("../shared/data/pcl-pairwise/" << data << ".pcd is absent");
+  }
+  const Keypoints a = detect("iss3d", {}, 1, *f), b = detect("iss3d", {}, 2, *f);
+  INFO(data << ": " << a.size() << " vs " << b.size() << " key points");
+  REQUIRE(a.size() > 10);
+  require_same(a, b);
+}
+
 TEST_CASE("determinism: iss3d with borders, harris3d without refinement, with 1 and 2 threads", "[determinism]") {
   const Frame& f = views().source;
   require_same(detect("iss3d", {{"border_radius", "3res"}}, 1, f), detect("iss3d", {{"border_radius", "3res"}}, 2, f));

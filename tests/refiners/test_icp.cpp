@@ -2,11 +2,7 @@
 // overlap (neighbouring simulated Kinect V2 views with the simulator's ground
 // truth; consecutive real captures), the shared parameter table, the Open3D
 // information matrix, and the credibility checks (fitness floor, degeneracy).
-#include <spdlog/spdlog.h>
-
-#include <chrono>
 #include <cmath>
-#include <iostream>
 
 #include "reglab/metrics.hpp"
 #include "views.hpp"
@@ -229,38 +225,4 @@ TEST_CASE("ICP credibility: a refine-only start 180 degrees off ends not converg
   REQUIRE(rre > 90);  // local refinement cannot undo half a turn
   CHECK_FALSE(r.converged);
   CHECK_FALSE(r.reason.empty());
-}
-
-TEST_CASE("debug: ICP on captures", "[.debug]") {
-  spdlog::set_level(spdlog::level::debug);
-  const auto a = test::capture(1), b = test::capture(2);
-  Frame src = *a, tgt = *b;
-  src.resolution = tgt.resolution = pair_resolution(src.resolution, tgt.resolution);
-  std::cerr << "source " << src.cloud->size() << " target " << tgt.cloud->size() << " res " << src.resolution << "\n";
-  for (const auto& name : kRefiners)
-    for (const std::string eps : {"1e-6", "0"}) {
-      const auto t0 = std::chrono::steady_clock::now();
-      const RefineResult r = test::refiner(name, {{"relative_rmse", eps}, {"max_iterations", "200"}})->refine(src, tgt, Eigen::Isometry3d::Identity());
-      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::cerr << name << " rel " << eps << ": it " << r.iterations << " " << s << " s, fitness " << r.fitness
-                << " rmse " << r.inlier_rmse << " reason " << r.reason << "\n" << r.T_target_source.matrix() << "\n";
-    }
-  spdlog::set_level(spdlog::level::info);
-}
-
-TEST_CASE("debug: ICP on neighbouring views", "[.debug]") {
-  const int views = GENERATE(24, 12, 8);
-  const test::ViewPair& pair = test::kinect2_pair(views);
-  std::cerr << views << " views: source " << pair.source.cloud->size() << " target " << pair.target.cloud->size()
-            << " res " << pair.source.resolution << "\n";
-  spdlog::set_level(spdlog::level::debug);
-  for (const auto& name : kRefiners) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const RefineResult r = test::refiner(name)->refine(pair.source, pair.target, pair.T_target_source);
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::cerr << name << " from truth: rre " << rotation_error_deg(r.T_target_source, pair.T_target_source) << " rte "
-              << translation_error_m(r.T_target_source, pair.T_target_source) << " it " << r.iterations << " "
-              << s << " s, fitness " << r.fitness << " reason " << r.reason << "\n";
-  }
-  spdlog::set_level(spdlog::level::info);
 }
