@@ -2,7 +2,9 @@
 // Partial-overlap test data for the refiner and determinism suites: neighbouring
 // simulated Kinect V2 views of the built-in room (ground truth from the
 // simulator's poses) and consecutive real captures, preprocessed as the shipped
-// pipelines do (1 cm voxel grid, normals at 3res), with one resolution per pair.
+// pipelines do (voxel grid, normals at 3res), with one resolution per pair. The
+// simulated views use a 2 cm voxel grid for test speed (146k points per view at
+// 1 cm, 40k at 2 cm); the real captures the pipelines' 1 cm.
 #include <map>
 #include <mutex>
 
