@@ -1,11 +1,17 @@
 #include "commands.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "reglab/input_output.hpp"
 #include "reglab/cloud.hpp"
 #include "reglab/data.hpp"
 #include "reglab/metrics.hpp"
@@ -16,6 +22,10 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace reglab::cli {
+
+std::string json_text(const nlohmann::json& j, int indent) {
+  return j.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);
+}
 
 namespace {
 
@@ -89,7 +99,7 @@ int cmd_plugins(const Global& g, const PluginsOptions& o) {
                      {"library", e->library},
                      {"summary", e->info->summary},
                      {"params", params_json(e->info->params)}});
-    std::cout << arr.dump(2) << "\n";
+    std::cout << json_text(arr) << "\n";
     return 0;
   }
   if (!o.name.empty()) {
@@ -138,6 +148,52 @@ struct RunInput {
   std::optional<Eigen::Isometry3d> truth_from_data;  // from the frames' ground-truth poses
 };
 
+const char* const kOutputFiles[] = {"aligned_source.ply", "merged.ply", "result.json"};
+
+// Everything that can make writing -o fail is checked before the work, so a
+// bad -o is exit 2 in a second, not exit 1 after minutes of registration.
+void check_output_dir(const std::string& dir) {
+  const std::string fix = "give a folder you can write to for -o";
+  std::error_code ec;
+  const auto st = fs::status(dir, ec);
+  if (fs::exists(st) && !fs::is_directory(st))
+    throw InputError("the output path exists and is not a directory", "give a directory for -o", {dir});
+  if (!fs::exists(st)) {
+    fs::create_directories(dir, ec);
+    if (ec) throw InputError("cannot create the output folder (" + ec.message() + ")", fix, {dir});
+  }
+  // a probe file tells permission, read-only mounts and quota apart from nothing
+  std::string probe = (fs::path(dir) / ".reglab-write-test-XXXXXX").string();
+  const int fd = ::mkstemp(probe.data());
+  if (fd < 0) throw InputError(std::string("cannot write in the output folder (") + std::strerror(errno) + ")", fix, {dir});
+  ::close(fd);
+  fs::remove(probe, ec);
+  for (const char* name : kOutputFiles) {
+    const fs::path p = fs::path(dir) / name;
+    const auto ls = fs::symlink_status(p, ec);
+    if (fs::is_symlink(ls))
+      throw InputError("is a symbolic link; reglab does not write outputs through links",
+                       "remove the link, or give another folder for -o", {p.string()});
+    if (fs::is_directory(ls))
+      throw InputError("is a directory, so the output file cannot be written",
+                       "remove or rename that directory, or give another folder for -o", {p.string()});
+    if (fs::exists(ls) && !fs::is_regular_file(ls))
+      throw InputError("exists and is not a regular file", "remove it, or give another folder for -o", {p.string()});
+  }
+}
+
+// Writes the outputs so that result.json exists only for a finished run:
+// the previous result goes first, each file is written atomically (cloud.hpp),
+// and result.json comes last.
+void write_outputs(const std::string& dir, const Cloud& aligned, const Cloud& merged, const json& result) {
+  const fs::path d(dir);
+  std::error_code ec;
+  if (fs::is_regular_file(fs::symlink_status(d / "result.json", ec))) fs::remove(d / "result.json", ec);
+  save_cloud((d / "aligned_source.ply").string(), aligned);
+  save_cloud((d / "merged.ply").string(), merged);
+  write_file_atomic((d / "result.json").string(), json_text(result) + "\n");
+}
+
 RunInput read_input(const RunOptions& o, Registry& registry) {
   RunInput in;
   if (!o.data.empty()) {
@@ -172,11 +228,14 @@ int cmd_run(const Global& g, const RunOptions& o) {
   if (!o.truth.empty()) truth = load_transform(o.truth);
   Eigen::Isometry3d init = Eigen::Isometry3d::Identity();
   if (!o.init.empty()) init = load_transform(o.init);
-  if (!o.output.empty()) {
-    std::error_code ec;
-    if (fs::exists(o.output, ec) && !fs::is_directory(o.output, ec))
-      throw InputError("the output path exists and is not a directory", "give a directory for -o", {o.output});
-  }
+  if (!o.init.empty() && spec.aligner)
+    // an aligner replaces the initial transform, so --init would be ignored
+    // without a word: refuse rather than silently run something else
+    throw InputError("--init is ignored by this pipeline: its aligner '" + spec.aligner->plugin +
+                         "' computes the initial transform itself",
+                     "drop --init, or use a refine-only pipeline (no detector, descriptor, aligner) to refine from it",
+                     {o.init});
+  if (!o.output.empty()) check_output_dir(o.output);
   const RunInput in = read_input(o, registry);
   const bool truth_from_data = !truth && in.truth_from_data;
   if (truth_from_data) truth = in.truth_from_data;
@@ -214,17 +273,14 @@ int cmd_run(const Global& g, const RunOptions& o) {
   }
 
   if (!o.output.empty()) {
-    fs::create_directories(o.output);
     auto aligned = transformed(*remove_non_finite(*in.source.cloud), r.T_target_source);
-    save_cloud((fs::path(o.output) / "aligned_source.ply").string(), *aligned);
     Cloud merged = *remove_non_finite(*in.target.cloud);
     merged += *aligned;
-    save_cloud((fs::path(o.output) / "merged.ply").string(), merged);
-    std::ofstream((fs::path(o.output) / "result.json").string()) << out.dump(2) << "\n";
+    write_outputs(o.output, *aligned, merged, out);
   }
 
   if (g.json) {
-    std::cout << out.dump(2) << "\n";
+    std::cout << json_text(out) << "\n";
   } else {
     std::cout << "pipeline " << spec.name << ": " << in.source_name << " -> " << in.target_name << "\n";
     std::cout << "points after preprocessing: source " << r.source.cloud->size() << ", target "
@@ -236,13 +292,14 @@ int cmd_run(const Global& g, const RunOptions& o) {
       for (int j = 0; j < 4; ++j) std::cout << " " << std::setw(10) << r.T_target_source.matrix()(i, j);
       std::cout << "\n";
     }
-    std::cout << "fitness:     " << r.fitness << "\ninlier_rmse: " << r.inlier_rmse << " m\nconverged:   "
+    std::cout << std::defaultfloat << std::setprecision(4);
+    std::cout << "fitness:     " << r.fitness << "\ninlier_rmse: " << fmt_length_m(r.inlier_rmse) << "\nconverged:   "
               << (r.converged ? "yes" : "no (" + r.reason + ")") << "\ntimings:    ";
     for (const auto& [stage, s] : r.timings_s) std::cout << " " << stage << " " << std::setprecision(3) << s << " s,";
     std::cout << " total " << total << " s\n";
     if (truth)
       std::cout << std::setprecision(4) << "rotation error:    " << out["rotation_error_deg"].get<double>()
-                << " deg\ntranslation error: " << out["translation_error_m"].get<double>() << " m"
+                << " deg\ntranslation error: " << fmt_length_m(out["translation_error_m"].get<double>())
                 << (truth_from_data ? " (ground truth from the frames' poses)" : "") << "\n";
     if (!o.output.empty()) std::cout << "wrote " << o.output << "/{aligned_source.ply, merged.ply, result.json}\n";
   }

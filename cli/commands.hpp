@@ -1,5 +1,6 @@
 #pragma once
 // The reglab command: each subcommand is a function over parsed options.
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -9,7 +10,12 @@ struct Global {
   std::vector<std::string> plugin_paths;
   bool allow_pipeline_plugin_paths = false;
   bool json = false;
+  bool quiet = false;  // -q: nothing on stdout/stderr but errors
 };
+
+// A JSON document as text; bytes that are not UTF-8 (a pipeline `name:`, a
+// path) become U+FFFD instead of aborting the dump after the work is done.
+std::string json_text(const nlohmann::json& j, int indent = 2);
 
 struct PluginsOptions {
   std::string kind, name;

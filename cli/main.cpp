@@ -5,10 +5,12 @@
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
+#include <functional>
 #include <iostream>
 
 #include "commands.hpp"
 #include "reglab/errors.hpp"
+#include "reglab/params.hpp"
 
 int main(int argc, char** argv) {
   using namespace reglab::cli;
@@ -18,8 +20,11 @@ int main(int argc, char** argv) {
   Global g;
   int verbosity = 0;
   bool quiet = false;
+  // one directory per --plugin-path: without allow_extra_args(false) a vector
+  // option swallows the words after it (`--plugin-path D ransac`)
   app.add_option("--plugin-path", g.plugin_paths, "extra plugin directory, searched first (repeatable)")
-      ->type_name("DIR");
+      ->type_name("DIR")
+      ->allow_extra_args(false);
   app.add_flag("-v,--verbose", verbosity, "more detail on stderr (-vv for debug)");
   app.add_flag("-q,--quiet", quiet, "only errors on stderr");
 
@@ -54,10 +59,38 @@ int main(int argc, char** argv) {
   for (auto* sub : {plugins, validate, run, simulate}) sub->fallthrough();
   try {
     app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+    // CLI11's own messages get reglab's shape: one error line and a fix
+    std::string help = "reglab --help";
+    for (const auto* sub : app.get_subcommands()) help = "reglab " + sub->get_name() + " --help";
+    if (app.get_subcommands().empty()) {
+      // "A subcommand is required" hides the word the user typed: name it
+      std::vector<std::string> names;
+      const std::function<bool(CLI::App*)> every = [](CLI::App*) { return true; };
+      for (const auto* sub : app.get_subcommands(every)) names.push_back(sub->get_name());
+      for (int i = 1; i < argc; ++i) {
+        const std::string word = argv[i];
+        if (word == "--plugin-path") ++i;
+        if (word.empty() || word[0] == '-' || word == "--plugin-path") continue;
+        const std::string guess = reglab::did_you_mean(word, names);
+        std::string all;
+        for (const auto& n : names) all += (all.empty() ? "" : ", ") + n;
+        std::cerr << "reglab: error: unknown command '" << word << "'\n  fix: "
+                  << (guess.empty() ? "" : "did you mean '" + guess + "'? ") << "the commands are " << all
+                  << " (see `reglab --help`)\n";
+        return 2;
+      }
+    }
+    std::cerr << "reglab: error: " << e.what() << "\n  fix: see `" << help << "` for the options and their values\n";
+    return 2;
   }
+  g.quiet = quiet;
 
   auto logger = spdlog::stderr_color_mt("reglab");
   spdlog::set_default_logger(logger);

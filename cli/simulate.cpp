@@ -26,6 +26,29 @@ struct SimulateOptions {
   std::vector<std::string> set;
 };
 SimulateOptions simulate_options;
+
+// Bytes one simulated frame takes on disk: the binary PCD of the 512x424
+// cloud is a fixed 6.95 MB, the colour and depth PNGs ~0.7 MB with the scene;
+// 3 views of the room measured 7.67 MB a frame. Rounded up so the check errs
+// on the side of refusing a run that would fill the disk.
+constexpr double kBytesPerFrame = 8e6;
+
+// Refuses a run that cannot fit before writing its first frame.
+void check_free_space(const std::string& output, size_t frames) {
+  std::error_code ec;
+  fs::path probe = fs::absolute(output, ec);
+  while (!probe.empty() && !fs::exists(probe, ec) && probe != probe.parent_path()) probe = probe.parent_path();
+  const fs::space_info space = fs::space(probe, ec);
+  if (ec) return;  // no answer (e.g. an exotic file system): the write itself will tell
+  const double need = kBytesPerFrame * static_cast<double>(frames);
+  if (need > static_cast<double>(space.available)) {
+    std::ostringstream msg;
+    msg.precision(3);
+    msg << frames << " frames need about " << need / 1e9 << " GB, but " << probe.string() << " has "
+        << static_cast<double>(space.available) / 1e9 << " GB free";
+    throw InputError(msg.str(), "simulate fewer --views, or write to a folder with more free space", {output});
+  }
+}
 }  // namespace
 
 CLI::App* add_simulate_command(CLI::App& app) {
@@ -80,16 +103,19 @@ int cmd_simulate(const Global& g) {
   for (const auto& [key, items] : lists) entry.info->params.set_list(p, key, items, {}, "simulate");
   auto source = registry.create<Source>("kinect2", p);
   const size_t n = source->size().value_or(0);
+  check_free_space(o.output, n);
   size_t written = 0;
-  const bool tty = ::isatty(2) != 0;
+  const bool progress = !g.quiet;
+  const bool tty = progress && ::isatty(2) != 0;
   while (auto frame = source->next()) {
     ++written;
     if (tty)
       std::cerr << "\rsimulate: frame " << written << "/" << n << std::flush;
-    else if (written % 10 == 0 || written == n)
+    else if (progress && (written % 10 == 0 || written == n))
       std::cerr << "simulate: frame " << written << "/" << n << "\n";
   }
   if (tty) std::cerr << "\n";
+  if (g.quiet) return 0;
   std::cout << "wrote " << written << " frames to " << o.output
             << "/{rgb,depth,cloud}/ with rgb.txt, depth.txt, groundtruth.txt (TUM), trajectory.log (Redwood), "
                "intrinsics.yaml\n";

@@ -19,7 +19,9 @@ function(reglab_add_test_suite name)
   reglab_target_warnings(${name})
   get_property(plugins GLOBAL PROPERTY REGLAB_PLUGIN_TARGETS)
   add_dependencies(${name} reglab_cli ${plugins})
-  catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 600)
+  # REGLAB_SKIP (support/test_support.hpp) prints the marker: ctest reports "Skipped", not "Passed"
+  catch_discover_tests(${name} TEST_PREFIX "${name}: "
+                       PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "reglab-test-skipped:")
 endfunction()
 
 file(GLOB suite_dirs LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" "*")

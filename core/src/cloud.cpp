@@ -1,5 +1,6 @@
 #include "reglab/cloud.hpp"
 
+#include <fcntl.h>
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/common/io.h>
 #include <pcl/conversions.h>
@@ -7,12 +8,16 @@
 #include <pcl/io/ply_io.h>
 #include <pcl/kdtree/kdtree_flann.h>
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <array>
+#include <atomic>
+#include <cerrno>
+#include <cstdint>
 #include <cstring>
 #include <deque>
 #include <map>
@@ -20,6 +25,7 @@
 #include <sstream>
 
 #include "reglab/errors.hpp"
+#include "reglab/input_output.hpp"
 
 namespace fs = std::filesystem;
 
@@ -105,18 +111,56 @@ double cloud_resolution(const Frame& frame) {
 
 // ---- I/O -------------------------------------------------------------------
 
-static bool has_field(const pcl::PCLPointCloud2& c, const std::string& name) {
+namespace {
+
+bool has_field(const pcl::PCLPointCloud2& c, const std::string& name) {
   return std::any_of(c.fields.begin(), c.fields.end(), [&](const pcl::PCLPointField& f) { return f.name == name; });
 }
 
-// PCL's readers trust their headers and can crash on garbage or truncated
-// files; check the header and the data size ourselves before handing over.
-static void check_pcd_header(const std::string& path) {
+std::string with_commas(unsigned long long n) {
+  std::string s = std::to_string(n);
+  for (int i = static_cast<int>(s.size()) - 3; i > 0; i -= 3) s.insert(static_cast<size_t>(i), ",");
+  return s;
+}
+
+// Refuses a declared point count or data size over the limits (before anything
+// is allocated for it); `what` says where the number came from.
+void check_declared_size(unsigned long long points, unsigned long long bytes, const std::string& what,
+                         const Location& where) {
+  const InputLimits& lim = input_limits();
+  if (points > lim.max_points)
+    throw InputError(what + " declares " + with_commas(points) + " points, over the limit of " +
+                         with_commas(lim.max_points),
+                     "check the file is not corrupt; to load a cloud this large, raise REGLAB_MAX_POINTS", where);
+  if (bytes > lim.max_cloud_bytes)
+    throw InputError(what + " declares " + with_commas(bytes) + " bytes of point data, over the limit of " +
+                         with_commas(lim.max_cloud_bytes),
+                     "check the file is not corrupt; to load a cloud this large, raise REGLAB_MAX_CLOUD_BYTES", where);
+}
+
+// A number in an ASCII PCD row: the whole token must be a number (nan/inf are
+// how PCL writes invalid points, so they are numbers here).
+bool ascii_number(const char* begin, const char* end) {
+  if (begin == end) return false;
+  std::string tok(begin, end);
+  char* stop = nullptr;
+  errno = 0;
+  (void)std::strtod(tok.c_str(), &stop);
+  return stop == tok.c_str() + tok.size();
+}
+
+// PCL's readers trust their headers: they can crash on garbage, read a prefix
+// of the data, allocate what a corrupt header declares, and leave fields of a
+// type PointT does not have at 0. Check the header, the data size and (ASCII)
+// every row ourselves before handing the file over.
+void check_pcd_header(const std::string& path) {
   const Location where{path};
   const std::string fix = "check that the file is a complete PCD file (re-export or re-copy it)";
   std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("cannot be opened", "check its permissions", where);
   std::string line;
   std::vector<std::string> fields, sizes, types, counts;
+  int fields_line = 0, type_line = 0;
   long long width = -1, height = 1, points = -1;
   std::string data;
   size_t header_bytes = 0;
@@ -136,13 +180,15 @@ static void check_pcd_header(const std::string& path) {
     auto number = [&](long long& out) {
       char* end = nullptr;
       if (values.size() != 1) throw InputError("malformed PCD header line '" + line + "'", fix, {path, line_no, 0});
+      errno = 0;
       out = std::strtoll(values[0].c_str(), &end, 10);
-      if (*end != '\0' || out < 0) throw InputError("malformed PCD header line '" + line + "'", fix, {path, line_no, 0});
+      if (*end != '\0' || out < 0 || errno == ERANGE)
+        throw InputError("malformed PCD header line '" + line + "'", fix, {path, line_no, 0});
     };
     if (key == "VERSION" || key == "VIEWPOINT") continue;
-    if (key == "FIELDS") fields = values;
+    if (key == "FIELDS") fields = values, fields_line = line_no;
     else if (key == "SIZE") sizes = values;
-    else if (key == "TYPE") types = values;
+    else if (key == "TYPE") types = values, type_line = line_no;
     else if (key == "COUNT") counts = values;
     else if (key == "WIDTH") number(width);
     else if (key == "HEIGHT") number(height);
@@ -155,19 +201,47 @@ static void check_pcd_header(const std::string& path) {
       (!counts.empty() && counts.size() != fields.size()))
     throw InputError("malformed PCD header (FIELDS, SIZE, TYPE and COUNT disagree)", fix, where);
   if (width < 0) throw InputError("malformed PCD header (no WIDTH)", fix, where);
+  // bound the factors before multiplying so the product cannot overflow
+  const auto max_points = static_cast<long long>(input_limits().max_points);
+  if (width > max_points || height > max_points) check_declared_size(std::max(width, height), 0, "the header", where);
   if (points < 0) points = width * height;
   if (points != width * height)
     throw InputError("malformed PCD header (POINTS " + std::to_string(points) + " is not WIDTH x HEIGHT)", fix, where);
   if (points == 0) throw InputError("the cloud has no points", "give a non-empty cloud", where);
   if (data != "ascii" && data != "binary" && data != "binary_compressed")
     throw InputError("unknown PCD DATA type '" + data + "'", fix, where);
-  long long step = 0;
+  long long step = 0, values_per_row = 0;
   for (size_t i = 0; i < fields.size(); ++i) {
-    const long long size = std::strtoll(sizes[i].c_str(), nullptr, 10);
-    const long long count = counts.empty() ? 1 : std::strtoll(counts[i].c_str(), nullptr, 10);
-    if (size <= 0 || size > 8 || count <= 0) throw InputError("malformed PCD header (bad SIZE or COUNT)", fix, where);
+    char* end = nullptr;
+    const long long size = std::strtoll(sizes[i].c_str(), &end, 10);
+    const bool size_ok = *end == '\0';
+    const long long count = counts.empty() ? 1 : std::strtoll(counts[i].c_str(), &end, 10);
+    if (!size_ok || *end != '\0' || size <= 0 || size > 8 || count <= 0 || count > 1'000'000)
+      throw InputError("malformed PCD header (bad SIZE or COUNT of field '" + fields[i] + "')", fix, where);
+    const std::string& t = types[i];
+    const bool readable = (t == "F" && (size == 4 || size == 8)) ||
+                          ((t == "I" || t == "U") && (size == 1 || size == 2 || size == 4 || size == 8));
+    if (!readable)
+      throw InputError("field '" + fields[i] + "' has TYPE " + t + " SIZE " + std::to_string(size) +
+                           ", which is not a PCD number type",
+                       "write fields as TYPE F (SIZE 4 or 8) or TYPE I/U (SIZE 1, 2, 4 or 8)", {path, type_line, 0});
+    const bool coordinate = fields[i] == "x" || fields[i] == "y" || fields[i] == "z" || fields[i] == "normal_x" ||
+                            fields[i] == "normal_y" || fields[i] == "normal_z";
+    if (coordinate && count != 1)
+      throw InputError("field '" + fields[i] + "' has COUNT " + std::to_string(count) + " (a coordinate needs 1)",
+                       "write one value per coordinate field", {path, fields_line, 0});
     step += size * count;
+    values_per_row += count;
   }
+  for (const char* axis : {"x", "y", "z"})
+    if (std::find(fields.begin(), fields.end(), axis) == fields.end())
+      throw InputError(std::string("the file has no '") + axis + "' field", "give a point cloud with x y z fields",
+                       {path, fields_line, 0});
+  if (points > max_points || static_cast<unsigned long long>(points) * static_cast<unsigned long long>(step) >
+                                 input_limits().max_cloud_bytes)
+    check_declared_size(static_cast<unsigned long long>(points),
+                        static_cast<unsigned long long>(points) * static_cast<unsigned long long>(step), "the header",
+                        where);
   std::error_code ec;
   const auto file_size = static_cast<long long>(fs::file_size(path, ec));
   const long long available = file_size - static_cast<long long>(header_bytes);
@@ -175,26 +249,94 @@ static void check_pcd_header(const std::string& path) {
     throw InputError("the file is truncated (" + std::to_string(std::max(0LL, available)) + " of " +
                          std::to_string(points * step) + " bytes of point data)",
                      fix, where);
-  if (data == "binary_compressed" && available < 8)
-    throw InputError("the file is truncated (no compressed data)", fix, where);
+  if (data == "binary_compressed") {
+    if (available < 8) throw InputError("the file is truncated (no compressed data)", fix, where);
+    std::uint32_t sizes_le[2] = {0, 0};
+    in.read(reinterpret_cast<char*>(sizes_le), sizeof sizes_le);
+    const unsigned long long compressed = sizes_le[0], uncompressed = sizes_le[1];
+    if (uncompressed != static_cast<unsigned long long>(points * step))
+      throw InputError("the compressed data declares " + with_commas(uncompressed) + " bytes uncompressed, but " +
+                           std::to_string(points) + " points of " + std::to_string(step) + " bytes are " +
+                           with_commas(static_cast<unsigned long long>(points * step)),
+                       fix, where);
+    if (static_cast<long long>(compressed) > available - 8)
+      throw InputError("the file is truncated (" + with_commas(static_cast<unsigned long long>(available - 8)) +
+                           " of " + with_commas(compressed) + " bytes of compressed data)",
+                       fix, where);
+    // LZF cannot expand a byte string more than ~100 times (a back reference
+    // of at most 264 bytes costs 2-3 bytes); more is a corrupt header
+    if (uncompressed > 128 * compressed + 4096)
+      throw InputError("the compressed data (" + with_commas(compressed) + " bytes) cannot hold " +
+                           with_commas(uncompressed) + " bytes",
+                       fix, where);
+  }
+  if (data == "ascii") {
+    // strict rows: PCL turns a non-number into 0 and silently reads a prefix
+    long long rows = 0;
+    while (std::getline(in, line)) {
+      ++line_no;
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      const char* p = line.c_str();
+      const char* e = p + line.size();
+      long long n = 0;
+      bool blank = true;
+      while (p < e) {
+        while (p < e && (*p == ' ' || *p == '\t')) ++p;
+        if (p == e) break;
+        const char* b = p;
+        while (p < e && *p != ' ' && *p != '\t') ++p;
+        blank = false;
+        if (!ascii_number(b, p))
+          throw InputError("'" + std::string(b, static_cast<size_t>(std::min<long>(p - b, 40))) + "' is not a number",
+                           "each row of an ASCII PCD holds " + std::to_string(values_per_row) + " numbers",
+                           {path, line_no, static_cast<int>(b - line.c_str()) + 1});
+        ++n;
+      }
+      if (blank) continue;
+      ++rows;
+      if (rows > points)
+        throw InputError("more rows than the header's POINTS " + std::to_string(points),
+                         "set POINTS, WIDTH and HEIGHT to the number of rows", {path, line_no, 0});
+      if (n != values_per_row)
+        throw InputError("row has " + std::to_string(n) + " values, the header declares " +
+                             std::to_string(values_per_row),
+                         "each row of an ASCII PCD holds one value per field (and COUNT values for arrays)",
+                         {path, line_no, 0});
+    }
+    if (rows < points)
+      throw InputError("the file has " + std::to_string(rows) + " rows, the header's POINTS says " +
+                           std::to_string(points),
+                       "set POINTS, WIDTH and HEIGHT to the number of rows, or re-copy the file", where);
+  }
 }
 
-static void check_ply_header(const std::string& path) {
+const std::map<std::string, int>& ply_type_sizes() {
+  static const std::map<std::string, int> sizes = {
+      {"char", 1},  {"uchar", 1},  {"int8", 1},   {"uint8", 1},   {"short", 2},   {"ushort", 2},
+      {"int16", 2}, {"uint16", 2}, {"int", 4},    {"uint", 4},    {"int32", 4},   {"uint32", 4},
+      {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
+  return sizes;
+}
+
+void check_ply_header(const std::string& path) {
   const Location where{path};
   const std::string fix = "check that the file is a complete PLY file (re-export or re-copy it)";
   std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("cannot be opened", "check its permissions", where);
   std::string line;
   if (!std::getline(in, line) || line.rfind("ply", 0) != 0)
     throw InputError("not a PLY file (it does not start with 'ply')", fix, {path, 1, 1});
-  bool vertex = false, end = false, binary = false;
+  bool vertex = false, end = false, binary = false, format = false;
   long long vertices = 0, vertex_bytes = 0;
   bool in_vertex = false, has_list_in_vertex = false;
-  int line_no = 1;
+  std::vector<std::string> vertex_properties;
+  int line_no = 1, vertex_line = 0;
   size_t header_bytes = line.size() + 1;
   while (!end && std::getline(in, line)) {
     ++line_no;
     header_bytes += line.size() + 1;
-    if (line.size() > 4096) throw InputError("not a PLY file (header line too long)", fix, {path, line_no, 0});
+    if (line.size() > 4096 || line.find('\0') != std::string::npos)
+      throw InputError("not a PLY file (binary data where the header should be)", fix, {path, line_no, 0});
     if (!line.empty() && line.back() == '\r') line.pop_back();
     std::istringstream ls(line);
     std::string key;
@@ -202,37 +344,130 @@ static void check_ply_header(const std::string& path) {
     if (key == "format") {
       std::string f;
       ls >> f;
+      if (f != "ascii" && f != "binary_little_endian" && f != "binary_big_endian")
+        throw InputError("unknown PLY format '" + f + "'", "use ascii, binary_little_endian or binary_big_endian",
+                         {path, line_no, 0});
       binary = f != "ascii";
+      format = true;
     } else if (key == "element") {
-      std::string name;
-      long long n = -1;
-      ls >> name >> n;
+      std::string name, count;
+      ls >> name >> count;
+      char* stop = nullptr;
+      errno = 0;
+      const long long n = std::strtoll(count.c_str(), &stop, 10);
+      if (name.empty() || count.empty() || *stop != '\0' || n < 0 || errno == ERANGE)
+        throw InputError("malformed PLY element line '" + line.substr(0, 60) + "'", fix, {path, line_no, 0});
       in_vertex = name == "vertex";
-      if (in_vertex) vertex = true, vertices = n;
-      if (n < 0) throw InputError("malformed PLY element line '" + line + "'", fix, {path, line_no, 0});
+      if (in_vertex) vertex = true, vertices = n, vertex_line = line_no;
+      check_declared_size(static_cast<unsigned long long>(n), 0, "element '" + name + "'", {path, line_no, 0});
     } else if (key == "property" && in_vertex) {
-      std::string type;
+      std::string type, name;
       ls >> type;
-      static const std::map<std::string, int> sizes = {
-          {"char", 1},  {"uchar", 1},  {"int8", 1},   {"uint8", 1},   {"short", 2},   {"ushort", 2},
-          {"int16", 2}, {"uint16", 2}, {"int", 4},    {"uint", 4},    {"int32", 4},   {"uint32", 4},
-          {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
-      if (type == "list") has_list_in_vertex = true;
-      else if (auto it = sizes.find(type); it != sizes.end()) vertex_bytes += it->second;
-      else throw InputError("unknown PLY property type '" + type + "'", fix, {path, line_no, 0});
+      if (type == "list") {
+        has_list_in_vertex = true;
+        std::string count_type, item_type;
+        ls >> count_type >> item_type >> name;
+        if (name == "x" || name == "y" || name == "z")
+          throw InputError("vertex property '" + name + "' is a list (a coordinate needs one number)",
+                           "write `property float " + name + "`", {path, line_no, 0});
+      } else if (auto it = ply_type_sizes().find(type); it != ply_type_sizes().end()) {
+        vertex_bytes += it->second;
+        ls >> name;
+      } else {
+        throw InputError("unknown PLY property type '" + type + "'",
+                         "use char, uchar, short, ushort, int, uint, float or double (or int8 ... float64)",
+                         {path, line_no, 0});
+      }
+      vertex_properties.push_back(name);
     } else if (key == "end_header") {
       end = true;
     }
   }
   if (!end) throw InputError("not a PLY file (no end_header)", fix, where);
+  if (!format) throw InputError("not a PLY file (no format line)", fix, where);
   if (!vertex || vertices == 0) throw InputError("the PLY file has no vertices", "give a non-empty cloud", where);
+  for (const char* axis : {"x", "y", "z"})
+    if (std::find(vertex_properties.begin(), vertex_properties.end(), axis) == vertex_properties.end())
+      throw InputError(std::string("the vertices have no '") + axis + "' property",
+                       "give a point cloud with x y z vertex properties", {path, vertex_line, 0});
+  check_declared_size(static_cast<unsigned long long>(vertices),
+                      static_cast<unsigned long long>(vertices) * static_cast<unsigned long long>(vertex_bytes),
+                      "element 'vertex'", {path, vertex_line, 0});
   std::error_code ec;
   const auto available = static_cast<long long>(fs::file_size(path, ec)) - static_cast<long long>(header_bytes);
   if (binary && !has_list_in_vertex && available < vertices * vertex_bytes)
     throw InputError("the file is truncated (" + std::to_string(std::max(0LL, available)) + " of " +
                          std::to_string(vertices * vertex_bytes) + " bytes of vertex data)",
                      fix, where);
+  // an ASCII vertex needs at least two characters per value
+  if (!binary && available < vertices * 2 * static_cast<long long>(vertex_properties.size()))
+    throw InputError("the file is truncated (" + std::to_string(std::max(0LL, available)) + " bytes for " +
+                         std::to_string(vertices) + " vertices)",
+                     fix, where);
 }
+
+// One value of any PCL field type as a double.
+double field_value(const std::uint8_t* p, std::uint8_t datatype) {
+  auto get = [p](auto v) {
+    std::memcpy(&v, p, sizeof v);
+    return static_cast<double>(v);
+  };
+  switch (datatype) {
+    case pcl::PCLPointField::INT8: return get(std::int8_t{});
+    case pcl::PCLPointField::UINT8: return get(std::uint8_t{});
+    case pcl::PCLPointField::INT16: return get(std::int16_t{});
+    case pcl::PCLPointField::UINT16: return get(std::uint16_t{});
+    case pcl::PCLPointField::INT32: return get(std::int32_t{});
+    case pcl::PCLPointField::UINT32: return get(std::uint32_t{});
+    case pcl::PCLPointField::INT64: return get(std::int64_t{});
+    case pcl::PCLPointField::UINT64: return get(std::uint64_t{});
+    case pcl::PCLPointField::FLOAT32: return get(float{});
+    case pcl::PCLPointField::FLOAT64: return get(double{});
+    default: return std::numeric_limits<double>::quiet_NaN();
+  }
+}
+
+size_t field_size(std::uint8_t datatype) {
+  switch (datatype) {
+    case pcl::PCLPointField::INT8:
+    case pcl::PCLPointField::UINT8: return 1;
+    case pcl::PCLPointField::INT16:
+    case pcl::PCLPointField::UINT16: return 2;
+    case pcl::PCLPointField::INT32:
+    case pcl::PCLPointField::UINT32:
+    case pcl::PCLPointField::FLOAT32: return 4;
+    case pcl::PCLPointField::INT64:
+    case pcl::PCLPointField::UINT64:
+    case pcl::PCLPointField::FLOAT64: return 8;
+    default: return 0;
+  }
+}
+
+// fromPCLPointCloud2 copies a field only when its type is PointT's (float): a
+// double or integer x stays 0. Convert those fields ourselves.
+void convert_non_float_fields(const pcl::PCLPointCloud2& blob, Cloud& cloud, const Location& where) {
+  const std::pair<const char*, float Point::*> targets[] = {
+      {"x", &Point::x},           {"y", &Point::y},           {"z", &Point::z},
+      {"normal_x", &Point::normal_x}, {"normal_y", &Point::normal_y}, {"normal_z", &Point::normal_z},
+      {"curvature", &Point::curvature}};
+  const size_t n = static_cast<size_t>(blob.width) * blob.height;
+  for (const auto& [name, member] : targets) {
+    const auto f = std::find_if(blob.fields.begin(), blob.fields.end(),
+                                [&](const pcl::PCLPointField& pf) { return pf.name == name; });
+    if (f == blob.fields.end() || f->datatype == pcl::PCLPointField::FLOAT32) continue;
+    const size_t size = field_size(f->datatype);
+    if (size == 0 || f->offset + size > blob.point_step || cloud.size() != n)
+      throw InputError(std::string("field '") + name + "' has a type reglab cannot read (PCL type " +
+                           std::to_string(f->datatype) + ")",
+                       "write coordinates as float, double or integer fields", where);
+    for (size_t i = 0; i < n; ++i) {
+      const double v = field_value(blob.data.data() + i * blob.point_step + f->offset, f->datatype);
+      cloud[i].*member = static_cast<float>(v);
+    }
+  }
+}
+
+}  // namespace
 
 Cloud::Ptr load_cloud(const std::string& path) {
   const Location where{path};
@@ -245,6 +480,8 @@ Cloud::Ptr load_cloud(const std::string& path) {
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
   if (ext != ".pcd" && ext != ".ply")
     throw InputError("unknown cloud format '" + ext + "'", "give a .pcd or .ply file", where);
+  if (!fs::is_regular_file(path, ec))
+    throw InputError("is not a regular file", "give a .pcd or .ply file", where);
   if (fs::file_size(path, ec) == 0) throw InputError("the file is empty", "give a non-empty .pcd or .ply file", where);
 
   if (ext == ".pcd")
@@ -280,9 +517,12 @@ Cloud::Ptr load_cloud(const std::string& path) {
     throw InputError("the file is truncated (" + std::to_string(blob.data.size()) + " of " +
                          std::to_string(expected) + " bytes of point data)",
                      "re-export or re-copy the file", where);
+  if (blob.width * static_cast<size_t>(blob.height) == 0)
+    throw InputError("the cloud has no points", "give a non-empty cloud", where);
 
   auto cloud = std::make_shared<Cloud>();
   pcl::fromPCLPointCloud2(blob, *cloud);
+  convert_non_float_fields(blob, *cloud, where);
   const bool normals = has_field(blob, "normal_x");
   const bool colour = has_field(blob, "rgb") || has_field(blob, "rgba") || has_field(blob, "red");
   for (auto& p : *cloud) {
@@ -297,17 +537,91 @@ Cloud::Ptr load_cloud(const std::string& path) {
   return cloud;
 }
 
+namespace {
+
+// A fresh, exclusively created file beside `path` (same folder, so rename is
+// atomic), ending in `ext` so writers that pick a format by extension agree.
+std::string create_temp_beside(const fs::path& path, const std::string& ext) {
+  static std::atomic<unsigned> counter{0};
+  const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const fs::path tmp = dir / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                                std::to_string(counter++) + ext);
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+    if (fd >= 0) {
+      ::close(fd);
+      return tmp.string();
+    }
+    if (errno != EEXIST)
+      throw RuntimeError("could not create a file in " + dir.string() + ": " + std::strerror(errno));
+  }
+  throw RuntimeError("could not create a temporary file in " + dir.string());
+}
+
+void fsync_path(const std::string& path, bool directory) {
+  const int fd = ::open(path.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
+  if (fd < 0) return;
+  const int rc = ::fsync(fd);
+  ::close(fd);
+  if (rc != 0 && !directory) throw RuntimeError("could not flush " + path + ": " + std::strerror(errno));
+}
+
+// Moves the finished temporary file over `path`. rename() replaces a symbolic
+// link named `path` instead of writing through it, and a reader sees either
+// the old file or the complete new one, never a truncated one.
+void commit_temp(const std::string& tmp, const fs::path& path) {
+  fsync_path(tmp, false);
+  std::error_code ec;
+  if (fs::is_directory(fs::symlink_status(path, ec))) {
+    fs::remove(tmp, ec);
+    throw InputError("is a directory, cannot write a file there", "remove or rename that directory",
+                     {path.string()});
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    fs::remove(tmp, ec);
+    throw RuntimeError("could not write " + path.string() + ": " + why);
+  }
+  fsync_path(path.has_parent_path() ? path.parent_path().string() : ".", true);
+}
+
+}  // namespace
+
 void save_cloud(const std::string& path, const Cloud& cloud) {
   std::string ext = fs::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
-  int rc = -1;
-  if (ext == ".ply")
-    rc = pcl::io::savePLYFileBinary(path, cloud);
-  else if (ext == ".pcd")
-    rc = pcl::io::savePCDFileBinary(path, cloud);
-  else
+  if (ext != ".ply" && ext != ".pcd")
     throw InputError("cannot write '" + ext + "' clouds", "use a .ply or .pcd file name", {path});
-  if (rc < 0) throw RuntimeError("could not write " + path);
+  const std::string tmp = create_temp_beside(path, ext);
+  int rc = -1;
+  try {
+    rc = ext == ".ply" ? pcl::io::savePLYFileBinary(tmp, cloud) : pcl::io::savePCDFileBinary(tmp, cloud);
+  } catch (const std::exception& e) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw RuntimeError("could not write " + path + ": " + e.what());
+  }
+  if (rc < 0) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw RuntimeError("could not write " + path);
+  }
+  commit_temp(tmp, path);
+}
+
+void write_file_atomic(const std::string& path, const std::string& text) {
+  const std::string tmp = create_temp_beside(path, ".tmp");
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    out << text;
+    out.flush();
+    if (!out) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw RuntimeError("could not write " + path + " (disk full?)");
+    }
+  }
+  commit_temp(tmp, path);
 }
 
 Frame load_frame(const std::string& path) {
@@ -337,6 +651,11 @@ Eigen::Isometry3d load_transform(const std::string& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError("no such file", "give a text file with a 4x4 matrix", {path});
   if (fs::is_directory(path, ec)) throw InputError("is a directory", "give a text file with a 4x4 matrix", {path});
+  if (!in) throw InputError("cannot be opened", "check its permissions", {path});
+  // 16 numbers and comments: a file over the text limit is not a transform
+  if (fs::file_size(path, ec) > input_limits().max_text_bytes)
+    throw InputError("is " + with_commas(fs::file_size(path, ec)) + " bytes, not a 4x4 matrix file",
+                     "give a text file with a 4x4 matrix (raise REGLAB_MAX_TEXT_BYTES if it really is one)", {path});
   std::vector<double> v;
   std::string line;
   int line_no = 0;

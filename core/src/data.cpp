@@ -1,7 +1,11 @@
 #include "reglab/data.hpp"
+#include "reglab/input_output.hpp"
 
 #include <yaml-cpp/yaml.h>
 
+#include <spdlog/spdlog.h>
+
+#include <cerrno>
 #include <filesystem>
 
 #include "reglab/yaml_util.hpp"
@@ -15,10 +19,16 @@ namespace {
 size_t index_of(const YAML::Node& n, const std::string& file, const std::string& key) {
   const std::string s = scalar(n, file, key);
   char* end = nullptr;
+  errno = 0;
   const long long v = std::strtoll(s.c_str(), &end, 10);
-  if (s.empty() || *end != '\0' || v < 0)
+  if (s.empty() || *end != '\0' || v < 0 || errno == ERANGE)
     throw InputError("'" + key + "' must be a frame index (0, 1, 2, ...), not '" + s + "'",
                      "write e.g. `frames: {source: 1, target: 0}`", yaml_location(file, n));
+  // a source is read in order: frame N costs reading (or simulating) N frames
+  if (static_cast<unsigned long long>(v) > input_limits().max_frame_index)
+    throw InputError("frame index " + s + " is over the limit of " + std::to_string(input_limits().max_frame_index) +
+                         " (the source would read every frame before it)",
+                     "give a smaller index, or raise REGLAB_MAX_FRAME_INDEX", yaml_location(file, n));
   return static_cast<size_t>(v);
 }
 
@@ -117,7 +127,14 @@ FramePair load_pair(const DataSpec& spec, const Registry& registry) {
                          " frames",
                      "give frame indices below " + std::to_string(*n), spec.where);
   FramePair pair;
+  // sources only read forward: say so when reaching the frames costs many reads
+  constexpr size_t kManyFrames = 50;
+  if (last >= kManyFrames)
+    spdlog::warn("reading {} frames from '{}' to reach frame {} (sources are read in order)", last + 1,
+                 spec.source.plugin, last);
+  const size_t progress_every = std::max<size_t>(kManyFrames, (last + 1) / 20);
   for (size_t i = 0; i <= last; ++i) {
+    if (i > 0 && i % progress_every == 0) spdlog::warn("  frame {}/{}", i, last + 1);
     std::optional<Frame> f = source->next();
     if (!f)
       throw InputError("the source ended after " + std::to_string(i) + " frames, before frame " + std::to_string(last),

@@ -1,5 +1,7 @@
 #include "reglab/params.hpp"
 
+#include "reglab/input_output.hpp"
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -51,6 +53,19 @@ std::string fmt_double(double v) {
 }
 
 }  // namespace
+
+std::string fmt_length_m(double metres) {
+  // three significant digits in a unit that keeps them readable: no "0.000000 m"
+  const double a = std::abs(metres);
+  std::ostringstream os;
+  os.precision(3);
+  if (a == 0) os << "0 m";
+  else if (a < 1e-3) os << metres * 1e6 << " um";
+  else if (a < 1.0) os << metres * 1e3 << " mm";
+  else if (a < 1e4) os << metres << " m";
+  else os << metres / 1e3 << " km";
+  return os.str();
+}
 
 std::string Length::str() const { return in_resolution ? fmt_double(value) + "res" : fmt_double(value) + "m"; }
 
@@ -234,6 +249,14 @@ ParamValue ParamTable::parse_value(const ParamSpec& spec, const std::string& raw
       if (l.in_resolution) {
         if (l.value <= 0)
           throw InputError("'" + spec.name + "' = " + text + " must be positive", "write e.g. 6res", where);
+        // no real cloud is sampled finer than a micrometre, so a multiple
+        // over max / 1 um is out of range whatever the cloud (1e9res would run
+        // for minutes before anything could check it against the resolution)
+        constexpr double kFinestResolution = 1e-6;
+        if (spec.max && l.value * kFinestResolution > *spec.max)
+          throw InputError("'" + spec.name + "' = " + text + " is out of range " + spec.range_str() +
+                               " for any cloud resolution",
+                           "write a few res (e.g. 6res) or a length in metres within " + spec.range_str(), where);
       } else {
         check_range(spec, l.value, text, where);
       }
@@ -286,6 +309,26 @@ void ParamTable::set_list(Params& params, const std::string& key, const std::vec
                           const Location& where, const std::string& context) const {
   const ParamSpec& spec = require(key, where, context);
   params.set_value(key, parse_list(spec, items, where), true);
+}
+
+void check_resolved_lengths(const ParamTable& table, const Params& params, double resolution, const Location& where,
+                            const std::string& context) {
+  if (!(resolution > 0)) return;
+  for (const auto& spec : table.specs()) {
+    if (spec.type != ParamType::Length || !params.has(spec.name)) continue;
+    const Length l = params.length(spec.name);
+    if (!l.in_resolution) continue;
+    const double m = l.metres(resolution);
+    if ((spec.min && m < *spec.min) || (spec.max && m > *spec.max)) {
+      const std::string in = context.empty() ? "" : " of '" + context + "'";
+      std::string fix = "choose a multiple that resolves within " + spec.range_str();
+      if (spec.max && m > *spec.max) fix += " (at most " + fmt_double(std::floor(*spec.max / resolution)) + "res here)";
+      throw InputError("'" + spec.name + "'" + in + " = " + l.str() + " resolves to " + fmt_length_m(m) +
+                           " at this cloud's resolution of " + fmt_length_m(resolution) + ", out of range " +
+                           spec.range_str(),
+                       fix, where);
+    }
+  }
 }
 
 Params ParamTable::with(const std::map<std::string, std::string>& values, const std::string& context) const {

@@ -1,7 +1,9 @@
 #include "reglab/yaml_util.hpp"
+#include "reglab/input_output.hpp"
 
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 namespace fs = std::filesystem;
@@ -14,14 +16,50 @@ std::string read_text_file(const std::string& file) {
   if (fs::is_directory(file, ec)) throw InputError("is a directory, not a YAML file", "give a .yaml file", {file});
   std::ifstream in(file);
   if (!in) throw InputError("cannot be opened", "check its permissions", {file});
+  // parsing a huge file takes minutes and gigabytes (yaml-cpp keeps a node per
+  // scalar); no pipeline, data or study file comes near the limit
+  const auto size = fs::file_size(file, ec);
+  if (!ec && size > input_limits().max_yaml_bytes)
+    throw InputError("is " + std::to_string(size) + " bytes, over the " + std::to_string(input_limits().max_yaml_bytes) +
+                         "-byte limit for a YAML file",
+                     "check that this is the right file (raise REGLAB_MAX_YAML_BYTES if it really is one)", {file});
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
 }
 
+namespace {
+
+// yaml-cpp keeps both entries of a repeated key and `map[key]` returns the
+// first, so a second `radius:` would be ignored without a word.
+void check_duplicate_keys(const YAML::Node& node, const std::string& file, int depth) {
+  if (depth > 64)
+    throw InputError("the YAML nests deeper than 64 levels", "flatten the file", yaml_location(file, node));
+  if (node.IsMap()) {
+    std::set<std::string> seen;
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      if (it->first.IsScalar() && !seen.insert(it->first.Scalar()).second)
+        throw InputError("duplicate key '" + it->first.Scalar() + "'",
+                         "remove one of the two entries (YAML keeps only one of them)",
+                         yaml_location(file, it->first));
+      check_duplicate_keys(it->second, file, depth + 1);
+    }
+  } else if (node.IsSequence()) {
+    for (const auto& item : node) check_duplicate_keys(item, file, depth + 1);
+  }
+}
+
+}  // namespace
+
 YAML::Node parse_yaml(const std::string& text, const std::string& file) {
+  if (text.size() > input_limits().max_yaml_bytes)
+    throw InputError("the YAML text is " + std::to_string(text.size()) + " bytes, over the " +
+                         std::to_string(input_limits().max_yaml_bytes) + "-byte limit",
+                     "check that this is the right file (raise REGLAB_MAX_YAML_BYTES if it really is one)", {file});
   try {
-    return YAML::Load(text);
+    YAML::Node root = YAML::Load(text);
+    check_duplicate_keys(root, file, 0);
+    return root;
   } catch (const YAML::Exception& e) {
     throw InputError("YAML syntax error: " + e.msg, "fix the YAML syntax at this position (indentation, quotes, colons)",
                      {file, e.mark.line + 1, e.mark.column + 1});

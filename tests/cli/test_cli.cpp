@@ -128,14 +128,114 @@ TEST_CASE("run registers, prints JSON and writes the outputs") {
   CHECK(j["translation_error_m"].get<double>() < 0.005);
   CHECK(j["fitness"].get<double>() > 0.9);
   namespace fs = std::filesystem;
-  CHECK(fs::file_size(f.dir + "/out/aligned_source.ply") > 0);
-  CHECK(fs::file_size(f.dir + "/out/merged.ply") > 0);
+  // the written clouds are the source moved by the result, and target + that
+  const auto source = load_cloud(f.source), target = load_cloud(f.target);
+  const auto aligned = load_cloud(f.dir + "/out/aligned_source.ply");
+  REQUIRE(aligned->size() == count_finite(*source));
+  Eigen::Matrix4d T;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) T(r, c) = j["T_target_source"][r][c].get<double>();
+  for (size_t i = 0; i < aligned->size(); i += 97) {
+    const Eigen::Vector3d moved = (T * (*source)[i].getVector3fMap().cast<double>().homogeneous()).head<3>();
+    CHECK((moved - (*aligned)[i].getVector3fMap().cast<double>()).norm() < 1e-5);
+  }
+  CHECK(load_cloud(f.dir + "/out/merged.ply")->size() == aligned->size() + count_finite(*target));
   CHECK(nlohmann::json::parse(std::ifstream(f.dir + "/out/result.json"))["fitness"] == j["fitness"]);
+  // atomic writes leave no temporary file behind
+  for (const auto& e : fs::directory_iterator(f.dir + "/out")) CHECK(e.path().filename().string()[0] != '.');
   const auto human = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target});
   CHECK(human.exit_code == 0);
   CHECK_THAT(human.out, Contains("T_target_source"));
   CHECK_THAT(human.out, Contains("inlier_rmse"));
   CHECK_THAT(human.out, Contains("refine"));
+  // lengths print with their own precision, never a fixed "0.000000 m"
+  CHECK_THAT(human.out, !Contains("0.000000 m"));
+  CHECK_THAT(human.out, Contains(" mm\n") || Contains(" um\n"));
+}
+
+TEST_CASE("run -o: outputs are checked before the work and never written through links") {
+  namespace fs = std::filesystem;
+  const Files f = small_pair();
+  const std::string out = f.dir + "/links";
+  fs::create_directories(out);
+  fs::create_symlink(f.source, out + "/aligned_source.ply");
+  const auto before = fs::file_size(f.source);
+  auto r = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "-o", out});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains(out + "/aligned_source.ply: is a symbolic link") && Contains("fix:"));
+  CHECK(fs::file_size(f.source) == before);  // the input the link points at is untouched
+  CHECK_FALSE(fs::exists(out + "/result.json"));
+  // a directory named result.json: exit 2 before the work (was: exit 0, "wrote", nothing written)
+  const std::string out2 = f.dir + "/dir";
+  fs::create_directories(out2 + "/result.json");
+  r = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "-o", out2});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains(out2 + "/result.json: is a directory"));
+  CHECK_FALSE(fs::exists(out2 + "/aligned_source.ply"));
+  // an unwritable -o fails with exit 2 and no work done (root can write anywhere but /proc)
+  r = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "-o", "/proc/reglab-out"});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains("/proc/reglab-out: cannot create the output folder"));
+  CHECK_THAT(r.err, !Contains("T_target_source"));
+  // a previous run's result.json goes before the new outputs are written
+  const std::string out3 = f.dir + "/again";
+  REQUIRE(test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "-o", out3}).exit_code == 0);
+  REQUIRE(fs::exists(out3 + "/result.json"));
+  r = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "-o", out3, "--json"});
+  REQUIRE(r.exit_code == 0);
+  CHECK(nlohmann::json::parse(std::ifstream(out3 + "/result.json")) == nlohmann::json::parse(r.out));
+}
+
+TEST_CASE("run: a non-UTF-8 pipeline name or path still gives valid JSON") {
+  const Files f = small_pair();
+  const std::string pipeline = f.dir + "/latin1-\xe9.yaml";
+  test::write_file(pipeline, "reglab: 1\nname: caf\xe9\nrefiner: {icp_point_to_plane: {max_correspondence_distance: 5cm}}\n");
+  const auto r = test::run_cli({"run", pipeline, "--source", f.source, "--target", f.target, "--json", "-o",
+                                f.dir + "/latin1"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  CHECK(j["pipeline"] == "caf\xef\xbf\xbd");  // U+FFFD in place of the Latin-1 byte
+  CHECK(nlohmann::json::parse(std::ifstream(f.dir + "/latin1/result.json")) == j);
+}
+
+TEST_CASE("run --init with a coarse pipeline is refused, not ignored") {
+  const Files f = small_pair();
+  const std::string coarse = f.dir + "/coarse.yaml";
+  test::write_file(coarse, "reglab: 1\npreprocess:\n  - normals: {radius: 5cm}\ndetector: {iss3d: {}}\n"
+                           "descriptor: {fpfh: {}}\naligner: {ransac: {}}\n");
+  const auto r = test::run_cli({"run", coarse, "--source", f.source, "--target", f.target, "--init",
+                                f.dir + "/truth.txt"});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains("truth.txt: --init is ignored by this pipeline: its aligner 'ransac'") &&
+                        Contains("fix: drop --init"));
+}
+
+TEST_CASE("command-line errors have reglab's shape: prefix, one line, a fix") {
+  auto r = test::run_cli({"run", "--sorce", "x"});
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.rfind("reglab: error: ", 0) == 0);
+  CHECK_THAT(r.err, Contains("\n  fix: see `reglab run --help`"));
+  r = test::run_cli({"simulate", "--views", "99999999999", "-o", test::temp_dir("cli_views")});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains("99999999999"));
+  // --plugin-path takes one directory: the next word is the plugin name again
+  r = test::run_cli({"plugins", "--plugin-path", test::temp_dir("cli_empty_plugins"), "ransack"});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains("no plugin named 'ransack'") && Contains("did you mean 'ransac'"));
+  r = test::run_cli({"plugins", "--plugin-path", test::temp_dir("cli_empty_plugins"), "ransac"});
+  CHECK(r.exit_code == 0);
+  CHECK_THAT(r.out, Contains("inlier_threshold"));
+  CHECK_THAT(r.out, !Contains("icp_point_to_plane"));
+}
+
+TEST_CASE("simulate -q prints nothing on success") {
+  const std::string out = test::temp_dir("cli_quiet_sim");
+  const auto r = test::run_cli({"-q", "simulate", "--views", "2", "-o", out});
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.empty());
+  CHECK(r.err.empty());
+  CHECK(std::filesystem::exists(out + "/groundtruth.txt"));
 }
 
 TEST_CASE("run: bad cloud files get one clear message and exit 2") {

@@ -69,6 +69,11 @@ std::optional<std::string> shared_data(const std::string& relative) {
   return std::nullopt;
 }
 
+bool shared_data_required() {
+  const char* v = std::getenv("REGLAB_REQUIRE_SHARED_DATA");
+  return v && std::string(v) == "1";
+}
+
 Frame frame_of(Cloud::Ptr cloud, const std::string& id) {
   Frame f;
   f.id = id;

@@ -33,9 +33,21 @@ Frame frame_of(Cloud::Ptr cloud, const std::string& id = "test");
 
 }  // namespace reglab::test
 
-// Skips the rest of a test case with a visible message (Catch2 v2 has no SKIP).
-#define REGLAB_SKIP(msg)   \
-  do {                     \
-    WARN("skipped: " << msg); \
-    return;                \
+namespace reglab::test {
+// True when REGLAB_REQUIRE_SHARED_DATA=1 (.ci/run sets it): a test that would
+// skip for want of ../shared/data fails instead.
+bool shared_data_required();
+}  // namespace reglab::test
+
+// Skips the rest of a test case because ../shared/data (or a file in it) is
+// absent (Catch2 v2 has no SKIP). ctest shows the test as skipped: the suites
+// set SKIP_REGULAR_EXPRESSION on the marker printed here (tests/CMakeLists.txt).
+// Under REGLAB_REQUIRE_SHARED_DATA=1 the test fails instead.
+#define REGLAB_SKIP_MARKER "reglab-test-skipped:"
+#define REGLAB_SKIP(msg)                                                         \
+  do {                                                                           \
+    if (reglab::test::shared_data_required())                                    \
+      FAIL("REGLAB_REQUIRE_SHARED_DATA=1 but " << msg);                          \
+    WARN(REGLAB_SKIP_MARKER " " << msg);                                         \
+    return;                                                                      \
   } while (0)

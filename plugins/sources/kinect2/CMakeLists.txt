@@ -2,7 +2,7 @@ find_package(embree 3 REQUIRED CONFIG)
 find_package(PNG REQUIRED)
 find_package(JPEG REQUIRED)
 reglab_add_plugin(kinect2 KIND source
-  SOURCES kinect2.cpp sim.cpp scene.cpp replay.cpp image_io.cpp live.cpp
+  SOURCES kinect2.cpp sim.cpp scene.cpp replay.cpp trajectory_io.cpp image_io.cpp live.cpp
   LIBS reglab_plugin_support embree PNG::PNG JPEG::JPEG)
 
 # Live capture only when libfreenect2 is there (REGLAB_WITH_FREENECT2 = auto | ON | OFF).

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "reglab/types.hpp"
+#include "trajectory_io.hpp"
 
 namespace reglab::kinect2 {
 
@@ -63,9 +64,5 @@ class Recorder {
   CameraIntrinsics K_;
   int count_ = 0;
 };
-
-// A trajectory file: TUM ('timestamp tx ty tz qx qy qz qw', or without the
-// timestamp), 16 numbers a line, or a Redwood .log. Errors carry file and line.
-std::vector<Eigen::Isometry3d> read_trajectory(const std::string& file);
 
 }  // namespace reglab::kinect2

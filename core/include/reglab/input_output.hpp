@@ -1,0 +1,56 @@
+#pragma once
+// Safe input and output: the sizes a file may declare before reglab allocates
+// for it, the range check of lengths given in "res", lengths printed for
+// people, and atomic file writes.
+#include <cstdint>
+#include <string>
+
+#include "reglab/params.hpp"
+
+namespace reglab {
+
+// A header (PCD POINTS or compressed size, a PLY element count), a text file
+// or a frame index over these limits is refused with an InputError (exit 2)
+// before anything is allocated or read for it, so a corrupt or hostile file
+// cannot take minutes and gigabytes to fail. The defaults are far beyond real
+// inputs (a Kinect V2 frame is 217k points, a pipeline file a few KB); each can
+// be raised with an environment variable, read once per process:
+//   REGLAB_MAX_POINTS       points in one cloud                default 500,000,000
+//   REGLAB_MAX_CLOUD_BYTES  point data of one cloud file       default 32 GiB
+//   REGLAB_MAX_YAML_BYTES   one pipeline/data/study YAML file  default 4 MiB
+//   REGLAB_MAX_TEXT_BYTES   one transform/trajectory/list file default 256 MiB
+//   REGLAB_MAX_FRAME_INDEX  a --data frame index (sources read in order, so
+//                           frame N costs N frames)            default 20,000
+struct InputLimits {
+  std::uint64_t max_points = 500'000'000ULL;
+  std::uint64_t max_cloud_bytes = 32ULL << 30;
+  std::uint64_t max_yaml_bytes = 4ULL << 20;
+  std::uint64_t max_text_bytes = 256ULL << 20;
+  std::uint64_t max_frame_index = 20'000;
+};
+// The limits in force (the defaults overridden by the environment variables).
+const InputLimits& input_limits();
+// Replaces the limits for this process (tests, embedding applications).
+void set_input_limits(const InputLimits& limits);
+
+// Lengths given in "res" can only be range-checked once the resolution is
+// known. Throws InputError (at `where`, naming the plugin `context`) when one
+// of `params` resolves outside its spec's [min, max] at `resolution`
+// (`1e5res` on a 1 cm cloud would otherwise search 1 km radii for minutes).
+// Call it wherever a stage's Nres values are resolved, before the stage runs.
+// (At parse time a multiple over max / 1 um is already refused for any cloud.)
+void check_resolved_lengths(const ParamTable& table, const Params& params, double resolution, const Location& where,
+                            const std::string& context);
+
+// A length for people: three significant digits in um, mm, m or km
+// ("12.3 mm", "4.2 um"); never "0.000000 m".
+std::string fmt_length_m(double metres);
+
+// Writes `text` to `path` atomically: a temporary file in the same folder,
+// fsync, rename over `path` (a symbolic link named `path` is replaced, never
+// written through; a reader sees the old or the complete new file). save_cloud
+// (cloud.hpp) writes clouds the same way. Throws RuntimeError on failure and
+// InputError when `path` is a directory.
+void write_file_atomic(const std::string& path, const std::string& text);
+
+}  // namespace reglab

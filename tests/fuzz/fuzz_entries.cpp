@@ -1,0 +1,98 @@
+#include "fuzz_entries.hpp"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "reglab/cloud.hpp"
+#include "reglab/data.hpp"
+#include "reglab/errors.hpp"
+#include "reglab/pipeline.hpp"
+#include "reglab/registry.hpp"
+#include "trajectory_io.hpp"
+
+namespace fs = std::filesystem;
+
+namespace reglab::fuzz {
+
+namespace {
+
+// The readers take paths: one scratch file per process and extension.
+std::string scratch(const std::string& ext, const std::uint8_t* data, std::size_t size) {
+  const fs::path dir = fs::temp_directory_path() / ("reglab-fuzz-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string path = (dir / ("input" + ext)).string();
+  std::ofstream(path, std::ios::binary | std::ios::trunc).write(reinterpret_cast<const char*>(data),
+                                                                static_cast<std::streamsize>(size));
+  return path;
+}
+
+template <class F>
+void expect_input_error(F&& f) {
+  try {
+    f();
+  } catch (const InputError&) {
+    // the documented outcome for bad input
+  }
+}
+
+Registry& registry() {
+  // the pipeline reader needs plugin tables; the build tree's plugins. It is
+  // not const because a pipeline's plugin_paths may add directories (only when
+  // allowed, and the fuzz entry never allows it).
+  static Registry r = [] {
+    Registry reg;
+    reg.add_directory(REGLAB_FUZZ_PLUGIN_DIR);
+    return reg;
+  }();
+  return r;
+}
+
+}  // namespace
+
+int fuzz_pcd(const std::uint8_t* data, std::size_t size) {
+  const std::string path = scratch(".pcd", data, size);
+  expect_input_error([&] { load_cloud(path); });
+  return 0;
+}
+
+int fuzz_ply(const std::uint8_t* data, std::size_t size) {
+  const std::string path = scratch(".ply", data, size);
+  expect_input_error([&] { load_cloud(path); });
+  return 0;
+}
+
+int fuzz_yaml(const std::uint8_t* data, std::size_t size) {
+  const std::string text(reinterpret_cast<const char*>(data), size);
+  expect_input_error([&] { parse_pipeline(text, "fuzz.yaml", registry(), {}); });
+  expect_input_error([&] { parse_data(text, "fuzz.yaml", registry()); });
+  return 0;
+}
+
+int fuzz_transform(const std::uint8_t* data, std::size_t size) {
+  const std::string path = scratch(".txt", data, size);
+  expect_input_error([&] { load_transform(path); });
+  return 0;
+}
+
+int fuzz_trajectory(const std::uint8_t* data, std::size_t size) {
+  const std::string txt = scratch(".txt", data, size);
+  const std::string log = scratch(".log", data, size);
+  expect_input_error([&] { kinect2::read_trajectory(txt); });
+  expect_input_error([&] { kinect2::read_trajectory(log); });
+  expect_input_error([&] { kinect2::read_list(txt); });
+  expect_input_error([&] { kinect2::read_groundtruth(txt); });
+  return 0;
+}
+
+Entry entry(const std::string& target) {
+  if (target == "pcd") return fuzz_pcd;
+  if (target == "ply") return fuzz_ply;
+  if (target == "yaml") return fuzz_yaml;
+  if (target == "transform") return fuzz_transform;
+  if (target == "trajectory") return fuzz_trajectory;
+  return nullptr;
+}
+
+}  // namespace reglab::fuzz

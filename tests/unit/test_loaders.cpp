@@ -1,0 +1,303 @@
+// Loaders read every field type correctly or refuse the file; ASCII rows are
+// strict; declared sizes are checked before allocating; outputs are atomic;
+// YAML duplicate keys and out-of-range "res" lengths are errors (issue 10).
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "reglab/cloud.hpp"
+#include "reglab/input_output.hpp"
+#include "reglab/yaml_util.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+using Catch::Matchers::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+
+// 24 points on a tilted grid, with coordinates that survive every integer type
+// once scaled (integers are written as x*1000, i.e. millimetres).
+std::vector<Eigen::Vector3d> grid_points() {
+  std::vector<Eigen::Vector3d> v;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 4; ++j) v.emplace_back(0.125 * i - 0.25, 0.0625 * j + 0.5, 1.5 + 0.25 * i - 0.125 * j);
+  return v;
+}
+
+template <class T>
+void put(std::string& bytes, T v) {
+  char b[sizeof(T)];
+  std::memcpy(b, &v, sizeof(T));
+  bytes.append(b, sizeof(T));
+}
+
+// A binary PCD whose x y z are TYPE/SIZE as given; `scale` maps metres to the stored value.
+template <class T>
+std::string binary_pcd(const char* type, double scale) {
+  const auto pts = grid_points();
+  std::ostringstream h;
+  h << "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE " << sizeof(T) << " " << sizeof(T) << " " << sizeof(T)
+    << "\nTYPE " << type << " " << type << " " << type << "\nCOUNT 1 1 1\nWIDTH " << pts.size()
+    << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << pts.size() << "\nDATA binary\n";
+  std::string s = h.str();
+  for (const auto& p : pts)
+    for (int k = 0; k < 3; ++k) put(s, static_cast<T>(std::llround(p[k] * scale * 1e6) / 1e6));
+  return s;
+}
+
+std::string ascii_pcd_header(size_t points, const std::string& fields = "x y z", const std::string& size = "4 4 4",
+                             const std::string& type = "F F F", const std::string& count = "1 1 1") {
+  std::ostringstream h;
+  h << "VERSION 0.7\nFIELDS " << fields << "\nSIZE " << size << "\nTYPE " << type << "\nCOUNT " << count
+    << "\nWIDTH " << points << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << points << "\nDATA ascii\n";
+  return h.str();
+}
+
+void check_grid(const Cloud& c, double tol) {
+  const auto pts = grid_points();
+  REQUIRE(c.size() == pts.size());
+  for (size_t i = 0; i < pts.size(); ++i) {
+    CHECK(c[i].x == Approx(pts[i].x()).margin(tol));
+    CHECK(c[i].y == Approx(pts[i].y()).margin(tol));
+    CHECK(c[i].z == Approx(pts[i].z()).margin(tol));
+  }
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(no InputError)";
+}
+
+}  // namespace
+
+TEST_CASE("PCD doubles and every integer type load converted, never as (0,0,0)") {
+  const std::string dir = test::temp_dir("loaders_types");
+  struct Case {
+    std::string name, bytes;
+    double scale;
+  };
+  const std::vector<Case> cases = {
+      {"f8", binary_pcd<double>("F", 1.0), 1.0},         {"f4", binary_pcd<float>("F", 1.0), 1.0},
+      {"i2", binary_pcd<std::int16_t>("I", 1000), 1000},   {"u2", binary_pcd<std::uint16_t>("U", 1000), 1000},
+      {"i4", binary_pcd<std::int32_t>("I", 1000), 1000},   {"u4", binary_pcd<std::uint32_t>("U", 1000), 1000},
+      {"i8", binary_pcd<std::int64_t>("I", 1000), 1000},   {"u8", binary_pcd<std::uint64_t>("U", 1000), 1000}};
+  for (const auto& c : cases) {
+    INFO(c.name);
+    const std::string path = dir + "/" + c.name + ".pcd";
+    test::write_file(path, c.bytes);
+    const auto cloud = load_cloud(path);
+    if (c.scale == 1.0) {
+      check_grid(*cloud, 1e-6);
+    } else {
+      // integer millimetres: the loader returns the stored integers as floats
+      const auto pts = grid_points();
+      REQUIRE(cloud->size() == pts.size());
+      for (size_t i = 0; i < pts.size(); ++i) CHECK((*cloud)[i].z == Approx(std::round(pts[i].z() * 1000)).margin(0.5));
+    }
+  }
+  // 1-byte integers: small values, exact
+  std::string s = ascii_pcd_header(3, "x y z", "1 1 1", "I I U");
+  s += "1 -2 3\n4 5 250\n-7 8 9\n";
+  test::write_file(dir + "/i1.pcd", s);
+  const auto c = load_cloud(dir + "/i1.pcd");
+  REQUIRE(c->size() == 3);
+  CHECK((*c)[0].y == -2.0f);
+  CHECK((*c)[1].z == 250.0f);
+  CHECK((*c)[2].x == -7.0f);
+}
+
+TEST_CASE("PCD field types that are not numbers are refused naming the cloud file") {
+  const std::string dir = test::temp_dir("loaders_badtypes");
+  std::string s = ascii_pcd_header(1, "x y z", "2 2 2", "F F F");
+  s += "1 2 3\n";
+  test::write_file(dir + "/f2.pcd", s);
+  const std::string e = error_of([&] { load_cloud(dir + "/f2.pcd"); });
+  CHECK_THAT(e, Contains("f2.pcd:4") && Contains("TYPE F SIZE 2") && Contains("fix:"));
+  s = ascii_pcd_header(1, "x y z", "4 4 4", "F F X");
+  s += "1 2 3\n";
+  test::write_file(dir + "/tx.pcd", s);
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/tx.pcd"); }), Contains("tx.pcd") && Contains("TYPE X"));
+  s = ascii_pcd_header(1, "x y z", "4 4 4", "F F F", "1 2 1");
+  s += "1 2 3 4\n";
+  test::write_file(dir + "/count.pcd", s);
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/count.pcd"); }), Contains("count.pcd") && Contains("COUNT 2"));
+  s = ascii_pcd_header(1, "x y", "4 4", "F F", "1 1");
+  s += "1 2\n";
+  test::write_file(dir + "/noz.pcd", s);
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/noz.pcd"); }), Contains("noz.pcd") && Contains("no 'z' field"));
+}
+
+TEST_CASE("ASCII PCD rows are parsed strictly") {
+  const std::string dir = test::temp_dir("loaders_ascii");
+  test::write_file(dir + "/words.pcd", ascii_pcd_header(2) + "1 2 3\nfoo bar baz\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/words.pcd"); }),
+             Contains("words.pcd:12:1") && Contains("'foo' is not a number"));
+  test::write_file(dir + "/two.pcd", ascii_pcd_header(2) + "1 2 3\n4 5\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/two.pcd"); }), Contains("two.pcd:12") && Contains("row has 2 values"));
+  test::write_file(dir + "/four.pcd", ascii_pcd_header(1) + "1 2 3 4\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/four.pcd"); }), Contains("four.pcd:11") && Contains("row has 4 values"));
+  test::write_file(dir + "/more.pcd", ascii_pcd_header(1) + "1 2 3\n4 5 6\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/more.pcd"); }), Contains("more.pcd:12") && Contains("more rows than"));
+  test::write_file(dir + "/fewer.pcd", ascii_pcd_header(3) + "1 2 3\n4 5 6\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/fewer.pcd"); }), Contains("fewer.pcd") && Contains("has 2 rows"));
+  test::write_file(dir + "/glued.pcd", ascii_pcd_header(1) + "1 2 3x\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/glued.pcd"); }), Contains("'3x' is not a number"));
+  // nan is how PCL writes invalid points: accepted; blank lines are skipped
+  test::write_file(dir + "/ok.pcd", ascii_pcd_header(3) + "1 2 3\n\nnan nan nan\n0.5 -1e-2 7\n");
+  const auto c = load_cloud(dir + "/ok.pcd");
+  REQUIRE(c->size() == 3);
+  CHECK(count_finite(*c) == 2);
+  CHECK((*c)[2].y == Approx(-0.01));
+}
+
+TEST_CASE("declared sizes are checked against the limits before allocating") {
+  const std::string dir = test::temp_dir("loaders_limits");
+  // binary_compressed declaring 0xFFFFFFF0 bytes uncompressed (issue 10: 23 s and 8.4 GB)
+  std::string s =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 10\nHEIGHT 1\nPOINTS 10\n"
+      "DATA binary_compressed\n";
+  put<std::uint32_t>(s, 16);
+  put<std::uint32_t>(s, 0xFFFFFFF0u);
+  s += std::string(16, '\0');
+  test::write_file(dir + "/huge.pcd", s);
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/huge.pcd"); }),
+             Contains("huge.pcd") && Contains("4,294,967,280 bytes uncompressed"));
+  // consistent with POINTS, but 4 GB from 16 bytes is more than LZF can expand
+  s = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 357913941\nHEIGHT 1\n"
+      "POINTS 357913941\nDATA binary_compressed\n";
+  put<std::uint32_t>(s, 16);
+  put<std::uint32_t>(s, 357913941u * 12u);
+  s += std::string(16, '\0');
+  test::write_file(dir + "/ratio.pcd", s);
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/ratio.pcd"); }), Contains("ratio.pcd") && Contains("cannot hold"));
+  // over the point limit: refused from the header alone, whatever the data
+  test::write_file(dir + "/points.pcd",
+                   "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 600000000\nHEIGHT 1\n"
+                   "POINTS 600000000\nDATA ascii\n1 2 3\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/points.pcd"); }),
+             Contains("points.pcd") && Contains("600,000,000 points") && Contains("REGLAB_MAX_POINTS"));
+  test::write_file(dir + "/ply.ply",
+                   "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\n"
+                   "property float y\nproperty float z\nend_header\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/ply.ply"); }), Contains("ply.ply:3") && Contains("REGLAB_MAX_POINTS"));
+  // the limits are configurable: a 24-point cloud is refused under a 10-point limit
+  test::write_file(dir + "/grid.pcd", binary_pcd<float>("F", 1.0));
+  const InputLimits saved = input_limits();
+  InputLimits small = saved;
+  small.max_points = 10;
+  set_input_limits(small);
+  const std::string e = error_of([&] { load_cloud(dir + "/grid.pcd"); });
+  set_input_limits(saved);
+  CHECK_THAT(e, Contains("24 points, over the limit of 10"));
+  CHECK(load_cloud(dir + "/grid.pcd")->size() == 24);
+  // a YAML file over the YAML limit is refused before parsing
+  test::write_file(dir + "/big.yaml", std::string(5u << 20, '#'));
+  CHECK_THAT(error_of([&] { read_text_file(dir + "/big.yaml"); }),
+             Contains("big.yaml") && Contains("REGLAB_MAX_YAML_BYTES"));
+}
+
+TEST_CASE("PLY double and integer vertex properties load converted") {
+  const std::string dir = test::temp_dir("loaders_ply");
+  const auto pts = grid_points();
+  for (const std::string type : {"double", "float64", "float"}) {
+    INFO(type);
+    std::ostringstream h;
+    h << "ply\nformat binary_little_endian 1.0\nelement vertex " << pts.size() << "\nproperty " << type
+      << " x\nproperty " << type << " y\nproperty " << type << " z\nend_header\n";
+    std::string s = h.str();
+    for (const auto& p : pts)
+      for (int k = 0; k < 3; ++k) type == "float" ? put(s, static_cast<float>(p[k])) : put(s, p[k]);
+    test::write_file(dir + "/" + type + ".ply", s);
+    check_grid(*load_cloud(dir + "/" + type + ".ply"), 1e-6);
+  }
+  for (const std::string type : {"int", "short", "uint", "int32"}) {
+    INFO(type);
+    std::ostringstream s;
+    s << "ply\nformat ascii 1.0\nelement vertex 3\nproperty " << type << " x\nproperty " << type << " y\nproperty "
+      << type << " z\nend_header\n1 2 3\n40 50 60\n700 800 900\n";
+    test::write_file(dir + "/" + type + ".ply", s.str());
+    const auto c = load_cloud(dir + "/" + type + ".ply");
+    REQUIRE(c->size() == 3);
+    CHECK((*c)[0].x == 1.0f);
+    CHECK((*c)[1].y == 50.0f);
+    CHECK((*c)[2].z == 900.0f);
+  }
+  test::write_file(dir + "/half.ply",
+                   "ply\nformat ascii 1.0\nelement vertex 1\nproperty half x\nproperty half y\nproperty half z\n"
+                   "end_header\n1 2 3\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/half.ply"); }), Contains("half.ply:4") && Contains("'half'"));
+  test::write_file(dir + "/noz.ply",
+                   "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n1 2\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/noz.ply"); }), Contains("noz.ply:3") && Contains("no 'z'"));
+}
+
+TEST_CASE("save_cloud and write_file_atomic replace a symbolic link instead of writing through it") {
+  const std::string dir = test::temp_dir("loaders_atomic");
+  test::write_file(dir + "/input.txt", "precious");
+  fs::create_symlink("input.txt", dir + "/out.json");
+  write_file_atomic(dir + "/out.json", "{}\n");
+  CHECK_FALSE(fs::is_symlink(dir + "/out.json"));
+  std::ifstream in(dir + "/input.txt");
+  std::string kept;
+  std::getline(in, kept);
+  CHECK(kept == "precious");
+  auto cloud = std::make_shared<Cloud>();
+  for (const auto& p : grid_points()) {
+    Point q;
+    q.x = static_cast<float>(p.x()), q.y = static_cast<float>(p.y()), q.z = static_cast<float>(p.z());
+    cloud->push_back(q);
+  }
+  fs::create_symlink("input.txt", dir + "/a.ply");
+  save_cloud(dir + "/a.ply", *cloud);
+  CHECK_FALSE(fs::is_symlink(dir + "/a.ply"));
+  check_grid(*load_cloud(dir + "/a.ply"), 1e-6);
+  CHECK(fs::file_size(dir + "/input.txt") == 8);
+  // no temporary file is left behind
+  size_t files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.path().filename().string()[0] == '.' ? 100 : 1;
+  CHECK(files == 3);
+  fs::create_directory(dir + "/d.json");
+  CHECK_THAT(error_of([&] { write_file_atomic(dir + "/d.json", "{}"); }), Contains("d.json") && Contains("directory"));
+}
+
+TEST_CASE("duplicate YAML keys are errors at the second key") {
+  const std::string text = "reglab: 1\nname: a\npipeline:\n  refiner:\n    icp_point_to_point:\n"
+                           "      max_iterations: 10\n      max_iterations: 20\n";
+  CHECK_THAT(error_of([&] { parse_yaml(text, "p.yaml"); }),
+             Contains("p.yaml:7:7") && Contains("duplicate key 'max_iterations'") && Contains("fix:"));
+  CHECK_THAT(error_of([&] { parse_yaml("a: 1\nb: [ {c: 1, c: 2} ]\n", "q.yaml"); }), Contains("q.yaml:2:"));
+  CHECK(parse_yaml("a: 1\nb: {a: 2}\n", "ok.yaml")["b"]["a"].as<int>() == 2);  // same key, other map: fine
+}
+
+TEST_CASE("lengths in res are range-checked at parse time and once the resolution is known") {
+  const ParamTable table{p_length("radius", "5res", 1e-4, 10.0, "r")};
+  Params p = table.defaults();
+  // 1e9res is over 10 m for any cloud sampled coarser than 1 um
+  CHECK_THAT(error_of([&] { table.set(p, "radius", "1e9res", {"p.yaml", 7, 15}, "fpfh"); }),
+             Contains("p.yaml:7:15") && Contains("for any cloud resolution"));
+  table.set(p, "radius", "2000res", {"p.yaml", 7, 15}, "fpfh");
+  check_resolved_lengths(table, p, 0.001, {"p.yaml", 7, 15}, "fpfh");  // 2 m: in range
+  // 2000 x 2^-7 m = 15.6 m > 10 m (a power of two keeps "at most 1280res" exact)
+  CHECK_THAT(error_of([&] { check_resolved_lengths(table, p, 0.0078125, {"p.yaml", 7, 15}, "fpfh"); }),
+             Contains("p.yaml:7:15") && Contains("resolves to 15.6 m") && Contains("at most 1280res"));
+  table.set(p, "radius", "1e-3res", {}, "fpfh");
+  CHECK_THAT(error_of([&] { check_resolved_lengths(table, p, 0.01, {}, "fpfh"); }), Contains("resolves to 10 um"));
+}
+
+TEST_CASE("lengths print with three significant digits in a readable unit") {
+  CHECK(fmt_length_m(0) == "0 m");
+  CHECK(fmt_length_m(3.2e-7) == "0.32 um");
+  CHECK(fmt_length_m(4.25e-6) == "4.25 um");
+  CHECK(fmt_length_m(0.0123456) == "12.3 mm");
+  CHECK(fmt_length_m(2.5) == "2.5 m");
+  CHECK(fmt_length_m(12345.0) == "12.3 km");
+}
