@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <iostream>
+#include <algorithm>
 #include <map>
 #include <sstream>
 
@@ -71,6 +72,9 @@ int cmd_simulate(const Global& g) {
   std::error_code ec;
   if (fs::exists(o.output, ec) && !fs::is_directory(o.output, ec))
     throw InputError("the output path exists and is not a directory", "give a directory for -o", {o.output});
+  // before the source exists: creating it lays out the output folder. With
+  // --trajectory poses the count is known only once the poses file is read.
+  if (o.trajectory != "poses") check_free_space(o.output, static_cast<size_t>(std::max(0, o.views)));
   const Registry registry = Registry::with_default_paths(g.plugin_paths);
   const PluginEntry& entry = registry.require(Kind::Source, "kinect2");
   std::map<std::string, std::string> params = {{"mode", "simulate"},

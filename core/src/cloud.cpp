@@ -451,13 +451,16 @@ void convert_non_float_fields(const pcl::PCLPointCloud2& blob, Cloud& cloud, con
       {"normal_x", &Point::normal_x}, {"normal_y", &Point::normal_y}, {"normal_z", &Point::normal_z},
       {"curvature", &Point::curvature}};
   const size_t n = static_cast<size_t>(blob.width) * blob.height;
-  for (const auto& [name, member] : targets) {
+  for (const auto& target : targets) {
+    // not a structured binding: C++17 lambdas cannot capture those (clang)
+    const std::string name = target.first;
+    float Point::*const member = target.second;
     const auto f = std::find_if(blob.fields.begin(), blob.fields.end(),
                                 [&](const pcl::PCLPointField& pf) { return pf.name == name; });
     if (f == blob.fields.end() || f->datatype == pcl::PCLPointField::FLOAT32) continue;
     const size_t size = field_size(f->datatype);
     if (size == 0 || f->offset + size > blob.point_step || cloud.size() != n)
-      throw InputError(std::string("field '") + name + "' has a type reglab cannot read (PCL type " +
+      throw InputError("field '" + name + "' has a type reglab cannot read (PCL type " +
                            std::to_string(f->datatype) + ")",
                        "write coordinates as float, double or integer fields", where);
     for (size_t i = 0; i < n; ++i) {

@@ -60,6 +60,7 @@ std::string fmt_length_m(double metres) {
   std::ostringstream os;
   os.precision(3);
   if (a == 0) os << "0 m";
+  else if (a < 1e-7) os << metres << " m";  // numerical noise (an exact fit): plain scientific
   else if (a < 1e-3) os << metres * 1e6 << " um";
   else if (a < 1.0) os << metres * 1e3 << " mm";
   else if (a < 1e4) os << metres << " m";

@@ -238,6 +238,16 @@ TEST_CASE("simulate -q prints nothing on success") {
   CHECK(std::filesystem::exists(out + "/groundtruth.txt"));
 }
 
+TEST_CASE("simulate checks the free space before writing anything") {
+  // 100000 views x 8 MB = 800 GB: more than this machine's disk (the test
+  // assumes no test machine has 800 GB free in its build tree)
+  const std::string out = test::temp_dir("cli_sim_space") + "/frames";
+  const auto r = test::run_cli({"simulate", "--views", "100000", "-o", out});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Contains(out + ": 100000 frames need about 800 GB") && Contains("fix: simulate fewer --views"));
+  CHECK_FALSE(std::filesystem::exists(out));
+}
+
 TEST_CASE("run: bad cloud files get one clear message and exit 2") {
   const Files f = small_pair();
   const std::string dir = f.dir;

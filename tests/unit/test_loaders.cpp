@@ -300,4 +300,5 @@ TEST_CASE("lengths print with three significant digits in a readable unit") {
   CHECK(fmt_length_m(0.0123456) == "12.3 mm");
   CHECK(fmt_length_m(2.5) == "2.5 m");
   CHECK(fmt_length_m(12345.0) == "12.3 km");
+  CHECK(fmt_length_m(8.71e-12) == "8.71e-12 m");  // an exact fit's rounding noise
 }
