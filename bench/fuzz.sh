@@ -4,7 +4,7 @@
 # Builds the target in build-asan/ (scripts/configure-sanitized: clang,
 # REGLAB_FUZZ=ON, ASan + UBSan + coverage). New interesting inputs go to
 # build-asan/corpus/TARGET; crashes to build-asan/findings/TARGET. A finding, once fixed, belongs in
-# tests/fuzz/corpus/TARGET: the normal build's `fuzz_corpus: TARGET` ctest then
+# tests/fuzz/corpus/TARGET: the normal build's `fuzz_corpus.TARGET` ctest then
 # runs it for ever. Prints libFuzzer's final stats line (executions, exec/s).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -148,9 +148,9 @@ TEST_CASE("run registers, prints JSON and writes the outputs") {
   CHECK_THAT(human.out, Contains("T_target_source"));
   CHECK_THAT(human.out, Contains("inlier_rmse"));
   CHECK_THAT(human.out, Contains("refine"));
-  // lengths print with their own precision, never a fixed "0.000000 m"
-  CHECK_THAT(human.out, !Contains("0.000000 m"));
-  CHECK_THAT(human.out, Contains(" mm\n") || Contains(" um\n"));
+  // lengths print with their own precision, never a fixed "0.000000 m" (this
+  // pair's exact fit has an RMSE of ~1e-8 m, which `std::fixed` printed so)
+  CHECK_THAT(human.out, Contains("inlier_rmse: ") && !Contains("0.000000 m"));
 }
 
 TEST_CASE("run -o: outputs are checked before the work and never written through links") {

@@ -19,9 +19,9 @@ reglab_target_warnings(fuzz_corpus_regression)
 get_property(_fuzz_plugins GLOBAL PROPERTY REGLAB_PLUGIN_TARGETS)
 add_dependencies(fuzz_corpus_regression ${_fuzz_plugins})
 foreach(t ${REGLAB_FUZZ_TARGETS})
-  add_test(NAME "fuzz_corpus: ${t}"
+  add_test(NAME fuzz_corpus.${t}
            COMMAND fuzz_corpus_regression ${t} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
-  set_tests_properties("fuzz_corpus: ${t}" PROPERTIES LABELS "loaders;fuzz" TIMEOUT 300)
+  set_tests_properties(fuzz_corpus.${t} PROPERTIES LABELS "loaders;fuzz" TIMEOUT 300)
 endforeach()
 
 if(REGLAB_FUZZ)
