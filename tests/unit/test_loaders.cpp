@@ -21,11 +21,12 @@ namespace fs = std::filesystem;
 namespace {
 
 // 24 points on a tilted grid, with coordinates that survive every integer type
-// once scaled (integers are written as x*1000, i.e. millimetres).
+// once scaled (integers are written as x*1000, i.e. millimetres). All positive:
+// a negative value cast to an unsigned type is undefined (UBSan found it here).
 std::vector<Eigen::Vector3d> grid_points() {
   std::vector<Eigen::Vector3d> v;
   for (int i = 0; i < 6; ++i)
-    for (int j = 0; j < 4; ++j) v.emplace_back(0.125 * i - 0.25, 0.0625 * j + 0.5, 1.5 + 0.25 * i - 0.125 * j);
+    for (int j = 0; j < 4; ++j) v.emplace_back(0.125 * i + 0.25, 0.0625 * j + 0.5, 1.5 + 0.25 * i - 0.125 * j);
   return v;
 }
 
