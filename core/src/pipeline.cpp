@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "reglab/cloud.hpp"
+#include "reglab/input_output.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/threads.hpp"
 #include "reglab/yaml_util.hpp"
@@ -42,7 +43,7 @@ StageSpec parse_stage(const YAML::Node& node, Kind kind, const std::string& file
   }
   const Location plugin_where = node.IsMap() ? yaml_location(file, node.begin()->first) : where;
   const PluginEntry& entry = registry.require(kind, plugin, plugin_where);
-  StageSpec stage{plugin, entry.info->params.defaults(), plugin_where};
+  StageSpec stage{plugin, entry.info->params.defaults(), plugin_where, entry.info->params};
   if (params && !params.IsNull()) {
     if (!params.IsMap())
       throw InputError("the parameters of '" + plugin + "' must be a map",
@@ -152,11 +153,25 @@ auto at_stage(const StageSpec& stage, F f) {
 }  // namespace
 
 namespace {
+bool uses_resolution(const StageSpec& stage) {
+  for (const auto& [_, value] : stage.params.values())
+    if (const auto* l = std::get_if<Length>(&value); l && l->in_resolution) return true;
+  return false;
+}
+
+// "Nres" can only be range-checked once the resolution is known (a 1e5res radius
+// would otherwise search for minutes): before the stage runs.
+void check_stage(const std::optional<StageSpec>& stage, double resolution) {
+  if (stage && !stage->table.specs().empty() && uses_resolution(*stage))
+    check_resolved_lengths(stage->table, stage->params, resolution, stage->where, stage->plugin);
+}
+
 Frame apply_filters(const Frame& frame, const std::vector<std::shared_ptr<Filter>>& filters,
                     const std::vector<StageSpec>& specs) {
   Frame f = frame;
   for (size_t i = 0; i < filters.size(); ++i) {
     f.resolution = 0;  // each filter sees its own input measured, not a stale value
+    if (uses_resolution(specs[i])) check_stage(specs[i], cloud_resolution(f.cloud));
     f = at_stage(specs[i], [&] { return filters[i]->apply(f); });
     if (!f.cloud || count_finite(*f.cloud) == 0)
       throw InputError("frame '" + frame.id + "' has no points left after filter '" + specs[i].plugin + "'",
@@ -211,6 +226,8 @@ PreparedFrame Pipeline::detect_describe(Frame dense, Frame coarse) const {
   p.frame = std::move(dense);
   p.coarse = std::move(coarse);
   if (!aligner_) return p;
+  check_stage(spec_.detector, p.coarse.resolution);
+  check_stage(spec_.descriptor, p.coarse.resolution);
   auto t0 = Clock::now();
   p.keypoints = at_stage(*spec_.detector, [&] { return detector_->detect(p.coarse); });
   p.detect_s = seconds_since(t0);
@@ -290,6 +307,8 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
   log_resolved_lengths(spec_.descriptor, "descriptor", coarse_res);
   log_resolved_lengths(spec_.aligner, "aligner", coarse_res);
   log_resolved_lengths(spec_.refiner, "refiner", res);
+  if (aligner_) check_stage(spec_.aligner, coarse_res);
+  check_stage(spec_.refiner, res);
   const Frame& sd = coarse_filters_.empty() ? s.frame : s.coarse;
   const Frame& td = coarse_filters_.empty() ? t.frame : t.coarse;
   if (aligner_ && sd.resolution > 0 && td.resolution > 0 && std::abs(sd.resolution - td.resolution) > 0.05 * coarse_res)

@@ -15,6 +15,7 @@ struct StageSpec {
   std::string plugin;
   Params params;
   Location where;
+  ParamTable table{};  // the plugin's table: range-checks "Nres" once the resolution is known
 };
 
 struct PipelineSpec {
