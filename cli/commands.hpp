@@ -34,4 +34,7 @@ namespace reglab::cli {
 // simulate.cpp
 CLI::App* add_simulate_command(CLI::App& app);
 int cmd_simulate(const Global& g);
+// reconstruct.cpp
+CLI::App* add_reconstruct_command(CLI::App& app, Global& g);
+int cmd_reconstruct(const Global& g);
 }  // namespace reglab::cli

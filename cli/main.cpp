@@ -49,9 +49,10 @@ int main(int argc, char** argv) {
                 "let the pipeline add plugin directories (loading a library runs its code)");
 
   auto* simulate = add_simulate_command(app);
+  auto* reconstruct = add_reconstruct_command(app, g);
 
   // global options (-v, --plugin-path, ...) may also follow the subcommand
-  for (auto* sub : {plugins, validate, run, simulate}) sub->fallthrough();
+  for (auto* sub : {plugins, validate, run, simulate, reconstruct}) sub->fallthrough();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -73,6 +74,7 @@ int main(int argc, char** argv) {
     if (*validate) return cmd_validate(g, validate_file);
     if (*run) return cmd_run(g, ro);
     if (*simulate) return cmd_simulate(g);
+    if (*reconstruct) return cmd_reconstruct(g);
   } catch (const reglab::InputError& e) {
     std::cerr << "reglab: error: " << e.what() << "\n";
     return 2;

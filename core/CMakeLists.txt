@@ -12,6 +12,10 @@ add_library(reglab SHARED
   src/synthetic.cpp
   src/threads.cpp
   src/yaml_util.cpp
+  src/sequence/outputs.cpp
+  src/sequence/pose_graph.cpp
+  src/sequence/sequence.cpp
+  src/sequence/trajectory_metrics.cpp
 )
 add_library(reglab::reglab ALIAS reglab)
 target_include_directories(reglab PUBLIC
@@ -25,6 +29,10 @@ target_compile_definitions(reglab PRIVATE
   REGLAB_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${REGLAB_PLUGIN_INSTALL_DIR}"
   REGLAB_VERSION="${PROJECT_VERSION}")
 set_target_properties(reglab PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+# the sequence module: Ceres for the pose graph, libpng for the model picture
+find_package(Ceres REQUIRED)
+find_package(PNG REQUIRED)
+target_link_libraries(reglab PRIVATE Ceres::ceres PNG::PNG nlohmann_json::nlohmann_json)
 reglab_target_warnings(reglab)
 install(TARGETS reglab EXPORT reglabTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/reglab DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

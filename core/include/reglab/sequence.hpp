@@ -1,0 +1,192 @@
+#pragma once
+// Multi-view reconstruction (DESIGN 6b): odometry over a stream of frames
+// (frame-to-frame, the paper's protocol, or frame-to-model), loop closure from
+// pose-predicted revisits verified geometrically, a pose graph optimised with
+// Ceres under a robust loss, a merged model, and trajectory metrics against
+// ground truth (cumulative error, ATE, RPE: TUM benchmark definitions).
+//
+// Library entry point: run_sequence(options, source, pipeline, registry) reads
+// the source one frame at a time; memory is bounded by the voxelised model and
+// the keyframes (a view becomes a keyframe only when no keyframe is near its
+// pose), not by the sequence length. write_sequence_outputs() writes the files
+// `reglab reconstruct` produces.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "reglab/interfaces.hpp"
+#include "reglab/pipeline.hpp"
+#include "reglab/registry.hpp"
+
+namespace reglab {
+
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+
+// ---- Trajectory metrics --------------------------------------------------------
+// est[k] and gt[k] are T_world_frame of view k. Before comparing, the estimate is
+// aligned on the first pose (est'_k = gt_0 est_0^-1 est_k), the standard alignment
+// for odometry that starts at a known pose.
+struct TrajectoryMetrics {
+  std::vector<double> cumulative_error_m;    // ||t(est'_k) - t(gt_k)||, view k relative to view 0 (DESIGN 6)
+  std::vector<double> rotation_error_deg;    // angle of R(gt_k)^T R(est'_k) per view
+  double ate_rmse_m = 0, ate_mean_m = 0, ate_max_m = 0;  // TUM ATE over the translations
+  int rpe_delta = 1;                                     // frames between the compared pairs
+  double rpe_translation_rmse_m = 0, rpe_translation_mean_m = 0;
+  double rpe_rotation_rmse_deg = 0, rpe_rotation_mean_deg = 0;
+  double final_drift_m = 0, final_rotation_drift_deg = 0;  // the last view's errors
+};
+// Throws InputError when the two lists differ in length or are empty.
+TrajectoryMetrics trajectory_metrics(const std::vector<Eigen::Isometry3d>& est,
+                                     const std::vector<Eigen::Isometry3d>& gt, int rpe_delta = 1);
+
+// ---- Pose graph ---------------------------------------------------------------
+// Open3D's get_information_matrix_from_point_clouds: for each source point p,
+// T_target_source p's nearest target point q within max_distance adds J^T J,
+// J = [-[q]x | I], parameters (rx, ry, rz, tx, ty, tz) of a left perturbation in
+// the target frame. `pairs` receives the number of correspondences.
+Matrix6d information_from_clouds(const Cloud& source, const Cloud& target, const Eigen::Isometry3d& T_target_source,
+                                 double max_distance, size_t* pairs = nullptr);
+
+enum class EdgeKind { Odometry, Loop };
+
+struct PoseGraphEdge {
+  size_t target = 0, source = 0;  // node indices; the measurement maps source into target
+  Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();
+  Matrix6d information = Matrix6d::Identity();  // (rx, ry, rz, tx, ty, tz), as information_from_clouds
+  EdgeKind kind = EdgeKind::Odometry;
+  bool robust = false;  // Cauchy loss on this edge (loop closures)
+  double strength = 1;  // multiplies the normalised information (a failed view's guess edge is weak)
+  bool active = true;   // false after pruning
+  // filled by optimise_pose_graph: whitened residual norm after optimisation and
+  // the robust loss's weight on it (1 for a non-robust edge)
+  double residual = 0, weight = 1;
+  std::string note;  // why pruned, or how it was verified
+};
+
+struct PoseGraphOptions {
+  // Residuals are whitened by information / (pairs * sigma^2): an edge whose
+  // displacement is sigma counts 1. sigma is the registration accuracy.
+  double sigma_m = 0.01;
+  double cauchy_scale = 1.0;       // robust loss scale on whitened residuals
+  double prune_residual = 3.0;     // robust edges left above this are dropped and the graph re-solved
+  int max_iterations = 100;
+};
+
+struct PoseGraphSummary {
+  int iterations = 0;
+  double initial_cost = 0, final_cost = 0;
+  size_t pruned = 0;
+  bool converged = false;
+  std::string report;  // Ceres' brief report
+};
+
+// Optimises `poses` (T_world_node, node 0 fixed) over the active edges with Ceres.
+// Each edge's information is divided by its translation block's mean diagonal (the
+// number of pairs, for a matrix from correspondences), so the residual is the
+// point displacement the pose error causes, and whitened by sigma: only the
+// matrix's shape (which directions the geometry constrains) weights an edge. Robust
+// edges get a Cauchy loss; afterwards robust edges whose residual exceeds
+// prune_residual are deactivated and the graph is solved again.
+PoseGraphSummary optimise_pose_graph(std::vector<Eigen::Isometry3d>& poses, std::vector<PoseGraphEdge>& edges,
+                                     const PoseGraphOptions& options = {});
+
+// ---- Sequence -----------------------------------------------------------------
+enum class OdometryMode { FrameToFrame, FrameToModel };
+enum class MotionGuess { Previous, ConstantVelocity };
+
+struct SequenceOptions {
+  OdometryMode odometry = OdometryMode::FrameToFrame;
+  // false: the refiner alone, seeded with `guess` (the paper's "without initial alignment")
+  bool coarse = true;
+  MotionGuess guess = MotionGuess::Previous;  // seed of the refiner without coarse alignment
+  bool loop_closure = true;
+  size_t max_frames = 0;  // 0 = the whole source
+
+  double model_voxel_m = 0.01;  // running model (frame-to-model) and the merged model.ply
+  // a view fails when registration did not converge or its fitness is below this;
+  // the sequence then continues from the constant-velocity guess
+  double min_fitness = 0.3;
+
+  // keyframes: kept for loop closure and the merged model; a view becomes one when
+  // no keyframe lies within both of these of its estimated pose
+  double keyframe_angle_deg = 15;
+  double keyframe_distance_m = 0.3;
+
+  // loop closure
+  size_t loop_min_separation = 4;      // views apart (odometry neighbours are not loops)
+  double loop_min_overlap = 0.3;       // fraction of the keyframe's points inside the view's frustum
+  size_t loop_max_candidates = 2;      // per keyframe, the oldest overlapping first
+  double loop_min_fitness = 0.4;
+  double loop_max_rmse_res = 1.5;      // inlier RMSE limit in multiples of the sequence resolution
+  double loop_max_rotation_deg = 20;   // disagreement with odometry allowed (accumulated drift)
+  double loop_max_translation_m = 0.5;
+  PoseGraphOptions graph;              // sigma defaults to the sequence resolution when 0
+
+  std::function<void(size_t index, const std::string& message)> progress;  // per view, optional
+};
+
+struct ViewRecord {
+  size_t index = 0;
+  std::string id;
+  double timestamp = 0;
+  Eigen::Isometry3d odometry = Eigen::Isometry3d::Identity();  // T_world_frame from odometry alone
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();      // after the pose graph (= odometry without it)
+  std::optional<Eigen::Isometry3d> truth;
+  bool registered = true;  // false: the view failed, its pose is the constant-velocity guess
+  std::string reason;
+  double fitness = 0, inlier_rmse = 0;
+  size_t points = 0;        // after preprocessing
+  bool keyframe = false;
+  double seconds = 0;       // prepare + odometry registration (+ loop closure work at this view)
+  double loop_seconds = 0;  // the loop-closure part of it
+};
+
+struct LoopCandidate {
+  size_t target = 0, source = 0;
+  double overlap = 0;
+  bool accepted = false;
+  std::string reason;  // why rejected, or the checks' values
+  double fitness = 0, inlier_rmse = 0, rotation_vs_odometry_deg = 0, translation_vs_odometry_m = 0;
+};
+
+struct SequenceResult {
+  std::vector<ViewRecord> views;
+  std::vector<PoseGraphEdge> edges;  // odometry and accepted loop edges
+  std::vector<LoopCandidate> loop_candidates;
+  std::optional<PoseGraphSummary> graph;
+  Cloud::Ptr model;         // merged keyframes at the optimised poses, voxelised
+  double resolution = 0;    // the one value all frames were described with
+  size_t failures = 0;      // views that failed to register
+  size_t keyframes = 0;
+  std::optional<TrajectoryMetrics> odometry_metrics, metrics;  // with ground truth only
+  double seconds = 0;
+  // the up axis of the world the poses live in: +z when the first view had a
+  // ground-truth pose (poses are then in that world), else camera 0's -y
+  Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+};
+
+// Runs the sequence. Throws InputError for fewer than 2 frames or a frame
+// without points (naming it); a view that fails to register is recorded, never thrown.
+SequenceResult run_sequence(const SequenceOptions& options, Source& source, const Pipeline& pipeline,
+                            const Registry& registry);
+
+// trajectory.tum, trajectory.log, poses.json, pose_graph.json, model.ply,
+// metrics.json, trajectory.png (gnuplot, when installed) and model_top.png.
+// `config` is stored in metrics.json as given.
+struct SequenceOutputInfo {
+  std::string pipeline, data, config_json;  // config_json: a JSON object text, or empty
+};
+void write_sequence_outputs(const SequenceResult& result, const std::string& dir, const SequenceOutputInfo& info = {});
+
+// A top-down splat of the cloud (looking down `up`, points above `max_height`
+// along up dropped so a ceiling does not hide the room) into an RGB PNG.
+void render_top_down_png(const Cloud& cloud, const Eigen::Vector3d& up, double max_height, const std::string& path,
+                         int max_pixels = 1000);
+
+// Voxel grid that keeps the mean point (position, colour, normal) per voxel.
+Cloud::Ptr voxel_merge(const Cloud& cloud, double leaf);
+
+}  // namespace reglab

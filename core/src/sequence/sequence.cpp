@@ -1,0 +1,490 @@
+// The sequence module's driver: odometry over a stream, keyframes, loop closure,
+// the pose graph and the merged model (DESIGN 6b). Registration is the
+// pipeline's (Pipeline::features / register_prepared); nothing here re-implements it.
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <unordered_map>
+
+#include "reglab/cloud.hpp"
+#include "reglab/errors.hpp"
+#include "reglab/metrics.hpp"
+#include "reglab/sequence.hpp"
+
+namespace reglab {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Mean position, colour and normal per voxel: points accumulate, so the running
+// model's size is bounded by the scene's extent / leaf, not by the frames added.
+class VoxelModel {
+ public:
+  explicit VoxelModel(double leaf) : leaf_(leaf) {}
+
+  void add(const Cloud& cloud, const Eigen::Isometry3d& T) {
+    const Eigen::Matrix3f R = T.linear().cast<float>();
+    const Eigen::Vector3f t = T.translation().cast<float>();
+    for (const auto& p : cloud.points) {
+      if (!is_finite(p)) continue;
+      const Eigen::Vector3f x = R * p.getVector3fMap() + t;
+      Acc& a = voxels_[key(x)];
+      a.xyz += x.cast<double>();
+      Eigen::Vector3f n = R * p.getNormalVector3fMap();
+      if (n.allFinite()) {
+        a.normal += n.cast<double>();
+        ++a.normals;
+      }
+      a.rgb += Eigen::Vector3d(p.r, p.g, p.b);
+      ++a.count;
+    }
+  }
+
+  size_t size() const { return voxels_.size(); }
+
+  // The model's points inside [lo, hi] (everything when lo > hi).
+  Cloud::Ptr cloud(const Eigen::Vector3f& lo = Eigen::Vector3f::Constant(1),
+                   const Eigen::Vector3f& hi = Eigen::Vector3f::Constant(0)) const {
+    auto out = std::make_shared<Cloud>();
+    out->reserve(voxels_.size());
+    const bool crop = (lo.array() <= hi.array()).all();
+    for (const auto& [_, a] : voxels_) {
+      const Eigen::Vector3f x = (a.xyz / a.count).cast<float>();
+      if (crop && ((x.array() < lo.array()).any() || (x.array() > hi.array()).any())) continue;
+      Point p;
+      p.getVector3fMap() = x;
+      const Eigen::Vector3d n = a.normal.normalized();
+      if (a.normals > 0 && n.allFinite()) {
+        p.getNormalVector3fMap() = n.cast<float>();
+      } else {
+        p.normal_x = p.normal_y = p.normal_z = std::numeric_limits<float>::quiet_NaN();
+      }
+      p.curvature = 0;
+      const Eigen::Vector3d c = a.rgb / a.count;
+      p.r = static_cast<uint8_t>(std::lround(c.x()));
+      p.g = static_cast<uint8_t>(std::lround(c.y()));
+      p.b = static_cast<uint8_t>(std::lround(c.z()));
+      out->push_back(p);
+    }
+    // deterministic order whatever the hash map's iteration: sort by position
+    std::sort(out->points.begin(), out->points.end(), [](const Point& a, const Point& b) {
+      return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
+    });
+    out->width = static_cast<uint32_t>(out->size());
+    out->height = 1;
+    out->is_dense = false;
+    return out;
+  }
+
+ private:
+  struct Acc {
+    Eigen::Vector3d xyz = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero(), rgb = Eigen::Vector3d::Zero();
+    size_t count = 0, normals = 0;
+  };
+  uint64_t key(const Eigen::Vector3f& x) const {
+    auto c = [&](float v) { return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v / leaf_)) + (1 << 20)) & 0x1fffff; };
+    return c(x.x()) | (c(x.y()) << 21) | (c(x.z()) << 42);
+  }
+  double leaf_;
+  std::unordered_map<uint64_t, Acc> voxels_;
+};
+
+double angle_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) { return rotation_error_deg(a, b); }
+
+bool is_zero(const Matrix6d& m) { return !(m.cwiseAbs().maxCoeff() > 0); }
+
+// The view's frustum, from its own points in its camera frame (no intrinsics
+// needed): the tangent ranges x/z, y/z and the farthest depth.
+struct Frustum {
+  float tx0 = 0, tx1 = 0, ty0 = 0, ty1 = 0, zmax = 0;
+  bool contains(const Eigen::Vector3f& p) const {
+    if (!(p.z() > 0.05f) || p.z() > zmax) return false;
+    const float tx = p.x() / p.z(), ty = p.y() / p.z();
+    return tx >= tx0 && tx <= tx1 && ty >= ty0 && ty <= ty1;
+  }
+};
+
+Frustum frustum_of(const Cloud& cloud) {
+  Frustum f;
+  f.tx0 = f.ty0 = 1e9f;
+  f.tx1 = f.ty1 = -1e9f;
+  for (const auto& p : cloud.points) {
+    if (!is_finite(p) || p.z <= 0.05f) continue;
+    f.tx0 = std::min(f.tx0, p.x / p.z);
+    f.tx1 = std::max(f.tx1, p.x / p.z);
+    f.ty0 = std::min(f.ty0, p.y / p.z);
+    f.ty1 = std::max(f.ty1, p.y / p.z);
+    f.zmax = std::max(f.zmax, p.z);
+  }
+  return f;
+}
+
+struct Keyframe {
+  size_t view = 0;
+  PreparedFrame prepared;
+  Frustum frustum;
+  bool described = false;
+};
+
+// Fraction of (up to 400 evenly spaced) points of `from` that fall in the frustum
+// of `to`, both at their estimated poses.
+double overlap(const Keyframe& from, const Eigen::Isometry3d& pose_from, const Frustum& to_frustum,
+               const Eigen::Isometry3d& pose_to) {
+  const Cloud& c = *from.prepared.frame.cloud;
+  if (c.empty()) return 0;
+  const Eigen::Isometry3d T = pose_to.inverse() * pose_from;
+  const Eigen::Matrix3f R = T.linear().cast<float>();
+  const Eigen::Vector3f t = T.translation().cast<float>();
+  const size_t step = std::max<size_t>(1, c.size() / 400);
+  size_t in = 0, n = 0;
+  for (size_t i = 0; i < c.size(); i += step) {
+    if (!is_finite(c.points[i])) continue;
+    ++n;
+    if (to_frustum.contains(R * c.points[i].getVector3fMap() + t)) ++in;
+  }
+  return n ? static_cast<double>(in) / static_cast<double>(n) : 0;
+}
+
+size_t finite_points(const Frame& f) { return f.cloud ? count_finite(*f.cloud) : 0; }
+
+}  // namespace
+
+Cloud::Ptr voxel_merge(const Cloud& cloud, double leaf) {
+  if (!(leaf > 0)) throw InputError("the voxel leaf must be positive", "give a leaf > 0");
+  VoxelModel m(leaf);
+  m.add(cloud, Eigen::Isometry3d::Identity());
+  return m.cloud();
+}
+
+SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipeline& pipeline,
+                            const Registry& registry) {
+  const auto t_start = Clock::now();
+  const PipelineSpec& spec = pipeline.spec();
+  const bool has_coarse = spec.aligner.has_value();
+  if (!spec.refiner && !has_coarse)
+    throw InputError("the pipeline '" + spec.name + "' has neither coarse stages nor a refiner",
+                     "add a refiner (e.g. `refiner: {icp_point_to_plane: {}}`)", {spec.file});
+  if (!o.coarse && !spec.refiner)
+    throw InputError("--no-coarse needs a refiner, and the pipeline '" + spec.name + "' has none",
+                     "add a refiner to the pipeline or drop --no-coarse", {spec.file});
+  if (o.odometry == OdometryMode::FrameToModel && !spec.refiner)
+    throw InputError("frame-to-model odometry refines against the model and needs a refiner",
+                     "add a refiner to the pipeline or use --odometry frame-to-frame", {spec.file});
+  if (!(o.model_voxel_m > 0)) throw InputError("the model voxel must be positive", "give e.g. --voxel 1cm");
+  if (const auto n = source.size(); n && *n < 2)
+    throw InputError("the sequence has " + std::to_string(*n) + " frame" + (*n == 1 ? "" : "s") +
+                         ": reconstruction needs at least 2",
+                     "give a source with two or more frames");
+
+  // The refiner alone (no preprocessing, no coarse stages): frames are preprocessed
+  // once by `pipeline`, and a refine-only pipeline registers them from a guess.
+  std::optional<Pipeline> refine_only;
+  if (spec.refiner) {
+    PipelineSpec r = spec;
+    r.preprocess.clear();
+    r.detector.reset();
+    r.descriptor.reset();
+    r.aligner.reset();
+    r.name = spec.name + " (refiner only)";
+    refine_only.emplace(r, registry);
+  }
+  const bool coarse_odometry = o.coarse && has_coarse;
+  const Pipeline& odometry_pipeline = coarse_odometry ? pipeline : *refine_only;
+  // loop candidates use the coarse stages when there are any (--no-coarse is about odometry)
+  const bool describe_keyframes = o.loop_closure && has_coarse;
+
+  SequenceResult result;
+  std::vector<Keyframe> keyframes;
+  std::optional<VoxelModel> model;
+  if (o.odometry == OdometryMode::FrameToModel) model.emplace(o.model_voxel_m);
+  PreparedFrame previous;
+  double max_corr = 0;
+  double sigma = o.graph.sigma_m;
+
+  auto information_for = [&](const PairResult& r, const Cloud& src, const Cloud& tgt, const Eigen::Isometry3d& T) {
+    if (r.refine && !is_zero(r.refine->information)) return r.refine->information;
+    return information_from_clouds(src, tgt, T, max_corr);
+  };
+
+  // Registers keyframe view `kf` (target) and the current view (source) and checks
+  // the result against the odometry's prediction.
+  auto verify_loop = [&](const Keyframe& kf, const PreparedFrame& current, size_t view) {
+    LoopCandidate c;
+    c.target = kf.view;
+    c.source = view;
+    const Eigen::Isometry3d predicted = result.views[kf.view].odometry.inverse() * result.views[view].odometry;
+    std::optional<PairResult> r;
+    if (has_coarse) r = pipeline.register_prepared(current, kf.prepared, predicted);
+    auto passes = [&](const PairResult& x, std::string& why) {
+      const double rot = angle_deg(x.T_target_source, predicted);
+      const double tr = translation_error_m(x.T_target_source, predicted);
+      if (!x.converged) why = "registration failed: " + x.reason;
+      else if (x.fitness < o.loop_min_fitness) why = "fitness " + std::to_string(x.fitness) + " < " + std::to_string(o.loop_min_fitness);
+      else if (x.inlier_rmse > o.loop_max_rmse_res * result.resolution)
+        why = "inlier RMSE " + std::to_string(x.inlier_rmse) + " m > " + std::to_string(o.loop_max_rmse_res * result.resolution) + " m";
+      else if (rot > o.loop_max_rotation_deg) why = "disagrees with odometry by " + std::to_string(rot) + " deg";
+      else if (tr > o.loop_max_translation_m) why = "disagrees with odometry by " + std::to_string(tr) + " m";
+      else return true;
+      return false;
+    };
+    std::string why;
+    bool ok = r && passes(*r, why);
+    if (!ok && refine_only) {  // the pose estimate is often close enough for the refiner alone
+      std::string why2;
+      PairResult r2 = refine_only->register_prepared(current, kf.prepared, predicted);
+      if (passes(r2, why2)) {
+        r = std::move(r2);
+        ok = true;
+      } else {
+        if (!why.empty()) why += "; ";
+        why += "refined from the estimate: " + why2;
+      }
+    }
+    if (r) {
+      c.fitness = r->fitness;
+      c.inlier_rmse = r->inlier_rmse;
+      c.rotation_vs_odometry_deg = angle_deg(r->T_target_source, predicted);
+      c.translation_vs_odometry_m = translation_error_m(r->T_target_source, predicted);
+    }
+    c.accepted = ok;
+    c.reason = ok ? "accepted" : why;
+    if (ok) {
+      PoseGraphEdge e;
+      e.target = kf.view;
+      e.source = view;
+      e.T_target_source = r->T_target_source;
+      e.information = information_for(*r, *current.frame.cloud, *kf.prepared.frame.cloud, r->T_target_source);
+      e.kind = EdgeKind::Loop;
+      e.robust = true;
+      e.note = "fitness " + std::to_string(r->fitness) + ", rmse " + std::to_string(r->inlier_rmse);
+      result.edges.push_back(e);
+    }
+    spdlog::info("loop {} -> {} (overlap {:.2f}): {}", view, kf.view, c.overlap, c.reason);
+    return c;
+  };
+
+  auto describe = [&](Keyframe& kf) {
+    if (describe_keyframes && !kf.described && !coarse_odometry) {
+      kf.prepared = pipeline.features(kf.prepared.frame, result.resolution);
+    }
+    kf.described = true;
+  };
+
+  size_t k = 0;
+  for (;; ++k) {
+    if (o.max_frames && k >= o.max_frames) break;
+    std::optional<Frame> frame = source.next();
+    if (!frame) break;
+    const auto t0 = Clock::now();
+    ViewRecord v;
+    v.index = k;
+    v.id = frame->id.empty() ? std::to_string(k) : frame->id;
+    v.timestamp = frame->timestamp;
+    v.truth = frame->T_world_frame;
+    if (finite_points(*frame) == 0)
+      throw InputError("frame " + std::to_string(k) + " ('" + v.id + "') has no points",
+                       "remove the empty frame from the sequence or fix its file", {v.id});
+    const Frame pre = pipeline.preprocess(*frame);
+    frame.reset();
+    if (k == 0) {
+      // one resolution for the whole sequence: every pair resolves Nres alike
+      result.resolution = pre.resolution;
+      if (!(sigma > 0)) sigma = result.resolution;
+      max_corr = 3 * result.resolution;
+      if (spec.refiner && spec.refiner->params.has("max_correspondence_distance"))
+        max_corr = spec.refiner->params.length("max_correspondence_distance").metres(result.resolution);
+    }
+    PreparedFrame current = odometry_pipeline.features(pre, result.resolution);
+    v.points = pre.cloud->size();
+
+    if (k == 0) {
+      v.odometry = v.truth ? *v.truth : Eigen::Isometry3d::Identity();
+      if (!v.truth) result.up = -Eigen::Vector3d::UnitY();  // camera y points down
+      if (model) model->add(*current.frame.cloud, v.odometry);
+    } else {
+      const Eigen::Isometry3d& last = result.views[k - 1].odometry;
+      const Eigen::Isometry3d velocity =
+          k >= 2 ? result.views[k - 2].odometry.inverse() * last : Eigen::Isometry3d::Identity();
+      const Eigen::Isometry3d seed = o.guess == MotionGuess::ConstantVelocity ? velocity : Eigen::Isometry3d::Identity();
+      Eigen::Isometry3d rel = velocity;
+      std::optional<PairResult> r;
+      std::string reason;
+      if (o.odometry == OdometryMode::FrameToFrame) {
+        r = odometry_pipeline.register_prepared(current, previous, coarse_odometry ? velocity : seed);
+        if (r->converged && r->fitness >= o.min_fitness) rel = r->T_target_source;
+      } else {
+        Eigen::Isometry3d guess_rel = seed;
+        if (coarse_odometry) {
+          const PairResult c = pipeline.register_prepared(current, previous, velocity);
+          guess_rel = c.converged && c.fitness >= o.min_fitness ? c.T_target_source : velocity;
+        }
+        const Eigen::Isometry3d predicted = last * guess_rel;
+        // the part of the model the view can see: its points' box at the guess, widened
+        Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e9f), hi = Eigen::Vector3f::Constant(-1e9f);
+        const Cloud moved = *transformed(*current.frame.cloud, predicted);
+        for (const auto& p : moved.points)
+          if (is_finite(p)) {
+            lo = lo.cwiseMin(p.getVector3fMap());
+            hi = hi.cwiseMax(p.getVector3fMap());
+          }
+        const float margin = 0.3f;
+        PreparedFrame target;
+        target.frame.id = "model";
+        target.frame.cloud = model->cloud(lo.array() - margin, hi.array() + margin);
+        target.frame.resolution = result.resolution;
+        if (target.frame.cloud->empty()) {
+          r.reset();
+          reason = "the model has no points where the view is predicted";
+        } else {
+          r = refine_only->register_prepared(current, target, predicted);
+          if (r->converged && r->fitness >= o.min_fitness) rel = last.inverse() * r->T_target_source;
+        }
+      }
+      if (r) {
+        v.fitness = r->fitness;
+        v.inlier_rmse = r->inlier_rmse;
+        if (!r->converged) reason = r->reason;
+        else if (r->fitness < o.min_fitness)
+          reason = "fitness " + std::to_string(r->fitness) + " below " + std::to_string(o.min_fitness);
+      }
+      v.registered = reason.empty();
+      v.odometry = last * rel;
+      PoseGraphEdge e;
+      e.target = k - 1;
+      e.source = k;
+      e.T_target_source = rel;
+      e.kind = EdgeKind::Odometry;
+      if (v.registered) {
+        e.information = o.odometry == OdometryMode::FrameToFrame
+                            ? information_for(*r, *current.frame.cloud, *previous.frame.cloud, rel)
+                            : information_from_clouds(*current.frame.cloud, *previous.frame.cloud, rel, max_corr);
+        e.note = "registered";
+      } else {
+        v.reason = reason;
+        ++result.failures;
+        spdlog::warn("view {} ('{}') failed to register: {}; continuing from the constant-velocity guess", k, v.id,
+                     reason);
+        e.information = Matrix6d::Identity();
+        e.strength = 1e-3;  // a guess, not a measurement: the loop edges may move it freely
+        e.note = "constant-velocity guess: " + reason;
+      }
+      result.edges.push_back(e);
+      if (model) model->add(*current.frame.cloud, v.odometry);
+    }
+    v.pose = v.odometry;
+    result.views.push_back(v);
+
+    // keyframes: a view no keyframe is near
+    bool near = false;
+    for (const auto& kf : keyframes)
+      if (angle_deg(result.views[kf.view].odometry, v.odometry) < o.keyframe_angle_deg &&
+          translation_error_m(result.views[kf.view].odometry, v.odometry) < o.keyframe_distance_m) {
+        near = true;
+        break;
+      }
+    if (!near) {
+      const auto tl = Clock::now();
+      Keyframe kf;
+      kf.view = k;
+      kf.prepared = current;
+      if (!describe_keyframes && !coarse_odometry) kf.prepared.descriptors = {};
+      kf.frustum = frustum_of(*current.frame.cloud);
+      describe(kf);
+      result.views[k].keyframe = true;
+      if (o.loop_closure) {
+        std::vector<std::pair<size_t, double>> cand;  // keyframe position, overlap
+        for (size_t i = 0; i < keyframes.size(); ++i) {
+          if (k - keyframes[i].view < o.loop_min_separation) continue;
+          const double ov = overlap(keyframes[i], result.views[keyframes[i].view].odometry, kf.frustum, v.odometry);
+          if (ov >= o.loop_min_overlap) cand.emplace_back(i, ov);
+        }
+        // the oldest first: they carry the most drift
+        if (cand.size() > o.loop_max_candidates) cand.resize(o.loop_max_candidates);
+        for (const auto& [i, ov] : cand) {
+          LoopCandidate c = verify_loop(keyframes[i], kf.prepared, k);
+          c.overlap = ov;
+          result.loop_candidates.push_back(c);
+        }
+      }
+      keyframes.push_back(std::move(kf));
+      result.views[k].loop_seconds = seconds_since(tl);
+    }
+    previous = std::move(current);
+    result.views[k].seconds = seconds_since(t0);
+    if (o.progress) {
+      const auto& w = result.views[k];
+      o.progress(k, w.registered ? "fitness " + std::to_string(w.fitness) : "FAILED: " + w.reason);
+    }
+  }
+  if (result.views.size() < 2)
+    throw InputError("the sequence has " + std::to_string(result.views.size()) +
+                         " frame" + (result.views.size() == 1 ? "" : "s") + ": reconstruction needs at least 2",
+                     "give a source with two or more frames");
+
+  const size_t last = result.views.size() - 1;
+  // a 360-degree pan ends where it began: the first view is a candidate for the last
+  // one whatever the (drifted) pose estimates say, and verification decides
+  if (o.loop_closure && !keyframes.empty() && last >= o.loop_min_separation) {
+    bool have = false;
+    for (const auto& e : result.edges)
+      if (e.kind == EdgeKind::Loop && e.target == 0 && e.source == last) have = true;
+    for (const auto& c : result.loop_candidates)
+      if (c.target == 0 && c.source == last) have = true;
+    if (!have) {
+      const auto tl = Clock::now();
+      PreparedFrame current = previous;
+      if (describe_keyframes && !coarse_odometry && !result.views[last].keyframe)
+        current = pipeline.features(previous.frame, result.resolution);
+      else if (result.views[last].keyframe)
+        current = keyframes.back().prepared;
+      LoopCandidate c = verify_loop(keyframes.front(), current, last);
+      c.overlap = overlap(keyframes.front(), result.views[0].odometry, frustum_of(*current.frame.cloud),
+                          result.views[last].odometry);
+      result.loop_candidates.push_back(c);
+      result.views[last].loop_seconds += seconds_since(tl);
+      result.views[last].seconds += seconds_since(tl);
+    }
+  }
+  previous = {};
+
+  size_t loops = 0;
+  for (const auto& e : result.edges) loops += e.kind == EdgeKind::Loop;
+  if (o.loop_closure && loops > 0) {
+    std::vector<Eigen::Isometry3d> poses;
+    for (const auto& v : result.views) poses.push_back(v.odometry);
+    PoseGraphOptions go = o.graph;
+    go.sigma_m = sigma;
+    result.graph = optimise_pose_graph(poses, result.edges, go);
+    for (size_t i = 0; i < poses.size(); ++i) result.views[i].pose = poses[i];
+  }
+
+  VoxelModel merged(o.model_voxel_m);
+  for (const auto& kf : keyframes) merged.add(*kf.prepared.frame.cloud, result.views[kf.view].pose);
+  result.keyframes = keyframes.size();
+  keyframes.clear();
+  result.model = merged.cloud();
+
+  size_t with_truth = 0;
+  for (const auto& v : result.views) with_truth += v.truth.has_value();
+  if (with_truth == result.views.size()) {
+    std::vector<Eigen::Isometry3d> odo, est, gt;
+    for (const auto& v : result.views) {
+      odo.push_back(v.odometry);
+      est.push_back(v.pose);
+      gt.push_back(*v.truth);
+    }
+    result.odometry_metrics = trajectory_metrics(odo, gt);
+    result.metrics = trajectory_metrics(est, gt);
+  } else if (with_truth > 0) {
+    spdlog::warn("{} of {} frames have a ground-truth pose: trajectory metrics need all of them", with_truth,
+                 result.views.size());
+  }
+  result.seconds = seconds_since(t_start);
+  return result;
+}
+
+}  // namespace reglab

@@ -1,0 +1,1 @@
+reglab_add_test_suite(sequence_tests test_trajectory_metrics.cpp test_pose_graph.cpp)

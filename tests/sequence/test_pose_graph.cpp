@@ -1,0 +1,142 @@
+// The pose graph: Open3D's information matrix, loop closure removing an injected
+// odometry drift, and a wrong loop edge that the robust loss and pruning defuse.
+#include "reglab/metrics.hpp"
+#include "reglab/sequence.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+using Catch::Approx;
+
+TEST_CASE("information_from_clouds sums J^T J over the target points of the correspondences") {
+  Cloud source, target;
+  auto add = [](Cloud& c, float x, float y, float z) {
+    Point p;
+    p.x = x;
+    p.y = y;
+    p.z = z;
+    c.push_back(p);
+  };
+  add(target, 1, 2, 3);
+  add(target, 10, 0, 0);
+  // the source point 1 cm from (1, 2, 3) corresponds; the one 1 m from (10, 0, 0) does not
+  add(source, 1.01f, 2, 3);
+  add(source, 11, 0, 0);
+  size_t pairs = 0;
+  const Matrix6d I = information_from_clouds(source, target, Eigen::Isometry3d::Identity(), 0.05, &pairs);
+  CHECK(pairs == 1);
+  // q = (1, 2, 3): J = [[0, z, -y, 1, 0, 0], [-z, 0, x, 0, 1, 0], [y, -x, 0, 0, 0, 1]]
+  CHECK(I(0, 0) == Approx(13));  // y^2 + z^2
+  CHECK(I(1, 1) == Approx(10));  // x^2 + z^2
+  CHECK(I(2, 2) == Approx(5));   // x^2 + y^2
+  CHECK(I(0, 1) == Approx(-2));  // -x y
+  CHECK(I(0, 4) == Approx(-3));  // -z
+  CHECK(I(1, 3) == Approx(3));   // z
+  CHECK(I(2, 3) == Approx(-2));  // -y
+  CHECK(I(3, 3) == Approx(1));
+  CHECK(I(3, 4) == Approx(0).margin(1e-12));
+  CHECK((I - I.transpose()).norm() == Approx(0).margin(1e-9));
+  // the transform applies to the source: moved 1 m back along x, the far point matches instead
+  const Matrix6d J = information_from_clouds(source, target, make_transform(0, Eigen::Vector3d::UnitZ(), {-1, 0, 0}), 0.05, &pairs);
+  CHECK(pairs == 1);
+  CHECK(J(1, 1) == Approx(100));  // q = (10, 0, 0)
+}
+
+namespace {
+// Twelve views of a 360-degree pan on a 10 cm lever arm; odometry measured with a
+// systematic error of 1 degree and (1, 0.5, 0) cm per step.
+struct Graph {
+  std::vector<Eigen::Isometry3d> truth, poses;
+  std::vector<PoseGraphEdge> edges;
+};
+
+Graph drifting_pan() {
+  Graph g;
+  const int n = 12;
+  for (int k = 0; k < n; ++k)
+    g.truth.push_back(make_transform(30.0 * k, Eigen::Vector3d::UnitZ(), {0, 0, 1.4}) *
+                      make_transform(0, Eigen::Vector3d::UnitZ(), {0.1, 0, 0}));
+  // a room-sized cloud gives a realistic, well-conditioned information matrix
+  auto scene = make_synthetic_scene({0.05});
+  size_t pairs = 0;
+  const Matrix6d info = information_from_clouds(*scene, *scene, Eigen::Isometry3d::Identity(), 0.01, &pairs);
+  REQUIRE(pairs > 100);
+  const Eigen::Isometry3d bias = make_transform(1, Eigen::Vector3d(0.2, 0.1, 1).normalized(), {0.01, 0.005, 0});
+  g.poses.push_back(g.truth[0]);
+  for (int k = 1; k < n; ++k) {
+    PoseGraphEdge e;
+    e.target = k - 1;
+    e.source = k;
+    e.T_target_source = g.truth[k - 1].inverse() * g.truth[k] * bias;
+    e.information = info;
+    g.edges.push_back(e);
+    g.poses.push_back(g.poses.back() * e.T_target_source);
+  }
+  for (auto [t, s] : std::vector<std::pair<int, int>>{{0, 11}, {0, 10}, {1, 11}}) {
+    PoseGraphEdge e;
+    e.target = t;
+    e.source = s;
+    e.T_target_source = g.truth[t].inverse() * g.truth[s];
+    e.information = info;
+    e.kind = EdgeKind::Loop;
+    e.robust = true;
+    g.edges.push_back(e);
+  }
+  return g;
+}
+
+double rotation_drift(const std::vector<Eigen::Isometry3d>& est, const std::vector<Eigen::Isometry3d>& gt) {
+  return trajectory_metrics(est, gt).final_rotation_drift_deg;
+}
+}  // namespace
+
+TEST_CASE("loop closure removes an injected odometry drift") {
+  Graph g = drifting_pan();
+  const TrajectoryMetrics before = trajectory_metrics(g.poses, g.truth);
+  INFO("odometry: ATE " << before.ate_rmse_m << " m, final rotation drift " << before.final_rotation_drift_deg << " deg");
+  REQUIRE(before.final_rotation_drift_deg > 8);  // 11 steps of 1 degree
+  REQUIRE(before.ate_rmse_m > 0.04);
+  const PoseGraphSummary s = optimise_pose_graph(g.poses, g.edges, {});
+  const TrajectoryMetrics after = trajectory_metrics(g.poses, g.truth);
+  INFO("pose graph: ATE " << after.ate_rmse_m << " m, final rotation drift " << after.final_rotation_drift_deg
+                          << " deg, max rotation error " << *std::max_element(after.rotation_error_deg.begin(), after.rotation_error_deg.end()) << " deg; " << s.report);
+  CHECK(s.pruned == 0);
+  for (const auto& e : g.edges) CHECK(e.active);
+  CHECK(after.final_rotation_drift_deg < 0.5);
+  CHECK(after.final_drift_m < 0.01);
+  CHECK(after.ate_rmse_m < 0.25 * before.ate_rmse_m);
+  CHECK(*std::max_element(after.rotation_error_deg.begin(), after.rotation_error_deg.end()) < 3.5);
+}
+
+TEST_CASE("a wrong loop edge is pruned and does not wreck the trajectory") {
+  Graph good = drifting_pan();
+  optimise_pose_graph(good.poses, good.edges, {});
+  const double good_ate = trajectory_metrics(good.poses, good.truth).ate_rmse_m;
+
+  auto with_wrong_edge = [](bool robust) {
+    Graph g = drifting_pan();
+    PoseGraphEdge wrong;  // a mismatched revisit: 25 degrees and 40 cm off
+    wrong.target = 2;
+    wrong.source = 8;
+    wrong.T_target_source = g.truth[2].inverse() * g.truth[8] * make_transform(25, Eigen::Vector3d::UnitZ(), {0.4, 0, 0});
+    wrong.information = g.edges.front().information;
+    wrong.kind = EdgeKind::Loop;
+    wrong.robust = robust;
+    g.edges.push_back(wrong);
+    optimise_pose_graph(g.poses, g.edges, {});
+    return g;
+  };
+  const Graph robust = with_wrong_edge(true);
+  const TrajectoryMetrics m = trajectory_metrics(robust.poses, robust.truth);
+  INFO("ATE with the wrong edge " << m.ate_rmse_m << " m, without " << good_ate << " m");
+  CHECK((!robust.edges.back().active || robust.edges.back().weight < 0.05));
+  for (size_t i = 0; i + 1 < robust.edges.size(); ++i) CHECK(robust.edges[i].active);  // the right loops stay
+  CHECK(m.ate_rmse_m < 1.2 * good_ate + 0.002);
+  CHECK(m.final_rotation_drift_deg < 0.5);
+  // without the robust loss the same edge bends the trajectory: the loss is what protects it
+  const Graph plain = with_wrong_edge(false);
+  const TrajectoryMetrics p = trajectory_metrics(plain.poses, plain.truth);
+  INFO("ATE with the wrong edge and no robust loss " << p.ate_rmse_m << " m");
+  CHECK(p.ate_rmse_m > 3 * m.ate_rmse_m);
+  CHECK(rotation_drift(plain.poses, plain.truth) > 1);
+}

@@ -1,0 +1,162 @@
+// Multi-view reconstruction end to end on a short simulated 360-degree pan, and
+// `reglab reconstruct` on bad input (exit 2, one clear message).
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "reglab/cloud.hpp"
+#include "reglab/data.hpp"
+#include "reglab/sequence.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+using Catch::Matchers::Contains;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kPaperBest = std::string(REGLAB_SOURCE_DIR) + "/pipelines/paper-best.yaml";
+
+std::unique_ptr<Source> simulated_pan(Registry& registry, int views) {
+  const PluginEntry& e = registry.require(Kind::Source, "kinect2");
+  return registry.create<Source>(
+      "kinect2", e.info->params.with({{"mode", "simulate"}, {"views", std::to_string(views)}, {"seed", "3"}}, "test"));
+}
+}  // namespace
+
+TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 degree") {
+  // every noise term on; 22.5 degrees between views (partial overlap), the paper's best pipeline
+  Registry registry = test::registry();
+  const Pipeline pipeline(load_pipeline(kPaperBest, registry), registry);
+  auto source = simulated_pan(registry, 16);
+  SequenceOptions o;
+  const SequenceResult r = run_sequence(o, *source, pipeline, registry);
+  REQUIRE(r.views.size() == 16);
+  REQUIRE(r.metrics);
+  const TrajectoryMetrics& odo = *r.odometry_metrics;
+  const TrajectoryMetrics& m = *r.metrics;
+  size_t accepted = 0;
+  for (const auto& c : r.loop_candidates) accepted += c.accepted;
+  INFO("odometry: ATE " << odo.ate_rmse_m << " m, drift " << odo.final_drift_m << " m, " << odo.final_rotation_drift_deg
+                        << " deg; pose graph: ATE " << m.ate_rmse_m << " m, drift " << m.final_drift_m << " m, "
+                        << m.final_rotation_drift_deg << " deg; loops accepted " << accepted << " of "
+                        << r.loop_candidates.size() << "; failures " << r.failures);
+  CHECK(r.failures == 0);
+  CHECK(accepted >= 1);
+  bool closes = false;  // the last view is tied to the first
+  for (const auto& e : r.edges) closes |= e.kind == EdgeKind::Loop && e.active && e.target == 0 && e.source == 15;
+  CHECK(closes);
+  REQUIRE(r.graph);
+  CHECK(m.ate_rmse_m < 0.02);
+  CHECK(m.final_drift_m < 0.02);
+  CHECK(m.final_rotation_drift_deg < 1.0);
+  CHECK(m.final_rotation_drift_deg <= odo.final_rotation_drift_deg + 0.05);
+  CHECK(m.rpe_rotation_rmse_deg < 1.0);
+  // the merged model is a room, not a smear: bounded by the voxel and coloured
+  REQUIRE(r.model);
+  CHECK(r.model->size() > 50000);
+  CHECK(has_colour(*r.model));
+
+  const std::string dir = test::temp_dir("sequence_outputs");
+  write_sequence_outputs(r, dir, {"paper-best", "test", ""});
+  for (const char* f : {"trajectory.tum", "trajectory.log", "poses.json", "pose_graph.json", "model.ply", "metrics.json",
+                        "model_top.png"})
+    CHECK(fs::file_size(fs::path(dir) / f) > 0);
+  std::ifstream in(fs::path(dir) / "metrics.json");
+  const auto j = nlohmann::json::parse(in);
+  CHECK(j["views"] == 16);
+  CHECK(j["failures"] == 0);
+  CHECK(j["metrics"]["ate_rmse_m"].get<double>() == Catch::Approx(m.ate_rmse_m));
+  CHECK(j["metrics"]["cumulative_error_m"].size() == 16);
+  // the TUM trajectory reads back as the poses
+  std::ifstream tum(fs::path(dir) / "trajectory.tum");
+  std::string line;
+  std::getline(tum, line);  // header
+  int lines = 0;
+  while (std::getline(tum, line)) lines += !line.empty();
+  CHECK(lines == 16);
+}
+
+TEST_CASE("reconstruct: bad input exits 2 with one clear message") {
+  const std::string dir = test::temp_dir("reconstruct_bad");
+  const std::string pipeline = dir + "/refine.yaml";
+  test::write_file(pipeline, "reglab: 1\nrefiner: {icp_point_to_plane: {max_correspondence_distance: 5cm}}\n");
+  auto scene = make_synthetic_scene({0.03});
+  save_cloud(dir + "/a.pcd", *scene);
+  save_cloud(dir + "/b.pcd", *transformed(*scene, make_transform(2, Eigen::Vector3d::UnitZ(), {0.01, 0, 0})));
+  auto run = [&](const std::string& data_yaml, std::vector<std::string> extra = {}) {
+    const std::string data = dir + "/data.yaml";
+    test::write_file(data, data_yaml);
+    std::vector<std::string> args = {"reconstruct", pipeline, "--data", data, "-o", dir + "/out"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return test::run_cli(args);
+  };
+
+  SECTION("one frame") {
+    const auto r = run("reglab: 1\ndata:\n  source: {files: {paths: [a.pcd]}}\n");
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains("1 frame: reconstruction needs at least 2"));
+    CHECK_THAT(r.err, Contains("data.yaml:3"));
+  }
+  SECTION("the stream stops after one frame") {
+    const auto r = run("reglab: 1\ndata:\n  source: {files: {paths: [a.pcd, b.pcd]}}\n", {"--max-frames", "1"});
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains("needs at least 2"));
+  }
+  SECTION("a poses file with another frame count") {
+    test::write_file(dir + "/poses.txt", "0 0 0 0 0 0 0 1\n");
+    const auto r = run("reglab: 1\ndata:\n  source: {files: {paths: [a.pcd, b.pcd], poses: poses.txt}}\n");
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains("poses.txt"));
+    CHECK_THAT(r.err, Contains("1 poses for 2"));
+  }
+  SECTION("a frame without points") {
+    Cloud empty;
+    Point nan;
+    nan.x = nan.y = nan.z = std::numeric_limits<float>::quiet_NaN();
+    empty.push_back(nan);
+    empty.push_back(nan);
+    save_cloud(dir + "/empty.pcd", empty);
+    const auto r = run("reglab: 1\ndata:\n  source: {files: {paths: [a.pcd, empty.pcd]}}\n");
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains("empty.pcd"));
+  }
+  SECTION("an unreadable folder") {
+    const auto r = run("reglab: 1\ndata:\n  source: {kinect2: {mode: replay, path: no_such_folder}}\n");
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains("no_such_folder"));
+  }
+  SECTION("a bad option value") {
+    const auto r = run("reglab: 1\ndata:\n  source: {files: {paths: [a.pcd, b.pcd]}}\n", {"--voxel", "-1cm"});
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Contains("--voxel"));
+  }
+  CHECK_FALSE(fs::exists(dir + "/out/metrics.json"));
+}
+
+TEST_CASE("reconstruct on files without ground truth writes the trajectory and says so once") {
+  const std::string dir = test::temp_dir("reconstruct_files");
+  const std::string pipeline = dir + "/refine.yaml";
+  test::write_file(pipeline, "reglab: 1\nrefiner: {icp_point_to_plane: {max_correspondence_distance: 5cm}}\n");
+  auto scene = make_synthetic_scene({0.02});
+  // three views 2 degrees and 1 cm apart each
+  for (int k = 0; k < 3; ++k)
+    save_cloud(dir + "/v" + std::to_string(k) + ".pcd",
+               *transformed(*scene, make_transform(2.0 * k, Eigen::Vector3d::UnitZ(), {0.01 * k, 0, 0}).inverse()));
+  test::write_file(dir + "/data.yaml", "reglab: 1\ndata:\n  source: {files: {glob: '" + dir + "/v*.pcd'}}\n");
+  const auto r = test::run_cli({"reconstruct", pipeline, "--data", dir + "/data.yaml", "-o", dir + "/out",
+                                "--no-loop-closure"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Contains("no ground truth in the source"));
+  std::ifstream in(dir + "/out/metrics.json");
+  const auto j = nlohmann::json::parse(in);
+  CHECK(j["ground_truth"] == false);
+  CHECK(j["failures"] == 0);
+  // view 2 sits 4 degrees and 2 cm from view 0 (camera motion = the inverse of the cloud's)
+  std::ifstream poses(dir + "/out/poses.json");
+  const auto p = nlohmann::json::parse(poses);
+  const auto& T = p["views"][2]["T_world_frame"];
+  CHECK(T[0][3].get<double>() == Catch::Approx(0.02).margin(0.003));
+  CHECK(T[1][0].get<double>() == Catch::Approx(std::sin(4 * M_PI / 180)).margin(0.005));
+}
