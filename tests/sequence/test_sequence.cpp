@@ -17,7 +17,7 @@ namespace fs = std::filesystem;
 namespace {
 const std::string kPaperBest = std::string(REGLAB_SOURCE_DIR) + "/pipelines/paper-best.yaml";
 
-std::unique_ptr<Source> simulated_pan(Registry& registry, int views) {
+std::shared_ptr<Source> simulated_pan(Registry& registry, int views) {
   const PluginEntry& e = registry.require(Kind::Source, "kinect2");
   return registry.create<Source>(
       "kinect2", e.info->params.with({{"mode", "simulate"}, {"views", std::to_string(views)}, {"seed", "3"}}, "test"));
@@ -66,7 +66,7 @@ TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 
   const auto j = nlohmann::json::parse(in);
   CHECK(j["views"] == 16);
   CHECK(j["failures"] == 0);
-  CHECK(j["metrics"]["ate_rmse_m"].get<double>() == Catch::Approx(m.ate_rmse_m));
+  CHECK(j["metrics"]["ate_rmse_m"].get<double>() == Approx(m.ate_rmse_m));
   CHECK(j["metrics"]["cumulative_error_m"].size() == 16);
   // the TUM trajectory reads back as the poses
   std::ifstream tum(fs::path(dir) / "trajectory.tum");
@@ -157,6 +157,6 @@ TEST_CASE("reconstruct on files without ground truth writes the trajectory and s
   std::ifstream poses(dir + "/out/poses.json");
   const auto p = nlohmann::json::parse(poses);
   const auto& T = p["views"][2]["T_world_frame"];
-  CHECK(T[0][3].get<double>() == Catch::Approx(0.02).margin(0.003));
-  CHECK(T[1][0].get<double>() == Catch::Approx(std::sin(4 * M_PI / 180)).margin(0.005));
+  CHECK(T[0][3].get<double>() == Approx(0.02).margin(0.003));
+  CHECK(T[1][0].get<double>() == Approx(std::sin(4 * M_PI / 180)).margin(0.005));
 }

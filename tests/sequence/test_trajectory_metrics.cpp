@@ -8,7 +8,6 @@
 #include "test_support.hpp"
 
 using namespace reglab;
-using Catch::Approx;
 
 namespace {
 Eigen::Isometry3d at(double x, double y, double z, double yaw_deg = 0) {

@@ -70,7 +70,9 @@ struct PoseGraphOptions {
   // Residuals are whitened by information / (pairs * sigma^2): an edge whose
   // displacement is sigma counts 1. sigma is the registration accuracy.
   double sigma_m = 0.01;
-  double cauchy_scale = 1.0;       // robust loss scale on whitened residuals
+  // robust loss scale and pruning threshold, in multiples of the typical residual
+  // (the median of the non-robust edges', at least 1 = sigma)
+  double cauchy_scale = 1.0;
   double prune_residual = 3.0;     // robust edges left above this are dropped and the graph re-solved
   int max_iterations = 100;
 };
@@ -79,6 +81,7 @@ struct PoseGraphSummary {
   int iterations = 0;
   double initial_cost = 0, final_cost = 0;
   size_t pruned = 0;
+  double typical_residual = 1;  // median odometry residual (>= 1), the yardstick of the loss and pruning
   bool converged = false;
   std::string report;  // Ceres' brief report
 };

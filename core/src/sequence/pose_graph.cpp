@@ -120,14 +120,14 @@ double edge_residual(const PoseGraphEdge& e, const std::vector<Node>& nodes, dou
 }
 
 ceres::Solver::Summary solve(std::vector<Node>& nodes, const std::vector<PoseGraphEdge>& edges,
-                             const PoseGraphOptions& o) {
+                             const PoseGraphOptions& o, double cauchy_scale) {
   ceres::Problem problem;
   auto* manifold = new ceres::EigenQuaternionManifold;
   for (const auto& e : edges) {
     if (!e.active) continue;
     auto* cost = new ceres::AutoDiffCostFunction<EdgeCost, 6, 3, 4, 3, 4>(
         new EdgeCost(e.T_target_source, whitening(e, o.sigma_m)));
-    ceres::LossFunction* loss = e.robust ? new ceres::CauchyLoss(o.cauchy_scale) : nullptr;
+    ceres::LossFunction* loss = e.robust ? new ceres::CauchyLoss(cauchy_scale) : nullptr;
     problem.AddResidualBlock(cost, loss, nodes[e.target].p, nodes[e.target].q, nodes[e.source].p, nodes[e.source].q);
   }
   for (auto& n : nodes)
@@ -166,31 +166,70 @@ PoseGraphSummary optimise_pose_graph(std::vector<Eigen::Isometry3d>& poses, std:
   std::vector<Node> nodes;
   for (const auto& T : poses) nodes.push_back(to_node(T));
   const std::vector<Node> initial = nodes;
-  ceres::Solver::Summary summary = solve(nodes, edges, o);
-  s.initial_cost = summary.initial_cost;
+  // Graduated non-convexity: a loop edge that closes a drifted loop starts with a
+  // residual far in the Cauchy tail and would be ignored from the first step. The
+  // scale starts above every initial loop residual (the problem is then nearly
+  // least squares) and shrinks to cauchy_scale, each stage from the last one's
+  // solution: the consistent loops converge together, an inconsistent one is left
+  // alone with a large residual.
+  double start = o.cauchy_scale;
+  for (const auto& e : edges)
+    if (e.active && e.robust) start = std::max(start, edge_residual(e, nodes, o.sigma_m));
+  // The odometry's own inconsistency sets the yardstick: after the first, nearly
+  // least-squares stage, the median residual of the non-robust edges says how far
+  // edges that are all right disagree; the final Cauchy scale and the pruning
+  // threshold are multiples of it (at least of 1, i.e. sigma).
+  double typical = 1;
+  auto graduated = [&](std::vector<Node>& n) {
+    ceres::Solver::Summary last;
+    int iterations = 0;
+    double initial_cost = -1;
+    double floor = o.cauchy_scale * typical;
+    for (double scale = std::max(start, floor);; scale = std::max(floor, scale / 4)) {
+      last = solve(n, edges, o, scale);
+      if (initial_cost < 0) {
+        initial_cost = last.initial_cost;
+        std::vector<double> r;
+        for (const auto& e : edges)
+          if (e.active && !e.robust) r.push_back(edge_residual(e, n, o.sigma_m));
+        if (!r.empty()) {
+          std::nth_element(r.begin(), r.begin() + static_cast<long>(r.size() / 2), r.end());
+          typical = std::max(typical, r[r.size() / 2]);
+          floor = o.cauchy_scale * typical;
+        }
+      }
+      iterations += static_cast<int>(last.iterations.size());
+      if (scale <= floor) break;
+    }
+    s.initial_cost = initial_cost;
+    return std::make_pair(last, iterations);
+  };
+  auto [summary, iterations] = graduated(nodes);
   // a wrong loop edge the robust loss has outvoted keeps a large residual: drop it
   // and solve again from the initial poses, so it leaves no trace
   for (auto& e : edges) {
     if (!e.active || !e.robust) continue;
     const double r = edge_residual(e, nodes, o.sigma_m);
-    if (r > o.prune_residual) {
+    if (r > o.prune_residual * typical) {
       e.active = false;
       e.residual = r;
-      e.note = "pruned: residual " + std::to_string(r) + " > " + std::to_string(o.prune_residual) +
+      e.note = "pruned: residual " + std::to_string(r) + " > " + std::to_string(o.prune_residual * typical) +
                " after optimisation (inconsistent with the other edges)";
       ++s.pruned;
     }
   }
-  int iterations = static_cast<int>(summary.iterations.size());
   if (s.pruned > 0) {
     nodes = initial;
-    summary = solve(nodes, edges, o);
-    iterations += static_cast<int>(summary.iterations.size());
+    const double first_cost = s.initial_cost;
+    auto again = graduated(nodes);
+    summary = again.first;
+    iterations += again.second;
+    s.initial_cost = first_cost;
   }
   for (auto& e : edges) {
     if (!e.active) continue;
     e.residual = edge_residual(e, nodes, o.sigma_m);
-    const double a2 = o.cauchy_scale * o.cauchy_scale;
+    const double a2 = o.cauchy_scale * typical * o.cauchy_scale * typical;
     e.weight = e.robust ? 1.0 / (1.0 + e.residual * e.residual / a2) : 1.0;
   }
   for (size_t i = 0; i < poses.size(); ++i) poses[i] = from_node(nodes[i]);
@@ -198,7 +237,9 @@ PoseGraphSummary optimise_pose_graph(std::vector<Eigen::Isometry3d>& poses, std:
   s.final_cost = summary.final_cost;
   s.converged = summary.termination_type == ceres::CONVERGENCE;
   s.report = summary.BriefReport();
-  spdlog::info("pose graph: {} nodes, {} edges, {} pruned; {}", poses.size(), edges.size(), s.pruned, s.report);
+  s.typical_residual = typical;
+  spdlog::info("pose graph: {} nodes, {} edges, {} pruned (typical odometry residual {:.3g}); {}", poses.size(),
+               edges.size(), s.pruned, typical, s.report);
   return s;
 }
 
