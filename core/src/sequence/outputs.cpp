@@ -182,8 +182,8 @@ void render_top_down_png(const Cloud& cloud, const Eigen::Vector3d& up, double m
   const int w = std::max(1, static_cast<int>((x1 - x0) / px) + 1), hgt = std::max(1, static_cast<int>((y1 - y0) / px) + 1);
   std::vector<uint8_t> img(static_cast<size_t>(w) * hgt * 3, 255);
   std::vector<double> zbuf(static_cast<size_t>(w) * hgt, -1e18);
-  // splat radius: about the model's voxel on screen, at least one pixel
-  const int rad = std::max(1, static_cast<int>(std::lround(0.006 / px)));
+  // splat: a square a little wider than the 1 cm model voxel, so surfaces close
+  const int rad = std::max(1, static_cast<int>(std::ceil(0.006 / px)) + 1);
   for (size_t i = 0; i < pts.size(); ++i) {
     const int cx = static_cast<int>((pts[i].x() - x0) / px);
     const int cy = hgt - 1 - static_cast<int>((pts[i].y() - y0) / px);

@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Goals of issue 9 (`reglab reconstruct`), measured with the CLI timed as a whole:
+#  - the paper's 2 x 2 (point-to-point / point-to-plane x with / without coarse
+#    alignment), each with and without loop closure, on a 36-view 360-degree pan of
+#    the built-in room and a 36-view orbit of the scanned mesh frag_115;
+#  - ATE RMSE, RPE, final drift (metrics.json), time per view, peak memory
+#    (/usr/bin/time -v) for 36 and 144 views.
+# Usage: bench/sequence.sh [OUT_DIR]   (SCENES="room frag115" CONFIGS=... to narrow)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+REGLAB=${REGLAB:-build/bin/reglab}
+[ -x "$REGLAB" ] || { echo "build first: scripts/build" >&2; exit 2; }
+OUT=${1:-/tmp/reglab-bench-sequence}
+mkdir -p "$OUT"
+SCENES=${SCENES:-room frag115}
+THREADS=${THREADS:-2}
+# name pipeline extra-flags
+CONFIGS=${CONFIGS:-"p2plane+coarse p2point+coarse p2plane-nocoarse p2point-nocoarse"}
+pipeline_of() {
+  case $1 in
+    p2plane*) echo pipelines/paper-best.yaml ;;
+    p2point*) echo pipelines/paper/iss3d-shot-icp_point_to_point.yaml ;;
+  esac
+}
+flags_of() { case $1 in *nocoarse) echo --no-coarse ;; *) echo "" ;; esac; }
+data_of() {
+  case $1 in
+    room) echo pipelines/sequence/room-pan36.yaml ;;
+    frag115) echo pipelines/sequence/frag115-orbit36.yaml ;;
+  esac
+}
+
+summary="$OUT/summary.tsv"
+# odometry does not depend on loop closure: one run gives both rows (metrics.json's
+# odometry_metrics = without loop closure, metrics = after the pose graph)
+printf 'scene\tconfig\tloop\tviews\tfailures\tloops\tate_cm\trpe_cm\trpe_deg\tdrift_cm\tdrift_deg\ts_per_view\tpeak_MB\n' > "$summary"
+run() {  # scene config loop-flag
+  local scene=$1 cfg=$2 loop=$3 dir="$OUT/$1-$2-$3"
+  mkdir -p "$dir"
+  /usr/bin/time -v "$REGLAB" reconstruct "$(pipeline_of "$cfg")" --data "$(data_of "$scene")" -o "$dir" \
+    --threads "$THREADS" $(flags_of "$cfg") "--$loop" > "$dir/stdout.txt" 2> "$dir/stderr.txt" || true
+  python3 - "$dir" "$scene" "$cfg" "$loop" >> "$summary" <<'PY'
+import json, re, sys
+d, scene, cfg, loop = sys.argv[1:]
+try:
+    m = json.load(open(d + "/metrics.json"))
+except Exception:
+    print(f"{scene}\t{cfg}\t{loop}\tFAILED (see {d}/stderr.txt)"); sys.exit()
+peak = re.search(r"Maximum resident set size \(kbytes\): (\d+)", open(d + "/stderr.txt").read())
+for key, label in (("odometry_metrics", "without"), ("metrics", "with")):
+    t = m.get(key, {})
+    print("\t".join(str(x) for x in [scene, cfg, label, m["views"], m["failures"], m["loop_edges_in_graph"],
+          round(100 * t.get("ate_rmse_m", float("nan")), 2), round(100 * t.get("rpe_translation_rmse_m", float("nan")), 2),
+          round(t.get("rpe_rotation_rmse_deg", float("nan")), 3), round(100 * t.get("final_drift_m", float("nan")), 2),
+          round(t.get("final_rotation_drift_deg", float("nan")), 2), round(m["mean_seconds_per_view"], 3),
+          round(int(peak.group(1)) / 1024) if peak else "?"]))
+PY
+  tail -2 "$summary"
+}
+for scene in $SCENES; do
+  for cfg in $CONFIGS; do
+    run "$scene" "$cfg" loop-closure
+  done
+done
+# memory with the sequence length: 36 vs 144 views of the room (paper-best, loop closure)
+if [ "${MEMORY:-1}" = 1 ]; then
+  sed 's/views: 36/views: 144/; s/room-pan36/room-pan144/' pipelines/sequence/room-pan36.yaml > "$OUT/room-pan144.yaml"
+  dir="$OUT/room-144"
+  mkdir -p "$dir"
+  /usr/bin/time -v "$REGLAB" reconstruct pipelines/paper-best.yaml --data "$OUT/room-pan144.yaml" -o "$dir" \
+    --threads "$THREADS" > "$dir/stdout.txt" 2> "$dir/stderr.txt" || true
+  grep -H "Maximum resident" "$OUT"/room-p2plane+coarse-loop-closure/stderr.txt "$dir/stderr.txt" || true
+fi
+echo "summary: $summary"
+column -t -s $'\t' "$summary"
