@@ -30,6 +30,7 @@ TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 
   const Pipeline pipeline(load_pipeline(kPaperBest, registry), registry);
   auto source = simulated_pan(registry, 16);
   SequenceOptions o;
+  o.loop_max_candidates = 1;  // the oldest overlapping keyframe: enough to close, half the work
   const SequenceResult r = run_sequence(o, *source, pipeline, registry);
   REQUIRE(r.views.size() == 16);
   REQUIRE(r.metrics);
