@@ -112,7 +112,7 @@ int cmd_reconstruct(const Global& g) {
   for (const auto& v : r.views) mean_s += v.seconds;
   mean_s /= static_cast<double>(r.views.size());
   std::cout << "reconstruct " << spec.name << ": " << r.views.size() << " views, " << o.odometry
-            << (o.no_coarse ? ", no coarse alignment" : ", coarse alignment")
+            << (o.no_coarse || !spec.aligner ? ", no coarse alignment" : ", coarse alignment")
             << (o.loop_closure ? ", loop closure" : ", no loop closure") << "\n";
   std::cout << std::fixed << std::setprecision(3) << "views failed: " << r.failures << "; keyframes: " << r.keyframes
             << "; loop candidates: " << r.loop_candidates.size() << ", accepted: " << accepted;
