@@ -291,7 +291,8 @@ def generate(root):
 
     # ---- command line --------------------------------------------------------------
     c.add("arguments", "unknown option", ["run", pipeline, "--sorce", good], "--sorce", ["fix:"])
-    c.add("arguments", "missing pipeline", ["run"], "PIPELINE", ["reglab run --help"])
+    # the pipeline is optional (the built-in default); the clouds are not
+    c.add("arguments", "missing clouds", ["run"], "--source", ["--data DATA.yaml"])
     c.add("arguments", "views is a word", ["simulate", "--views", "many", "-o", root], "many", [])
     c.add("arguments", "views out of range", ["simulate", "--views", "99999999999", "-o", root], "99999999999", [])
     c.add("arguments", "unknown command", ["regster"], "regster", ["the commands are"])
