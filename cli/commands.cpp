@@ -11,6 +11,8 @@
 #include "reglab/metrics.hpp"
 #include "reglab/pipeline.hpp"
 #include "reglab/registry.hpp"
+#include "reglab/study.hpp"
+#include "reglab/yaml_util.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -118,6 +120,14 @@ int cmd_plugins(const Global& g, const PluginsOptions& o) {
 
 int cmd_validate(const Global& g, const std::string& file) {
   Registry registry = Registry::with_default_paths(g.plugin_paths);
+  if (is_study_text(read_text_file(file))) {
+    const StudySpec study = load_study(file, registry);
+    const auto cells = expand_cells(study);
+    std::cout << file << ": valid study '" << study.name << "': " << cells.size() << " cells in "
+              << study.experiments.size() << " experiment(s); estimate " << std::setprecision(3)
+              << estimate_seconds(study, cells) / 60.0 << " min on 2 cores (one job)\n";
+    return 0;
+  }
   const PipelineSpec spec = load_pipeline(file, registry, {g.allow_pipeline_plugin_paths});
   std::cout << file << ": valid pipeline '" << spec.name << "'\n";
   auto line = [](const char* what, const StageSpec& s) { std::cout << "  " << what << ": " << s.plugin << "\n"; };

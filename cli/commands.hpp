@@ -35,3 +35,9 @@ namespace reglab::cli {
 CLI::App* add_simulate_command(CLI::App& app);
 int cmd_simulate(const Global& g);
 }  // namespace reglab::cli
+namespace reglab::cli {
+// study.cpp: `study` and `merge`
+std::vector<CLI::App*> add_study_commands(CLI::App& app);
+int cmd_study(const Global& g, bool quiet);
+int cmd_merge(const Global& g, bool quiet);
+}  // namespace reglab::cli

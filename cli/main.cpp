@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
   plugins->add_flag("--json", g.json, "machine-readable output");
 
   std::string validate_file;
-  auto* validate = app.add_subcommand("validate", "check a pipeline file without running it (exit 2 when invalid)");
+  auto* validate = app.add_subcommand("validate", "check a pipeline or study file without running it (exit 2 when invalid)");
   validate->add_option("FILE", validate_file, "pipeline YAML file")->required();
   validate->add_flag("--allow-pipeline-plugin-paths", g.allow_pipeline_plugin_paths,
                      "let the file add plugin directories (loading a library runs its code)");
@@ -49,9 +49,10 @@ int main(int argc, char** argv) {
                 "let the pipeline add plugin directories (loading a library runs its code)");
 
   auto* simulate = add_simulate_command(app);
+  const auto study_commands = add_study_commands(app);
 
   // global options (-v, --plugin-path, ...) may also follow the subcommand
-  for (auto* sub : {plugins, validate, run, simulate}) sub->fallthrough();
+  for (auto* sub : {plugins, validate, run, simulate, study_commands[0], study_commands[1]}) sub->fallthrough();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -73,6 +74,8 @@ int main(int argc, char** argv) {
     if (*validate) return cmd_validate(g, validate_file);
     if (*run) return cmd_run(g, ro);
     if (*simulate) return cmd_simulate(g);
+    if (*study_commands[0]) return cmd_study(g, quiet);
+    if (*study_commands[1]) return cmd_merge(g, quiet);
   } catch (const reglab::InputError& e) {
     std::cerr << "reglab: error: " << e.what() << "\n";
     return 2;

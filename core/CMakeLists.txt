@@ -12,6 +12,11 @@ add_library(reglab SHARED
   src/synthetic.cpp
   src/threads.cpp
   src/yaml_util.cpp
+  src/study/spec.cpp
+  src/study/kinds.cpp
+  src/study/store.cpp
+  src/study/runner.cpp
+  src/study/report.cpp
 )
 add_library(reglab::reglab ALIAS reglab)
 target_include_directories(reglab PUBLIC
@@ -24,6 +29,13 @@ target_link_libraries(reglab PUBLIC Eigen3::Eigen ${PCL_LIBRARIES} yaml-cpp spdl
 target_compile_definitions(reglab PRIVATE
   REGLAB_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${REGLAB_PLUGIN_INSTALL_DIR}"
   REGLAB_VERSION="${PROJECT_VERSION}")
+# the study engine's results store and its JSON messages (private: not part of the ABI)
+find_package(SQLite3 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+target_link_libraries(reglab PRIVATE SQLite::SQLite3 nlohmann_json::nlohmann_json)
+execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                OUTPUT_VARIABLE REGLAB_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+set_source_files_properties(src/study/runner.cpp PROPERTIES COMPILE_DEFINITIONS "REGLAB_GIT_REVISION=\"${REGLAB_GIT_REVISION}\"")
 set_target_properties(reglab PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 reglab_target_warnings(reglab)
 install(TARGETS reglab EXPORT reglabTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})

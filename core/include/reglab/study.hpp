@@ -1,0 +1,204 @@
+#pragma once
+// Declarative studies (DESIGN section 6): a YAML file names data, transforms, a
+// matrix of plugin choices, a sweep and an experiment kind; the engine expands
+// the cross-product into cells, runs them in worker processes, stores results in
+// SQLite (exactly-once, resumable) and writes results.csv, manifest.json,
+// figures/ and report.md.
+//
+// Adding a kind: write core/src/study/kind_<name>.cpp with a class derived from
+// StudyKind (core/src/study/kind.hpp) and add its factory to the table in
+// core/src/study/kinds.cpp. The `sequence` kind (reglab/sequence.hpp) plugs in
+// that way: its run() reads the data entry's frames in order, calls the sequence
+// module and returns rows "cumulative_error" over x = view index plus "ate_rmse"
+// and "rpe"; the report picks up any kind whose figure() it knows.
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "reglab/pipeline.hpp"
+#include "reglab/registry.hpp"
+
+namespace reglab {
+
+// ---- the study file ----------------------------------------------------------
+
+// One geometric change applied to the target of a pair (DESIGN 6: the target is a
+// transformed copy of the source, preprocessed after the transform).
+struct TransformSpec {
+  enum class Type { None, Rotate, Translate, Scale } type = Type::None;
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();  // rotate
+  double degrees = 0;                               // rotate
+  double distance_m = 0;                            // translate: length of the seeded random direction
+  double factor = 1;                                // scale
+  std::string label;                                // "rotate x 5deg", "translate 0.5m", "scale 1.25", "none"
+  Location where;
+};
+
+struct DataEntry {
+  std::string id;      // "kinect2#0": plugin name and position in the file
+  std::string label;   // for tables and figures: "kinect2 neighbours", "files moved_copy"
+  StageSpec source;    // source plugin and its validated parameters
+  enum class Pairs { Neighbours, MovedCopy } pairs = Pairs::MovedCopy;
+  size_t max_pairs = 0;  // neighbours: first N pairs (0 = all); moved_copy: first N frames
+  size_t frames = 0;     // how many frames the source is read for (set at expansion)
+  Location where;
+};
+
+struct SweepSpec {
+  std::string stage, param;  // "descriptor", "radius"
+  std::vector<std::string> values;  // parameter text per step, e.g. "0.005", in SI units
+  std::vector<double> xs;           // the same in SI (metres, radians, plain numbers)
+  Location where;
+  std::string path() const { return stage + "." + param; }
+};
+
+struct ExperimentSpec {
+  std::string name;  // the study name for single-experiment files
+  std::string kind;
+  std::vector<TransformSpec> transforms;
+  std::vector<PipelineSpec> pipelines;  // the expanded matrix
+  std::optional<SweepSpec> sweep;
+  std::vector<size_t> data;  // indices into StudySpec::data
+  double max_eps = 0.03;     // repeatability curve
+  int eps_steps = 30;
+  double tau = 0;            // matching: 0 = 2 x voxel leaf
+  int repeats = 1;
+  Location where;
+};
+
+struct StudySpec {
+  std::string file, name;
+  std::string text;  // the file as read (stored in the manifest)
+  unsigned long long seed = 0;
+  std::vector<DataEntry> data;
+  std::vector<ExperimentSpec> experiments;
+};
+
+// Parses and validates a study file completely (every problem an InputError with
+// file:line:column) before anything runs.
+StudySpec load_study(const std::string& file, Registry& registry);
+StudySpec parse_study(const std::string& yaml_text, const std::string& file, Registry& registry);
+// True when the YAML text has a top-level `study:` key (validate tells studies from pipelines).
+bool is_study_text(const std::string& yaml_text);
+
+// ---- cells -----------------------------------------------------------------
+
+struct Cell {
+  std::string id;  // 16 hex digits: hash of `config`
+  size_t index = 0;  // position in expansion order
+  size_t experiment = 0, data = 0, transform = 0, pipeline = 0, sweep = 0;
+  int repeat = 0;
+  size_t source_frame = 0, target_frame = 0;
+  unsigned long long seed = 0;  // from the study seed and the id
+  std::string config;           // canonical JSON of the fully resolved cell
+  // labels for the tidy columns
+  std::string experiment_name, kind, dataset, frame, transform_label, detector, descriptor, aligner, refiner,
+      parameter;
+  std::optional<double> x;  // sweep value (SI)
+};
+
+std::vector<Cell> expand_cells(const StudySpec& spec);
+// Hash of the study (all cell ids in order): shards of one study share it.
+std::string study_hash(const std::vector<Cell>& cells);
+// The pipeline a cell runs: the experiment's matrix entry with the sweep value and the cell seed applied.
+PipelineSpec cell_pipeline(const StudySpec& spec, const Cell& cell, const Registry& registry);
+// Deterministic slice I of N (cells whose index % N == I).
+std::vector<Cell> shard_cells(const std::vector<Cell>& cells, int shard, int shards);
+
+// Seconds per cell of each kind, measured on this 2-core machine (validate's estimate).
+double estimate_seconds(const StudySpec& spec, const std::vector<Cell>& cells);
+
+// ---- results ---------------------------------------------------------------
+
+struct ResultRow {
+  std::string metric;
+  std::optional<double> x;  // the curve's abscissa (eps, sweep value); none for scalars
+  double value = 0;
+};
+
+struct CellResult {
+  bool ok = false;
+  std::string reason;  // when not ok: exception text or the signal name
+  double seconds = 0;
+  long peak_rss_kb = 0;
+  std::vector<ResultRow> rows;
+  std::vector<std::pair<std::string, double>> timings_s;
+};
+
+// A finished cell as stored.
+struct StoredCell {
+  Cell cell;
+  CellResult result;
+};
+
+// ---- running ---------------------------------------------------------------
+
+struct StudyProgress {
+  size_t done = 0, failed = 0, total = 0, skipped = 0;
+  double elapsed_s = 0, eta_s = 0;
+  std::string last;  // the cell that just finished ("" for the start line)
+  bool last_failed = false;
+};
+
+struct StudyOptions {
+  std::string output;
+  int jobs = 1;
+  bool resume = false;
+  int shard = 0, shards = 1;
+  std::function<void(const StudyProgress&)> progress;  // called in the parent process
+};
+
+struct StudySummary {
+  size_t cells = 0, ok = 0, failed = 0, skipped = 0;
+  double wall_s = 0;
+};
+
+// Runs (a shard of) a study into options.output: results.sqlite, results.csv,
+// manifest.json, figures/, report.md. Cells run in forked worker processes.
+StudySummary run_study(const StudySpec& spec, const Registry& registry, const StudyOptions& options);
+
+// Runs one cell in this process (the workers call it; tests use it directly).
+// `cache` keeps prepared frames between calls; pass the same object for cells of one study.
+class StudyCache {
+ public:
+  StudyCache();
+  ~StudyCache();
+  StudyCache(const StudyCache&) = delete;
+  StudyCache& operator=(const StudyCache&) = delete;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+CellResult run_cell(const StudySpec& spec, const Cell& cell, const Registry& registry, StudyCache& cache);
+
+// Joins shard outputs into `output`: refuses other studies (hash), conflicting
+// duplicates and missing cells (InputError naming them), then writes the outputs.
+StudySummary merge_studies(const std::vector<std::string>& inputs, const std::string& output,
+                           const Registry& registry);
+
+// Reads every finished cell of a results.sqlite.
+std::vector<StoredCell> read_results(const std::string& sqlite_file);
+
+// ---- aggregation (what figures and the report show) -------------------------
+
+// One curve: mean over cells of `metric` against x, for one (experiment, dataset,
+// transform, series) group. series = detector[-descriptor][-refiner] by kind.
+struct Curve {
+  std::string experiment, kind, dataset, transform, series, metric;
+  std::vector<double> x, mean;
+  std::vector<size_t> n;  // cells averaged at each x
+};
+// Groups rows into curves (mean at each x over data pairs and repeats); rows
+// without x are ignored. Failed cells never contribute.
+std::vector<Curve> aggregate_curves(const std::vector<StoredCell>& cells, const std::string& metric);
+std::string series_of(const Cell& cell);
+
+// One line of the report's reference table.
+struct Finding {
+  std::string claim, paper, ours, verdict;  // verdict: "holds", "does not hold", "not measured"
+};
+std::vector<Finding> reference_findings(const std::vector<StoredCell>& cells);
+
+}  // namespace reglab

@@ -1,0 +1,457 @@
+// The experiment kinds (DESIGN 6) and the frame cache they share. To add a kind,
+// derive from StudyKind and add it to kinds() at the bottom.
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include "reglab/cloud.hpp"
+#include "reglab/matching.hpp"
+#include "reglab/metrics.hpp"
+#include "study_internal.hpp"
+
+using nlohmann::json;
+
+namespace reglab {
+
+StudyCache::StudyCache() : impl_(std::make_unique<Impl>()) {}
+StudyCache::~StudyCache() = default;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+const Frame& raw_frame(const DataEntry& d, size_t index, const Registry& registry, StudyCache& cache) {
+  auto& raw = cache.impl_->raw[d.id];
+  if (raw.frames.size() <= index) {
+    auto src = registry.create<Source>(d.source.plugin, d.source.params);
+    // sources stream: read from the start up to `index`, keeping every frame read
+    std::vector<Frame> frames;
+    while (frames.size() <= index) {
+      std::optional<Frame> f = src->next();
+      if (!f)
+        throw InputError("data '" + d.label + "' ended after " + std::to_string(frames.size()) + " frames, before frame " +
+                             std::to_string(index),
+                         "give the source more frames or lower max_pairs", d.where);
+      frames.push_back(std::move(*f));
+    }
+    raw.frames = std::move(frames);
+  }
+  return raw.frames[index];
+}
+
+Eigen::Vector3d centroid(const Cloud& c) {
+  Eigen::Vector3d s = Eigen::Vector3d::Zero();
+  size_t n = 0;
+  for (const auto& p : c.points)
+    if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) {
+      s += Eigen::Vector3d(p.x, p.y, p.z);
+      ++n;
+    }
+  return n ? Eigen::Vector3d(s / static_cast<double>(n)) : Eigen::Vector3d::Zero();
+}
+
+// The transform as a similarity of the frame it moves: rotations and scaling are
+// about the cloud's centroid (a rotation about the camera would also translate
+// the scene by metres); translations go in a seeded random direction.
+Eigen::Affine3d transform_matrix(const TransformSpec& t, const Cloud& cloud, unsigned long long seed) {
+  Eigen::Affine3d A = Eigen::Affine3d::Identity();
+  const Eigen::Vector3d c = centroid(cloud);
+  switch (t.type) {
+    case TransformSpec::Type::None:
+      break;
+    case TransformSpec::Type::Rotate:
+      A = Eigen::Translation3d(c) * Eigen::AngleAxisd(t.degrees * M_PI / 180.0, t.axis) * Eigen::Translation3d(-c);
+      break;
+    case TransformSpec::Type::Translate: {
+      std::mt19937_64 rng(seed);
+      std::normal_distribution<double> n(0, 1);
+      Eigen::Vector3d dir(n(rng), n(rng), n(rng));
+      if (dir.norm() < 1e-12) dir = Eigen::Vector3d::UnitX();
+      A = Eigen::Translation3d(dir.normalized() * t.distance_m);
+      break;
+    }
+    case TransformSpec::Type::Scale:
+      A = Eigen::Translation3d(c) * Eigen::Scaling(t.factor) * Eigen::Translation3d(-c);
+      break;
+  }
+  return A;
+}
+
+Cloud::Ptr apply(const Cloud& in, const Eigen::Affine3d& A) {
+  Cloud::Ptr out(new Cloud(in));
+  const Eigen::Matrix3d R = A.linear() / std::cbrt(A.linear().determinant());  // rotation part for normals
+  for (auto& p : out->points) {
+    const Eigen::Vector3d q = A * Eigen::Vector3d(p.x, p.y, p.z);
+    p.x = static_cast<float>(q.x());
+    p.y = static_cast<float>(q.y());
+    p.z = static_cast<float>(q.z());
+    const Eigen::Vector3d nn = R * Eigen::Vector3d(p.normal_x, p.normal_y, p.normal_z);
+    p.normal_x = static_cast<float>(nn.x());
+    p.normal_y = static_cast<float>(nn.y());
+    p.normal_z = static_cast<float>(nn.z());
+  }
+  return out;
+}
+
+double voxel_leaf(const PipelineSpec& p) {
+  for (const auto& f : p.preprocess)
+    if (f.plugin == "voxel_grid" && f.params.has("leaf")) {
+      const Length l = f.params.length("leaf");
+      if (!l.in_resolution) return l.value;
+    }
+  return 0;
+}
+
+std::string preprocess_key(const PipelineSpec& p) {
+  std::string k;
+  for (const auto& f : p.preprocess) {
+    k += f.plugin + "{";
+    for (const auto& [n, v] : f.params.values()) k += n + "=" + value_to_string(v) + ";";
+    k += "}";
+  }
+  return hash_hex(k);
+}
+
+std::string stage_key(const std::optional<StageSpec>& s) {
+  if (!s) return "-";
+  std::string k = s->plugin + "{";
+  for (const auto& [n, v] : s->params.values())
+    if (n != "threads") k += n + "=" + value_to_string(v) + ";";
+  return k + "}";
+}
+
+std::shared_ptr<const Frame> preprocessed(const std::string& key, const Frame& frame, const Pipeline& pipeline,
+                                          StudyCache& cache, double& seconds) {
+  auto& c = *cache.impl_;
+  if (auto it = c.preprocessed.find(key); it != c.preprocessed.end()) {
+    seconds = c.preprocess_seconds[key];
+    return it->second;
+  }
+  const auto t0 = Clock::now();
+  auto f = std::make_shared<const Frame>(pipeline.preprocess(frame));
+  seconds = seconds_since(t0);
+  c.preprocessed[key] = f;
+  c.preprocess_seconds[key] = seconds;
+  return f;
+}
+
+// Peak resident set of this process so far (the worker's, so an upper bound for the cell).
+long peak_rss_kb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss;
+}
+
+}  // namespace
+
+PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSpec& pipeline_spec,
+                       const Registry& registry, StudyCache& cache) {
+  const DataEntry& d = spec.data[cell.data];
+  const ExperimentSpec& e = spec.experiments[cell.experiment];
+  const TransformSpec& t = e.transforms[cell.transform];
+  const Frame& src_raw = raw_frame(d, cell.source_frame, registry, cache);
+  const Frame& tgt_raw = raw_frame(d, cell.target_frame, registry, cache);
+  const unsigned long long tseed =
+      mix_seed(spec.seed, d.id + "/" + std::to_string(cell.target_frame) + "/" + t.label + "/" + std::to_string(cell.repeat));
+  if (!tgt_raw.cloud || !src_raw.cloud)
+    throw InputError("data '" + d.label + "' gave a frame without a cloud", "check the source", d.where);
+  const Eigen::Affine3d M = transform_matrix(t, *tgt_raw.cloud, tseed);
+  PairFrames out;
+  out.rigid = t.type != TransformSpec::Type::Scale;
+  Eigen::Affine3d gt = Eigen::Affine3d::Identity();
+  if (d.pairs == DataEntry::Pairs::Neighbours) {
+    if (!src_raw.T_world_frame || !tgt_raw.T_world_frame)
+      throw InputError("`pairs: neighbours` needs ground-truth poses, and data '" + d.label + "' has none",
+                       "use a source with poses (kinect2 simulate, files with `poses`) or `pairs: moved_copy`", d.where);
+    gt = Eigen::Affine3d((tgt_raw.T_world_frame->inverse() * *src_raw.T_world_frame).matrix());
+  }
+  out.A_target_source = M * gt;
+  out.voxel_leaf = voxel_leaf(pipeline_spec);
+
+  const Pipeline pre(pipeline_spec, registry);
+  const std::string pk = preprocess_key(pipeline_spec);
+  out.source_key = d.id + "/" + std::to_string(cell.source_frame) + "/none/" + pk;
+  out.target_key = d.id + "/" + std::to_string(cell.target_frame) + "/" + t.label + "/" + std::to_string(tseed) + "/" + pk;
+  double s_src = 0, s_tgt = 0;
+  auto src = preprocessed(out.source_key, src_raw, pre, cache, s_src);
+  std::shared_ptr<const Frame> tgt;
+  {
+    auto& c = *cache.impl_;
+    if (auto it = c.preprocessed.find(out.target_key); it != c.preprocessed.end()) {
+      tgt = it->second;
+      s_tgt = c.preprocess_seconds[out.target_key];
+    } else {
+      // the copy is moved first and preprocessed after, so a voxel grid resamples it
+      Frame moved = tgt_raw;
+      moved.cloud = apply(*tgt_raw.cloud, M);
+      tgt = preprocessed(out.target_key, moved, pre, cache, s_tgt);
+    }
+  }
+  out.preprocess_s = std::max(s_src, s_tgt);
+  const double res = pair_resolution(src->resolution, tgt->resolution);
+  auto s = std::make_shared<Frame>(*src);
+  auto g = std::make_shared<Frame>(*tgt);
+  s->resolution = g->resolution = res;
+  out.source = s;
+  out.target = g;
+  return out;
+}
+
+namespace {
+
+std::shared_ptr<const Keypoints> keypoints_of(const Frame& f, const std::string& frame_key, const StageSpec& detector,
+                                              const Registry& registry, StudyCache& cache, double& seconds) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", f.resolution);
+  const std::string key = frame_key + "/" + buf + "/" + stage_key(detector);
+  auto& c = *cache.impl_;
+  if (auto it = c.keypoints.find(key); it != c.keypoints.end()) {
+    seconds = c.detect_seconds[key];
+    return it->second;
+  }
+  const auto det = registry.create<Detector>(detector.plugin, detector.params);
+  const auto t0 = Clock::now();
+  Keypoints k;
+  try {
+    k = det->detect(f);
+  } catch (const InputError& e) {
+    if (!e.where().file.empty()) throw;
+    throw InputError(e.message(), e.fix(), detector.where);
+  }
+  seconds = seconds_since(t0);
+  auto p = std::make_shared<const Keypoints>(std::move(k));
+  c.keypoints[key] = p;
+  c.detect_seconds[key] = seconds;
+  return p;
+}
+
+// Detection and description of one prepared side, through the pipeline (cached
+// on frame, resolution, detector and descriptor configuration).
+std::shared_ptr<const PreparedFrame> features_of(const Frame& f, const std::string& frame_key, const Pipeline& pipeline,
+                                                 double preprocess_s, StudyCache& cache) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", f.resolution);
+  const std::string key = frame_key + "/" + buf + "/" + stage_key(pipeline.spec().detector) + "/" +
+                          stage_key(pipeline.spec().descriptor);
+  auto& c = *cache.impl_;
+  if (auto it = c.features.find(key); it != c.features.end()) return it->second;
+  auto p = std::make_shared<PreparedFrame>(pipeline.features(f, f.resolution));
+  p->preprocess_s = preprocess_s;
+  c.features[key] = p;
+  return p;
+}
+
+std::vector<Eigen::Vector3f> mapped(const std::vector<Eigen::Vector3f>& pts, const Eigen::Affine3d& A) {
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(pts.size());
+  for (const auto& p : pts) out.push_back((A * p.cast<double>()).cast<float>());
+  return out;
+}
+
+Cloud::Ptr mapped_cloud(const Cloud& c, const Eigen::Affine3d& A) { return apply(c, A); }
+
+void need(const ExperimentSpec& e, const std::string& file, const std::vector<std::string>& stages) {
+  for (const PipelineSpec& p : e.pipelines)
+    for (const auto& s : stages) {
+      const bool has = s == "detector" ? p.detector.has_value()
+                       : s == "descriptor" ? p.descriptor.has_value()
+                       : s == "aligner" ? p.aligner.has_value()
+                                        : p.refiner.has_value();
+      if (!has)
+        throw InputError("kind '" + e.kind + "' needs a " + s + ", and pipeline '" + p.name + "' has none",
+                         "add a " + s + " to the matrix base or its list", e.where.file.empty() ? Location{file} : e.where);
+    }
+}
+
+void no_scale(const ExperimentSpec& e) {
+  for (const auto& t : e.transforms)
+    if (t.type == TransformSpec::Type::Scale)
+      throw InputError("kind '" + e.kind + "' measures rigid registration; a scale transform has no rigid ground truth",
+                       "use scale only in repeatability experiments", t.where);
+}
+
+// ---- repeatability -------------------------------------------------------------
+class RepeatabilityKind : public StudyKind {
+ public:
+  std::string name() const override { return "repeatability"; }
+  bool uses_stage(const std::string& s) const override { return s == "detector"; }
+  void validate(const ExperimentSpec& e, const StudySpec&, const std::string& file) const override {
+    need(e, file, {"detector"});
+    if (e.sweep && e.sweep->stage != "detector")
+      throw InputError("a repeatability experiment only runs the detector; the sweep is over " + e.sweep->path(),
+                       "sweep a detector parameter, or remove the sweep (the curve is over eps)", e.sweep->where);
+  }
+  json config(const ExperimentSpec& e) const override { return {{"max_eps", e.max_eps}, {"eps_steps", e.eps_steps}}; }
+  double estimate_seconds() const override { return 0.6; }
+  std::string figure_metric() const override { return "repeatability"; }
+  std::string figure_ylabel() const override { return "repeatability |RK|/|K|"; }
+  std::string figure_xlabel(const std::string&) const override { return "distance threshold eps (cm)"; }
+
+  CellResult run(const CellInput& in) const override {
+    CellResult r;
+    const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
+    double ds = 0, dt = 0;
+    const auto ks = keypoints_of(*pf.source, pf.source_key, *in.pipeline.detector, in.registry, in.cache, ds);
+    const auto kt = keypoints_of(*pf.target, pf.target_key, *in.pipeline.detector, in.registry, in.cache, dt);
+    // target key points (and the overlap cloud) back in source coordinates: one
+    // formula for rigid and scaled copies; T_gt is then the identity
+    const Eigen::Affine3d back = pf.A_target_source.inverse();
+    const auto tk = mapped(kt->positions, back);
+    Cloud::Ptr overlap_cloud;
+    OverlapRestriction overlap;
+    if (in.spec.data[in.cell.data].pairs == DataEntry::Pairs::Neighbours) {
+      overlap_cloud = mapped_cloud(*pf.target->cloud, back);
+      overlap.target = overlap_cloud.get();
+      overlap.distance = pf.voxel_leaf > 0 ? pf.voxel_leaf : 2 * pf.source->resolution;
+    }
+    const auto curve = repeatability_curve(ks->positions, tk, Eigen::Isometry3d::Identity(), in.experiment.max_eps,
+                                           in.experiment.eps_steps, overlap);
+    const auto at = repeatability(ks->positions, tk, Eigen::Isometry3d::Identity(), in.experiment.max_eps, overlap);
+    for (const auto& [eps, v] : curve) r.rows.push_back({"repeatability", eps, v});
+    r.rows.push_back({"keypoints_source", std::nullopt, static_cast<double>(ks->size())});
+    r.rows.push_back({"keypoints_target", std::nullopt, static_cast<double>(kt->size())});
+    r.rows.push_back({"keypoints_considered", std::nullopt, static_cast<double>(at.considered)});
+    r.timings_s = {{"preprocess", pf.preprocess_s}, {"detect", std::max(ds, dt)}};
+    r.ok = true;
+    return r;
+  }
+};
+
+// ---- matching ------------------------------------------------------------------
+class MatchingKind : public StudyKind {
+ public:
+  std::string name() const override { return "matching"; }
+  bool uses_stage(const std::string& s) const override { return s == "detector" || s == "descriptor"; }
+  void validate(const ExperimentSpec& e, const StudySpec&, const std::string& file) const override {
+    need(e, file, {"detector", "descriptor"});
+    no_scale(e);
+    if (e.sweep && e.sweep->stage != "detector" && e.sweep->stage != "descriptor")
+      throw InputError("a matching experiment runs detector and descriptor only; the sweep is over " + e.sweep->path(),
+                       "sweep a detector or descriptor parameter", e.sweep->where);
+    if (e.tau <= 0)
+      for (const auto& p : e.pipelines)
+        if (voxel_leaf(p) <= 0)
+          throw InputError("matching needs tau: pipeline '" + p.name + "' has no metric voxel_grid leaf to take 2 x leaf from",
+                           "give `tau: 2cm`", e.where);
+  }
+  json config(const ExperimentSpec& e) const override { return {{"tau", e.tau}}; }
+  double estimate_seconds() const override { return 1.0; }
+  std::string figure_metric() const override { return "success_rate"; }
+  std::string figure_ylabel() const override { return "matching success rate"; }
+  std::string figure_xlabel(const std::string& p) const override { return p.empty() ? "cell" : p + " (cm)"; }
+
+  CellResult run(const CellInput& in) const override {
+    CellResult r;
+    const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
+    double ds = 0, dt = 0;
+    const auto ks = keypoints_of(*pf.source, pf.source_key, *in.pipeline.detector, in.registry, in.cache, ds);
+    const auto kt = keypoints_of(*pf.target, pf.target_key, *in.pipeline.detector, in.registry, in.cache, dt);
+    const auto desc = in.registry.create<Descriptor>(in.pipeline.descriptor->plugin, in.pipeline.descriptor->params);
+    auto t0 = Clock::now();
+    const Descriptors dsrc = desc->describe(*pf.source, *ks);
+    const Descriptors dtgt = desc->describe(*pf.target, *kt);
+    const double describe_s = seconds_since(t0);
+    t0 = Clock::now();
+    // nearest neighbour in descriptor space, as PCL's CorrespondenceEstimation the paper used
+    MatchOptions mo;
+    const auto corr = match(dsrc, dtgt, mo);
+    const double match_s = seconds_since(t0);
+    const double tau = in.experiment.tau > 0 ? in.experiment.tau : 2 * pf.voxel_leaf;
+    const Eigen::Isometry3d T(pf.A_target_source.matrix());
+    const SuccessRate sr = correspondence_success(corr, ks->positions, kt->positions, T, tau);
+    r.rows.push_back({"success_rate", in.cell.x, sr.rate});
+    r.rows.push_back({"correct", in.cell.x, static_cast<double>(sr.correct)});
+    r.rows.push_back({"correspondences", in.cell.x, static_cast<double>(sr.total)});
+    r.rows.push_back({"keypoints_source", std::nullopt, static_cast<double>(ks->size())});
+    r.rows.push_back({"keypoints_target", std::nullopt, static_cast<double>(kt->size())});
+    r.timings_s = {{"preprocess", pf.preprocess_s}, {"detect", std::max(ds, dt)}, {"describe", describe_s / 2},
+                   {"match", match_s}};
+    r.ok = true;
+    return r;
+  }
+};
+
+// ---- alignment -----------------------------------------------------------------
+class AlignmentKind : public StudyKind {
+ public:
+  std::string name() const override { return "alignment"; }
+  bool uses_stage(const std::string&) const override { return true; }
+  void validate(const ExperimentSpec& e, const StudySpec&, const std::string&) const override { no_scale(e); }
+  json config(const ExperimentSpec&) const override { return json::object(); }
+  double estimate_seconds() const override { return 2.0; }
+  std::string figure_metric() const override { return "rmse"; }
+  std::string figure_ylabel() const override { return "misalignment RMSE (cm)"; }
+  std::string figure_xlabel(const std::string& p) const override { return p.empty() ? "cell" : p + " (cm)"; }
+
+  CellResult run(const CellInput& in) const override {
+    CellResult r;
+    const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
+    const Pipeline pipeline(in.pipeline, in.registry);
+    const auto s = features_of(*pf.source, pf.source_key, pipeline, pf.preprocess_s, in.cache);
+    const auto t = features_of(*pf.target, pf.target_key, pipeline, pf.preprocess_s, in.cache);
+    const PairResult pr = pipeline.register_prepared(*s, *t);
+    const Eigen::Isometry3d T_gt(pf.A_target_source.matrix());
+    const Misalignment m = misalignment(*pf.source->cloud, pr.T_target_source, T_gt);
+    const auto x = in.cell.x;
+    r.rows.push_back({"rmse", x, m.rmse});
+    r.rows.push_back({"mse", x, m.mse});
+    r.rows.push_back({"rre_deg", x, rotation_error_deg(pr.T_target_source, T_gt)});
+    r.rows.push_back({"rte_m", x, translation_error_m(pr.T_target_source, T_gt)});
+    r.rows.push_back({"success", x, registration_success(pr.T_target_source, T_gt) ? 1.0 : 0.0});
+    r.rows.push_back({"converged", x, pr.converged ? 1.0 : 0.0});
+    r.rows.push_back({"fitness", x, pr.fitness});
+    r.rows.push_back({"inlier_rmse", x, pr.inlier_rmse});
+    if (pr.align) r.rows.push_back({"coarse_inliers", x, static_cast<double>(pr.align->inliers.size())});
+    r.timings_s = pr.timings_s;
+    r.ok = true;
+    return r;
+  }
+};
+
+// The table of kinds: one line per kind. The `sequence` kind goes here.
+const std::vector<std::unique_ptr<StudyKind>>& kinds() {
+  static const std::vector<std::unique_ptr<StudyKind>> k = [] {
+    std::vector<std::unique_ptr<StudyKind>> v;
+    v.push_back(std::make_unique<RepeatabilityKind>());
+    v.push_back(std::make_unique<MatchingKind>());
+    v.push_back(std::make_unique<AlignmentKind>());
+    return v;
+  }();
+  return k;
+}
+
+}  // namespace
+
+const StudyKind* find_kind(const std::string& name) {
+  for (const auto& k : kinds())
+    if (k->name() == name) return k.get();
+  return nullptr;
+}
+
+std::vector<std::string> kind_names() {
+  std::vector<std::string> v;
+  for (const auto& k : kinds()) v.push_back(k->name());
+  return v;
+}
+
+CellResult run_cell(const StudySpec& spec, const Cell& cell, const Registry& registry, StudyCache& cache) {
+  const auto t0 = Clock::now();
+  CellResult r;
+  try {
+    const PipelineSpec p = cell_pipeline(spec, cell, registry);
+    const ExperimentSpec& e = spec.experiments[cell.experiment];
+    r = find_kind(e.kind)->run({spec, e, cell, p, registry, cache});
+  } catch (const std::exception& ex) {
+    r = CellResult{};
+    r.ok = false;
+    r.reason = ex.what();
+  }
+  r.seconds = seconds_since(t0);
+  r.peak_rss_kb = peak_rss_kb();
+  return r;
+}
+
+}  // namespace reglab

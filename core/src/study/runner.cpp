@@ -1,0 +1,474 @@
+// Running a study: a pool of forked worker processes (forked after the plugins
+// are loaded), the parent the only writer of the store. A worker that dies (a
+// plugin's segfault or abort) fails its cell with the signal's name and is
+// replaced; the study goes on.
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <thread>
+
+#include "reglab/threads.hpp"
+#include "study_internal.hpp"
+
+#ifndef REGLAB_VERSION
+#define REGLAB_VERSION "unknown"
+#endif
+#ifndef REGLAB_GIT_REVISION
+#define REGLAB_GIT_REVISION "unknown"
+#endif
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace reglab {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+bool write_all(int fd, const void* data, size_t n) {
+  const char* p = static_cast<const char*>(data);
+  while (n > 0) {
+    const ssize_t w = ::write(fd, p, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return false;
+    p += w;
+    n -= static_cast<size_t>(w);
+  }
+  return true;
+}
+
+bool read_all(int fd, void* data, size_t n) {
+  char* p = static_cast<char*>(data);
+  while (n > 0) {
+    const ssize_t r = ::read(fd, p, n);
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) return false;
+    p += r;
+    n -= static_cast<size_t>(r);
+  }
+  return true;
+}
+
+std::string signal_name(int sig) {
+  const char* abbrev = sigabbrev_np(sig);
+  return abbrev ? std::string("SIG") + abbrev : "signal " + std::to_string(sig);
+}
+
+struct Worker {
+  pid_t pid = -1;
+  int to = -1, from = -1;  // command pipe (parent writes), result pipe (parent reads)
+  long cell = -1;          // index into `pending` being run, -1 idle
+  std::string group;       // data/pair/transform of its last cell: cells of one group share frames
+};
+
+[[noreturn]] void worker_main(int in, int out, const StudySpec& spec, const std::vector<Cell>& cells,
+                              const Registry& registry, int threads) {
+  // die with the parent: a kill -9 of the study must not leave workers computing
+  prctl(PR_SET_PDEATHSIG, SIGKILL);
+  signal(SIGPIPE, SIG_DFL);
+  set_process_thread_budget(threads);
+  StudyCache cache;
+  for (;;) {
+    uint32_t i = 0;
+    if (!read_all(in, &i, sizeof i)) _exit(0);
+    const CellResult r = run_cell(spec, cells.at(i), registry, cache);
+    const std::string msg = result_to_json(r).dump();
+    const uint64_t n = msg.size();
+    if (!write_all(out, &n, sizeof n) || !write_all(out, msg.data(), msg.size())) _exit(1);
+  }
+}
+
+Worker spawn(const StudySpec& spec, const std::vector<Cell>& cells, const Registry& registry, int threads,
+             const std::vector<Worker>& others) {
+  int a[2], b[2];
+  if (pipe(a) != 0 || pipe(b) != 0) throw RuntimeError(std::string("pipe: ") + std::strerror(errno));
+  std::fflush(nullptr);
+  const pid_t pid = fork();
+  if (pid < 0) throw RuntimeError(std::string("fork: ") + std::strerror(errno));
+  if (pid == 0) {
+    ::close(a[1]);
+    ::close(b[0]);
+    for (const Worker& w : others) {
+      if (w.to >= 0) ::close(w.to);
+      if (w.from >= 0) ::close(w.from);
+    }
+    worker_main(a[0], b[1], spec, cells, registry, threads);
+  }
+  ::close(a[0]);
+  ::close(b[1]);
+  fcntl(a[1], F_SETFD, FD_CLOEXEC);
+  fcntl(b[0], F_SETFD, FD_CLOEXEC);
+  Worker w;
+  w.pid = pid;
+  w.to = a[1];
+  w.from = b[0];
+  return w;
+}
+
+std::string group_of(const Cell& c) {
+  return std::to_string(c.experiment) + "/" + std::to_string(c.data) + "/" + std::to_string(c.source_frame) + "/" +
+         std::to_string(c.transform);
+}
+
+std::string iso_time(std::time_t t) {
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+std::string cpu_model() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("model name", 0) == 0) {
+      const auto c = line.find(':');
+      return c == std::string::npos ? line : line.substr(c + 2);
+    }
+  return "unknown";
+}
+
+json plugins_json(const Registry& registry) {
+  json arr = json::array();
+  for (const auto& e : registry.entries())
+    arr.push_back({{"name", e.info->name}, {"kind", to_string(e.info->kind)}, {"version", e.info->version},
+                   {"library", e.library}});
+  return arr;
+}
+
+json spec_json(const StudySpec& spec) {
+  json ex = json::array();
+  for (const auto& e : spec.experiments) {
+    json pipes = json::array();
+    for (const auto& p : e.pipelines) pipes.push_back(p.name);
+    json tr = json::array();
+    for (const auto& t : e.transforms) tr.push_back(t.label);
+    json j = {{"name", e.name}, {"kind", e.kind}, {"pipelines", pipes}, {"transforms", tr}, {"repeats", e.repeats}};
+    if (e.sweep) j["sweep"] = {{"param", e.sweep->path()}, {"values", e.sweep->values}};
+    ex.push_back(j);
+  }
+  json data = json::array();
+  for (const auto& d : spec.data) {
+    json p = json::object();
+    for (const auto& [k, v] : d.source.params.values()) p[k] = value_to_string(v);
+    data.push_back({{"id", d.id}, {"label", d.label}, {"source", d.source.plugin}, {"params", p}, {"frames", d.frames}});
+  }
+  return {{"file", spec.file}, {"text", spec.text}, {"seed", spec.seed}, {"data", data}, {"experiments", ex}};
+}
+
+void write_outputs(const std::vector<StoredCell>& cells, json manifest, const std::string& study,
+                   const std::string& dir) {
+  size_t ok = 0, failed = 0;
+  for (const auto& c : cells) (c.result.ok ? ok : failed)++;
+  manifest["cells_ok"] = ok;
+  manifest["cells_failed"] = failed;
+  json failures = json::array();
+  for (const auto& c : cells)
+    if (!c.result.ok) failures.push_back({{"cell", c.cell.id}, {"reason", c.result.reason}});
+  manifest["failures"] = failures;
+  json seeds = json::object();
+  for (const auto& c : cells) seeds[c.cell.id] = c.cell.seed;
+  manifest["cell_seeds"] = seeds;
+  write_csv(cells, study, (fs::path(dir) / "results.csv").string());
+  std::ofstream((fs::path(dir) / "manifest.json").string()) << manifest.dump(2) << "\n";
+  write_figures_and_report(cells, manifest, dir);
+}
+
+}  // namespace
+
+StudySummary run_study(const StudySpec& spec, const Registry& registry, const StudyOptions& o) {
+  const auto t0 = Clock::now();
+  const std::time_t start = std::time(nullptr);
+  if (o.shards < 1 || o.shard < 0 || o.shard >= o.shards)
+    throw InputError("--shard " + std::to_string(o.shard) + "/" + std::to_string(o.shards) + " is not a slice",
+                     "give I/N with 0 <= I < N");
+  if (o.jobs < 1) throw InputError("--jobs must be at least 1", "give --jobs N");
+  const std::vector<Cell> all = expand_cells(spec);
+  const std::string hash = study_hash(all);
+  const std::vector<Cell> mine = shard_cells(all, o.shard, o.shards);
+  fs::create_directories(o.output);
+  const std::string db = (fs::path(o.output) / "results.sqlite").string();
+  const bool existed = fs::exists(db);
+  if (existed && !o.resume)
+    throw InputError("the output directory already holds a study (results.sqlite)",
+                     "pass --resume to continue it, or give a new -o directory", {o.output});
+  Store store(db, true);
+  const std::string shard_str = std::to_string(o.shard) + "/" + std::to_string(o.shards);
+  if (existed) {
+    if (store.meta("study_hash") != hash)
+      throw InputError("the output directory holds another study (config hash " + store.meta("study_hash") +
+                           ", this one " + hash + ")",
+                       "resume with the same study file, or give a new -o directory", {o.output});
+    if (store.meta("shard") != shard_str)
+      throw InputError("the output directory holds shard " + store.meta("shard") + ", not " + shard_str,
+                       "resume with the same --shard", {o.output});
+  } else {
+    store.set_meta("study_hash", hash);
+    store.set_meta("study", spec.name);
+    store.set_meta("shard", shard_str);
+    store.set_meta("cells_total", std::to_string(all.size()));
+    store.set_meta("spec", spec_json(spec).dump());
+    store.set_plan(all);
+  }
+  std::set<std::string> done;
+  for (const auto& id : store.finished_ids()) done.insert(id);
+  std::vector<size_t> pending;  // indices into `all`
+  for (const Cell& c : mine)
+    if (!done.count(c.id)) pending.push_back(c.index);
+
+  StudySummary sum;
+  sum.cells = mine.size();
+  sum.skipped = mine.size() - pending.size();
+  StudyProgress prog;
+  prog.total = mine.size();
+  prog.skipped = sum.skipped;
+  prog.done = sum.skipped;
+  if (o.progress) o.progress(prog);
+
+  // the pool: jobs x threads per job <= cores
+  const int jobs = std::max(1, std::min<int>(o.jobs, static_cast<int>(std::max<size_t>(pending.size(), 1))));
+  const int threads = std::max(1, process_thread_budget() / jobs);
+  std::vector<Worker> workers;
+  std::vector<bool> taken(pending.size(), false);
+  size_t next_free = 0, finished = 0;
+  std::set<std::string> busy_groups;
+  auto assign = [&](Worker& w) {
+    // prefer the worker's own group (its frames are cached), then a group no one runs
+    long pick = -1;
+    for (size_t i = next_free; i < pending.size() && pick < 0; ++i)
+      if (!taken[i] && group_of(all[pending[i]]) == w.group) pick = static_cast<long>(i);
+    for (size_t i = next_free; i < pending.size() && pick < 0; ++i)
+      if (!taken[i] && !busy_groups.count(group_of(all[pending[i]]))) pick = static_cast<long>(i);
+    for (size_t i = next_free; i < pending.size() && pick < 0; ++i)
+      if (!taken[i]) pick = static_cast<long>(i);
+    if (pick < 0) return false;
+    taken[static_cast<size_t>(pick)] = true;
+    while (next_free < pending.size() && taken[next_free]) ++next_free;
+    w.cell = pick;
+    w.group = group_of(all[pending[static_cast<size_t>(pick)]]);
+    busy_groups.insert(w.group);
+    const uint32_t idx = static_cast<uint32_t>(pending[static_cast<size_t>(pick)]);
+    if (!write_all(w.to, &idx, sizeof idx)) throw RuntimeError("a study worker stopped reading");
+    return true;
+  };
+  auto record = [&](const Cell& c, const CellResult& r) {
+    store.put(c, r);
+    ++finished;
+    (r.ok ? sum.ok : sum.failed)++;
+    if (!r.ok) spdlog::warn("cell {} ({} {} {} {}) failed: {}", c.id, c.experiment_name, c.dataset, c.transform_label,
+                            series_of(c), r.reason);
+    prog.done = sum.skipped + finished;
+    prog.failed = sum.failed;
+    prog.elapsed_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    prog.eta_s = prog.elapsed_s / static_cast<double>(finished) * static_cast<double>(pending.size() - finished);
+    prog.last = c.experiment_name + " " + c.dataset + " " + c.frame + " " + c.transform_label + " " + series_of(c) +
+                (c.x ? " " + c.parameter + "=" + std::to_string(*c.x) : "");
+    prog.last_failed = !r.ok;
+    if (o.progress) o.progress(prog);
+  };
+  signal(SIGPIPE, SIG_IGN);  // a dead worker's pipe is an EOF to handle, not a reason to die
+  for (int j = 0; j < jobs && !pending.empty(); ++j) {
+    workers.push_back(spawn(spec, all, registry, threads, workers));
+    assign(workers.back());
+  }
+  while (finished < pending.size()) {
+    std::vector<pollfd> fds;
+    for (const Worker& w : workers) fds.push_back({w.from, POLLIN, 0});
+    if (poll(fds.data(), fds.size(), -1) < 0) {
+      if (errno == EINTR) continue;
+      throw RuntimeError(std::string("poll: ") + std::strerror(errno));
+    }
+    for (size_t k = 0; k < workers.size(); ++k) {
+      if (!(fds[k].revents & (POLLIN | POLLHUP | POLLERR))) continue;
+      Worker& w = workers[k];
+      uint64_t n = 0;
+      std::string msg;
+      bool got = read_all(w.from, &n, sizeof n);
+      if (got) {
+        msg.resize(n);
+        got = read_all(w.from, msg.data(), n);
+      }
+      const Cell& c = all[pending[static_cast<size_t>(w.cell)]];
+      busy_groups.erase(w.group);
+      if (got) {
+        record(c, result_from_json(json::parse(msg)));
+        w.cell = -1;
+        if (!assign(w)) {
+          ::close(w.to);
+          w.to = -1;
+        }
+        continue;
+      }
+      // the worker died in the middle of a cell
+      ::close(w.to);
+      ::close(w.from);
+      int status = 0;
+      waitpid(w.pid, &status, 0);
+      CellResult r;
+      r.ok = false;
+      r.reason = WIFSIGNALED(status) ? "worker killed by " + signal_name(WTERMSIG(status))
+                                     : "worker exited with status " + std::to_string(WEXITSTATUS(status));
+      record(c, r);
+      Worker fresh;
+      fresh.pid = -1;
+      if (next_free < pending.size()) {
+        std::vector<Worker> others;
+        for (size_t q = 0; q < workers.size(); ++q)
+          if (q != k) others.push_back(workers[q]);
+        fresh = spawn(spec, all, registry, threads, others);
+        fresh.group = w.group;
+        w = fresh;
+        assign(w);
+      } else {
+        w.to = w.from = -1;
+        w.pid = -1;
+      }
+    }
+    // drop finished workers from the poll set
+    std::vector<Worker> alive;
+    for (Worker& w : workers) {
+      if (w.pid < 0) continue;
+      if (w.to < 0) {
+        ::close(w.from);
+        int status = 0;
+        waitpid(w.pid, &status, 0);
+        continue;
+      }
+      alive.push_back(w);
+    }
+    workers = alive;
+    if (workers.empty() && finished < pending.size())
+      throw RuntimeError("study workers are gone with cells left to run");
+  }
+  for (Worker& w : workers) {
+    if (w.to >= 0) ::close(w.to);
+    if (w.from >= 0) ::close(w.from);
+    int status = 0;
+    waitpid(w.pid, &status, 0);
+  }
+
+  const std::vector<StoredCell> stored = store.cells();
+  sum.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  json manifest = {{"reglab_version", REGLAB_VERSION},
+                   {"git_revision", REGLAB_GIT_REVISION},
+                   {"study", spec.name},
+                   {"study_hash", hash},
+                   {"shard", shard_str},
+                   {"cells_total", all.size()},
+                   {"cells_in_shard", mine.size()},
+                   {"cells_resumed", sum.skipped},
+                   {"jobs", jobs},
+                   {"threads_per_job", threads},
+                   {"plugins", plugins_json(registry)},
+                   {"config", spec_json(spec)},
+                   {"machine", {{"cores", hardware_threads()}, {"cpu", cpu_model()}}},
+                   {"start", iso_time(start)},
+                   {"end", iso_time(std::time(nullptr))},
+                   {"wall_s", sum.wall_s}};
+  write_outputs(stored, manifest, spec.name, o.output);
+  return sum;
+}
+
+StudySummary merge_studies(const std::vector<std::string>& inputs, const std::string& output,
+                           const Registry& registry) {
+  const auto t0 = Clock::now();
+  if (inputs.empty()) throw InputError("nothing to merge", "give shard output directories: reglab merge A B -o OUT");
+  std::string hash, study, spec;
+  std::vector<std::string> plan;
+  std::map<std::string, StoredCell> cells;
+  std::map<std::string, std::string> from;
+  for (const std::string& dir : inputs) {
+    const std::string db = (fs::path(dir) / "results.sqlite").string();
+    if (!fs::exists(db))
+      throw InputError("no results.sqlite in '" + dir + "'", "give directories written by `reglab study -o`", {dir});
+    Store s(db, false);
+    const std::string h = s.meta("study_hash");
+    if (hash.empty()) {
+      hash = h;
+      study = s.meta("study");
+      spec = s.meta("spec");
+      plan = s.plan();
+    } else if (h != hash) {
+      throw InputError("'" + dir + "' holds another study (config hash " + h + ", not " + hash + " of '" + inputs[0] +
+                           "')",
+                       "merge only shards of one study file", {dir});
+    }
+    for (StoredCell& c : s.cells()) {
+      auto it = cells.find(c.cell.id);
+      if (it == cells.end()) {
+        from[c.cell.id] = dir;
+        cells.emplace(c.cell.id, std::move(c));
+        continue;
+      }
+      // a duplicate must carry the same numbers (the seconds may differ)
+      const auto& a = it->second.result.rows;
+      const auto& b = c.result.rows;
+      bool same = a.size() == b.size() && it->second.result.ok == c.result.ok;
+      for (size_t i = 0; same && i < a.size(); ++i)
+        same = a[i].metric == b[i].metric && a[i].x == b[i].x &&
+               (a[i].value == b[i].value || (std::isnan(a[i].value) && std::isnan(b[i].value)));
+      if (!same)
+        throw InputError("cell " + c.cell.id + " is in '" + from[c.cell.id] + "' and '" + dir +
+                             "' with different results",
+                         "re-run one of the shards; a study gives the same numbers for a cell wherever it runs", {dir});
+    }
+  }
+  std::vector<std::string> missing;
+  for (const auto& id : plan)
+    if (!cells.count(id)) missing.push_back(id);
+  if (!missing.empty()) {
+    std::string list;
+    for (size_t i = 0; i < missing.size() && i < 20; ++i) list += (i ? ", " : "") + missing[i];
+    if (missing.size() > 20) list += ", ...";
+    throw InputError(std::to_string(missing.size()) + " of " + std::to_string(plan.size()) +
+                         " cells are missing: " + list,
+                     "run (or --resume) the shards that hold them, then merge again");
+  }
+  fs::create_directories(output);
+  const std::string db = (fs::path(output) / "results.sqlite").string();
+  if (fs::exists(db)) throw InputError("the merge output already holds results.sqlite", "give a new -o directory", {output});
+  Store out(db, true);
+  out.set_meta("study_hash", hash);
+  out.set_meta("study", study);
+  out.set_meta("shard", "0/1");
+  out.set_meta("cells_total", std::to_string(plan.size()));
+  out.set_meta("spec", spec);
+  std::vector<Cell> plan_cells;
+  for (const auto& id : plan) plan_cells.push_back(cells.at(id).cell);
+  std::sort(plan_cells.begin(), plan_cells.end(), [](const Cell& a, const Cell& b) { return a.index < b.index; });
+  out.set_plan(plan_cells);
+  StudySummary sum;
+  for (const Cell& c : plan_cells) {
+    const StoredCell& s = cells.at(c.id);
+    out.put(s.cell, s.result);
+    ++sum.cells;
+    (s.result.ok ? sum.ok : sum.failed)++;
+  }
+  sum.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  json manifest = {{"reglab_version", REGLAB_VERSION},
+                   {"git_revision", REGLAB_GIT_REVISION},
+                   {"study", study},
+                   {"study_hash", hash},
+                   {"merged_from", inputs},
+                   {"cells_total", plan.size()},
+                   {"plugins", plugins_json(registry)},
+                   {"config", json::parse(spec.empty() ? "{}" : spec)},
+                   {"machine", {{"cores", hardware_threads()}, {"cpu", cpu_model()}}},
+                   {"end", iso_time(std::time(nullptr))}};
+  write_outputs(out.cells(), manifest, study, output);
+  return sum;
+}
+
+}  // namespace reglab

@@ -1,0 +1,378 @@
+// The study engine: study files validated before anything runs, stable cell ids
+// and seeds, the store's exactly-once commits, crash isolation in worker
+// processes, kill -9 + --resume, and the numbers the report prints.
+#include <signal.h>
+#include <spawn.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "reglab/cloud.hpp"
+#include "reglab/study.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+using namespace reglab;
+
+namespace {
+
+Registry study_registry() {
+  Registry r;
+  r.add_directory(REGLAB_STUDY_PLUGIN_DIR);
+  r.add_directory(REGLAB_TEST_PLUGIN_DIR);
+  return r;
+}
+
+// A small generated scene as a PCD file and a fast base pipeline beside it.
+std::string scene_dir(const std::string& name) {
+  const std::string dir = test::temp_dir(name);
+  SyntheticSceneOptions o;
+  o.spacing = 0.02;
+  o.extent = 1.5;
+  save_cloud(dir + "/scene.pcd", *make_synthetic_scene(o));
+  test::write_file(dir + "/base.yaml", R"(reglab: 1
+name: base
+preprocess:
+  - voxel_grid: {leaf: 2cm}
+detector:   {test_crash: {mode: ok, step: 20}}
+descriptor: {fpfh: {radius: 8cm}}
+aligner:    {ransac: {max_iterations: 2000, inlier_threshold: 3cm}}
+refiner:    {icp_point_to_point: {max_correspondence_distance: 5cm, max_iterations: 20}}
+)");
+  return dir;
+}
+
+const char* kStudy = R"(reglab: 1
+study: small
+kind: repeatability
+seed: 3
+data:
+  - {files: {paths: [scene.pcd]}, pairs: moved_copy}
+transforms:
+  - {rotate: {axis: [x, z], degrees: [5, 40]}}
+matrix: {base: base.yaml}
+)";
+
+InputError parse_error(const std::string& dir, const std::string& text) {
+  Registry r = study_registry();
+  test::write_file(dir + "/bad.yaml", text);
+  try {
+    parse_study(text, dir + "/bad.yaml", r);
+  } catch (const InputError& e) {
+    return e;
+  }
+  FAIL("no InputError for:\n" << text);
+  return InputError("");
+}
+
+std::string replace(std::string s, const std::string& from, const std::string& to) {
+  const auto at = s.find(from);
+  REQUIRE(at != std::string::npos);
+  return s.replace(at, from.size(), to);
+}
+
+// (cell, metric, x, value) of every row, in a canonical order.
+std::vector<std::string> rows_of(const std::string& dir) {
+  std::vector<std::string> out;
+  for (const StoredCell& c : read_results(dir + "/results.sqlite"))
+    for (const ResultRow& r : c.result.rows) {
+      std::ostringstream s;
+      s.precision(17);
+      s << c.cell.id << " " << c.result.ok << " " << r.metric << " " << (r.x ? *r.x : -1) << " " << r.value;
+      out.push_back(s.str());
+    }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+size_t committed(const std::string& db) {
+  if (!fs::exists(db)) return 0;
+  sqlite3* h = nullptr;
+  if (sqlite3_open_v2(db.c_str(), &h, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    sqlite3_close(h);
+    return 0;
+  }
+  sqlite3_busy_timeout(h, 2000);
+  size_t n = 0;
+  sqlite3_stmt* st = nullptr;
+  if (sqlite3_prepare_v2(h, "SELECT count(*) FROM cells", -1, &st, nullptr) == SQLITE_OK && sqlite3_step(st) == SQLITE_ROW)
+    n = static_cast<size_t>(sqlite3_column_int64(st, 0));
+  sqlite3_finalize(st);
+  sqlite3_close(h);
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("study files: bad input is an InputError at file:line:column, before anything runs") {
+  const std::string dir = scene_dir("study_bad_input");
+  SECTION("unknown key with a did-you-mean") {
+    const InputError e = parse_error(dir, replace(kStudy, "transforms:", "transfroms:"));
+    CHECK(e.message() == "unknown study key 'transfroms'");
+    CHECK(e.fix().find("did you mean 'transforms'") != std::string::npos);
+    CHECK(e.where().line == 7);
+    CHECK(e.where().column == 1);
+  }
+  SECTION("a sweep over a parameter the plugin does not have") {
+    const InputError e = parse_error(dir, replace(kStudy, "kind: repeatability", "kind: matching") +
+                                              "sweep: {param: descriptor.radios, from: 4cm, to: 8cm, steps: 3}\n");
+    CHECK(e.message() == "plugin 'fpfh' has no parameter 'radios' to sweep");
+    CHECK(e.fix() == "did you mean 'descriptor.radius'?");
+    CHECK(e.where().line == 10);
+  }
+  SECTION("an empty matrix list") {
+    const InputError e = parse_error(dir, replace(kStudy, "{base: base.yaml}", "{base: base.yaml, detector: []}"));
+    CHECK(e.message() == "the matrix list `detector` is empty");
+    CHECK(e.where().line == 9);
+  }
+  SECTION("incompatible units in the sweep") {
+    const InputError e = parse_error(dir, replace(kStudy, "kind: repeatability", "kind: matching") +
+                                              "sweep: {param: descriptor.radius, from: 5deg, to: 8cm, steps: 3}\n");
+    CHECK(e.message().find("unknown length unit 'deg'") != std::string::npos);
+    CHECK(e.where().line == 10);
+    const InputError mixed = parse_error(dir, replace(kStudy, "kind: repeatability", "kind: matching") +
+                                                  "sweep: {param: descriptor.radius, from: 5res, to: 8cm, steps: 3}\n");
+    CHECK(mixed.message().find("incompatible units") != std::string::npos);
+  }
+  SECTION("a sweep value outside the parameter's range") {
+    const InputError e = parse_error(dir, replace(kStudy, "kind: repeatability", "kind: matching") +
+                                              "sweep: {param: descriptor.radius, from: 0cm, to: 8cm, steps: 3}\n");
+    CHECK(e.where().line == 10);
+  }
+  SECTION("an unknown kind, a misspelt transform, a scale in a rigid experiment") {
+    CHECK(parse_error(dir, replace(kStudy, "kind: repeatability", "kind: repeatabilty")).fix() ==
+          "did you mean 'repeatability'?");
+    CHECK(parse_error(dir, replace(kStudy, "{rotate:", "{rotat:")).fix() == "did you mean 'rotate'?");
+    const InputError s = parse_error(dir, replace(replace(kStudy, "kind: repeatability", "kind: alignment"),
+                                                  "{rotate: {axis: [x, z], degrees: [5, 40]}}",
+                                                  "{scale: {factor: [1.2]}}"));
+    CHECK(s.message().find("scale") != std::string::npos);
+    CHECK(s.where().line == 8);
+  }
+  SECTION("the CLI exits 2 and names the position") {
+    test::write_file(dir + "/cli_bad.yaml", replace(kStudy, "transforms:", "transfroms:"));
+    const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "validate", dir + "/cli_bad.yaml"});
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("cli_bad.yaml:7:1") != std::string::npos);
+    const auto s = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "study", dir + "/cli_bad.yaml", "-o",
+                                  dir + "/out"});
+    CHECK(s.exit_code == 2);
+    CHECK_FALSE(fs::exists(dir + "/out/results.sqlite"));
+  }
+}
+
+TEST_CASE("expansion: the cross-product, stable ids, per-cell seeds, shards") {
+  const std::string dir = scene_dir("study_expand");
+  Registry r = study_registry();
+  const std::string text = replace(kStudy, "{base: base.yaml}", "{base: base.yaml, refiner: [icp_point_to_point]}");
+  const StudySpec a = parse_study(text, dir + "/s.yaml", r);
+  const auto cells = expand_cells(a);
+  // 1 frame x 4 transforms x 1 pipeline; a refiner list does not multiply repeatability cells' ids
+  REQUIRE(cells.size() == 4);
+  const auto again = expand_cells(parse_study(text, dir + "/s.yaml", r));
+  std::set<std::string> ids;
+  std::set<unsigned long long> seeds;
+  for (size_t i = 0; i < cells.size(); ++i) {
+    CHECK(cells[i].id == again[i].id);
+    CHECK(cells[i].seed == again[i].seed);
+    CHECK(cells[i].id.size() == 16);
+    ids.insert(cells[i].id);
+    seeds.insert(cells[i].seed);
+  }
+  CHECK(ids.size() == 4);
+  CHECK(seeds.size() == 4);
+  // another study seed is another study: other ids, other seeds
+  const auto other = expand_cells(parse_study(replace(text, "seed: 3", "seed: 4"), dir + "/s.yaml", r));
+  CHECK(other[0].id != cells[0].id);
+  CHECK(study_hash(other) != study_hash(cells));
+  // a matching sweep: one cell per value, x in metres
+  const auto m = expand_cells(parse_study(replace(text, "kind: repeatability", "kind: matching") +
+                                              "sweep: {param: descriptor.radius, from: 4cm, to: 8cm, steps: 3}\n",
+                                          dir + "/s.yaml", r));
+  REQUIRE(m.size() == 12);
+  CHECK(m[0].parameter == "descriptor.radius");
+  CHECK(*m[1].x == Approx(0.06).margin(1e-12));
+  // shards partition the cells
+  std::multiset<std::string> seen;
+  for (int s = 0; s < 3; ++s)
+    for (const Cell& c : shard_cells(m, s, 3)) seen.insert(c.id);
+  CHECK(seen.size() == m.size());
+  CHECK(std::set<std::string>(seen.begin(), seen.end()).size() == m.size());
+}
+
+TEST_CASE("aggregation: curves are means over pairs, the findings read them (hand-computed)") {
+  auto cell = [](const std::string& id, const std::string& det, const std::string& tr) {
+    StoredCell s;
+    s.cell.id = id;
+    s.cell.experiment_name = "rep";
+    s.cell.kind = "repeatability";
+    s.cell.dataset = "copies";
+    s.cell.detector = det;
+    s.cell.transform_label = tr;
+    s.result.ok = true;
+    return s;
+  };
+  std::vector<StoredCell> cells;
+  // iss3d, two pairs under 5 deg: (0.4, 0.8) and (0.6, 1.0) at eps 0, 0.005 -> means 0.5, 0.9
+  cells.push_back(cell("a", "iss3d", "rotate x 5deg"));
+  cells.back().result.rows = {{"repeatability", 0.0, 0.4}, {"repeatability", 0.005, 0.8}, {"keypoints_source", {}, 7}};
+  cells.push_back(cell("b", "iss3d", "rotate x 5deg"));
+  cells.back().result.rows = {{"repeatability", 0.0, 0.6}, {"repeatability", 0.005, 1.0}};
+  cells.push_back(cell("c", "susan", "rotate x 5deg"));
+  cells.back().result.rows = {{"repeatability", 0.0, 0.1}, {"repeatability", 0.005, 0.3}};
+  cells.push_back(cell("d", "susan", "rotate x 5deg"));  // failed cells never count
+  cells.back().result.ok = false;
+  cells.back().result.rows = {{"repeatability", 0.0, 1.0}};
+  const auto curves = aggregate_curves(cells, "repeatability");
+  REQUIRE(curves.size() == 2);
+  CHECK(curves[0].series == "iss3d");
+  REQUIRE(curves[0].x.size() == 2);
+  CHECK(curves[0].mean[0] == Approx(0.5));
+  CHECK(curves[0].mean[1] == Approx(0.9));
+  CHECK(curves[0].n[1] == 2);
+  CHECK(curves[1].series == "susan");
+  CHECK(curves[1].mean[0] == Approx(0.1));
+  const auto f = reference_findings(cells);
+  REQUIRE(f.size() >= 3);
+  CHECK(f[0].verdict == "holds");  // iss3d best: mean 0.7 against susan's 0.2
+  CHECK(f[0].ours.find("iss3d best (mean 0.700") != std::string::npos);
+  CHECK(f[1].verdict == "holds");  // susan worst
+  CHECK(f[2].ours == "ISS3D 0.900 at 0.5 cm");
+  CHECK(f[2].verdict == "holds");
+  CHECK(f.back().verdict == "not measured");
+}
+
+TEST_CASE("workers: a detector that segfaults or aborts fails its cell with the signal, the study goes on") {
+  const std::string dir = scene_dir("study_crash");
+  test::write_file(dir + "/crash.yaml",
+                   replace(kStudy, "{base: base.yaml}",
+                           "{base: base.yaml, detector: [test_crash, {test_crash: {mode: segv}}, "
+                           "{test_crash: {mode: abort}}]}"));
+  const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/crash.yaml", "-o",
+                                dir + "/out", "--jobs", "2"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto cells = read_results(dir + "/out/results.sqlite");
+  REQUIRE(cells.size() == 12);
+  size_t ok = 0, segv = 0, abrt = 0;
+  for (const auto& c : cells) {
+    if (c.result.ok) {
+      ++ok;
+      CHECK(c.result.rows.size() == 31 + 3);
+    }
+    if (c.result.reason == "worker killed by SIGSEGV") ++segv;
+    if (c.result.reason == "worker killed by SIGABRT") ++abrt;
+  }
+  CHECK(ok == 4);
+  CHECK(segv == 4);
+  CHECK(abrt == 4);
+  std::ifstream report(dir + "/out/report.md");
+  std::stringstream ss;
+  ss << report.rdbuf();
+  CHECK(ss.str().find("SIGSEGV") != std::string::npos);
+}
+
+TEST_CASE("resume: kill -9 in the middle, then --resume, gives exactly the rows of an uninterrupted run") {
+  const std::string dir = scene_dir("study_kill");
+  const std::string gate = dir + "/gate";
+  // cells run in order with one job: (t0 ok), (t0 wait) blocks until the gate exists
+  test::write_file(dir + "/kill.yaml",
+                   replace(kStudy, "{base: base.yaml}",
+                           "{base: base.yaml, detector: [test_crash, {test_crash: {mode: wait, file: " + gate + "}}]}"));
+  const std::string out = dir + "/out";
+  std::vector<std::string> args = {REGLAB_CLI_PATH, "--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study",
+                                   dir + "/kill.yaml", "-o", out, "--jobs", "1"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  REQUIRE(posix_spawn(&pid, REGLAB_CLI_PATH, nullptr, nullptr, argv.data(), environ) == 0);
+  // wait for the first cell's commit: the worker is then inside the blocked cell
+  bool reached = false;
+  for (int i = 0; i < 6000 && !reached; ++i) {
+    reached = committed(out + "/results.sqlite") >= 1;
+    if (!reached) ::usleep(20000);
+  }
+  REQUIRE(reached);
+  REQUIRE(::kill(pid, SIGKILL) == 0);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  REQUIRE(WIFSIGNALED(status));
+  CHECK(committed(out + "/results.sqlite") == 1);
+  test::write_file(gate, "open\n");
+
+  const auto resumed = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
+                                      "-o", out, "--resume"});
+  INFO(resumed.err);
+  REQUIRE(resumed.exit_code == 0);
+  const auto whole = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
+                                    "-o", dir + "/whole"});
+  REQUIRE(whole.exit_code == 0);
+  const auto a = rows_of(out), b = rows_of(dir + "/whole");
+  CHECK(a.size() == 8 * 34);
+  CHECK(a == b);
+  // without --resume an existing output is refused
+  const auto again = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "study", dir + "/kill.yaml", "-o", out});
+  CHECK(again.exit_code == 2);
+  CHECK(again.err.find("--resume") != std::string::npos);
+}
+
+TEST_CASE("jobs and threads do not change the numbers; shards merge; merge refuses what does not fit") {
+  const std::string dir = scene_dir("study_jobs");
+  // a real pipeline (FPFH, RANSAC, ICP) on the generated scene: alignment over a sweep
+  test::write_file(dir + "/align.yaml", replace(replace(kStudy, "kind: repeatability", "kind: alignment"),
+                                                "degrees: [5, 40]", "degrees: [10]") +
+                                            "sweep: {param: descriptor.radius, from: 8cm, to: 10cm, steps: 2}\n");
+  auto run = [&](const std::string& name, std::vector<std::string> extra) {
+    std::vector<std::string> args = {"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/align.yaml",
+                                     "-o", dir + "/" + name};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const auto r = test::run_cli(args);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+  };
+  run("j1", {"--jobs", "1"});
+  run("j2", {"--jobs", "2"});
+  const auto one = rows_of(dir + "/j1");
+  REQUIRE(one.size() == 4 * 9);
+  CHECK(one == rows_of(dir + "/j2"));
+  // every alignment of a 10 deg rotated copy succeeds within 1 cm RMSE
+  for (const auto& c : read_results(dir + "/j1/results.sqlite"))
+    for (const auto& r : c.result.rows)
+      if (r.metric == "rmse") CHECK(r.value < 0.01);
+  run("s0", {"--shard", "0/2"});
+  run("s1", {"--shard", "1/2"});
+  const auto missing = test::run_cli({"merge", dir + "/s0", "-o", dir + "/m0"});
+  CHECK(missing.exit_code == 2);
+  CHECK(missing.err.find("2 of 4 cells are missing") != std::string::npos);
+  const auto merged = test::run_cli({"merge", dir + "/s0", dir + "/s1", "-o", dir + "/m"});
+  INFO(merged.err);
+  REQUIRE(merged.exit_code == 0);
+  CHECK(rows_of(dir + "/m") == one);
+  CHECK(fs::exists(dir + "/m/results.csv"));
+  CHECK(fs::exists(dir + "/m/report.md"));
+  // another study is refused by its hash
+  test::write_file(dir + "/other.yaml", replace(kStudy, "seed: 3", "seed: 9"));
+  const auto o = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/other.yaml", "-o",
+                                dir + "/other"});
+  REQUIRE(o.exit_code == 0);
+  const auto refused = test::run_cli({"merge", dir + "/s0", dir + "/other", "-o", dir + "/m2"});
+  CHECK(refused.exit_code == 2);
+  CHECK(refused.err.find("another study") != std::string::npos);
+  // the tidy CSV has the columns of DESIGN 6
+  std::ifstream csv(dir + "/j1/results.csv");
+  std::string header;
+  std::getline(csv, header);
+  CHECK(header.rfind("study,cell,dataset,frame,transform,detector,descriptor,aligner,refiner,parameter,x,metric,value,"
+                     "seconds",
+                     0) == 0);
+}
