@@ -15,18 +15,18 @@ experiments:
       - {rotate: {axis: [z], degrees: [5, 40]}}
       - {translate: {random: [1m]}}
       - {scale: {factor: [1.25]}}
-    matrix: {base: ../paper-best.yaml, detector: [iss3d, sift3d, susan]}
+    matrix: {base: base-2cm.yaml, detector: [iss3d, sift3d, susan]}
   - name: matching
     kind: matching
     transforms:
       - {rotate: {axis: [z], degrees: [5]}}
       - {translate: {random: [0.5m]}}
-    matrix: {base: ../paper-best.yaml, detector: [iss3d], descriptor: [shot, fpfh]}
-    sweep: {param: descriptor.radius, from: 3cm, to: 7cm, steps: 3}
+    matrix: {base: base-2cm.yaml, detector: [iss3d], descriptor: [shot, fpfh]}
+    sweep: {param: descriptor.radius, from: 4cm, to: 10cm, steps: 3}
   - name: alignment
     kind: alignment
     transforms:
       - {rotate: {axis: [z], degrees: [5]}}
       - {translate: {random: [1m]}}
-    matrix: {base: ../paper-best.yaml, detector: [iss3d], descriptor: [fpfh], refiner: [icp_point_to_point, icp_point_to_plane]}
-    sweep: {param: descriptor.radius, from: 4cm, to: 6cm, steps: 2}
+    matrix: {base: base-2cm.yaml, detector: [iss3d], descriptor: [fpfh], refiner: [icp_point_to_point, icp_point_to_plane]}
+    sweep: {param: descriptor.radius, from: 6cm, to: 10cm, steps: 2}

@@ -345,10 +345,10 @@ TEST_CASE("jobs and threads do not change the numbers; shards merge; merge refus
   const auto one = rows_of(dir + "/j1");
   REQUIRE(one.size() == 4 * 9);
   CHECK(one == rows_of(dir + "/j2"));
-  // every alignment of a 10 deg rotated copy succeeds within 1 cm RMSE
+  // every alignment of a 10 deg rotated copy succeeds within one voxel leaf
   for (const auto& c : read_results(dir + "/j1/results.sqlite"))
     for (const auto& r : c.result.rows)
-      if (r.metric == "rmse") CHECK(r.value < 0.01);
+      if (r.metric == "rmse") CHECK(r.value < 0.02);  // within one voxel leaf (2 cm)
   run("s0", {"--shard", "0/2"});
   run("s1", {"--shard", "1/2"});
   const auto missing = test::run_cli({"merge", dir + "/s0", "-o", dir + "/m0"});

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Submits a study as an N-task job array plus the merge step that waits for it.
+#   examples/slurm/submit.sh STUDY.yaml OUT N
+# Prints the two job ids. Set REGLAB to the reglab binary if it is not on PATH.
+set -euo pipefail
+HERE=$(cd "$(dirname "$0")" && pwd)
+STUDY=$(realpath "$1"); OUT=$(realpath -m "$2"); N=$3
+mkdir -p "$OUT"
+export REGLAB=${REGLAB:-reglab}
+array=$(sbatch --parsable --export=ALL --array=0-$((N-1)) --chdir="$OUT" "$HERE/study-array.sbatch" "$STUDY" "$OUT")
+merge=$(sbatch --parsable --export=ALL --dependency=afterok:"$array" --chdir="$OUT" "$HERE/merge.sbatch" "$OUT")
+echo "$array $merge"

@@ -1,0 +1,39 @@
+reglab: 1
+study: paper
+description: >
+  Experiments 1-3 of Amamra & Boumaza (DESIGN section 1) in one study. Every figure
+  exists twice: for the paper's protocol (a real PCL Kinect capture against
+  transformed copies of itself, preprocessed after the transform) and for real
+  partial overlap (neighbouring simulated Kinect V2 views of the built-in room and
+  of the scanned room mesh frag_115.ply, ground truth from the poses).
+  Frames are voxelised at 2 cm (base-2cm.yaml) to fit the study in minutes on 2 cores.
+seed: 7
+data:
+  - {files: {paths: [../../../shared/data/pcl-pairwise/capture0001.pcd, ../../../shared/data/pcl-pairwise/capture0003.pcd]},
+     pairs: moved_copy, label: capture copies}
+  - {kinect2: {mode: simulate, views: 24, seed: 1}, pairs: neighbours, max_pairs: 2, label: room neighbours}
+  - {kinect2: {mode: simulate, scene: ../../../shared/data/open3d/frag_115.ply, views: 24, seed: 2},
+     pairs: neighbours, max_pairs: 1, label: frag_115 neighbours}
+experiments:
+  - name: repeatability
+    kind: repeatability            # paper Fig. 2: eps 0..3 cm in 30 steps
+    transforms:
+      - {rotate: {axis: [x, y, z], degrees: [5, 40]}}
+      - {translate: {random: [1m]}}
+      - {scale: {factor: [1.25]}}
+    matrix: {base: base-2cm.yaml, detector: [iss3d, sift3d, harris3d, susan]}
+  - name: matching
+    kind: matching                 # paper Fig. 4: success rate over the descriptor radius
+    transforms:
+      - {rotate: {axis: [z], degrees: [5, 40]}}
+      - {translate: {random: [0.5m, 1.5m]}}
+    matrix: {base: base-2cm.yaml, detector: [iss3d, sift3d], descriptor: [shot, fpfh]}
+    sweep: {param: descriptor.radius, from: 3cm, to: 11cm, steps: 5}
+  - name: alignment
+    kind: alignment                # paper Fig. 5: misalignment after coarse + ICP
+    transforms:
+      - {rotate: {axis: [z], degrees: [5, 40]}}
+      - {translate: {random: [1m]}}
+    matrix: {base: base-2cm.yaml, detector: [iss3d, sift3d], descriptor: [shot, fpfh],
+             refiner: [icp_point_to_point, icp_point_to_plane]}
+    sweep: {param: descriptor.radius, from: 5cm, to: 11cm, steps: 3}
