@@ -9,9 +9,9 @@ description: >
   Frames are voxelised at 2 cm (base-2cm.yaml) to fit the study in minutes on 2 cores.
 seed: 7
 data:
-  - {files: {paths: [../../../shared/data/pcl-pairwise/capture0001.pcd, ../../../shared/data/pcl-pairwise/capture0003.pcd]},
+  - {files: {paths: [../../../shared/data/pcl-pairwise/capture0001.pcd]},
      pairs: moved_copy, label: capture copies}
-  - {kinect2: {mode: simulate, views: 24, seed: 1}, pairs: neighbours, max_pairs: 2, label: room neighbours}
+  - {kinect2: {mode: simulate, views: 24, seed: 1}, pairs: neighbours, max_pairs: 1, label: room neighbours}
   - {kinect2: {mode: simulate, scene: ../../../shared/data/open3d/frag_115.ply, views: 24, seed: 2},
      pairs: neighbours, max_pairs: 1, label: frag_115 neighbours}
 experiments:
@@ -28,7 +28,7 @@ experiments:
       - {rotate: {axis: [z], degrees: [5, 40]}}
       - {translate: {random: [0.5m, 1.5m]}}
     matrix: {base: base-2cm.yaml, detector: [iss3d, sift3d], descriptor: [shot, fpfh]}
-    sweep: {param: descriptor.radius, from: 3cm, to: 11cm, steps: 5}
+    sweep: {param: descriptor.radius, from: 4cm, to: 12cm, steps: 3}
   - name: alignment
     kind: alignment                # paper Fig. 5: misalignment after coarse + ICP
     transforms:
@@ -36,4 +36,4 @@ experiments:
       - {translate: {random: [1m]}}
     matrix: {base: base-2cm.yaml, detector: [iss3d, sift3d], descriptor: [shot, fpfh],
              refiner: [icp_point_to_point, icp_point_to_plane]}
-    sweep: {param: descriptor.radius, from: 5cm, to: 11cm, steps: 3}
+    sweep: {param: descriptor.radius, from: 6cm, to: 10cm, steps: 2}

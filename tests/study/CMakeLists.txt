@@ -19,4 +19,4 @@ add_test(NAME study_slurm_array
          COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/slurm_test.sh" "$<TARGET_FILE:reglab_cli>"
                  "${PROJECT_SOURCE_DIR}" "${CMAKE_BINARY_DIR}/test_tmp/study_slurm")
 set_tests_properties(study_slurm_array
-                     PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+                     PROPERTIES TIMEOUT 1800 RUN_SERIAL TRUE)

@@ -326,7 +326,7 @@ TEST_CASE("resume: kill -9 in the middle, then --resume, gives exactly the rows 
   CHECK(again.err.find("--resume") != std::string::npos);
 }
 
-TEST_CASE("jobs and threads do not change the numbers; shards merge; merge refuses what does not fit") {
+TEST_CASE("jobs and threads do not change the numbers, shards merge, merge refuses what does not fit") {
   const std::string dir = scene_dir("study_jobs");
   // a real pipeline (FPFH, RANSAC, ICP) on the generated scene: alignment over a sweep
   test::write_file(dir + "/align.yaml", replace(replace(kStudy, "kind: repeatability", "kind: alignment"),
@@ -360,6 +360,12 @@ TEST_CASE("jobs and threads do not change the numbers; shards merge; merge refus
   CHECK(rows_of(dir + "/m") == one);
   CHECK(fs::exists(dir + "/m/results.csv"));
   CHECK(fs::exists(dir + "/m/report.md"));
+  // one figure per experiment and dataset, in both formats, plus the timing bars
+  for (const char* f : {"small-files-moved-copy.svg", "small-files-moved-copy.png", "small-timings.png"}) {
+    INFO(f);
+    CHECK(fs::exists(dir + "/m/figures/" + f));
+    CHECK((fs::exists(dir + "/m/figures/" + f) && fs::file_size(dir + "/m/figures/" + f) > 1000));
+  }
   // another study is refused by its hash
   test::write_file(dir + "/other.yaml", replace(kStudy, "seed: 3", "seed: 9"));
   const auto o = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/other.yaml", "-o",

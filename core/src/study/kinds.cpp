@@ -3,12 +3,14 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <future>
 #include <cmath>
 #include <random>
 
 #include "reglab/cloud.hpp"
 #include "reglab/matching.hpp"
 #include "reglab/metrics.hpp"
+#include "reglab/threads.hpp"
 #include "study_internal.hpp"
 
 using nlohmann::json;
@@ -22,6 +24,49 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// The two sides of a pair are independent until they meet: run a and b
+// concurrently on halves of the thread budget, as Pipeline::run does (its helper
+// is private to pipeline.cpp), so a study cell costs what `reglab run` costs.
+template <class A, class B>
+auto both(A a, B b) {
+  const int budget = thread_budget();
+  if (budget < 2) {
+    auto ra = a();
+    return std::make_pair(std::move(ra), b());
+  }
+  auto other = std::async(std::launch::async, [&] {
+    ThreadBudget scope(budget_share(budget, 2, 1));
+    return b();
+  });
+  ThreadBudget scope(budget_share(budget, 2, 0));
+  auto ra = a();
+  return std::make_pair(std::move(ra), other.get());
+}
+
+// Two entries of one cache map, computed (concurrently when both are missing) and
+// kept. Values are (result, seconds); the computations never touch the map.
+template <class V, class FA, class FB>
+std::pair<V, V> cached_pair(std::map<std::string, V>& map, const std::string& ka, const std::string& kb, FA fa,
+                            FB fb) {
+  const bool has_a = map.count(ka) > 0, has_b = map.count(kb) > 0;
+  if (!has_a && !has_b && ka != kb) {
+    auto r = both(fa, fb);
+    map[ka] = r.first;
+    map[kb] = r.second;
+  } else {
+    if (!has_a) map[ka] = fa();
+    if (!map.count(kb)) map[kb] = fb();
+  }
+  return {map.at(ka), map.at(kb)};
+}
+
+template <class F>
+auto timed(F f) {
+  const auto t0 = Clock::now();
+  auto v = f();
+  return std::make_pair(std::move(v), seconds_since(t0));
+}
 
 const Frame& raw_frame(const DataEntry& d, size_t index, const Registry& registry, StudyCache& cache) {
   auto& raw = cache.impl_->raw[d.id];
@@ -123,21 +168,6 @@ std::string stage_key(const std::optional<StageSpec>& s) {
   return k + "}";
 }
 
-std::shared_ptr<const Frame> preprocessed(const std::string& key, const Frame& frame, const Pipeline& pipeline,
-                                          StudyCache& cache, double& seconds) {
-  auto& c = *cache.impl_;
-  if (auto it = c.preprocessed.find(key); it != c.preprocessed.end()) {
-    seconds = c.preprocess_seconds[key];
-    return it->second;
-  }
-  const auto t0 = Clock::now();
-  auto f = std::make_shared<const Frame>(pipeline.preprocess(frame));
-  seconds = seconds_since(t0);
-  c.preprocessed[key] = f;
-  c.preprocess_seconds[key] = seconds;
-  return f;
-}
-
 // Peak resident set of this process so far (the worker's, so an upper bound for the cell).
 long peak_rss_kb() {
   rusage u{};
@@ -175,21 +205,20 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
   const std::string pk = preprocess_key(pipeline_spec);
   out.source_key = d.id + "/" + std::to_string(cell.source_frame) + "/none/" + pk;
   out.target_key = d.id + "/" + std::to_string(cell.target_frame) + "/" + t.label + "/" + std::to_string(tseed) + "/" + pk;
-  double s_src = 0, s_tgt = 0;
-  auto src = preprocessed(out.source_key, src_raw, pre, cache, s_src);
-  std::shared_ptr<const Frame> tgt;
-  {
-    auto& c = *cache.impl_;
-    if (auto it = c.preprocessed.find(out.target_key); it != c.preprocessed.end()) {
-      tgt = it->second;
-      s_tgt = c.preprocess_seconds[out.target_key];
-    } else {
-      // the copy is moved first and preprocessed after, so a voxel grid resamples it
-      Frame moved = tgt_raw;
-      moved.cloud = apply(*tgt_raw.cloud, M);
-      tgt = preprocessed(out.target_key, moved, pre, cache, s_tgt);
-    }
-  }
+  const auto pre_side = [&pre](const Frame& f) {
+    return timed([&] { return std::shared_ptr<const Frame>(std::make_shared<const Frame>(pre.preprocess(f))); });
+  };
+  const auto [sp, tp] = cached_pair(
+      cache.impl_->preprocessed, out.source_key, out.target_key, [&] { return pre_side(src_raw); },
+      [&] {
+        // the copy is moved first and preprocessed after, so a voxel grid resamples it
+        Frame moved = tgt_raw;
+        moved.cloud = apply(*tgt_raw.cloud, M);
+        return pre_side(moved);
+      });
+  const auto& src = sp.first;
+  const auto& tgt = tp.first;
+  const double s_src = sp.second, s_tgt = tp.second;
   out.preprocess_s = std::max(s_src, s_tgt);
   const double res = pair_resolution(src->resolution, tgt->resolution);
   auto s = std::make_shared<Frame>(*src);
@@ -202,46 +231,50 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
 
 namespace {
 
-std::shared_ptr<const Keypoints> keypoints_of(const Frame& f, const std::string& frame_key, const StageSpec& detector,
-                                              const Registry& registry, StudyCache& cache, double& seconds) {
+std::string res_key(const Frame& f) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.9g", f.resolution);
-  const std::string key = frame_key + "/" + buf + "/" + stage_key(detector);
-  auto& c = *cache.impl_;
-  if (auto it = c.keypoints.find(key); it != c.keypoints.end()) {
-    seconds = c.detect_seconds[key];
-    return it->second;
-  }
-  const auto det = registry.create<Detector>(detector.plugin, detector.params);
-  const auto t0 = Clock::now();
-  Keypoints k;
-  try {
-    k = det->detect(f);
-  } catch (const InputError& e) {
-    if (!e.where().file.empty()) throw;
-    throw InputError(e.message(), e.fix(), detector.where);
-  }
-  seconds = seconds_since(t0);
-  auto p = std::make_shared<const Keypoints>(std::move(k));
-  c.keypoints[key] = p;
-  c.detect_seconds[key] = seconds;
-  return p;
+  return buf;
 }
 
-// Detection and description of one prepared side, through the pipeline (cached
-// on frame, resolution, detector and descriptor configuration).
-std::shared_ptr<const PreparedFrame> features_of(const Frame& f, const std::string& frame_key, const Pipeline& pipeline,
-                                                 double preprocess_s, StudyCache& cache) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.9g", f.resolution);
-  const std::string key = frame_key + "/" + buf + "/" + stage_key(pipeline.spec().detector) + "/" +
-                          stage_key(pipeline.spec().descriptor);
-  auto& c = *cache.impl_;
-  if (auto it = c.features.find(key); it != c.features.end()) return it->second;
-  auto p = std::make_shared<PreparedFrame>(pipeline.features(f, f.resolution));
-  p->preprocess_s = preprocess_s;
-  c.features[key] = p;
-  return p;
+// Key points of both sides (cached on frame, resolution and detector configuration).
+std::pair<std::pair<std::shared_ptr<const Keypoints>, double>, std::pair<std::shared_ptr<const Keypoints>, double>>
+keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& registry, StudyCache& cache) {
+  const auto det = registry.create<Detector>(detector.plugin, detector.params);
+  const auto side = [&](const Frame& f) {
+    return timed([&] {
+      try {
+        return std::shared_ptr<const Keypoints>(std::make_shared<const Keypoints>(det->detect(f)));
+      } catch (const InputError& e) {
+        if (!e.where().file.empty()) throw;
+        throw InputError(e.message(), e.fix(), detector.where);
+      }
+    });
+  };
+  const std::string d = "/" + stage_key(detector);
+  return cached_pair(
+      cache.impl_->keypoints, pf.source_key + "/" + res_key(*pf.source) + d,
+      pf.target_key + "/" + res_key(*pf.target) + d, [&] { return side(*pf.source); },
+      [&] { return side(*pf.target); });
+}
+
+// Detection and description of both sides through the pipeline (cached on frame,
+// resolution, detector and descriptor configuration).
+std::pair<std::shared_ptr<const PreparedFrame>, std::shared_ptr<const PreparedFrame>> features_pair(
+    const PairFrames& pf, const Pipeline& pipeline, StudyCache& cache) {
+  const std::string d = "/" + stage_key(pipeline.spec().detector) + "/" + stage_key(pipeline.spec().descriptor);
+  const auto side = [&](const Frame& f) {
+    return timed([&] {
+      auto p = std::make_shared<PreparedFrame>(pipeline.features(f, f.resolution));
+      p->preprocess_s = pf.preprocess_s;
+      return std::shared_ptr<const PreparedFrame>(p);
+    });
+  };
+  const auto r = cached_pair(
+      cache.impl_->features, pf.source_key + "/" + res_key(*pf.source) + d,
+      pf.target_key + "/" + res_key(*pf.target) + d, [&] { return side(*pf.source); },
+      [&] { return side(*pf.target); });
+  return {r.first.first, r.second.first};
 }
 
 std::vector<Eigen::Vector3f> mapped(const std::vector<Eigen::Vector3f>& pts, const Eigen::Affine3d& A) {
@@ -293,9 +326,10 @@ class RepeatabilityKind : public StudyKind {
   CellResult run(const CellInput& in) const override {
     CellResult r;
     const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
-    double ds = 0, dt = 0;
-    const auto ks = keypoints_of(*pf.source, pf.source_key, *in.pipeline.detector, in.registry, in.cache, ds);
-    const auto kt = keypoints_of(*pf.target, pf.target_key, *in.pipeline.detector, in.registry, in.cache, dt);
+    const auto kp = keypoints_pair(pf, *in.pipeline.detector, in.registry, in.cache);
+    const auto& ks = kp.first.first;
+    const auto& kt = kp.second.first;
+    const double ds = kp.first.second, dt = kp.second.second;
     // target key points (and the overlap cloud) back in source coordinates: one
     // formula for rigid and scaled copies; T_gt is then the identity
     const Eigen::Affine3d back = pf.A_target_source.inverse();
@@ -346,15 +380,17 @@ class MatchingKind : public StudyKind {
   CellResult run(const CellInput& in) const override {
     CellResult r;
     const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
-    double ds = 0, dt = 0;
-    const auto ks = keypoints_of(*pf.source, pf.source_key, *in.pipeline.detector, in.registry, in.cache, ds);
-    const auto kt = keypoints_of(*pf.target, pf.target_key, *in.pipeline.detector, in.registry, in.cache, dt);
+    const auto kp = keypoints_pair(pf, *in.pipeline.detector, in.registry, in.cache);
+    const auto& ks = kp.first.first;
+    const auto& kt = kp.second.first;
+    const double ds = kp.first.second, dt = kp.second.second;
     const auto desc = in.registry.create<Descriptor>(in.pipeline.descriptor->plugin, in.pipeline.descriptor->params);
-    auto t0 = Clock::now();
-    const Descriptors dsrc = desc->describe(*pf.source, *ks);
-    const Descriptors dtgt = desc->describe(*pf.target, *kt);
-    const double describe_s = seconds_since(t0);
-    t0 = Clock::now();
+    const auto described = both([&] { return timed([&] { return desc->describe(*pf.source, *ks); }); },
+                                [&] { return timed([&] { return desc->describe(*pf.target, *kt); }); });
+    const Descriptors& dsrc = described.first.first;
+    const Descriptors& dtgt = described.second.first;
+    const double describe_s = std::max(described.first.second, described.second.second);
+    const auto t0 = Clock::now();
     // nearest neighbour in descriptor space, as PCL's CorrespondenceEstimation the paper used
     MatchOptions mo;
     const auto corr = match(dsrc, dtgt, mo);
@@ -367,7 +403,7 @@ class MatchingKind : public StudyKind {
     r.rows.push_back({"correspondences", in.cell.x, static_cast<double>(sr.total)});
     r.rows.push_back({"keypoints_source", std::nullopt, static_cast<double>(ks->size())});
     r.rows.push_back({"keypoints_target", std::nullopt, static_cast<double>(kt->size())});
-    r.timings_s = {{"preprocess", pf.preprocess_s}, {"detect", std::max(ds, dt)}, {"describe", describe_s / 2},
+    r.timings_s = {{"preprocess", pf.preprocess_s}, {"detect", std::max(ds, dt)}, {"describe", describe_s},
                    {"match", match_s}};
     r.ok = true;
     return r;
@@ -390,8 +426,7 @@ class AlignmentKind : public StudyKind {
     CellResult r;
     const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
     const Pipeline pipeline(in.pipeline, in.registry);
-    const auto s = features_of(*pf.source, pf.source_key, pipeline, pf.preprocess_s, in.cache);
-    const auto t = features_of(*pf.target, pf.target_key, pipeline, pf.preprocess_s, in.cache);
+    const auto [s, t] = features_pair(pf, pipeline, in.cache);
     const PairResult pr = pipeline.register_prepared(*s, *t);
     const Eigen::Isometry3d T_gt(pf.A_target_source.matrix());
     const Misalignment m = misalignment(*pf.source->cloud, pr.T_target_source, T_gt);

@@ -270,10 +270,17 @@ std::string slug(const std::string& s) {
   return o;
 }
 
+// gnuplot single-quoted strings have no escapes but '' (the terminals are set
+// noenhanced, so an underscore in a plugin name is not a subscript)
 std::string gp_quote(const std::string& s) {
-  std::string o = "\"";
-  for (char c : s) o += c == '"' ? std::string("\\\"") : c == '_' ? std::string("\\\\_") : std::string(1, c);
-  return o + "\"";
+  std::string o = "'";
+  for (char c : s) o += c == '\'' ? std::string("''") : std::string(1, c);
+  return o + "'";
+}
+std::string sh_quote(const std::string& s) {
+  std::string o = "'";
+  for (char c : s) o += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return o + "'";
 }
 
 bool have_gnuplot() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
@@ -306,9 +313,9 @@ std::string curve_figure(const std::vector<Curve>& curves, const std::string& ex
   std::ostringstream gp;
   for (const std::string term : {"svg", "png"}) {
     if (term == "svg")
-      gp << "set terminal svg size " << 380 * cols << "," << 300 * rows + 40 << " font 'sans,10'\n";
+      gp << "set terminal svg size " << 380 * cols << "," << 300 * rows + 40 << " noenhanced font 'sans,10'\n";
     else
-      gp << "set terminal pngcairo size " << 380 * cols << "," << 300 * rows + 40 << " font 'sans,9'\n";
+      gp << "set terminal pngcairo size " << 380 * cols << "," << 300 * rows + 40 << " noenhanced font 'sans,9'\n";
     gp << "set output " << gp_quote((figdir / (base + "." + term)).string()) << "\n";
     gp << "set multiplot layout " << rows << "," << cols << " title " << gp_quote(experiment + " - " + dataset) << "\n";
     gp << "set key top left font ',8'\nset grid\nset xlabel " << gp_quote(xlabel) << "\nset ylabel "
@@ -328,7 +335,7 @@ std::string curve_figure(const std::vector<Curve>& curves, const std::string& ex
   }
   const fs::path script = figdir / (base + ".gp");
   std::ofstream(script) << gp.str();
-  const std::string cmd = "gnuplot " + gp_quote(script.string()) + " 2>" + gp_quote((figdir / (base + ".log")).string());
+  const std::string cmd = "gnuplot " + sh_quote(script.string()) + " 2>" + sh_quote((figdir / (base + ".log")).string());
   if (std::system(cmd.c_str()) != 0) spdlog::warn("gnuplot failed on {} (see {}.log)", script.string(), base);
   return base;
 }
@@ -366,7 +373,7 @@ std::string timing_figure(const std::vector<StoredCell>& cells, const std::strin
   std::ostringstream gp;
   const int w = std::max(500, 90 * static_cast<int>(acc.size()) + 200);
   for (const std::string term : {"svg", "png"}) {
-    gp << (term == "svg" ? "set terminal svg size " : "set terminal pngcairo size ") << w << ",380 font 'sans,10'\n";
+    gp << (term == "svg" ? "set terminal svg size " : "set terminal pngcairo size ") << w << ",380 noenhanced font 'sans,10'\n";
     gp << "set output " << gp_quote((figdir / (base + "." + term)).string()) << "\n";
     gp << "set title " << gp_quote(experiment + ": mean seconds per stage (per cell, each side's preparation counted "
                                                 "once)")
@@ -380,7 +387,7 @@ std::string timing_figure(const std::vector<StoredCell>& cells, const std::strin
   }
   const fs::path script = figdir / (base + ".gp");
   std::ofstream(script) << gp.str();
-  const std::string cmd = "gnuplot " + gp_quote(script.string()) + " 2>" + gp_quote((figdir / (base + ".log")).string());
+  const std::string cmd = "gnuplot " + sh_quote(script.string()) + " 2>" + sh_quote((figdir / (base + ".log")).string());
   if (std::system(cmd.c_str()) != 0) spdlog::warn("gnuplot failed on {}", script.string());
   return base;
 }

@@ -34,12 +34,11 @@ struct StudyCache::Impl {
   struct Raw {
     std::vector<Frame> frames;  // read from the start, kept for the cells that share them
   };
-  std::map<std::string, Raw> raw;                          // per data entry
-  std::map<std::string, std::shared_ptr<const Frame>> preprocessed;  // key -> frame
-  std::map<std::string, double> preprocess_seconds;
-  std::map<std::string, std::shared_ptr<const PreparedFrame>> features;
-  std::map<std::string, std::shared_ptr<const Keypoints>> keypoints;
-  std::map<std::string, double> detect_seconds;
+  std::map<std::string, Raw> raw;  // per data entry
+  // key -> (value, seconds it took to compute)
+  std::map<std::string, std::pair<std::shared_ptr<const Frame>, double>> preprocessed;
+  std::map<std::string, std::pair<std::shared_ptr<const Keypoints>, double>> keypoints;
+  std::map<std::string, std::pair<std::shared_ptr<const PreparedFrame>, double>> features;
 };
 
 // Reads, transforms and preprocesses the two frames of `cell` (cached).
