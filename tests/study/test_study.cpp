@@ -207,6 +207,11 @@ TEST_CASE("expansion: the cross-product, stable ids, per-cell seeds, shards") {
     for (const Cell& c : shard_cells(m, s, 3)) seen.insert(c.id);
   CHECK(seen.size() == m.size());
   CHECK(std::set<std::string>(seen.begin(), seen.end()).size() == m.size());
+  // reglab validate tells a study from a pipeline and prints its size and an estimate
+  test::write_file(dir + "/s.yaml", text);
+  const auto v = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "validate", dir + "/s.yaml"});
+  CHECK(v.exit_code == 0);
+  CHECK(v.out.find("valid study 'small': 4 cells in 1 experiment(s); estimate") != std::string::npos);
 }
 
 TEST_CASE("aggregation: curves are means over pairs, the findings read them (hand-computed)") {
@@ -366,6 +371,17 @@ TEST_CASE("jobs and threads do not change the numbers, shards merge, merge refus
     CHECK(fs::exists(dir + "/m/figures/" + f));
     CHECK((fs::exists(dir + "/m/figures/" + f) && fs::file_size(dir + "/m/figures/" + f) > 1000));
   }
+  // a duplicate cell with other numbers is refused, naming the cell
+  fs::copy(dir + "/s0", dir + "/s0b", fs::copy_options::recursive);
+  {
+    sqlite3* h = nullptr;
+    REQUIRE(sqlite3_open((dir + "/s0b/results.sqlite").c_str(), &h) == SQLITE_OK);
+    REQUIRE(sqlite3_exec(h, "UPDATE rows SET value = value + 1 WHERE n = 0", nullptr, nullptr, nullptr) == SQLITE_OK);
+    sqlite3_close(h);
+  }
+  const auto conflict = test::run_cli({"merge", dir + "/s0", dir + "/s0b", dir + "/s1", "-o", dir + "/m3"});
+  CHECK(conflict.exit_code == 2);
+  CHECK(conflict.err.find("with different results") != std::string::npos);
   // another study is refused by its hash
   test::write_file(dir + "/other.yaml", replace(kStudy, "seed: 3", "seed: 9"));
   const auto o = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/other.yaml", "-o",
