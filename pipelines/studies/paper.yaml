@@ -5,14 +5,15 @@ description: >
   exists twice: for the paper's protocol (a real PCL Kinect capture against
   transformed copies of itself, preprocessed after the transform) and for real
   partial overlap (neighbouring simulated Kinect V2 views of the built-in room and
-  of the scanned room mesh frag_115.ply, ground truth from the poses).
+  of the scanned room mesh frag_115.ply, ground truth from the poses; the pan starts at
+  120 deg, inside the arc the partial scan covers: see ../shared/data/open3d/README.md).
   Frames are voxelised at 2 cm (base-2cm.yaml) to fit the study in minutes on 2 cores.
 seed: 7
 data:
   - {files: {paths: [../../../shared/data/pcl-pairwise/capture0001.pcd]},
      pairs: moved_copy, label: capture copies}
   - {kinect2: {mode: simulate, views: 24, seed: 1}, pairs: neighbours, max_pairs: 1, label: room neighbours}
-  - {kinect2: {mode: simulate, scene: ../../../shared/data/open3d/frag_115.ply, views: 24, seed: 2},
+  - {kinect2: {mode: simulate, scene: ../../../shared/data/open3d/frag_115.ply, views: 24, start_yaw: 120deg, seed: 2},
      pairs: neighbours, max_pairs: 1, label: frag_115 neighbours}
 experiments:
   - name: repeatability
