@@ -152,7 +152,14 @@ json spec_json(const StudySpec& spec) {
   json ex = json::array();
   for (const auto& e : spec.experiments) {
     json pipes = json::array();
-    for (const auto& p : e.pipelines) pipes.push_back(p.name);
+    auto stage = [](const std::optional<StageSpec>& st) { return st ? stage_json(*st) : json(nullptr); };
+    for (const auto& p : e.pipelines) {
+      json pre = json::array();
+      for (const auto& f : p.preprocess) pre.push_back(stage_json(f));
+      pipes.push_back({{"name", p.name}, {"file", p.file}, {"preprocess", pre}, {"detector", stage(p.detector)},
+                       {"descriptor", stage(p.descriptor)}, {"aligner", stage(p.aligner)},
+                       {"refiner", stage(p.refiner)}});
+    }
     json tr = json::array();
     for (const auto& t : e.transforms) tr.push_back(t.label);
     json j = {{"name", e.name}, {"kind", e.kind}, {"pipelines", pipes}, {"transforms", tr}, {"repeats", e.repeats}};

@@ -15,6 +15,8 @@ namespace reglab {
 std::string hash_hex(const std::string& text);
 unsigned long long mix_seed(unsigned long long a, const std::string& b);
 Kind kind_of_stage(const std::string& stage);
+// {plugin, params} with every parameter's value as text (cell configs, the manifest)
+nlohmann::json stage_json(const StageSpec& s);
 
 // ---- prepared frames, shared by the cells of one worker ---------------------
 
