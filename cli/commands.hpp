@@ -44,3 +44,9 @@ int cmd_simulate(const Global& g);
 CLI::App* add_reconstruct_command(CLI::App& app, Global& g);
 int cmd_reconstruct(const Global& g);
 }  // namespace reglab::cli
+namespace reglab::cli {
+// study.cpp: `study` and `merge`
+std::vector<CLI::App*> add_study_commands(CLI::App& app);
+int cmd_study(const Global& g, bool quiet);
+int cmd_merge(const Global& g, bool quiet);
+}  // namespace reglab::cli

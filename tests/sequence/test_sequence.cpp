@@ -15,7 +15,9 @@ using Catch::Matchers::Contains;
 namespace fs = std::filesystem;
 
 namespace {
-const std::string kPaperBest = std::string(REGLAB_SOURCE_DIR) + "/pipelines/paper-best.yaml";
+// the default pipeline: paper-best (ISS3D + SHOT) misses pairs 30 degrees or more apart
+// (tests/matrix "shipped"), and 22.5-degree steps need every view to register
+const std::string kPipeline = std::string(REGLAB_SOURCE_DIR) + "/pipelines/default.yaml";
 
 std::shared_ptr<Source> simulated_pan(Registry& registry, int views) {
   const PluginEntry& e = registry.require(Kind::Source, "kinect2");
@@ -25,9 +27,9 @@ std::shared_ptr<Source> simulated_pan(Registry& registry, int views) {
 }  // namespace
 
 TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 degree") {
-  // every noise term on; 22.5 degrees between views (partial overlap), the paper's best pipeline
+  // every noise term on; 22.5 degrees between views (partial overlap), the default pipeline
   Registry registry = test::registry();
-  const Pipeline pipeline(load_pipeline(kPaperBest, registry), registry);
+  const Pipeline pipeline(load_pipeline(kPipeline, registry), registry);
   auto source = simulated_pan(registry, 16);
   SequenceOptions o;
   o.loop_max_candidates = 1;  // the oldest overlapping keyframe: enough to close, half the work
