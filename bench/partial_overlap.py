@@ -16,9 +16,11 @@ reglab's `timings_s.total` (wall time of Pipeline::run) and Open3D's compute tim
 Each pair runs RUNS times interleaved; the median time is reported.
 
 Usage: partial_overlap.py REGLAB RUNS PIPELINE... (run from the repository root)
+PAIRS=REGEX (environment) keeps only the pairs whose name matches.
 """
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -136,7 +138,7 @@ def build_pairs(work):
 def main():
     methods = ["open3d"] + PIPELINES
     with tempfile.TemporaryDirectory() as work:
-        pairs = build_pairs(work)
+        pairs = [p for p in build_pairs(work) if re.search(os.environ.get("PAIRS", ""), p[0])]
         results = {}  # (pair, method) -> (T, median time, stages)
         for name, src, tgt, _ in pairs:
             for m in methods:

@@ -4,7 +4,8 @@
 # scanned mesh frag_115, 15/30/45 degrees apart), real consecutive captures (loop
 # consistency, agreement with Open3D) and real scans moved by 40 deg + 1.5 m.
 #   Usage: bench/partial_overlap.sh [RUNS] [PIPELINE...]
-#   default: 1 run of pipelines/default.yaml and pipelines/paper-best.yaml
+#   default: 1 run of pipelines/default.yaml and pipelines/paper-best.yaml;
+#   PAIRS=REGEX keeps the pairs whose name matches (e.g. PAIRS='frag|capture')
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${1:-1}

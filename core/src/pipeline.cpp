@@ -195,23 +195,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Runs a(budget share 0) and b(share 1) concurrently when the calling thread's
-// budget allows two workers, one after the other otherwise.
-template <class A, class B>
-auto both(A a, B b) {
-  const int budget = thread_budget();
-  if (budget < 2) {
-    auto ra = a();
-    return std::make_pair(std::move(ra), b());
-  }
-  auto other = std::async(std::launch::async, [&] {
-    ThreadBudget scope(budget_share(budget, 2, 1));
-    return b();
-  });
-  ThreadBudget scope(budget_share(budget, 2, 0));
-  auto ra = a();
-  return std::make_pair(std::move(ra), other.get());
-}
 
 void log_resolved_lengths(const std::optional<StageSpec>& stage, const char* kind, double resolution) {
   if (!stage || !spdlog::should_log(spdlog::level::info)) return;
@@ -267,7 +250,7 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
     auto out = f();
     return std::make_pair(std::move(out), seconds_since(t0));
   };
-  auto pre = both([&] { return timed([&] { return preprocess(source); }); },
+  auto pre = run_both([&] { return timed([&] { return preprocess(source); }); },
                   [&] { return timed([&] { return preprocess(target); }); });
   Frame& s = pre.first.first;
   Frame& t = pre.second.first;
@@ -275,7 +258,7 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
   spdlog::info("resolution: source {:.4g} m, target {:.4g} m; the pair resolves Nres against {:.4g} m", s.resolution,
                t.resolution, res);
   s.resolution = t.resolution = res;
-  auto c = both([&] { return timed([&] { return aligner_ ? coarsen(s) : s; }); },
+  auto c = run_both([&] { return timed([&] { return aligner_ ? coarsen(s) : s; }); },
                 [&] { return timed([&] { return aligner_ ? coarsen(t) : t; }); });
   if (!coarse_filters_.empty()) {
     const double coarse_res = pair_resolution(c.first.first.resolution, c.second.first.resolution);
@@ -283,7 +266,7 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
                  c.first.first.resolution, c.second.first.resolution, coarse_res);
     c.first.first.resolution = c.second.first.resolution = coarse_res;
   }
-  auto prepared = both([&] { return detect_describe(s, std::move(c.first.first)); },
+  auto prepared = run_both([&] { return detect_describe(s, std::move(c.first.first)); },
                        [&] { return detect_describe(t, std::move(c.second.first)); });
   prepared.first.preprocess_s = pre.first.second + c.first.second;
   prepared.second.preprocess_s = pre.second.second + c.second.second;

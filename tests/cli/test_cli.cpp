@@ -18,9 +18,11 @@ struct Files {
   std::string dir, pipeline, source, target;
 };
 
-Files small_pair() {
+// Each test case gets its own folder: ctest runs the cases in parallel processes,
+// and a shared folder let one case wipe another's files (a symbolic link vanished).
+Files small_pair(const std::string& name) {
   Files f;
-  f.dir = test::temp_dir("cli_pair");
+  f.dir = test::temp_dir("cli_pair_" + name);
   f.pipeline = f.dir + "/refine.yaml";
   test::write_file(f.pipeline, kRefineOnly);
   auto scene = make_synthetic_scene({0.03});
@@ -111,7 +113,7 @@ TEST_CASE("validate: a good file exits 0, YAML errors exit 2 with file:line:colu
 }
 
 TEST_CASE("run registers, prints JSON and writes the outputs") {
-  const Files f = small_pair();
+  const Files f = small_pair("1");
   const auto r = test::run_cli({"run", f.pipeline, "--source", f.source, "--target", f.target, "--truth",
                                 f.dir + "/truth.txt", "--json", "-o", f.dir + "/out"});
   INFO(r.err);
@@ -155,7 +157,7 @@ TEST_CASE("run registers, prints JSON and writes the outputs") {
 
 TEST_CASE("run -o: outputs are checked before the work and never written through links") {
   namespace fs = std::filesystem;
-  const Files f = small_pair();
+  const Files f = small_pair("2");
   const std::string out = f.dir + "/links";
   fs::create_directories(out);
   fs::create_symlink(f.source, out + "/aligned_source.ply");
@@ -187,7 +189,7 @@ TEST_CASE("run -o: outputs are checked before the work and never written through
 }
 
 TEST_CASE("run: a non-UTF-8 pipeline name or path still gives valid JSON") {
-  const Files f = small_pair();
+  const Files f = small_pair("3");
   const std::string pipeline = f.dir + "/latin1-\xe9.yaml";
   test::write_file(pipeline, "reglab: 1\nname: caf\xe9\nrefiner: {icp_point_to_plane: {max_correspondence_distance: 5cm}}\n");
   const auto r = test::run_cli({"run", pipeline, "--source", f.source, "--target", f.target, "--json", "-o",
@@ -200,7 +202,7 @@ TEST_CASE("run: a non-UTF-8 pipeline name or path still gives valid JSON") {
 }
 
 TEST_CASE("run --init with a coarse pipeline is refused, not ignored") {
-  const Files f = small_pair();
+  const Files f = small_pair("4");
   const std::string coarse = f.dir + "/coarse.yaml";
   test::write_file(coarse, "reglab: 1\npreprocess:\n  - normals: {radius: 5cm}\ndetector: {iss3d: {}}\n"
                            "descriptor: {fpfh: {}}\naligner: {ransac: {}}\n");
@@ -249,7 +251,7 @@ TEST_CASE("simulate checks the free space before writing anything") {
 }
 
 TEST_CASE("run: bad cloud files get one clear message and exit 2") {
-  const Files f = small_pair();
+  const Files f = small_pair("5");
   const std::string dir = f.dir;
   test::write_file(dir + "/text.pcd", "hello, I am not a cloud\n");
   test::write_file(dir + "/empty.ply", "");

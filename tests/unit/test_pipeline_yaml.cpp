@@ -120,11 +120,15 @@ TEST_CASE("every pipeline shipped in pipelines/ validates") {
   namespace fs = std::filesystem;
   int n = 0;
   for (const auto& e : fs::recursive_directory_iterator(fs::path(REGLAB_SOURCE_DIR) / "pipelines")) {
-    if (e.path().extension() != ".yaml" || e.path().string().find("/studies/") != std::string::npos) continue;
+    // studies/ and sequence/ hold study files and data blocks, validated by their own suites
+    const std::string path = e.path().string();
+    if (e.path().extension() != ".yaml" || path.find("/studies/") != std::string::npos ||
+        path.find("/sequence/") != std::string::npos)
+      continue;
     Registry r = test::registry();
     INFO(e.path());
     CHECK_NOTHROW(load_pipeline(e.path().string(), r));
     ++n;
   }
-  CHECK(n >= 18);  // the sixteen paper combinations, paper-best and the core pipeline
+  CHECK(n >= 19);  // the sixteen paper combinations, paper-best, default and the core pipeline
 }

@@ -1,4 +1,7 @@
 #pragma once
+#include <future>
+#include <utility>
+
 // The thread budget (DESIGN 4): one budget per process, split by whoever runs
 // things concurrently (the pipeline's two sides, a study's jobs). A plugin's
 // `threads: 0` means "this thread's share of the budget", never "all cores"
@@ -30,5 +33,24 @@ class ThreadBudget {
 // at least 1 (parts beyond the budget then share cores, which callers avoid by
 // running them one after another when budget < parts).
 int budget_share(int budget, int parts, int i);
+
+// Runs a() and b() concurrently, each on its half of the calling thread's budget,
+// when that budget allows two workers; one after the other otherwise. Returns
+// (a(), b()). Used wherever the two sides of a pair are prepared.
+template <class A, class B>
+auto run_both(A a, B b) {
+  const int budget = thread_budget();
+  if (budget < 2) {
+    auto ra = a();
+    return std::make_pair(std::move(ra), b());
+  }
+  auto other = std::async(std::launch::async, [&] {
+    ThreadBudget scope(budget_share(budget, 2, 1));
+    return b();
+  });
+  ThreadBudget scope(budget_share(budget, 2, 0));
+  auto ra = a();
+  return std::make_pair(std::move(ra), other.get());
+}
 
 }  // namespace reglab

@@ -25,24 +25,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// The two sides of a pair are independent until they meet: run a and b
-// concurrently on halves of the thread budget, as Pipeline::run does (its helper
-// is private to pipeline.cpp), so a study cell costs what `reglab run` costs.
-template <class A, class B>
-auto both(A a, B b) {
-  const int budget = thread_budget();
-  if (budget < 2) {
-    auto ra = a();
-    return std::make_pair(std::move(ra), b());
-  }
-  auto other = std::async(std::launch::async, [&] {
-    ThreadBudget scope(budget_share(budget, 2, 1));
-    return b();
-  });
-  ThreadBudget scope(budget_share(budget, 2, 0));
-  auto ra = a();
-  return std::make_pair(std::move(ra), other.get());
-}
 
 // Two entries of one cache map, computed (concurrently when both are missing) and
 // kept. Values are (result, seconds); the computations never touch the map.
@@ -51,7 +33,7 @@ std::pair<V, V> cached_pair(std::map<std::string, V>& map, const std::string& ka
                             FB fb) {
   const bool has_a = map.count(ka) > 0, has_b = map.count(kb) > 0;
   if (!has_a && !has_b && ka != kb) {
-    auto r = both(fa, fb);
+    auto r = run_both(fa, fb);
     map[ka] = r.first;
     map[kb] = r.second;
   } else {
@@ -385,7 +367,7 @@ class MatchingKind : public StudyKind {
     const auto& kt = kp.second.first;
     const double ds = kp.first.second, dt = kp.second.second;
     const auto desc = in.registry.create<Descriptor>(in.pipeline.descriptor->plugin, in.pipeline.descriptor->params);
-    const auto described = both([&] { return timed([&] { return desc->describe(*pf.source, *ks); }); },
+    const auto described = run_both([&] { return timed([&] { return desc->describe(*pf.source, *ks); }); },
                                 [&] { return timed([&] { return desc->describe(*pf.target, *kt); }); });
     const Descriptors& dsrc = described.first.first;
     const Descriptors& dtgt = described.second.first;
