@@ -44,7 +44,12 @@ TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 
                         << " deg; pose graph: ATE " << m.ate_rmse_m << " m, drift " << m.final_drift_m << " m, "
                         << m.final_rotation_drift_deg << " deg; loops accepted " << accepted << " of "
                         << r.loop_candidates.size() << "; failures " << r.failures);
-  CHECK(r.failures == 0);
+  // At most one view may fail, and it must be caught: view 13 (a wall-dominated view)
+  // is flagged by ICP's degeneracy check (eigenvalue ratio 0.008 < 0.01) and the
+  // sequence continues from the constant-velocity guess; accepted instead (threshold
+  // 1e-3), it slid 28 cm along the wall (measured). The trajectory bounds below are
+  // the behaviour that matters.
+  CHECK(r.failures <= 1);
   CHECK(accepted >= 1);
   bool closes = false;  // the last view is tied to the first
   for (const auto& e : r.edges) closes |= e.kind == EdgeKind::Loop && e.active && e.target == 0 && e.source == 15;
@@ -68,7 +73,7 @@ TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 
   std::ifstream in(fs::path(dir) / "metrics.json");
   const auto j = nlohmann::json::parse(in);
   CHECK(j["views"] == 16);
-  CHECK(j["failures"] == 0);
+  CHECK(j["failures"] == r.failures);
   CHECK(j["metrics"]["ate_rmse_m"].get<double>() == Approx(m.ate_rmse_m));
   CHECK(j["metrics"]["cumulative_error_m"].size() == 16);
   // the TUM trajectory reads back as the poses

@@ -219,7 +219,7 @@ ParamTable icp_param_table() {
       p_double("min_fitness", 0.2, 0.0, 1.0,
                "below this fraction of source points with a target point within max_correspondence_distance the "
                "result is not converged"),
-      p_double("degeneracy_threshold", 1e-3, 0.0, 1.0,
+      p_double("degeneracy_threshold", 1e-2, 0.0, 1.0,
                "the result is not converged when the smallest / largest eigenvalue of the final pairs' "
                "point-to-plane normal equations is below this (0 = off)"),
       p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")};
