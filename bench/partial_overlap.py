@@ -17,7 +17,12 @@ Each pair runs RUNS times interleaved; the median time is reported.
 
 Usage: partial_overlap.py REGLAB RUNS PIPELINE... (run from the repository root)
 PAIRS=REGEX (environment) keeps only the pairs whose name matches.
+WORK=DIR keeps the generated pairs in DIR and Open3D's answers in DIR/open3d.json;
+OPEN3D=cached then reuses those answers (for tuning a pipeline: the printed Open3D
+times are then from the earlier run, and the summary says so); OPEN3D=skip leaves
+Open3D out (the captures, which have no ground truth, are then not scored).
 """
+import contextlib
 import json
 import os
 import re
@@ -30,49 +35,28 @@ import time
 import numpy as np
 import open3d as o3d
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import open3d_pair  # noqa: E402  (the one copy of Open3D's tutorial pipeline)
+from open3d_pair import rre_rte  # noqa: E402
+
 REGLAB, RUNS, PIPELINES = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
 DATA = os.environ.get("REGLAB_SHARED_DATA", "../shared/data")
 MAX_RRE, MAX_RTE = 2.0, 0.05
 VOXEL = 0.01  # Open3D's voxel: the pipelines' preprocess leaf
-reg = o3d.pipelines.registration
-
-
-def rre_rte(T, G):
-    dR = G[:3, :3].T @ T[:3, :3]
-    return (float(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1)))),
-            float(np.linalg.norm(T[:3, 3] - G[:3, 3])))
+ERRORS = []  # reglab runs that failed outright (printed after the table)
 
 
 def open3d_register(src_path, tgt_path):
-    """Open3D's tutorial global registration: FPFH on every point at the voxel,
-    RANSAC 100000 iterations with mutual filter, point-to-plane ICP."""
-    src = o3d.io.read_point_cloud(src_path, remove_nan_points=True, remove_infinite_points=True)
-    tgt = o3d.io.read_point_cloud(tgt_path, remove_nan_points=True, remove_infinite_points=True)
-    t0 = time.perf_counter()
-
-    def prepare(pc):
-        down = pc.voxel_down_sample(VOXEL)
-        down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * VOXEL, max_nn=30))
-        f = reg.compute_fpfh_feature(down, o3d.geometry.KDTreeSearchParamHybrid(radius=5 * VOXEL, max_nn=100))
-        return down, f
-
-    s, sf = prepare(src)
-    t, tf = prepare(tgt)
-    dist = 1.5 * VOXEL
-    coarse = reg.registration_ransac_based_on_feature_matching(
-        s, t, sf, tf, True, dist, reg.TransformationEstimationPointToPoint(False), 3,
-        [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(dist)],
-        reg.RANSACConvergenceCriteria(100000, 0.999))
-    fine = reg.registration_icp(s, t, 1.2 * VOXEL, coarse.transformation, reg.TransformationEstimationPointToPlane(),
-                                reg.ICPConvergenceCriteria(max_iteration=50))
-    return np.asarray(fine.transformation), time.perf_counter() - t0, {}
+    T, seconds, _ = open3d_pair.register(src_path, tgt_path, VOXEL)
+    return T, seconds, {}
 
 
 def reglab_register(pipeline, src_path, tgt_path):
     p = subprocess.run([REGLAB, "-q", "run", pipeline, "--source", src_path, "--target", tgt_path, "--json"],
                        capture_output=True, text=True)
     if p.returncode not in (0, 1) or not p.stdout.strip():
-        return None, float("nan"), {"error": p.stderr.strip()[:200]}
+        ERRORS.append(f"{pipeline} {src_path} -> {tgt_path}: exit {p.returncode}: {p.stderr.strip()[:300]}")
+        return None, float("nan"), {}
     r = json.loads(p.stdout)
     T = np.array(r["T_target_source"]).reshape(4, 4)
     stages = {k: v for k, v in r["timings_s"].items() if k != "total"}
@@ -93,6 +77,8 @@ def pose_matrix(line):
 
 def simulate(work, name, scene, views):
     out = os.path.join(work, name)
+    if os.path.exists(os.path.join(out, "groundtruth.txt")):  # kept from an earlier run (WORK=DIR)
+        return out, [pose_matrix(l) for l in open(os.path.join(out, "groundtruth.txt")) if l.strip() and l[0] != "#"]
     args = [REGLAB, "-q", "simulate", "--views", str(views), "-o", out]
     if scene != "room":
         args += ["--scene", scene]
@@ -136,33 +122,55 @@ def build_pairs(work):
 
 
 def main():
-    methods = ["open3d"] + PIPELINES
-    with tempfile.TemporaryDirectory() as work:
+    skip = os.environ.get("OPEN3D") == "skip"
+    methods = ([] if skip else ["open3d"]) + PIPELINES
+    cached = os.environ.get("OPEN3D") == "cached"
+    keep = os.environ.get("WORK")
+    with (contextlib.nullcontext(keep) if keep else tempfile.TemporaryDirectory()) as work:
+        os.makedirs(work, exist_ok=True)
         pairs = [p for p in build_pairs(work) if re.search(os.environ.get("PAIRS", ""), p[0])]
+        cache_path = os.path.join(work, "open3d.json")
+        cache = json.load(open(cache_path)) if cached else {}
         results = {}  # (pair, method) -> (T, median time, stages)
         for name, src, tgt, _ in pairs:
             for m in methods:
+                if m == "open3d" and cached:
+                    if name not in cache:
+                        sys.exit(f"OPEN3D=cached: no cached Open3D answer for {name} in {cache_path}")
+                    results[(name, m)] = (np.array(cache[name]["T"]), cache[name]["seconds"], {})
+                    continue
                 runs = []
                 for _ in range(RUNS):
                     runs.append(open3d_register(src, tgt) if m == "open3d" else reglab_register(m, src, tgt))
                 times = [r[1] for r in runs if r[0] is not None]
                 results[(name, m)] = (runs[-1][0], statistics.median(times) if times else float("nan"), runs[-1][2])
+                if m == "open3d" and keep:
+                    cache[name] = {"T": results[(name, m)][0].tolist(), "seconds": results[(name, m)][1]}
             print(f"  done {name}", file=sys.stderr, flush=True)
+        if keep and not cached:
+            json.dump(cache, open(cache_path, "w"))
 
     short = {m: os.path.splitext(os.path.basename(m))[0] for m in methods}
     print(f"partial-overlap benchmark: {len(pairs)} pairs, recovered = RRE < {MAX_RRE} deg and RTE < {100 * MAX_RTE:.0f} cm; "
-          f"median of {RUNS} runs; seconds exclude file I/O")
+          f"median of {RUNS} runs; seconds exclude file I/O"
+          + ("; OPEN3D=cached: Open3D's answers and times come from an earlier run" if cached else ""))
     print(f"{'pair':34s}" + "".join(f" | {short[m][:22]:>22s} RRE/RTE/s" for m in methods))
     ok = {m: 0 for m in methods}
     total = {m: 0.0 for m in methods}
     stage_sum = {m: {} for m in PIPELINES}
     captures = {}
     for name, _, _, G in pairs:
-        ref = G if G is not None else results[(name, "open3d")][0]
+        ref = G if G is not None else None if skip else results[(name, "open3d")][0]
         row = f"{name:34s}"
         for m in methods:
             T, secs, stages = results[(name, m)]
-            total[m] += secs
+            if ref is None:  # OPEN3D=skip: a capture has no reference
+                if T is not None and name.startswith("capture"):
+                    captures[(name, m)] = T
+                row += f" | {'(no reference)':>22s} {secs:9.2f}"
+                total[m] += secs if T is not None else 0
+                continue
+            total[m] += secs if T is not None else 0
             for k, v in stages.items():
                 if m in stage_sum:
                     stage_sum[m][k] = stage_sum[m].get(k, 0) + v
@@ -180,7 +188,8 @@ def main():
         print(row)
     print(f"{'recovered':34s}" + "".join(f" | {ok[m]:>2d}/{len(pairs):<29d}" for m in methods))
     print(f"{'total seconds':34s}" + "".join(f" | {total[m]:32.2f}" for m in methods))
-    print(f"{'time vs open3d':34s}" + "".join(f" | {total[m] / total['open3d']:32.2f}" for m in methods))
+    if not skip:
+        print(f"{'time vs open3d':34s}" + "".join(f" | {total[m] / total['open3d']:32.2f}" for m in methods))
     print("captures without ground truth: open3d is the reference; loop consistency T_12 T_23 vs T_13 "
           "(capture k->k+1 maps k+1 into k):")
     for m in methods:
@@ -190,6 +199,8 @@ def main():
             continue
         rre, rte = rre_rte(T12 @ T23, T13)
         print(f"  {short[m]:24s} loop error {rre:.3f} deg, {100 * rte:.2f} cm")
+    for e in ERRORS:
+        print(f"error: {e}")
     for m in PIPELINES:
         parts = ", ".join(f"{k} {v:.2f}" for k, v in stage_sum[m].items())
         print(f"where {short[m]}'s {total[m]:.2f} s go (sums over pairs; the two sides' stages overlap): {parts}")

@@ -7,6 +7,13 @@
 // Unlike PCL it draws from a seeded std::mt19937 per iteration (no std::rand, no
 // process-wide state), so the same seed gives the same result whatever the
 // thread count, and it stops early once `confidence` is reached.
+//
+// Verification: counting key-point inliers cannot tell a symmetric scene from
+// its 180-degree flip when few key points lie in the overlap (ISS3D on a tabletop
+// scene, a 30 % overlap pair): both poses explain about as many correspondences.
+// So the `verify` best distinct hypotheses are refit and re-scored on the frames
+// themselves (fraction of source points with a target point within
+// inlier_threshold, Open3D's fitness), and the best of them wins.
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -19,8 +26,11 @@
 #endif
 
 #include "reglab/matching.hpp"
+#include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
+
+#include <spdlog/spdlog.h>
 
 namespace {
 
@@ -34,6 +44,50 @@ struct Hypothesis {
     if (error != o.error) return error < o.error;
     return iteration < o.iteration;  // deterministic tie-break
   }
+};
+
+// Two hypotheses are the same pose when they move the key points' centroid by
+// less than `tolerance` apart and differ in rotation by less than 2 degrees.
+bool same_pose(const Eigen::Matrix4f& a, const Eigen::Matrix4f& b, const Eigen::Vector3f& centroid, float tolerance) {
+  const Eigen::Matrix3f dR = a.topLeftCorner<3, 3>().transpose() * b.topLeftCorner<3, 3>();
+  const float cos_angle = std::clamp((dR.trace() - 1.0f) / 2.0f, -1.0f, 1.0f);
+  const Eigen::Vector3f pa = a.topLeftCorner<3, 3>() * centroid + a.topRightCorner<3, 1>();
+  const Eigen::Vector3f pb = b.topLeftCorner<3, 3>() * centroid + b.topRightCorner<3, 1>();
+  return cos_angle > std::cos(2.0f * static_cast<float>(EIGEN_PI) / 180.0f) && (pa - pb).norm() < tolerance;
+}
+
+// The `capacity` best hypotheses that are distinct poses, best first. Offered in
+// iteration order, so the list does not depend on the thread count.
+class TopHypotheses {
+ public:
+  TopHypotheses(size_t capacity, Eigen::Vector3f centroid, float tolerance)
+      : capacity_(capacity), centroid_(std::move(centroid)), tolerance_(tolerance) {}
+  void offer(const Hypothesis& h) {
+    if (h.inliers < 0) return;
+    for (auto& kept : list_)
+      if (same_pose(kept.T, h.T, centroid_, tolerance_)) {
+        if (h.better_than(kept)) kept = h, sort();
+        return;
+      }
+    if (list_.size() < capacity_) {
+      list_.push_back(h);
+    } else if (h.better_than(list_.back())) {
+      list_.back() = h;
+    } else {
+      return;
+    }
+    sort();
+  }
+  const std::vector<Hypothesis>& list() const { return list_; }
+
+ private:
+  void sort() {
+    std::sort(list_.begin(), list_.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.better_than(b); });
+  }
+  size_t capacity_;
+  Eigen::Vector3f centroid_;
+  float tolerance_;
+  std::vector<Hypothesis> list_;
 };
 
 class Ransac : public reglab::Aligner {
@@ -97,11 +151,15 @@ class Ransac : public reglab::Aligner {
     const double confidence = p_.real("confidence");
     const auto seed = static_cast<uint64_t>(p_.integer("seed"));
     const long batch = 256;
-    Hypothesis best;
+    const size_t verify = static_cast<size_t>(p_.integer("verify"));
+    Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
+    for (const int i : sources) centroid += P[static_cast<size_t>(i)];
+    centroid /= static_cast<float>(sources.size());
+    TopHypotheses top(std::max<size_t>(verify, 1), centroid, static_cast<float>(2 * threshold));
     long done = 0, needed = max_iter;
     while (done < std::min(max_iter, needed)) {
       const long end = std::min({done + batch, max_iter});
-      std::vector<Hypothesis> local(static_cast<size_t>(nthreads));
+      std::vector<Hypothesis> drawn(static_cast<size_t>(end - done));  // one slot per iteration
 #pragma omp parallel for num_threads(nthreads) schedule(static)
       for (long it = done; it < end; ++it) {
         // per-iteration generator: results do not depend on the thread count
@@ -136,18 +194,13 @@ class Ransac : public reglab::Aligner {
         if (!h.T.allFinite()) continue;
         score(h.T, h);
         h.iteration = it;
-#ifdef _OPENMP
-        auto& mine = local[static_cast<size_t>(omp_get_thread_num())];
-#else
-        auto& mine = local[0];
-#endif
-        if (h.better_than(mine)) mine = h;
+        drawn[static_cast<size_t>(it - done)] = h;
       }
-      for (const auto& h : local)
-        if (h.better_than(best)) best = h;
+      for (const auto& h : drawn) top.offer(h);
       done = end;
-      if (confidence < 1.0 && best.inliers > 0) {
-        const double w = std::min(1.0, static_cast<double>(best.inliers) / static_cast<double>(n_corr));
+      const long best_inliers = top.list().empty() ? 0 : top.list().front().inliers;
+      if (confidence < 1.0 && best_inliers > 0) {
+        const double w = std::min(1.0, static_cast<double>(best_inliers) / static_cast<double>(n_corr));
         const double p_good = std::pow(w, s);
         if (p_good >= 1.0) {
           needed = done;
@@ -157,37 +210,56 @@ class Ransac : public reglab::Aligner {
       }
     }
     r.iterations = static_cast<int>(done);
-    if (best.inliers < 0) {
+    if (top.list().empty()) {
       r.reason = "no sample passed the pre-rejection test in " + std::to_string(done) +
                  " iterations (similarity_threshold " + std::to_string(sim) + ")";
       return r;
     }
-    // Refit on all inliers, keep the refit while it explains at least as much.
-    for (int round = 0; round < 3; ++round) {
-      const Eigen::Matrix3f R = best.T.topLeftCorner<3, 3>();
-      const Eigen::Vector3f t = best.T.topRightCorner<3, 1>();
+    // The inliers of T: for each source key point its one candidate with the
+    // smallest residual under T, when within the threshold. One per key point, as
+    // the score counts them: a second candidate that happens to land within the
+    // threshold (a neighbour of the true match) is a wrong pair and would bias the
+    // refit (on a frame registered onto itself, by 0.15 mm and 0.005 deg).
+    auto inliers_of = [&](const Eigen::Matrix4f& T) {
+      const Eigen::Matrix3f R = T.topLeftCorner<3, 3>();
+      const Eigen::Vector3f t = T.topRightCorner<3, 1>();
       std::vector<long> in;
-      for (size_t c = 0; c < n_corr; ++c)
-        if ((R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm() < thr2)
-          in.push_back(static_cast<long>(c));
-      if (static_cast<int>(in.size()) < s) break;
-      Eigen::Matrix3Xd a(3, static_cast<long>(in.size())), b(3, static_cast<long>(in.size()));
-      for (size_t m = 0; m < in.size(); ++m) {
-        a.col(static_cast<long>(m)) = src.col(in[m]).cast<double>();
-        b.col(static_cast<long>(m)) = dst.col(in[m]).cast<double>();
+      float best_d2 = 0;
+      for (size_t c = 0; c < n_corr; ++c) {
+        const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
+        if (!(d2 < thr2)) continue;
+        // candidates of one source key point are consecutive (knn lists in order)
+        if (!in.empty() && r.correspondences[static_cast<size_t>(in.back())].source == r.correspondences[c].source) {
+          if (d2 < best_d2) in.back() = static_cast<long>(c), best_d2 = d2;
+          continue;
+        }
+        in.push_back(static_cast<long>(c));
+        best_d2 = d2;
       }
-      Hypothesis h;
-      h.T = Eigen::umeyama(a, b, false).cast<float>();
-      score(h.T, h);
-      h.iteration = best.iteration;
-      if (!h.T.allFinite() || h.inliers < best.inliers) break;
-      best = h;
-    }
-    const Eigen::Matrix3f R = best.T.topLeftCorner<3, 3>();
-    const Eigen::Vector3f t = best.T.topRightCorner<3, 1>();
-    for (size_t c = 0; c < n_corr; ++c)
-      if ((R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm() < thr2)
-        r.inliers.push_back(r.correspondences[c]);
+      return in;
+    };
+    // Refit on all inliers, keep the refit while it explains at least as much.
+    auto refit = [&](Hypothesis best) {
+      for (int round = 0; round < 3; ++round) {
+        const std::vector<long> in = inliers_of(best.T);
+        if (static_cast<int>(in.size()) < s) break;
+        Eigen::Matrix3Xd a(3, static_cast<long>(in.size())), b(3, static_cast<long>(in.size()));
+        for (size_t m = 0; m < in.size(); ++m) {
+          a.col(static_cast<long>(m)) = src.col(in[m]).cast<double>();
+          b.col(static_cast<long>(m)) = dst.col(in[m]).cast<double>();
+        }
+        Hypothesis h;
+        h.T = Eigen::umeyama(a, b, false).cast<float>();
+        score(h.T, h);
+        h.iteration = best.iteration;
+        if (!h.T.allFinite() || h.inliers < best.inliers) break;
+        best = h;
+      }
+      return best;
+    };
+    Hypothesis best = refit(top.list().front());
+    if (verify > 1 && top.list().size() > 1) best = verified(top.list(), refit, source, target, threshold, nthreads);
+    for (long c : inliers_of(best.T)) r.inliers.push_back(r.correspondences[static_cast<size_t>(c)]);
     // the hypothesis is single precision: re-orthonormalise its rotation
     const Eigen::Matrix3d Rd = best.T.topLeftCorner<3, 3>().cast<double>();
     Eigen::JacobiSVD<Eigen::Matrix3d> svd(Rd, Eigen::ComputeFullU | Eigen::ComputeFullV);
@@ -204,6 +276,43 @@ class Ransac : public reglab::Aligner {
       r.converged = true;
     }
     return r;
+  }
+
+  // Refits every candidate and keeps the one whose dense fitness (fraction of
+  // source points, at most 4000 taken at a fixed stride, with a target point within
+  // the inlier threshold) is highest; key-point inliers break ties.
+  template <class Refit>
+  static Hypothesis verified(const std::vector<Hypothesis>& candidates, Refit refit, const reglab::FeatureSet& source,
+                             const reglab::FeatureSet& target, double threshold, int nthreads) {
+    std::vector<Eigen::Vector3f> sample;
+    const auto& cloud = *source.frame->cloud;
+    size_t finite = 0;
+    for (const auto& p : cloud) finite += reglab::is_finite(p);
+    const size_t stride = std::max<size_t>(1, finite / 4000);
+    size_t k = 0;
+    for (const auto& p : cloud)
+      if (reglab::is_finite(p) && k++ % stride == 0) sample.push_back(p.getVector3fMap());
+    const reglab::NearestNeighbours index(*target.frame->cloud);
+    if (sample.empty() || index.size() == 0) return refit(candidates.front());
+    Hypothesis best;
+    double best_fitness = -1;
+    std::vector<Eigen::Vector3f> moved(sample.size());
+    std::vector<int> nn;
+    std::vector<float> d2;
+    for (const auto& c : candidates) {
+      const Hypothesis h = refit(c);
+      const Eigen::Matrix3f R = h.T.topLeftCorner<3, 3>();
+      const Eigen::Vector3f t = h.T.topRightCorner<3, 1>();
+      for (size_t i = 0; i < sample.size(); ++i) moved[i] = R * sample[i] + t;
+      index.nearest(moved, nn, d2, nthreads, static_cast<float>(threshold));
+      const double fitness =
+          static_cast<double>(std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; })) /
+          static_cast<double>(sample.size());
+      spdlog::debug("ransac: candidate from iteration {}: {} key-point inliers, dense fitness {:.3f}", h.iteration,
+                    h.inliers, fitness);
+      if (fitness > best_fitness) best = h, best_fitness = fitness;  // candidates come best first: ties keep it
+    }
+    return best;
   }
 
  private:
@@ -224,5 +333,8 @@ REGLAB_PLUGIN(
      reglab::p_int("max_iterations", 50000, 1, 1e9,
                    "hypotheses to draw (PCL's default 5000 often misses at Kinect scale; its tutorial uses 50000)"),
      reglab::p_double("confidence", 0.999, 0.0, 1.0, "stop once this probability of an all-inlier sample is reached (1 = never)"),
+     reglab::p_int("verify", 8, 0, 1000,
+                   "best distinct hypotheses re-scored on the whole frames (dense fitness); 0 or 1 = key-point "
+                   "inliers only, as PCL"),
      reglab::p_int("seed", 42, 0, 9.2e18, "random seed: the same seed gives the same result"),
      reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})

@@ -1,0 +1,1 @@
+reglab_add_test_suite(aligners_tests test_ransac.cpp)

@@ -1,0 +1,86 @@
+// The ransac aligner's verification step: key-point inliers cannot tell a pose
+// from a decoy that more (wrong) correspondences vote for; the frames can.
+#include <cmath>
+
+#include "reglab/cloud.hpp"
+#include "reglab/metrics.hpp"
+#include "reglab/registry.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+
+namespace {
+
+struct Setup {
+  Frame source, target;
+  Keypoints source_keys, target_keys;
+  Descriptors source_desc, target_desc;
+  Eigen::Isometry3d truth, decoy;
+};
+
+// 6 key points matched where the truth puts them, 8 matched where a decoy pose
+// (120 degrees about z, 0.7 m away) puts them; one-hot descriptors make each
+// match exact (correspondence_randomness 1), so the decoy has 8 key-point
+// inliers against the truth's 6. The target frame is the source moved by the truth.
+Setup make_setup() {
+  Setup s;
+  s.truth = make_transform(40, Eigen::Vector3d::UnitZ(), Eigen::Vector3d(1.5, 0, 0));
+  s.decoy = make_transform(120, Eigen::Vector3d::UnitZ(), Eigen::Vector3d(0.2, 0.7, 0.1));
+  const Cloud::Ptr cloud = make_synthetic_scene({0.02});
+  s.source = test::frame_of(cloud, "scene");
+  s.target = test::frame_of(transformed(*cloud, s.truth), "scene_moved");
+  const size_t n = 14, stride = cloud->size() / n;
+  s.source_desc.data = Eigen::MatrixXf::Zero(static_cast<long>(n), static_cast<long>(n));
+  for (size_t i = 0; i < n; ++i) {
+    const int index = static_cast<int>(i * stride);
+    const Eigen::Vector3f p = (*cloud)[static_cast<size_t>(index)].getVector3fMap();
+    s.source_keys.indices.push_back(index);
+    s.source_keys.positions.push_back(p);
+    s.source_keys.scores.push_back(1);
+    const Eigen::Isometry3d& T = i < 6 ? s.truth : s.decoy;
+    s.target_keys.indices.push_back(index);  // positions are what the aligner uses
+    s.target_keys.positions.push_back((T * p.cast<double>()).cast<float>());
+    s.target_keys.scores.push_back(1);
+    s.source_desc.data(static_cast<long>(i), static_cast<long>(i)) = 1;
+  }
+  s.source_desc.valid.assign(n, true);
+  s.target_desc = s.source_desc;
+  return s;
+}
+
+AlignResult align(const Setup& s, long long verify, int threads = 1) {
+  const Params p = test::registry().require(Kind::Aligner, "ransac").info->params.with(
+      {{"verify", std::to_string(verify)},
+       {"correspondence_randomness", "1"},
+       {"inlier_threshold", "0.01"},
+       {"min_inliers", "5"},
+       {"threads", std::to_string(threads)}});
+  const auto ransac = test::registry().create<Aligner>("ransac", p);
+  return ransac->align({&s.source, &s.source_keys, &s.source_desc}, {&s.target, &s.target_keys, &s.target_desc});
+}
+
+}  // namespace
+
+TEST_CASE("ransac without verification follows the key-point majority (the decoy)", "[ransac]") {
+  const Setup s = make_setup();
+  const AlignResult r = align(s, 0);
+  REQUIRE(r.converged);
+  // the decoy's 8 exact matches beat the truth's 6: this is what verification is for
+  CHECK(rotation_error_deg(r.T_target_source, s.decoy) < 1e-3);
+  CHECK(translation_error_m(r.T_target_source, s.decoy) < 1e-4);
+  CHECK(r.inliers.size() == 8);
+}
+
+TEST_CASE("ransac's dense verification picks the pose the frames agree on", "[ransac]") {
+  const Setup s = make_setup();
+  for (const int threads : {1, 2}) {
+    INFO("threads " << threads);
+    const AlignResult r = align(s, 8, threads);
+    REQUIRE(r.converged);
+    // exact correspondences: the refit is exact up to single precision (1e-3 deg, 0.1 mm)
+    CHECK(rotation_error_deg(r.T_target_source, s.truth) < 1e-3);
+    CHECK(translation_error_m(r.T_target_source, s.truth) < 1e-4);
+    CHECK(r.inliers.size() == 6);
+  }
+}
