@@ -60,7 +60,7 @@ DataSpec parse_data_block(const YAML::Node& block, const std::string& file, cons
   }
   const Location plugin_where = src.IsMap() ? yaml_location(file, src.begin()->first) : yaml_location(file, src);
   const PluginEntry& entry = registry.require(Kind::Source, plugin, plugin_where);
-  spec.source = StageSpec{plugin, entry.info->params.defaults(), plugin_where, entry.info->params};
+  spec.source = StageSpec{plugin, entry.info->params.defaults(), plugin_where};
   if (params && !params.IsNull()) {
     if (!params.IsMap())
       throw InputError("the parameters of '" + plugin + "' must be a map",

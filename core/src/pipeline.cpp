@@ -43,7 +43,7 @@ StageSpec parse_stage(const YAML::Node& node, Kind kind, const std::string& file
   }
   const Location plugin_where = node.IsMap() ? yaml_location(file, node.begin()->first) : where;
   const PluginEntry& entry = registry.require(kind, plugin, plugin_where);
-  StageSpec stage{plugin, entry.info->params.defaults(), plugin_where, entry.info->params};
+  StageSpec stage{plugin, entry.info->params.defaults(), plugin_where};
   if (params && !params.IsNull()) {
     if (!params.IsMap())
       throw InputError("the parameters of '" + plugin + "' must be a map",
@@ -130,12 +130,31 @@ PipelineSpec load_pipeline(const std::string& file, Registry& registry, const Pi
 // ---- running ---------------------------------------------------------------
 
 Pipeline::Pipeline(const PipelineSpec& spec, const Registry& registry) : spec_(spec) {
-  for (const auto& s : spec.preprocess) filters_.push_back(registry.create<Filter>(s.plugin, s.params));
-  for (const auto& s : spec.coarse_preprocess) coarse_filters_.push_back(registry.create<Filter>(s.plugin, s.params));
-  if (spec.detector) detector_ = registry.create<Detector>(spec.detector->plugin, spec.detector->params);
-  if (spec.descriptor) descriptor_ = registry.create<Descriptor>(spec.descriptor->plugin, spec.descriptor->params);
-  if (spec.aligner) aligner_ = registry.create<Aligner>(spec.aligner->plugin, spec.aligner->params);
-  if (spec.refiner) refiner_ = registry.create<Refiner>(spec.refiner->plugin, spec.refiner->params);
+  const auto table = [&](Kind kind, const std::string& plugin) { return registry.require(kind, plugin).info->params; };
+  for (const auto& s : spec.preprocess) {
+    filters_.push_back(registry.create<Filter>(s.plugin, s.params));
+    filter_tables_.push_back(table(Kind::Filter, s.plugin));
+  }
+  for (const auto& s : spec.coarse_preprocess) {
+    coarse_filters_.push_back(registry.create<Filter>(s.plugin, s.params));
+    coarse_filter_tables_.push_back(table(Kind::Filter, s.plugin));
+  }
+  if (spec.detector) {
+    detector_ = registry.create<Detector>(spec.detector->plugin, spec.detector->params);
+    detector_table_ = table(Kind::Detector, spec.detector->plugin);
+  }
+  if (spec.descriptor) {
+    descriptor_ = registry.create<Descriptor>(spec.descriptor->plugin, spec.descriptor->params);
+    descriptor_table_ = table(Kind::Descriptor, spec.descriptor->plugin);
+  }
+  if (spec.aligner) {
+    aligner_ = registry.create<Aligner>(spec.aligner->plugin, spec.aligner->params);
+    aligner_table_ = table(Kind::Aligner, spec.aligner->plugin);
+  }
+  if (spec.refiner) {
+    refiner_ = registry.create<Refiner>(spec.refiner->plugin, spec.refiner->params);
+    refiner_table_ = table(Kind::Refiner, spec.refiner->plugin);
+  }
 }
 
 namespace {
@@ -161,17 +180,17 @@ bool uses_resolution(const StageSpec& stage) {
 
 // "Nres" can only be range-checked once the resolution is known (a 1e5res radius
 // would otherwise search for minutes): before the stage runs.
-void check_stage(const std::optional<StageSpec>& stage, double resolution) {
-  if (stage && !stage->table.specs().empty() && uses_resolution(*stage))
-    check_resolved_lengths(stage->table, stage->params, resolution, stage->where, stage->plugin);
+void check_stage(const std::optional<StageSpec>& stage, const ParamTable& table, double resolution) {
+  if (stage && uses_resolution(*stage))
+    check_resolved_lengths(table, stage->params, resolution, stage->where, stage->plugin);
 }
 
 Frame apply_filters(const Frame& frame, const std::vector<std::shared_ptr<Filter>>& filters,
-                    const std::vector<StageSpec>& specs) {
+                    const std::vector<StageSpec>& specs, const std::vector<ParamTable>& tables) {
   Frame f = frame;
   for (size_t i = 0; i < filters.size(); ++i) {
     f.resolution = 0;  // each filter sees its own input measured, not a stale value
-    if (uses_resolution(specs[i])) check_stage(specs[i], cloud_resolution(f.cloud));
+    if (uses_resolution(specs[i])) check_stage(specs[i], tables[i], cloud_resolution(f.cloud));
     f = at_stage(specs[i], [&] { return filters[i]->apply(f); });
     if (!f.cloud || count_finite(*f.cloud) == 0)
       throw InputError("frame '" + frame.id + "' has no points left after filter '" + specs[i].plugin + "'",
@@ -183,12 +202,12 @@ Frame apply_filters(const Frame& frame, const std::vector<std::shared_ptr<Filter
 }  // namespace
 
 Frame Pipeline::preprocess(const Frame& frame) const {
-  return apply_filters(frame, filters_, spec_.preprocess);
+  return apply_filters(frame, filters_, spec_.preprocess, filter_tables_);
 }
 
 Frame Pipeline::coarsen(const Frame& preprocessed) const {
   if (coarse_filters_.empty()) return preprocessed;
-  return apply_filters(preprocessed, coarse_filters_, spec_.coarse_preprocess);
+  return apply_filters(preprocessed, coarse_filters_, spec_.coarse_preprocess, coarse_filter_tables_);
 }
 
 namespace {
@@ -209,8 +228,8 @@ PreparedFrame Pipeline::detect_describe(Frame dense, Frame coarse) const {
   p.frame = std::move(dense);
   p.coarse = std::move(coarse);
   if (!aligner_) return p;
-  check_stage(spec_.detector, p.coarse.resolution);
-  check_stage(spec_.descriptor, p.coarse.resolution);
+  check_stage(spec_.detector, detector_table_, p.coarse.resolution);
+  check_stage(spec_.descriptor, descriptor_table_, p.coarse.resolution);
   auto t0 = Clock::now();
   p.keypoints = at_stage(*spec_.detector, [&] { return detector_->detect(p.coarse); });
   p.detect_s = seconds_since(t0);
@@ -290,8 +309,8 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
   log_resolved_lengths(spec_.descriptor, "descriptor", coarse_res);
   log_resolved_lengths(spec_.aligner, "aligner", coarse_res);
   log_resolved_lengths(spec_.refiner, "refiner", res);
-  if (aligner_) check_stage(spec_.aligner, coarse_res);
-  check_stage(spec_.refiner, res);
+  if (aligner_) check_stage(spec_.aligner, aligner_table_, coarse_res);
+  check_stage(spec_.refiner, refiner_table_, res);
   const Frame& sd = coarse_filters_.empty() ? s.frame : s.coarse;
   const Frame& td = coarse_filters_.empty() ? t.frame : t.coarse;
   if (aligner_ && sd.resolution > 0 && td.resolution > 0 && std::abs(sd.resolution - td.resolution) > 0.05 * coarse_res)

@@ -142,3 +142,32 @@ TEST_CASE("the built-in default pipeline is pipelines/default.yaml", "[pipeline]
   CHECK(built_in.refiner->plugin == file.refiner->plugin);
   CHECK(built_in.descriptor->params.value_str("radius") == file.descriptor->params.value_str("radius"));
 }
+
+TEST_CASE("Nres is range-checked before the stage runs, also in a spec built without YAML", "[pipeline][resolution]") {
+  // what the study engine does: a PipelineSpec assembled in code, a sweep value in res
+  Registry registry = test::registry();
+  const auto stage = [&](Kind kind, const std::string& plugin, const std::map<std::string, std::string>& values) {
+    return StageSpec{plugin, registry.require(kind, plugin).info->params.with(values), Location{"study.yaml", 7, 3}};
+  };
+  PipelineSpec spec;
+  spec.name = "built in code";
+  spec.preprocess.push_back(stage(Kind::Filter, "voxel_grid", {{"leaf", "0.02"}}));
+  spec.detector = stage(Kind::Detector, "uniform", {{"leaf", "0.1"}});
+  // 900res passes the parse-time check (9 m at a 1 cm resolution) but is 18 m at this
+  // 2 cm voxel: a search of minutes, unless the range check against the measured
+  // resolution stops it first (before the fix, a spec built in code had no table
+  // to check against and ran)
+  spec.descriptor = stage(Kind::Descriptor, "fpfh", {{"radius", "900res"}});
+  spec.aligner = stage(Kind::Aligner, "ransac", {});
+  const Pipeline pipeline(spec, registry);
+  const ViewPair& v = room_views();
+  try {
+    (void)pipeline.run(v.source, v.target);
+    FAIL("a 900res radius ran");
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    INFO(what);
+    CHECK(what.find("radius") != std::string::npos);
+    CHECK(what.find("study.yaml:7:3") != std::string::npos);
+  }
+}

@@ -15,7 +15,6 @@ struct StageSpec {
   std::string plugin;
   Params params;
   Location where;
-  ParamTable table{};  // the plugin's table: range-checks "Nres" once the resolution is known
 };
 
 struct PipelineSpec {
@@ -104,6 +103,10 @@ class Pipeline {
   // detect + describe on `coarse` (already coarsened, resolutions final)
   PreparedFrame detect_describe(Frame dense, Frame coarse) const;
   std::vector<std::shared_ptr<Filter>> filters_, coarse_filters_;
+  // Each stage's parameter table from the registry, whoever built the spec (a YAML
+  // file or the study engine): "Nres" is range-checked once the resolution is known.
+  std::vector<ParamTable> filter_tables_, coarse_filter_tables_;
+  ParamTable detector_table_, descriptor_table_, aligner_table_, refiner_table_;
   std::shared_ptr<Detector> detector_;
   std::shared_ptr<Descriptor> descriptor_;
   std::shared_ptr<Aligner> aligner_;
