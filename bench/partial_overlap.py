@@ -17,9 +17,10 @@ Each pair runs RUNS times interleaved; the median time is reported.
 
 Usage: partial_overlap.py REGLAB RUNS PIPELINE... (run from the repository root)
 PAIRS=REGEX (environment) keeps only the pairs whose name matches.
-WORK=DIR keeps the generated pairs in DIR and Open3D's answers in DIR/open3d.json;
-OPEN3D=cached then reuses those answers (for tuning a pipeline: the printed Open3D
-times are then from the earlier run, and the summary says so); OPEN3D=skip leaves
+WORK=DIR keeps the generated pairs in DIR and Open3D's answers in DIR/open3d.json
+(saved pair by pair); OPEN3D=cached then reuses the answers found there and runs
+Open3D for the rest (the printed Open3D times are then partly from an earlier run,
+and the summary says so); OPEN3D=skip leaves
 Open3D out (the captures, which have no ground truth, are then not scored).
 """
 import contextlib
@@ -130,13 +131,11 @@ def main():
         os.makedirs(work, exist_ok=True)
         pairs = [p for p in build_pairs(work) if re.search(os.environ.get("PAIRS", ""), p[0])]
         cache_path = os.path.join(work, "open3d.json")
-        cache = json.load(open(cache_path)) if cached else {}
+        cache = json.load(open(cache_path)) if os.path.exists(cache_path) and keep else {}
         results = {}  # (pair, method) -> (T, median time, stages)
         for name, src, tgt, _ in pairs:
             for m in methods:
-                if m == "open3d" and cached:
-                    if name not in cache:
-                        sys.exit(f"OPEN3D=cached: no cached Open3D answer for {name} in {cache_path}")
+                if m == "open3d" and cached and name in cache:
                     results[(name, m)] = (np.array(cache[name]["T"]), cache[name]["seconds"], {})
                     continue
                 runs = []
@@ -144,11 +143,18 @@ def main():
                     runs.append(open3d_register(src, tgt) if m == "open3d" else reglab_register(m, src, tgt))
                 times = [r[1] for r in runs if r[0] is not None]
                 results[(name, m)] = (runs[-1][0], statistics.median(times) if times else float("nan"), runs[-1][2])
-                if m == "open3d" and keep:
+                if m == "open3d" and keep:  # saved pair by pair: an interrupted run keeps its answers
                     cache[name] = {"T": results[(name, m)][0].tolist(), "seconds": results[(name, m)][1]}
-            print(f"  done {name}", file=sys.stderr, flush=True)
-        if keep and not cached:
-            json.dump(cache, open(cache_path, "w"))
+                    json.dump(cache, open(cache_path, "w"))
+            G = next(p[3] for p in pairs if p[0] == name)
+            ref = G if G is not None else results.get((name, "open3d"), (None,))[0]
+            progress = []
+            for m in methods:
+                T, secs = results[(name, m)][:2]
+                err = "error" if T is None else "-" if ref is None else "%.2f deg %.2f cm" % tuple(
+                    f * v for f, v in zip((1, 100), rre_rte(T, ref)))
+                progress.append(f"{os.path.basename(m)} {err} {secs:.2f} s")
+            print(f"  done {name}: " + "; ".join(progress), file=sys.stderr, flush=True)
 
     short = {m: os.path.splitext(os.path.basename(m))[0] for m in methods}
     print(f"partial-overlap benchmark: {len(pairs)} pairs, recovered = RRE < {MAX_RRE} deg and RTE < {100 * MAX_RTE:.0f} cm; "

@@ -129,32 +129,30 @@ PipelineSpec load_pipeline(const std::string& file, Registry& registry, const Pi
 
 // ---- running ---------------------------------------------------------------
 
+namespace {
+// The plugin object of an optional stage, and its parameter table from the registry.
+template <class Interface>
+void create_stage(const std::optional<StageSpec>& stage, const Registry& registry, std::shared_ptr<Interface>& object,
+                  ParamTable& table) {
+  if (!stage) return;
+  object = registry.create<Interface>(stage->plugin, stage->params);
+  table = registry.require(Interface::kind, stage->plugin).info->params;
+}
+}  // namespace
+
 Pipeline::Pipeline(const PipelineSpec& spec, const Registry& registry) : spec_(spec) {
-  const auto table = [&](Kind kind, const std::string& plugin) { return registry.require(kind, plugin).info->params; };
   for (const auto& s : spec.preprocess) {
     filters_.push_back(registry.create<Filter>(s.plugin, s.params));
-    filter_tables_.push_back(table(Kind::Filter, s.plugin));
+    filter_tables_.push_back(registry.require(Kind::Filter, s.plugin).info->params);
   }
   for (const auto& s : spec.coarse_preprocess) {
     coarse_filters_.push_back(registry.create<Filter>(s.plugin, s.params));
-    coarse_filter_tables_.push_back(table(Kind::Filter, s.plugin));
+    coarse_filter_tables_.push_back(registry.require(Kind::Filter, s.plugin).info->params);
   }
-  if (spec.detector) {
-    detector_ = registry.create<Detector>(spec.detector->plugin, spec.detector->params);
-    detector_table_ = table(Kind::Detector, spec.detector->plugin);
-  }
-  if (spec.descriptor) {
-    descriptor_ = registry.create<Descriptor>(spec.descriptor->plugin, spec.descriptor->params);
-    descriptor_table_ = table(Kind::Descriptor, spec.descriptor->plugin);
-  }
-  if (spec.aligner) {
-    aligner_ = registry.create<Aligner>(spec.aligner->plugin, spec.aligner->params);
-    aligner_table_ = table(Kind::Aligner, spec.aligner->plugin);
-  }
-  if (spec.refiner) {
-    refiner_ = registry.create<Refiner>(spec.refiner->plugin, spec.refiner->params);
-    refiner_table_ = table(Kind::Refiner, spec.refiner->plugin);
-  }
+  create_stage(spec.detector, registry, detector_, detector_table_);
+  create_stage(spec.descriptor, registry, descriptor_, descriptor_table_);
+  create_stage(spec.aligner, registry, aligner_, aligner_table_);
+  create_stage(spec.refiner, registry, refiner_, refiner_table_);
 }
 
 namespace {
