@@ -1,15 +1,29 @@
 reglab: 1
 name: paper-best
 # The paper's conclusion (Amamra & Boumaza): ISS3D key points, SHOT descriptors,
-# sample consensus with pre-rejection, point-to-plane ICP. Radii are in
-# multiples of the measured cloud resolution (about 0.75 cm after the 1 cm voxel grid),
-# so the file works at any voxel size. SHOT's radius is 10res (about 7.5 cm): the
-# paper's best 3.5-4.5 cm (5-6res here) fails on PCL's real Kinect pairs
-# (see plugins/descriptors/shot/README.md).
+# sample consensus with pre-rejection, point-to-plane ICP. Radii are in multiples
+# of the measured resolution of the cloud each stage sees (about 1.5 cm on the 2 cm
+# coarse copy for the coarse stages, 0.75-0.95 cm for the refiner), so the file
+# works at any voxel size.
+#
+# Tuned on partial overlap (bench/partial_overlap.sh, tests/matrix "shipped"). The
+# paper's settings at a 1 cm voxel (SHOT 3.5-4.5 cm, geometry only) recovered 3 of 7
+# partial-overlap / moved tabletop pairs: neighbouring views of the scanned room
+# frag_115 30-45 degrees apart and the tabletop scenes moved by 40 degrees landed
+# 50-180 degrees off (too few repeatable ISS3D points in the overlap, and a
+# symmetric scene's flip explains as many key points). What fixed it, measured:
+#  - the coarse stages on a 2 cm copy (coarse_preprocess) with denser ISS3D points
+#    (non_max_radius 2res) and SHOT at 6res (about 9 cm);
+#  - SHOT-colour where the frames have colour (color: auto; plain SHOT on the
+#    colourless PCL captures): geometry-only SHOT missed the 30/45-degree frag_115
+#    pairs under every radius and key-point density tried;
+#  - 5 candidate matches per key point and RANSAC's dense verification (default).
 preprocess:
   - voxel_grid: {leaf: 1cm}
   - normals: {radius: 3res}
-detector:   {iss3d: {salient_radius: 6res, non_max_radius: 4res}}
-descriptor: {shot: {radius: 10res}}
-aligner:    {ransac: {max_iterations: 50000, inlier_threshold: 2.5res, seed: 42}}
+coarse_preprocess:
+  - voxel_grid: {leaf: 2cm}
+detector:   {iss3d: {salient_radius: 4res, non_max_radius: 2res}}
+descriptor: {shot: {radius: 6res, color: auto}}
+aligner:    {ransac: {max_iterations: 50000, inlier_threshold: 2.5res, correspondence_randomness: 5, seed: 42}}
 refiner:    {icp_point_to_plane: {max_correspondence_distance: 3res, max_iterations: 50}}

@@ -129,6 +129,14 @@ TEST_CASE("shot-colour gives 1344 floats and needs colour", "[shot]") {
   } catch (const InputError& e) {
     CHECK_THAT(std::string(e.what()) + " " + e.fix(), Catch::Contains("color: false"));
   }
+  // auto: colour where the frame has it, plain SHOT (identical to color: false) where not
+  check_columns(shot({{"color", "auto"}})->describe(f, k), 1344, k.size());
+  const Frame g = test::frame_of(grey, "no_colour");
+  const Descriptors plain = shot({{"color", "false"}})->describe(g, k);
+  const Descriptors automatic = shot({{"color", "auto"}})->describe(g, k);
+  check_columns(automatic, 352, k.size());
+  CHECK(automatic.valid == plain.valid);
+  CHECK((automatic.data - plain.data).cwiseAbs().maxCoeff() == 0.0f);
 }
 
 TEST_CASE("shot marks key points without a local reference frame invalid, in one log line", "[shot]") {

@@ -218,11 +218,10 @@ std::vector<Frame> frag_views() {
 
 }  // namespace
 
-// paper-best (ISS3D + SHOT, the paper's choice) is held to fewer pairs than the
-// default, because it misses the others today (measured, see the issue 8 note):
-// room views 45 degrees apart (about 30 % overlap: RANSAC finds no consensus) and
-// frag_115 views 30 and 45 degrees apart (too few ISS3D key points on the scan,
-// 40-60 at the coarse scale; the 45-degree pair lands up to 180 degrees off).
+// Both shipped pipelines are held to every pair here: room views up to 45 degrees
+// apart (about 30 % overlap) and frag_115 views up to 45 degrees apart. paper-best
+// (ISS3D + SHOT) held only 30 / 15 degrees before its coarse stages moved to a 2 cm
+// copy with SHOT-colour where there is colour (see pipelines/paper-best.yaml).
 #define REGLAB_SHIPPED_CASES(FILE, ROOM_MAX, FRAG_MAX)                                               \
   TEST_CASE("shipped " FILE " on neighbouring room views up to " #ROOM_MAX " x 15 deg apart",         \
             "[matrix][shipped]") {                                                                     \
@@ -238,5 +237,5 @@ std::vector<Frame> frag_views() {
     captures_loop(FILE);                                                                               \
   }
 
-REGLAB_SHIPPED_CASES("paper-best.yaml", 2, 1)
+REGLAB_SHIPPED_CASES("paper-best.yaml", 3, 3)
 REGLAB_SHIPPED_CASES("default.yaml", 3, 3)

@@ -35,7 +35,9 @@ class Shot : public reglab::Descriptor {
   explicit Shot(const reglab::Params& p) : p_(p) {}
 
   reglab::Descriptors describe(const reglab::Frame& frame, const reglab::Keypoints& kp) const override {
-    const bool color = p_.boolean("color");
+    // "auto": SHOT-colour when the frame has colour, plain SHOT when it has none
+    const std::string colour_mode = p_.str("color");
+    const bool color = colour_mode == "true" || (colour_mode == "auto" && reglab::has_colour(*frame.cloud));
     const long dim = color ? 1344 : 352;
     reglab::Descriptors d;
     d.data = Eigen::MatrixXf::Zero(dim, static_cast<long>(kp.size()));
@@ -44,7 +46,7 @@ class Shot : public reglab::Descriptor {
     reglab::support::require_points(frame, 1, "shot");
     if (color && !reglab::has_colour(*frame.cloud))
       throw reglab::InputError("shot: color: true but frame '" + frame.id + "' has no colour (every point is black)",
-                               "use color: false or a coloured cloud");
+                               "use color: false (or auto: colour when the cloud has it) or a coloured cloud");
     const double radius = reglab::support::length_m(p_, "radius", frame, "shot");
     double lrf_radius = reglab::support::length_m(p_, "lrf_radius", frame, "shot");
     if (!(lrf_radius > 0)) lrf_radius = radius;
@@ -159,5 +161,7 @@ REGLAB_PLUGIN(Shot, "shot", "1.0.0",
               {reglab::p_length("radius", "10res", 1e-4, 10.0,
                                 "descriptor support radius; 10res is about 7.5 cm after a 1 cm voxel grid"),
                reglab::p_length("lrf_radius", "0", 0.0, 10.0, "local reference frame radius (0 = same as radius)"),
-               reglab::p_bool("color", false, "SHOT-colour (1344 floats, adds CIELab colour); needs a coloured cloud"),
+               reglab::p_enum("color", "false", {"false", "true", "auto"},
+                              "SHOT-colour (1344 floats, adds CIELab colour): true needs a coloured cloud; auto uses "
+                              "colour when the frame has it (both frames of a pair must agree)"),
                reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})
