@@ -33,15 +33,18 @@ data_of() {
 summary="$OUT/summary.tsv"
 # odometry does not depend on loop closure: one run gives both rows (metrics.json's
 # odometry_metrics = without loop closure, metrics = after the pose graph)
-printf 'scene\tconfig\tloop\tviews\tfailures\tloops\tate_cm\trpe_cm\trpe_deg\tdrift_cm\tdrift_deg\ts_per_view\tpeak_MB\n' > "$summary"
+printf 'scene\tconfig\tloop\tviews\tfailures\tfallbacks\tloops\tate_cm\trpe_cm\trpe_deg\tdrift_cm\tdrift_deg\twall_s_per_view\tcpu_s_per_view\tpeak_MB\n' > "$summary"
+stages="$OUT/stages.tsv"  # where the time per view goes (wall seconds, mean over the views)
+printf 'scene\tconfig\tpreprocess\tdetect\tdescribe\talign\trefine\tloop_closure\tother\tload_avg\n' > "$stages"
 run() {  # scene config loop-flag
   local scene=$1 cfg=$2 loop=$3 dir="$OUT/$1-$2-$3"
   mkdir -p "$dir"
   /usr/bin/time -v "$REGLAB" reconstruct "$(pipeline_of "$cfg")" --data "$(data_of "$scene")" -o "$dir" \
     --threads "$THREADS" $(flags_of "$cfg") "--$loop" > "$dir/stdout.txt" 2> "$dir/stderr.txt" || true
-  python3 - "$dir" "$scene" "$cfg" "$loop" >> "$summary" <<'PY'
-import json, re, sys
-d, scene, cfg, loop = sys.argv[1:]
+  python3 - "$dir" "$scene" "$cfg" "$loop" "$summary" "$stages" <<'PY'
+import json, os, re, sys
+d, scene, cfg, loop, summary, stages = sys.argv[1:]
+sys.stdout = open(summary, "a")
 try:
     m = json.load(open(d + "/metrics.json"))
 except Exception:
@@ -49,11 +52,18 @@ except Exception:
 peak = re.search(r"Maximum resident set size \(kbytes\): (\d+)", open(d + "/stderr.txt").read())
 for key, label in (("odometry_metrics", "without"), ("metrics", "with")):
     t = m.get(key, {})
-    print("\t".join(str(x) for x in [scene, cfg, label, m["views"], m["failures"], m["loop_edges_in_graph"],
+    print("\t".join(str(x) for x in [scene, cfg, label, m["views"], m["failures"], m.get("coarse_fallbacks", 0),
+          m["loop_edges_in_graph"] if label == "with" else 0,
           round(100 * t.get("ate_rmse_m", float("nan")), 2), round(100 * t.get("rpe_translation_rmse_m", float("nan")), 2),
           round(t.get("rpe_rotation_rmse_deg", float("nan")), 3), round(100 * t.get("final_drift_m", float("nan")), 2),
           round(t.get("final_rotation_drift_deg", float("nan")), 2), round(m["mean_seconds_per_view"], 3),
+          round(m.get("mean_cpu_seconds_per_view", float("nan")), 3),
           round(int(peak.group(1)) / 1024) if peak else "?"]))
+st = m.get("mean_stage_seconds_per_view", {})
+with open(stages, "a") as f:
+    print("\t".join(str(x) for x in [scene, cfg] + [round(st.get(k, float("nan")), 3) for k in
+          ("preprocess", "detect", "describe", "align", "refine", "loop_closure", "other")] +
+          [os.getloadavg()[0]]), file=f)
 PY
   tail -2 "$summary"
 }
@@ -62,14 +72,19 @@ for scene in $SCENES; do
     run "$scene" "$cfg" loop-closure
   done
 done
-# memory with the sequence length: 36 vs 144 views of the room (paper-best, loop closure)
+# memory with the sequence length: 36 vs 144 views of the room, one configuration
+# (MEMORY_CONFIG, default p2plane+coarse; its 36-view run is made when missing)
 if [ "${MEMORY:-1}" = 1 ]; then
+  mcfg=${MEMORY_CONFIG:-p2plane+coarse}
+  [ -f "$OUT/room-$mcfg-loop-closure/metrics.json" ] || run room "$mcfg" loop-closure
   sed 's/views: 36/views: 144/; s/room-pan36/room-pan144/' pipelines/sequence/room-pan36.yaml > "$OUT/room-pan144.yaml"
-  dir="$OUT/room-144"
+  dir="$OUT/room144-$mcfg"
   mkdir -p "$dir"
-  /usr/bin/time -v "$REGLAB" reconstruct pipelines/paper-best.yaml --data "$OUT/room-pan144.yaml" -o "$dir" \
-    --threads "$THREADS" > "$dir/stdout.txt" 2> "$dir/stderr.txt" || true
-  grep -H "Maximum resident" "$OUT"/room-p2plane+coarse-loop-closure/stderr.txt "$dir/stderr.txt" || true
+  /usr/bin/time -v "$REGLAB" reconstruct "$(pipeline_of "$mcfg")" --data "$OUT/room-pan144.yaml" -o "$dir" \
+    --threads "$THREADS" $(flags_of "$mcfg") > "$dir/stdout.txt" 2> "$dir/stderr.txt" || true
+  grep -H "Maximum resident" "$OUT/room-$mcfg-loop-closure/stderr.txt" "$dir/stderr.txt" || true
+  grep -H "keyframes" "$OUT/room-$mcfg-loop-closure/stdout.txt" "$dir/stdout.txt" || true
 fi
 echo "summary: $summary"
 column -t -s $'\t' "$summary"
+column -t -s $'\t' "$stages"

@@ -108,16 +108,21 @@ int cmd_reconstruct(const Global& g) {
 
   size_t accepted = 0;
   for (const auto& c : r.loop_candidates) accepted += c.accepted;
-  double mean_s = 0;
-  for (const auto& v : r.views) mean_s += v.seconds;
+  double mean_s = 0, mean_cpu = 0;
+  for (const auto& v : r.views) {
+    mean_s += v.seconds;
+    mean_cpu += v.cpu_seconds;
+  }
   mean_s /= static_cast<double>(r.views.size());
+  mean_cpu /= static_cast<double>(r.views.size());
   std::cout << "reconstruct " << spec.name << ": " << r.views.size() << " views, " << o.odometry
             << (o.no_coarse || !spec.aligner ? ", no coarse alignment" : ", coarse alignment")
             << (o.loop_closure ? ", loop closure" : ", no loop closure") << "\n";
   std::cout << std::fixed << std::setprecision(3) << "views failed: " << r.failures << "; keyframes: " << r.keyframes
             << "; loop candidates: " << r.loop_candidates.size() << ", accepted: " << accepted;
   if (r.graph) std::cout << ", pruned by the pose graph: " << r.graph->pruned;
-  std::cout << "\ntime per view: " << mean_s << " s (total " << r.seconds << " s)\n";
+  if (r.coarse_fallbacks) std::cout << "; coarse stages bypassed (refined from the guess): " << r.coarse_fallbacks;
+  std::cout << "\ntime per view: " << mean_s << " s wall, " << mean_cpu << " s CPU (total " << r.seconds << " s)\n";
   if (r.metrics) {
     auto row = [](const char* name, const TrajectoryMetrics& m) {
       std::cout << std::left << std::setw(12) << name << std::right << std::setw(10) << m.ate_rmse_m * 100

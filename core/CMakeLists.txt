@@ -21,6 +21,7 @@ add_library(reglab SHARED
   src/sequence/outputs.cpp
   src/sequence/pose_graph.cpp
   src/sequence/sequence.cpp
+  src/sequence/trajectory_io.cpp
   src/sequence/trajectory_metrics.cpp
   src/study/spec.cpp
   src/study/kinds.cpp

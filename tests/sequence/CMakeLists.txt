@@ -1,1 +1,1 @@
-reglab_add_test_suite(sequence_tests test_trajectory_metrics.cpp test_pose_graph.cpp test_sequence.cpp)
+reglab_add_test_suite(sequence_tests test_trajectory_metrics.cpp test_pose_graph.cpp test_sequence.cpp test_trajectory_io.cpp)

@@ -112,6 +112,11 @@ struct SequenceOptions {
   // a view fails when registration did not converge or its fitness is below this;
   // the sequence then continues from the constant-velocity guess
   double min_fitness = 0.3;
+  // with coarse odometry, a result whose fitness is below this fraction of the
+  // last registered view's is checked against the refiner alone from the
+  // constant-velocity guess, and the better fit is kept (the same when the coarse
+  // stages fail); 0 = only on failure
+  double recheck_fitness_ratio = 0.9;
 
   // keyframes: kept for loop closure and the merged model; a view becomes one when
   // no keyframe lies within both of these of its estimated pose
@@ -139,12 +144,18 @@ struct ViewRecord {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();      // after the pose graph (= odometry without it)
   std::optional<Eigen::Isometry3d> truth;
   bool registered = true;  // false: the view failed, its pose is the constant-velocity guess
-  std::string reason;
+  std::string reason;      // why it failed, or why the coarse stages were bypassed
+  bool coarse_fallback = false;  // registered by the refiner from the guess after the coarse stages failed
   double fitness = 0, inlier_rmse = 0;
   size_t points = 0;        // after preprocessing
   bool keyframe = false;
   double seconds = 0;       // prepare + odometry registration (+ loop closure work at this view)
+  double cpu_seconds = 0;   // the same span in process CPU time (all threads; the machine may be shared)
   double loop_seconds = 0;  // the loop-closure part of it
+  // where the odometry's time went (seconds): preprocess, detect, describe,
+  // coarse alignment, refinement; seconds - these - loop_seconds is bookkeeping
+  // (information matrix, keyframe test, model update)
+  double preprocess_s = 0, detect_s = 0, describe_s = 0, align_s = 0, refine_s = 0;
 };
 
 struct LoopCandidate {
@@ -163,6 +174,9 @@ struct SequenceResult {
   Cloud::Ptr model;         // merged keyframes at the optimised poses, voxelised
   double resolution = 0;    // the one value all frames were described with
   size_t failures = 0;      // views that failed to register
+  // views whose coarse alignment failed and that the refiner registered from the
+  // constant-velocity guess instead (with coarse odometry only; not failures)
+  size_t coarse_fallbacks = 0;
   size_t keyframes = 0;
   std::optional<TrajectoryMetrics> odometry_metrics, metrics;  // with ground truth only
   double seconds = 0;

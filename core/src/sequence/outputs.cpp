@@ -217,7 +217,10 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
               {"T_world_frame_odometry", matrix_json(v.odometry.matrix())},
               {"registered", v.registered}, {"fitness", v.fitness},
               {"inlier_rmse", v.inlier_rmse}, {"points", v.points},
-              {"keyframe", v.keyframe},     {"seconds", v.seconds}};
+              {"keyframe", v.keyframe},     {"seconds", v.seconds},
+              {"cpu_seconds", v.cpu_seconds}, {"coarse_fallback", v.coarse_fallback},
+              {"stage_seconds", {{"preprocess", v.preprocess_s}, {"detect", v.detect_s}, {"describe", v.describe_s}, {"align", v.align_s},
+                                 {"refine", v.refine_s}, {"loop_closure", v.loop_seconds}}}};
     if (!v.reason.empty()) j["reason"] = v.reason;
     if (v.truth) j["T_world_frame_truth"] = matrix_json(v.truth->matrix());
     poses.push_back(j);
@@ -264,6 +267,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
             {"data", info.data},
             {"views", r.views.size()},
             {"failures", r.failures},
+            {"coarse_fallbacks", r.coarse_fallbacks},
             {"keyframes", r.keyframes},
             {"resolution_m", r.resolution},
             {"loop_candidates", r.loop_candidates.size()},
@@ -274,8 +278,9 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
   if (!info.config_json.empty()) m["config"] = json::parse(info.config_json, nullptr, false);
   json failed = json::array();
   std::vector<double> per_view;
-  double total = 0, loop_total = 0;
+  double total = 0, loop_total = 0, cpu_total = 0;
   for (const auto& v : r.views) {
+    cpu_total += v.cpu_seconds;
     per_view.push_back(v.seconds);
     total += v.seconds;
     loop_total += v.loop_seconds;
@@ -284,7 +289,22 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
   m["failed_views"] = failed;
   m["seconds_per_view"] = per_view;
   m["mean_seconds_per_view"] = total / static_cast<double>(r.views.size());
+  m["mean_cpu_seconds_per_view"] = cpu_total / static_cast<double>(r.views.size());
   m["mean_loop_seconds_per_view"] = loop_total / static_cast<double>(r.views.size());
+  {
+    double pre = 0, det = 0, desc = 0, align = 0, refine = 0;
+    for (const auto& v : r.views) {
+      pre += v.preprocess_s;
+      det += v.detect_s;
+      desc += v.describe_s;
+      align += v.align_s;
+      refine += v.refine_s;
+    }
+    const double n = static_cast<double>(r.views.size());
+    m["mean_stage_seconds_per_view"] = {{"preprocess", pre / n}, {"detect", det / n}, {"describe", desc / n}, {"align", align / n},
+                                        {"refine", refine / n}, {"loop_closure", loop_total / n},
+                                        {"other", (total - pre - det - desc - align - refine - loop_total) / n}};
+  }
   if (r.metrics) {
     m["ground_truth"] = true;
     m["metrics"] = metrics_json(*r.metrics);

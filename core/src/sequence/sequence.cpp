@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <unordered_map>
 
@@ -19,6 +20,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+// process CPU time, all threads: wall time on a shared machine says little
+double cpu_now() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 // Mean position, colour and normal per voxel: points accumulate, so the running
 // model's size is bounded by the scene's extent / leaf, not by the frames added.
@@ -151,6 +158,14 @@ double overlap(const Keyframe& from, const Eigen::Isometry3d& pose_from, const F
 
 size_t finite_points(const Frame& f) { return f.cloud ? count_finite(*f.cloud) : 0; }
 
+// adds a registration's align and refine seconds to the view's
+void add_timings(ViewRecord& v, const PairResult& r) {
+  for (const auto& [stage, s] : r.timings_s) {
+    if (stage == "align") v.align_s += s;
+    else if (stage == "refine") v.refine_s += s;
+  }
+}
+
 }  // namespace
 
 Cloud::Ptr voxel_merge(const Cloud& cloud, double leaf) {
@@ -202,6 +217,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
   std::optional<VoxelModel> model;
   if (o.odometry == OdometryMode::FrameToModel) model.emplace(o.model_voxel_m);
   PreparedFrame previous;
+  double last_fitness = 0;  // of the last registered view: the yardstick of the coarse recheck
   double max_corr = 0;
   double sigma = o.graph.sigma_m;
 
@@ -280,6 +296,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     std::optional<Frame> frame = source.next();
     if (!frame) break;
     const auto t0 = Clock::now();
+    const double c0 = cpu_now();
     ViewRecord v;
     v.index = k;
     v.id = frame->id.empty() ? std::to_string(k) : frame->id;
@@ -290,6 +307,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
                        "remove the empty frame from the sequence or fix its file", {v.id});
     const Frame pre = pipeline.preprocess(*frame);
     frame.reset();
+    v.preprocess_s = seconds_since(t0);
     if (k == 0) {
       // one resolution for the whole sequence: every pair resolves Nres alike
       result.resolution = pre.resolution;
@@ -299,6 +317,8 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
         max_corr = spec.refiner->params.length("max_correspondence_distance").metres(result.resolution);
     }
     PreparedFrame current = odometry_pipeline.features(pre, result.resolution);
+    v.detect_s = current.detect_s;
+    v.describe_s = current.describe_s;
     v.points = pre.cloud->size();
 
     if (k == 0) {
@@ -315,11 +335,33 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       std::string reason;
       if (o.odometry == OdometryMode::FrameToFrame) {
         r = odometry_pipeline.register_prepared(current, previous, coarse_odometry ? velocity : seed);
+        add_timings(v, *r);
+        const bool ok = r->converged && r->fitness >= o.min_fitness;
+        if (coarse_odometry && refine_only && (!ok || r->fitness < o.recheck_fitness_ratio * last_fitness)) {
+          // The coarse stages fail on views with few distinctive key points (a wall,
+          // a corner: 2-4 RANSAC inliers with ISS3D + SHOT on the room pan), or land
+          // a wrong match ICP cannot leave (fitness 0.55 and 0.35 where neighbours
+          // reach 0.8: 15 and 34 cm jumps, measured). Views 10 degrees apart are close
+          // enough for the refiner alone from the motion guess: it replaces the
+          // coarse result when that failed or fits worse; the view fails only when
+          // both fail.
+          PairResult g = refine_only->register_prepared(current, previous, velocity);
+          add_timings(v, g);
+          if (g.converged && g.fitness >= o.min_fitness && (!ok || g.fitness > r->fitness)) {
+            v.coarse_fallback = true;
+            v.reason = (ok ? "coarse result fits worse (fitness " + std::to_string(r->fitness) + ")"
+                           : "coarse stages failed (" + r->reason + ")") +
+                       ": refined from the constant-velocity guess";
+            ++result.coarse_fallbacks;
+            r = std::move(g);
+          }
+        }
         if (r->converged && r->fitness >= o.min_fitness) rel = r->T_target_source;
       } else {
         Eigen::Isometry3d guess_rel = seed;
         if (coarse_odometry) {
           const PairResult c = pipeline.register_prepared(current, previous, velocity);
+          add_timings(v, c);
           guess_rel = c.converged && c.fitness >= o.min_fitness ? c.T_target_source : velocity;
         }
         const Eigen::Isometry3d predicted = last * guess_rel;
@@ -341,10 +383,12 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
           reason = "the model has no points where the view is predicted";
         } else {
           r = refine_only->register_prepared(current, target, predicted);
+          add_timings(v, *r);
           if (r->converged && r->fitness >= o.min_fitness) rel = last.inverse() * r->T_target_source;
         }
       }
       if (r) {
+        if (r->converged && r->fitness >= o.min_fitness) last_fitness = r->fitness;
         v.fitness = r->fitness;
         v.inlier_rmse = r->inlier_rmse;
         if (!r->converged) reason = r->reason;
@@ -415,6 +459,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     }
     previous = std::move(current);
     result.views[k].seconds = seconds_since(t0);
+    result.views[k].cpu_seconds = cpu_now() - c0;
     if (o.progress) {
       const auto& w = result.views[k];
       o.progress(k, w.registered ? "fitness " + std::to_string(w.fitness) : "FAILED: " + w.reason);
@@ -436,6 +481,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       if (c.target == 0 && c.source == last) have = true;
     if (!have) {
       const auto tl = Clock::now();
+      const double cl = cpu_now();
       PreparedFrame current = previous;
       if (describe_keyframes && !coarse_odometry && !result.views[last].keyframe)
         current = pipeline.features(previous.frame, result.resolution);
@@ -447,6 +493,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       result.loop_candidates.push_back(c);
       result.views[last].loop_seconds += seconds_since(tl);
       result.views[last].seconds += seconds_since(tl);
+      result.views[last].cpu_seconds += cpu_now() - cl;
     }
   }
   previous = {};

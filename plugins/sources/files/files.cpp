@@ -3,61 +3,14 @@
 #include <glob.h>
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "reglab/plugin.hpp"
+#include "reglab/trajectory_io.hpp"
 #include "reglab/support/support.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
-
-// One pose per non-empty, non-comment line: "tx ty tz qx qy qz qw" (TUM, with
-// or without a leading timestamp) or 16 numbers of a row-major 4x4 matrix.
-std::vector<Eigen::Isometry3d> read_poses(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw reglab::InputError("cannot open the poses file", "check the `poses` path", {file});
-  std::vector<Eigen::Isometry3d> poses;
-  std::string line;
-  int no = 0;
-  while (std::getline(in, line)) {
-    ++no;
-    if (auto h = line.find('#'); h != std::string::npos) line.resize(h);
-    std::istringstream ls(line);
-    std::vector<double> v;
-    std::string tok;
-    while (ls >> tok) {
-      char* end = nullptr;
-      const double d = std::strtod(tok.c_str(), &end);
-      if (*end != '\0' || !std::isfinite(d))
-        throw reglab::InputError("'" + tok + "' is not a number", "each pose line holds numbers only", {file, no, 0});
-      v.push_back(d);
-    }
-    if (v.empty()) continue;
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    if (v.size() == 7 || v.size() == 8) {
-      const size_t o = v.size() - 7;
-      Eigen::Quaterniond q(v[o + 6], v[o + 3], v[o + 4], v[o + 5]);
-      if (std::abs(q.norm() - 1.0) > 1e-3)
-        throw reglab::InputError("the quaternion is not unit length (norm " + std::to_string(q.norm()) + ")",
-                                 "write qx qy qz qw of a unit quaternion", {file, no, 0});
-      T.linear() = q.normalized().toRotationMatrix();
-      T.translation() = Eigen::Vector3d(v[o], v[o + 1], v[o + 2]);
-    } else if (v.size() == 16) {
-      Eigen::Matrix4d m;
-      for (int r = 0; r < 4; ++r)
-        for (int c = 0; c < 4; ++c) m(r, c) = v[static_cast<size_t>(r * 4 + c)];
-      T = reglab::to_isometry(m, file + ":" + std::to_string(no));
-    } else {
-      throw reglab::InputError("a pose line has " + std::to_string(v.size()) + " numbers",
-                               "write 'tx ty tz qx qy qz qw' (optionally after a timestamp) or 16 numbers of a 4x4 matrix",
-                               {file, no, 0});
-    }
-    poses.push_back(T);
-  }
-  return poses;
-}
 
 class Files : public reglab::Source {
  public:
@@ -80,7 +33,7 @@ class Files : public reglab::Source {
       if (!fs::is_regular_file(f, ec)) throw reglab::InputError("no such cloud file", "check the path", {f});
     }
     if (!p.str("poses").empty()) {
-      poses_ = read_poses(p.str("poses"));
+      poses_ = reglab::read_trajectory(p.str("poses"));
       if (poses_.size() != files_.size())
         throw reglab::InputError("the poses file has " + std::to_string(poses_.size()) + " poses for " +
                                      std::to_string(files_.size()) + " files",

@@ -157,7 +157,7 @@ void Replay::open_tum() {
   std::sort(rgb.begin(), rgb.end(), [](const Stamped& a, const Stamped& b) { return a.t < b.t; });
   std::vector<StampedPose> gt;
   const fs::path gt_file = dir / "groundtruth.txt";
-  if (fs::exists(gt_file)) gt = read_groundtruth(gt_file.string());
+  if (fs::exists(gt_file)) gt = read_tum_trajectory(gt_file.string());
   const double dt = options_.max_time_difference;
   for (const auto& d : depth) {
     Item it;
@@ -203,7 +203,7 @@ void Replay::open_redwood() {
   if (options_.trajectory.empty()) {
     const auto logs = files_in(dir, {".log"});
     if (!logs.empty()) {
-      for (auto& [id, T] : read_log(logs.front().string()))
+      for (auto& [id, T] : read_redwood_log(logs.front().string()))
         if (id >= 0 && static_cast<size_t>(id) < items_.size()) items_[static_cast<size_t>(id)].pose = T;
     }
   }

@@ -1,10 +1,11 @@
 #pragma once
-// Text readers of the kinect2 replay: TUM lists and trajectories, Redwood .log.
-// Every error is an InputError at file:line.
-#include <Eigen/Geometry>
+// Text readers of the kinect2 replay: TUM lists here; trajectories (TUM ground
+// truth, Redwood .log, pose files) through the core's one parser, named here for
+// the replay and the fuzz targets. Every error is an InputError at file:line.
 #include <string>
-#include <utility>
 #include <vector>
+
+#include "reglab/trajectory_io.hpp"
 
 namespace reglab::kinect2 {
 
@@ -14,19 +15,12 @@ struct Stamped {
   int line = 0;
 };
 
-struct StampedPose {
-  double t;
-  Eigen::Isometry3d T;
-};
-
 // TUM list files (rgb.txt, depth.txt): "timestamp filename" a line.
 std::vector<Stamped> read_list(const std::string& file);
-// TUM groundtruth.txt: "timestamp tx ty tz qx qy qz qw" a line, sorted by time.
-std::vector<StampedPose> read_groundtruth(const std::string& file);
-// Redwood / Open3D .log: "id id n" then four rows of the 4x4 T_world_frame.
-std::vector<std::pair<int, Eigen::Isometry3d>> read_log(const std::string& file);
-// A trajectory file: TUM ('timestamp tx ty tz qx qy qz qw', or without the
-// timestamp), 16 numbers a line, or a Redwood .log. Errors carry file and line.
-std::vector<Eigen::Isometry3d> read_trajectory(const std::string& file);
+
+using reglab::read_trajectory;
+using reglab::StampedPose;
+// TUM groundtruth.txt, sorted by time (the replay's and the fuzz targets' name)
+inline std::vector<StampedPose> read_groundtruth(const std::string& file) { return read_tum_trajectory(file); }
 
 }  // namespace reglab::kinect2
