@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "reglab/cloud.hpp"
@@ -91,12 +92,21 @@ std::pair<Eigen::Vector3d, Eigen::Vector3d> plane_axes(const Eigen::Vector3d& up
   return {e1, e2};
 }
 
+// The height along `up` above which model points are dropped from the top-down
+// pictures: a little above the highest camera, so a ceiling does not hide the room.
+double top_down_cut(const SequenceResult& r) {
+  double cam = -1e18;
+  for (const auto& v : r.views) cam = std::max(cam, v.pose.translation().dot(r.up.normalized()));
+  return cam + 0.5;
+}
+
 void write_trajectory_png(const SequenceResult& r, const fs::path& dir) {
   if (!have_gnuplot()) {
     spdlog::warn("gnuplot is not installed: trajectory.png not written (scripts/setup installs gnuplot-nox)");
     return;
   }
   const auto [e1, e2] = plane_axes(r.up);
+  const bool room = r.model && !r.model->empty();
   // positions and short optical-axis segments: a pan in place is otherwise one dot
   {
     auto out = open_out(dir / "trajectory_plot.dat");
@@ -110,23 +120,67 @@ void write_trajectory_png(const SequenceResult& r, const fs::path& dir) {
     };
     block([](const ViewRecord& v) { return v.pose; });
     block([](const ViewRecord& v) { return v.odometry; });
-    if (r.metrics) block([](const ViewRecord& v) { return *v.truth; });
+    block([&](const ViewRecord& v) { return v.truth ? *v.truth : v.pose; });
+    if (room) {
+      // the merged model under the cut, in its colours (at most ~80k points): the
+      // path is drawn in the room it was taken in
+      const double cut = top_down_cut(r);
+      const Eigen::Vector3d u = r.up.normalized();
+      const size_t step = std::max<size_t>(1, r.model->size() / 80000);
+      for (size_t i = 0; i < r.model->size(); i += step) {
+        const auto& q = r.model->points[i];
+        if (!is_finite(q)) continue;
+        const Eigen::Vector3d x = q.getVector3fMap().cast<double>();
+        if (x.dot(u) > cut) continue;
+        out << x.dot(e1) << ' ' << x.dot(e2) << ' ' << ((int{q.r} << 16) | (int{q.g} << 8) | int{q.b}) << '\n';
+      }
+      out << "\n\n";
+    }
   }
   {
-    auto gp = open_out(dir / "trajectory.gp");
-    gp << "set terminal pngcairo size 900,800 noenhanced\n"
-       << "set output '" << (dir / "trajectory.png").string() << "'\n"
-       << "set title 'Trajectory, top-down (position + viewing direction)'\n"
-       << "set size ratio -1\nset grid\nset xlabel 'm'\nset ylabel 'm'\nset key outside bottom center horizontal\n"
-       << "f = '" << (dir / "trajectory_plot.dat").string() << "'\n"
-       << "plot f index 1 using 1:2:3:4 with vectors nohead lc rgb '#bbbbbb' title 'odometry',"
-       << " f index 1 using 1:2 with linespoints pt 7 ps 0.5 lc rgb '#bbbbbb' notitle,"
-       << " f index 0 using 1:2:3:4 with vectors nohead lw 2 lc rgb '#d62728' title 'estimated',"
-       << " f index 0 using 1:2 with linespoints pt 7 ps 0.6 lc rgb '#d62728' notitle";
+    const std::string f = "f = '" + (dir / "trajectory_plot.dat").string() + "'\n";
+    std::ostringstream paths;
+    paths << " f index 1 using 1:2:3:4 with vectors nohead lc rgb '#999999' title 'odometry',"
+          << " f index 1 using 1:2 with linespoints pt 7 ps 0.5 lc rgb '#999999' notitle,"
+          << " f index 0 using 1:2:3:4 with vectors nohead lw 2 lc rgb '#d62728' title 'estimated',"
+          << " f index 0 using 1:2 with linespoints pt 7 ps 0.6 lc rgb '#d62728' notitle";
     if (r.metrics)
-      gp << ", f index 2 using 1:2:3:4 with vectors nohead lw 1 dt 2 lc rgb '#1f77b4' title 'ground truth',"
-         << " f index 2 using 1:2 with points pt 6 ps 1 lc rgb '#1f77b4' notitle";
-    gp << "\n";
+      paths << ", f index 2 using 1:2:3:4 with vectors nohead lw 1 dt 2 lc rgb '#1f77b4' title 'ground truth',"
+            << " f index 2 using 1:2 with points pt 6 ps 1 lc rgb '#1f77b4' notitle";
+    // the zoomed panel: a square around the camera positions and their 25 cm
+    // viewing segments (gnuplot's own ranges collapse for a straight path)
+    double x0 = 1e18, x1 = -1e18, y0 = 1e18, y1 = -1e18;
+    for (const auto& v : r.views)
+      for (const Eigen::Isometry3d* T : {&v.pose, &v.odometry}) {
+        for (double a : {0.0, 0.25}) {
+          const Eigen::Vector3d p = T->translation() + a * T->linear().col(2);
+          x0 = std::min(x0, p.dot(e1));
+          x1 = std::max(x1, p.dot(e1));
+          y0 = std::min(y0, p.dot(e2));
+          y1 = std::max(y1, p.dot(e2));
+        }
+      }
+    const double half = 0.55 * std::max({x1 - x0, y1 - y0, 0.1}), cx = 0.5 * (x0 + x1), cy = 0.5 * (y0 + y1);
+    std::ostringstream zoom;
+    zoom << "set xrange [" << cx - half << ":" << cx + half << "]\nset yrange [" << cy - half << ":" << cy + half
+         << "]\n";
+    auto gp = open_out(dir / "trajectory.gp");
+    gp << "set terminal pngcairo size " << (room ? 1600 : 900) << ",800 noenhanced\n"
+       << "set output '" << (dir / "trajectory.png").string() << "'\n" << f;
+    if (room) {
+      // left: the path in the room (model top-down); right: the path alone, zoomed
+      gp << "set multiplot layout 1,2\n"
+         << "set title 'Trajectory in the merged model, top-down'\n"
+         << "set size ratio -1\nset grid\nset xlabel 'm'\nset ylabel 'm'\nset key outside bottom center horizontal\n"
+         << "plot f index 3 using 1:2:3 with points pt 5 ps 0.12 lc rgb variable notitle," << paths.str() << "\n"
+         << "set title 'Trajectory alone (position + viewing direction, 25 cm)'\n"
+         << zoom.str() << "plot" << paths.str() << "\n"
+         << "unset multiplot\n";
+    } else {
+      gp << "set title 'Trajectory, top-down (position + viewing direction, 25 cm)'\n"
+         << "set size ratio -1\nset grid\nset xlabel 'm'\nset ylabel 'm'\nset key outside bottom center horizontal\n"
+         << "plot" << paths.str() << "\n";
+    }
   }
   const std::string cmd = "gnuplot '" + (dir / "trajectory.gp").string() + "' 2>/dev/null";
   if (std::system(cmd.c_str()) != 0) spdlog::warn("gnuplot failed: trajectory.png not written");
@@ -316,10 +370,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
 
   write_trajectory_png(r, dir);
   if (r.model && !r.model->empty()) {
-    // drop the ceiling: cut a little above the highest camera
-    double cam = -1e18;
-    for (const auto& v : r.views) cam = std::max(cam, v.pose.translation().dot(r.up.normalized()));
-    render_top_down_png(*r.model, r.up, cam + 0.5, (dir / "model_top.png").string());
+    render_top_down_png(*r.model, r.up, top_down_cut(r), (dir / "model_top.png").string());
   }
 }
 
