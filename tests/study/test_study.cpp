@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "reglab/cloud.hpp"
+#include "reglab/sequence.hpp"
 #include "reglab/study.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
@@ -45,7 +46,7 @@ preprocess:
   - voxel_grid: {leaf: 2cm}
 detector:   {test_crash: {mode: ok, step: 20}}
 descriptor: {fpfh: {radius: 8cm}}
-aligner:    {ransac: {max_iterations: 2000, inlier_threshold: 3cm}}
+aligner:    {ransac: {max_iterations: 10000, inlier_threshold: 3cm}}
 refiner:    {icp_point_to_point: {max_correspondence_distance: 5cm, max_iterations: 20}}
 )");
   return dir;
@@ -397,4 +398,192 @@ TEST_CASE("jobs and threads do not change the numbers, shards merge, merge refus
   CHECK(header.rfind("study,cell,dataset,frame,transform,detector,descriptor,aligner,refiner,parameter,x,metric,value,"
                      "seconds",
                      0) == 0);
+}
+
+namespace {
+
+// Experiment 4 on a short stretch of the simulated room pan (views 10 degrees
+// apart, every noise term on): the paper's 2 x 2 of refiners x coarse alignment.
+const char* kSequenceStudy = R"(reglab: 1
+study: seq
+kind: sequence
+seed: 5
+data:
+  - {kinect2: {mode: simulate, trajectory: pan360, views: 36, seed: 1}, pairs: sequence, max_pairs: 3, label: pan}
+matrix: {base: base.yaml, refiner: [icp_point_to_point, icp_point_to_plane]}
+coarse: [true, false]
+)";
+
+// The study pipeline at a 2 cm voxel on the simulated views: paper-best's stages.
+std::string sequence_dir(const std::string& name) {
+  const std::string dir = test::temp_dir(name);
+  test::write_file(dir + "/base.yaml", R"(reglab: 1
+name: base
+preprocess:
+  - voxel_grid: {leaf: 2cm}
+  - normals: {radius: 3res}
+detector:   {iss3d: {salient_radius: 6res, non_max_radius: 4res}}
+descriptor: {shot: {radius: 10res}}
+aligner:    {ransac: {max_iterations: 20000, inlier_threshold: 2.5res}}
+refiner:    {icp_point_to_plane: {max_correspondence_distance: 3res, max_iterations: 30}}
+)");
+  return dir;
+}
+
+double row_value(const CellResult& r, const std::string& metric, std::optional<double> x = std::nullopt) {
+  for (const auto& row : r.rows)
+    if (row.metric == metric && row.x == x) return row.value;
+  FAIL("no row " << metric << (x ? " at x = " + std::to_string(*x) : std::string()));
+  return 0;
+}
+
+}  // namespace
+
+TEST_CASE("sequence kind: bad input is an InputError at its line, before anything runs") {
+  const std::string dir = sequence_dir("study_sequence_bad");
+  SECTION("a sequence option in another kind") {
+    const InputError e =
+        parse_error(scene_dir("study_sequence_bad_kind"), replace(kStudy, "matrix:", "coarse: [true, false]\nmatrix:"));
+    CHECK(e.message() == "`coarse` is an option of the sequence kind, not of 'repeatability'");
+    CHECK(e.where().line == 9);
+  }
+  SECTION("a transform on a sequence") {
+    const InputError e =
+        parse_error(dir, replace(kSequenceStudy, "matrix:", "transforms:\n  - {rotate: {axis: [z], degrees: [5]}}\nmatrix:"));
+    CHECK(e.message().find("takes no transforms") != std::string::npos);
+    CHECK(e.where().line == 8);
+  }
+  SECTION("a non-boolean coarse, an unknown odometry") {
+    const InputError b = parse_error(dir, replace(kSequenceStudy, "coarse: [true, false]", "coarse: [true, maybe]"));
+    CHECK(b.message() == "`coarse` must be true or false, not 'maybe'");
+    CHECK(b.where().line == 8);
+    const InputError o = parse_error(dir, kSequenceStudy + std::string("odometry: frame-to-modl\n"));
+    CHECK(o.fix() == "did you mean 'frame-to-model'?");
+    CHECK(o.where().line == 9);
+  }
+  SECTION("pair data for the sequence kind, sequence data for a pair kind") {
+    const InputError e = parse_error(dir, replace(kSequenceStudy, "pairs: sequence", "pairs: neighbours"));
+    CHECK(e.message().find("no `pairs: sequence` data") != std::string::npos);
+    const InputError f = parse_error(
+        dir, "reglab: 1\nstudy: x\ndata:\n  - {kinect2: {mode: simulate, views: 4}, pairs: sequence}\n"
+             "experiments:\n  - {name: rep, kind: repeatability, data: [0], matrix: {base: base.yaml}}\n");
+    CHECK(f.message().find("only the sequence kind runs") != std::string::npos);
+    CHECK(f.where().line == 6);
+  }
+}
+
+TEST_CASE("sequence kind: the paper's 2 x 2 on a short pan, rows are the sequence module's, checked by hand") {
+  const std::string dir = sequence_dir("study_sequence");
+  Registry registry = study_registry();
+  const StudySpec spec = parse_study(kSequenceStudy, dir + "/seq.yaml", registry);
+  const auto cells = expand_cells(spec);
+  // 2 refiners x coarse on/off, one cell per sequence
+  REQUIRE(cells.size() == 4);
+  std::set<std::string> series;
+  for (const Cell& c : cells) series.insert(series_of(c));
+  CHECK(series == std::set<std::string>{"iss3d-shot-icp_point_to_point coarse", "iss3d-shot-icp_point_to_point no coarse",
+                                        "iss3d-shot-icp_point_to_plane coarse", "iss3d-shot-icp_point_to_plane no coarse"});
+  const Cell& best = *std::find_if(cells.begin(), cells.end(), [](const Cell& c) {
+    return series_of(c) == "iss3d-shot-icp_point_to_plane coarse";
+  });
+  CHECK(best.frame == "0..3");
+
+  StudyCache cache;
+  const CellResult r = run_cell(spec, best, registry, cache);
+  INFO(r.reason);
+  REQUIRE(r.ok);
+  CHECK(row_value(r, "views") == 4);
+
+  // The same sequence through the sequence module directly: the kinect2 source read
+  // raw, the cell's pipeline (its seed) with its own preprocessing.
+  auto source = registry.create<Source>(spec.data[0].source.plugin, spec.data[0].source.params);
+  const Pipeline pipeline(cell_pipeline(spec, best, registry), registry);
+  SequenceOptions so;
+  so.max_frames = 4;
+  const SequenceResult direct = run_sequence(so, *source, pipeline, registry);
+  REQUIRE(direct.views.size() == 4);
+  // cumulative error by hand (DESIGN 6): the estimate aligned on the first pose,
+  // est'_k = gt_0 est_0^-1 est_k, and ||t(est'_k) - t(gt_k)||
+  const Eigen::Isometry3d gt0 = *direct.views[0].truth;
+  for (size_t k = 0; k < 4; ++k) {
+    INFO("view " << k);
+    const auto& v = direct.views[k];
+    const Eigen::Isometry3d a_odo = gt0 * direct.views[0].odometry.inverse() * v.odometry;
+    const Eigen::Isometry3d a_pose = gt0 * direct.views[0].pose.inverse() * v.pose;
+    const double e_odo = (a_odo.translation() - v.truth->translation()).norm();
+    const double e_pose = (a_pose.translation() - v.truth->translation()).norm();
+    CHECK(row_value(r, "cumulative_error", static_cast<double>(k)) == Approx(e_odo).margin(1e-9));
+    CHECK(row_value(r, "cumulative_error_loop", static_cast<double>(k)) == Approx(e_pose).margin(1e-9));
+  }
+  CHECK(row_value(r, "cumulative_error", 0.0) == Approx(0).margin(1e-12));
+  CHECK(row_value(r, "final_drift_m") == row_value(r, "cumulative_error", 3.0));
+  // paper-best's stages at 2 cm register views 10 degrees apart: 3 views of odometry
+  // stay within 3 cm of the ground truth, no view fails
+  CHECK(row_value(r, "final_drift_m") < 0.03);
+  CHECK(row_value(r, "failures") == 0);
+
+  // the refiner alone from the previous pose also runs, and is its own cell
+  const Cell& nocoarse = *std::find_if(cells.begin(), cells.end(), [](const Cell& c) {
+    return series_of(c) == "iss3d-shot-icp_point_to_plane no coarse";
+  });
+  CHECK(nocoarse.id != best.id);
+  const CellResult n = run_cell(spec, nocoarse, registry, cache);
+  INFO(n.reason);
+  REQUIRE(n.ok);
+  CHECK(row_value(n, "views") == 4);
+  CHECK(std::isfinite(row_value(n, "final_drift_m")));
+}
+
+TEST_CASE("sequence kind: kill -9 in the middle, then --resume, gives exactly the rows of an uninterrupted run") {
+  const std::string dir = sequence_dir("study_sequence_kill");
+  const std::string gate = dir + "/gate";
+  // two cells with one job, in order: iss3d, then a detector that blocks until the gate exists
+  test::write_file(dir + "/kill.yaml",
+                   replace(replace(replace(kSequenceStudy, "max_pairs: 3", "max_pairs: 2"),
+                                   "refiner: [icp_point_to_point, icp_point_to_plane]",
+                                   "detector: [iss3d, {test_crash: {mode: wait, file: " + gate + "}}]"),
+                           "coarse: [true, false]", "coarse: [true]"));
+  const std::string out = dir + "/out";
+  std::vector<std::string> args = {REGLAB_CLI_PATH, "--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study",
+                                   dir + "/kill.yaml", "-o", out, "--jobs", "1"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  REQUIRE(posix_spawn(&pid, REGLAB_CLI_PATH, nullptr, nullptr, argv.data(), environ) == 0);
+  bool reached = false;
+  for (int i = 0; i < 30000 && !reached; ++i) {  // a gate, not a timing: up to 10 minutes on a loaded machine
+    reached = committed(out + "/results.sqlite") >= 1;
+    if (!reached) ::usleep(20000);
+  }
+  REQUIRE(reached);
+  REQUIRE(::kill(pid, SIGKILL) == 0);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  REQUIRE(WIFSIGNALED(status));
+  CHECK(committed(out + "/results.sqlite") == 1);
+  test::write_file(gate, "open\n");
+  const auto resumed = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
+                                      "-o", out, "--resume"});
+  INFO(resumed.err);
+  REQUIRE(resumed.exit_code == 0);
+  const auto whole = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
+                                    "-o", dir + "/whole"});
+  INFO(whole.err);
+  REQUIRE(whole.exit_code == 0);
+  const auto a = rows_of(out), b = rows_of(dir + "/whole");
+  // per cell: 3 views x (cumulative error, rotation error) x (odometry, loop) + 2 x 6 scalars + 4 counts
+  CHECK(a.size() == 2 * (3 * 2 * 2 + 2 * 6 + 4));
+  CHECK(a == b);
+  const auto cells = read_results(out + "/results.sqlite");
+  REQUIRE(cells.size() == 2);
+  for (const auto& c : cells) CHECK(c.result.ok);
+  // the report draws the cumulative error and prints the paper's numbers beside ours
+  std::ifstream report(out + "/report.md");
+  std::stringstream ss;
+  ss << report.rdbuf();
+  CHECK(ss.str().find("## seq (sequence)") != std::string::npos);
+  CHECK(ss.str().find("figures/seq-pan.png") != std::string::npos);
+  CHECK(ss.str().find("| 18 cm |") != std::string::npos);
+  CHECK(fs::exists(out + "/figures/seq-pan.png"));
 }

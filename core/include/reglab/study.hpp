@@ -5,12 +5,15 @@
 // SQLite (exactly-once, resumable) and writes results.csv, manifest.json,
 // figures/ and report.md.
 //
-// Adding a kind: write core/src/study/kind_<name>.cpp with a class derived from
-// StudyKind (core/src/study/kind.hpp) and add its factory to the table in
-// core/src/study/kinds.cpp. The `sequence` kind (reglab/sequence.hpp) plugs in
-// that way: its run() reads the data entry's frames in order, calls the sequence
-// module and returns rows "cumulative_error" over x = view index plus "ate_rmse"
-// and "rpe"; the report picks up any kind whose figure() it knows.
+// Adding a kind: derive a class from StudyKind (core/src/study/study_internal.hpp)
+// and add it to the table at the bottom of core/src/study/kinds.cpp. The
+// `sequence` kind (experiment 4, reglab/sequence.hpp) is one such class: a data
+// entry with `pairs: sequence` is one whole sequence, each cell runs the sequence
+// module over it (frames preprocessed once per worker and shared by the cells)
+// and returns rows "cumulative_error" over x = view index (odometry alone, i.e.
+// without loop closure) and "cumulative_error_loop" (after the pose graph), plus
+// ATE, RPE and final drift of both; a kind may add a dimension of its own to the
+// cross-product (StudyKind::variants: the sequence kind's `coarse: [true, false]`).
 #include <functional>
 #include <map>
 #include <memory>
@@ -41,8 +44,9 @@ struct DataEntry {
   std::string id;      // "kinect2#0": plugin name and position in the file
   std::string label;   // for tables and figures: "kinect2 neighbours", "files moved_copy"
   StageSpec source;    // source plugin and its validated parameters
-  enum class Pairs { Neighbours, MovedCopy } pairs = Pairs::MovedCopy;
-  size_t max_pairs = 0;  // neighbours: first N pairs (0 = all); moved_copy: first N frames
+  // sequence: the frames in order are one multi-view sequence (kind `sequence`)
+  enum class Pairs { Neighbours, MovedCopy, Sequence } pairs = Pairs::MovedCopy;
+  size_t max_pairs = 0;  // neighbours, sequence: first N pairs (N + 1 frames; 0 = all); moved_copy: first N frames
   size_t frames = 0;     // how many frames the source is read for (set at expansion)
   Location where;
 };
@@ -66,6 +70,11 @@ struct ExperimentSpec {
   int eps_steps = 30;
   double tau = 0;            // matching: 0 = 2 x voxel leaf
   int repeats = 1;
+  // sequence kind (DESIGN 6b): with / without coarse alignment in the odometry
+  // (a dimension of the cross-product), loop closure, odometry mode
+  std::vector<bool> coarse = {true};
+  bool loop_closure = true;
+  std::string odometry = "frame-to-frame";  // or frame-to-model
   Location where;
 };
 
@@ -90,6 +99,7 @@ struct Cell {
   std::string id;  // 16 hex digits: hash of `config`
   size_t index = 0;  // position in expansion order
   size_t experiment = 0, data = 0, transform = 0, pipeline = 0, sweep = 0;
+  size_t variant = 0;  // the kind's own dimension (StudyKind::variants), 0 for kinds without one
   int repeat = 0;
   size_t source_frame = 0, target_frame = 0;
   unsigned long long seed = 0;  // from the study seed and the id
@@ -97,6 +107,7 @@ struct Cell {
   // labels for the tidy columns
   std::string experiment_name, kind, dataset, frame, transform_label, detector, descriptor, aligner, refiner,
       parameter;
+  std::string variant_label;  // "coarse" / "no coarse" for the sequence kind, "" otherwise
   std::optional<double> x;  // sweep value (SI)
 };
 
@@ -184,7 +195,8 @@ std::vector<StoredCell> read_results(const std::string& sqlite_file);
 // ---- aggregation (what figures and the report show) -------------------------
 
 // One curve: mean over cells of `metric` against x, for one (experiment, dataset,
-// transform, series) group. series = detector[-descriptor][-refiner] by kind.
+// transform, series) group. series = detector[-descriptor][-refiner] by kind,
+// then the variant label ("iss3d-shot-icp_point_to_plane coarse").
 struct Curve {
   std::string experiment, kind, dataset, transform, series, metric;
   std::vector<double> x, mean;

@@ -10,6 +10,7 @@
 #include "reglab/cloud.hpp"
 #include "reglab/matching.hpp"
 #include "reglab/metrics.hpp"
+#include "reglab/sequence.hpp"
 #include "reglab/threads.hpp"
 #include "study_internal.hpp"
 
@@ -300,7 +301,7 @@ class RepeatabilityKind : public StudyKind {
                        "sweep a detector parameter, or remove the sweep (the curve is over eps)", e.sweep->where);
   }
   json config(const ExperimentSpec& e) const override { return {{"max_eps", e.max_eps}, {"eps_steps", e.eps_steps}}; }
-  double estimate_seconds() const override { return 0.6; }
+  double estimate_seconds(const StudySpec&, const Cell&) const override { return 0.6; }
   std::string figure_metric() const override { return "repeatability"; }
   std::string figure_ylabel() const override { return "repeatability |RK|/|K|"; }
   std::string figure_xlabel(const std::string&) const override { return "distance threshold eps (cm)"; }
@@ -354,7 +355,7 @@ class MatchingKind : public StudyKind {
                            "give `tau: 2cm`", e.where);
   }
   json config(const ExperimentSpec& e) const override { return {{"tau", e.tau}}; }
-  double estimate_seconds() const override { return 1.0; }
+  double estimate_seconds(const StudySpec&, const Cell&) const override { return 1.0; }
   std::string figure_metric() const override { return "success_rate"; }
   std::string figure_ylabel() const override { return "matching success rate"; }
   std::string figure_xlabel(const std::string& p) const override { return p.empty() ? "cell" : p + " (cm)"; }
@@ -399,7 +400,7 @@ class AlignmentKind : public StudyKind {
   bool uses_stage(const std::string&) const override { return true; }
   void validate(const ExperimentSpec& e, const StudySpec&, const std::string&) const override { no_scale(e); }
   json config(const ExperimentSpec&) const override { return json::object(); }
-  double estimate_seconds() const override { return 2.0; }
+  double estimate_seconds(const StudySpec&, const Cell&) const override { return 2.0; }
   std::string figure_metric() const override { return "rmse"; }
   std::string figure_ylabel() const override { return "misalignment RMSE (cm)"; }
   std::string figure_xlabel(const std::string& p) const override { return p.empty() ? "cell" : p + " (cm)"; }
@@ -428,13 +429,161 @@ class AlignmentKind : public StudyKind {
   }
 };
 
-// The table of kinds: one line per kind. The `sequence` kind goes here.
+// ---- sequence ------------------------------------------------------------------
+// Experiment 4 (DESIGN 6b): a 360-degree sequence registered view after view by the
+// sequence module (run_sequence), against the ground-truth poses. The paper's 2 x 2
+// is the matrix's refiners x this kind's `coarse: [true, false]`. Odometry does not
+// depend on loop closure (the pose graph is solved after the last view), so one run
+// with loop closure gives both: rows without a suffix are the odometry alone (loop
+// closure off), rows ending in "_loop" are after the pose graph.
+
+// A source over frames already read and preprocessed (the worker's cache), so the
+// cells of one sequence read and preprocess every view once per worker.
+class PreparedSequence : public Source {
+ public:
+  explicit PreparedSequence(std::vector<std::shared_ptr<const Frame>> frames) : frames_(std::move(frames)) {}
+  std::optional<Frame> next() override {
+    if (at_ >= frames_.size()) return std::nullopt;
+    return *frames_[at_++];  // the cloud is shared read-only (Cloud::ConstPtr)
+  }
+  std::optional<size_t> size() const override { return frames_.size(); }
+
+ private:
+  std::vector<std::shared_ptr<const Frame>> frames_;
+  size_t at_ = 0;
+};
+
+// The data entry's frames after the pipeline's preprocessing, cached under the keys
+// the pair kinds use for an untransformed frame; the seconds are the sum of the
+// preprocessing times (counted once, when computed).
+std::pair<std::vector<std::shared_ptr<const Frame>>, double> sequence_frames(const DataEntry& d,
+                                                                             const PipelineSpec& p,
+                                                                             const Registry& registry,
+                                                                             StudyCache& cache) {
+  auto& map = cache.impl_->preprocessed;
+  const std::string pk = preprocess_key(p);
+  const auto key = [&](size_t i) { return d.id + "/" + std::to_string(i) + "/none/" + pk; };
+  bool cached = true;
+  for (size_t i = 0; i < d.frames && cached; ++i) cached = map.count(key(i)) > 0;
+  if (!cached) {
+    const Pipeline pre(p, registry);
+    // sources stream: the raw frames are not kept, only their preprocessed clouds
+    auto src = registry.create<Source>(d.source.plugin, d.source.params);
+    for (size_t i = 0; i < d.frames; ++i) {
+      std::optional<Frame> f = src->next();
+      if (!f)
+        throw InputError("data '" + d.label + "' ended after " + std::to_string(i) + " of " +
+                             std::to_string(d.frames) + " frames",
+                         "give the source more frames or lower max_pairs", d.where);
+      if (!f->cloud || count_finite(*f->cloud) == 0)
+        throw InputError("frame " + std::to_string(i) + " of data '" + d.label + "' has no points",
+                         "remove the empty frame from the sequence or fix its source", d.where);
+      if (!map.count(key(i)))
+        map[key(i)] = timed([&] { return std::shared_ptr<const Frame>(std::make_shared<const Frame>(pre.preprocess(*f))); });
+    }
+  }
+  std::vector<std::shared_ptr<const Frame>> frames;
+  double seconds = 0;
+  for (size_t i = 0; i < d.frames; ++i) {
+    frames.push_back(map.at(key(i)).first);
+    seconds += map.at(key(i)).second;
+  }
+  return {frames, seconds};
+}
+
+class SequenceKind : public StudyKind {
+ public:
+  std::string name() const override { return "sequence"; }
+  // the coarse stages register the odometry (with coarse alignment) and the loop candidates
+  bool uses_stage(const std::string&) const override { return true; }
+  void validate(const ExperimentSpec& e, const StudySpec&, const std::string& file) const override {
+    for (const auto& t : e.transforms)
+      if (t.type != TransformSpec::Type::None)
+        throw InputError("a sequence is registered as recorded: kind 'sequence' takes no transforms (" + t.label + ")",
+                         "remove `transforms` from the sequence experiment", t.where);
+    if (e.sweep)
+      throw InputError("the sequence kind's curve is over the views; it takes no sweep",
+                       "remove the sweep, or list the variants as pipelines in the matrix", e.sweep->where);
+    need(e, file, {"refiner"});
+    if (std::find(e.coarse.begin(), e.coarse.end(), true) != e.coarse.end())
+      need(e, file, {"detector", "descriptor", "aligner"});
+  }
+  json config(const ExperimentSpec& e) const override {
+    return {{"loop_closure", e.loop_closure}, {"odometry", e.odometry}};
+  }
+  std::vector<Variant> variants(const ExperimentSpec& e) const override {
+    std::vector<Variant> v;
+    for (const bool c : e.coarse) v.push_back({c ? "coarse" : "no coarse", {{"coarse", c}}});
+    return v;
+  }
+  double estimate_seconds(const StudySpec& spec, const Cell& cell) const override {
+    return 0.5 * static_cast<double>(spec.data[cell.data].frames);  // per view, 2 cm voxel, 2 cores
+  }
+  std::string figure_metric() const override { return "cumulative_error"; }
+  std::string figure_ylabel() const override { return "cumulative error (cm)"; }
+  std::string figure_xlabel(const std::string&) const override { return "view"; }
+
+  CellResult run(const CellInput& in) const override {
+    CellResult r;
+    const DataEntry& d = in.spec.data[in.cell.data];
+    const auto [frames, preprocess_s] = sequence_frames(d, in.pipeline, in.registry, in.cache);
+    PipelineSpec ps = in.pipeline;
+    ps.preprocess.clear();  // the frames come preprocessed; the sequence measures their resolution
+    const Pipeline pipeline(ps, in.registry);
+    SequenceOptions so;
+    so.coarse = in.experiment.coarse.at(in.cell.variant);
+    so.loop_closure = in.experiment.loop_closure;
+    so.odometry = in.experiment.odometry == "frame-to-model" ? OdometryMode::FrameToModel : OdometryMode::FrameToFrame;
+    PreparedSequence source(frames);
+    const SequenceResult sr = run_sequence(so, source, pipeline, in.registry);
+    if (!sr.odometry_metrics || !sr.metrics)
+      throw InputError("data '" + d.label + "' has no ground-truth poses, which the sequence kind measures against",
+                       "use a source with poses (kinect2 simulate, files with `poses`)", d.where);
+    const auto add = [&](const TrajectoryMetrics& m, const std::string& suffix) {
+      for (size_t k = 0; k < m.cumulative_error_m.size(); ++k) {
+        r.rows.push_back({"cumulative_error" + suffix, static_cast<double>(k), m.cumulative_error_m[k]});
+        r.rows.push_back({"rotation_error_deg" + suffix, static_cast<double>(k), m.rotation_error_deg[k]});
+      }
+      double max_error = 0;
+      for (double e : m.cumulative_error_m) max_error = std::max(max_error, e);
+      r.rows.push_back({"max_cumulative_error_m" + suffix, std::nullopt, max_error});
+      r.rows.push_back({"final_drift_m" + suffix, std::nullopt, m.final_drift_m});
+      r.rows.push_back({"final_rotation_drift_deg" + suffix, std::nullopt, m.final_rotation_drift_deg});
+      r.rows.push_back({"ate_rmse_m" + suffix, std::nullopt, m.ate_rmse_m});
+      r.rows.push_back({"rpe_translation_rmse_m" + suffix, std::nullopt, m.rpe_translation_rmse_m});
+      r.rows.push_back({"rpe_rotation_rmse_deg" + suffix, std::nullopt, m.rpe_rotation_rmse_deg});
+    };
+    add(*sr.odometry_metrics, "");
+    if (so.loop_closure) add(*sr.metrics, "_loop");
+    size_t loops = 0;
+    for (const auto& e : sr.edges) loops += e.kind == EdgeKind::Loop && e.active;
+    double views_s = 0, loop_s = 0;
+    for (const auto& v : sr.views) {
+      views_s += v.seconds;
+      loop_s += v.loop_seconds;
+    }
+    r.rows.push_back({"views", std::nullopt, static_cast<double>(sr.views.size())});
+    r.rows.push_back({"failures", std::nullopt, static_cast<double>(sr.failures)});
+    r.rows.push_back({"keyframes", std::nullopt, static_cast<double>(sr.keyframes)});
+    r.rows.push_back({"loop_edges", std::nullopt, static_cast<double>(loops)});
+    // seconds are timings, never rows: rows are the numbers a re-run must reproduce
+    r.timings_s = {{"preprocess", preprocess_s},
+                   {"odometry", views_s - loop_s},
+                   {"loop_closure", loop_s},
+                   {"pose_graph_and_model", std::max(0.0, sr.seconds - views_s)}};
+    r.ok = true;
+    return r;
+  }
+};
+
+// The table of kinds: one line per kind.
 const std::vector<std::unique_ptr<StudyKind>>& kinds() {
   static const std::vector<std::unique_ptr<StudyKind>> k = [] {
     std::vector<std::unique_ptr<StudyKind>> v;
     v.push_back(std::make_unique<RepeatabilityKind>());
     v.push_back(std::make_unique<MatchingKind>());
     v.push_back(std::make_unique<AlignmentKind>());
+    v.push_back(std::make_unique<SequenceKind>());
     return v;
   }();
   return k;

@@ -2,6 +2,8 @@
 // gnuplot figures, and report.md with the paper's reference numbers beside ours.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -20,7 +22,9 @@ std::string series_of(const Cell& c) {
   std::string s;
   for (const std::string* p : {&c.detector, &c.descriptor, &c.refiner})
     if (!p->empty()) s += (s.empty() ? "" : "-") + *p;
-  return s.empty() ? c.aligner : s;
+  if (s.empty()) s = c.aligner;
+  if (!c.variant_label.empty()) s += (s.empty() ? "" : " ") + c.variant_label;
+  return s;
 }
 
 namespace {
@@ -169,6 +173,139 @@ std::set<std::string> series_of_curves(const std::vector<Curve>& curves, const s
 
 std::string verdict(bool measured, bool holds) { return !measured ? "not measured" : holds ? "holds" : "does not hold"; }
 
+// ---- the sequence kind ---------------------------------------------------------
+
+// Mean of a scalar row (no x) over the ok cells of one dataset and series.
+double scalar_mean(const std::vector<StoredCell>& cells, const std::string& experiment, const std::string& dataset,
+                   const std::string& series, const std::string& metric) {
+  double sum = 0;
+  size_t n = 0;
+  for (const auto& s : cells) {
+    if (!s.result.ok || s.cell.experiment_name != experiment || s.cell.dataset != dataset || series_of(s.cell) != series)
+      continue;
+    for (const auto& r : s.result.rows)
+      if (r.metric == metric && !r.x && std::isfinite(r.value)) {
+        sum += r.value;
+        ++n;
+      }
+  }
+  return n ? sum / static_cast<double>(n) : std::nan("");
+}
+
+// Mean seconds per registered view (odometry and loop closure timings over the views).
+double seconds_per_view(const std::vector<StoredCell>& cells, const std::string& experiment, const std::string& dataset,
+                        const std::string& series) {
+  double seconds = 0, views = 0;
+  for (const auto& s : cells) {
+    if (!s.result.ok || s.cell.experiment_name != experiment || s.cell.dataset != dataset || series_of(s.cell) != series)
+      continue;
+    for (const auto& [stage, t] : s.result.timings_s)
+      if (stage == "odometry" || stage == "loop_closure") seconds += t;
+    for (const auto& r : s.result.rows)
+      if (r.metric == "views") views += r.value;
+  }
+  return views > 0 ? seconds / views : std::nan("");
+}
+
+// (experiment, dataset) -> series of the sequence cells, in cell order
+std::vector<std::pair<std::pair<std::string, std::string>, std::vector<std::string>>> sequence_groups(
+    const std::vector<StoredCell>& cells) {
+  std::vector<std::pair<std::pair<std::string, std::string>, std::vector<std::string>>> out;
+  for (const auto& s : cells) {
+    if (s.cell.kind != "sequence" || !s.result.ok) continue;
+    const auto key = std::make_pair(s.cell.experiment_name, s.cell.dataset);
+    auto it = std::find_if(out.begin(), out.end(), [&](const auto& g) { return g.first == key; });
+    if (it == out.end()) {
+      out.push_back({key, {}});
+      it = out.end() - 1;
+    }
+    const std::string series = series_of(s.cell);
+    if (std::find(it->second.begin(), it->second.end(), series) == it->second.end()) it->second.push_back(series);
+  }
+  return out;
+}
+
+// The paper's four configurations of experiment 4 and its numbers (metres).
+struct PaperConfig {
+  const char* refiner;  // a substring of the series
+  const char* variant;
+  const char* label;
+  double paper_m;
+  const char* paper;  // as the paper prints it
+};
+const PaperConfig kPaperSequence[] = {
+    {"icp_point_to_plane", "coarse", "point-to-plane with coarse alignment", 0.18, "18 cm"},
+    {"icp_point_to_point", "coarse", "point-to-point with coarse alignment", 0.98, "98 cm"},
+    {"icp_point_to_plane", "no coarse", "point-to-plane without coarse alignment", 2.14, "2.14 m"},
+    {"icp_point_to_point", "no coarse", "point-to-point without coarse alignment", 5.17, "5.17 m"}};
+
+// The series of a group that is configuration `c` ("" when the study has none).
+std::string series_for(const std::vector<std::string>& series, const PaperConfig& c) {
+  const std::string suffix = std::string(" ") + c.variant;
+  for (const auto& s : series)
+    if (s.find(c.refiner) != std::string::npos && s.size() > suffix.size() &&
+        s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0)
+      return s;
+  return "";
+}
+
+std::vector<Finding> sequence_findings(const std::vector<StoredCell>& cells) {
+  std::vector<Finding> out;
+  for (const auto& [key, series] : sequence_groups(cells)) {
+    const auto& [experiment, ds] = key;
+    std::vector<std::pair<double, std::string>> ours;  // final error, label, in the paper's order
+    for (const PaperConfig& c : kPaperSequence) {
+      const std::string s = series_for(series, c);
+      const double v = s.empty() ? std::nan("") : scalar_mean(cells, experiment, ds, s, "final_drift_m");
+      const double m = s.empty() ? std::nan("") : scalar_mean(cells, experiment, ds, s, "max_cumulative_error_m");
+      const double loop = s.empty() ? std::nan("") : scalar_mean(cells, experiment, ds, s, "final_drift_m_loop");
+      std::string text = "not in this study";
+      if (std::isfinite(v)) {
+        text = fmt(v * 100, 2) + " cm at the last view (largest " + fmt(m * 100, 2) + " cm)";
+        if (std::isfinite(loop)) text += "; with loop closure " + fmt(loop * 100, 2) + " cm";
+      }
+      out.push_back({"[" + ds + "] cumulative error of " + c.label + ", no loop closure: at most the paper's",
+                     c.paper, text, verdict(std::isfinite(v), v <= c.paper_m)});
+      ours.emplace_back(v, c.label);
+    }
+    bool all = true, ordered = true;
+    for (size_t i = 0; i < ours.size(); ++i) {
+      all = all && std::isfinite(ours[i].first);
+      if (i > 0 && all) ordered = ordered && ours[i - 1].first < ours[i].first;
+    }
+    std::string order;
+    if (all) {
+      auto sorted = ours;
+      std::sort(sorted.begin(), sorted.end());
+      for (const auto& [v, label] : sorted) order += (order.empty() ? "" : " < ") + label + " (" + fmt(v * 100, 2) + " cm)";
+    } else {
+      order = "the study does not run all four configurations";
+    }
+    out.push_back({"[" + ds + "] the paper's ordering: point-to-plane < point-to-point with coarse alignment < "
+                                 "point-to-plane < point-to-point without",
+                   "18 cm < 98 cm < 2.14 m < 5.17 m", order, verdict(all, ordered)});
+    // beyond the paper: loop closure, and issue 9's goal of ten times better than 18 cm
+    const std::string best = series_for(series, kPaperSequence[0]);
+    if (!best.empty()) {
+      const double ate = scalar_mean(cells, experiment, ds, best, "ate_rmse_m");
+      const double ate_loop = scalar_mean(cells, experiment, ds, best, "ate_rmse_m_loop");
+      const double drift_loop = scalar_mean(cells, experiment, ds, best, "final_drift_m_loop");
+      if (std::isfinite(ate_loop))
+        out.push_back({"[" + ds + "] with loop closure, point-to-plane with coarse alignment: ATE RMSE and final "
+                                     "drift below 1.8 cm (ten times better than the paper's 18 cm)",
+                       "18 cm (no loop closure)",
+                       "ATE " + fmt(ate_loop * 100, 2) + " cm (odometry alone " + fmt(ate * 100, 2) + " cm), drift " +
+                           fmt(drift_loop * 100, 2) + " cm",
+                       verdict(true, ate_loop < 0.018 && drift_loop < 0.018)});
+    }
+  }
+  if (out.empty())
+    out.push_back({"multi-view cumulative error (point-to-plane with init 18 cm, point-to-point 98 cm, no init 2.14 / "
+                   "5.17 m)",
+                   "18 cm / 98 cm / 2.14 m / 5.17 m", "the sequence kind is not part of this study", "not measured"});
+  return out;
+}
+
 }  // namespace
 
 std::vector<Finding> reference_findings(const std::vector<StoredCell>& cells) {
@@ -253,10 +390,7 @@ std::vector<Finding> reference_findings(const std::vector<StoredCell>& cells) {
       }
     }
   }
-  out.push_back({"multi-view cumulative error (point-to-plane with init 18 cm, point-to-point 98 cm, no init 2.14 / "
-                 "5.17 m)",
-                 "18 cm / 98 cm / 2.14 m / 5.17 m", "the sequence kind is not part of this study",
-                 "not measured"});
+  for (Finding& f : sequence_findings(cells)) out.push_back(std::move(f));
   return out;
 }
 
@@ -420,10 +554,15 @@ void write_figures_and_report(const std::vector<StoredCell>& cells, const json& 
     const StudyKind* kind = find_kind(kind_name);
     if (!kind) continue;
     const std::string metric = kind->figure_metric();
-    const auto curves = aggregate_curves(cells, metric);
+    auto curves = aggregate_curves(cells, metric);
+    if (kind_name == "sequence")  // one line per configuration, with and without loop closure
+      for (Curve c : aggregate_curves(cells, metric + "_loop")) {
+        c.series += " + loop closure";
+        curves.push_back(std::move(c));
+      }
     md << "## " << name << " (" << kind_name << ")\n\n";
     const double xs = kind_name == "repeatability" || parameter.find("radius") != std::string::npos ? 100.0 : 1.0;
-    const double ys = metric == "rmse" ? 100.0 : 1.0;
+    const double ys = metric == "rmse" || metric == "cumulative_error" ? 100.0 : 1.0;
     std::set<std::string> datasets;
     for (const auto& c : curves)
       if (c.experiment == name) datasets.insert(c.dataset);
@@ -458,6 +597,27 @@ void write_figures_and_report(const std::vector<StoredCell>& cells, const json& 
         md << "| " << std::get<0>(k) << " | " << std::get<1>(k) << " | " << std::get<2>(k) << " | "
            << fmt(a[0] / a[4] * 100, 2) << " | " << fmt(a[1] / a[4], 2) << " | " << fmt(a[2] / a[4] * 100, 2) << " | "
            << fmt(a[3] / a[4], 2) << " |\n";
+      md << "\n";
+    }
+    if (kind_name == "sequence") {
+      md << "Rows without loop closure are the odometry alone; with loop closure, after the pose graph (one run "
+            "gives both: the graph is solved after the last view). Errors are against the ground-truth poses, "
+            "after aligning the first pose (DESIGN 6).\n\n"
+            "| dataset | configuration | views | failed views | loop edges | final error (cm) | ATE (cm) | RPE (cm) "
+            "| RPE (deg) | with loop closure: final (cm) | ATE (cm) | RPE (cm) | s per view |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+      for (const auto& [key, series] : sequence_groups(cells)) {
+        if (key.first != name) continue;
+        for (const auto& s : series) {
+          const auto v = [&](const std::string& m) { return scalar_mean(cells, name, key.second, s, m); };
+          md << "| " << key.second << " | " << s << " | " << fmt(v("views"), 0) << " | " << fmt(v("failures"), 1)
+             << " | " << fmt(v("loop_edges"), 1) << " | " << fmt(v("final_drift_m") * 100, 2) << " | "
+             << fmt(v("ate_rmse_m") * 100, 2) << " | " << fmt(v("rpe_translation_rmse_m") * 100, 2) << " | "
+             << fmt(v("rpe_rotation_rmse_deg"), 3) << " | " << fmt(v("final_drift_m_loop") * 100, 2) << " | "
+             << fmt(v("ate_rmse_m_loop") * 100, 2) << " | " << fmt(v("rpe_translation_rmse_m_loop") * 100, 2)
+             << " | " << fmt(seconds_per_view(cells, name, key.second, s), 2) << " |\n";
+        }
+      }
       md << "\n";
     }
     if (gnuplot) {

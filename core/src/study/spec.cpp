@@ -20,9 +20,10 @@ namespace {
 
 const std::vector<std::string> kTopKeys = {"reglab",  "study", "description", "kind",   "seed",       "repeats",
                                            "data",    "transforms", "matrix", "sweep", "eps",  "tau",
-                                           "experiments"};
+                                           "experiments", "coarse", "loop_closure", "odometry"};
 const std::vector<std::string> kExperimentKeys = {"name", "kind", "data",  "transforms", "matrix",
-                                                  "sweep", "eps", "tau",  "repeats",    "description"};
+                                                  "sweep", "eps", "tau",  "repeats",    "description",
+                                                  "coarse", "loop_closure", "odometry"};
 const std::vector<std::string> kStages = {"detector", "descriptor", "aligner", "refiner"};
 
 std::string resolve_relative(const std::string& file, const std::string& path) {
@@ -425,10 +426,11 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
   const std::string pairs = scalar(item["pairs"], file, "pairs");
   if (pairs == "neighbours") d.pairs = DataEntry::Pairs::Neighbours;
   else if (pairs == "moved_copy") d.pairs = DataEntry::Pairs::MovedCopy;
+  else if (pairs == "sequence") d.pairs = DataEntry::Pairs::Sequence;
   else {
-    const std::string guess = did_you_mean(pairs, {"neighbours", "moved_copy"});
+    const std::string guess = did_you_mean(pairs, {"neighbours", "moved_copy", "sequence"});
     throw InputError("unknown pairs '" + pairs + "'",
-                     guess.empty() ? "use neighbours or moved_copy" : "did you mean '" + guess + "'?",
+                     guess.empty() ? "use neighbours, moved_copy or sequence" : "did you mean '" + guess + "'?",
                      yaml_location(file, item["pairs"]));
   }
   if (item["max_pairs"]) d.max_pairs = static_cast<size_t>(integer_of(item["max_pairs"], file, "max_pairs", 1));
@@ -438,7 +440,8 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
   // how many frames: the source says, or max_pairs bounds it
   auto source = registry.create<Source>(plugin, d.source.params);
   const std::optional<size_t> n = source->size();
-  const size_t need = d.max_pairs == 0 ? 0 : (d.pairs == DataEntry::Pairs::Neighbours ? d.max_pairs + 1 : d.max_pairs);
+  const bool chained = d.pairs != DataEntry::Pairs::MovedCopy;  // N pairs of N + 1 frames
+  const size_t need = d.max_pairs == 0 ? 0 : (chained ? d.max_pairs + 1 : d.max_pairs);
   if (!n && need == 0)
     throw InputError("source '" + plugin + "' does not know its length", "give `max_pairs: N`", d.where);
   if (n && need > *n)
@@ -446,8 +449,8 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
                          " frames but the source has " + std::to_string(*n),
                      "lower max_pairs or give the source more frames", yaml_location(file, item["max_pairs"]));
   d.frames = need ? need : *n;
-  if (d.pairs == DataEntry::Pairs::Neighbours && d.frames < 2)
-    throw InputError("`pairs: neighbours` needs at least two frames", "give the source more frames (e.g. views: 24)",
+  if (chained && d.frames < 2)
+    throw InputError("`pairs: " + pairs + "` needs at least two frames", "give the source more frames (e.g. views: 24)",
                      d.where);
   return d;
 }
@@ -464,7 +467,7 @@ ExperimentSpec parse_experiment(const YAML::Node& n, const YAML::Node& root, con
   e.name = n["name"] ? scalar(n["name"], file, "name") : study.name;
   const YAML::Node kind = get("kind");
   if (!kind)
-    throw InputError("no `kind`", "write `kind: repeatability`, `matching` or `alignment`", e.where);
+    throw InputError("no `kind`", "write `kind: repeatability`, `matching`, `alignment` or `sequence`", e.where);
   e.kind = scalar(kind, file, "kind");
   const StudyKind* k = find_kind(e.kind);
   if (!k) {
@@ -503,6 +506,45 @@ ExperimentSpec parse_experiment(const YAML::Node& n, const YAML::Node& root, con
       throw InputError("`tau` must be a positive metric length", "write e.g. 2cm", yaml_location(file, tau));
     e.tau = l.value;
   }
+  // the sequence kind's options: only there (a typo elsewhere must not pass silently)
+  auto boolean = [&](const YAML::Node& v, const std::string& key) {
+    const std::string t = scalar(v, file, key);
+    if (t == "true" || t == "on" || t == "yes") return true;
+    if (t == "false" || t == "off" || t == "no") return false;
+    throw InputError("`" + key + "` must be true or false, not '" + t + "'", "write `" + key + ": true`",
+                     yaml_location(file, v));
+  };
+  for (const char* key : {"coarse", "loop_closure", "odometry"}) {
+    const YAML::Node v = get(key);
+    if (!v) continue;
+    if (e.kind != "sequence")
+      throw InputError(std::string("`") + key + "` is an option of the sequence kind, not of '" + e.kind + "'",
+                       "remove it, or use `kind: sequence`", yaml_location(file, v));
+    if (std::string(key) == "coarse") {
+      e.coarse.clear();
+      if (v.IsSequence()) {
+        for (const auto& b : v) e.coarse.push_back(boolean(b, key));
+      } else {
+        e.coarse.push_back(boolean(v, key));
+      }
+      if (e.coarse.empty())
+        throw InputError("the `coarse` list is empty", "write `coarse: [true, false]`", yaml_location(file, v));
+      if (e.coarse.size() == 2 && e.coarse[0] == e.coarse[1])
+        throw InputError("`coarse` names one value twice", "write `coarse: [true, false]`", yaml_location(file, v));
+      if (e.coarse.size() > 2)
+        throw InputError("`coarse` has more than two values", "write `coarse: [true, false]`", yaml_location(file, v));
+    } else if (std::string(key) == "loop_closure") {
+      e.loop_closure = boolean(v, key);
+    } else {
+      e.odometry = scalar(v, file, key);
+      if (e.odometry != "frame-to-frame" && e.odometry != "frame-to-model") {
+        const std::string guess = did_you_mean(e.odometry, {"frame-to-frame", "frame-to-model"});
+        throw InputError("unknown odometry '" + e.odometry + "'",
+                         guess.empty() ? "use frame-to-frame or frame-to-model" : "did you mean '" + guess + "'?",
+                         yaml_location(file, v));
+      }
+    }
+  }
   if (const YAML::Node d = n["data"]; d && &n != &root) {
     for (const auto& item : d) {
       const long long i = integer_of(item, file, "data", 0);
@@ -513,7 +555,27 @@ ExperimentSpec parse_experiment(const YAML::Node& n, const YAML::Node& root, con
       e.data.push_back(static_cast<size_t>(i));
     }
   } else {
-    for (size_t i = 0; i < study.data.size(); ++i) e.data.push_back(i);
+    // without a list: every entry the kind runs (whole sequences for the sequence
+    // kind, pairs for the others), so one data list serves all experiments
+    for (size_t i = 0; i < study.data.size(); ++i)
+      if ((study.data[i].pairs == DataEntry::Pairs::Sequence) == (e.kind == "sequence")) e.data.push_back(i);
+    if (e.data.empty())
+      throw InputError(e.kind == "sequence" ? "the sequence kind runs whole sequences, and the study has no `pairs: sequence` data"
+                                            : "kind '" + e.kind + "' runs pairs, and the study has only `pairs: sequence` data",
+                       e.kind == "sequence" ? "add e.g. `- {kinect2: {mode: simulate, views: 36}, pairs: sequence}` to `data`"
+                                            : "add a `pairs: neighbours` or `pairs: moved_copy` data entry",
+                       e.where);
+  }
+  // a whole sequence is one cell of the sequence kind; the other kinds run pairs
+  for (size_t di : e.data) {
+    const DataEntry& d = study.data[di];
+    const bool seq = d.pairs == DataEntry::Pairs::Sequence;
+    if (seq != (e.kind == "sequence"))
+      throw InputError(seq ? "data '" + d.label + "' is a `pairs: sequence` entry, which only the sequence kind runs"
+                           : "the sequence kind runs whole sequences, and data '" + d.label + "' is not one",
+                       seq ? "list the data entries of experiment '" + e.name + "' with `data: [indices]`"
+                           : "give it `pairs: sequence`, or list the experiment's data with `data: [indices]`",
+                       n["data"] && &n != &root ? yaml_location(file, n["data"]) : d.where);
   }
   k->validate(e, study, file);
   return e;
@@ -621,17 +683,21 @@ std::vector<Cell> expand_cells(const StudySpec& spec) {
   for (size_t ei = 0; ei < spec.experiments.size(); ++ei) {
     const ExperimentSpec& e = spec.experiments[ei];
     const size_t sweeps = e.sweep ? e.sweep->values.size() : 1;
+    const auto variants = find_kind(e.kind)->variants(e);
     for (size_t di : e.data) {
       const DataEntry& d = spec.data[di];
       std::vector<std::pair<size_t, size_t>> pairs;  // (source, target) frame indices
       if (d.pairs == DataEntry::Pairs::Neighbours)
         for (size_t i = 0; i + 1 < d.frames; ++i) pairs.emplace_back(i + 1, i);
+      else if (d.pairs == DataEntry::Pairs::Sequence)
+        pairs.emplace_back(d.frames - 1, 0);  // one cell: the last view registered back to the first
       else
         for (size_t i = 0; i < d.frames; ++i) pairs.emplace_back(i, i);
       for (const auto& [src, tgt] : pairs)
         for (size_t ti = 0; ti < e.transforms.size(); ++ti)
           for (size_t pi = 0; pi < e.pipelines.size(); ++pi)
             for (size_t si = 0; si < sweeps; ++si)
+              for (size_t vi = 0; vi < variants.size(); ++vi)
               for (int r = 0; r < e.repeats; ++r) {
                 const PipelineSpec& p = e.pipelines[pi];
                 const TransformSpec& t = e.transforms[ti];
@@ -642,6 +708,8 @@ std::vector<Cell> expand_cells(const StudySpec& spec) {
                 c.pipeline = pi;
                 c.sweep = si;
                 c.repeat = r;
+                c.variant = vi;
+                c.variant_label = variants[vi].label;
                 c.source_frame = src;
                 c.target_frame = tgt;
                 json cfg;
@@ -649,7 +717,9 @@ std::vector<Cell> expand_cells(const StudySpec& spec) {
                 cfg["kind"] = e.kind;
                 cfg["kind_params"] = find_kind(e.kind)->config(e);
                 cfg["data"] = {{"source", stage_json(d.source)},
-                               {"pairs", d.pairs == DataEntry::Pairs::Neighbours ? "neighbours" : "moved_copy"},
+                               {"pairs", d.pairs == DataEntry::Pairs::Neighbours ? "neighbours"
+                                         : d.pairs == DataEntry::Pairs::Sequence ? "sequence"
+                                                                                  : "moved_copy"},
                                {"source_frame", src},
                                {"target_frame", tgt}};
                 cfg["transform"] = {{"type", static_cast<int>(t.type)},
@@ -672,6 +742,7 @@ std::vector<Cell> expand_cells(const StudySpec& spec) {
                 cfg["pipeline"] = pj;
                 if (e.sweep) cfg["sweep"] = {{"param", e.sweep->path()}, {"value", e.sweep->values[si]}};
                 cfg["repeat"] = r;
+                if (!variants[vi].config.is_null()) cfg["variant"] = variants[vi].config;
                 c.config = cfg.dump();
                 c.id = hash_hex(c.config);
                 c.seed = mix_seed(spec.seed, c.id);
@@ -679,9 +750,9 @@ std::vector<Cell> expand_cells(const StudySpec& spec) {
                 c.experiment_name = e.name;
                 c.kind = e.kind;
                 c.dataset = d.label;
-                c.frame = d.pairs == DataEntry::Pairs::Neighbours
-                              ? std::to_string(src) + "->" + std::to_string(tgt)
-                              : std::to_string(src);
+                c.frame = d.pairs == DataEntry::Pairs::Neighbours ? std::to_string(src) + "->" + std::to_string(tgt)
+                          : d.pairs == DataEntry::Pairs::Sequence ? std::to_string(tgt) + ".." + std::to_string(src)
+                                                                  : std::to_string(src);
                 c.transform_label = t.label;
                 const auto* kind = find_kind(e.kind);
                 if (kind->uses_stage("detector")) c.detector = stage_name(p.detector);
@@ -740,7 +811,7 @@ std::vector<Cell> shard_cells(const std::vector<Cell>& cells, int shard, int sha
 
 double estimate_seconds(const StudySpec& spec, const std::vector<Cell>& cells) {
   double s = 0;
-  for (const Cell& c : cells) s += find_kind(spec.experiments[c.experiment].kind)->estimate_seconds();
+  for (const Cell& c : cells) s += find_kind(spec.experiments[c.experiment].kind)->estimate_seconds(spec, c);
   return s;
 }
 

@@ -225,7 +225,9 @@ json cell_to_json(const Cell& c) {
             {"descriptor", c.descriptor},
             {"aligner", c.aligner},
             {"refiner", c.refiner},
-            {"parameter", c.parameter}};
+            {"parameter", c.parameter},
+            {"variant", c.variant},
+            {"variant_label", c.variant_label}};
   j["x"] = c.x ? json(*c.x) : json(nullptr);
   return j;
 }
@@ -254,6 +256,9 @@ Cell cell_from_json(const json& j) {
   c.aligner = j.at("aligner");
   c.refiner = j.at("refiner");
   c.parameter = j.at("parameter");
+  // stores written before kinds had variants have neither key
+  c.variant = j.value("variant", size_t{0});
+  c.variant_label = j.value("variant_label", std::string());
   if (!j.at("x").is_null()) c.x = j.at("x").get<double>();
   return c;
 }

@@ -72,8 +72,16 @@ class StudyKind {
   virtual void validate(const ExperimentSpec& e, const StudySpec& study, const std::string& file) const = 0;
   // kind parameters that enter every cell's id
   virtual nlohmann::json config(const ExperimentSpec& e) const = 0;
-  // rough seconds per cell on a 2-core machine (for `reglab validate`)
-  virtual double estimate_seconds() const = 0;
+  // A dimension of the cross-product the kind adds (label, config entering the
+  // cell id); one unlabelled variant with a null config = no extra dimension, and
+  // then the cell ids are those of a kind without the hook.
+  struct Variant {
+    std::string label;
+    nlohmann::json config;
+  };
+  virtual std::vector<Variant> variants(const ExperimentSpec&) const { return {{"", nullptr}}; }
+  // rough seconds of one cell on a 2-core machine (for `reglab validate`)
+  virtual double estimate_seconds(const StudySpec& spec, const Cell& cell) const = 0;
   virtual CellResult run(const CellInput& in) const = 0;
   // the figure: metric on y, its label, and the x label ("" = the sweep)
   virtual std::string figure_metric() const = 0;
