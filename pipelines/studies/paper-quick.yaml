@@ -4,13 +4,14 @@ description: >
   The paper's experiments 1-3 on few cells (tests, first tries): one real capture
   against transformed copies of itself (the paper's protocol) and one pair of
   neighbouring simulated Kinect V2 views (partial overlap, ground truth from the poses);
-  experiment 4 (the sequence kind) on the first 6 views of the 36-view room pan.
+  experiment 4 (the sequence kind) on the first 4 views of the 36-view room pan, without
+  loop closure: 30 degrees of a pan revisit nothing (paper.yaml closes the full loop).
 seed: 7
 data:
   - {files: {paths: [../../../shared/data/pcl-pairwise/capture0001.pcd]}, pairs: moved_copy, label: capture copies}
   - {kinect2: {mode: simulate, views: 24, seed: 1}, pairs: neighbours, max_pairs: 1, label: kinect2 neighbours}
   # experiment 4 on a short stretch of the 36-view pan (views 10 degrees apart)
-  - {kinect2: {mode: simulate, trajectory: pan360, views: 36, seed: 1}, pairs: sequence, max_pairs: 5,
+  - {kinect2: {mode: simulate, trajectory: pan360, views: 36, seed: 1}, pairs: sequence, max_pairs: 3,
      label: room pan}
 experiments:
   - name: repeatability
@@ -38,4 +39,4 @@ experiments:
     kind: sequence                 # paper Fig. 6: cumulative error over the views
     matrix: {base: base-2cm.yaml, refiner: [icp_point_to_point, icp_point_to_plane]}
     coarse: [true, false]
-    loop_closure: true
+    loop_closure: false

@@ -151,6 +151,16 @@ std::string stage_key(const std::optional<StageSpec>& s) {
   return k + "}";
 }
 
+// The worker's one object for this stage configuration (created on first use).
+template <class T>
+std::shared_ptr<T> plugin_object(const StageSpec& stage, const Registry& registry, StudyCache& cache) {
+  std::string key = std::string(to_string(T::kind)) + ":" + stage.plugin + "{";
+  for (const auto& [n, v] : stage.params.values()) key += n + "=" + value_to_string(v) + ";";
+  auto& slot = cache.impl_->plugins[key + "}"];
+  if (!slot) slot = registry.create<T>(stage.plugin, stage.params);
+  return std::dynamic_pointer_cast<T>(slot);
+}
+
 // Peak resident set of this process so far (the worker's, so an upper bound for the cell).
 long peak_rss_kb() {
   rusage u{};
@@ -203,7 +213,12 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
   const auto& tgt = tp.first;
   const double s_src = sp.second, s_tgt = tp.second;
   out.preprocess_s = std::max(s_src, s_tgt);
-  const double res = pair_resolution(src->resolution, tgt->resolution);
+  // One value for the pair, as everywhere (DESIGN 4): here the untransformed source
+  // frame's. The moved copy is the same scan resampled, so its measured value
+  // differs only by resampling noise; taking the source's lets the source side's
+  // key points and descriptors be computed once and reused by every transform of
+  // that frame (a pair mean would differ per transform and defeat the cache).
+  const double res = src->resolution;
   auto s = std::make_shared<Frame>(*src);
   auto g = std::make_shared<Frame>(*tgt);
   s->resolution = g->resolution = res;
@@ -223,7 +238,7 @@ std::string res_key(const Frame& f) {
 // Key points of both sides (cached on frame, resolution and detector configuration).
 std::pair<std::pair<std::shared_ptr<const Keypoints>, double>, std::pair<std::shared_ptr<const Keypoints>, double>>
 keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& registry, StudyCache& cache) {
-  const auto det = registry.create<Detector>(detector.plugin, detector.params);
+  const auto det = plugin_object<Detector>(detector, registry, cache);
   const auto side = [&](const Frame& f) {
     return timed([&] {
       try {
@@ -367,11 +382,27 @@ class MatchingKind : public StudyKind {
     const auto& ks = kp.first.first;
     const auto& kt = kp.second.first;
     const double ds = kp.first.second, dt = kp.second.second;
-    const auto desc = in.registry.create<Descriptor>(in.pipeline.descriptor->plugin, in.pipeline.descriptor->params);
-    const auto described = run_both([&] { return timed([&] { return desc->describe(*pf.source, *ks); }); },
-                                [&] { return timed([&] { return desc->describe(*pf.target, *kt); }); });
-    const Descriptors& dsrc = described.first.first;
-    const Descriptors& dtgt = described.second.first;
+    // one descriptor object per configuration, and each side described once per
+    // worker: the untransformed source side is shared by every transform of a frame
+    const StageSpec& dspec = *in.pipeline.descriptor;
+    const auto desc = plugin_object<Descriptor>(dspec, in.registry, in.cache);
+    const std::string dk = "/" + stage_key(in.pipeline.detector) + "/" + stage_key(dspec);
+    const auto side = [&](const Frame& f, const Keypoints& k) {
+      return timed([&] {
+        try {
+          return std::shared_ptr<const Descriptors>(std::make_shared<const Descriptors>(desc->describe(f, k)));
+        } catch (const InputError& e) {
+          if (!e.where().file.empty()) throw;
+          throw InputError(e.message(), e.fix(), dspec.where);
+        }
+      });
+    };
+    const auto described = cached_pair(
+        in.cache.impl_->descriptors, pf.source_key + "/" + res_key(*pf.source) + dk,
+        pf.target_key + "/" + res_key(*pf.target) + dk, [&] { return side(*pf.source, *ks); },
+        [&] { return side(*pf.target, *kt); });
+    const Descriptors& dsrc = *described.first.first;
+    const Descriptors& dtgt = *described.second.first;
     const double describe_s = std::max(described.first.second, described.second.second);
     const auto t0 = Clock::now();
     // nearest neighbour in descriptor space, as PCL's CorrespondenceEstimation the paper used

@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
@@ -118,9 +119,12 @@ Worker spawn(const StudySpec& spec, const std::vector<Cell>& cells, const Regist
   return w;
 }
 
+// Cells of one group share prepared frames (and key points when their detector
+// agrees): the data entry, its pair and the transform, across experiments, since
+// the prepared-frame cache is keyed on those and not on the experiment.
 std::string group_of(const Cell& c) {
-  return std::to_string(c.experiment) + "/" + std::to_string(c.data) + "/" + std::to_string(c.source_frame) + "/" +
-         std::to_string(c.transform);
+  return std::to_string(c.data) + "/" + std::to_string(c.source_frame) + "/" + std::to_string(c.target_frame) + "/" +
+         c.transform_label;
 }
 
 std::string iso_time(std::time_t t) {
@@ -185,6 +189,18 @@ void write_outputs(const std::vector<StoredCell>& cells, json manifest, const st
   for (const auto& c : cells)
     if (!c.result.ok) failures.push_back({{"cell", c.cell.id}, {"reason", c.result.reason}});
   manifest["failures"] = failures;
+  // where the time goes: per experiment, cells and the seconds they took (summed
+  // over workers, so it can exceed the wall time) and per stage
+  json per = json::object();
+  for (const auto& c : cells) {
+    json& e = per[c.cell.experiment_name];
+    if (e.is_null()) e = {{"kind", c.cell.kind}, {"cells", 0}, {"cell_seconds", 0.0}, {"stage_seconds", json::object()}};
+    e["cells"] = e["cells"].get<int>() + 1;
+    e["cell_seconds"] = e["cell_seconds"].get<double>() + (std::isfinite(c.result.seconds) ? c.result.seconds : 0.0);
+    for (const auto& [stage, t] : c.result.timings_s)
+      e["stage_seconds"][stage] = e["stage_seconds"].value(stage, 0.0) + t;
+  }
+  manifest["experiments_time"] = per;
   json seeds = json::object();
   for (const auto& c : cells) seeds[c.cell.id] = c.cell.seed;
   manifest["cell_seeds"] = seeds;

@@ -41,6 +41,10 @@ struct StudyCache::Impl {
   std::map<std::string, std::pair<std::shared_ptr<const Frame>, double>> preprocessed;
   std::map<std::string, std::pair<std::shared_ptr<const Keypoints>, double>> keypoints;
   std::map<std::string, std::pair<std::shared_ptr<const PreparedFrame>, double>> features;
+  std::map<std::string, std::pair<std::shared_ptr<const Descriptors>, double>> descriptors;
+  // plugin objects by kind, name and every parameter: one object per distinct
+  // configuration serves all the cells of a worker (stateless kinds only: not sources)
+  std::map<std::string, std::shared_ptr<PluginObject>> plugins;
 };
 
 // Reads, transforms and preprocesses the two frames of `cell` (cached).
