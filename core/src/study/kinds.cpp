@@ -256,10 +256,57 @@ keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& 
       [&] { return side(*pf.target); });
 }
 
+// Descriptors of both sides' key points (cached on frame, resolution, detector and
+// descriptor configuration): one descriptor object per configuration, and each
+// side described once per worker, so the untransformed source side serves every
+// transform of its frame.
+using KeypointsPair =
+    std::pair<std::pair<std::shared_ptr<const Keypoints>, double>, std::pair<std::shared_ptr<const Keypoints>, double>>;
+std::pair<std::pair<std::shared_ptr<const Descriptors>, double>, std::pair<std::shared_ptr<const Descriptors>, double>>
+descriptors_pair(const PairFrames& pf, const KeypointsPair& kp, const StageSpec& detector, const StageSpec& descriptor,
+                 const Registry& registry, StudyCache& cache) {
+  const auto desc = plugin_object<Descriptor>(descriptor, registry, cache);
+  const std::string dk = "/" + stage_key(detector) + "/" + stage_key(descriptor);
+  const auto side = [&](const Frame& f, const Keypoints& k) {
+    return timed([&] {
+      try {
+        return std::shared_ptr<const Descriptors>(std::make_shared<const Descriptors>(desc->describe(f, k)));
+      } catch (const InputError& e) {
+        if (!e.where().file.empty()) throw;
+        throw InputError(e.message(), e.fix(), descriptor.where);
+      }
+    });
+  };
+  return cached_pair(
+      cache.impl_->descriptors, pf.source_key + "/" + res_key(*pf.source) + dk,
+      pf.target_key + "/" + res_key(*pf.target) + dk, [&] { return side(*pf.source, *kp.first.first); },
+      [&] { return side(*pf.target, *kp.second.first); });
+}
+
 // Detection and description of both sides through the pipeline (cached on frame,
 // resolution, detector and descriptor configuration).
 std::pair<std::shared_ptr<const PreparedFrame>, std::shared_ptr<const PreparedFrame>> features_pair(
-    const PairFrames& pf, const Pipeline& pipeline, StudyCache& cache) {
+    const PairFrames& pf, const Pipeline& pipeline, const Registry& registry, StudyCache& cache) {
+  const PipelineSpec& spec = pipeline.spec();
+  if (spec.aligner && spec.detector && spec.descriptor && spec.coarse_preprocess.empty()) {
+    // the coarse stages see the preprocessed frame itself: the key points and
+    // descriptors the repeatability and matching cells computed on the same frames
+    // are the ones Pipeline::features would compute (same plugins, frame, resolution)
+    const auto kp = keypoints_pair(pf, *spec.detector, registry, cache);
+    const auto d = descriptors_pair(pf, kp, *spec.detector, *spec.descriptor, registry, cache);
+    const auto make = [&](const std::shared_ptr<const Frame>& f, const auto& k, const auto& dd) {
+      auto p = std::make_shared<PreparedFrame>();
+      p->frame = *f;
+      p->coarse = *f;
+      p->keypoints = *k.first;
+      p->descriptors = *dd.first;
+      p->preprocess_s = pf.preprocess_s;
+      p->detect_s = k.second;
+      p->describe_s = dd.second;
+      return std::shared_ptr<const PreparedFrame>(p);
+    };
+    return {make(pf.source, kp.first, d.first), make(pf.target, kp.second, d.second)};
+  }
   const std::string d = "/" + stage_key(pipeline.spec().detector) + "/" + stage_key(pipeline.spec().descriptor);
   const auto side = [&](const Frame& f) {
     return timed([&] {
@@ -382,25 +429,7 @@ class MatchingKind : public StudyKind {
     const auto& ks = kp.first.first;
     const auto& kt = kp.second.first;
     const double ds = kp.first.second, dt = kp.second.second;
-    // one descriptor object per configuration, and each side described once per
-    // worker: the untransformed source side is shared by every transform of a frame
-    const StageSpec& dspec = *in.pipeline.descriptor;
-    const auto desc = plugin_object<Descriptor>(dspec, in.registry, in.cache);
-    const std::string dk = "/" + stage_key(in.pipeline.detector) + "/" + stage_key(dspec);
-    const auto side = [&](const Frame& f, const Keypoints& k) {
-      return timed([&] {
-        try {
-          return std::shared_ptr<const Descriptors>(std::make_shared<const Descriptors>(desc->describe(f, k)));
-        } catch (const InputError& e) {
-          if (!e.where().file.empty()) throw;
-          throw InputError(e.message(), e.fix(), dspec.where);
-        }
-      });
-    };
-    const auto described = cached_pair(
-        in.cache.impl_->descriptors, pf.source_key + "/" + res_key(*pf.source) + dk,
-        pf.target_key + "/" + res_key(*pf.target) + dk, [&] { return side(*pf.source, *ks); },
-        [&] { return side(*pf.target, *kt); });
+    const auto described = descriptors_pair(pf, kp, *in.pipeline.detector, *in.pipeline.descriptor, in.registry, in.cache);
     const Descriptors& dsrc = *described.first.first;
     const Descriptors& dtgt = *described.second.first;
     const double describe_s = std::max(described.first.second, described.second.second);
@@ -440,7 +469,7 @@ class AlignmentKind : public StudyKind {
     CellResult r;
     const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
     const Pipeline pipeline(in.pipeline, in.registry);
-    const auto [s, t] = features_pair(pf, pipeline, in.cache);
+    const auto [s, t] = features_pair(pf, pipeline, in.registry, in.cache);
     const PairResult pr = pipeline.register_prepared(*s, *t);
     const Eigen::Isometry3d T_gt(pf.A_target_source.matrix());
     const Misalignment m = misalignment(*pf.source->cloud, pr.T_target_source, T_gt);
