@@ -12,6 +12,13 @@ for j in 1 2; do
   t1=$(date +%s.%N)
   n=$(sqlite3 "$work/j$j/results.sqlite" "select count(*) from cells")
   python3 -c "print(f'--jobs $j: {$t1 - $t0:.1f} s wall, $n cells, {$n / ($t1 - $t0):.3f} cells/s')"
+  # where the time goes (manifest.json: cell seconds summed over workers, per stage)
+  python3 - "$work/j$j/manifest.json" <<'PY'
+import json, sys
+for name, e in json.load(open(sys.argv[1])).get("experiments_time", {}).items():
+    stages = ", ".join(f"{k} {v:.1f}" for k, v in e["stage_seconds"].items())
+    print(f"  {name} ({e['kind']}): {e['cells']} cells, {e['cell_seconds']:.1f} cell-s ({stages})")
+PY
   sqlite3 "$work/j$j/results.sqlite" "select cell, n, metric, printf('%.17g', x), printf('%.17g', value) from rows order by cell, n" > "$work/rows$j"
 done
 cmp -s "$work/rows1" "$work/rows2" && echo "rows identical" || echo "ROWS DIFFER"

@@ -261,7 +261,9 @@ std::vector<Finding> sequence_findings(const std::vector<StoredCell>& cells) {
       const double loop = s.empty() ? std::nan("") : scalar_mean(cells, experiment, ds, s, "final_drift_m_loop");
       std::string text = "not in this study";
       if (std::isfinite(v)) {
-        text = fmt(v * 100, 2) + " cm at the last view (largest " + fmt(m * 100, 2) + " cm)";
+        // the paper's sequence has 36 views: a shorter one accumulates less error
+        const double views = scalar_mean(cells, experiment, ds, s, "views");
+        text = fmt(v * 100, 2) + " cm at the last of " + fmt(views, 0) + " views (largest " + fmt(m * 100, 2) + " cm)";
         if (std::isfinite(loop)) text += "; with loop closure " + fmt(loop * 100, 2) + " cm";
       }
       out.push_back({"[" + ds + "] cumulative error of " + c.label + ", no loop closure: at most the paper's",
