@@ -10,6 +10,7 @@
 #include "reglab/cloud.hpp"
 #include "reglab/matching.hpp"
 #include "reglab/metrics.hpp"
+#include "reglab/sequence.hpp"
 #include "reglab/threads.hpp"
 #include "study_internal.hpp"
 
@@ -150,6 +151,16 @@ std::string stage_key(const std::optional<StageSpec>& s) {
   return k + "}";
 }
 
+// The worker's one object for this stage configuration (created on first use).
+template <class T>
+std::shared_ptr<T> plugin_object(const StageSpec& stage, const Registry& registry, StudyCache& cache) {
+  std::string key = std::string(to_string(T::kind)) + ":" + stage.plugin + "{";
+  for (const auto& [n, v] : stage.params.values()) key += n + "=" + value_to_string(v) + ";";
+  auto& slot = cache.impl_->plugins[key + "}"];
+  if (!slot) slot = registry.create<T>(stage.plugin, stage.params);
+  return std::dynamic_pointer_cast<T>(slot);
+}
+
 // Peak resident set of this process so far (the worker's, so an upper bound for the cell).
 long peak_rss_kb() {
   rusage u{};
@@ -202,7 +213,12 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
   const auto& tgt = tp.first;
   const double s_src = sp.second, s_tgt = tp.second;
   out.preprocess_s = std::max(s_src, s_tgt);
-  const double res = pair_resolution(src->resolution, tgt->resolution);
+  // One value for the pair, as everywhere (DESIGN 4): here the untransformed source
+  // frame's. The moved copy is the same scan resampled, so its measured value
+  // differs only by resampling noise; taking the source's lets the source side's
+  // key points and descriptors be computed once and reused by every transform of
+  // that frame (a pair mean would differ per transform and defeat the cache).
+  const double res = src->resolution;
   auto s = std::make_shared<Frame>(*src);
   auto g = std::make_shared<Frame>(*tgt);
   s->resolution = g->resolution = res;
@@ -222,7 +238,7 @@ std::string res_key(const Frame& f) {
 // Key points of both sides (cached on frame, resolution and detector configuration).
 std::pair<std::pair<std::shared_ptr<const Keypoints>, double>, std::pair<std::shared_ptr<const Keypoints>, double>>
 keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& registry, StudyCache& cache) {
-  const auto det = registry.create<Detector>(detector.plugin, detector.params);
+  const auto det = plugin_object<Detector>(detector, registry, cache);
   const auto side = [&](const Frame& f) {
     return timed([&] {
       try {
@@ -240,10 +256,57 @@ keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& 
       [&] { return side(*pf.target); });
 }
 
+// Descriptors of both sides' key points (cached on frame, resolution, detector and
+// descriptor configuration): one descriptor object per configuration, and each
+// side described once per worker, so the untransformed source side serves every
+// transform of its frame.
+using KeypointsPair =
+    std::pair<std::pair<std::shared_ptr<const Keypoints>, double>, std::pair<std::shared_ptr<const Keypoints>, double>>;
+std::pair<std::pair<std::shared_ptr<const Descriptors>, double>, std::pair<std::shared_ptr<const Descriptors>, double>>
+descriptors_pair(const PairFrames& pf, const KeypointsPair& kp, const StageSpec& detector, const StageSpec& descriptor,
+                 const Registry& registry, StudyCache& cache) {
+  const auto desc = plugin_object<Descriptor>(descriptor, registry, cache);
+  const std::string dk = "/" + stage_key(detector) + "/" + stage_key(descriptor);
+  const auto side = [&](const Frame& f, const Keypoints& k) {
+    return timed([&] {
+      try {
+        return std::shared_ptr<const Descriptors>(std::make_shared<const Descriptors>(desc->describe(f, k)));
+      } catch (const InputError& e) {
+        if (!e.where().file.empty()) throw;
+        throw InputError(e.message(), e.fix(), descriptor.where);
+      }
+    });
+  };
+  return cached_pair(
+      cache.impl_->descriptors, pf.source_key + "/" + res_key(*pf.source) + dk,
+      pf.target_key + "/" + res_key(*pf.target) + dk, [&] { return side(*pf.source, *kp.first.first); },
+      [&] { return side(*pf.target, *kp.second.first); });
+}
+
 // Detection and description of both sides through the pipeline (cached on frame,
 // resolution, detector and descriptor configuration).
 std::pair<std::shared_ptr<const PreparedFrame>, std::shared_ptr<const PreparedFrame>> features_pair(
-    const PairFrames& pf, const Pipeline& pipeline, StudyCache& cache) {
+    const PairFrames& pf, const Pipeline& pipeline, const Registry& registry, StudyCache& cache) {
+  const PipelineSpec& spec = pipeline.spec();
+  if (spec.aligner && spec.detector && spec.descriptor && spec.coarse_preprocess.empty()) {
+    // the coarse stages see the preprocessed frame itself: the key points and
+    // descriptors the repeatability and matching cells computed on the same frames
+    // are the ones Pipeline::features would compute (same plugins, frame, resolution)
+    const auto kp = keypoints_pair(pf, *spec.detector, registry, cache);
+    const auto d = descriptors_pair(pf, kp, *spec.detector, *spec.descriptor, registry, cache);
+    const auto make = [&](const std::shared_ptr<const Frame>& f, const auto& k, const auto& dd) {
+      auto p = std::make_shared<PreparedFrame>();
+      p->frame = *f;
+      p->coarse = *f;
+      p->keypoints = *k.first;
+      p->descriptors = *dd.first;
+      p->preprocess_s = pf.preprocess_s;
+      p->detect_s = k.second;
+      p->describe_s = dd.second;
+      return std::shared_ptr<const PreparedFrame>(p);
+    };
+    return {make(pf.source, kp.first, d.first), make(pf.target, kp.second, d.second)};
+  }
   const std::string d = "/" + stage_key(pipeline.spec().detector) + "/" + stage_key(pipeline.spec().descriptor);
   const auto side = [&](const Frame& f) {
     return timed([&] {
@@ -300,7 +363,7 @@ class RepeatabilityKind : public StudyKind {
                        "sweep a detector parameter, or remove the sweep (the curve is over eps)", e.sweep->where);
   }
   json config(const ExperimentSpec& e) const override { return {{"max_eps", e.max_eps}, {"eps_steps", e.eps_steps}}; }
-  double estimate_seconds() const override { return 0.6; }
+  double estimate_seconds(const StudySpec&, const Cell&) const override { return 0.6; }
   std::string figure_metric() const override { return "repeatability"; }
   std::string figure_ylabel() const override { return "repeatability |RK|/|K|"; }
   std::string figure_xlabel(const std::string&) const override { return "distance threshold eps (cm)"; }
@@ -354,7 +417,7 @@ class MatchingKind : public StudyKind {
                            "give `tau: 2cm`", e.where);
   }
   json config(const ExperimentSpec& e) const override { return {{"tau", e.tau}}; }
-  double estimate_seconds() const override { return 1.0; }
+  double estimate_seconds(const StudySpec&, const Cell&) const override { return 1.0; }
   std::string figure_metric() const override { return "success_rate"; }
   std::string figure_ylabel() const override { return "matching success rate"; }
   std::string figure_xlabel(const std::string& p) const override { return p.empty() ? "cell" : p + " (cm)"; }
@@ -366,11 +429,9 @@ class MatchingKind : public StudyKind {
     const auto& ks = kp.first.first;
     const auto& kt = kp.second.first;
     const double ds = kp.first.second, dt = kp.second.second;
-    const auto desc = in.registry.create<Descriptor>(in.pipeline.descriptor->plugin, in.pipeline.descriptor->params);
-    const auto described = run_both([&] { return timed([&] { return desc->describe(*pf.source, *ks); }); },
-                                [&] { return timed([&] { return desc->describe(*pf.target, *kt); }); });
-    const Descriptors& dsrc = described.first.first;
-    const Descriptors& dtgt = described.second.first;
+    const auto described = descriptors_pair(pf, kp, *in.pipeline.detector, *in.pipeline.descriptor, in.registry, in.cache);
+    const Descriptors& dsrc = *described.first.first;
+    const Descriptors& dtgt = *described.second.first;
     const double describe_s = std::max(described.first.second, described.second.second);
     const auto t0 = Clock::now();
     // nearest neighbour in descriptor space, as PCL's CorrespondenceEstimation the paper used
@@ -399,7 +460,7 @@ class AlignmentKind : public StudyKind {
   bool uses_stage(const std::string&) const override { return true; }
   void validate(const ExperimentSpec& e, const StudySpec&, const std::string&) const override { no_scale(e); }
   json config(const ExperimentSpec&) const override { return json::object(); }
-  double estimate_seconds() const override { return 2.0; }
+  double estimate_seconds(const StudySpec&, const Cell&) const override { return 2.0; }
   std::string figure_metric() const override { return "rmse"; }
   std::string figure_ylabel() const override { return "misalignment RMSE (cm)"; }
   std::string figure_xlabel(const std::string& p) const override { return p.empty() ? "cell" : p + " (cm)"; }
@@ -408,7 +469,7 @@ class AlignmentKind : public StudyKind {
     CellResult r;
     const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
     const Pipeline pipeline(in.pipeline, in.registry);
-    const auto [s, t] = features_pair(pf, pipeline, in.cache);
+    const auto [s, t] = features_pair(pf, pipeline, in.registry, in.cache);
     const PairResult pr = pipeline.register_prepared(*s, *t);
     const Eigen::Isometry3d T_gt(pf.A_target_source.matrix());
     const Misalignment m = misalignment(*pf.source->cloud, pr.T_target_source, T_gt);
@@ -428,13 +489,161 @@ class AlignmentKind : public StudyKind {
   }
 };
 
-// The table of kinds: one line per kind. The `sequence` kind goes here.
+// ---- sequence ------------------------------------------------------------------
+// Experiment 4 (DESIGN 6b): a 360-degree sequence registered view after view by the
+// sequence module (run_sequence), against the ground-truth poses. The paper's 2 x 2
+// is the matrix's refiners x this kind's `coarse: [true, false]`. Odometry does not
+// depend on loop closure (the pose graph is solved after the last view), so one run
+// with loop closure gives both: rows without a suffix are the odometry alone (loop
+// closure off), rows ending in "_loop" are after the pose graph.
+
+// A source over frames already read and preprocessed (the worker's cache), so the
+// cells of one sequence read and preprocess every view once per worker.
+class PreparedSequence : public Source {
+ public:
+  explicit PreparedSequence(std::vector<std::shared_ptr<const Frame>> frames) : frames_(std::move(frames)) {}
+  std::optional<Frame> next() override {
+    if (at_ >= frames_.size()) return std::nullopt;
+    return *frames_[at_++];  // the cloud is shared read-only (Cloud::ConstPtr)
+  }
+  std::optional<size_t> size() const override { return frames_.size(); }
+
+ private:
+  std::vector<std::shared_ptr<const Frame>> frames_;
+  size_t at_ = 0;
+};
+
+// The data entry's frames after the pipeline's preprocessing, cached under the keys
+// the pair kinds use for an untransformed frame; the seconds are the sum of the
+// preprocessing times (counted once, when computed).
+std::pair<std::vector<std::shared_ptr<const Frame>>, double> sequence_frames(const DataEntry& d,
+                                                                             const PipelineSpec& p,
+                                                                             const Registry& registry,
+                                                                             StudyCache& cache) {
+  auto& map = cache.impl_->preprocessed;
+  const std::string pk = preprocess_key(p);
+  const auto key = [&](size_t i) { return d.id + "/" + std::to_string(i) + "/none/" + pk; };
+  bool cached = true;
+  for (size_t i = 0; i < d.frames && cached; ++i) cached = map.count(key(i)) > 0;
+  if (!cached) {
+    const Pipeline pre(p, registry);
+    // sources stream: the raw frames are not kept, only their preprocessed clouds
+    auto src = registry.create<Source>(d.source.plugin, d.source.params);
+    for (size_t i = 0; i < d.frames; ++i) {
+      std::optional<Frame> f = src->next();
+      if (!f)
+        throw InputError("data '" + d.label + "' ended after " + std::to_string(i) + " of " +
+                             std::to_string(d.frames) + " frames",
+                         "give the source more frames or lower max_pairs", d.where);
+      if (!f->cloud || count_finite(*f->cloud) == 0)
+        throw InputError("frame " + std::to_string(i) + " of data '" + d.label + "' has no points",
+                         "remove the empty frame from the sequence or fix its source", d.where);
+      if (!map.count(key(i)))
+        map[key(i)] = timed([&] { return std::shared_ptr<const Frame>(std::make_shared<const Frame>(pre.preprocess(*f))); });
+    }
+  }
+  std::vector<std::shared_ptr<const Frame>> frames;
+  double seconds = 0;
+  for (size_t i = 0; i < d.frames; ++i) {
+    frames.push_back(map.at(key(i)).first);
+    seconds += map.at(key(i)).second;
+  }
+  return {frames, seconds};
+}
+
+class SequenceKind : public StudyKind {
+ public:
+  std::string name() const override { return "sequence"; }
+  // the coarse stages register the odometry (with coarse alignment) and the loop candidates
+  bool uses_stage(const std::string&) const override { return true; }
+  void validate(const ExperimentSpec& e, const StudySpec&, const std::string& file) const override {
+    for (const auto& t : e.transforms)
+      if (t.type != TransformSpec::Type::None)
+        throw InputError("a sequence is registered as recorded: kind 'sequence' takes no transforms (" + t.label + ")",
+                         "remove `transforms` from the sequence experiment", t.where);
+    if (e.sweep)
+      throw InputError("the sequence kind's curve is over the views; it takes no sweep",
+                       "remove the sweep, or list the variants as pipelines in the matrix", e.sweep->where);
+    need(e, file, {"refiner"});
+    if (std::find(e.coarse.begin(), e.coarse.end(), true) != e.coarse.end())
+      need(e, file, {"detector", "descriptor", "aligner"});
+  }
+  json config(const ExperimentSpec& e) const override {
+    return {{"loop_closure", e.loop_closure}, {"odometry", e.odometry}};
+  }
+  std::vector<Variant> variants(const ExperimentSpec& e) const override {
+    std::vector<Variant> v;
+    for (const bool c : e.coarse) v.push_back({c ? "coarse" : "no coarse", {{"coarse", c}}});
+    return v;
+  }
+  double estimate_seconds(const StudySpec& spec, const Cell& cell) const override {
+    return 0.5 * static_cast<double>(spec.data[cell.data].frames);  // per view, 2 cm voxel, 2 cores
+  }
+  std::string figure_metric() const override { return "cumulative_error"; }
+  std::string figure_ylabel() const override { return "cumulative error (cm)"; }
+  std::string figure_xlabel(const std::string&) const override { return "view"; }
+
+  CellResult run(const CellInput& in) const override {
+    CellResult r;
+    const DataEntry& d = in.spec.data[in.cell.data];
+    const auto [frames, preprocess_s] = sequence_frames(d, in.pipeline, in.registry, in.cache);
+    PipelineSpec ps = in.pipeline;
+    ps.preprocess.clear();  // the frames come preprocessed; the sequence measures their resolution
+    const Pipeline pipeline(ps, in.registry);
+    SequenceOptions so;
+    so.coarse = in.experiment.coarse.at(in.cell.variant);
+    so.loop_closure = in.experiment.loop_closure;
+    so.odometry = in.experiment.odometry == "frame-to-model" ? OdometryMode::FrameToModel : OdometryMode::FrameToFrame;
+    PreparedSequence source(frames);
+    const SequenceResult sr = run_sequence(so, source, pipeline, in.registry);
+    if (!sr.odometry_metrics || !sr.metrics)
+      throw InputError("data '" + d.label + "' has no ground-truth poses, which the sequence kind measures against",
+                       "use a source with poses (kinect2 simulate, files with `poses`)", d.where);
+    const auto add = [&](const TrajectoryMetrics& m, const std::string& suffix) {
+      for (size_t k = 0; k < m.cumulative_error_m.size(); ++k) {
+        r.rows.push_back({"cumulative_error" + suffix, static_cast<double>(k), m.cumulative_error_m[k]});
+        r.rows.push_back({"rotation_error_deg" + suffix, static_cast<double>(k), m.rotation_error_deg[k]});
+      }
+      double max_error = 0;
+      for (double e : m.cumulative_error_m) max_error = std::max(max_error, e);
+      r.rows.push_back({"max_cumulative_error_m" + suffix, std::nullopt, max_error});
+      r.rows.push_back({"final_drift_m" + suffix, std::nullopt, m.final_drift_m});
+      r.rows.push_back({"final_rotation_drift_deg" + suffix, std::nullopt, m.final_rotation_drift_deg});
+      r.rows.push_back({"ate_rmse_m" + suffix, std::nullopt, m.ate_rmse_m});
+      r.rows.push_back({"rpe_translation_rmse_m" + suffix, std::nullopt, m.rpe_translation_rmse_m});
+      r.rows.push_back({"rpe_rotation_rmse_deg" + suffix, std::nullopt, m.rpe_rotation_rmse_deg});
+    };
+    add(*sr.odometry_metrics, "");
+    if (so.loop_closure) add(*sr.metrics, "_loop");
+    size_t loops = 0;
+    for (const auto& e : sr.edges) loops += e.kind == EdgeKind::Loop && e.active;
+    double views_s = 0, loop_s = 0;
+    for (const auto& v : sr.views) {
+      views_s += v.seconds;
+      loop_s += v.loop_seconds;
+    }
+    r.rows.push_back({"views", std::nullopt, static_cast<double>(sr.views.size())});
+    r.rows.push_back({"failures", std::nullopt, static_cast<double>(sr.failures)});
+    r.rows.push_back({"keyframes", std::nullopt, static_cast<double>(sr.keyframes)});
+    r.rows.push_back({"loop_edges", std::nullopt, static_cast<double>(loops)});
+    // seconds are timings, never rows: rows are the numbers a re-run must reproduce
+    r.timings_s = {{"preprocess", preprocess_s},
+                   {"odometry", views_s - loop_s},
+                   {"loop_closure", loop_s},
+                   {"pose_graph_and_model", std::max(0.0, sr.seconds - views_s)}};
+    r.ok = true;
+    return r;
+  }
+};
+
+// The table of kinds: one line per kind.
 const std::vector<std::unique_ptr<StudyKind>>& kinds() {
   static const std::vector<std::unique_ptr<StudyKind>> k = [] {
     std::vector<std::unique_ptr<StudyKind>> v;
     v.push_back(std::make_unique<RepeatabilityKind>());
     v.push_back(std::make_unique<MatchingKind>());
     v.push_back(std::make_unique<AlignmentKind>());
+    v.push_back(std::make_unique<SequenceKind>());
     return v;
   }();
   return k;
