@@ -162,14 +162,32 @@ class Ransac : public reglab::Aligner {
                  " iterations (similarity_threshold " + std::to_string(sim) + ")";
       return r;
     }
+    // The inliers of T: for each source key point its one candidate with the
+    // smallest residual under T, when within the threshold. One per key point, as
+    // the score counts them: a second candidate that happens to land within the
+    // threshold (a neighbour of the true match) is a wrong pair and would bias the
+    // refit (on a frame registered onto itself, by 0.15 mm and 0.005 deg).
+    auto inliers_of = [&](const Eigen::Matrix4f& T) {
+      const Eigen::Matrix3f R = T.topLeftCorner<3, 3>();
+      const Eigen::Vector3f t = T.topRightCorner<3, 1>();
+      std::vector<long> in;
+      float best_d2 = 0;
+      for (size_t c = 0; c < n_corr; ++c) {
+        const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
+        if (!(d2 < thr2)) continue;
+        // candidates of one source key point are consecutive (knn lists in order)
+        if (!in.empty() && r.correspondences[static_cast<size_t>(in.back())].source == r.correspondences[c].source) {
+          if (d2 < best_d2) in.back() = static_cast<long>(c), best_d2 = d2;
+          continue;
+        }
+        in.push_back(static_cast<long>(c));
+        best_d2 = d2;
+      }
+      return in;
+    };
     // Refit on all inliers, keep the refit while it explains at least as much.
     for (int round = 0; round < 3; ++round) {
-      const Eigen::Matrix3f R = best.T.topLeftCorner<3, 3>();
-      const Eigen::Vector3f t = best.T.topRightCorner<3, 1>();
-      std::vector<long> in;
-      for (size_t c = 0; c < n_corr; ++c)
-        if ((R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm() < thr2)
-          in.push_back(static_cast<long>(c));
+      const std::vector<long> in = inliers_of(best.T);
       if (static_cast<int>(in.size()) < s) break;
       Eigen::Matrix3Xd a(3, static_cast<long>(in.size())), b(3, static_cast<long>(in.size()));
       for (size_t m = 0; m < in.size(); ++m) {
@@ -183,11 +201,7 @@ class Ransac : public reglab::Aligner {
       if (!h.T.allFinite() || h.inliers < best.inliers) break;
       best = h;
     }
-    const Eigen::Matrix3f R = best.T.topLeftCorner<3, 3>();
-    const Eigen::Vector3f t = best.T.topRightCorner<3, 1>();
-    for (size_t c = 0; c < n_corr; ++c)
-      if ((R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm() < thr2)
-        r.inliers.push_back(r.correspondences[c]);
+    for (long c : inliers_of(best.T)) r.inliers.push_back(r.correspondences[static_cast<size_t>(c)]);
     // the hypothesis is single precision: re-orthonormalise its rotation
     const Eigen::Matrix3d Rd = best.T.topLeftCorner<3, 3>().cast<double>();
     Eigen::JacobiSVD<Eigen::Matrix3d> svd(Rd, Eigen::ComputeFullU | Eigen::ComputeFullV);
