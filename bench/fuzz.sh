@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs one libFuzzer target for SECONDS on its corpus (tests/fuzz/corpus/TARGET).
 #   bench/fuzz.sh TARGET SECONDS     TARGET: pcd ply yaml transform trajectory
+#   REGLAB_FUZZ_NO_BUILD=1 bench/fuzz.sh ...   run the already built target
 # Builds the target in build-asan/ (scripts/configure-sanitized: clang,
 # REGLAB_FUZZ=ON, ASan + UBSan + coverage). New interesting inputs go to
 # build-asan/corpus/TARGET; crashes to build-asan/findings/TARGET. A finding, once fixed, belongs in
@@ -13,8 +14,11 @@ seconds=${2:?usage: bench/fuzz.sh TARGET SECONDS}
 # the sanitized build of `scripts/test --sanitize` (clang, ASan + UBSan, coverage)
 BUILD_DIR=${REGLAB_ASAN_BUILD_DIR:-build-asan}
 export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$(pwd)}
-scripts/configure-sanitized "$BUILD_DIR"
-cmake --build "$BUILD_DIR" -j "${JOBS:-$(nproc)}" --target "fuzz_$target"
+# REGLAB_FUZZ_NO_BUILD=1: the target is already built (two ninjas must not share a build dir)
+if [ "${REGLAB_FUZZ_NO_BUILD:-0}" != 1 ]; then
+  scripts/configure-sanitized "$BUILD_DIR"
+  cmake --build "$BUILD_DIR" -j "${JOBS:-$(nproc)}" --target "fuzz_$target"
+fi
 work="$BUILD_DIR/corpus/$target"
 findings="$BUILD_DIR/findings/$target"
 mkdir -p "$work" "$findings"

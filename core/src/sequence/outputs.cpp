@@ -96,7 +96,9 @@ void write_trajectory_png(const SequenceResult& r, const fs::path& dir) {
     spdlog::warn("gnuplot is not installed: trajectory.png not written (scripts/setup installs gnuplot-nox)");
     return;
   }
-  const auto [e1, e2] = plane_axes(r.up);
+  // not a structured binding: the lambda below captures them, which C++17 (and clang) forbid
+  const auto axes = plane_axes(r.up);
+  const Eigen::Vector3d e1 = axes.first, e2 = axes.second;
   // positions and short optical-axis segments: a pan in place is otherwise one dot
   {
     auto out = open_out(dir / "trajectory_plot.dat");

@@ -82,6 +82,11 @@ std::vector<Stamped> read_list(const std::string& file) {
     if (ts.empty() || *end != '\0' || name.empty() || (ls >> extra))
       throw InputError("malformed line (expected 'timestamp filename')", "write one 'timestamp path' pair a line",
                        {file, no, 0});
+    // strtod reads "nan", "inf" and 1e400 (as inf): such a stamp matches no other
+    // and would silently drop or mis-pair the frame
+    if (!std::isfinite(t))
+      throw InputError("timestamp '" + ts + "' is not a finite number", "write the time in seconds, e.g. 1305031102.175304",
+                       {file, no, 0});
     out.push_back({t, name, no});
   }
   return out;
