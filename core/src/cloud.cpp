@@ -170,6 +170,13 @@ void check_pcd_header(const std::string& path) {
     header_bytes += line.size() + 1;
     if (line.size() > 4096 || line.find('\0') != std::string::npos)
       throw InputError("not a PCD file (binary data where the header should be)", fix, {path, line_no, 0});
+    // PCL skips an empty line but ends its header at a line of only white space
+    // ("\r" in CRLF files): it then reads no fields and crashed in PCDReader::read
+    // (found by fuzzing). Refuse what PCL would read differently from this check.
+    if (!line.empty() && line.find_first_not_of(" \t\r") == std::string::npos)
+      throw InputError("malformed PCD header (line " + std::to_string(line_no) +
+                           " holds only white space, where PCL stops reading the header)",
+                       "remove the blank line from the header", {path, line_no, 0});
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty() || line[0] == '#') continue;
     std::istringstream ls(line);

@@ -96,6 +96,9 @@ def generate(root):
     cloud("FIELDS and SIZE disagree", "sizes.pcd", pcd(size="4 4", rows=xyz), ["disagree"])
     cloud("POINTS is not WIDTH x HEIGHT", "points.pcd", pcd(points=99, rows=xyz), ["WIDTH x HEIGHT"])
     cloud("zero points", "zero.pcd", pcd(rows=[]), ["no points"])
+    # PCL ends its header at a line of only white space and then crashed (fuzzing finding)
+    cloud("white-space line in the header", "crline.pcd", pcd(rows=xyz).replace(b"VERSION", b"\r\nVERSION", 1),
+          ["only white space"])
     cloud("unknown DATA type", "datatype.pcd", pcd(data="zip", rows=xyz), ["unknown PCD DATA type"])
     cloud("TYPE F SIZE 2", "half.pcd", pcd(size="2 2 2", rows=xyz), ["TYPE F SIZE 2"])
     cloud("unknown TYPE letter", "typex.pcd", pcd(typ="F F X", rows=xyz), ["TYPE X"])
