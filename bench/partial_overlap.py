@@ -7,7 +7,9 @@ Pairs (issue 8):
              (d = 1, 2, 3: about 75 / 50 / 30 % overlap), ground truth from the simulator
   frag-k+d   the same inside the real scanned mesh open3d/frag_115.ply
   capture-k  real consecutive PCL Kinect captures k -> k+1 (no ground truth: the
-             reference is Open3D's answer, and the loop T_12 T_23 against T_13 is checked)
+             reference is the answer, of all the methods', that fits the pair best:
+             Open3D's evaluate_registration fitness at 2 cm on the 1 cm voxel clouds,
+             printed per method; the loop T_12 T_23 against T_13 is checked too)
   moved-X    a real scan moved by 40 degrees about z and 1.5 m along x (fragment.pcd, mOSD)
 
 A pair is recovered when RRE < 2 deg and RTE < 5 cm (against the ground truth, or
@@ -45,11 +47,27 @@ DATA = os.environ.get("REGLAB_SHARED_DATA", "../shared/data")
 MAX_RRE, MAX_RTE = 2.0, 0.05
 VOXEL = 0.01  # Open3D's voxel: the pipelines' preprocess leaf
 ERRORS = []  # reglab runs that failed outright (printed after the table)
+FITS = {}  # capture pair -> {method: fitness of its answer}
 
 
 def open3d_register(src_path, tgt_path):
     T, seconds, _ = open3d_pair.register(src_path, tgt_path, VOXEL)
     return T, seconds, {}
+
+
+def fitness_of(src_path, tgt_path, T):
+    """Fraction of the source (1 cm voxel) with a target point within 2 cm under T."""
+    rd = lambda p: o3d.io.read_point_cloud(p, remove_nan_points=True, remove_infinite_points=True).voxel_down_sample(VOXEL)
+    return o3d.pipelines.registration.evaluate_registration(rd(src_path), rd(tgt_path), 2 * VOXEL, T).fitness
+
+
+def capture_reference(name, src, tgt, methods, results):
+    """The best-fitting answer of all methods (the captures have no ground truth)."""
+    fits = {m: fitness_of(src, tgt, results[(name, m)][0]) for m in methods if results[(name, m)][0] is not None}
+    FITS[name] = fits
+    if not fits:
+        return None
+    return results[(name, max(fits, key=fits.get))][0]
 
 
 def reglab_register(pipeline, src_path, tgt_path):
@@ -147,7 +165,7 @@ def main():
                     cache[name] = {"T": results[(name, m)][0].tolist(), "seconds": results[(name, m)][1]}
                     json.dump(cache, open(cache_path, "w"))
             G = next(p[3] for p in pairs if p[0] == name)
-            ref = G if G is not None else results.get((name, "open3d"), (None,))[0]
+            ref = G if G is not None else capture_reference(name, src, tgt, methods, results)
             progress = []
             for m in methods:
                 T, secs = results[(name, m)][:2]
@@ -165,12 +183,12 @@ def main():
     total = {m: 0.0 for m in methods}
     stage_sum = {m: {} for m in PIPELINES}
     captures = {}
-    for name, _, _, G in pairs:
-        ref = G if G is not None else None if skip else results[(name, "open3d")][0]
+    for name, src, tgt, G in pairs:
+        ref = G if G is not None else capture_reference(name, src, tgt, methods, results)
         row = f"{name:34s}"
         for m in methods:
             T, secs, stages = results[(name, m)]
-            if ref is None:  # OPEN3D=skip: a capture has no reference
+            if ref is None:  # no answer at all for a capture
                 if T is not None and name.startswith("capture"):
                     captures[(name, m)] = T
                 row += f" | {'(no reference)':>22s} {secs:9.2f}"
@@ -185,8 +203,6 @@ def main():
                 continue
             rre, rte = rre_rte(T, ref)
             good = rre < MAX_RRE and rte < MAX_RTE
-            if m == "open3d" and G is None:
-                good = True  # the reference of the captures
             ok[m] += good
             if name.startswith("capture"):
                 captures[(name, m)] = T
@@ -196,8 +212,10 @@ def main():
     print(f"{'total seconds':34s}" + "".join(f" | {total[m]:32.2f}" for m in methods))
     if not skip:
         print(f"{'time vs open3d':34s}" + "".join(f" | {total[m] / total['open3d']:32.2f}" for m in methods))
-    print("captures without ground truth: open3d is the reference; loop consistency T_12 T_23 vs T_13 "
-          "(capture k->k+1 maps k+1 into k):")
+    print("captures without ground truth: the best-fitting answer is the reference; fitness at 2 cm per method:")
+    for name, fits in FITS.items():
+        print(f"  {name:24s} " + ", ".join(f"{short[m]} {f:.3f}" for m, f in fits.items()))
+    print("loop consistency T_12 T_23 vs T_13 (capture k->k+1 maps k+1 into k):")
     for m in methods:
         try:
             T12, T23, T13 = (captures[(f"capture-{a}", m)] for a in ("1->2", "2->3", "1->3 (loop)"))
