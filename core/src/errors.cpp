@@ -2,6 +2,7 @@
 #include "reglab/input_output.hpp"
 
 #include <cstdlib>
+#include <filesystem>
 
 namespace reglab {
 
@@ -55,5 +56,14 @@ InputLimits& limits_storage() {
 
 const InputLimits& input_limits() { return limits_storage(); }
 void set_input_limits(const InputLimits& limits) { limits_storage() = limits; }
+
+void check_text_file_size(const std::string& file) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(file, ec);
+  if (!ec && size > input_limits().max_text_bytes)
+    throw InputError("is " + std::to_string(size) + " bytes, over the text-file limit of " +
+                         std::to_string(input_limits().max_text_bytes),
+                     "check that this is the right file (raise REGLAB_MAX_TEXT_BYTES if it really is one)", {file});
+}
 
 }  // namespace reglab

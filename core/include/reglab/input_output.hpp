@@ -32,6 +32,9 @@ struct InputLimits {
 const InputLimits& input_limits();
 // Replaces the limits for this process (tests, embedding applications).
 void set_input_limits(const InputLimits& limits);
+// Throws InputError naming `file` when it is bigger than max_text_bytes: a
+// trajectory or list file that size is not one (and would take minutes to read).
+void check_text_file_size(const std::string& file);
 
 // Lengths given in "res" can only be range-checked once the resolution is
 // known. Throws InputError (at `where`, naming the plugin `context`) when one

@@ -51,20 +51,11 @@ Eigen::Isometry3d pose_from_tum(const double* v, const std::string& file, int no
   return T;
 }
 
-// a trajectory bigger than the text limit is not one (and would take minutes)
-void check_text_size(const std::string& file) {
-  std::error_code ec;
-  const auto size = fs::file_size(file, ec);
-  if (!ec && size > input_limits().max_text_bytes)
-    throw InputError("is " + std::to_string(size) + " bytes, over the text-file limit of " +
-                         std::to_string(input_limits().max_text_bytes),
-                     "check that this is the right file (raise REGLAB_MAX_TEXT_BYTES if it really is one)", {file});
-}
 
 }  // namespace
 
 std::vector<StampedPose> read_tum_trajectory(const std::string& file) {
-  check_text_size(file);
+  check_text_file_size(file);
   std::ifstream in(file);
   if (!in) throw InputError("cannot open the ground-truth file", "check the path", {file});
   std::vector<StampedPose> out;
@@ -86,7 +77,7 @@ std::vector<StampedPose> read_tum_trajectory(const std::string& file) {
 
 // Redwood / Open3D .log: "id id n" then four rows of the 4x4 T_world_frame.
 std::vector<std::pair<int, Eigen::Isometry3d>> read_redwood_log(const std::string& file) {
-  check_text_size(file);
+  check_text_file_size(file);
   std::ifstream in(file);
   if (!in) throw InputError("cannot open the trajectory", "check the path", {file});
   std::vector<std::pair<int, Eigen::Isometry3d>> out;
@@ -119,7 +110,7 @@ std::vector<std::pair<int, Eigen::Isometry3d>> read_redwood_log(const std::strin
 std::vector<Eigen::Isometry3d> read_trajectory(const std::string& file) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) throw InputError("no such trajectory file", "check the path", {file});
-  check_text_size(file);
+  check_text_file_size(file);
   std::vector<Eigen::Isometry3d> out;
   std::string ext = fs::path(file).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });

@@ -21,21 +21,12 @@ bool blank_or_comment(std::string& line) {
   return line.find_first_not_of(" \t\r\n") == std::string::npos;
 }
 
-// a trajectory bigger than the text limit is not one (and would take minutes)
-void check_text_size(const std::string& file) {
-  std::error_code ec;
-  const auto size = fs::file_size(file, ec);
-  if (!ec && size > input_limits().max_text_bytes)
-    throw InputError("is " + std::to_string(size) + " bytes, over the text-file limit of " +
-                         std::to_string(input_limits().max_text_bytes),
-                     "check that this is the right file (raise REGLAB_MAX_TEXT_BYTES if it really is one)", {file});
-}
 
 }  // namespace
 
 // TUM list files (rgb.txt, depth.txt): "timestamp filename" a line.
 std::vector<Stamped> read_list(const std::string& file) {
-  check_text_size(file);
+  check_text_file_size(file);
   std::ifstream in(file);
   if (!in) throw InputError("cannot open the list file", "a TUM folder has rgb.txt and depth.txt", {file});
   std::vector<Stamped> out;
