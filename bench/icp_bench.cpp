@@ -11,18 +11,12 @@
 #include <fstream>
 
 #include "reglab/cloud.hpp"
+#include "bench_support.hpp"
 #include "reglab/registry.hpp"
 
 namespace {
 
-const reglab::Registry& registry() {
-  static const reglab::Registry r = [] {
-    reglab::Registry reg;
-    reg.add_directory(REGLAB_BENCH_PLUGIN_DIR);
-    return reg;
-  }();
-  return r;
-}
+using reglab::bench::registry;
 
 std::string data_dir() {
   const char* env = std::getenv("REGLAB_SHARED_DATA");

@@ -2,18 +2,12 @@
 // Run: build/bin/reglab_bench_simulate [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
 
+#include "bench_support.hpp"
 #include "reglab/registry.hpp"
 
 namespace {
 
-const reglab::Registry& registry() {
-  static const reglab::Registry r = [] {
-    reglab::Registry reg;
-    reg.add_directory(REGLAB_BENCH_PLUGIN_DIR);
-    return reg;
-  }();
-  return r;
-}
+using reglab::bench::registry;
 
 void simulate(benchmark::State& state, std::map<std::string, std::string> params) {
   const auto& entry = registry().require(reglab::Kind::Source, "kinect2");

@@ -112,6 +112,31 @@ size_t committed(const std::string& db) {
   return n;
 }
 
+// Runs the study with one job, waits for the first cell's commit (the worker is
+// then inside the cell blocked on `gate`), kills the process with SIGKILL, checks
+// that exactly one cell was committed, then opens the gate for the resume.
+void kill_after_first_commit(const std::string& study, const std::string& out, const std::string& gate) {
+  std::vector<std::string> args = {REGLAB_CLI_PATH, "--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study",
+                                   study, "-o", out, "--jobs", "1"};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  REQUIRE(posix_spawn(&pid, REGLAB_CLI_PATH, nullptr, nullptr, argv.data(), environ) == 0);
+  bool reached = false;
+  for (int i = 0; i < 30000 && !reached; ++i) {  // a gate, not a timing: up to 10 minutes on a loaded machine
+    reached = committed(out + "/results.sqlite") >= 1;
+    if (!reached) ::usleep(20000);
+  }
+  REQUIRE(reached);
+  REQUIRE(::kill(pid, SIGKILL) == 0);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  REQUIRE(WIFSIGNALED(status));
+  CHECK(committed(out + "/results.sqlite") == 1);
+  test::write_file(gate, "open\n");
+}
+
 }  // namespace
 
 TEST_CASE("study files: bad input is an InputError at file:line:column, before anything runs") {
@@ -295,26 +320,7 @@ TEST_CASE("resume: kill -9 in the middle, then --resume, gives exactly the rows 
                    replace(kStudy, "{base: base.yaml}",
                            "{base: base.yaml, detector: [test_crash, {test_crash: {mode: wait, file: " + gate + "}}]}"));
   const std::string out = dir + "/out";
-  std::vector<std::string> args = {REGLAB_CLI_PATH, "--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study",
-                                   dir + "/kill.yaml", "-o", out, "--jobs", "1"};
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  pid_t pid = 0;
-  REQUIRE(posix_spawn(&pid, REGLAB_CLI_PATH, nullptr, nullptr, argv.data(), environ) == 0);
-  // wait for the first cell's commit: the worker is then inside the blocked cell
-  bool reached = false;
-  for (int i = 0; i < 6000 && !reached; ++i) {
-    reached = committed(out + "/results.sqlite") >= 1;
-    if (!reached) ::usleep(20000);
-  }
-  REQUIRE(reached);
-  REQUIRE(::kill(pid, SIGKILL) == 0);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  REQUIRE(WIFSIGNALED(status));
-  CHECK(committed(out + "/results.sqlite") == 1);
-  test::write_file(gate, "open\n");
+  kill_after_first_commit(dir + "/kill.yaml", out, gate);
 
   const auto resumed = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
                                       "-o", out, "--resume"});
@@ -544,25 +550,7 @@ TEST_CASE("sequence kind: kill -9 in the middle, then --resume, gives exactly th
                                    "detector: [iss3d, {test_crash: {mode: wait, file: " + gate + "}}]"),
                            "coarse: [true, false]", "coarse: [true]"));
   const std::string out = dir + "/out";
-  std::vector<std::string> args = {REGLAB_CLI_PATH, "--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study",
-                                   dir + "/kill.yaml", "-o", out, "--jobs", "1"};
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  pid_t pid = 0;
-  REQUIRE(posix_spawn(&pid, REGLAB_CLI_PATH, nullptr, nullptr, argv.data(), environ) == 0);
-  bool reached = false;
-  for (int i = 0; i < 30000 && !reached; ++i) {  // a gate, not a timing: up to 10 minutes on a loaded machine
-    reached = committed(out + "/results.sqlite") >= 1;
-    if (!reached) ::usleep(20000);
-  }
-  REQUIRE(reached);
-  REQUIRE(::kill(pid, SIGKILL) == 0);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  REQUIRE(WIFSIGNALED(status));
-  CHECK(committed(out + "/results.sqlite") == 1);
-  test::write_file(gate, "open\n");
+  kill_after_first_commit(dir + "/kill.yaml", out, gate);
   const auto resumed = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
                                       "-o", out, "--resume"});
   INFO(resumed.err);
