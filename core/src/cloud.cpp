@@ -4,6 +4,7 @@
 #include <pcl/PCLPointCloud2.h>
 #include <pcl/common/io.h>
 #include <pcl/conversions.h>
+#include <pcl/io/lzf.h>
 #include <pcl/io/pcd_io.h>
 #include <pcl/io/ply_io.h>
 #include <pcl/kdtree/kdtree_flann.h>
@@ -149,11 +150,72 @@ bool ascii_number(const char* begin, const char* end) {
   return stop == tok.c_str() + tok.size();
 }
 
+// One value of any PCL field type as a double.
+double field_value(const std::uint8_t* p, std::uint8_t datatype) {
+  auto get = [p](auto v) {
+    std::memcpy(&v, p, sizeof v);
+    return static_cast<double>(v);
+  };
+  switch (datatype) {
+    case pcl::PCLPointField::INT8: return get(std::int8_t{});
+    case pcl::PCLPointField::UINT8: return get(std::uint8_t{});
+    case pcl::PCLPointField::INT16: return get(std::int16_t{});
+    case pcl::PCLPointField::UINT16: return get(std::uint16_t{});
+    case pcl::PCLPointField::INT32: return get(std::int32_t{});
+    case pcl::PCLPointField::UINT32: return get(std::uint32_t{});
+    case pcl::PCLPointField::INT64: return get(std::int64_t{});
+    case pcl::PCLPointField::UINT64: return get(std::uint64_t{});
+    case pcl::PCLPointField::FLOAT32: return get(float{});
+    case pcl::PCLPointField::FLOAT64: return get(double{});
+    default: return std::numeric_limits<double>::quiet_NaN();
+  }
+}
+
+size_t field_size(std::uint8_t datatype) {
+  switch (datatype) {
+    case pcl::PCLPointField::INT8:
+    case pcl::PCLPointField::UINT8: return 1;
+    case pcl::PCLPointField::INT16:
+    case pcl::PCLPointField::UINT16: return 2;
+    case pcl::PCLPointField::INT32:
+    case pcl::PCLPointField::UINT32:
+    case pcl::PCLPointField::FLOAT32: return 4;
+    case pcl::PCLPointField::INT64:
+    case pcl::PCLPointField::UINT64:
+    case pcl::PCLPointField::FLOAT64: return 8;
+    default: return 0;
+  }
+}
+
+// A PCD header as check_pcd_header read it.
+struct PcdHeader {
+  std::vector<std::string> fields;
+  std::vector<std::uint8_t> datatypes;  // pcl::PCLPointField types
+  std::vector<std::uint32_t> counts;
+  long long width = -1, height = 1, points = -1;
+  long long step = 0;  // bytes per point
+  std::string data;    // ascii | binary | binary_compressed
+  size_t header_bytes = 0;
+  Eigen::Vector4f origin = Eigen::Vector4f::Zero();
+  Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
+};
+
+std::uint8_t pcd_datatype(const std::string& type, long long size) {
+  if (type == "F") return size == 4 ? pcl::PCLPointField::FLOAT32 : pcl::PCLPointField::FLOAT64;
+  const bool is_signed = type == "I";
+  switch (size) {
+    case 1: return is_signed ? pcl::PCLPointField::INT8 : pcl::PCLPointField::UINT8;
+    case 2: return is_signed ? pcl::PCLPointField::INT16 : pcl::PCLPointField::UINT16;
+    case 4: return is_signed ? pcl::PCLPointField::INT32 : pcl::PCLPointField::UINT32;
+    default: return is_signed ? pcl::PCLPointField::INT64 : pcl::PCLPointField::UINT64;
+  }
+}
+
 // PCL's readers trust their headers: they can crash on garbage, read a prefix
 // of the data, allocate what a corrupt header declares, and leave fields of a
 // type PointT does not have at 0. Check the header, the data size and (ASCII)
 // every row ourselves before handing the file over.
-void check_pcd_header(const std::string& path) {
+PcdHeader check_pcd_header(const std::string& path) {
   const Location where{path};
   const std::string fix = "check that the file is a complete PCD file (re-export or re-copy it)";
   std::ifstream in(path, std::ios::binary);
@@ -165,6 +227,7 @@ void check_pcd_header(const std::string& path) {
   std::string data;
   size_t header_bytes = 0;
   int line_no = 0;
+  std::array<double, 7> viewpoint = {0, 0, 0, 1, 0, 0, 0};
   while (data.empty() && std::getline(in, line)) {
     ++line_no;
     header_bytes += line.size() + 1;
@@ -192,7 +255,21 @@ void check_pcd_header(const std::string& path) {
       if (*end != '\0' || out < 0 || errno == ERANGE)
         throw InputError("malformed PCD header line '" + line + "'", fix, {path, line_no, 0});
     };
-    if (key == "VERSION" || key == "VIEWPOINT") continue;
+    if (key == "VERSION") continue;
+    if (key == "VIEWPOINT") {
+      double v[7];
+      char* end = nullptr;
+      bool ok = values.size() == 7;
+      for (size_t i = 0; ok && i < 7; ++i) {
+        v[i] = std::strtod(values[i].c_str(), &end);
+        ok = *end == '\0' && std::isfinite(v[i]);
+      }
+      if (!ok)
+        throw InputError("malformed PCD header line '" + line.substr(0, 60) + "'",
+                         "VIEWPOINT holds 7 numbers: tx ty tz qw qx qy qz", {path, line_no, 0});
+      viewpoint = {v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
+      continue;
+    }
     if (key == "FIELDS") fields = values, fields_line = line_no;
     else if (key == "SIZE") sizes = values;
     else if (key == "TYPE") types = values, type_line = line_no;
@@ -218,6 +295,7 @@ void check_pcd_header(const std::string& path) {
   if (data != "ascii" && data != "binary" && data != "binary_compressed")
     throw InputError("unknown PCD DATA type '" + data + "'", fix, where);
   long long step = 0, values_per_row = 0;
+  PcdHeader header;
   for (size_t i = 0; i < fields.size(); ++i) {
     char* end = nullptr;
     const long long size = std::strtoll(sizes[i].c_str(), &end, 10);
@@ -239,7 +317,20 @@ void check_pcd_header(const std::string& path) {
                        "write one value per coordinate field", {path, fields_line, 0});
     step += size * count;
     values_per_row += count;
+    header.datatypes.push_back(pcd_datatype(t, size));
+    header.counts.push_back(static_cast<std::uint32_t>(count));
   }
+  header.fields = fields;
+  header.width = width;
+  header.height = height;
+  header.points = points;
+  header.step = step;
+  header.data = data;
+  header.header_bytes = header_bytes;
+  header.origin = Eigen::Vector4f(static_cast<float>(viewpoint[0]), static_cast<float>(viewpoint[1]),
+                                  static_cast<float>(viewpoint[2]), 0.f);
+  header.orientation = Eigen::Quaternionf(static_cast<float>(viewpoint[3]), static_cast<float>(viewpoint[4]),
+                                          static_cast<float>(viewpoint[5]), static_cast<float>(viewpoint[6]));
   for (const char* axis : {"x", "y", "z"})
     if (std::find(fields.begin(), fields.end(), axis) == fields.end())
       throw InputError(std::string("the file has no '") + axis + "' field", "give a point cloud with x y z fields",
@@ -315,6 +406,65 @@ void check_pcd_header(const std::string& path) {
                            std::to_string(points),
                        "set POINTS, WIDTH and HEIGHT to the number of rows, or re-copy the file", where);
   }
+  return header;
+}
+
+// The point data of a binary or binary_compressed PCD, read by us from the
+// header check_pcd_header read. PCL's PCDReader goes on parsing "header" lines
+// after DATA, so point data whose first bytes look like a FIELDS/COLUMNS line
+// re-defines the layout and crashed it (found by fuzzing); we read the body
+// at the offset our header ends, as the format says.
+pcl::PCLPointCloud2 read_pcd_body(const std::string& path, const PcdHeader& h) {
+  const Location where{path};
+  const std::string fix = "check that the file is a complete PCD file (re-export or re-copy it)";
+  pcl::PCLPointCloud2 blob;
+  blob.width = static_cast<std::uint32_t>(h.width);
+  blob.height = static_cast<std::uint32_t>(h.height);
+  blob.is_bigendian = false;
+  blob.is_dense = false;
+  std::uint32_t offset = 0;
+  for (size_t i = 0; i < h.fields.size(); ++i) {
+    pcl::PCLPointField f;
+    f.name = h.fields[i];
+    f.offset = offset;
+    f.datatype = h.datatypes[i];
+    f.count = h.counts[i];
+    offset += static_cast<std::uint32_t>(field_size(f.datatype) * f.count);
+    blob.fields.push_back(f);
+  }
+  blob.point_step = offset;
+  blob.row_step = blob.point_step * blob.width;
+  const size_t bytes = static_cast<size_t>(h.points) * static_cast<size_t>(h.step);
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(h.header_bytes));
+  if (h.data == "binary") {
+    blob.data.resize(bytes);
+    if (!in.read(reinterpret_cast<char*>(blob.data.data()), static_cast<std::streamsize>(bytes)))
+      throw InputError("the file is truncated (the point data ends early)", fix, where);
+    return blob;
+  }
+  // binary_compressed: two little-endian uint32 (compressed, uncompressed
+  // size), then LZF data holding the fields one after another (all x, all y, ...)
+  std::uint32_t sizes[2] = {0, 0};
+  in.read(reinterpret_cast<char*>(sizes), sizeof sizes);
+  std::vector<char> compressed(sizes[0]);
+  if (!in || !in.read(compressed.data(), static_cast<std::streamsize>(compressed.size())))
+    throw InputError("the file is truncated (the compressed data ends early)", fix, where);
+  std::vector<char> fields_major(bytes);
+  if (bytes > 0 && pcl::lzfDecompress(compressed.data(), sizes[0], fields_major.data(),
+                                      static_cast<unsigned>(bytes)) != bytes)
+    throw InputError("the compressed point data is corrupt (LZF decompression failed)", fix, where);
+  blob.data.resize(bytes);
+  const size_t n = static_cast<size_t>(h.points);
+  size_t field_start = 0;
+  for (const auto& f : blob.fields) {
+    const size_t size = field_size(f.datatype) * f.count;
+    for (size_t i = 0; i < n; ++i)
+      std::memcpy(blob.data.data() + i * blob.point_step + f.offset, fields_major.data() + field_start + i * size,
+                  size);
+    field_start += size * n;
+  }
+  return blob;
 }
 
 const std::map<std::string, int>& ply_type_sizes() {
@@ -413,43 +563,6 @@ void check_ply_header(const std::string& path) {
                      fix, where);
 }
 
-// One value of any PCL field type as a double.
-double field_value(const std::uint8_t* p, std::uint8_t datatype) {
-  auto get = [p](auto v) {
-    std::memcpy(&v, p, sizeof v);
-    return static_cast<double>(v);
-  };
-  switch (datatype) {
-    case pcl::PCLPointField::INT8: return get(std::int8_t{});
-    case pcl::PCLPointField::UINT8: return get(std::uint8_t{});
-    case pcl::PCLPointField::INT16: return get(std::int16_t{});
-    case pcl::PCLPointField::UINT16: return get(std::uint16_t{});
-    case pcl::PCLPointField::INT32: return get(std::int32_t{});
-    case pcl::PCLPointField::UINT32: return get(std::uint32_t{});
-    case pcl::PCLPointField::INT64: return get(std::int64_t{});
-    case pcl::PCLPointField::UINT64: return get(std::uint64_t{});
-    case pcl::PCLPointField::FLOAT32: return get(float{});
-    case pcl::PCLPointField::FLOAT64: return get(double{});
-    default: return std::numeric_limits<double>::quiet_NaN();
-  }
-}
-
-size_t field_size(std::uint8_t datatype) {
-  switch (datatype) {
-    case pcl::PCLPointField::INT8:
-    case pcl::PCLPointField::UINT8: return 1;
-    case pcl::PCLPointField::INT16:
-    case pcl::PCLPointField::UINT16: return 2;
-    case pcl::PCLPointField::INT32:
-    case pcl::PCLPointField::UINT32:
-    case pcl::PCLPointField::FLOAT32: return 4;
-    case pcl::PCLPointField::INT64:
-    case pcl::PCLPointField::UINT64:
-    case pcl::PCLPointField::FLOAT64: return 8;
-    default: return 0;
-  }
-}
-
 // fromPCLPointCloud2 copies a field only when its type is PointT's (float): a
 // double or integer x stays 0. Convert those fields ourselves.
 void convert_non_float_fields(const pcl::PCLPointCloud2& blob, Cloud& cloud, const Location& where) {
@@ -494,17 +607,22 @@ Cloud::Ptr load_cloud(const std::string& path) {
     throw InputError("is not a regular file", "give a .pcd or .ply file", where);
   if (fs::file_size(path, ec) == 0) throw InputError("the file is empty", "give a non-empty .pcd or .ply file", where);
 
-  if (ext == ".pcd")
-    check_pcd_header(path);
-  else
-    check_ply_header(path);
-
   pcl::PCLPointCloud2 blob;
   Eigen::Vector4f origin = Eigen::Vector4f::Zero();
   Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
   int rc = -1;
+  PcdHeader pcd;
+  if (ext == ".pcd")
+    pcd = check_pcd_header(path);
+  else
+    check_ply_header(path);
   try {
-    if (ext == ".pcd") {
+    if (ext == ".pcd" && pcd.data != "ascii") {
+      blob = read_pcd_body(path, pcd);
+      origin = pcd.origin;
+      orientation = pcd.orientation;
+      rc = 0;
+    } else if (ext == ".pcd") {
       pcl::PCDReader reader;
       int version = 0;
       rc = reader.read(path, blob, origin, orientation, version);

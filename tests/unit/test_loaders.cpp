@@ -9,6 +9,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <pcl/io/pcd_io.h>
+
 #include "reglab/cloud.hpp"
 #include "reglab/input_output.hpp"
 #include "reglab/yaml_util.hpp"
@@ -114,6 +116,105 @@ TEST_CASE("PCD doubles and every integer type load converted, never as (0,0,0)")
   CHECK((*c)[0].y == -2.0f);
   CHECK((*c)[1].z == 250.0f);
   CHECK((*c)[2].x == -7.0f);
+}
+
+namespace {
+
+// Every field reglab keeps, compared exactly (the loaders copy bytes; NaN == NaN here).
+void check_same_points(const Cloud& a, const Cloud& b) {
+  REQUIRE(a.size() == b.size());
+  auto same = [](float u, float v) { return (std::isnan(u) && std::isnan(v)) || u == v; };
+  for (size_t i = 0; i < a.size(); ++i) {
+    INFO("point " << i);
+    REQUIRE(same(a[i].x, b[i].x));
+    REQUIRE(same(a[i].y, b[i].y));
+    REQUIRE(same(a[i].z, b[i].z));
+    REQUIRE(same(a[i].normal_x, b[i].normal_x));
+    REQUIRE(same(a[i].normal_z, b[i].normal_z));
+    REQUIRE(same(a[i].curvature, b[i].curvature));
+    REQUIRE(a[i].rgba == b[i].rgba);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("binary and binary_compressed PCD bodies load exactly what PCL wrote, viewpoint included") {
+  const std::string dir = test::temp_dir("loaders_pcd_bodies");
+  Cloud original;
+  for (int i = 0; i < 300; ++i) {
+    Point p;
+    p.x = 0.01f * i - 1.5f;
+    p.y = std::sin(0.1f * i);
+    p.z = 2.0f + 0.001f * static_cast<float>(i * i % 97);
+    p.normal_x = 0.6f, p.normal_y = 0.0f, p.normal_z = 0.8f, p.curvature = 0.001f * i;
+    p.r = static_cast<std::uint8_t>(i), p.g = static_cast<std::uint8_t>(255 - i % 256), p.b = 7, p.a = 255;
+    original.push_back(p);
+  }
+  original[17].x = original[17].y = original[17].z = std::numeric_limits<float>::quiet_NaN();
+  original.sensor_origin_ = Eigen::Vector4f(0.5f, -0.25f, 1.0f, 0.0f);
+  original.sensor_orientation_ = Eigen::Quaternionf(Eigen::AngleAxisf(0.3f, Eigen::Vector3f::UnitY()));
+  for (const std::string kind : {"binary", "binary_compressed", "ascii"}) {
+    INFO(kind);
+    const std::string path = dir + "/" + kind + ".pcd";
+    pcl::PCDWriter w;
+    const int rc = kind == "binary" ? w.writeBinary(path, original)
+                   : kind == "ascii" ? w.writeASCII(path, original, 9)
+                                     : w.writeBinaryCompressed(path, original);
+    REQUIRE(rc == 0);
+    const auto loaded = load_cloud(path);
+    if (kind == "ascii") {
+      REQUIRE(loaded->size() == original.size());  // 9 digits: within float rounding
+      CHECK((*loaded)[42].y == Approx(original[42].y).margin(1e-6));
+    } else {
+      check_same_points(*loaded, original);
+    }
+    CHECK(loaded->sensor_origin_.isApprox(original.sensor_origin_, 1e-6f));
+    CHECK(loaded->sensor_orientation_.coeffs().isApprox(original.sensor_orientation_.coeffs(), 1e-6f));
+  }
+}
+
+TEST_CASE("a binary PCD body that starts like a header line is point data, not header (fuzz finding)") {
+  // PCL's PCDReader keeps parsing header lines after DATA: these bytes made it
+  // re-define the fields and crash (tests/fuzz/corpus/pcd/pcd-segv-in-pcl-pcdreader-read.pcd).
+  const std::string dir = test::temp_dir("loaders_pcd_header_like_body");
+  const char first[] = "FIELDS q\nxyz";  // 12 bytes: the first point's x y z
+  std::string s =
+      "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 4\nHEIGHT 1\n"
+      "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 4\nDATA binary\n";
+  s.append(first, 12);
+  float xyz[3];
+  std::memcpy(xyz, first, 12);
+  for (int i = 1; i < 4; ++i)
+    for (int k = 0; k < 3; ++k) put(s, static_cast<float>(i + 0.5 * k));
+  test::write_file(dir + "/c.pcd", s);
+  const auto cloud = load_cloud(dir + "/c.pcd");
+  REQUIRE(cloud->size() == 4);
+  CHECK((*cloud)[0].x == xyz[0]);
+  CHECK((*cloud)[0].z == xyz[2]);
+  CHECK((*cloud)[3].x == 3.0f);
+  CHECK((*cloud)[3].z == 4.0f);
+}
+
+TEST_CASE("the shared real PCD captures load as PCL loads them") {
+  for (const char* rel : {"open3d/fragment.pcd", "mosd/learn0.pcd", "pcl-pairwise/capture0001.pcd"}) {
+    const auto path = test::shared_data(rel);
+    if (!path) {
+      REGLAB_SKIP(rel << " not found");
+      continue;
+    }
+    INFO(rel);
+    Cloud pcl_cloud;
+    REQUIRE(pcl::io::loadPCDFile(*path, pcl_cloud) == 0);
+    const auto ours = load_cloud(*path);
+    // reglab sets absent normals to NaN and absent colour to black; compare what the file has
+    REQUIRE(ours->size() == pcl_cloud.size());
+    for (size_t i = 0; i < ours->size(); i += 7) {
+      const auto &a = (*ours)[i], &b = pcl_cloud[i];
+      REQUIRE(((std::isnan(a.x) && std::isnan(b.x)) || a.x == b.x));
+      REQUIRE(((std::isnan(a.z) && std::isnan(b.z)) || a.z == b.z));
+    }
+    CHECK(ours->sensor_origin_.isApprox(pcl_cloud.sensor_origin_));
+  }
 }
 
 TEST_CASE("PCD field types that are not numbers are refused naming the cloud file") {
