@@ -48,6 +48,7 @@ MAX_RRE, MAX_RTE = 2.0, 0.05
 VOXEL = 0.01  # Open3D's voxel: the pipelines' preprocess leaf
 ERRORS = []  # reglab runs that failed outright (printed after the table)
 FITS = {}  # capture pair -> {method: fitness of its answer}
+CONVERGED = {}  # (pipeline, source, target) -> reglab's own verdict
 
 
 def open3d_register(src_path, tgt_path):
@@ -77,6 +78,7 @@ def reglab_register(pipeline, src_path, tgt_path):
         ERRORS.append(f"{pipeline} {src_path} -> {tgt_path}: exit {p.returncode}: {p.stderr.strip()[:300]}")
         return None, float("nan"), {}
     r = json.loads(p.stdout)
+    CONVERGED[(pipeline, src_path, tgt_path)] = r["converged"]
     T = np.array(r["T_target_source"]).reshape(4, 4)
     stages = {k: v for k, v in r["timings_s"].items() if k != "total"}
     return T, r["timings_s"]["total"], stages
@@ -180,6 +182,10 @@ def main():
           + ("; OPEN3D=cached: Open3D's answers and times come from an earlier run" if cached else ""))
     print(f"{'pair':34s}" + "".join(f" | {short[m][:22]:>22s} RRE/RTE/s" for m in methods))
     ok = {m: 0 for m in methods}
+    # reglab's own verdict against the truth: wrong answers reported converged
+    # (silently wrong) and right ones reported not converged (false alarms)
+    silent = {m: [] for m in PIPELINES}
+    alarms = {m: [] for m in PIPELINES}
     total = {m: 0.0 for m in methods}
     stage_sum = {m: {} for m in PIPELINES}
     captures = {}
@@ -206,12 +212,25 @@ def main():
             ok[m] += good
             if name.startswith("capture"):
                 captures[(name, m)] = T
-            row += f" | {'ok ' if good else 'MISS'} {rre:6.2f} {100 * rte:6.2f}cm {secs:6.2f}"
+            mark = " "
+            if m in PIPELINES:
+                conv = CONVERGED.get((m, src, tgt))
+                if conv and not good:
+                    silent[m].append(name)
+                    mark = "!"
+                elif conv is False and good:
+                    alarms[m].append(name)
+                    mark = "?"
+            row += f" | {'ok ' if good else 'MISS'}{mark}{rre:6.2f} {100 * rte:6.2f}cm {secs:6.2f}"
         print(row)
     print(f"{'recovered':34s}" + "".join(f" | {ok[m]:>2d}/{len(pairs):<29d}" for m in methods))
     print(f"{'total seconds':34s}" + "".join(f" | {total[m]:32.2f}" for m in methods))
     if not skip:
         print(f"{'time vs open3d':34s}" + "".join(f" | {total[m] / total['open3d']:32.2f}" for m in methods))
+    print("reglab's verdict: '!' = wrong but reported converged, '?' = right but reported not converged")
+    for m in PIPELINES:
+        print(f"  {short[m]:24s} wrong but converged: {len(silent[m])} {silent[m]}; "
+              f"right but not converged: {len(alarms[m])} {alarms[m]}")
     print("captures without ground truth: the best-fitting answer is the reference; fitness at 2 cm per method:")
     for name, fits in FITS.items():
         print(f"  {name:24s} " + ", ".join(f"{short[m]} {f:.3f}" for m, f in fits.items()))

@@ -1,1 +1,2 @@
 reglab_add_test_suite(refiners_tests test_icp.cpp)
+target_link_libraries(refiners_tests PRIVATE reglab_plugin_support)

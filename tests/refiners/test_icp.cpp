@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "reglab/metrics.hpp"
+#include "reglab/support/icp.hpp"
 #include "views.hpp"
 
 using namespace reglab;
@@ -184,6 +185,35 @@ TEST_CASE("ICP credibility: a plane slid within itself is degenerate, not conver
   CHECK_FALSE(r.converged);
   CHECK_THAT(r.reason, Catch::StartsWith("degenerate"));
   CHECK(r.T_target_source.matrix().allFinite());
+  // ICP hardly moves along the plane (nothing pulls it; point-to-point's edge
+  // pairs drag it < 1 mm): the 4 cm offset stays, and the reason says how far it moved
+  CHECK(std::abs(r.T_target_source.translation().x()) < 1e-3);
+  CHECK_THAT(r.reason, Catch::Contains("along it from the initial estimate"));
+}
+
+TEST_CASE("degeneracy: the weakest motion of a floor and a wall is the slide along both, hand-computed",
+          "[icp][credibility]") {
+  // floor z = 0 (normal z) and wall x = 0 (normal x), both spanning y in [0, 1]:
+  // no pair constrains a translation along y; every rotation moves one of them
+  std::vector<Eigen::Vector3d> q, n;
+  for (int i = 0; i < 10; ++i)
+    for (int j = 0; j < 10; ++j) {
+      q.emplace_back(0.1 * i + 0.05, 0.1 * j, 0), n.emplace_back(0, 0, 1);
+      q.emplace_back(0, 0.1 * j, 0.1 * i + 0.05), n.emplace_back(1, 0, 0);
+    }
+  const support::Degeneracy d = support::degeneracy(q, n);
+  CHECK(d.pairs == 200);
+  CHECK(d.ratio < 1e-12);
+  CHECK_THAT(d.weakest, Catch::StartsWith("translation along"));
+  CHECK(std::abs(d.weakest_motion.tail<3>().y()) == Approx(1.0).margin(1e-9));
+  Eigen::Isometry3d along = Eigen::Isometry3d::Identity(), across = Eigen::Isometry3d::Identity();
+  along.translation() = Eigen::Vector3d(0, 0.05, 0);   // 5 cm along the slide
+  across.translation() = Eigen::Vector3d(0.03, 0, 0);  // into the wall: constrained
+  CHECK(support::displacement_along_weakest(d, Eigen::Isometry3d::Identity(), along) == Approx(0.05).margin(1e-9));
+  CHECK(support::displacement_along_weakest(d, Eigen::Isometry3d::Identity(), across) == Approx(0).margin(1e-9));
+  // from any start: only the relative motion counts
+  const Eigen::Isometry3d start = make_transform(20, Eigen::Vector3d::UnitZ(), Eigen::Vector3d(1, 2, 3));
+  CHECK(support::displacement_along_weakest(d, start, along * start) == Approx(0.05).margin(1e-9));
 }
 
 TEST_CASE("ICP credibility: a line against a shifted line is degenerate, not converged", "[icp][credibility]") {

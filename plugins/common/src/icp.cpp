@@ -1,5 +1,7 @@
 #include "reglab/support/icp.hpp"
 
+#include "reglab/input_output.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <spdlog/spdlog.h>
@@ -125,13 +127,6 @@ RobustKernel kernel_of(const std::string& name) {
   return RobustKernel::None;
 }
 
-std::string metres(double m) {
-  std::ostringstream s;
-  s.precision(3);
-  s << m << " m";
-  return s.str();
-}
-
 std::string number(double x) {
   std::ostringstream s;
   s.precision(3);
@@ -190,6 +185,9 @@ Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n) {
   const Vec6 lambda = eig.eigenvalues();
   d.ratio = lambda[5] > 0 ? std::max(0.0, lambda[0]) / lambda[5] : 0.0;
   const Vec6 e = eig.eigenvectors().col(0);
+  d.weakest_motion = e;
+  d.centroid = c;
+  d.scale = L;
   const bool rotation = e.head<3>().squaredNorm() > e.tail<3>().squaredNorm();
   const Vec3 axis = (rotation ? e.head<3>() : e.tail<3>()).normalized();
   std::ostringstream s;
@@ -198,6 +196,14 @@ Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n) {
     << ")";
   d.weakest = s.str();
   return d;
+}
+
+double displacement_along_weakest(const Degeneracy& d, const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
+  const Eigen::Isometry3d delta = to * from.inverse();
+  const Eigen::AngleAxisd aa(delta.linear());
+  Vec6 x;
+  x << d.scale * aa.angle() * aa.axis(), delta * d.centroid - d.centroid;
+  return std::abs(d.weakest_motion.dot(x));
 }
 
 ParamTable icp_param_table() {
@@ -354,7 +360,7 @@ RefineResult run_icp(const Frame& source, const Frame& target, const Eigen::Isom
     });
     if (sums.weighted < need) {
       r.reason = "only " + std::to_string(sums.weighted) + " correspondences within max_correspondence_distance " +
-                 metres(max_d) + " at iteration " + std::to_string(it) + " (" + estimator.name() + " needs " +
+                 fmt_length_m(max_d) + " at iteration " + std::to_string(it) + " (" + estimator.name() + " needs " +
                  std::to_string(need) + ")";
       r.T_target_source = T;
       r.iterations = static_cast<int>(it);
@@ -434,11 +440,15 @@ RefineResult run_icp(const Frame& source, const Frame& target, const Eigen::Isom
     const Degeneracy d = degeneracy(fq, fn);
     spdlog::debug("{}: degeneracy ratio {} over {} pairs (weakest: {})", plugin, d.ratio, d.pairs, d.weakest);
     if (d.ratio < o.degeneracy_threshold) {
+      // how far the refinement moved along that motion: ~0 means that
+      // component is the initial estimate's, more means ICP slid along it
+      const double moved = displacement_along_weakest(d, T_init, T);
       r.converged = false;
       r.reason = "degenerate geometry: the final pairs constrain " + d.weakest +
                  " hardly at all (smallest/largest eigenvalue of the point-to-plane normal equations " +
                  number(d.ratio) + " < degeneracy_threshold " + number(o.degeneracy_threshold) +
-                 "); the result may have slid along the surface";
+                 "); the refinement moved " + fmt_length_m(moved < 1e-6 ? 0.0 : moved) +
+                 " along it from the initial estimate, so that component rests on the initial estimate alone";
       return r;
     }
   }

@@ -22,7 +22,12 @@
 //   degeneracy_threshold (a plane slides within itself, a line along and about
 //   itself). The point-to-plane system is the test for point-to-point too: pairs
 //   found by nearest neighbour on a smooth surface constrain only the normal
-//   direction, whatever the estimator (Gelfand et al. 2003).
+//   direction, whatever the estimator (Gelfand et al. 2003). The reason says how
+//   far the refinement moved along that motion. Measured on the partial-overlap
+//   bench: neither that distance nor the coarse alignment's evidence separates
+//   right answers on weak geometry from wrong ones (bench/partial_overlap.py
+//   prints the verdict against the truth), so a degenerate result stays not
+//   converged even after a coarse alignment.
 #include <Eigen/Geometry>
 #include <array>
 #include <memory>
@@ -115,7 +120,16 @@ struct Degeneracy {
   double ratio = 0;          // smallest / largest eigenvalue (0 when fewer than 6 pairs)
   size_t pairs = 0;          // pairs with a finite normal
   std::string weakest;       // the least constrained motion, in words
+  // That motion as a unit vector x = [L w; t] (w rotation vector about c, t
+  // translation, both in metres of displacement), with c and L.
+  Eigen::Matrix<double, 6, 1> weakest_motion = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double scale = 0;
 };
 Degeneracy degeneracy(const std::vector<Eigen::Vector3d>& q, const std::vector<Eigen::Vector3d>& n);
+
+// How far the motion from `from` to `to` goes along d's least constrained
+// motion (metres of displacement, >= 0).
+double displacement_along_weakest(const Degeneracy& d, const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
 
 }  // namespace reglab::support
