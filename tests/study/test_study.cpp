@@ -312,6 +312,27 @@ TEST_CASE("workers: a detector that segfaults or aborts fails its cell with the 
   CHECK(ss.str().find("SIGSEGV") != std::string::npos);
 }
 
+TEST_CASE("a swept or crossed Nres length is range-checked before the detector or descriptor runs") {
+  // 900res passes the parse-time check (it is a multiple, not metres); at this
+  // scene's ~2 cm resolution it is ~18 m, over fpfh's 10 m limit. Without the
+  // check the cell would search a radius covering the scene for every key point.
+  const std::string dir = scene_dir("study_res_range");
+  test::write_file(dir + "/big.yaml",
+                   replace(replace(kStudy, "kind: repeatability", "kind: matching"), "{base: base.yaml}",
+                           "{base: base.yaml, descriptor: [{fpfh: {radius: 900res}}]}"));
+  const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/big.yaml", "-o",
+                                dir + "/out", "--jobs", "1"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);  // failed cells are results, not a failed study
+  const auto cells = read_results(dir + "/out/results.sqlite");
+  REQUIRE(cells.size() == 4);  // rotations about x and z by 5 and 40 degrees
+  for (const auto& c : cells) {
+    CHECK_FALSE(c.result.ok);
+    CHECK_THAT(c.result.reason, Catch::Contains("900res resolves to") && Catch::Contains("out of range"));
+    CHECK_THAT(c.result.reason, Catch::Contains("big.yaml:"));
+  }
+}
+
 TEST_CASE("resume: kill -9 in the middle, then --resume, gives exactly the rows of an uninterrupted run") {
   const std::string dir = scene_dir("study_kill");
   const std::string gate = dir + "/gate";

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "reglab/cloud.hpp"
+#include "reglab/input_output.hpp"
 #include "reglab/matching.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/sequence.hpp"
@@ -161,6 +162,14 @@ std::shared_ptr<T> plugin_object(const StageSpec& stage, const Registry& registr
   return std::dynamic_pointer_cast<T>(slot);
 }
 
+// "Nres" lengths range-checked against the frame's resolution before the stage
+// runs, as Pipeline does for its own stages: a swept radius of 900res would
+// otherwise search for minutes.
+void check_lengths(const StageSpec& stage, Kind kind, const Registry& registry, const Frame& f) {
+  check_resolved_lengths(registry.require(kind, stage.plugin).info->params, stage.params, cloud_resolution(f),
+                         stage.where, stage.plugin);
+}
+
 // Peak resident set of this process so far (the worker's, so an upper bound for the cell).
 long peak_rss_kb() {
   rusage u{};
@@ -240,6 +249,7 @@ std::pair<std::pair<std::shared_ptr<const Keypoints>, double>, std::pair<std::sh
 keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& registry, StudyCache& cache) {
   const auto det = plugin_object<Detector>(detector, registry, cache);
   const auto side = [&](const Frame& f) {
+    check_lengths(detector, Kind::Detector, registry, f);
     return timed([&] {
       try {
         return std::shared_ptr<const Keypoints>(std::make_shared<const Keypoints>(det->detect(f)));
@@ -268,6 +278,7 @@ descriptors_pair(const PairFrames& pf, const KeypointsPair& kp, const StageSpec&
   const auto desc = plugin_object<Descriptor>(descriptor, registry, cache);
   const std::string dk = "/" + stage_key(detector) + "/" + stage_key(descriptor);
   const auto side = [&](const Frame& f, const Keypoints& k) {
+    check_lengths(descriptor, Kind::Descriptor, registry, f);
     return timed([&] {
       try {
         return std::shared_ptr<const Descriptors>(std::make_shared<const Descriptors>(desc->describe(f, k)));
