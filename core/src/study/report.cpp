@@ -611,7 +611,10 @@ void write_figures_and_report(const std::vector<StoredCell>& cells, const json& 
       for (const auto& [key, series] : sequence_groups(cells)) {
         if (key.first != name) continue;
         for (const auto& s : series) {
-          const auto v = [&](const std::string& m) { return scalar_mean(cells, name, key.second, s, m); };
+          // not structured bindings in the capture: C++17 lambdas cannot capture those (clang)
+          const std::string& experiment = name;
+          const std::string& dataset = key.second;
+          const auto v = [&](const std::string& m) { return scalar_mean(cells, experiment, dataset, s, m); };
           md << "| " << key.second << " | " << s << " | " << fmt(v("views"), 0) << " | " << fmt(v("failures"), 1)
              << " | " << fmt(v("loop_edges"), 1) << " | " << fmt(v("final_drift_m") * 100, 2) << " | "
              << fmt(v("ate_rmse_m") * 100, 2) << " | " << fmt(v("rpe_translation_rmse_m") * 100, 2) << " | "

@@ -440,15 +440,15 @@ RefineResult run_icp(const Frame& source, const Frame& target, const Eigen::Isom
     const Degeneracy d = degeneracy(fq, fn);
     spdlog::debug("{}: degeneracy ratio {} over {} pairs (weakest: {})", plugin, d.ratio, d.pairs, d.weakest);
     if (d.ratio < o.degeneracy_threshold) {
-      // how far the refinement moved along that motion: ~0 means that
-      // component is the initial estimate's, more means ICP slid along it
+      // how far the refinement moved along that motion (~0: that component is
+      // the initial estimate's; more: the weak pull of the pairs moved it)
       const double moved = displacement_along_weakest(d, T_init, T);
       r.converged = false;
       r.reason = "degenerate geometry: the final pairs constrain " + d.weakest +
                  " hardly at all (smallest/largest eigenvalue of the point-to-plane normal equations " +
                  number(d.ratio) + " < degeneracy_threshold " + number(o.degeneracy_threshold) +
                  "); the refinement moved " + fmt_length_m(moved < 1e-6 ? 0.0 : moved) +
-                 " along it from the initial estimate, so that component rests on the initial estimate alone";
+                 " along it from the initial estimate: along that motion the overlap hardly tells right from wrong";
       return r;
     }
   }
