@@ -155,6 +155,14 @@ TEST_CASE("study files: bad input is an InputError at file:line:column, before a
     CHECK(e.fix() == "did you mean 'descriptor.radius'?");
     CHECK(e.where().line == 10);
   }
+  SECTION("a sweep written as {stage.parameter: {from, to}} is told the format, not a near key") {
+    const InputError e = parse_error(dir, replace(kStudy, "kind: repeatability", "kind: matching") +
+                                              "sweep: {descriptor.radius: {from: 4cm, to: 8cm, steps: 3}}\n");
+    CHECK(e.message() == "the sweep names its parameter with `param:`, not as a key ('descriptor.radius')");
+    CHECK_THAT(e.fix(), Catch::StartsWith("write `sweep: {param: descriptor.radius, from:"));
+    CHECK(e.where().line == 10);
+    CHECK(e.where().column == 9);
+  }
   SECTION("an empty matrix list") {
     const InputError e = parse_error(dir, replace(kStudy, "{base: base.yaml}", "{base: base.yaml, detector: []}"));
     CHECK(e.message() == "the matrix list `detector` is empty");

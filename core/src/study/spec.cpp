@@ -164,6 +164,15 @@ SweepSpec parse_sweep(const YAML::Node& n, const std::string& file, const std::v
   if (!n.IsMap())
     throw InputError("`sweep` must be a map", "write `sweep: {param: descriptor.radius, from: 1cm, to: 5cm, steps: 9}`",
                      s.where);
+  // `sweep: {descriptor.radius: {from: .., to: ..}}` reads naturally but is not
+  // the format: name the right one instead of guessing a near key
+  for (auto it = n.begin(); it != n.end(); ++it) {
+    const std::string key = it->first.Scalar();
+    if (key.find('.') != std::string::npos && (it->second.IsMap() || it->second.IsSequence()))
+      throw InputError("the sweep names its parameter with `param:`, not as a key ('" + key + "')",
+                       "write `sweep: {param: " + key + ", from: 1cm, to: 5cm, steps: 9}` (or `values: [...]`)",
+                       yaml_location(file, it->first));
+  }
   check_keys(n, {"param", "from", "to", "steps", "values"}, file, "sweep");
   if (!n["param"])
     throw InputError("the sweep names no parameter", "write `param: descriptor.radius` (stage.parameter)", s.where);
