@@ -49,6 +49,40 @@ NearestNeighbours::~NearestNeighbours() = default;
 
 size_t NearestNeighbours::size() const { return impl_->original.size(); }
 
+namespace {
+flann::SearchParams exact_params(int threads) {
+  flann::SearchParams params(-1, 0.0f, true);  // exact, sorted nearest first
+#ifdef _OPENMP
+  params.cores = threads > 0 ? threads : thread_budget();
+#else
+  (void)threads;
+#endif
+  return params;
+}
+}  // namespace
+
+std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Eigen::Vector3f>& queries, float radius,
+                                                           int k, int threads) const {
+  std::vector<std::vector<int>> out(queries.size());
+  if (!impl_->index || queries.empty() || (k <= 0 && !(radius > 0))) return out;
+  std::vector<float> q(queries.size() * 3);
+  for (size_t i = 0; i < queries.size(); ++i) {
+    q[3 * i] = queries[i].x();
+    q[3 * i + 1] = queries[i].y();
+    q[3 * i + 2] = queries[i].z();
+  }
+  const flann::Matrix<float> qm(q.data(), queries.size(), 3);
+  std::vector<std::vector<float>> d2;
+  const flann::SearchParams params = exact_params(threads);
+  if (k > 0)
+    impl_->index->knnSearch(qm, out, d2, static_cast<size_t>(std::min<size_t>(static_cast<size_t>(k), size())), params);
+  else
+    impl_->index->radiusSearch(qm, out, d2, radius * radius, params);
+  for (auto& list : out)
+    for (auto& i : list) i = impl_->original[static_cast<size_t>(i)];
+  return out;
+}
+
 void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index,
                                 std::vector<float>& sq_distance, int threads, float max_distance) const {
   index.assign(queries.size(), -1);
@@ -63,12 +97,7 @@ void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std
   flann::Matrix<float> qm(q.data(), queries.size(), 3);
   flann::Matrix<int> im(index.data(), queries.size(), 1);
   flann::Matrix<float> dm(sq_distance.data(), queries.size(), 1);
-  flann::SearchParams params(-1, 0.0f, true);  // exact
-#ifdef _OPENMP
-  params.cores = threads > 0 ? threads : thread_budget();
-#else
-  (void)threads;
-#endif
+  flann::SearchParams params = exact_params(threads);
   if (std::isfinite(max_distance) && max_distance >= 0) {
     // Bounded: an exact k-d tree search for a query far from every point visits much
     // of the tree before it can prove the nearest; a radius bound prunes that

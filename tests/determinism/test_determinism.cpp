@@ -2,6 +2,9 @@
 // parameter gives bit-identical output with 1 and with 2 threads on a simulated
 // Kinect V2 view pair (key point sets and scores, descriptors, normals, T).
 // Bit-identical, not "close": results must not depend on the machine's cores.
+#include <pcl/features/normal_3d.h>
+#include <pcl/search/kdtree.h>
+
 #include <cstring>
 
 #include "views.hpp"
@@ -60,6 +63,42 @@ TEST_CASE("determinism: normals with 1 and 2 threads", "[determinism]") {
               !same_bits(p.normal_z, q.normal_z) || !same_bits(p.curvature, q.curvature);
   }
   CHECK(differ == 0);
+}
+
+TEST_CASE("the normals filter gives PCL NormalEstimation's normals (radius and k neighbourhoods)", "[determinism]") {
+  // The filter batches its neighbour searches (one FLANN parallel region per block,
+  // not per point); the neighbourhoods, PCA and viewpoint flip must stay PCL's.
+  const Frame& f = views().source;
+  const bool by_k = GENERATE(false, true);
+  INFO((by_k ? "k = 12" : "radius 3res"));
+  const double radius = 3 * cloud_resolution(f);
+  const Frame ours = by_k ? make<Filter>(Kind::Filter, "normals", {{"k", "12"}}, 2)->apply(f)
+                          : make<Filter>(Kind::Filter, "normals", {{"radius", "3res"}}, 2)->apply(f);
+  pcl::NormalEstimation<Point, Point> ne;
+  auto input = std::make_shared<Cloud>(*f.cloud);
+  input->is_dense = false;
+  ne.setInputCloud(input);
+  ne.setSearchMethod(std::make_shared<pcl::search::KdTree<Point>>());
+  if (by_k) ne.setKSearch(12);
+  else ne.setRadiusSearch(radius);
+  const Eigen::Vector4f o = f.cloud->sensor_origin_;
+  ne.setViewPoint(o.x(), o.y(), o.z());
+  Cloud pcl_out;
+  ne.compute(pcl_out);
+  REQUIRE(pcl_out.size() == ours.cloud->size());
+  size_t finite = 0, nan_differ = 0, far = 0;
+  for (size_t i = 0; i < pcl_out.size(); ++i) {
+    const Point &p = (*ours.cloud)[i], &q = pcl_out[i];
+    const bool a = std::isfinite(p.normal_x), b = std::isfinite(q.normal_x);
+    if (a != b) { ++nan_differ; continue; }
+    if (!a) continue;
+    ++finite;
+    // float sums in the same order: equal up to rounding; a flipped normal would be ~2 apart
+    if ((p.getNormalVector3fMap() - q.getNormalVector3fMap()).norm() > 1e-4f || std::abs(p.curvature - q.curvature) > 1e-4f) ++far;
+  }
+  CHECK(finite > pcl_out.size() / 2);
+  CHECK(nan_differ == 0);
+  CHECK(far == 0);
 }
 
 TEST_CASE("determinism: detectors with 1 and 2 threads", "[determinism]") {

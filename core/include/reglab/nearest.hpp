@@ -28,6 +28,12 @@ class NearestNeighbours {
   // far from the data cheap: give it whenever farther pairs are discarded anyway.
   void nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index, std::vector<float>& sq_distance,
                int threads = 0, float max_distance = std::numeric_limits<float>::infinity()) const;
+  // For each query the indexed points within `radius`, or its `k` nearest when k > 0
+  // (radius then ignored), nearest first, as indices as above. One parallel batch:
+  // what a per-point search (pcl::KdTreeFLANN in an OpenMP loop) costs one FLANN
+  // parallel region and a futex system call per query for.
+  std::vector<std::vector<int>> neighbours(const std::vector<Eigen::Vector3f>& queries, float radius, int k = 0,
+                                           int threads = 0) const;
 
  private:
   struct Impl;

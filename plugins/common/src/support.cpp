@@ -2,12 +2,14 @@
 
 #include "reglab/threads.hpp"
 
-#include <pcl/features/normal_3d_omp.h>
-#include <pcl/search/kdtree.h>
+#include <pcl/features/normal_3d.h>
+
+#include "reglab/nearest.hpp"
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <mutex>
 #include <set>
 
@@ -46,24 +48,44 @@ double length_m(const Params& p, const std::string& name, const Frame& frame, co
 }
 
 void estimate_normals(Cloud& cloud, double radius, int knn, int nthreads) {
-  auto input = std::make_shared<Cloud>(cloud);
-  input->is_dense = count_finite(cloud) == cloud.size();
-  pcl::NormalEstimationOMP<Point, Point> ne(nthreads);
-  ne.setInputCloud(input);
-  ne.setSearchMethod(std::make_shared<pcl::search::KdTree<Point>>());
-  if (knn > 0)
-    ne.setKSearch(knn);
-  else
-    ne.setRadiusSearch(radius);
+  // PCL's NormalEstimationOMP (the same neighbourhoods, nearest first, and the same
+  // pcl::computePointNormal and viewpoint flip), with the neighbour searches batched:
+  // its per-point pcl::KdTreeFLANN query opens a FLANN OpenMP region per point, a
+  // futex system call each, about 60 % of this filter's time on a 148k-point Kinect
+  // frame (measured with perf on the room pan). Blocks bound the neighbour lists'
+  // memory; every point's result depends on its own neighbourhood only, so the
+  // thread count does not change it.
+  const NearestNeighbours index(cloud);
   const Eigen::Vector4f o = cloud.sensor_origin_;
-  ne.setViewPoint(o.x(), o.y(), o.z());
-  pcl::PointCloud<Point> out;
-  ne.compute(out);
+  constexpr float nan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<int> finite;
+  finite.reserve(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i)
+    if (is_finite(cloud[i])) finite.push_back(static_cast<int>(i));
+  std::vector<Eigen::Vector4f> result(cloud.size(), Eigen::Vector4f::Constant(nan));  // normal, curvature
+  const size_t block = 16384;
+  std::vector<Eigen::Vector3f> queries;
+  for (size_t start = 0; start < finite.size(); start += block) {
+    const size_t len = std::min(block, finite.size() - start);
+    queries.resize(len);
+    for (size_t j = 0; j < len; ++j) queries[j] = cloud[static_cast<size_t>(finite[start + j])].getVector3fMap();
+    const auto nn = index.neighbours(queries, static_cast<float>(radius), knn, nthreads);
+#pragma omp parallel for num_threads(nthreads) schedule(static)
+    for (long j = 0; j < static_cast<long>(len); ++j) {
+      const auto i = static_cast<size_t>(finite[start + static_cast<size_t>(j)]);
+      Eigen::Vector4f n;
+      float curvature = nan;
+      const pcl::Indices& list = nn[static_cast<size_t>(j)];
+      if (list.empty() || !pcl::computePointNormal(cloud, list, n, curvature)) continue;
+      pcl::flipNormalTowardsViewpoint(cloud[i], o.x(), o.y(), o.z(), n[0], n[1], n[2]);
+      result[i] = Eigen::Vector4f(n[0], n[1], n[2], curvature);
+    }
+  }
   for (size_t i = 0; i < cloud.size(); ++i) {
-    cloud[i].normal_x = out[i].normal_x;
-    cloud[i].normal_y = out[i].normal_y;
-    cloud[i].normal_z = out[i].normal_z;
-    cloud[i].curvature = out[i].curvature;
+    cloud[i].normal_x = result[i][0];
+    cloud[i].normal_y = result[i][1];
+    cloud[i].normal_z = result[i][2];
+    cloud[i].curvature = result[i][3];
   }
 }
 
