@@ -3,9 +3,16 @@
 #  - the paper's 2 x 2 (point-to-point / point-to-plane x with / without coarse
 #    alignment), each with and without loop closure, on a 36-view 360-degree pan of
 #    the built-in room and a 36-view orbit of the scanned mesh frag_115;
-#  - ATE RMSE, RPE, final drift (metrics.json), time per view, peak memory
-#    (/usr/bin/time -v) for 36 and 144 views.
-# Usage: bench/sequence.sh [OUT_DIR]   (SCENES="room frag115" CONFIGS=... to narrow)
+#  - ATE RMSE, RPE, final drift (metrics.json), time per view (wall and process CPU,
+#    with the load average: the machine may be shared), where it goes per stage, and
+#    peak memory (/usr/bin/time -v) for 36 and 144 views of the room pan.
+# The pipeline is pipelines/sequence/paper-best.yaml (point-to-plane) and the same
+# file with icp_point_to_point (written to OUT_DIR): the two refiners differ in
+# nothing else, as in the paper.
+#
+# The run reported for issue 9 (one scene at a time, under nice, both cores):
+#   nice -n 10 bench/sequence.sh /tmp/reglab-bench-sequence
+# Usage: bench/sequence.sh [OUT_DIR]   (SCENES="room frag115" CONFIGS=... MEMORY=0|1 to narrow)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REGLAB=${REGLAB:-build/bin/reglab}
@@ -16,10 +23,13 @@ SCENES=${SCENES:-room frag115}
 THREADS=${THREADS:-2}
 # name pipeline extra-flags
 CONFIGS=${CONFIGS:-"p2plane+coarse p2point+coarse p2plane-nocoarse p2point-nocoarse"}
+POINT_TO_PLANE=${POINT_TO_PLANE:-pipelines/sequence/paper-best.yaml}
+POINT_TO_POINT="$OUT/$(basename "$POINT_TO_PLANE" .yaml)-point_to_point.yaml"
+sed 's/icp_point_to_plane/icp_point_to_point/; s/^name: \(.*\)/name: \1-point_to_point/' "$POINT_TO_PLANE" > "$POINT_TO_POINT"
 pipeline_of() {
   case $1 in
-    p2plane*) echo pipelines/paper-best.yaml ;;
-    p2point*) echo pipelines/paper/iss3d-shot-icp_point_to_point.yaml ;;
+    p2plane*) echo "$POINT_TO_PLANE" ;;
+    p2point*) echo "$POINT_TO_POINT" ;;
   esac
 }
 flags_of() { case $1 in *nocoarse) echo --no-coarse ;; *) echo "" ;; esac; }
@@ -33,12 +43,14 @@ data_of() {
 summary="$OUT/summary.tsv"
 # odometry does not depend on loop closure: one run gives both rows (metrics.json's
 # odometry_metrics = without loop closure, metrics = after the pose graph)
-printf 'scene\tconfig\tloop\tviews\tfailures\tfallbacks\tloops\tate_cm\trpe_cm\trpe_deg\tdrift_cm\tdrift_deg\twall_s_per_view\tcpu_s_per_view\tpeak_MB\n' > "$summary"
+# s/view: the odometry's share (without loop closure) or all of it (with); CPU = process CPU time
+printf 'scene\tconfig\tloop\tviews\tfailures\tfallbacks\tloops\tate_cm\trpe_cm\trpe_deg\tdrift_cm\tdrift_deg\twall_s_per_view\tcpu_s_per_view\tpeak_MB\tload_before\tload_after\n' > "$summary"
 stages="$OUT/stages.tsv"  # where the time per view goes (wall seconds, mean over the views)
 printf 'scene\tconfig\tpreprocess\tdetect\tdescribe\talign\trefine\tloop_closure\tother\tload_avg\n' > "$stages"
 run() {  # scene config loop-flag
   local scene=$1 cfg=$2 loop=$3 dir="$OUT/$1-$2-$3"
   mkdir -p "$dir"
+  cut -d' ' -f1 /proc/loadavg > "$dir/load_before"
   /usr/bin/time -v "$REGLAB" reconstruct "$(pipeline_of "$cfg")" --data "$(data_of "$scene")" -o "$dir" \
     --threads "$THREADS" $(flags_of "$cfg") "--$loop" > "$dir/stdout.txt" 2> "$dir/stderr.txt" || true
   python3 - "$dir" "$scene" "$cfg" "$loop" "$summary" "$stages" <<'PY'
@@ -49,16 +61,21 @@ try:
     m = json.load(open(d + "/metrics.json"))
 except Exception:
     print(f"{scene}\t{cfg}\t{loop}\tFAILED (see {d}/stderr.txt)"); sys.exit()
+load_before = open(d + "/load_before").read().strip()
+load_after = os.getloadavg()[0]
 peak = re.search(r"Maximum resident set size \(kbytes\): (\d+)", open(d + "/stderr.txt").read())
+loop_s = m.get("mean_loop_seconds_per_view", 0)
+loop_cpu = m.get("mean_loop_cpu_seconds_per_view", 0)
 for key, label in (("odometry_metrics", "without"), ("metrics", "with")):
     t = m.get(key, {})
+    wall = m["mean_seconds_per_view"] - (loop_s if label == "without" else 0)
+    cpu = m.get("mean_cpu_seconds_per_view", float("nan")) - (loop_cpu if label == "without" else 0)
     print("\t".join(str(x) for x in [scene, cfg, label, m["views"], m["failures"], m.get("coarse_fallbacks", 0),
           m["loop_edges_in_graph"] if label == "with" else 0,
           round(100 * t.get("ate_rmse_m", float("nan")), 2), round(100 * t.get("rpe_translation_rmse_m", float("nan")), 2),
           round(t.get("rpe_rotation_rmse_deg", float("nan")), 3), round(100 * t.get("final_drift_m", float("nan")), 2),
-          round(t.get("final_rotation_drift_deg", float("nan")), 2), round(m["mean_seconds_per_view"], 3),
-          round(m.get("mean_cpu_seconds_per_view", float("nan")), 3),
-          round(int(peak.group(1)) / 1024) if peak else "?"]))
+          round(t.get("final_rotation_drift_deg", float("nan")), 2), round(wall, 3), round(cpu, 3),
+          round(int(peak.group(1)) / 1024) if peak else "?", load_before, round(load_after, 2)]))
 st = m.get("mean_stage_seconds_per_view", {})
 with open(stages, "a") as f:
     print("\t".join(str(x) for x in [scene, cfg] + [round(st.get(k, float("nan")), 3) for k in

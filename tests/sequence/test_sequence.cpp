@@ -6,6 +6,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/data.hpp"
+#include "reglab/metrics.hpp"
 #include "reglab/sequence.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
@@ -83,6 +84,66 @@ TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 
   int lines = 0;
   while (std::getline(tum, line)) lines += !line.empty();
   CHECK(lines == 16);
+}
+
+namespace {
+// Views first..first+count-1 of a source (the skipped ones are still rendered, so
+// each view keeps the noise it has in the whole sequence).
+class ViewsOf : public Source {
+ public:
+  ViewsOf(std::shared_ptr<Source> inner, size_t first, size_t count) : inner_(std::move(inner)), first_(first), count_(count) {}
+  std::optional<Frame> next() override {
+    for (; skipped_ < first_; ++skipped_) inner_->next();
+    if (given_ == count_) return std::nullopt;
+    ++given_;
+    return inner_->next();
+  }
+  std::optional<size_t> size() const override { return count_; }
+
+ private:
+  std::shared_ptr<Source> inner_;
+  size_t first_, count_, skipped_ = 0, given_ = 0;
+};
+}  // namespace
+
+TEST_CASE("an odometry edge that slides along a wall at an unchanged fitness is caught by the motion check") {
+  // The paper's ISS3D + SHOT + point-to-plane on the 36-view room pan, views 6-8:
+  // the coarse stages register 8 onto 7 26 cm off along a wall at fitness 0.77,
+  // where 7 onto 6 reaches 0.79 (measured), so the fitness recheck (ratio 0.9)
+  // does not fire. The result departs from the constant-velocity guess by 26 cm;
+  // the refiner from the guess fits as well, and wins.
+  Registry registry = test::registry();
+  const Pipeline pipeline(
+      load_pipeline(std::string(REGLAB_SOURCE_DIR) + "/pipelines/paper/iss3d-shot-icp_point_to_plane.yaml", registry),
+      registry);
+  const PluginEntry& e = registry.require(Kind::Source, "kinect2");
+  auto pan = [&] { return registry.create<Source>("kinect2", e.info->params.with({{"views", "36"}, {"seed", "1"}}, "test")); };
+  // Nres as in the whole pan: against view 0's resolution
+  const double resolution = pipeline.preprocess(*pan()->next()).resolution;
+  auto edge_error = [&](bool motion_check, SequenceResult& r) {
+    ViewsOf source(pan(), 6, 3);
+    SequenceOptions o;
+    o.resolution_m = resolution;
+    o.loop_closure = false;
+    if (!motion_check) o.recheck_motion_m = o.recheck_motion_deg = 0;
+    r = run_sequence(o, source, pipeline, registry);
+    REQUIRE(r.views.size() == 3);
+    const auto& a = r.views[1];
+    const auto& b = r.views[2];
+    return translation_error_m(a.odometry.inverse() * b.odometry, a.truth->inverse() * *b.truth);
+  };
+  SequenceResult without, with;
+  const double off_without = edge_error(false, without);
+  INFO("edge 7->8: " << off_without << " m off without the motion check (fitness " << without.views[2].fitness << ")");
+  // the case is real: without the check the wrong edge is kept (so this test can fail)
+  CHECK(off_without > 0.05);
+  CHECK_FALSE(without.views[2].coarse_fallback);
+  const double off_with = edge_error(true, with);
+  INFO("with it: " << off_with << " m off; " << with.views[2].reason);
+  CHECK(with.views[2].coarse_fallback);
+  CHECK(with.views[2].coarse_vs_guess_m > 0.05);
+  CHECK(off_with < 0.01);
+  CHECK(with.failures == 0);
 }
 
 TEST_CASE("reconstruct: bad input exits 2 with one clear message") {

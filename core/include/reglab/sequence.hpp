@@ -108,6 +108,10 @@ struct SequenceOptions {
   bool loop_closure = true;
   size_t max_frames = 0;  // 0 = the whole source
 
+  // the one resolution every frame's "Nres" lengths resolve against: 0 = measured on
+  // the first frame after preprocessing (a part of a sequence registers as it does
+  // in the whole sequence when given the whole one's value)
+  double resolution_m = 0;
   double model_voxel_m = 0.01;  // running model (frame-to-model) and the merged model.ply
   // a view fails when registration did not converge or its fitness is below this;
   // the sequence then continues from the constant-velocity guess
@@ -117,6 +121,13 @@ struct SequenceOptions {
   // constant-velocity guess, and the better fit is kept (the same when the coarse
   // stages fail); 0 = only on failure
   double recheck_fitness_ratio = 0.9;
+  // ... and so is a coarse result whose motion departs from the constant-velocity
+  // guess by more than these (from the third view on, when a velocity is known):
+  // there the refiner's answer from the guess wins when it fits better, or about as
+  // well (within `recheck_fitness_tie`): two poses the frames cannot tell apart (a
+  // slide along a wall) are settled by the motion, not by the key points. 0 = off.
+  double recheck_motion_m = 0.03, recheck_motion_deg = 3;
+  double recheck_fitness_tie = 0.01;
 
   // keyframes: kept for loop closure and the merged model; a view becomes one when
   // no keyframe lies within both of these of its estimated pose
@@ -145,13 +156,17 @@ struct ViewRecord {
   std::optional<Eigen::Isometry3d> truth;
   bool registered = true;  // false: the view failed, its pose is the constant-velocity guess
   std::string reason;      // why it failed, or why the coarse stages were bypassed
-  bool coarse_fallback = false;  // registered by the refiner from the guess after the coarse stages failed
+  // registered by the refiner from the guess after the coarse stages failed, fitted
+  // worse, or departed from the motion guess and fitted no better
+  bool coarse_fallback = false;
+  // the coarse result departed from the constant-velocity guess by (with coarse odometry)
+  double coarse_vs_guess_m = 0, coarse_vs_guess_deg = 0;
   double fitness = 0, inlier_rmse = 0;
   size_t points = 0;        // after preprocessing
   bool keyframe = false;
   double seconds = 0;       // prepare + odometry registration (+ loop closure work at this view)
   double cpu_seconds = 0;   // the same span in process CPU time (all threads; the machine may be shared)
-  double loop_seconds = 0;  // the loop-closure part of it
+  double loop_seconds = 0, loop_cpu_seconds = 0;  // the loop-closure part of it
   // where the odometry's time went (seconds): preprocess, detect, describe,
   // coarse alignment, refinement; seconds - these - loop_seconds is bookkeeping
   // (information matrix, keyframe test, model update)
@@ -173,6 +188,10 @@ struct SequenceResult {
   std::optional<PoseGraphSummary> graph;
   Cloud::Ptr model;         // merged keyframes at the optimised poses, voxelised
   double resolution = 0;    // the one value all frames were described with
+  // the same for the coarse stages' copy (coarse_preprocess), 0 without one: frame
+  // 0's, so every frame's Nres descriptor radii agree (a per-frame value made them
+  // differ by up to 6 % on the room pan)
+  double coarse_resolution = 0;
   size_t failures = 0;      // views that failed to register
   // views whose coarse alignment failed and that the refiner registered from the
   // constant-velocity guess instead (with coarse odometry only; not failures)

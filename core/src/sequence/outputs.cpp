@@ -275,6 +275,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
               {"inlier_rmse", v.inlier_rmse}, {"points", v.points},
               {"keyframe", v.keyframe},     {"seconds", v.seconds},
               {"cpu_seconds", v.cpu_seconds}, {"coarse_fallback", v.coarse_fallback},
+              {"coarse_vs_guess_m", v.coarse_vs_guess_m}, {"coarse_vs_guess_deg", v.coarse_vs_guess_deg},
               {"stage_seconds", {{"preprocess", v.preprocess_s}, {"detect", v.detect_s}, {"describe", v.describe_s}, {"align", v.align_s},
                                  {"refine", v.refine_s}, {"loop_closure", v.loop_seconds}}}};
     if (!v.reason.empty()) j["reason"] = v.reason;
@@ -325,7 +326,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
             {"failures", r.failures},
             {"coarse_fallbacks", r.coarse_fallbacks},
             {"keyframes", r.keyframes},
-            {"resolution_m", r.resolution},
+            {"resolution_m", r.resolution}, {"coarse_resolution_m", r.coarse_resolution},
             {"loop_candidates", r.loop_candidates.size()},
             {"loop_accepted", accepted},
             {"loop_edges_in_graph", loops_active},
@@ -334,9 +335,10 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
   if (!info.config_json.empty()) m["config"] = json::parse(info.config_json, nullptr, false);
   json failed = json::array();
   std::vector<double> per_view;
-  double total = 0, loop_total = 0, cpu_total = 0;
+  double total = 0, loop_total = 0, cpu_total = 0, loop_cpu_total = 0;
   for (const auto& v : r.views) {
     cpu_total += v.cpu_seconds;
+    loop_cpu_total += v.loop_cpu_seconds;
     per_view.push_back(v.seconds);
     total += v.seconds;
     loop_total += v.loop_seconds;
@@ -347,6 +349,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
   m["mean_seconds_per_view"] = total / static_cast<double>(r.views.size());
   m["mean_cpu_seconds_per_view"] = cpu_total / static_cast<double>(r.views.size());
   m["mean_loop_seconds_per_view"] = loop_total / static_cast<double>(r.views.size());
+  m["mean_loop_cpu_seconds_per_view"] = loop_cpu_total / static_cast<double>(r.views.size());
   {
     double pre = 0, det = 0, desc = 0, align = 0, refine = 0;
     for (const auto& v : r.views) {

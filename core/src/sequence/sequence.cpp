@@ -285,7 +285,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
 
   auto describe = [&](Keyframe& kf) {
     if (describe_keyframes && !kf.described && !coarse_odometry) {
-      kf.prepared = pipeline.features(kf.prepared.frame, result.resolution);
+      kf.prepared = pipeline.features(kf.prepared.frame, result.resolution, result.coarse_resolution);
     }
     kf.described = true;
   };
@@ -310,13 +310,16 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     v.preprocess_s = seconds_since(t0);
     if (k == 0) {
       // one resolution for the whole sequence: every pair resolves Nres alike
-      result.resolution = pre.resolution;
+      result.resolution = o.resolution_m > 0 ? o.resolution_m : pre.resolution;
       if (!(sigma > 0)) sigma = result.resolution;
       max_corr = 3 * result.resolution;
       if (spec.refiner && spec.refiner->params.has("max_correspondence_distance"))
         max_corr = spec.refiner->params.length("max_correspondence_distance").metres(result.resolution);
     }
-    PreparedFrame current = odometry_pipeline.features(pre, result.resolution);
+    PreparedFrame current = odometry_pipeline.features(pre, result.resolution, result.coarse_resolution);
+    if (k == 0 && has_coarse && !spec.coarse_preprocess.empty())  // loop candidates use it without coarse odometry
+      result.coarse_resolution = coarse_odometry ? current.coarse.resolution : pipeline.coarsen(pre).resolution;
+    v.preprocess_s += current.preprocess_s;  // coarse_preprocess
     v.detect_s = current.detect_s;
     v.describe_s = current.describe_s;
     v.points = pre.cloud->size();
@@ -337,20 +340,37 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
         r = odometry_pipeline.register_prepared(current, previous, coarse_odometry ? velocity : seed);
         add_timings(v, *r);
         const bool ok = r->converged && r->fitness >= o.min_fitness;
-        if (coarse_odometry && refine_only && (!ok || r->fitness < o.recheck_fitness_ratio * last_fitness)) {
+        if (coarse_odometry) {
+          v.coarse_vs_guess_m = translation_error_m(r->T_target_source, velocity);
+          v.coarse_vs_guess_deg = angle_deg(r->T_target_source, velocity);
+        }
+        // a velocity is known from the third view on (k >= 2)
+        const bool departs = k >= 2 && ((o.recheck_motion_m > 0 && v.coarse_vs_guess_m > o.recheck_motion_m) ||
+                                        (o.recheck_motion_deg > 0 && v.coarse_vs_guess_deg > o.recheck_motion_deg));
+        if (coarse_odometry && refine_only && (!ok || r->fitness < o.recheck_fitness_ratio * last_fitness || departs)) {
           // The coarse stages fail on views with few distinctive key points (a wall,
           // a corner: 2-4 RANSAC inliers with ISS3D + SHOT on the room pan), or land
           // a wrong match ICP cannot leave (fitness 0.55 and 0.35 where neighbours
-          // reach 0.8: 15 and 34 cm jumps, measured). Views 10 degrees apart are close
-          // enough for the refiner alone from the motion guess: it replaces the
-          // coarse result when that failed or fits worse; the view fails only when
-          // both fail.
+          // reach 0.8: 15 and 34 cm jumps, measured), or one it slides along a wall
+          // from with an unchanged fitness (the paper's ISS3D + SHOT on the room pan:
+          // a 7 cm error on edge 25->26 at fitness 0.80). Views 10 degrees apart are
+          // close enough for the refiner alone from the motion guess: it replaces the
+          // coarse result when that failed or fits worse, or departed from the guess
+          // and fits no better; the view fails only when both fail.
           PairResult g = refine_only->register_prepared(current, previous, velocity);
           add_timings(v, g);
-          if (g.converged && g.fitness >= o.min_fitness && (!ok || g.fitness > r->fitness)) {
+          const bool g_ok = g.converged && g.fitness >= o.min_fitness;
+          const bool wins = g_ok && (!ok || g.fitness > r->fitness ||
+                                     (departs && g.fitness >= r->fitness - o.recheck_fitness_tie &&
+                                      translation_error_m(g.T_target_source, velocity) < v.coarse_vs_guess_m));
+          if (wins) {
             v.coarse_fallback = true;
-            v.reason = (ok ? "coarse result fits worse (fitness " + std::to_string(r->fitness) + ")"
-                           : "coarse stages failed (" + r->reason + ")") +
+            v.reason = (!ok ? "coarse stages failed (" + r->reason + ")"
+                        : g.fitness > r->fitness ? "coarse result fits worse (fitness " + std::to_string(r->fitness) + ")"
+                                                 : "coarse result departs from the constant-velocity guess by " +
+                                                       std::to_string(v.coarse_vs_guess_m) + " m, " +
+                                                       std::to_string(v.coarse_vs_guess_deg) + " deg and fits no better (" +
+                                                       std::to_string(r->fitness) + " vs " + std::to_string(g.fitness) + ")") +
                        ": refined from the constant-velocity guess";
             ++result.coarse_fallbacks;
             r = std::move(g);
@@ -432,6 +452,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       }
     if (!near) {
       const auto tl = Clock::now();
+      const double cl = cpu_now();
       Keyframe kf;
       kf.view = k;
       kf.prepared = current;
@@ -456,6 +477,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       }
       keyframes.push_back(std::move(kf));
       result.views[k].loop_seconds = seconds_since(tl);
+      result.views[k].loop_cpu_seconds = cpu_now() - cl;
     }
     previous = std::move(current);
     result.views[k].seconds = seconds_since(t0);
@@ -484,7 +506,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       const double cl = cpu_now();
       PreparedFrame current = previous;
       if (describe_keyframes && !coarse_odometry && !result.views[last].keyframe)
-        current = pipeline.features(previous.frame, result.resolution);
+        current = pipeline.features(previous.frame, result.resolution, result.coarse_resolution);
       else if (result.views[last].keyframe)
         current = keyframes.back().prepared;
       LoopCandidate c = verify_loop(keyframes.front(), current, last);
@@ -494,6 +516,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       result.views[last].loop_seconds += seconds_since(tl);
       result.views[last].seconds += seconds_since(tl);
       result.views[last].cpu_seconds += cpu_now() - cl;
+      result.views[last].loop_cpu_seconds += cpu_now() - cl;
     }
   }
   previous = {};
