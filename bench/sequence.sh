@@ -10,9 +10,13 @@
 # file with icp_point_to_point (written to OUT_DIR): the two refiners differ in
 # nothing else, as in the paper.
 #
-# The run reported for issue 9 (one scene at a time, under nice, both cores):
+# The runs reported for issue 9 (round 3; one scene at a time, under nice, both cores):
 #   nice -n 10 bench/sequence.sh /tmp/reglab-bench-sequence
-# Usage: bench/sequence.sh [OUT_DIR]   (SCENES="room frag115" CONFIGS=... MEMORY=0|1 to narrow)
+#   SCENES=frag115 MEMORY=0 DEGENERACY=0 nice -n 10 bench/sequence.sh /tmp/reglab-bench-frag-deg0
+# (the second because ICP's degeneracy verdict failed 24-27 of the 36 frag_115 views
+# with degeneracy_threshold 0.01, before the lead's change of that verdict)
+# Usage: bench/sequence.sh [OUT_DIR]   (SCENES="room frag115" CONFIGS=... MEMORY=0|1
+#        DEGENERACY=X REGLAB=path/to/reglab to narrow or vary)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 REGLAB=${REGLAB:-build/bin/reglab}
@@ -24,6 +28,12 @@ THREADS=${THREADS:-2}
 # name pipeline extra-flags
 CONFIGS=${CONFIGS:-"p2plane+coarse p2point+coarse p2plane-nocoarse p2point-nocoarse"}
 POINT_TO_PLANE=${POINT_TO_PLANE:-pipelines/sequence/paper-best.yaml}
+# DEGENERACY=X sets the refiners' degeneracy_threshold (0 = off) in copies in OUT_DIR
+if [ -n "${DEGENERACY:-}" ]; then
+  sed "s/icp_point_to_plane: {/icp_point_to_plane: {degeneracy_threshold: $DEGENERACY, /" "$POINT_TO_PLANE" \
+    > "$OUT/$(basename "$POINT_TO_PLANE" .yaml)-degeneracy$DEGENERACY.yaml"
+  POINT_TO_PLANE="$OUT/$(basename "$POINT_TO_PLANE" .yaml)-degeneracy$DEGENERACY.yaml"
+fi
 POINT_TO_POINT="$OUT/$(basename "$POINT_TO_PLANE" .yaml)-point_to_point.yaml"
 sed 's/icp_point_to_plane/icp_point_to_point/; s/^name: \(.*\)/name: \1-point_to_point/' "$POINT_TO_PLANE" > "$POINT_TO_POINT"
 pipeline_of() {
@@ -46,7 +56,7 @@ summary="$OUT/summary.tsv"
 # s/view: the odometry's share (without loop closure) or all of it (with); CPU = process CPU time
 printf 'scene\tconfig\tloop\tviews\tfailures\tfallbacks\tloops\tate_cm\trpe_cm\trpe_deg\tdrift_cm\tdrift_deg\twall_s_per_view\tcpu_s_per_view\tpeak_MB\tload_before\tload_after\n' > "$summary"
 stages="$OUT/stages.tsv"  # where the time per view goes (wall seconds, mean over the views)
-printf 'scene\tconfig\tpreprocess\tdetect\tdescribe\talign\trefine\tloop_closure\tother\tload_avg\n' > "$stages"
+printf 'scene\tconfig\tsource\tpreprocess\tdetect\tdescribe\talign\trefine\tloop_closure\tother\tload_avg\n' > "$stages"
 run() {  # scene config loop-flag
   local scene=$1 cfg=$2 loop=$3 dir="$OUT/$1-$2-$3"
   mkdir -p "$dir"
@@ -79,7 +89,7 @@ for key, label in (("odometry_metrics", "without"), ("metrics", "with")):
 st = m.get("mean_stage_seconds_per_view", {})
 with open(stages, "a") as f:
     print("\t".join(str(x) for x in [scene, cfg] + [round(st.get(k, float("nan")), 3) for k in
-          ("preprocess", "detect", "describe", "align", "refine", "loop_closure", "other")] +
+          ("source", "preprocess", "detect", "describe", "align", "refine", "loop_closure", "other")] +
           [os.getloadavg()[0]]), file=f)
 PY
   tail -2 "$summary"

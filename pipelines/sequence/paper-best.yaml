@@ -17,9 +17,15 @@ name: paper-best-sequence
 #    (50000): its confidence stop can end the search;
 #  - ICP stops at a 0.1 mm / 0.006 degree step or a 1e-4 relative RMSE change
 #    (defaults: 1e-10 and 1e-6, which run to tens of iterations for sub-micron steps).
-#  align 3.15 -> 0.36 s, describe 0.38 -> 0.08 s, refine 0.65 -> 0.34 s (wall, 2
-#  threads, machine shared); ATE with loop closure 0.21 -> 0.22 cm, odometry drift
-#  0.39 -> 0.35 cm.
+# Measured on the 36-view room pan with loop closure (bench/sequence.sh, 2 threads,
+# shared machine at load 2.2-4.5; mean per view), against paper-best.yaml:
+#   align 3.15 -> 0.11 s, describe 0.38 -> 0.05 s, refine 0.65 -> 0.26 s, loop
+#   closure 2.33 -> 0.21 s (each candidate is a lighter coarse registration);
+#   all of a view 8.6 -> 1.5 s wall, 8.3 -> 2.6 s CPU (1.4 s / 2.2 s CPU when
+#   the next view is prepared while one registers, the default);
+#   ATE with loop closure 0.21 -> 0.23 cm, odometry drift 0.39 -> 0.42 cm.
+#   (preprocess 1.29 -> 0.42 s came from the
+#   normals filter's batched neighbour search, which every pipeline now has.)
 preprocess:
   - voxel_grid: {leaf: 1cm}
   - normals: {radius: 3res}

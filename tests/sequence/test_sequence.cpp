@@ -9,6 +9,7 @@
 #include "reglab/metrics.hpp"
 #include "reglab/sequence.hpp"
 #include "reglab/synthetic.hpp"
+#include "reglab/threads.hpp"
 #include "test_support.hpp"
 
 using namespace reglab;
@@ -84,6 +85,32 @@ TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 
   int lines = 0;
   while (std::getline(tum, line)) lines += !line.empty();
   CHECK(lines == 16);
+}
+
+TEST_CASE("preparing the next view while this one registers changes no result") {
+  // 2 threads: with prepare_ahead each of the two concurrent halves gets one
+  Registry registry = test::registry();
+  const Pipeline pipeline(load_pipeline(kPipeline, registry), registry);
+  ThreadBudget budget(2);
+  auto run = [&](bool ahead) {
+    auto source = simulated_pan(registry, 16);
+    SequenceOptions o;
+    o.max_frames = 5;
+    o.loop_closure = false;
+    o.prepare_ahead = ahead;
+    return run_sequence(o, *source, pipeline, registry);
+  };
+  const SequenceResult a = run(false), b = run(true);
+  REQUIRE(a.views.size() == 5);
+  REQUIRE(b.views.size() == 5);
+  for (size_t k = 0; k < 5; ++k) {
+    INFO("view " << k);
+    CHECK(a.views[k].odometry.matrix() == b.views[k].odometry.matrix());  // bit-identical
+    CHECK(a.views[k].fitness == b.views[k].fitness);
+    CHECK(a.views[k].points == b.views[k].points);
+  }
+  CHECK(a.resolution == b.resolution);
+  CHECK(a.failures == b.failures);
 }
 
 namespace {

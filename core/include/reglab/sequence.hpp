@@ -107,6 +107,9 @@ struct SequenceOptions {
   MotionGuess guess = MotionGuess::Previous;  // seed of the refiner without coarse alignment
   bool loop_closure = true;
   size_t max_frames = 0;  // 0 = the whole source
+  // read and prepare the next view while this one registers (with a thread budget of
+  // 2 or more; each then gets half): the same results, sooner
+  bool prepare_ahead = true;
 
   // the one resolution every frame's "Nres" lengths resolve against: 0 = measured on
   // the first frame after preprocessing (a part of a sequence registers as it does
@@ -164,13 +167,18 @@ struct ViewRecord {
   double fitness = 0, inlier_rmse = 0;
   size_t points = 0;        // after preprocessing
   bool keyframe = false;
-  double seconds = 0;       // prepare + odometry registration (+ loop closure work at this view)
-  double cpu_seconds = 0;   // the same span in process CPU time (all threads; the machine may be shared)
+  // wall and process CPU time (all threads; the machine may be shared) from the
+  // previous view's completion to this one's: reading, preparing, registering it,
+  // loop closure at it; with prepare_ahead the next view's reading and preparation
+  // overlap it, so these are the throughput and the stage times below may sum to more
+  double seconds = 0;
+  double cpu_seconds = 0;
   double loop_seconds = 0, loop_cpu_seconds = 0;  // the loop-closure part of it
   // where the odometry's time went (seconds): preprocess, detect, describe,
   // coarse alignment, refinement; seconds - these - loop_seconds is bookkeeping
   // (information matrix, keyframe test, model update)
   double preprocess_s = 0, detect_s = 0, describe_s = 0, align_s = 0, refine_s = 0;
+  double source_s = 0;  // reading (or simulating) the frame
 };
 
 struct LoopCandidate {

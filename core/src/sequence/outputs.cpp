@@ -277,7 +277,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
               {"cpu_seconds", v.cpu_seconds}, {"coarse_fallback", v.coarse_fallback},
               {"coarse_vs_guess_m", v.coarse_vs_guess_m}, {"coarse_vs_guess_deg", v.coarse_vs_guess_deg},
               {"stage_seconds", {{"preprocess", v.preprocess_s}, {"detect", v.detect_s}, {"describe", v.describe_s}, {"align", v.align_s},
-                                 {"refine", v.refine_s}, {"loop_closure", v.loop_seconds}}}};
+                                 {"refine", v.refine_s}, {"loop_closure", v.loop_seconds}, {"source", v.source_s}}}};
     if (!v.reason.empty()) j["reason"] = v.reason;
     if (v.truth) j["T_world_frame_truth"] = matrix_json(v.truth->matrix());
     poses.push_back(j);
@@ -351,8 +351,9 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
   m["mean_loop_seconds_per_view"] = loop_total / static_cast<double>(r.views.size());
   m["mean_loop_cpu_seconds_per_view"] = loop_cpu_total / static_cast<double>(r.views.size());
   {
-    double pre = 0, det = 0, desc = 0, align = 0, refine = 0;
+    double pre = 0, det = 0, desc = 0, align = 0, refine = 0, src = 0;
     for (const auto& v : r.views) {
+      src += v.source_s;
       pre += v.preprocess_s;
       det += v.detect_s;
       desc += v.describe_s;
@@ -361,8 +362,9 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
     }
     const double n = static_cast<double>(r.views.size());
     m["mean_stage_seconds_per_view"] = {{"preprocess", pre / n}, {"detect", det / n}, {"describe", desc / n}, {"align", align / n},
-                                        {"refine", refine / n}, {"loop_closure", loop_total / n},
-                                        {"other", (total - pre - det - desc - align - refine - loop_total) / n}};
+                                        {"refine", refine / n}, {"loop_closure", loop_total / n}, {"source", src / n},
+                                        // negative when the next view was prepared ahead (stages overlap)
+                                        {"other", (total - pre - det - desc - align - refine - loop_total - src) / n}};
   }
   if (r.metrics) {
     m["ground_truth"] = true;

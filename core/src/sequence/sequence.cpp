@@ -7,7 +7,10 @@
 #include <chrono>
 #include <ctime>
 #include <cmath>
+#include <future>
 #include <unordered_map>
+
+#include "reglab/threads.hpp"
 
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
@@ -290,14 +293,22 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     kf.described = true;
   };
 
-  size_t k = 0;
-  for (;; ++k) {
-    if (o.max_frames && k >= o.max_frames) break;
-    std::optional<Frame> frame = source.next();
-    if (!frame) break;
-    const auto t0 = Clock::now();
-    const double c0 = cpu_now();
+  // One view read and prepared (preprocess, coarse copy, key points, descriptors):
+  // the part that needs nothing from the views before it but the sequence's one
+  // resolution, fixed by view 0.
+  struct Incoming {
     ViewRecord v;
+    PreparedFrame current;
+  };
+  auto fetch = [&](size_t k) -> std::optional<Incoming> {
+    if (o.max_frames && k >= o.max_frames) return std::nullopt;
+    const auto ts = Clock::now();
+    std::optional<Frame> frame = source.next();
+    if (!frame) return std::nullopt;
+    Incoming in;
+    ViewRecord& v = in.v;
+    v.source_s = seconds_since(ts);
+    const auto t0 = Clock::now();
     v.index = k;
     v.id = frame->id.empty() ? std::to_string(k) : frame->id;
     v.timestamp = frame->timestamp;
@@ -316,13 +327,42 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       if (spec.refiner && spec.refiner->params.has("max_correspondence_distance"))
         max_corr = spec.refiner->params.length("max_correspondence_distance").metres(result.resolution);
     }
-    PreparedFrame current = odometry_pipeline.features(pre, result.resolution, result.coarse_resolution);
+    in.current = odometry_pipeline.features(pre, result.resolution, result.coarse_resolution);
     if (k == 0 && has_coarse && !spec.coarse_preprocess.empty())  // loop candidates use it without coarse odometry
-      result.coarse_resolution = coarse_odometry ? current.coarse.resolution : pipeline.coarsen(pre).resolution;
-    v.preprocess_s += current.preprocess_s;  // coarse_preprocess
-    v.detect_s = current.detect_s;
-    v.describe_s = current.describe_s;
+      result.coarse_resolution = coarse_odometry ? in.current.coarse.resolution : pipeline.coarsen(pre).resolution;
+    v.preprocess_s += in.current.preprocess_s;  // coarse_preprocess
+    v.detect_s = in.current.detect_s;
+    v.describe_s = in.current.describe_s;
     v.points = pre.cloud->size();
+    return in;
+  };
+
+  // With a budget of two or more threads, view k+1 is read and prepared while view
+  // k registers, each on half of the budget: preparation and registration are each
+  // about half of a view's work, and neither keeps two cores busy on its own (k-d
+  // tree builds, PCL's serial parts). Results do not depend on it: every stage gives
+  // the same answer for any thread count (tests/determinism). A view's seconds are
+  // then the time between two views' completions (the throughput), its CPU seconds
+  // the process CPU time over that span; view 0 is read and prepared first, alone
+  // (it fixes the resolution the others are prepared with).
+  const int budget = thread_budget();
+  const bool ahead = o.prepare_ahead && budget >= 2;
+  auto mark = Clock::now();
+  double cpu_mark = cpu_now();
+  std::optional<Incoming> incoming = fetch(0);
+  size_t k = 0;
+  for (; incoming; ++k) {
+    ViewRecord v = std::move(incoming->v);
+    PreparedFrame current = std::move(incoming->current);
+    incoming.reset();
+    std::future<std::optional<Incoming>> next;
+    if (ahead)
+      next = std::async(std::launch::async, [&fetch, budget, i = k + 1] {
+        ThreadBudget scope(budget_share(budget, 2, 1));
+        return fetch(i);
+      });
+    std::optional<ThreadBudget> scope;
+    if (ahead) scope.emplace(budget_share(budget, 2, 0));
 
     if (k == 0) {
       v.odometry = v.truth ? *v.truth : Eigen::Isometry3d::Identity();
@@ -480,8 +520,13 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       result.views[k].loop_cpu_seconds = cpu_now() - cl;
     }
     previous = std::move(current);
-    result.views[k].seconds = seconds_since(t0);
-    result.views[k].cpu_seconds = cpu_now() - c0;
+    scope.reset();
+    incoming = ahead ? next.get() : fetch(k + 1);
+    result.views[k].seconds = seconds_since(mark);
+    mark = Clock::now();
+    const double c = cpu_now();
+    result.views[k].cpu_seconds = c - cpu_mark;
+    cpu_mark = c;
     if (o.progress) {
       const auto& w = result.views[k];
       o.progress(k, w.registered ? "fitness " + std::to_string(w.fitness) : "FAILED: " + w.reason);
@@ -532,9 +577,14 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     for (size_t i = 0; i < poses.size(); ++i) result.views[i].pose = poses[i];
   }
 
+  // each keyframe is released once merged: the peak holds the keyframes or the
+  // model, not both
   VoxelModel merged(o.model_voxel_m);
-  for (const auto& kf : keyframes) merged.add(*kf.prepared.frame.cloud, result.views[kf.view].pose);
   result.keyframes = keyframes.size();
+  for (auto& kf : keyframes) {
+    merged.add(*kf.prepared.frame.cloud, result.views[kf.view].pose);
+    kf.prepared = {};
+  }
   keyframes.clear();
   result.model = merged.cloud();
 
