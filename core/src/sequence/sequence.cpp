@@ -7,7 +7,12 @@
 #include <chrono>
 #include <ctime>
 #include <cmath>
+#include <condition_variable>
+#include <functional>
 #include <future>
+#include <memory>
+#include <mutex>
+#include <thread>
 #include <unordered_map>
 
 #include "reglab/threads.hpp"
@@ -168,6 +173,56 @@ void add_timings(ViewRecord& v, const PairResult& r) {
     else if (stage == "refine") v.refine_s += s;
   }
 }
+
+// A thread that runs one job at a time with its own thread budget, for the life
+// of a sequence.
+class AheadThread {
+ public:
+  explicit AheadThread(int threads) : thread_([this, threads] { loop(threads); }) {}
+  ~AheadThread() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    cv_.notify_one();
+    thread_.join();
+  }
+  AheadThread(const AheadThread&) = delete;
+  AheadThread& operator=(const AheadThread&) = delete;
+
+  template <class F>
+  auto run(F f) -> std::future<decltype(f())> {
+    auto task = std::make_shared<std::packaged_task<decltype(f())()>>(std::move(f));
+    auto future = task->get_future();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      job_ = [task] { (*task)(); };
+    }
+    cv_.notify_one();
+    return future;
+  }
+
+ private:
+  void loop(int threads) {
+    ThreadBudget scope(threads);
+    for (;;) {
+      std::function<void()> job;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait(lock, [this] { return stop_ || job_; });
+        if (!job_) return;  // stopped with nothing queued
+        job = std::move(job_);
+        job_ = nullptr;
+      }
+      job();
+    }
+  }
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::function<void()> job_;
+  bool stop_ = false;
+  std::thread thread_;  // last: started once the members above exist
+};
 
 }  // namespace
 
@@ -347,6 +402,12 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
   // (it fixes the resolution the others are prepared with).
   const int budget = thread_budget();
   const bool ahead = o.prepare_ahead && budget >= 2;
+  // one thread for the whole sequence, not one per view: a new thread per view
+  // spread the preparations' allocations over malloc's per-thread arenas, and the
+  // peak grew with the sequence length (433 MB at 36 views, 606 MB at 144; with one
+  // thread 434 and 519 MB, measured on the room pan)
+  std::optional<AheadThread> worker;
+  if (ahead) worker.emplace(budget_share(budget, 2, 1));
   auto mark = Clock::now();
   double cpu_mark = cpu_now();
   std::optional<Incoming> incoming = fetch(0);
@@ -356,11 +417,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     PreparedFrame current = std::move(incoming->current);
     incoming.reset();
     std::future<std::optional<Incoming>> next;
-    if (ahead)
-      next = std::async(std::launch::async, [&fetch, budget, i = k + 1] {
-        ThreadBudget scope(budget_share(budget, 2, 1));
-        return fetch(i);
-      });
+    if (ahead) next = worker->run([&fetch, i = k + 1] { return fetch(i); });
     std::optional<ThreadBudget> scope;
     if (ahead) scope.emplace(budget_share(budget, 2, 0));
 
