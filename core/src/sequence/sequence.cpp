@@ -7,7 +7,15 @@
 #include <chrono>
 #include <ctime>
 #include <cmath>
+#include <condition_variable>
+#include <functional>
+#include <future>
+#include <memory>
+#include <mutex>
+#include <thread>
 #include <unordered_map>
+
+#include "reglab/threads.hpp"
 
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
@@ -166,6 +174,56 @@ void add_timings(ViewRecord& v, const PairResult& r) {
   }
 }
 
+// A thread that runs one job at a time with its own thread budget, for the life
+// of a sequence.
+class AheadThread {
+ public:
+  explicit AheadThread(int threads) : thread_([this, threads] { loop(threads); }) {}
+  ~AheadThread() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    cv_.notify_one();
+    thread_.join();
+  }
+  AheadThread(const AheadThread&) = delete;
+  AheadThread& operator=(const AheadThread&) = delete;
+
+  template <class F>
+  auto run(F f) -> std::future<decltype(f())> {
+    auto task = std::make_shared<std::packaged_task<decltype(f())()>>(std::move(f));
+    auto future = task->get_future();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      job_ = [task] { (*task)(); };
+    }
+    cv_.notify_one();
+    return future;
+  }
+
+ private:
+  void loop(int threads) {
+    ThreadBudget scope(threads);
+    for (;;) {
+      std::function<void()> job;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait(lock, [this] { return stop_ || job_; });
+        if (!job_) return;  // stopped with nothing queued
+        job = std::move(job_);
+        job_ = nullptr;
+      }
+      job();
+    }
+  }
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::function<void()> job_;
+  bool stop_ = false;
+  std::thread thread_;  // last: started once the members above exist
+};
+
 }  // namespace
 
 Cloud::Ptr voxel_merge(const Cloud& cloud, double leaf) {
@@ -285,19 +343,27 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
 
   auto describe = [&](Keyframe& kf) {
     if (describe_keyframes && !kf.described && !coarse_odometry) {
-      kf.prepared = pipeline.features(kf.prepared.frame, result.resolution);
+      kf.prepared = pipeline.features(kf.prepared.frame, result.resolution, result.coarse_resolution);
     }
     kf.described = true;
   };
 
-  size_t k = 0;
-  for (;; ++k) {
-    if (o.max_frames && k >= o.max_frames) break;
-    std::optional<Frame> frame = source.next();
-    if (!frame) break;
-    const auto t0 = Clock::now();
-    const double c0 = cpu_now();
+  // One view read and prepared (preprocess, coarse copy, key points, descriptors):
+  // the part that needs nothing from the views before it but the sequence's one
+  // resolution, fixed by view 0.
+  struct Incoming {
     ViewRecord v;
+    PreparedFrame current;
+  };
+  auto fetch = [&](size_t k) -> std::optional<Incoming> {
+    if (o.max_frames && k >= o.max_frames) return std::nullopt;
+    const auto ts = Clock::now();
+    std::optional<Frame> frame = source.next();
+    if (!frame) return std::nullopt;
+    Incoming in;
+    ViewRecord& v = in.v;
+    v.source_s = seconds_since(ts);
+    const auto t0 = Clock::now();
     v.index = k;
     v.id = frame->id.empty() ? std::to_string(k) : frame->id;
     v.timestamp = frame->timestamp;
@@ -310,16 +376,50 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     v.preprocess_s = seconds_since(t0);
     if (k == 0) {
       // one resolution for the whole sequence: every pair resolves Nres alike
-      result.resolution = pre.resolution;
+      result.resolution = o.resolution_m > 0 ? o.resolution_m : pre.resolution;
       if (!(sigma > 0)) sigma = result.resolution;
       max_corr = 3 * result.resolution;
       if (spec.refiner && spec.refiner->params.has("max_correspondence_distance"))
         max_corr = spec.refiner->params.length("max_correspondence_distance").metres(result.resolution);
     }
-    PreparedFrame current = odometry_pipeline.features(pre, result.resolution);
-    v.detect_s = current.detect_s;
-    v.describe_s = current.describe_s;
+    in.current = odometry_pipeline.features(pre, result.resolution, result.coarse_resolution);
+    if (k == 0 && has_coarse && !spec.coarse_preprocess.empty())  // loop candidates use it without coarse odometry
+      result.coarse_resolution = coarse_odometry ? in.current.coarse.resolution : pipeline.coarsen(pre).resolution;
+    v.preprocess_s += in.current.preprocess_s;  // coarse_preprocess
+    v.detect_s = in.current.detect_s;
+    v.describe_s = in.current.describe_s;
     v.points = pre.cloud->size();
+    return in;
+  };
+
+  // With a budget of two or more threads, view k+1 is read and prepared while view
+  // k registers, each on half of the budget: preparation and registration are each
+  // about half of a view's work, and neither keeps two cores busy on its own (k-d
+  // tree builds, PCL's serial parts). Results do not depend on it: every stage gives
+  // the same answer for any thread count (tests/determinism). A view's seconds are
+  // then the time between two views' completions (the throughput), its CPU seconds
+  // the process CPU time over that span; view 0 is read and prepared first, alone
+  // (it fixes the resolution the others are prepared with).
+  const int budget = thread_budget();
+  const bool ahead = o.prepare_ahead && budget >= 2;
+  // one thread for the whole sequence, not one per view: a new thread per view
+  // spread the preparations' allocations over malloc's per-thread arenas, and the
+  // peak grew with the sequence length (433 MB at 36 views, 606 MB at 144; with one
+  // thread 434 and 519 MB, measured on the room pan)
+  std::optional<AheadThread> worker;
+  if (ahead) worker.emplace(budget_share(budget, 2, 1));
+  auto mark = Clock::now();
+  double cpu_mark = cpu_now();
+  std::optional<Incoming> incoming = fetch(0);
+  size_t k = 0;
+  for (; incoming; ++k) {
+    ViewRecord v = std::move(incoming->v);
+    PreparedFrame current = std::move(incoming->current);
+    incoming.reset();
+    std::future<std::optional<Incoming>> next;
+    if (ahead) next = worker->run([&fetch, i = k + 1] { return fetch(i); });
+    std::optional<ThreadBudget> scope;
+    if (ahead) scope.emplace(budget_share(budget, 2, 0));
 
     if (k == 0) {
       v.odometry = v.truth ? *v.truth : Eigen::Isometry3d::Identity();
@@ -337,20 +437,37 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
         r = odometry_pipeline.register_prepared(current, previous, coarse_odometry ? velocity : seed);
         add_timings(v, *r);
         const bool ok = r->converged && r->fitness >= o.min_fitness;
-        if (coarse_odometry && refine_only && (!ok || r->fitness < o.recheck_fitness_ratio * last_fitness)) {
+        if (coarse_odometry) {
+          v.coarse_vs_guess_m = translation_error_m(r->T_target_source, velocity);
+          v.coarse_vs_guess_deg = angle_deg(r->T_target_source, velocity);
+        }
+        // a velocity is known from the third view on (k >= 2)
+        const bool departs = k >= 2 && ((o.recheck_motion_m > 0 && v.coarse_vs_guess_m > o.recheck_motion_m) ||
+                                        (o.recheck_motion_deg > 0 && v.coarse_vs_guess_deg > o.recheck_motion_deg));
+        if (coarse_odometry && refine_only && (!ok || r->fitness < o.recheck_fitness_ratio * last_fitness || departs)) {
           // The coarse stages fail on views with few distinctive key points (a wall,
           // a corner: 2-4 RANSAC inliers with ISS3D + SHOT on the room pan), or land
           // a wrong match ICP cannot leave (fitness 0.55 and 0.35 where neighbours
-          // reach 0.8: 15 and 34 cm jumps, measured). Views 10 degrees apart are close
-          // enough for the refiner alone from the motion guess: it replaces the
-          // coarse result when that failed or fits worse; the view fails only when
-          // both fail.
+          // reach 0.8: 15 and 34 cm jumps, measured), or one it slides along a wall
+          // from with an unchanged fitness (the paper's ISS3D + SHOT on the room pan:
+          // a 7 cm error on edge 25->26 at fitness 0.80). Views 10 degrees apart are
+          // close enough for the refiner alone from the motion guess: it replaces the
+          // coarse result when that failed or fits worse, or departed from the guess
+          // and fits no better; the view fails only when both fail.
           PairResult g = refine_only->register_prepared(current, previous, velocity);
           add_timings(v, g);
-          if (g.converged && g.fitness >= o.min_fitness && (!ok || g.fitness > r->fitness)) {
+          const bool g_ok = g.converged && g.fitness >= o.min_fitness;
+          const bool wins = g_ok && (!ok || g.fitness > r->fitness ||
+                                     (departs && g.fitness >= r->fitness - o.recheck_fitness_tie &&
+                                      translation_error_m(g.T_target_source, velocity) < v.coarse_vs_guess_m));
+          if (wins) {
             v.coarse_fallback = true;
-            v.reason = (ok ? "coarse result fits worse (fitness " + std::to_string(r->fitness) + ")"
-                           : "coarse stages failed (" + r->reason + ")") +
+            v.reason = (!ok ? "coarse stages failed (" + r->reason + ")"
+                        : g.fitness > r->fitness ? "coarse result fits worse (fitness " + std::to_string(r->fitness) + ")"
+                                                 : "coarse result departs from the constant-velocity guess by " +
+                                                       std::to_string(v.coarse_vs_guess_m) + " m, " +
+                                                       std::to_string(v.coarse_vs_guess_deg) + " deg and fits no better (" +
+                                                       std::to_string(r->fitness) + " vs " + std::to_string(g.fitness) + ")") +
                        ": refined from the constant-velocity guess";
             ++result.coarse_fallbacks;
             r = std::move(g);
@@ -432,6 +549,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       }
     if (!near) {
       const auto tl = Clock::now();
+      const double cl = cpu_now();
       Keyframe kf;
       kf.view = k;
       kf.prepared = current;
@@ -456,10 +574,16 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       }
       keyframes.push_back(std::move(kf));
       result.views[k].loop_seconds = seconds_since(tl);
+      result.views[k].loop_cpu_seconds = cpu_now() - cl;
     }
     previous = std::move(current);
-    result.views[k].seconds = seconds_since(t0);
-    result.views[k].cpu_seconds = cpu_now() - c0;
+    scope.reset();
+    incoming = ahead ? next.get() : fetch(k + 1);
+    result.views[k].seconds = seconds_since(mark);
+    mark = Clock::now();
+    const double c = cpu_now();
+    result.views[k].cpu_seconds = c - cpu_mark;
+    cpu_mark = c;
     if (o.progress) {
       const auto& w = result.views[k];
       o.progress(k, w.registered ? "fitness " + std::to_string(w.fitness) : "FAILED: " + w.reason);
@@ -484,7 +608,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       const double cl = cpu_now();
       PreparedFrame current = previous;
       if (describe_keyframes && !coarse_odometry && !result.views[last].keyframe)
-        current = pipeline.features(previous.frame, result.resolution);
+        current = pipeline.features(previous.frame, result.resolution, result.coarse_resolution);
       else if (result.views[last].keyframe)
         current = keyframes.back().prepared;
       LoopCandidate c = verify_loop(keyframes.front(), current, last);
@@ -494,6 +618,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       result.views[last].loop_seconds += seconds_since(tl);
       result.views[last].seconds += seconds_since(tl);
       result.views[last].cpu_seconds += cpu_now() - cl;
+      result.views[last].loop_cpu_seconds += cpu_now() - cl;
     }
   }
   previous = {};
@@ -509,9 +634,14 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     for (size_t i = 0; i < poses.size(); ++i) result.views[i].pose = poses[i];
   }
 
+  // each keyframe is released once merged: the peak holds the keyframes or the
+  // model, not both
   VoxelModel merged(o.model_voxel_m);
-  for (const auto& kf : keyframes) merged.add(*kf.prepared.frame.cloud, result.views[kf.view].pose);
   result.keyframes = keyframes.size();
+  for (auto& kf : keyframes) {
+    merged.add(*kf.prepared.frame.cloud, result.views[kf.view].pose);
+    kf.prepared = {};
+  }
   keyframes.clear();
   result.model = merged.cloud();
 
