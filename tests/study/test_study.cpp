@@ -137,6 +137,21 @@ void kill_after_first_commit(const std::string& study, const std::string& out, c
   test::write_file(gate, "open\n");
 }
 
+// Finishes the killed study with --resume in `out`, runs it again uninterrupted
+// in `whole`, and returns the rows of both (they must be equal).
+std::pair<std::vector<std::string>, std::vector<std::string>> resumed_and_uninterrupted(const std::string& study,
+                                                                                         const std::string& out,
+                                                                                         const std::string& whole) {
+  const auto resumed =
+      test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", study, "-o", out, "--resume"});
+  INFO(resumed.err);
+  REQUIRE(resumed.exit_code == 0);
+  const auto uninterrupted = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", study, "-o", whole});
+  INFO(uninterrupted.err);
+  REQUIRE(uninterrupted.exit_code == 0);
+  return {rows_of(out), rows_of(whole)};
+}
+
 }  // namespace
 
 TEST_CASE("study files: bad input is an InputError at file:line:column, before anything runs") {
@@ -350,15 +365,7 @@ TEST_CASE("resume: kill -9 in the middle, then --resume, gives exactly the rows 
                            "{base: base.yaml, detector: [test_crash, {test_crash: {mode: wait, file: " + gate + "}}]}"));
   const std::string out = dir + "/out";
   kill_after_first_commit(dir + "/kill.yaml", out, gate);
-
-  const auto resumed = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
-                                      "-o", out, "--resume"});
-  INFO(resumed.err);
-  REQUIRE(resumed.exit_code == 0);
-  const auto whole = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
-                                    "-o", dir + "/whole"});
-  REQUIRE(whole.exit_code == 0);
-  const auto a = rows_of(out), b = rows_of(dir + "/whole");
+  const auto [a, b] = resumed_and_uninterrupted(dir + "/kill.yaml", out, dir + "/whole");
   CHECK(a.size() == 8 * 34);
   CHECK(a == b);
   // without --resume an existing output is refused
@@ -580,15 +587,7 @@ TEST_CASE("sequence kind: kill -9 in the middle, then --resume, gives exactly th
                            "coarse: [true, false]", "coarse: [true]"));
   const std::string out = dir + "/out";
   kill_after_first_commit(dir + "/kill.yaml", out, gate);
-  const auto resumed = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
-                                      "-o", out, "--resume"});
-  INFO(resumed.err);
-  REQUIRE(resumed.exit_code == 0);
-  const auto whole = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/kill.yaml",
-                                    "-o", dir + "/whole"});
-  INFO(whole.err);
-  REQUIRE(whole.exit_code == 0);
-  const auto a = rows_of(out), b = rows_of(dir + "/whole");
+  const auto [a, b] = resumed_and_uninterrupted(dir + "/kill.yaml", out, dir + "/whole");
   // per cell: 3 views x (cumulative error, rotation error) x (odometry, loop) + 2 x 6 scalars + 4 counts
   CHECK(a.size() == 2 * (3 * 2 * 2 + 2 * 6 + 4));
   CHECK(a == b);
