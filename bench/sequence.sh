@@ -54,7 +54,7 @@ summary="$OUT/summary.tsv"
 # odometry does not depend on loop closure: one run gives both rows (metrics.json's
 # odometry_metrics = without loop closure, metrics = after the pose graph)
 # s/view: the odometry's share (without loop closure) or all of it (with); CPU = process CPU time
-printf 'scene\tconfig\tloop\tviews\tfailures\tfallbacks\tloops\tate_cm\trpe_cm\trpe_deg\tdrift_cm\tdrift_deg\twall_s_per_view\tcpu_s_per_view\tpeak_MB\tload_before\tload_after\n' > "$summary"
+printf 'scene\tconfig\tloop\tviews\tfailures\tfallbacks\tdegenerate\tloops\tate_cm\trpe_cm\trpe_deg\tdrift_cm\tdrift_deg\twall_s_per_view\tcpu_s_per_view\tpeak_MB\tload_before\tload_after\n' > "$summary"
 stages="$OUT/stages.tsv"  # where the time per view goes (wall seconds, mean over the views)
 printf 'scene\tconfig\tsource\tpreprocess\tdetect\tdescribe\talign\trefine\tloop_closure\tother\tload_avg\n' > "$stages"
 run() {  # scene config loop-flag
@@ -80,7 +80,7 @@ for key, label in (("odometry_metrics", "without"), ("metrics", "with")):
     t = m.get(key, {})
     wall = m["mean_seconds_per_view"] - (loop_s if label == "without" else 0)
     cpu = m.get("mean_cpu_seconds_per_view", float("nan")) - (loop_cpu if label == "without" else 0)
-    print("\t".join(str(x) for x in [scene, cfg, label, m["views"], m["failures"], m.get("coarse_fallbacks", 0),
+    print("\t".join(str(x) for x in [scene, cfg, label, m["views"], m["failures"], m.get("coarse_fallbacks", 0), m.get("degenerate_views", 0),
           m["loop_edges_in_graph"] if label == "with" else 0,
           round(100 * t.get("ate_rmse_m", float("nan")), 2), round(100 * t.get("rpe_translation_rmse_m", float("nan")), 2),
           round(t.get("rpe_rotation_rmse_deg", float("nan")), 3), round(100 * t.get("final_drift_m", float("nan")), 2),

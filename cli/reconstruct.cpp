@@ -122,6 +122,8 @@ int cmd_reconstruct(const Global& g) {
             << "; loop candidates: " << r.loop_candidates.size() << ", accepted: " << accepted;
   if (r.graph) std::cout << ", pruned by the pose graph: " << r.graph->pruned;
   if (r.coarse_fallbacks) std::cout << "; coarse stages bypassed (refined from the guess): " << r.coarse_fallbacks;
+  if (r.degenerate_views)
+    std::cout << "; one motion left free by the geometry, fixed by the motion model: " << r.degenerate_views;
   std::cout << "\ntime per view: " << mean_s << " s wall, " << mean_cpu << " s CPU (total " << r.seconds << " s)\n";
   if (r.metrics) {
     auto row = [](const char* name, const TrajectoryMetrics& m) {

@@ -3,6 +3,7 @@
 // truth; consecutive real captures), the shared parameter table, the Open3D
 // information matrix, and the credibility checks (fitness floor, degeneracy).
 #include <cmath>
+#include <random>
 
 #include "reglab/metrics.hpp"
 #include "reglab/support/icp.hpp"
@@ -189,6 +190,121 @@ TEST_CASE("ICP credibility: a plane slid within itself is degenerate, not conver
   // pairs drag it < 1 mm): the 4 cm offset stays, and the reason says how far it moved
   CHECK(std::abs(r.T_target_source.translation().x()) < 1e-3);
   CHECK_THAT(r.reason, Catch::Contains("along it from the initial estimate"));
+  // the same, structured, for callers with a prior for that motion (a sequence):
+  // the free motions of a plane z = 1 are x, y and the rotation about z; the one
+  // reported lies in that space (no rx, ry or tz component beyond 1e-6)
+  CHECK(r.degenerate);
+  CHECK(r.degeneracy_ratio >= 0);
+  CHECK(r.degeneracy_ratio < 1e-2);
+  CHECK(r.weakest_motion.norm() == Approx(1).margin(1e-9));
+  CHECK(std::abs(r.weakest_motion[0]) < 1e-6);
+  CHECK(std::abs(r.weakest_motion[1]) < 1e-6);
+  CHECK(std::abs(r.weakest_motion[5]) < 1e-6);
+  CHECK(r.moved_along_weakest_m < 1e-3);
+}
+
+namespace {
+// A floor (z = 0) and a wall (x = 0), 1 m wide along y, with a ridge 10 cm long,
+// 5 cm wide and 3 cm high on the floor at y = 0.5-0.55: only the ridge's two
+// 10 x 3 cm faces (normals +-y) constrain a slide along y. Points are drawn at
+// random, about one per square centimetre (`seed`: source and target are
+// different samples, as two scans are; a regular grid would give point-to-point
+// false minima at every grid step).
+Cloud::Ptr corner_with_ridge(double shift_y, unsigned seed) {
+  auto c = std::make_shared<Cloud>();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  auto add = [&](double x, double y, double z, float nx, float ny, float nz) {
+    Point p;
+    p.x = static_cast<float>(x), p.y = static_cast<float>(y + shift_y), p.z = static_cast<float>(z);
+    p.normal_x = nx, p.normal_y = ny, p.normal_z = nz;
+    c->push_back(p);
+  };
+  for (int i = 0; i < 10000; ++i) {
+    const double a = u(rng), y = u(rng);
+    if (!(a > 0.45 && a < 0.55 && y > 0.5 && y < 0.55)) add(a, y, 0, 0, 0, 1);  // floor, but under the ridge
+    add(0, u(rng), u(rng), 1, 0, 0);                                            // wall
+  }
+  for (int i = 0; i < 30; ++i) {
+    add(0.45 + 0.1 * u(rng), 0.5, 0.03 * u(rng), 0, -1, 0);
+    add(0.45 + 0.1 * u(rng), 0.55, 0.03 * u(rng), 0, 1, 0);
+  }
+  for (int i = 0; i < 50; ++i) add(0.45 + 0.1 * u(rng), 0.5 + 0.05 * u(rng), 0.03, 0, 0, 1);
+  c->width = static_cast<uint32_t>(c->size());
+  c->height = 1;
+  return c;
+}
+}  // namespace
+
+TEST_CASE("ICP credibility: the degeneracy probe keeps a weakly but truly constrained slide", "[icp][credibility]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  // the source is the target 1 cm back along y; the ridge alone pulls it there
+  const Frame src = test::frame_of(corner_with_ridge(-0.01, 1), "corner"),
+              tgt = test::frame_of(corner_with_ridge(0, 2), "target");
+  const std::map<std::string, std::string> base = {{"max_correspondence_distance", "0.03"}, {"transformation_epsilon", "1e-12"},
+                                                   {"relative_rmse", "0"}, {"max_iterations", "200"}};
+  auto with = [&](const char* probe) {
+    auto p = base;
+    p["degeneracy_probe"] = probe;
+    return test::refiner(name, p)->refine(src, tgt, Eigen::Isometry3d::Identity());
+  };
+  const RefineResult off = with("0");
+  INFO(name << " without the probe: " << off.reason);
+  REQUIRE(off.degeneracy_ratio < 1e-2);  // the case is real: the ratio alone flags it
+  CHECK(off.degenerate);
+  CHECK_FALSE(off.converged);
+  const RefineResult probed = with("0.015");
+  INFO(name << " with a 1.5 cm probe: " << probed.reason << "; restarts ended " << probed.degeneracy_probe_m << " m away");
+  CHECK(probed.converged);
+  CHECK_FALSE(probed.degenerate);
+  CHECK(probed.degeneracy_probe_m < 0.005);  // a third of the probe
+  CHECK(probed.degeneracy_ratio == off.degeneracy_ratio);
+  // and it is right: 1 cm along y within 1 mm
+  CHECK(std::abs(probed.T_target_source.translation().y() - 0.01) < 1e-3);
+  // without the ridge the probe does not come back: still degenerate (the plane test above)
+}
+
+TEST_CASE("ICP credibility: well-conditioned pairs report their ratio and are not degenerate", "[icp][credibility]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  const RefineResult r = test::refiner(name)->refine(pair.source, pair.target, pair.T_target_source);
+  CHECK(r.converged);
+  CHECK_FALSE(r.degenerate);
+  CHECK(r.degeneracy_ratio >= 1e-2);  // the default threshold
+  CHECK(r.weakest_motion.isZero());
+  // off: not checked, -1
+  const RefineResult off = test::refiner(name, {{"degeneracy_threshold", "0"}})
+                               ->refine(pair.source, pair.target, pair.T_target_source);
+  CHECK(off.degeneracy_ratio == -1);
+  CHECK_FALSE(off.degenerate);
+}
+
+TEST_CASE("degeneracy: the weakest twist of a cylinder on a floor is the turn about its axis, hand-computed",
+          "[icp][credibility]") {
+  // a cylinder of radius 0.5 about the vertical line x = 5, y = 0 (normals radial)
+  // standing on the floor z = 0 (normal z): the floor fixes tz, rx, ry, the cylinder
+  // tx, ty; only the turn about the cylinder's axis is free. As a twist about the
+  // origin that is w = (0, 0, 1) with t = -w x c = -(0, 0, 1) x (5, 0, 0) = (0, -5, 0),
+  // normalised by sqrt(1 + 25).
+  std::vector<Eigen::Vector3d> q, n;
+  for (int i = 0; i < 72; ++i) {
+    const double a = 2 * M_PI * i / 72.0;
+    for (int j = 1; j <= 10; ++j) {
+      q.emplace_back(5 + 0.5 * std::cos(a), 0.5 * std::sin(a), 0.1 * j), n.emplace_back(std::cos(a), std::sin(a), 0);
+      q.emplace_back(5 + 0.05 * j * std::cos(a), 0.05 * j * std::sin(a), 0), n.emplace_back(0, 0, 1);
+    }
+  }
+  const support::Degeneracy d = support::degeneracy(q, n);
+  CHECK(d.ratio < 1e-12);
+  CHECK_THAT(d.weakest, Catch::StartsWith("rotation about"));
+  Eigen::Matrix<double, 6, 1> expected;
+  expected << 0, 0, 1, 0, -5, 0;
+  expected.normalize();
+  const Eigen::Matrix<double, 6, 1> twist = support::weakest_twist(d);
+  // the sign of an eigenvector is arbitrary
+  CHECK(std::min((twist - expected).norm(), (twist + expected).norm()) < 1e-9);
+  // a point on the axis does not move under it: w x c + t = 0
+  CHECK((twist.head<3>().cross(Eigen::Vector3d(5, 0, 0.3)) + twist.tail<3>()).norm() < 1e-9);
 }
 
 TEST_CASE("degeneracy: the weakest motion of a floor and a wall is the slide along both, hand-computed",

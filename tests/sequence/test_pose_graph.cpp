@@ -1,5 +1,7 @@
 // The pose graph: Open3D's information matrix, loop closure removing an injected
 // odometry drift, and a wrong loop edge that the robust loss and pruning defuse.
+#include <Eigen/Eigenvalues>
+
 #include "reglab/cloud.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/sequence.hpp"
@@ -144,4 +146,77 @@ TEST_CASE("a wrong loop edge is pruned and does not wreck the trajectory") {
   const TrajectoryMetrics p = trajectory_metrics(plain.poses, plain.truth);
   INFO("ATE with the wrong edge and no robust loss " << p.ate_rmse_m << " m");
   CHECK(p.ate_rmse_m > 2 * m.ate_rmse_m);
+}
+
+TEST_CASE("without_motion removes the information along one motion and keeps the rest, hand-computed") {
+  Matrix6d I = Matrix6d::Zero();
+  I.diagonal() << 1, 2, 3, 4, 5, 6;
+  Eigen::Matrix<double, 6, 1> tx = Eigen::Matrix<double, 6, 1>::Unit(3);
+  // along a principal axis: that diagonal entry times keep, nothing else changes
+  const Matrix6d a = without_motion(I, tx, 0.01);
+  Matrix6d expected = I;
+  expected(3, 3) = 0.04;
+  CHECK((a - expected).norm() < 1e-12);
+  // a motion mixing a rotation and a translation (scale is irrelevant: m and 7m agree)
+  Eigen::Matrix<double, 6, 1> m;
+  m << 0, 0, 1, 1, 0, 0;
+  const Matrix6d b = without_motion(I, 7 * m, 0.1);
+  CHECK(m.dot(b * m) == Approx(0.1 * m.dot(I * m)));  // 0.1 * (3 + 4)
+  // a motion I-orthogonal to m keeps its information: v = (0, 0, 4, -3, 0, 0), v^T I m = 12 - 12 = 0
+  Eigen::Matrix<double, 6, 1> v;
+  v << 0, 0, 4, -3, 0, 0;
+  CHECK(v.dot(b * v) == Approx(v.dot(I * v)));
+  CHECK(b(0, 0) == 1);
+  CHECK(b(5, 5) == 6);
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(b);
+  CHECK(eig.eigenvalues().minCoeff() > -1e-12);  // still positive semi-definite
+  CHECK(without_motion(I, Eigen::Matrix<double, 6, 1>::Zero(), 0.1) == I);  // no motion: unchanged
+}
+
+TEST_CASE("twist_in_frame: a turn about the origin of A is a turn about A's origin seen from B, hand-computed") {
+  // A's origin sits at (5, 0, 0) in B: a turn about A's z axis is, in B, the turn
+  // about the line x = 5, y = 0: w = (0, 0, 1), t = -w x (5, 0, 0) = (0, -5, 0)
+  Eigen::Isometry3d T_BA = Eigen::Isometry3d::Identity();
+  T_BA.translation() = Eigen::Vector3d(5, 0, 0);
+  Eigen::Matrix<double, 6, 1> turn, expected;
+  turn << 0, 0, 1, 0, 0, 0;
+  expected << 0, 0, 1, 0, -5, 0;
+  CHECK((twist_in_frame(T_BA, turn) - expected).norm() < 1e-12);
+  // any frame: a point's velocity under the twist, mapped by R, is its velocity in B
+  const Eigen::Isometry3d T = make_transform(37, Eigen::Vector3d(1, 2, 3).normalized(), {0.3, -1.2, 2.0});
+  Eigen::Matrix<double, 6, 1> xi;
+  xi << 0.1, -0.4, 0.2, 0.7, 0.05, -0.3;
+  const Eigen::Matrix<double, 6, 1> xb = twist_in_frame(T, xi);
+  for (const Eigen::Vector3d& x : {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(-2, 3, 0.5)}) {
+    const Eigen::Vector3d in_a = xi.head<3>().cross(x) + xi.tail<3>();
+    const Eigen::Vector3d in_b = xb.head<3>().cross(T * x) + xb.tail<3>();
+    CHECK((T.linear() * in_a - in_b).norm() < 1e-12);
+  }
+}
+
+TEST_CASE("an odometry edge without information along a slide lets a loop closure move it there") {
+  // three views along a corridor: 0 -> 1 measured right, 1 -> 2 measured 5 cm off
+  // along x (a slide along a wall the pairs could not see); the loop edge 0 -> 2 is right
+  std::vector<Eigen::Isometry3d> truth;
+  for (int k = 0; k < 3; ++k) truth.push_back(make_transform(0, Eigen::Vector3d::UnitZ(), {0.3 * k, 0, 0}));
+  Graph g = drifting_pan();  // for a realistic information matrix
+  const Matrix6d info = g.edges.front().information;
+  auto solve = [&](bool downdated) {
+    std::vector<PoseGraphEdge> edges(3);
+    edges[0].target = 0, edges[0].source = 1, edges[0].T_target_source = truth[0].inverse() * truth[1];
+    edges[1].target = 1, edges[1].source = 2;
+    edges[1].T_target_source = truth[1].inverse() * truth[2] * make_transform(0, Eigen::Vector3d::UnitZ(), {0.05, 0, 0});
+    edges[2].target = 0, edges[2].source = 2, edges[2].T_target_source = truth[0].inverse() * truth[2];
+    edges[2].kind = EdgeKind::Loop;
+    edges[2].robust = true;
+    for (auto& e : edges) e.information = info;
+    if (downdated) edges[1].information = without_motion(info, Eigen::Matrix<double, 6, 1>::Unit(3), 0.001);
+    std::vector<Eigen::Isometry3d> poses = {truth[0], truth[1], truth[1] * edges[1].T_target_source};
+    optimise_pose_graph(poses, edges, {});
+    return translation_error_m(poses[2], truth[2]);
+  };
+  const double plain = solve(false), downdated = solve(true);
+  INFO("view 2 off by " << plain << " m with the full information, " << downdated << " m without it along x");
+  CHECK(plain > 0.015);    // the loop and the slid edge share the 5 cm
+  CHECK(downdated < 0.003);  // the loop edge moves it, alone
 }

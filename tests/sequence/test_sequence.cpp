@@ -173,6 +173,57 @@ TEST_CASE("an odometry edge that slides along a wall at an unchanged fitness is 
   CHECK(with.failures == 0);
 }
 
+TEST_CASE("views of the scanned frag_115 whose geometry leaves one motion weak register, checked by the motion model") {
+  // The 36-view orbit of pipelines/sequence/frag115-orbit36.yaml, views 0-5: a floor
+  // and one wall fill most of each view, and ICP's degeneracy check flags every
+  // registration (eigenvalue ratio 0.002-0.004 < 0.01, measured), though the
+  // results are right. The sequence probes them (ICP restarted either side of the
+  // result along the weak motion) and, from the third view on, accepts one that
+  // stays flagged when it agrees with the constant-velocity guess.
+  const auto mesh = test::shared_data("open3d/frag_115.ply");
+  if (!mesh) REGLAB_SKIP("../shared/data/open3d/frag_115.ply is absent");
+  Registry registry = test::registry();
+  const Pipeline pipeline(
+      load_pipeline(std::string(REGLAB_SOURCE_DIR) + "/pipelines/sequence/paper-best.yaml", registry), registry);
+  const PluginEntry& e = registry.require(Kind::Source, "kinect2");
+  auto orbit = [&] {
+    return registry.create<Source>(
+        "kinect2", e.info->params.with({{"mode", "simulate"}, {"scene", *mesh}, {"trajectory", "pan360"}, {"pan", "orbit"},
+                                        {"radius", "2m"}, {"height", "1.6m"}, {"tilt", "-20deg"}, {"views", "36"},
+                                        {"seed", "1"}},
+                                       "test"));
+  };
+  auto run = [&](bool weak_geometry_handling) {
+    auto source = orbit();
+    SequenceOptions o;
+    o.max_frames = 6;
+    o.loop_closure = false;
+    if (!weak_geometry_handling) {
+      o.degeneracy_probe.clear();
+      o.degenerate_prior_m = 0;
+    }
+    return run_sequence(o, *source, pipeline, registry);
+  };
+  const SequenceResult plain = run(false);
+  INFO("without the probe and the prior: " << plain.failures << " of 5 registrations failed");
+  CHECK(plain.failures >= 3);  // the case is real
+  const SequenceResult r = run(true);
+  REQUIRE(r.views.size() == 6);
+  CHECK(r.failures == 0);
+  for (size_t k = 1; k < 6; ++k) {
+    const auto& a = r.views[k - 1];
+    const auto& b = r.views[k];
+    const Eigen::Isometry3d est = a.odometry.inverse() * b.odometry, truth = a.truth->inverse() * *b.truth;
+    INFO("edge " << k - 1 << " -> " << k << ": " << translation_error_m(est, truth) << " m, "
+                 << rotation_error_deg(est, truth) << " deg; " << (b.degenerate ? "motion model: " : "") << b.reason);
+    // what a registered 10-degree step is held to: the pair bounds of tests/matrix, tightened
+    CHECK(translation_error_m(est, truth) < 0.01);
+    CHECK(rotation_error_deg(est, truth) < 0.5);
+  }
+  REQUIRE(r.odometry_metrics);
+  CHECK(r.odometry_metrics->final_drift_m < 0.03);
+}
+
 TEST_CASE("reconstruct: bad input exits 2 with one clear message") {
   const std::string dir = test::temp_dir("reconstruct_bad");
   const std::string pipeline = dir + "/refine.yaml";

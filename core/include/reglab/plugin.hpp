@@ -13,7 +13,7 @@
 namespace reglab {
 
 // Bump whenever a type in core/include/reglab changes layout or a virtual.
-constexpr int kAbiVersion = 2;
+constexpr int kAbiVersion = 3;  // 3: RefineResult's degeneracy fields
 
 struct PluginInfo {
   int abi = kAbiVersion;  // first member: the loader reads it before trusting the rest

@@ -96,6 +96,16 @@ struct PoseGraphSummary {
 PoseGraphSummary optimise_pose_graph(std::vector<Eigen::Isometry3d>& poses, std::vector<PoseGraphEdge>& edges,
                                      const PoseGraphOptions& options = {});
 
+// `information` with all but a `keep` share of its information along the twist
+// `motion` removed: a rank-one downdate, I - (1 - keep) (I m)(I m)^T / (m^T I m).
+// m^T I' m = keep m^T I m; motions I-orthogonal to m keep theirs; I' stays
+// positive semi-definite for keep in [0, 1]. Unchanged when m^T I m is not positive.
+Matrix6d without_motion(const Matrix6d& information, const Eigen::Matrix<double, 6, 1>& motion, double keep);
+
+// A twist (rx, ry, rz, tx, ty, tz), a left perturbation in frame A, expressed in
+// frame B, given T_BA (maps A's points into B): w_B = R w_A, t_B = R t_A + t x w_B.
+Eigen::Matrix<double, 6, 1> twist_in_frame(const Eigen::Isometry3d& T_BA, const Eigen::Matrix<double, 6, 1>& twist_A);
+
 // ---- Sequence -----------------------------------------------------------------
 enum class OdometryMode { FrameToFrame, FrameToModel };
 enum class MotionGuess { Previous, ConstantVelocity };
@@ -131,6 +141,24 @@ struct SequenceOptions {
   // slide along a wall) are settled by the motion, not by the key points. 0 = off.
   double recheck_motion_m = 0.03, recheck_motion_deg = 3;
   double recheck_fitness_tie = 0.01;
+  // A registration whose refinement failed only ICP's degeneracy check (the pairs
+  // leave one motion, a slide along a wall or a turn about a pillar, nearly free:
+  // RefineResult::degenerate) is used when its motion lies within both of these of
+  // the constant-velocity guess (from the third view on): the pairs fix five motions
+  // and the motion model the sixth, better than the guess alone, which is all a
+  // failed view gets. The view counts in `degenerate_views`, not as a failure, and
+  // its pose-graph edge keeps only a `degeneracy_ratio` share of its information
+  // along the free motion, so loop closures may move it there. 0 = such views fail.
+  double degenerate_prior_m = 0.03, degenerate_prior_deg = 3;
+  // ICP's `degeneracy_probe` for the sequence's refiner when the pipeline does not
+  // set it ("" = the plugin's default, off): a result the degeneracy check flags
+  // stands when ICP, restarted either side of it along the free motion, comes back.
+  // Off for single pairs, because it cannot tell a wrong alignment with a minimum
+  // of its own from a right one (bench/partial_overlap.py: paper-best's frag 12+3,
+  // 129 degrees off, came back within 2 mm); on in a sequence, where the motion
+  // model checks every result too (on the frag_115 orbit it turned 24-27 flagged
+  // views of 36 into 3, measured).
+  std::string degeneracy_probe = "1.5res";
 
   // keyframes: kept for loop closure and the merged model; a view becomes one when
   // no keyframe lies within both of these of its estimated pose
@@ -162,6 +190,9 @@ struct ViewRecord {
   // registered by the refiner from the guess after the coarse stages failed, fitted
   // worse, or departed from the motion guess and fitted no better
   bool coarse_fallback = false;
+  // registered, but the pairs left one motion free and the constant-velocity guess
+  // fixed it (SequenceOptions::degenerate_prior_m); `reason` names the motion
+  bool degenerate = false;
   // the coarse result departed from the constant-velocity guess by (with coarse odometry)
   double coarse_vs_guess_m = 0, coarse_vs_guess_deg = 0;
   double fitness = 0, inlier_rmse = 0;
@@ -204,6 +235,7 @@ struct SequenceResult {
   // views whose coarse alignment failed and that the refiner registered from the
   // constant-velocity guess instead (with coarse odometry only; not failures)
   size_t coarse_fallbacks = 0;
+  size_t degenerate_views = 0;  // registered with one motion from the motion model (not failures)
   size_t keyframes = 0;
   std::optional<TrajectoryMetrics> odometry_metrics, metrics;  // with ground truth only
   double seconds = 0;

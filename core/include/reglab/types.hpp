@@ -84,6 +84,25 @@ struct RefineResult {
   // weight their edges with it.
   Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
   size_t correspondences = 0;  // pairs in the final iteration
+  // The conditioning of the final pairs, from refiners that check it (ICP with
+  // degeneracy_threshold > 0): the smallest / largest eigenvalue of the
+  // point-to-plane normal equations in scaled coordinates, -1 when not checked.
+  double degeneracy_ratio = -1;
+  // true when that ratio is below the refiner's threshold: `converged` is then
+  // false, `reason` says why, and `weakest_motion` is the motion the pairs hardly
+  // constrain (a slide along a wall): a unit twist (rx, ry, rz, tx, ty, tz), a left
+  // perturbation in the target frame as `information`. Along it the estimate is
+  // about the initial one (`moved_along_weakest_m` says how far it moved, in metres
+  // of displacement at the pairs); the other five motions are the data's. A caller
+  // with an independent prior for that motion (a sequence's motion model) may use
+  // the result; anyone else should not.
+  bool degenerate = false;
+  Eigen::Matrix<double, 6, 1> weakest_motion = Eigen::Matrix<double, 6, 1>::Zero();
+  double moved_along_weakest_m = 0;
+  // with a degeneracy probe (ICP's degeneracy_probe): how far from the result,
+  // along the weakest motion, the restarts either side of it ended (the farthest
+  // of the two; the first that failed to come back when one did); 0 without a probe
+  double degeneracy_probe_m = 0;
 };
 
 }  // namespace reglab

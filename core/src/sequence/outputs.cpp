@@ -275,6 +275,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
               {"inlier_rmse", v.inlier_rmse}, {"points", v.points},
               {"keyframe", v.keyframe},     {"seconds", v.seconds},
               {"cpu_seconds", v.cpu_seconds}, {"coarse_fallback", v.coarse_fallback},
+              {"degenerate", v.degenerate},
               {"coarse_vs_guess_m", v.coarse_vs_guess_m}, {"coarse_vs_guess_deg", v.coarse_vs_guess_deg},
               {"stage_seconds", {{"preprocess", v.preprocess_s}, {"detect", v.detect_s}, {"describe", v.describe_s}, {"align", v.align_s},
                                  {"refine", v.refine_s}, {"loop_closure", v.loop_seconds}, {"source", v.source_s}}}};
@@ -325,6 +326,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
             {"views", r.views.size()},
             {"failures", r.failures},
             {"coarse_fallbacks", r.coarse_fallbacks},
+            {"degenerate_views", r.degenerate_views},
             {"keyframes", r.keyframes},
             {"resolution_m", r.resolution}, {"coarse_resolution_m", r.coarse_resolution},
             {"loop_candidates", r.loop_candidates.size()},

@@ -5,6 +5,7 @@
 #include <ceres/ceres.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "reglab/errors.hpp"
@@ -43,6 +44,22 @@ Matrix6d information_from_clouds(const Cloud& source, const Cloud& target, const
   }
   if (pairs) *pairs = n;
   return info;
+}
+
+Matrix6d without_motion(const Matrix6d& information, const Eigen::Matrix<double, 6, 1>& motion, double keep) {
+  const Eigen::Matrix<double, 6, 1> Im = information * motion;
+  const double s = motion.dot(Im);
+  if (!(s > 0) || !std::isfinite(s)) return information;
+  const double k = std::clamp(keep, 0.0, 1.0);
+  Matrix6d out = information - (1 - k) * (Im * Im.transpose()) / s;
+  return 0.5 * (out + out.transpose());  // symmetric to the last bit
+}
+
+Eigen::Matrix<double, 6, 1> twist_in_frame(const Eigen::Isometry3d& T_BA, const Eigen::Matrix<double, 6, 1>& twist_A) {
+  Eigen::Matrix<double, 6, 1> out;
+  const Eigen::Vector3d w = T_BA.linear() * twist_A.head<3>();
+  out << w, T_BA.linear() * twist_A.tail<3>() + T_BA.translation().cross(w);
+  return out;
 }
 
 namespace {

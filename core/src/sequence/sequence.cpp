@@ -233,9 +233,21 @@ Cloud::Ptr voxel_merge(const Cloud& cloud, double leaf) {
   return m.cloud();
 }
 
-SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipeline& pipeline,
+SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipeline& given_pipeline,
                             const Registry& registry) {
   const auto t_start = Clock::now();
+  // the refiner's degeneracy probe on, unless the pipeline says otherwise
+  std::optional<Pipeline> probing;
+  if (const auto& refiner = given_pipeline.spec().refiner; refiner && !o.degeneracy_probe.empty()) {
+    const ParamTable& table = registry.require(Kind::Refiner, refiner->plugin).info->params;
+    if (table.find("degeneracy_probe") && !refiner->params.given("degeneracy_probe")) {
+      PipelineSpec s = given_pipeline.spec();
+      table.set(s.refiner->params, "degeneracy_probe", o.degeneracy_probe, s.refiner->where,
+                "the sequence's degeneracy_probe");
+      probing.emplace(s, registry);
+    }
+  }
+  const Pipeline& pipeline = probing ? *probing : given_pipeline;
   const PipelineSpec& spec = pipeline.spec();
   const bool has_coarse = spec.aligner.has_value();
   if (!spec.refiner && !has_coarse)
@@ -341,6 +353,17 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
     return c;
   };
 
+  // A registration that failed only the refiner's degeneracy check and whose motion
+  // `rel` lies near the constant-velocity guess: the pairs fix five motions, the
+  // guess the free one (SequenceOptions::degenerate_prior_m).
+  auto prior_fixes = [&](const PairResult& x, const Eigen::Isometry3d& rel, const Eigen::Isometry3d& velocity,
+                         size_t view) {
+    return view >= 2 && o.degenerate_prior_m > 0 && o.degenerate_prior_deg > 0 && x.refine && x.refine->degenerate &&
+           (!x.align || x.align->converged) && x.fitness >= o.min_fitness &&
+           translation_error_m(rel, velocity) <= o.degenerate_prior_m &&
+           angle_deg(rel, velocity) <= o.degenerate_prior_deg;
+  };
+
   auto describe = [&](Keyframe& kf) {
     if (describe_keyframes && !kf.described && !coarse_odometry) {
       kf.prepared = pipeline.features(kf.prepared.frame, result.resolution, result.coarse_resolution);
@@ -433,6 +456,17 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
       Eigen::Isometry3d rel = velocity;
       std::optional<PairResult> r;
       std::string reason;
+      // the free motion of a view the motion model completed, in the edge's target
+      // frame (the previous view's)
+      std::optional<Eigen::Matrix<double, 6, 1>> free_motion;
+      auto use_prior = [&](const PairResult& x) {
+        v.degenerate = true;
+        ++result.degenerate_views;
+        v.reason = (v.reason.empty() ? "" : v.reason + "; ") + "the pairs leave one motion free (" + x.reason +
+                   "): the constant-velocity guess, which this motion lies within " +
+                   std::to_string(o.degenerate_prior_m) + " m and " + std::to_string(o.degenerate_prior_deg) +
+                   " deg of, fixes it";
+      };
       if (o.odometry == OdometryMode::FrameToFrame) {
         r = odometry_pipeline.register_prepared(current, previous, coarse_odometry ? velocity : seed);
         add_timings(v, *r);
@@ -471,9 +505,23 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
                        ": refined from the constant-velocity guess";
             ++result.coarse_fallbacks;
             r = std::move(g);
+          } else if (!ok && !g_ok && prior_fixes(g, g.T_target_source, velocity, k)) {
+            // neither converged, and the refinement from the guess only failed its
+            // degeneracy check: of the two it is the one whose free motion is the
+            // guess's (the coarse result's is RANSAC's)
+            v.coarse_fallback = true;
+            v.reason = "the coarse result did not converge: refined from the constant-velocity guess";
+            ++result.coarse_fallbacks;
+            r = std::move(g);
           }
         }
-        if (r->converged && r->fitness >= o.min_fitness) rel = r->T_target_source;
+        if (r->converged && r->fitness >= o.min_fitness) {
+          rel = r->T_target_source;
+        } else if (prior_fixes(*r, r->T_target_source, velocity, k)) {
+          rel = r->T_target_source;
+          free_motion = r->refine->weakest_motion;
+          use_prior(*r);
+        }
       } else {
         Eigen::Isometry3d guess_rel = seed;
         if (coarse_odometry) {
@@ -501,14 +549,22 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
         } else {
           r = refine_only->register_prepared(current, target, predicted);
           add_timings(v, *r);
-          if (r->converged && r->fitness >= o.min_fitness) rel = last.inverse() * r->T_target_source;
+          if (r->converged && r->fitness >= o.min_fitness) {
+            rel = last.inverse() * r->T_target_source;
+          } else if (prior_fixes(*r, last.inverse() * r->T_target_source, velocity, k)) {
+            rel = last.inverse() * r->T_target_source;
+            // found against the model (world frame); the edge lives in the previous view's
+            free_motion = twist_in_frame(last.inverse(), r->refine->weakest_motion);
+            use_prior(*r);
+          }
         }
       }
       if (r) {
-        if (r->converged && r->fitness >= o.min_fitness) last_fitness = r->fitness;
+        if ((r->converged || v.degenerate) && r->fitness >= o.min_fitness) last_fitness = r->fitness;
         v.fitness = r->fitness;
         v.inlier_rmse = r->inlier_rmse;
-        if (!r->converged) reason = r->reason;
+        if (v.degenerate) reason.clear();  // registered, with one motion from the guess
+        else if (!r->converged) reason = r->reason;
         else if (r->fitness < o.min_fitness)
           reason = "fitness " + std::to_string(r->fitness) + " below " + std::to_string(o.min_fitness);
       }
@@ -524,6 +580,11 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
                             ? information_for(*r, *current.frame.cloud, *previous.frame.cloud, rel)
                             : information_from_clouds(*current.frame.cloud, *previous.frame.cloud, rel, max_corr);
         e.note = "registered";
+        if (free_motion) {
+          // what the pairs say along the free motion is next to nothing: loop closures may move it
+          e.information = without_motion(e.information, *free_motion, std::max(0.0, r->refine->degeneracy_ratio));
+          e.note = "registered; one motion from the constant-velocity guess";
+        }
       } else {
         v.reason = reason;
         ++result.failures;

@@ -198,6 +198,15 @@ Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n) {
   return d;
 }
 
+Vec6 weakest_twist(const Degeneracy& d) {
+  if (!(d.scale > 0) || !(d.weakest_motion.squaredNorm() > 0)) return Vec6::Zero();
+  // x = [L w; displacement of c] with displacement of c = w x c + t
+  const Vec3 w = d.weakest_motion.head<3>() / d.scale;
+  Vec6 twist;
+  twist << w, d.weakest_motion.tail<3>() - w.cross(d.centroid);
+  return twist.normalized();
+}
+
 double displacement_along_weakest(const Degeneracy& d, const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
   const Eigen::Isometry3d delta = to * from.inverse();
   const Eigen::AngleAxisd aa(delta.linear());
@@ -227,7 +236,11 @@ ParamTable icp_param_table() {
                "result is not converged"),
       p_double("degeneracy_threshold", 1e-2, 0.0, 1.0,
                "the result is not converged when the smallest / largest eigenvalue of the final pairs' "
-               "point-to-plane normal equations is below this (0 = off)"),
+               "point-to-plane normal equations is below this (0 = off), unless the probe below finds one minimum"),
+      p_length("degeneracy_probe", "0", 0.0, 10.0,
+               "below degeneracy_threshold, ICP restarts from the result moved this far either way along the least "
+               "constrained motion; when both come back to within a third of it the result stands (0 = no probe; "
+               "`reglab reconstruct` sets 1.5res: a wrong alignment can have a minimum of its own)"),
       p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")};
 }
 
@@ -244,6 +257,7 @@ IcpOptions icp_options(const Params& p, const Frame& source, const std::string& 
   o.kernel_scale = length_m(p, "kernel_scale", source, plugin);
   o.min_fitness = p.real("min_fitness");
   o.degeneracy_threshold = p.real("degeneracy_threshold");
+  o.degeneracy_probe = length_m(p, "degeneracy_probe", source, plugin);
   o.threads = threads(p.integer("threads"));
   return o;
 }
@@ -436,28 +450,70 @@ RefineResult run_icp(const Frame& source, const Frame& target, const Eigen::Isom
                ") without meeting the convergence criteria";
     return r;
   }
+  auto with_fitness_check = [&](RefineResult& x) {
+    if (x.fitness < o.min_fitness) {
+      x.converged = false;
+      x.reason = "fitness " + number(x.fitness) + " is below min_fitness " + number(o.min_fitness) +
+                 ": few source points land near the target (a wrong start, or too little overlap)";
+    }
+    return x;
+  };
   if (o.degeneracy_threshold > 0) {
+    bool probed = false;
     const Degeneracy d = degeneracy(fq, fn);
     spdlog::debug("{}: degeneracy ratio {} over {} pairs (weakest: {})", plugin, d.ratio, d.pairs, d.weakest);
+    r.degeneracy_ratio = d.ratio;
+    if (d.ratio < o.degeneracy_threshold && o.degeneracy_probe > 0 && d.scale > 0) {
+      // A low ratio says the cost is flat along one motion compared with the others,
+      // not that it has no minimum there: restart from either side of the result and
+      // see whether the pairs pull ICP back (a wall with a door frame, a floor with
+      // furniture), or leave it where it starts (a bare corridor: then the result is
+      // the initial estimate's along that motion, and not the data's).
+      IcpOptions probe = o;
+      probe.degeneracy_threshold = 0;
+      probe.degeneracy_probe = 0;
+      double worst = 0;
+      bool back = true;
+      for (const double sign : {1.0, -1.0}) {
+        const Vec6 x = sign * o.degeneracy_probe * d.weakest_motion;  // [L w; displacement of c]
+        const Vec3 w = x.head<3>() / d.scale;
+        Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+        if (w.norm() > 0) step.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+        step.translation() = d.centroid + x.tail<3>() - step.linear() * d.centroid;
+        const RefineResult p = run_icp(source, target, step * T, estimator, probe, plugin);
+        const double off = displacement_along_weakest(d, T, p.T_target_source);
+        worst = std::max(worst, off);
+        spdlog::debug("{}: degeneracy probe {:+.4g} m along the weakest motion came back to {:.4g} m", plugin,
+                      sign * o.degeneracy_probe, off);
+        if (!p.converged || !(off <= o.degeneracy_probe / 3)) {
+          back = false;
+          break;
+        }
+      }
+      r.degeneracy_probe_m = worst;
+      probed = true;
+      if (back) return with_fitness_check(r);
+    }
     if (d.ratio < o.degeneracy_threshold) {
       // how far the refinement moved along that motion (~0: that component is
       // the initial estimate's; more: the weak pull of the pairs moved it)
       const double moved = displacement_along_weakest(d, T_init, T);
       r.converged = false;
+      r.degenerate = true;
+      r.weakest_motion = weakest_twist(d);
+      r.moved_along_weakest_m = moved;
       r.reason = "degenerate geometry: the final pairs constrain " + d.weakest +
                  " hardly at all (smallest/largest eigenvalue of the point-to-plane normal equations " +
                  number(d.ratio) + " < degeneracy_threshold " + number(o.degeneracy_threshold) +
                  "); the refinement moved " + fmt_length_m(moved < 1e-6 ? 0.0 : moved) +
-                 " along it from the initial estimate: along that motion the overlap hardly tells right from wrong";
+                 " along it from the initial estimate: along that motion the overlap hardly tells right from wrong" +
+                 (probed ? " (restarted " + fmt_length_m(o.degeneracy_probe) + " either way along it, ICP came back to " +
+                               fmt_length_m(r.degeneracy_probe_m) + " at best, not within a third of that)"
+                         : std::string());
       return r;
     }
   }
-  if (r.fitness < o.min_fitness) {
-    r.converged = false;
-    r.reason = "fitness " + number(r.fitness) + " is below min_fitness " + number(o.min_fitness) +
-               ": few source points land near the target (a wrong start, or too little overlap)";
-  }
-  return r;
+  return with_fitness_check(r);
 }
 
 }  // namespace reglab::support

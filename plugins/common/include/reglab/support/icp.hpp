@@ -61,6 +61,11 @@ struct IcpOptions {
   IcpCriteria criteria;
   double min_fitness = 0.2;
   double degeneracy_threshold = 1e-2;
+  // When the ratio is below the threshold: ICP is restarted from the result moved
+  // this far (m of displacement at the pairs) either way along the weakest motion;
+  // when both restarts come back to within a third of it, the pairs do fix that
+  // motion (weakly, but to a single minimum) and the result stands. 0 = no probe.
+  double degeneracy_probe = 0;
   int threads = 1;
 };
 
@@ -127,6 +132,10 @@ struct Degeneracy {
   double scale = 0;
 };
 Degeneracy degeneracy(const std::vector<Eigen::Vector3d>& q, const std::vector<Eigen::Vector3d>& n);
+
+// d's least constrained motion as a unit twist (rx, ry, rz, tx, ty, tz) about the
+// origin of the pairs' frame (RefineResult::weakest_motion); zero when d has none.
+Eigen::Matrix<double, 6, 1> weakest_twist(const Degeneracy& d);
 
 // How far the motion from `from` to `to` goes along d's least constrained
 // motion (metres of displacement, >= 0).
