@@ -20,3 +20,14 @@ if(benchmark_FOUND)
                    reglab_filter_voxel_grid reglab_filter_normals)
   reglab_target_warnings(reglab_bench_icp)
 endif()
+
+if(benchmark_FOUND)
+  # ISS3D per-point PCL queries (the previous plugin, kept in tests/determinism) vs batched
+  add_executable(reglab_bench_iss3d iss3d_bench.cpp)
+  target_link_libraries(reglab_bench_iss3d PRIVATE reglab benchmark::benchmark)
+  target_include_directories(reglab_bench_iss3d PRIVATE ${PROJECT_SOURCE_DIR}/tests/determinism)
+  target_compile_definitions(reglab_bench_iss3d PRIVATE REGLAB_BENCH_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}")
+  add_dependencies(reglab_bench_iss3d reglab_source_kinect2 reglab_detector_iss3d reglab_filter_voxel_grid
+                   reglab_filter_normals)
+  reglab_target_warnings(reglab_bench_iss3d)
+endif()

@@ -61,7 +61,7 @@ flann::SearchParams exact_params(int threads) {
 }
 }  // namespace
 
-std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Eigen::Vector3f>& queries, float radius,
+std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Eigen::Vector3f>& queries, double radius,
                                                            int k, int threads) const {
   std::vector<std::vector<int>> out(queries.size());
   if (!impl_->index || queries.empty() || (k <= 0 && !(radius > 0))) return out;
@@ -77,7 +77,7 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
   if (k > 0)
     impl_->index->knnSearch(qm, out, d2, static_cast<size_t>(std::min<size_t>(static_cast<size_t>(k), size())), params);
   else
-    impl_->index->radiusSearch(qm, out, d2, radius * radius, params);
+    impl_->index->radiusSearch(qm, out, d2, static_cast<float>(radius * radius), params);
   for (auto& list : out)
     for (auto& i : list) i = impl_->original[static_cast<size_t>(i)];
   return out;

@@ -4,6 +4,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <chrono>
+#include <cstring>
 #include <future>
 #include <filesystem>
 #include <fstream>
@@ -183,18 +184,46 @@ void check_stage(const std::optional<StageSpec>& stage, const ParamTable& table,
     check_resolved_lengths(table, stage->params, resolution, stage->where, stage->plugin);
 }
 
+bool same_positions(const Cloud& a, const Cloud& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (std::memcmp(a[i].data, b[i].data, 3 * sizeof(float)) != 0) return false;
+  return true;
+}
+
+// The resolution of the last cloud measured: a filter that does not move points
+// (normals) leaves a cloud whose resolution is known, and measuring it again (a
+// k-d tree over all points) was a tenth of the preprocessing.
+struct MeasuredResolution {
+  Cloud::ConstPtr cloud;
+  double value = 0;
+  double of(const Cloud::ConstPtr& c) {
+    if (!cloud || !c || (cloud != c && !same_positions(*cloud, *c))) {
+      cloud = c;
+      value = cloud_resolution(c);
+    }
+    return value;
+  }
+};
+
 Frame apply_filters(const Frame& frame, const std::vector<std::shared_ptr<Filter>>& filters,
                     const std::vector<StageSpec>& specs, const std::vector<ParamTable>& tables) {
   Frame f = frame;
+  MeasuredResolution measured;
   for (size_t i = 0; i < filters.size(); ++i) {
-    f.resolution = 0;  // each filter sees its own input measured, not a stale value
-    if (uses_resolution(specs[i])) check_stage(specs[i], tables[i], cloud_resolution(f.cloud));
+    // each filter sees its own input measured, not a stale value; one that does not
+    // resolve Nres is not given one (it measures itself if it must)
+    f.resolution = 0;
+    if (uses_resolution(specs[i])) {
+      f.resolution = measured.of(f.cloud);
+      check_stage(specs[i], tables[i], f.resolution);
+    }
     f = at_stage(specs[i], [&] { return filters[i]->apply(f); });
     if (!f.cloud || count_finite(*f.cloud) == 0)
       throw InputError("frame '" + frame.id + "' has no points left after filter '" + specs[i].plugin + "'",
                        "loosen that filter's parameters", specs[i].where);
   }
-  f.resolution = cloud_resolution(f.cloud);
+  f.resolution = measured.of(f.cloud);
   return f;
 }
 }  // namespace

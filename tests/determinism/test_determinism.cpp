@@ -5,8 +5,10 @@
 #include <pcl/features/normal_3d.h>
 #include <pcl/search/kdtree.h>
 
+#include <algorithm>
 #include <cstring>
 
+#include "iss3d_reference.hpp"
 #include "views.hpp"
 
 using namespace reglab;
@@ -138,6 +140,79 @@ TEST_CASE("determinism: iss3d with borders, harris3d without refinement, with 1 
   require_same(detect("iss3d", {{"border_radius", "3res"}}, 1, f), detect("iss3d", {{"border_radius", "3res"}}, 2, f));
   require_same(detect("harris3d", {{"refine", "false"}}, 1, f), detect("harris3d", {{"refine", "false"}}, 2, f));
   require_same(detect("harris3d", {{"method", "CURVATURE"}}, 1, f), detect("harris3d", {{"method", "CURVATURE"}}, 2, f));
+}
+
+namespace {
+// The reference's settings from the plugin's own parameter table (the same
+// metres and radians the plugin resolves), for `values` on `f`.
+test::IssReference iss_settings(const std::map<std::string, std::string>& values, const Frame& f) {
+  const auto p = test::registry().require(Kind::Detector, "iss3d").info->params.with(values);
+  const double res = cloud_resolution(f);
+  test::IssReference s;
+  s.salient_radius = p.length("salient_radius").metres(res);
+  s.non_max_radius = p.length("non_max_radius").metres(res);
+  s.border_radius = p.length("border_radius").metres(res);
+  s.gamma_21 = p.real("gamma_21");
+  s.gamma_32 = p.real("gamma_32");
+  s.min_neighbors = static_cast<int>(p.integer("min_neighbors"));
+  s.angle_threshold = static_cast<float>(p.angle("angle_threshold"));
+  return s;
+}
+}  // namespace
+
+TEST_CASE("iss3d: batched neighbourhoods give the per-point implementation's key points and scores, bit for bit",
+          "[determinism][iss3d]") {
+  // The plugin's neighbour searches are batched (reglab::NearestNeighbours) and its
+  // scatter matrix is computed in place of PCL's getScatterMatrix; the key point set
+  // must stay what the per-point PCL k-d tree queries gave (tests/determinism/
+  // iss3d_reference.hpp, the plugin as of 8c4f971), with 1 and with 2 threads.
+  struct Case {
+    std::string label;
+    std::map<std::string, std::string> values;
+  };
+  const std::string data = GENERATE(as<std::string>(), "simulated 1cm", "simulated 2cm", "capture0002");
+  std::optional<Frame> f;
+  std::vector<Case> cases;
+  if (data == "simulated 1cm") {
+    const std::string dir = test::temp_dir("iss_batched_1cm");
+    test::write_file(dir + "/data.yaml", "reglab: 1\ndata:\n  source: {kinect2: {views: 24, seed: 3}}\n  frames: {source: 1, target: 0}\n");
+    f = test::preprocess(load_pair(load_data(dir + "/data.yaml", test::registry()), test::registry()).source, "1cm");
+    cases = {{"defaults", {}}};
+  } else if (data == "simulated 2cm") {
+    // as paper-best's sequence pipeline detects (on its 2 cm coarse copy), and with borders
+    f = views().source;
+    cases = {{"salient 4res, non_max 4res", {{"salient_radius", "4res"}, {"non_max_radius", "4res"}}},
+             {"border_radius 3res", {{"border_radius", "3res"}}}};
+  } else {
+    f = test::capture(2);
+    if (!f) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0002.pcd is absent");
+    cases = {{"defaults", {}}};
+  }
+  // the reference indexes the cloud as it is, the plugin its finite points
+  REQUIRE(std::all_of(f->cloud->begin(), f->cloud->end(), [](const Point& p) { return is_finite(p); }));
+  for (const auto& c : cases) {
+    const Keypoints ref = test::iss3d_reference(f->cloud, iss_settings(c.values, *f));
+    for (const int threads : {1, 2}) {
+      INFO(data << ", " << c.label << ", " << threads << " thread(s)");
+      const Keypoints ours = detect("iss3d", c.values, threads, *f);
+      INFO(ours.size() << " key points, reference " << ref.size());
+      REQUIRE(ref.size() > 10);  // a set worth comparing
+      require_same(ours, ref);
+    }
+  }
+}
+
+TEST_CASE("iss3d: equals PCL's own one-thread ISSKeypoint3D on a simulated view", "[determinism][iss3d]") {
+  // Where PCL's loop is well defined (no point skipped for a negative eigenvalue)
+  // the deterministic loop must not have changed its criteria.
+  const Frame& f = views().target;
+  test::IssReference s = iss_settings({}, f);
+  s.stock_pcl = true;
+  const Keypoints pcl_kp = test::iss3d_reference(f.cloud, s);
+  const Keypoints ours = detect("iss3d", {}, 2, f);
+  INFO(ours.size() << " key points, PCL " << pcl_kp.size());
+  REQUIRE(pcl_kp.size() > 10);
+  require_same(ours, pcl_kp);
 }
 
 TEST_CASE("determinism: descriptors with 1 and 2 threads", "[determinism]") {

@@ -31,8 +31,11 @@ class NearestNeighbours {
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:
   // what a per-point search (pcl::KdTreeFLANN in an OpenMP loop) costs one FLANN
-  // parallel region and a futex system call per query for.
-  std::vector<std::vector<int>> neighbours(const std::vector<Eigen::Vector3f>& queries, float radius, int k = 0,
+  // parallel region and a futex system call per query for. The same neighbours in
+  // the same order as pcl::search::KdTree's radiusSearch(point, radius) (the same
+  // FLANN tree, and radius squared in double then rounded to float as PCL does; for
+  // a float radius that equals the float product).
+  std::vector<std::vector<int>> neighbours(const std::vector<Eigen::Vector3f>& queries, double radius, int k = 0,
                                            int threads = 0) const;
 
  private:

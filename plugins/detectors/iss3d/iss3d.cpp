@@ -1,92 +1,148 @@
 // Intrinsic Shape Signatures key points (Zhong 2009; PCL ISSKeypoint3D): points
 // whose neighbourhood scatter has three well separated eigenvalues, kept where
 // the smallest eigenvalue is a local maximum.
-#include <pcl/keypoints/iss_3d.h>
-#include <pcl/search/kdtree.h>
+//
+// PCL's criteria (pcl/keypoints/impl/iss_3d.hpp, 1.13) with its detection loop
+// replaced, for two reasons:
+//  - determinism: PCL keeps each point's eigenvalue ratios in a per-thread scratch
+//    vector and copies it out even for points it skipped (a negative smallest
+//    eigenvalue, a border point), leaving a skipped point with the values of
+//    whatever point the same thread saw last: the key point set changed with the
+//    thread count. Here every point's value is computed or set to "not salient".
+//  - speed: PCL makes one k-d tree query per point and radius, each a FLANN
+//    OpenMP region and a futex system call; here the neighbourhoods come from
+//    reglab::NearestNeighbours in batches (the same FLANN tree parameters, exact
+//    and sorted as pcl::search::KdTree's, so the same neighbours in the same order,
+//    and the scatter sums are bit-identical to PCL's getScatterMatrix).
+#include <Eigen/Eigenvalues>
+#include <pcl/features/boundary.h>
 
+#include <algorithm>
 #include <cmath>
 
+#include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
 
-// PCL's ISSKeypoint3D with its detection loop replaced: PCL 1.13 keeps each
-// point's eigenvalue ratios in a per-thread scratch vector and copies it out even
-// for points it skipped (a negative smallest eigenvalue, a border point), and
-// leaves the slot of a skipped point uninitialised: such a point inherits the
-// values of whatever point the same thread saw last, or heap garbage. Which point
-// that is depends on how OpenMP splits the loop, so the key point set changed
-// with the thread count. Here every point's values are computed or set to "not
-// salient" on their own; the criteria are PCL's (same scatter matrix, same
-// thresholds, same non-maximum suppression), so results equal PCL's one-thread
-// results where PCL's are well defined.
-class DeterministicIss : public pcl::ISSKeypoint3D<reglab::Point, pcl::PointXYZ, reglab::Point> {
- protected:
-  void detectKeypoints(PointCloudOut& output) override {
-    output.clear();
-    const auto& input = *this->input_;
-    const int n = static_cast<int>(input.size());
-    const int nthreads = static_cast<int>(std::max(1u, this->threads_));
-    std::vector<char> border(static_cast<size_t>(n), 0);
-    if (this->border_radius_ > 0.0) {
-      this->edge_points_ = this->getBoundaryPoints(*(this->input_->makeShared()), this->border_radius_,
-                                                   this->angle_threshold_);
-#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 256)
-      for (int i = 0; i < n; ++i) {
-        if (!pcl::isFinite(input[static_cast<size_t>(i)])) continue;
-        pcl::Indices nn;
-        std::vector<float> d2;
-        this->searchForNeighbors(i, this->border_radius_, nn, d2);
-        for (const auto j : nn)
-          if (this->edge_points_[j]) {
-            border[static_cast<size_t>(i)] = 1;
-            break;
-          }
-      }
-    }
-    // The smallest eigenvalue of salient points, 0 for every other point.
-    std::vector<double> third(static_cast<size_t>(n), 0.0);
-#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 256)
-    for (int i = 0; i < n; ++i) {
-      if (border[static_cast<size_t>(i)] || !pcl::isFinite(input[static_cast<size_t>(i)])) continue;
-      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      this->getScatterMatrix(i, cov);
-      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(cov, Eigen::EigenvaluesOnly);
-      const double e1 = solver.eigenvalues()[2], e2 = solver.eigenvalues()[1], e3 = solver.eigenvalues()[0];
-      if (!std::isfinite(e1) || !std::isfinite(e2) || !std::isfinite(e3) || e3 < 0) continue;
-      if (e2 / e1 < this->gamma_21_ && e3 / e2 < this->gamma_32_) third[static_cast<size_t>(i)] = e3;
-    }
-    std::vector<char> is_max(static_cast<size_t>(n), 0);
-#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 256)
-    for (int i = 0; i < n; ++i) {
-      const double e = third[static_cast<size_t>(i)];
-      if (!(e > 0.0)) continue;
-      pcl::Indices nn;
-      std::vector<float> d2;
-      this->searchForNeighbors(i, this->non_max_radius_, nn, d2);
-      if (static_cast<int>(nn.size()) < this->min_neighbors_) continue;
-      bool max = true;
-      for (const auto j : nn)
-        if (e < third[static_cast<size_t>(j)]) {
-          max = false;
+struct IssSettings {
+  double salient_radius = 0, non_max_radius = 0, border_radius = 0;
+  double gamma_21 = 0, gamma_32 = 0;
+  int min_neighbors = 1;
+  float angle_threshold = 0;
+  int threads = 1;
+};
+
+// Queries per neighbour batch: bounds the neighbour lists held at once (about
+// 50-100 indices per point at the default radii) while keeping a batch large
+// enough that FLANN's parallel region is opened rarely.
+constexpr size_t kBatch = 8192;
+
+std::vector<Eigen::Vector3f> positions(const reglab::Cloud& cloud, const std::vector<int>& which) {
+  std::vector<Eigen::Vector3f> q;
+  q.reserve(which.size());
+  for (int i : which) q.push_back(cloud[static_cast<size_t>(i)].getVector3fMap());
+  return q;
+}
+
+// Calls f(point index, its neighbours within `radius`, nearest first) for every
+// index in `which`, in parallel within each batch (f must only write its own slot).
+template <class F>
+void for_each_neighbourhood(const reglab::NearestNeighbours& index, const reglab::Cloud& cloud,
+                            const std::vector<int>& which, double radius, int threads, F f) {
+  for (size_t b0 = 0; b0 < which.size(); b0 += kBatch) {
+    const std::vector<int> batch(which.begin() + static_cast<std::ptrdiff_t>(b0),
+                                 which.begin() + static_cast<std::ptrdiff_t>(std::min(which.size(), b0 + kBatch)));
+    const auto nn = index.neighbours(positions(cloud, batch), radius, 0, threads);
+    const int n = static_cast<int>(batch.size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 256)
+    for (int k = 0; k < n; ++k) f(batch[static_cast<size_t>(k)], nn[static_cast<size_t>(k)]);
+  }
+}
+
+std::vector<int> all_indices(size_t n) {
+  std::vector<int> v(n);
+  for (size_t i = 0; i < n; ++i) v[i] = static_cast<int>(i);
+  return v;
+}
+
+// Indices (into `cloud`, all finite) of the ISS key points, in index order.
+std::vector<int> iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals, const IssSettings& s,
+                               const reglab::NearestNeighbours& index) {
+  const size_t n = cloud.size();
+  const std::vector<int> every = all_indices(n);
+  std::vector<char> border(n, 0);
+  if (s.border_radius > 0.0 && normals) {
+    // PCL: a point is an edge point when it has min_neighbors within the border
+    // radius and BoundaryEstimation calls it a boundary; a point is a border point
+    // when an edge point lies within the border radius. One search serves both.
+    std::vector<std::vector<int>> nn(n);
+    std::vector<char> edge(n, 0);
+    // stateless in these two calls: shared by the threads, as PCL does
+    pcl::BoundaryEstimation<reglab::Point, reglab::Point, pcl::Boundary> boundary;
+    for_each_neighbourhood(index, cloud, every, s.border_radius, s.threads,
+                           [&](int i, const std::vector<int>& list) {
+                             const auto si = static_cast<size_t>(i);
+                             nn[si] = list;
+                             if (static_cast<int>(list.size()) < s.min_neighbors) return;
+                             Eigen::Vector4f u = Eigen::Vector4f::Zero(), v = Eigen::Vector4f::Zero();
+                             boundary.getCoordinateSystemOnPlane((*normals)[si], u, v);
+                             pcl::Indices idx(list.begin(), list.end());
+                             edge[si] = boundary.isBoundaryPoint(cloud, i, idx, u, v, s.angle_threshold);
+                           });
+    const int ni = static_cast<int>(n);
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 256)
+    for (int i = 0; i < ni; ++i)
+      for (const int j : nn[static_cast<size_t>(i)])
+        if (edge[static_cast<size_t>(j)]) {
+          border[static_cast<size_t>(i)] = 1;
           break;
         }
-      is_max[static_cast<size_t>(i)] = max;
-    }
-    // in index order, not in the order threads finish
-    for (int i = 0; i < n; ++i)
-      if (is_max[static_cast<size_t>(i)]) {
-        pcl::PointXYZ p;
-        p.getVector3fMap() = input[static_cast<size_t>(i)].getVector3fMap();
-        output.push_back(p);
-        this->keypoints_indices_->indices.push_back(i);
-      }
-    output.header = input.header;
-    output.width = static_cast<uint32_t>(output.size());
-    output.height = 1;
   }
-};
+  // The smallest eigenvalue of salient points, 0 for every other point.
+  std::vector<double> third(n, 0.0);
+  std::vector<int> candidates;
+  candidates.reserve(n);
+  for (size_t i = 0; i < n; ++i)
+    if (!border[i]) candidates.push_back(static_cast<int>(i));
+  for_each_neighbourhood(index, cloud, candidates, s.salient_radius, s.threads, [&](int i, const std::vector<int>& nn) {
+    if (static_cast<int>(nn.size()) < s.min_neighbors) return;  // PCL: a zero scatter matrix, not salient
+    // PCL's getScatterMatrix: the scatter about the point itself (not the mean), in
+    // double, summed in the neighbours' order.
+    const auto& c = cloud[static_cast<size_t>(i)];
+    const double central[3] = {c.x, c.y, c.z};
+    double cov[9]{};
+    for (const int j : nn) {
+      const auto& q = cloud[static_cast<size_t>(j)];
+      const double p[3] = {q.x, q.y, q.z};
+      for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) cov[a * 3 + b] += (p[a] - central[a]) * (p[b] - central[b]);
+    }
+    Eigen::Matrix3d m;
+    m << cov[0], cov[1], cov[2], cov[3], cov[4], cov[5], cov[6], cov[7], cov[8];
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(m, Eigen::EigenvaluesOnly);
+    const double e1 = solver.eigenvalues()[2], e2 = solver.eigenvalues()[1], e3 = solver.eigenvalues()[0];
+    if (!std::isfinite(e1) || !std::isfinite(e2) || !std::isfinite(e3) || e3 < 0) return;
+    if (e2 / e1 < s.gamma_21 && e3 / e2 < s.gamma_32) third[static_cast<size_t>(i)] = e3;
+  });
+  // Non-maximum suppression over the salient points only (the others cannot win).
+  std::vector<int> salient;
+  for (size_t i = 0; i < n; ++i)
+    if (third[i] > 0.0) salient.push_back(static_cast<int>(i));
+  std::vector<char> is_max(n, 0);
+  for_each_neighbourhood(index, cloud, salient, s.non_max_radius, s.threads, [&](int i, const std::vector<int>& nn) {
+    if (static_cast<int>(nn.size()) < s.min_neighbors) return;
+    const double e = third[static_cast<size_t>(i)];
+    for (const int j : nn)
+      if (e < third[static_cast<size_t>(j)]) return;
+    is_max[static_cast<size_t>(i)] = 1;
+  });
+  std::vector<int> out;
+  for (size_t i = 0; i < n; ++i)
+    if (is_max[i]) out.push_back(static_cast<int>(i));
+  return out;
+}
 
 class Iss3d : public reglab::Detector {
  public:
@@ -96,54 +152,47 @@ class Iss3d : public reglab::Detector {
     reglab::support::require_points(frame, 1, "iss3d");
     const auto view = reglab::support::finite_view(frame);
     if (view.cloud->size() < static_cast<size_t>(p_.integer("min_neighbors"))) return {};
-    const double salient = reglab::support::length_m(p_, "salient_radius", frame, "iss3d");
-    const double non_max = reglab::support::length_m(p_, "non_max_radius", frame, "iss3d");
-    const double border = reglab::support::length_m(p_, "border_radius", frame, "iss3d");
-    auto tree = std::make_shared<pcl::search::KdTree<reglab::Point>>();
-    DeterministicIss iss;
-    iss.setInputCloud(view.cloud);
-    iss.setSearchMethod(tree);
-    iss.setSalientRadius(salient);
-    iss.setNonMaxRadius(non_max);
-    iss.setThreshold21(p_.real("gamma_21"));
-    iss.setThreshold32(p_.real("gamma_32"));
-    iss.setMinNeighbors(static_cast<int>(p_.integer("min_neighbors")));
-    iss.setNumberOfThreads(static_cast<unsigned>(reglab::support::threads(p_.integer("threads"))));
-    if (border > 0) {
+    IssSettings s;
+    s.salient_radius = reglab::support::length_m(p_, "salient_radius", frame, "iss3d");
+    s.non_max_radius = reglab::support::length_m(p_, "non_max_radius", frame, "iss3d");
+    s.border_radius = reglab::support::length_m(p_, "border_radius", frame, "iss3d");
+    s.gamma_21 = p_.real("gamma_21");
+    s.gamma_32 = p_.real("gamma_32");
+    s.min_neighbors = static_cast<int>(p_.integer("min_neighbors"));
+    s.angle_threshold = static_cast<float>(p_.angle("angle_threshold"));
+    s.threads = std::max(1, reglab::support::threads(p_.integer("threads")));
+    reglab::Cloud::Ptr normals;
+    if (s.border_radius > 0) {
       // border detection needs normals and compares angles between neighbours
       auto with_n = reglab::support::with_normals(frame, "iss3d");
-      auto normals = std::make_shared<reglab::Cloud>();
+      normals = std::make_shared<reglab::Cloud>();
       for (int i : view.original) normals->push_back((*with_n)[static_cast<size_t>(i)]);
-      iss.setNormals(normals);
-      iss.setBorderRadius(border);
-      iss.setAngleThreshold(static_cast<float>(p_.angle("angle_threshold")));
     }
-    pcl::PointCloud<pcl::PointXYZ> out;
-    iss.compute(out);
-    const auto indices = iss.getKeypointsIndices();
+    const reglab::NearestNeighbours index(*view.cloud);
+    const std::vector<int> keys = iss_keypoints(*view.cloud, normals.get(), s, index);
+    // Score: the smallest eigenvalue of the covariance (about the mean) of the
+    // salient neighbourhood (ISS saliency).
+    std::vector<float> scores(keys.size(), 0.0f);
+    for_each_neighbourhood(index, *view.cloud, keys, s.salient_radius, s.threads,
+                           [&](int i, const std::vector<int>& nn) {
+                             if (nn.size() < 3) return;
+                             Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+                             for (int j : nn) mean += (*view.cloud)[static_cast<size_t>(j)].getVector3fMap().cast<double>();
+                             mean /= static_cast<double>(nn.size());
+                             Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+                             for (int j : nn) {
+                               const Eigen::Vector3d d =
+                                   (*view.cloud)[static_cast<size_t>(j)].getVector3fMap().cast<double>() - mean;
+                               cov += d * d.transpose();
+                             }
+                             cov /= static_cast<double>(nn.size());
+                             const auto slot = static_cast<size_t>(std::lower_bound(keys.begin(), keys.end(), i) - keys.begin());
+                             scores[slot] = static_cast<float>(
+                                 Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly).eigenvalues()(0));
+                           });
     std::vector<int> original;
-    std::vector<float> scores;
-    // Score: the smallest eigenvalue of the scatter matrix (ISS saliency).
-    std::vector<int> nn;
-    std::vector<float> d2;
-    for (int i : indices->indices) {
-      original.push_back(view.original[static_cast<size_t>(i)]);
-      float score = 0;
-      if (tree->radiusSearch((*view.cloud)[static_cast<size_t>(i)], salient, nn, d2) >= 3) {
-        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-        for (int j : nn) mean += (*view.cloud)[static_cast<size_t>(j)].getVector3fMap().cast<double>();
-        mean /= static_cast<double>(nn.size());
-        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-        for (int j : nn) {
-          const Eigen::Vector3d d = (*view.cloud)[static_cast<size_t>(j)].getVector3fMap().cast<double>() - mean;
-          cov += d * d.transpose();
-        }
-        cov /= static_cast<double>(nn.size());
-        score = static_cast<float>(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly)
-                                       .eigenvalues()(0));
-      }
-      scores.push_back(score);
-    }
+    original.reserve(keys.size());
+    for (int i : keys) original.push_back(view.original[static_cast<size_t>(i)]);
     return reglab::support::keypoints_from_indices(frame, original, scores);
   }
 
@@ -152,7 +201,6 @@ class Iss3d : public reglab::Detector {
 };
 
 }  // namespace
-
 REGLAB_PLUGIN(Iss3d, "iss3d", "1.0.0", "Intrinsic Shape Signatures key points (Zhong 2009, PCL ISSKeypoint3D)",
               {reglab::p_length("salient_radius", "6res", 1e-4, 10.0, "radius of the scatter matrix neighbourhood"),
                reglab::p_length("non_max_radius", "4res", 1e-4, 10.0, "radius of the non-maximum suppression"),
