@@ -7,7 +7,6 @@
 #include <pcl/io/lzf.h>
 #include <pcl/io/pcd_io.h>
 #include <pcl/io/ply_io.h>
-#include <pcl/kdtree/kdtree_flann.h>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -26,6 +25,7 @@
 #include <sstream>
 
 #include "reglab/errors.hpp"
+#include "reglab/nearest.hpp"
 #include "reglab/input_output.hpp"
 
 namespace fs = std::filesystem;
@@ -78,21 +78,23 @@ Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T) {
 static double measure_resolution(const Cloud& cloud) {
   auto finite = remove_non_finite(cloud);
   if (finite->size() < 2) return 0;
-  pcl::KdTreeFLANN<Point> tree;
-  tree.setInputCloud(finite);
   const size_t n = finite->size(), samples = std::min<size_t>(n, 5000);
   const double stride = static_cast<double>(n) / samples;
-  std::vector<int> idx(2);
-  std::vector<float> d2(2);
+  std::vector<Eigen::Vector3f> queries(samples);
+  for (size_t s = 0; s < samples; ++s) queries[s] = (*finite)[static_cast<size_t>(s * stride)].getVector3fMap();
+  // One batched search: a pcl::KdTreeFLANN query per sample opened a FLANN OpenMP
+  // region each (a tenth of the preprocessing). The same exact 2 nearest, summed
+  // in the same order, so the same value.
+  const NearestNeighbours index(*finite);
+  std::vector<std::vector<float>> d2;
+  const auto nn = index.neighbours(queries, 0.0, 2, 0, &d2);
   double sum = 0;
   size_t count = 0;
-  for (size_t s = 0; s < samples; ++s) {
-    const auto i = static_cast<size_t>(s * stride);
-    if (tree.nearestKSearch((*finite)[i], 2, idx, d2) == 2 && d2[1] > 0) {
-      sum += std::sqrt(d2[1]);
+  for (size_t s = 0; s < samples; ++s)
+    if (nn[s].size() == 2 && d2[s][1] > 0) {
+      sum += std::sqrt(d2[s][1]);
       ++count;
     }
-  }
   return count ? sum / count : 0;
 }
 

@@ -3,6 +3,7 @@
 
 #include <flann/flann.hpp>
 #include <cmath>
+#include <utility>
 
 #include "reglab/cloud.hpp"
 
@@ -62,8 +63,10 @@ flann::SearchParams exact_params(int threads) {
 }  // namespace
 
 std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Eigen::Vector3f>& queries, double radius,
-                                                           int k, int threads) const {
+                                                           int k, int threads,
+                                                           std::vector<std::vector<float>>* sq_distances) const {
   std::vector<std::vector<int>> out(queries.size());
+  if (sq_distances) sq_distances->assign(queries.size(), {});
   if (!impl_->index || queries.empty() || (k <= 0 && !(radius > 0))) return out;
   std::vector<float> q(queries.size() * 3);
   for (size_t i = 0; i < queries.size(); ++i) {
@@ -80,6 +83,7 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
     impl_->index->radiusSearch(qm, out, d2, static_cast<float>(radius * radius), params);
   for (auto& list : out)
     for (auto& i : list) i = impl_->original[static_cast<size_t>(i)];
+  if (sq_distances) *sq_distances = std::move(d2);
   return out;
 }
 

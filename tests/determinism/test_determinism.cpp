@@ -182,7 +182,9 @@ TEST_CASE("iss3d: batched neighbourhoods give the per-point implementation's key
     // as paper-best's sequence pipeline detects (on its 2 cm coarse copy), and with borders
     f = views().source;
     cases = {{"salient 4res, non_max 4res", {{"salient_radius", "4res"}, {"non_max_radius", "4res"}}},
-             {"border_radius 3res", {{"border_radius", "3res"}}}};
+             {"border_radius 3res", {{"border_radius", "3res"}}},
+             // a non-max radius larger than the salient one: its own search, not a prefix
+             {"salient 3res, non_max 5res", {{"salient_radius", "3res"}, {"non_max_radius", "5res"}}}};
   } else {
     f = test::capture(2);
     if (!f) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0002.pcd is absent");

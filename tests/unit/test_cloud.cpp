@@ -1,3 +1,6 @@
+#include <pcl/kdtree/kdtree_flann.h>
+
+#include <cmath>
 #include <filesystem>
 
 #include "reglab/cloud.hpp"
@@ -28,6 +31,43 @@ TEST_CASE("cloud resolution is the mean nearest-neighbour spacing") {
   CHECK(pair_resolution(0, 0) == 0);
   auto scene = make_synthetic_scene({0.02});
   CHECK(cloud_resolution(scene) == Approx(0.02).epsilon(0.15));
+}
+
+TEST_CASE("cloud_resolution: the batched search gives the per-point PCL k-d tree value exactly") {
+  // cloud_resolution batches its 5000 sampled 2-nearest searches; the value must stay
+  // what per-point pcl::KdTreeFLANN queries gave (every Nres length resolves against
+  // it), to the bit, on a cloud with noise, NaNs and a duplicated point.
+  const bool with_capture = GENERATE(false, true);
+  Cloud::Ptr c;
+  if (with_capture) {
+    const auto path = test::shared_data("pcl-pairwise/capture0001.pcd");
+    if (!path) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd is absent");
+    c = load_cloud(*path);  // 307200 points, with NaNs: the sampling stride is not 1
+  } else {
+    c = std::make_shared<Cloud>(*make_synthetic_scene({0.01}));
+    Point nan;
+    nan.x = nan.y = nan.z = std::numeric_limits<float>::quiet_NaN();
+    c->push_back(nan);
+    c->push_back((*c)[0]);  // a duplicate: distance 0 to its second nearest
+  }
+  auto finite = remove_non_finite(*c);
+  pcl::KdTreeFLANN<Point> tree;
+  tree.setInputCloud(finite);
+  const size_t n = finite->size(), samples = std::min<size_t>(n, 5000);
+  const double stride = static_cast<double>(n) / samples;
+  std::vector<int> idx(2);
+  std::vector<float> d2(2);
+  double sum = 0;
+  size_t count = 0;
+  for (size_t s = 0; s < samples; ++s)
+    if (tree.nearestKSearch((*finite)[static_cast<size_t>(s * stride)], 2, idx, d2) == 2 && d2[1] > 0) {
+      sum += std::sqrt(d2[1]);
+      ++count;
+    }
+  REQUIRE(count > 1000);
+  const double expected = sum / count;
+  INFO("per-point " << expected << " m");
+  CHECK(cloud_resolution(c) == expected);
 }
 
 TEST_CASE("rotation and translation errors") {

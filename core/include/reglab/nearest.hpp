@@ -35,8 +35,12 @@ class NearestNeighbours {
   // the same order as pcl::search::KdTree's radiusSearch(point, radius) (the same
   // FLANN tree, and radius squared in double then rounded to float as PCL does; for
   // a float radius that equals the float product).
+  // Results are sorted by (squared distance, index), so they do not depend on the
+  // tree: the neighbours within a smaller radius are a prefix of these. With
+  // `sq_distances`, each neighbour's squared distance as FLANN computed it.
   std::vector<std::vector<int>> neighbours(const std::vector<Eigen::Vector3f>& queries, double radius, int k = 0,
-                                           int threads = 0) const;
+                                           int threads = 0,
+                                           std::vector<std::vector<float>>* sq_distances = nullptr) const;
 
  private:
   struct Impl;

@@ -46,19 +46,30 @@ std::vector<Eigen::Vector3f> positions(const reglab::Cloud& cloud, const std::ve
   return q;
 }
 
-// Calls f(point index, its neighbours within `radius`, nearest first) for every
-// index in `which`, in parallel within each batch (f must only write its own slot).
+// Calls f(point index, its neighbours within `radius` sorted by (squared distance,
+// index), their squared distances) for every index in `which`, in parallel within
+// each batch (f must only write its own slots).
 template <class F>
 void for_each_neighbourhood(const reglab::NearestNeighbours& index, const reglab::Cloud& cloud,
                             const std::vector<int>& which, double radius, int threads, F f) {
+  std::vector<std::vector<float>> d2;
   for (size_t b0 = 0; b0 < which.size(); b0 += kBatch) {
     const std::vector<int> batch(which.begin() + static_cast<std::ptrdiff_t>(b0),
                                  which.begin() + static_cast<std::ptrdiff_t>(std::min(which.size(), b0 + kBatch)));
-    const auto nn = index.neighbours(positions(cloud, batch), radius, 0, threads);
+    const auto nn = index.neighbours(positions(cloud, batch), radius, 0, threads, &d2);
     const int n = static_cast<int>(batch.size());
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 256)
-    for (int k = 0; k < n; ++k) f(batch[static_cast<size_t>(k)], nn[static_cast<size_t>(k)]);
+    for (int k = 0; k < n; ++k)
+      f(batch[static_cast<size_t>(k)], nn[static_cast<size_t>(k)], d2[static_cast<size_t>(k)]);
   }
+}
+
+// A radius squared as pcl::search::KdTree rounds it (NearestNeighbours::neighbours too).
+float squared(double radius) { return static_cast<float>(radius * radius); }
+
+// How many of `d2` (ascending) lie within `radius`: FLANN keeps d2 < radius^2.
+size_t count_within(const std::vector<float>& d2, double radius) {
+  return static_cast<size_t>(std::lower_bound(d2.begin(), d2.end(), squared(radius)) - d2.begin());
 }
 
 std::vector<int> all_indices(size_t n) {
@@ -67,11 +78,18 @@ std::vector<int> all_indices(size_t n) {
   return v;
 }
 
-// Indices (into `cloud`, all finite) of the ISS key points, in index order.
-std::vector<int> iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals, const IssSettings& s,
-                               const reglab::NearestNeighbours& index) {
+struct IssResult {
+  std::vector<int> keypoints;  // indices into the cloud, increasing
+  std::vector<float> scores;
+};
+
+// ISS key points of `cloud` (all finite). Every neighbourhood is one batched
+// search: the salient one of every point; the non-maximum one, when not larger, is
+// its prefix (results are sorted by distance, so a smaller radius keeps a prefix:
+// the very list a search at that radius gives), and the score reuses it too.
+IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals, const IssSettings& s,
+                        const reglab::NearestNeighbours& index) {
   const size_t n = cloud.size();
-  const std::vector<int> every = all_indices(n);
   std::vector<char> border(n, 0);
   if (s.border_radius > 0.0 && normals) {
     // PCL: a point is an edge point when it has min_neighbors within the border
@@ -81,14 +99,14 @@ std::vector<int> iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* 
     std::vector<char> edge(n, 0);
     // stateless in these two calls: shared by the threads, as PCL does
     pcl::BoundaryEstimation<reglab::Point, reglab::Point, pcl::Boundary> boundary;
-    for_each_neighbourhood(index, cloud, every, s.border_radius, s.threads,
-                           [&](int i, const std::vector<int>& list) {
+    for_each_neighbourhood(index, cloud, all_indices(n), s.border_radius, s.threads,
+                           [&](int i, const std::vector<int>& list, const std::vector<float>&) {
                              const auto si = static_cast<size_t>(i);
                              nn[si] = list;
                              if (static_cast<int>(list.size()) < s.min_neighbors) return;
                              Eigen::Vector4f u = Eigen::Vector4f::Zero(), v = Eigen::Vector4f::Zero();
                              boundary.getCoordinateSystemOnPlane((*normals)[si], u, v);
-                             pcl::Indices idx(list.begin(), list.end());
+                             const pcl::Indices idx(list.begin(), list.end());
                              edge[si] = boundary.isBoundaryPoint(cloud, i, idx, u, v, s.angle_threshold);
                            });
     const int ni = static_cast<int>(n);
@@ -100,13 +118,18 @@ std::vector<int> iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* 
           break;
         }
   }
-  // The smallest eigenvalue of salient points, 0 for every other point.
+  // The smallest eigenvalue of salient points, 0 for every other point; the salient
+  // neighbourhood of each salient point and how many of it are within the non-max radius.
   std::vector<double> third(n, 0.0);
+  std::vector<std::vector<int>> kept(n);
+  std::vector<size_t> within_non_max(n, 0);
+  const bool non_max_is_prefix = s.non_max_radius <= s.salient_radius;
   std::vector<int> candidates;
   candidates.reserve(n);
   for (size_t i = 0; i < n; ++i)
     if (!border[i]) candidates.push_back(static_cast<int>(i));
-  for_each_neighbourhood(index, cloud, candidates, s.salient_radius, s.threads, [&](int i, const std::vector<int>& nn) {
+  for_each_neighbourhood(index, cloud, candidates, s.salient_radius, s.threads,
+                         [&](int i, const std::vector<int>& nn, const std::vector<float>& d2) {
     if (static_cast<int>(nn.size()) < s.min_neighbors) return;  // PCL: a zero scatter matrix, not salient
     // PCL's getScatterMatrix: the scatter about the point itself (not the mean), in
     // double, summed in the neighbours' order.
@@ -124,23 +147,61 @@ std::vector<int> iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* 
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(m, Eigen::EigenvaluesOnly);
     const double e1 = solver.eigenvalues()[2], e2 = solver.eigenvalues()[1], e3 = solver.eigenvalues()[0];
     if (!std::isfinite(e1) || !std::isfinite(e2) || !std::isfinite(e3) || e3 < 0) return;
-    if (e2 / e1 < s.gamma_21 && e3 / e2 < s.gamma_32) third[static_cast<size_t>(i)] = e3;
+    if (!(e2 / e1 < s.gamma_21 && e3 / e2 < s.gamma_32)) return;
+    const auto si = static_cast<size_t>(i);
+    third[si] = e3;
+    if (!(e3 > 0.0)) return;  // cannot be a key point
+    kept[si] = nn;
+    if (non_max_is_prefix) within_non_max[si] = count_within(d2, s.non_max_radius);
   });
   // Non-maximum suppression over the salient points only (the others cannot win).
   std::vector<int> salient;
   for (size_t i = 0; i < n; ++i)
     if (third[i] > 0.0) salient.push_back(static_cast<int>(i));
   std::vector<char> is_max(n, 0);
-  for_each_neighbourhood(index, cloud, salient, s.non_max_radius, s.threads, [&](int i, const std::vector<int>& nn) {
-    if (static_cast<int>(nn.size()) < s.min_neighbors) return;
+  auto suppress = [&](int i, const int* nn, size_t count) {
+    if (static_cast<int>(count) < s.min_neighbors) return;
     const double e = third[static_cast<size_t>(i)];
-    for (const int j : nn)
-      if (e < third[static_cast<size_t>(j)]) return;
+    for (size_t k = 0; k < count; ++k)
+      if (e < third[static_cast<size_t>(nn[k])]) return;
     is_max[static_cast<size_t>(i)] = 1;
-  });
-  std::vector<int> out;
+  };
+  if (non_max_is_prefix) {
+    const int ns = static_cast<int>(salient.size());
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 256)
+    for (int k = 0; k < ns; ++k) {
+      const auto i = static_cast<size_t>(salient[static_cast<size_t>(k)]);
+      suppress(static_cast<int>(i), kept[i].data(), within_non_max[i]);
+    }
+  } else {
+    for_each_neighbourhood(index, cloud, salient, s.non_max_radius, s.threads,
+                           [&](int i, const std::vector<int>& nn, const std::vector<float>&) {
+                             suppress(i, nn.data(), nn.size());
+                           });
+  }
+  IssResult out;
   for (size_t i = 0; i < n; ++i)
-    if (is_max[i]) out.push_back(static_cast<int>(i));
+    if (is_max[i]) out.keypoints.push_back(static_cast<int>(i));
+  // Score: the smallest eigenvalue of the covariance (about the mean) of the
+  // salient neighbourhood (ISS saliency).
+  out.scores.assign(out.keypoints.size(), 0.0f);
+  const int nk = static_cast<int>(out.keypoints.size());
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 64)
+  for (int k = 0; k < nk; ++k) {
+    const auto& nn = kept[static_cast<size_t>(out.keypoints[static_cast<size_t>(k)])];
+    if (nn.size() < 3) continue;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (int j : nn) mean += cloud[static_cast<size_t>(j)].getVector3fMap().cast<double>();
+    mean /= static_cast<double>(nn.size());
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (int j : nn) {
+      const Eigen::Vector3d d = cloud[static_cast<size_t>(j)].getVector3fMap().cast<double>() - mean;
+      cov += d * d.transpose();
+    }
+    cov /= static_cast<double>(nn.size());
+    out.scores[static_cast<size_t>(k)] = static_cast<float>(
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly).eigenvalues()(0));
+  }
   return out;
 }
 
@@ -169,31 +230,11 @@ class Iss3d : public reglab::Detector {
       for (int i : view.original) normals->push_back((*with_n)[static_cast<size_t>(i)]);
     }
     const reglab::NearestNeighbours index(*view.cloud);
-    const std::vector<int> keys = iss_keypoints(*view.cloud, normals.get(), s, index);
-    // Score: the smallest eigenvalue of the covariance (about the mean) of the
-    // salient neighbourhood (ISS saliency).
-    std::vector<float> scores(keys.size(), 0.0f);
-    for_each_neighbourhood(index, *view.cloud, keys, s.salient_radius, s.threads,
-                           [&](int i, const std::vector<int>& nn) {
-                             if (nn.size() < 3) return;
-                             Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-                             for (int j : nn) mean += (*view.cloud)[static_cast<size_t>(j)].getVector3fMap().cast<double>();
-                             mean /= static_cast<double>(nn.size());
-                             Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-                             for (int j : nn) {
-                               const Eigen::Vector3d d =
-                                   (*view.cloud)[static_cast<size_t>(j)].getVector3fMap().cast<double>() - mean;
-                               cov += d * d.transpose();
-                             }
-                             cov /= static_cast<double>(nn.size());
-                             const auto slot = static_cast<size_t>(std::lower_bound(keys.begin(), keys.end(), i) - keys.begin());
-                             scores[slot] = static_cast<float>(
-                                 Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly).eigenvalues()(0));
-                           });
+    const IssResult r = iss_keypoints(*view.cloud, normals.get(), s, index);
     std::vector<int> original;
-    original.reserve(keys.size());
-    for (int i : keys) original.push_back(view.original[static_cast<size_t>(i)]);
-    return reglab::support::keypoints_from_indices(frame, original, scores);
+    original.reserve(r.keypoints.size());
+    for (int i : r.keypoints) original.push_back(view.original[static_cast<size_t>(i)]);
+    return reglab::support::keypoints_from_indices(frame, original, r.scores);
   }
 
  private:
