@@ -19,6 +19,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
@@ -48,7 +49,7 @@ std::vector<Eigen::Vector3f> positions(const reglab::Cloud& cloud, const std::ve
 
 // Calls f(point index, its neighbours within `radius` sorted by (squared distance,
 // index), their squared distances) for every index in `which`, in parallel within
-// each batch (f must only write its own slots).
+// each batch (f must only write its own slots; it may take the list, by move).
 template <class F>
 void for_each_neighbourhood(const reglab::NearestNeighbours& index, const reglab::Cloud& cloud,
                             const std::vector<int>& which, double radius, int threads, F f) {
@@ -56,7 +57,7 @@ void for_each_neighbourhood(const reglab::NearestNeighbours& index, const reglab
   for (size_t b0 = 0; b0 < which.size(); b0 += kBatch) {
     const std::vector<int> batch(which.begin() + static_cast<std::ptrdiff_t>(b0),
                                  which.begin() + static_cast<std::ptrdiff_t>(std::min(which.size(), b0 + kBatch)));
-    const auto nn = index.neighbours(positions(cloud, batch), radius, 0, threads, &d2);
+    auto nn = index.neighbours(positions(cloud, batch), radius, 0, threads, &d2);
     const int n = static_cast<int>(batch.size());
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 256)
     for (int k = 0; k < n; ++k)
@@ -100,9 +101,10 @@ IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals
     // stateless in these two calls: shared by the threads, as PCL does
     pcl::BoundaryEstimation<reglab::Point, reglab::Point, pcl::Boundary> boundary;
     for_each_neighbourhood(index, cloud, all_indices(n), s.border_radius, s.threads,
-                           [&](int i, const std::vector<int>& list, const std::vector<float>&) {
+                           [&](int i, std::vector<int>& found, const std::vector<float>&) {
                              const auto si = static_cast<size_t>(i);
-                             nn[si] = list;
+                             nn[si] = std::move(found);
+                             const std::vector<int>& list = nn[si];
                              if (static_cast<int>(list.size()) < s.min_neighbors) return;
                              Eigen::Vector4f u = Eigen::Vector4f::Zero(), v = Eigen::Vector4f::Zero();
                              boundary.getCoordinateSystemOnPlane((*normals)[si], u, v);
@@ -129,7 +131,7 @@ IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals
   for (size_t i = 0; i < n; ++i)
     if (!border[i]) candidates.push_back(static_cast<int>(i));
   for_each_neighbourhood(index, cloud, candidates, s.salient_radius, s.threads,
-                         [&](int i, const std::vector<int>& nn, const std::vector<float>& d2) {
+                         [&](int i, std::vector<int>& nn, const std::vector<float>& d2) {
     if (static_cast<int>(nn.size()) < s.min_neighbors) return;  // PCL: a zero scatter matrix, not salient
     // PCL's getScatterMatrix: the scatter about the point itself (not the mean), in
     // double, summed in the neighbours' order.
@@ -151,7 +153,7 @@ IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals
     const auto si = static_cast<size_t>(i);
     third[si] = e3;
     if (!(e3 > 0.0)) return;  // cannot be a key point
-    kept[si] = nn;
+    kept[si] = std::move(nn);
     if (non_max_is_prefix) within_non_max[si] = count_within(d2, s.non_max_radius);
   });
   // Non-maximum suppression over the salient points only (the others cannot win).
@@ -175,7 +177,7 @@ IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals
     }
   } else {
     for_each_neighbourhood(index, cloud, salient, s.non_max_radius, s.threads,
-                           [&](int i, const std::vector<int>& nn, const std::vector<float>&) {
+                           [&](int i, std::vector<int>& nn, const std::vector<float>&) {
                              suppress(i, nn.data(), nn.size());
                            });
   }
