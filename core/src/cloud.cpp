@@ -76,16 +76,19 @@ Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T) {
 // ---- resolution ------------------------------------------------------------
 
 static double measure_resolution(const Cloud& cloud) {
-  auto finite = remove_non_finite(cloud);
-  if (finite->size() < 2) return 0;
-  const size_t n = finite->size(), samples = std::min<size_t>(n, 5000);
+  std::vector<size_t> finite;  // the samples are taken over the finite points, in order
+  finite.reserve(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i)
+    if (is_finite(cloud[i])) finite.push_back(i);
+  if (finite.size() < 2) return 0;
+  const size_t n = finite.size(), samples = std::min<size_t>(n, 5000);
   const double stride = static_cast<double>(n) / samples;
   std::vector<Eigen::Vector3f> queries(samples);
-  for (size_t s = 0; s < samples; ++s) queries[s] = (*finite)[static_cast<size_t>(s * stride)].getVector3fMap();
+  for (size_t s = 0; s < samples; ++s) queries[s] = cloud[finite[static_cast<size_t>(s * stride)]].getVector3fMap();
   // One batched search: a pcl::KdTreeFLANN query per sample opened a FLANN OpenMP
   // region each (a tenth of the preprocessing). The same exact 2 nearest, summed
   // in the same order, so the same value.
-  const NearestNeighbours index(*finite);
+  const NearestNeighbours index(cloud);  // indexes the finite points
   std::vector<std::vector<float>> d2;
   const auto nn = index.neighbours(queries, 0.0, 2, 0, &d2);
   double sum = 0;
