@@ -6,6 +6,11 @@
 // its 2 cm coarse copy, salient_radius 4res, non_max_radius 4res. The two give the
 // same key points (tests/determinism checks it bit for bit).
 // Run: build/bin/reglab_bench_iss3d [--benchmark_filter=...]
+// Measured (speed4, 2 shared cores at load 5.1-5.3, median of 3, nice -n 10):
+//   per_point/1 826 ms, per_point/2 824 ms wall (408 ms CPU on the caller);
+//   batched/1   199 ms, batched/2   321 ms wall (159 ms). With the other agent on
+//   both cores, 2 threads gained nothing on either side; the sequence prepares views
+//   on one thread, so batched/1 is what `reconstruct` pays.
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
