@@ -1,6 +1,7 @@
 // Pipeline-level behaviour: one resolution per pair, coarse_preprocess (multi-scale),
 // the thread budget, the built-in default pipeline, and determinism for any thread
 // count on partial-overlap views of the simulated Kinect V2 room.
+#include <cstring>
 #include <future>
 
 #include "reglab/cloud.hpp"
@@ -122,6 +123,38 @@ TEST_CASE("one resolution per pair and the coarse stages see the coarse cloud", 
   CHECK(r.converged);
   CHECK(rotation_error_deg(r.T_target_source, v.truth) < 1.0);
   CHECK(translation_error_m(r.T_target_source, v.truth) < 0.02);
+}
+
+TEST_CASE("preprocessing measures each distinct cloud once, with the values measuring every step gave",
+          "[pipeline][resolution]") {
+  // The normals filter does not move points: the resolution measured for its Nres
+  // check is handed to it and kept for the frame, not measured twice more. Values
+  // and normals must be what each step measuring its own input gives.
+  Registry registry = test::registry();
+  const Pipeline pipeline(parse(kMultiScale, registry), registry);
+  const Frame& raw = room_views().source;
+  const PreparedFrame p = pipeline.prepare(raw);
+  // by hand: every filter on a frame without a resolution (each measures its input)
+  auto filter = [&](const std::string& name, const std::map<std::string, std::string>& v) {
+    return registry.create<Filter>(name, registry.require(Kind::Filter, name).info->params.with(v));
+  };
+  Frame voxel = filter("voxel_grid", {{"leaf", "2cm"}})->apply(raw);
+  voxel.resolution = 0;
+  Frame dense = filter("normals", {{"radius", "3res"}})->apply(voxel);
+  Frame coarse = filter("voxel_grid", {{"leaf", "4cm"}})->apply(Frame(dense));
+  REQUIRE(p.frame.cloud->size() == dense.cloud->size());
+  CHECK(p.frame.resolution == cloud_resolution(dense.cloud));
+  CHECK(p.frame.resolution == cloud_resolution(voxel.cloud));  // the same points
+  CHECK(p.coarse.resolution == cloud_resolution(coarse.cloud));
+  CHECK(p.coarse.resolution > 1.5 * p.frame.resolution);
+  size_t differ = 0;
+  for (size_t i = 0; i < dense.cloud->size(); ++i) {
+    const Point &a = (*p.frame.cloud)[i], &b = (*dense.cloud)[i];
+    const float fa[8] = {a.x, a.y, a.z, a.normal_x, a.normal_y, a.normal_z, a.curvature, a.rgb};
+    const float fb[8] = {b.x, b.y, b.z, b.normal_x, b.normal_y, b.normal_z, b.curvature, b.rgb};
+    differ += std::memcmp(fa, fb, sizeof fa) != 0;  // bits: NaN normals compare equal too
+  }
+  CHECK(differ == 0);
 }
 
 TEST_CASE("the built-in default pipeline is pipelines/default.yaml", "[pipeline][default]") {
