@@ -15,6 +15,11 @@
 #   SCENES=frag115 MEMORY=0 DEGENERACY=0 nice -n 10 bench/sequence.sh /tmp/reglab-bench-frag-deg0
 # (the second because ICP's degeneracy verdict failed 24-27 of the 36 frag_115 views
 # with degeneracy_threshold 0.01, before the lead's change of that verdict)
+# Round 4 (speed4: batched ISS3D neighbourhoods, one resolution measurement per
+# cloud): before/after compared by alternating runs of the two builds on the same
+# machine state, the old one copied out first (bin/reglab + lib/ keep their layout):
+#   REGLAB=/tmp/base/bin/reglab SCENES=room CONFIGS=p2plane+coarse MEMORY=0 nice -n 10 bench/sequence.sh /tmp/before
+#   SCENES=room CONFIGS=p2plane+coarse MEMORY=0 nice -n 10 bench/sequence.sh /tmp/after
 # Usage: bench/sequence.sh [OUT_DIR]   (SCENES="room frag115" CONFIGS=... MEMORY=0|1
 #        DEGENERACY=X REGLAB=path/to/reglab to narrow or vary)
 set -euo pipefail
