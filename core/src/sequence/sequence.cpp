@@ -358,10 +358,16 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
   // guess the free one (SequenceOptions::degenerate_prior_m).
   auto prior_fixes = [&](const PairResult& x, const Eigen::Isometry3d& rel, const Eigen::Isometry3d& velocity,
                          size_t view) {
-    return view >= 2 && o.degenerate_prior_m > 0 && o.degenerate_prior_deg > 0 && x.refine && x.refine->degenerate &&
-           (!x.align || x.align->converged) && x.fitness >= o.min_fitness &&
-           translation_error_m(rel, velocity) <= o.degenerate_prior_m &&
-           angle_deg(rel, velocity) <= o.degenerate_prior_deg;
+    if (!(o.degenerate_prior_m > 0 && o.degenerate_prior_deg > 0 && x.refine && x.refine->degenerate &&
+          (!x.align || x.align->converged) && x.fitness >= o.min_fitness))
+      return false;
+    auto near = [&](const Eigen::Isometry3d& prior) {
+      return translation_error_m(rel, prior) <= o.degenerate_prior_m && angle_deg(rel, prior) <= o.degenerate_prior_deg;
+    };
+    // no velocity before the third view: the coarse alignment's estimate (key
+    // points and descriptors, independent of ICP) is the prior of the second
+    if (view == 1) return x.align.has_value() && near(x.align->T_target_source);
+    return near(velocity);
   };
 
   auto describe = [&](Keyframe& kf) {
@@ -463,7 +469,8 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
         v.degenerate = true;
         ++result.degenerate_views;
         v.reason = (v.reason.empty() ? "" : v.reason + "; ") + "the pairs leave one motion free (" + x.reason +
-                   "): the constant-velocity guess, which this motion lies within " +
+                   "): " + (k == 1 ? "the coarse alignment's estimate" : "the constant-velocity guess") +
+                   ", which this motion lies within " +
                    std::to_string(o.degenerate_prior_m) + " m and " + std::to_string(o.degenerate_prior_deg) +
                    " deg of, fixes it";
       };
