@@ -144,9 +144,11 @@ struct SequenceOptions {
   // A registration whose refinement failed only ICP's degeneracy check (the pairs
   // leave one motion, a slide along a wall or a turn about a pillar, nearly free:
   // RefineResult::degenerate) is used when its motion lies within both of these of
-  // the constant-velocity guess (from the third view on): the pairs fix five motions
-  // and the motion model the sixth, better than the guess alone, which is all a
-  // failed view gets. The view counts in `degenerate_views`, not as a failure, and
+  // the constant-velocity guess (from the third view on; for the second, which has
+  // no velocity yet, of the coarse alignment's estimate): the pairs fix five motions
+  // and the prior the sixth, better than the guess alone, which is all a failed
+  // view gets. A wrong velocity is then carried along that motion: on the frag_115
+  // orbit point-to-point + coarse drifts 2.3 cm per view from view 1 on (measured). The view counts in `degenerate_views`, not as a failure, and
   // its pose-graph edge keeps only a `degeneracy_ratio` share of its information
   // along the free motion, so loop closures may move it there. 0 = such views fail.
   double degenerate_prior_m = 0.03, degenerate_prior_deg = 3;
