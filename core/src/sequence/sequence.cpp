@@ -590,7 +590,7 @@ SequenceResult run_sequence(const SequenceOptions& o, Source& source, const Pipe
         if (free_motion) {
           // what the pairs say along the free motion is next to nothing: loop closures may move it
           e.information = without_motion(e.information, *free_motion, std::max(0.0, r->refine->degeneracy_ratio));
-          e.note = "registered; one motion from the constant-velocity guess";
+          e.note = "registered; one motion from the motion prior";
         }
       } else {
         v.reason = reason;

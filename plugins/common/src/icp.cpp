@@ -507,8 +507,8 @@ RefineResult run_icp(const Frame& source, const Frame& target, const Eigen::Isom
                  number(d.ratio) + " < degeneracy_threshold " + number(o.degeneracy_threshold) +
                  "); the refinement moved " + fmt_length_m(moved < 1e-6 ? 0.0 : moved) +
                  " along it from the initial estimate: along that motion the overlap hardly tells right from wrong" +
-                 (probed ? " (restarted " + fmt_length_m(o.degeneracy_probe) + " either way along it, ICP came back to " +
-                               fmt_length_m(r.degeneracy_probe_m) + " at best, not within a third of that)"
+                 (probed ? " (restarted " + fmt_length_m(o.degeneracy_probe) + " along it, ICP ended " +
+                               fmt_length_m(r.degeneracy_probe_m) + " from the result, not within a third of that)"
                          : std::string());
       return r;
     }
