@@ -46,11 +46,11 @@ TEST_CASE("a 16-view simulated 360-degree pan closes its loop within 2 cm and 1 
                         << " deg; pose graph: ATE " << m.ate_rmse_m << " m, drift " << m.final_drift_m << " m, "
                         << m.final_rotation_drift_deg << " deg; loops accepted " << accepted << " of "
                         << r.loop_candidates.size() << "; failures " << r.failures);
-  // At most one view may fail, and it must be caught: view 13 (a wall-dominated view)
-  // is flagged by ICP's degeneracy check (eigenvalue ratio 0.008 < 0.01) and the
-  // sequence continues from the constant-velocity guess; accepted instead (threshold
-  // 1e-3), it slid 28 cm along the wall (measured). The trajectory bounds below are
-  // the behaviour that matters.
+  // At most one view may fail, and a failure must be caught (counted; the sequence
+  // goes on from the constant-velocity guess). Measured at ABI 3: none fails, and no
+  // odometry edge's degeneracy ratio is below 0.023. An earlier build flagged view 13
+  // (a wall-dominated view, ratio 0.008 < 0.01); accepted without the check it slid
+  // 28 cm along the wall. The trajectory bounds below are the behaviour that matters.
   CHECK(r.failures <= 1);
   CHECK(accepted >= 1);
   bool closes = false;  // the last view is tied to the first
