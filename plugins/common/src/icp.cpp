@@ -450,13 +450,12 @@ RefineResult run_icp(const Frame& source, const Frame& target, const Eigen::Isom
                ") without meeting the convergence criteria";
     return r;
   }
-  auto with_fitness_check = [&](RefineResult& x) {
-    if (x.fitness < o.min_fitness) {
-      x.converged = false;
-      x.reason = "fitness " + number(x.fitness) + " is below min_fitness " + number(o.min_fitness) +
+  auto check_fitness = [&] {
+    if (r.fitness < o.min_fitness) {
+      r.converged = false;
+      r.reason = "fitness " + number(r.fitness) + " is below min_fitness " + number(o.min_fitness) +
                  ": few source points land near the target (a wrong start, or too little overlap)";
     }
-    return x;
   };
   if (o.degeneracy_threshold > 0) {
     bool probed = false;
@@ -492,7 +491,10 @@ RefineResult run_icp(const Frame& source, const Frame& target, const Eigen::Isom
       }
       r.degeneracy_probe_m = worst;
       probed = true;
-      if (back) return with_fitness_check(r);
+      if (back) {
+        check_fitness();
+        return r;
+      }
     }
     if (d.ratio < o.degeneracy_threshold) {
       // how far the refinement moved along that motion (~0: that component is
@@ -513,7 +515,8 @@ RefineResult run_icp(const Frame& source, const Frame& target, const Eigen::Isom
       return r;
     }
   }
-  return with_fitness_check(r);
+  check_fitness();
+  return r;
 }
 
 }  // namespace reglab::support
