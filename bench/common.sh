@@ -3,7 +3,7 @@
 #   bench_setup DEG TX   ->  $REGLAB, $DATA, $work/moved.pcd, $work/truth.txt
 bench_setup() {
   REGLAB=${REGLAB:-build/bin/reglab}
-  DATA=${REGLAB_SHARED_DATA:-../shared/data}/pcl-pairwise/capture0001.pcd
+  DATA=data/pcl-pairwise/capture0001.pcd
   [ -x "$REGLAB" ] || { echo "build first: scripts/build" >&2; exit 2; }
   [ -f "$DATA" ] || { echo "missing $DATA" >&2; exit 2; }
   work=$(mktemp -d)

@@ -4,7 +4,7 @@
 // identity. Both run exactly `iterations` iterations (criteria off), so the time
 // per iteration is the time over the iterations the counter reports.
 // Run: build/bin/reglab_bench_icp [--benchmark_filter=...]
-// Data: ../shared/data (or $REGLAB_SHARED_DATA); the benchmark is skipped without it.
+// Data: the repository's data/ folder.
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
@@ -18,10 +18,7 @@ namespace {
 
 using reglab::bench::registry;
 
-std::string data_dir() {
-  const char* env = std::getenv("REGLAB_SHARED_DATA");
-  return env ? env : std::string(REGLAB_BENCH_SOURCE_DIR) + "/../shared/data";
-}
+std::string data_dir() { return std::string(REGLAB_BENCH_SOURCE_DIR) + "/data"; }
 
 template <class T>
 std::shared_ptr<T> make(reglab::Kind kind, const std::string& name, const std::map<std::string, std::string>& v) {
@@ -61,7 +58,7 @@ const Pair& pair() {
 void icp(benchmark::State& state, const std::string& name) {
   const Pair& p = pair();
   if (!p.ok) {
-    state.SkipWithError("../shared/data/pcl-pairwise/capture0001.pcd or capture0002.pcd absent");
+    state.SkipWithError("data/pcl-pairwise/capture0001.pcd or capture0002.pcd absent");
     return;
   }
   const long iterations = 20;

@@ -43,7 +43,7 @@ import open3d_pair  # noqa: E402  (the one copy of Open3D's tutorial pipeline)
 from open3d_pair import rre_rte  # noqa: E402
 
 REGLAB, RUNS, PIPELINES = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
-DATA = os.environ.get("REGLAB_SHARED_DATA", "../shared/data")
+DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 MAX_RRE, MAX_RTE = 2.0, 0.05
 VOXEL = 0.01  # Open3D's voxel: the pipelines' preprocess leaf
 ERRORS = []  # reglab runs that failed outright (printed after the table)

@@ -14,5 +14,4 @@ PIPELINES=("$@")
 [ ${#PIPELINES[@]} -gt 0 ] || PIPELINES=(pipelines/default.yaml pipelines/paper-best.yaml)
 REGLAB=${REGLAB:-build/bin/reglab}
 [ -x "$REGLAB" ] || { echo "build first: scripts/build" >&2; exit 2; }
-[ -d "${REGLAB_SHARED_DATA:-../shared/data}" ] || { echo "missing ../shared/data (set REGLAB_SHARED_DATA)" >&2; exit 2; }
 exec /usr/bin/python3 bench/partial_overlap.py "$REGLAB" "$RUNS" "${PIPELINES[@]}"

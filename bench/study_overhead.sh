@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 N=${1:-3}
 REGLAB=${REGLAB:-build/bin/reglab}
-DATA=$(realpath "${REGLAB_SHARED_DATA:-../shared/data}/pcl-pairwise/capture0001.pcd")
+DATA=$(realpath data/pcl-pairwise/capture0001.pcd)
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 cat > "$work/one.yaml" <<YAML
 reglab: 1

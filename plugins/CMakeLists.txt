@@ -8,3 +8,7 @@ foreach(dir ${plugin_dirs})
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# `reglab_plugins`: every plugin library (what scripts/demo builds beside the CLI)
+get_property(reglab_plugin_targets GLOBAL PROPERTY REGLAB_PLUGIN_TARGETS)
+add_custom_target(reglab_plugins DEPENDS ${reglab_plugin_targets})

@@ -19,10 +19,9 @@ function(reglab_add_test_suite name)
   reglab_target_warnings(${name})
   get_property(plugins GLOBAL PROPERTY REGLAB_PLUGIN_TARGETS)
   add_dependencies(${name} reglab_cli ${plugins})
-  # REGLAB_SKIP (support/test_support.hpp) prints the marker: ctest reports "Skipped", not "Passed";
-  # --warn NoTests: a ctest whose name matches no Catch test case fails instead of passing empty
-  catch_discover_tests(${name} TEST_PREFIX "${name}: " EXTRA_ARGS --warn NoTests
-                       PROPERTIES TIMEOUT 600 SKIP_REGULAR_EXPRESSION "reglab-test-skipped:")
+  # --warn NoTests: a ctest whose name matches no Catch test case fails instead of passing empty.
+  # No test skips: the data the tests read is in the repository (data/).
+  catch_discover_tests(${name} TEST_PREFIX "${name}: " EXTRA_ARGS --warn NoTests PROPERTIES TIMEOUT 600)
 endfunction()
 
 file(GLOB suite_dirs LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" "*")

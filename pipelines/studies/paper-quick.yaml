@@ -8,7 +8,7 @@ description: >
   loop closure: 30 degrees of a pan revisit nothing (paper.yaml closes the full loop).
 seed: 7
 data:
-  - {files: {paths: [../../../shared/data/pcl-pairwise/capture0001.pcd]}, pairs: moved_copy, label: capture copies}
+  - {files: {paths: [../../data/pcl-pairwise/capture0001.pcd]}, pairs: moved_copy, label: capture copies}
   - {kinect2: {mode: simulate, views: 24, seed: 1}, pairs: neighbours, max_pairs: 1, label: kinect2 neighbours}
   # experiment 4 on a short stretch of the 36-view pan (views 10 degrees apart)
   - {kinect2: {mode: simulate, trajectory: pan360, views: 36, seed: 1}, pairs: sequence, max_pairs: 3,

@@ -6,7 +6,7 @@ description: >
   transformed copies of itself, preprocessed after the transform) and for real
   partial overlap (neighbouring simulated Kinect V2 views of the built-in room and
   of the scanned room mesh frag_115.ply, ground truth from the poses; the pan starts at
-  120 deg, inside the arc the partial scan covers: see ../shared/data/open3d/README.md).
+  120 deg, inside the arc the partial scan covers: see data/open3d/README.md).
   Experiment 4 (kind sequence, paper Fig. 6) registers 36-view 360-degree sequences of
   the room (a pan in place) and of frag_115 (an orbit: a pan in place sees that partial
   scan over only about 200 degrees) with point-to-point / point-to-plane ICP, with and
@@ -14,14 +14,14 @@ description: >
   Frames are voxelised at 2 cm (base-2cm.yaml) to fit the study in minutes on 2 cores.
 seed: 7
 data:
-  - {files: {paths: [../../../shared/data/pcl-pairwise/capture0001.pcd]},
+  - {files: {paths: [../../data/pcl-pairwise/capture0001.pcd]},
      pairs: moved_copy, label: capture copies}
   - {kinect2: {mode: simulate, views: 24, seed: 1}, pairs: neighbours, max_pairs: 1, label: room neighbours}
-  - {kinect2: {mode: simulate, scene: ../../../shared/data/open3d/frag_115.ply, views: 24, start_yaw: 120deg, seed: 2},
+  - {kinect2: {mode: simulate, scene: ../../data/open3d/frag_115.ply, views: 24, start_yaw: 120deg, seed: 2},
      pairs: neighbours, max_pairs: 1, label: frag_115 neighbours}
   # experiment 4: 360-degree sequences of 36 views with ground truth (pipelines/sequence/)
   - {kinect2: {mode: simulate, trajectory: pan360, views: 36, seed: 1}, pairs: sequence, label: room pan}
-  - {kinect2: {mode: simulate, scene: ../../../shared/data/open3d/frag_115.ply, trajectory: pan360, pan: orbit,
+  - {kinect2: {mode: simulate, scene: ../../data/open3d/frag_115.ply, trajectory: pan360, pan: orbit,
                radius: 2m, height: 1.6m, tilt: -20deg, views: 36, seed: 1},
      pairs: sequence, label: frag_115 orbit}
 experiments:

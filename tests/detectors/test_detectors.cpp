@@ -123,9 +123,7 @@ TEST_CASE("detectors: repeatability under 40 deg about z and 0.5 m is a fraction
 }
 
 TEST_CASE("detectors: defaults find key points on capture0001 at 1 cm", "[detectors][shared-data]") {
-  const auto path = test::shared_data("pcl-pairwise/capture0001.pcd");
-  if (!path) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd is absent");
-  static const Frame frame = voxelized(load_cloud(*path), "capture0001");
+  static const Frame frame = voxelized(load_cloud(test::data_file("pcl-pairwise/capture0001.pcd")), "capture0001");
   const std::string name = GENERATE(as<std::string>{}, "harris3d", "sift3d", "susan");
   INFO("detector " << name);
   // no parameters at all: the scale-aware defaults, normals estimated by the plugin
@@ -201,10 +199,7 @@ TEST_CASE("detectors: ISS3D is at least as repeatable as SUSAN at 1 cm (the pape
     auto source = test::registry().create<Source>("kinect2", entry.info->params.defaults());
     frames.emplace_back("simulated kinect2 view", std::const_pointer_cast<Cloud>(source->next().value().cloud));
   }
-  if (const auto path = test::shared_data("pcl-pairwise/capture0001.pcd"))
-    frames.emplace_back("capture0001", load_cloud(*path));
-  else
-    WARN("skipped the ISS3D >= SUSAN check: ../shared/data/pcl-pairwise/capture0001.pcd is absent");
+  frames.emplace_back("capture0001", load_cloud(test::data_file("pcl-pairwise/capture0001.pcd")));
   const Eigen::Isometry3d T = make_transform(40, Eigen::Vector3d::UnitZ(), Eigen::Vector3d(0.5, 0, 0));
   for (const auto& [label, cloud] : frames) {
     const Frame source = voxelized(cloud, label), target = voxelized(transformed(*cloud, T), label + " moved");

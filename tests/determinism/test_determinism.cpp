@@ -127,7 +127,6 @@ TEST_CASE("determinism: iss3d at 1 cm on a simulated view and on a real capture,
     f = test::preprocess(load_pair(load_data(dir + "/data.yaml", test::registry()), test::registry()).source, "1cm");
   } else {
     f = test::capture(data == "capture0001" ? 1 : 2);
-    if (!f) REGLAB_SKIP("../shared/data/pcl-pairwise/" << data << ".pcd is absent");
   }
   const Keypoints a = detect("iss3d", {}, 1, *f), b = detect("iss3d", {}, 2, *f);
   INFO(data << ": " << a.size() << " vs " << b.size() << " key points");
@@ -187,7 +186,6 @@ TEST_CASE("iss3d: batched neighbourhoods give the per-point implementation's key
              {"salient 3res, non_max 5res", {{"salient_radius", "3res"}, {"non_max_radius", "5res"}}}};
   } else {
     f = test::capture(2);
-    if (!f) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0002.pcd is absent");
     cases = {{"defaults", {}}};
   }
   // the reference indexes the cloud as it is, the plugin its finite points

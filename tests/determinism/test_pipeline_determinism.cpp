@@ -13,7 +13,7 @@
 //
 // Pairs: views 1 -> 0 of the simulated 24-view Kinect V2 pan of the built-in
 // room (15 degrees apart, about 75 % overlap), and PCL's real consecutive
-// captures capture0002 -> capture0001 (skipped when ../shared/data is absent),
+// captures capture0002 -> capture0001 (data/pcl-pairwise),
 // where PCL's ISS3D used to change its key-point set with the thread count
 // (2040 key points with 1 thread, 2041 with 2).
 #include <cstring>
@@ -42,9 +42,8 @@ std::optional<Pair> pair_of(const std::string& data) {
     const FramePair p = load_pair(load_data(dir + "/data.yaml", test::registry()), test::registry());
     return Pair{p.source, p.target, p.T_target_source};
   }
-  const auto a = test::shared_data("pcl-pairwise/capture0001.pcd"), b = test::shared_data("pcl-pairwise/capture0002.pcd");
-  if (!a || !b) return std::nullopt;
-  return Pair{load_frame(*b), load_frame(*a), std::nullopt};
+  return Pair{load_frame(test::data_file("pcl-pairwise/capture0002.pcd")),
+              load_frame(test::data_file("pcl-pairwise/capture0001.pcd")), std::nullopt};
 }
 
 Pipeline pipeline_of(const std::string& which) {
@@ -58,7 +57,6 @@ bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; 
 
 void run_case(const std::string& which, const std::string& data) {
   const auto pair = pair_of(data);
-  if (!pair) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd or capture0002.pcd is absent");
   const Pipeline pipeline = pipeline_of(which);
   std::vector<PairResult> results;
   for (int budget : {1, 2, 4}) {

@@ -1,6 +1,6 @@
 // End to end: iss3d + fpfh + ransac + icp_point_to_plane recovers a 40 degree
 // rotation about z plus 0.5 m translation on a generated scene and on a real
-// Kinect capture (../shared/data/pcl-pairwise/capture0001.pcd; skipped when absent).
+// Kinect capture (data/pcl-pairwise/capture0001.pcd).
 // Tolerances: rotation error < 1 degree, translation error < 1 cm.
 #include <filesystem>
 #include <fstream>
@@ -42,13 +42,12 @@ TEST_CASE("generated scene: 40 deg about z + 0.5 m is recovered") {
 }
 
 TEST_CASE("capture0001 through the CLI: 40 deg about z + 0.5 m is recovered") {
-  const auto data = test::shared_data("pcl-pairwise/capture0001.pcd");
-  if (!data) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd is absent");
+  const std::string data = test::data_file("pcl-pairwise/capture0001.pcd");
   const std::string dir = test::temp_dir("e2e_capture");
-  save_cloud(dir + "/moved.pcd", *transformed(*load_cloud(*data), kTruth));
+  save_cloud(dir + "/moved.pcd", *transformed(*load_cloud(data), kTruth));
   std::ofstream(dir + "/truth.txt") << kTruth.matrix() << "\n";
   const auto r = test::run_cli(
-      {"run", kPipeline, "--source", *data, "--target", dir + "/moved.pcd", "--truth", dir + "/truth.txt", "--json"});
+      {"run", kPipeline, "--source", data, "--target", dir + "/moved.pcd", "--truth", dir + "/truth.txt", "--json"});
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   const auto j = nlohmann::json::parse(r.out);

@@ -1,8 +1,8 @@
 // The paper's matrix: every detector x descriptor x refiner pipeline of
 // pipelines/paper/ recovers known motions (rotation 5 and 40 degrees about a
 // tilted axis, combined with translations of 0.5 and 1.5 m) on a generated scene
-// pair with independent noise, on ../shared/data/pcl-pairwise/capture0001.pcd
-// moved by the same motions (skipped when absent), and on partial overlap:
+// pair with independent noise, on data/pcl-pairwise/capture0001.pcd
+// moved by the same motions, and on partial overlap:
 // neighbouring views of the simulated Kinect V2 room 15 degrees apart (about 75 %
 // overlap), with the simulator's ground truth.
 //
@@ -77,7 +77,7 @@ Cloud::Ptr capture() {
   static const Cloud::Ptr cloud = [] {
     Registry registry = test::registry();
     auto voxel = registry.create<Filter>("voxel_grid", registry.require(Kind::Filter, "voxel_grid").info->params.defaults());
-    return std::const_pointer_cast<Cloud>(voxel->apply(test::frame_of(load_cloud(*test::shared_data("pcl-pairwise/capture0001.pcd")))).cloud);
+    return std::const_pointer_cast<Cloud>(voxel->apply(test::frame_of(load_cloud(test::data_file("pcl-pairwise/capture0001.pcd")))).cloud);
   }();
   return cloud;
 }
@@ -126,8 +126,6 @@ void run_matrix(const std::string& detector, const std::string& descriptor, cons
     }
     return;
   }
-  if (data == "capture0001" && !test::shared_data("pcl-pairwise/capture0001.pcd"))
-    REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd is absent");
   // generated: two scans of the same room with independent noise; the second seen after the motion
   const Cloud::Ptr source_cloud = data == "generated" ? generated_scan(11) : capture();
   const Cloud::Ptr target_cloud = data == "generated" ? generated_scan(12) : capture();
@@ -190,9 +188,7 @@ void views_onto_first(const std::string& file, const std::vector<Frame>& views, 
 void captures_loop(const std::string& file) {
   std::vector<Frame> c;
   for (int k = 1; k <= 3; ++k) {
-    const auto path = test::shared_data("pcl-pairwise/capture000" + std::to_string(k) + ".pcd");
-    if (!path) REGLAB_SKIP("../shared/data/pcl-pairwise is absent");
-    c.push_back(load_frame(*path));
+    c.push_back(load_frame(test::data_file("pcl-pairwise/capture000" + std::to_string(k) + ".pcd")));
   }
   const Pipeline pipeline = shipped(file);
   const PairResult r12 = pipeline.run(c[1], c[0]), r23 = pipeline.run(c[2], c[1]), r13 = pipeline.run(c[2], c[0]);
@@ -210,10 +206,8 @@ void captures_loop(const std::string& file) {
 }
 
 std::vector<Frame> frag_views() {
-  const auto mesh = test::shared_data("open3d/frag_115.ply");
-  if (!mesh) return {};
   // views 8..11 of a 24-view pan from the mesh centre: the covered arc (about 57k points each)
-  return pan_views(*mesh, 8, 4);
+  return pan_views(test::data_file("open3d/frag_115.ply"), 8, 4);
 }
 
 }  // namespace
@@ -229,9 +223,7 @@ std::vector<Frame> frag_views() {
   }                                                                                                    \
   TEST_CASE("shipped " FILE " on views inside the scanned mesh frag_115 up to " #FRAG_MAX " x 15 deg", \
             "[matrix][shipped]") {                                                                     \
-    const auto views = frag_views();                                                                   \
-    if (views.empty()) REGLAB_SKIP("../shared/data/open3d/frag_115.ply is absent");                    \
-    views_onto_first(FILE, views, "frag_115", FRAG_MAX, false);                                               \
+    views_onto_first(FILE, frag_views(), "frag_115", FRAG_MAX, false);                                 \
   }                                                                                                    \
   TEST_CASE("shipped " FILE " on consecutive real captures (loop consistency)", "[matrix][shipped]") {  \
     captures_loop(FILE);                                                                               \

@@ -96,9 +96,7 @@ TEST_CASE("ICP with robust kernels, reciprocal pairs and the normal test on neig
 }
 
 TEST_CASE("ICP on consecutive real captures: both estimators agree", "[icp][partial][real]") {
-  const auto a = test::capture(1), b = test::capture(2);
-  if (!a || !b) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd / capture0002.pcd absent");
-  Frame src = *a, tgt = *b;
+  Frame src = test::capture(1), tgt = test::capture(2);
   src.resolution = tgt.resolution = pair_resolution(src.resolution, tgt.resolution);
   std::vector<RefineResult> results;
   for (const auto& name : kRefiners) {

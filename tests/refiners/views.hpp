@@ -55,13 +55,11 @@ inline const ViewPair& kinect2_pair(int views, int source = 1, int target = 0, i
   return cache.emplace(key, p).first->second;
 }
 
-// ../shared/data/pcl-pairwise/captureNNNN.pcd preprocessed, or nullopt when absent.
-inline std::optional<Frame> capture(int k) {
+// data/pcl-pairwise/captureNNNN.pcd preprocessed.
+inline Frame capture(int k) {
   char name[64];
   std::snprintf(name, sizeof name, "pcl-pairwise/capture%04d.pcd", k);
-  const auto path = shared_data(name);
-  if (!path) return std::nullopt;
-  return preprocess(frame_of(load_cloud(*path), name), "1cm");
+  return preprocess(frame_of(load_cloud(data_file(name)), name), "1cm");
 }
 
 inline std::shared_ptr<Refiner> refiner(const std::string& name, const std::map<std::string, std::string>& values = {}) {

@@ -180,15 +180,14 @@ TEST_CASE("views of the scanned frag_115 whose geometry leaves one motion weak r
   // results are right. The sequence probes them (ICP restarted either side of the
   // result along the weak motion) and, from the third view on, accepts one that
   // stays flagged when it agrees with the constant-velocity guess.
-  const auto mesh = test::shared_data("open3d/frag_115.ply");
-  if (!mesh) REGLAB_SKIP("../shared/data/open3d/frag_115.ply is absent");
+  const std::string mesh = test::data_file("open3d/frag_115.ply");
   Registry registry = test::registry();
   const Pipeline pipeline(
       load_pipeline(std::string(REGLAB_SOURCE_DIR) + "/pipelines/sequence/paper-best.yaml", registry), registry);
   const PluginEntry& e = registry.require(Kind::Source, "kinect2");
   auto orbit = [&] {
     return registry.create<Source>(
-        "kinect2", e.info->params.with({{"mode", "simulate"}, {"scene", *mesh}, {"trajectory", "pan360"}, {"pan", "orbit"},
+        "kinect2", e.info->params.with({{"mode", "simulate"}, {"scene", mesh}, {"trajectory", "pan360"}, {"pan", "orbit"},
                                         {"radius", "2m"}, {"height", "1.6m"}, {"tilt", "-20deg"}, {"views", "36"},
                                         {"seed", "1"}},
                                        "test"));

@@ -9,10 +9,6 @@ REGLAB=$(realpath "$1"); SRC=$(realpath "$2"); WORK=$(realpath -m "$3")
 SLURM_DIR="$SRC/examples/slurm"
 export SLURM_LOCAL_DIR=${SLURM_LOCAL_DIR:-/tmp/reglab-slurm-test}
 STUDY="$SRC/pipelines/studies/paper-quick.yaml"
-if [ ! -e "$SRC/../shared/data/pcl-pairwise/capture0001.pcd" ]; then
-  # paper-quick reads that capture; without it the study file is invalid (exit 2)
-  echo "FAIL: ../shared/data/pcl-pairwise/capture0001.pcd is needed by paper-quick.yaml" >&2; exit 1
-fi
 rm -rf "$WORK"; mkdir -p "$WORK"
 trap '"$SLURM_DIR/stop-local-slurm.sh" || true' EXIT
 if ! "$SLURM_DIR/start-local-slurm.sh"; then

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 
 namespace fs = std::filesystem;
 
@@ -60,18 +61,10 @@ void write_file(const std::string& path, const std::string& text) {
   std::ofstream(path, std::ios::binary) << text;
 }
 
-std::optional<std::string> shared_data(const std::string& relative) {
-  std::vector<fs::path> roots;
-  if (const char* env = std::getenv("REGLAB_SHARED_DATA")) roots.emplace_back(env);
-  roots.push_back(fs::path(REGLAB_SOURCE_DIR) / ".." / "shared" / "data");
-  for (const auto& r : roots)
-    if (fs::exists(r / relative)) return (r / relative).string();
-  return std::nullopt;
-}
-
-bool shared_data_required() {
-  const char* v = std::getenv("REGLAB_REQUIRE_SHARED_DATA");
-  return v && std::string(v) == "1";
+std::string data_file(const std::string& relative) {
+  const fs::path p = fs::path(REGLAB_SOURCE_DIR) / "data" / relative;
+  if (!fs::exists(p)) throw std::runtime_error(p.string() + " is missing: data/ is part of the repository (git checkout data)");
+  return p.string();
 }
 
 Frame frame_of(Cloud::Ptr cloud, const std::string& id) {

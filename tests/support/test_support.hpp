@@ -1,6 +1,6 @@
 #pragma once
-// Helpers for reglab's tests. Data comes from generators or ../shared/data
-// (tests that use it skip when it is absent).
+// Helpers for reglab's tests. Data comes from generators or the repository's
+// data/ folder (always there: no test skips for want of it).
 #include <catch2/catch.hpp>
 #include <optional>
 #include <string>
@@ -25,29 +25,11 @@ CliResult run_cli(const std::vector<std::string>& args);
 std::string temp_dir(const std::string& name);
 void write_file(const std::string& path, const std::string& text);
 
-// Path of a file in ../shared/data (or $REGLAB_SHARED_DATA), when present.
-std::optional<std::string> shared_data(const std::string& relative);
+// Path of `relative` under the repository's data/ folder; throws (the test
+// fails) when the checkout lacks it.
+std::string data_file(const std::string& relative);
 
 // A frame around a cloud.
 Frame frame_of(Cloud::Ptr cloud, const std::string& id = "test");
 
 }  // namespace reglab::test
-
-namespace reglab::test {
-// True when REGLAB_REQUIRE_SHARED_DATA=1 (.ci/run sets it): a test that would
-// skip for want of ../shared/data fails instead.
-bool shared_data_required();
-}  // namespace reglab::test
-
-// Skips the rest of a test case because ../shared/data (or a file in it) is
-// absent (Catch2 v2 has no SKIP). ctest shows the test as skipped: the suites
-// set SKIP_REGULAR_EXPRESSION on the marker printed here (tests/CMakeLists.txt).
-// Under REGLAB_REQUIRE_SHARED_DATA=1 the test fails instead.
-#define REGLAB_SKIP_MARKER "reglab-test-skipped:"
-#define REGLAB_SKIP(msg)                                                         \
-  do {                                                                           \
-    if (reglab::test::shared_data_required())                                    \
-      FAIL("REGLAB_REQUIRE_SHARED_DATA=1 but " << msg);                          \
-    WARN(REGLAB_SKIP_MARKER " " << msg);                                         \
-    return;                                                                      \
-  } while (0)

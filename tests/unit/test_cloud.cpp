@@ -40,9 +40,7 @@ TEST_CASE("cloud_resolution: the batched search gives the per-point PCL k-d tree
   const bool with_capture = GENERATE(false, true);
   Cloud::Ptr c;
   if (with_capture) {
-    const auto path = test::shared_data("pcl-pairwise/capture0001.pcd");
-    if (!path) REGLAB_SKIP("../shared/data/pcl-pairwise/capture0001.pcd is absent");
-    c = load_cloud(*path);  // 307200 points, with NaNs: the sampling stride is not 1
+    c = load_cloud(test::data_file("pcl-pairwise/capture0001.pcd"));  // 307200 points, with NaNs: the sampling stride is not 1
   } else {
     c = std::make_shared<Cloud>(*make_synthetic_scene({0.01}));
     Point nan;

@@ -197,15 +197,11 @@ TEST_CASE("a binary PCD body that starts like a header line is point data, not h
 
 TEST_CASE("the shared real PCD captures load as PCL loads them") {
   for (const char* rel : {"open3d/fragment.pcd", "mosd/learn0.pcd", "pcl-pairwise/capture0001.pcd"}) {
-    const auto path = test::shared_data(rel);
-    if (!path) {
-      REGLAB_SKIP(rel << " not found");
-      continue;
-    }
+    const std::string path = test::data_file(rel);
     INFO(rel);
     Cloud pcl_cloud;
-    REQUIRE(pcl::io::loadPCDFile(*path, pcl_cloud) == 0);
-    const auto ours = load_cloud(*path);
+    REQUIRE(pcl::io::loadPCDFile(path, pcl_cloud) == 0);
+    const auto ours = load_cloud(path);
     // reglab sets absent normals to NaN and absent colour to black; compare what the file has
     REQUIRE(ours->size() == pcl_cloud.size());
     for (size_t i = 0; i < ours->size(); i += 7) {
