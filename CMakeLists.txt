@@ -56,6 +56,9 @@ if(REGLAB_BUILD_TESTS)
 endif()
 
 include(CMakePackageConfigHelpers)
+# the plugin ABI number, for find_package(reglab) users (REGLAB_PLUGIN_ABI)
+file(STRINGS core/include/reglab/plugin.hpp abi_line REGEX "^constexpr int kAbiVersion = [0-9]+;")
+string(REGEX MATCH "[0-9]+" REGLAB_PLUGIN_ABI "${abi_line}")
 configure_package_config_file(cmake/reglabConfig.cmake.in "${CMAKE_BINARY_DIR}/reglabConfig.cmake"
   INSTALL_DESTINATION "${CMAKE_INSTALL_LIBDIR}/cmake/reglab")
 write_basic_package_version_file("${CMAKE_BINARY_DIR}/reglabConfigVersion.cmake" COMPATIBILITY SameMinorVersion)
@@ -64,3 +67,24 @@ install(FILES "${CMAKE_BINARY_DIR}/reglabConfig.cmake" "${CMAKE_BINARY_DIR}/regl
         DESTINATION "${CMAKE_INSTALL_LIBDIR}/cmake/reglab")
 install(EXPORT reglabTargets NAMESPACE reglab:: DESTINATION "${CMAKE_INSTALL_LIBDIR}/cmake/reglab")
 install(DIRECTORY pipelines/ DESTINATION "${CMAKE_INSTALL_DATADIR}/reglab/pipelines")
+# The real data the shipped studies read (pipelines/studies/*.yaml name ../../data/...)
+install(DIRECTORY data/ DESTINATION "${CMAKE_INSTALL_DATADIR}/reglab/data")
+
+# scripts/package: a Debian package of everything installed above, under /usr.
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME reglab)
+set(CPACK_PACKAGE_VENDOR "reglab")
+set(CPACK_PACKAGE_CONTACT "reglab maintainers <reglab@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "coarse-to-dense registration of RGB-D point clouds, with plugins and studies")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+# the shared libraries' packages, from dpkg-shlibdeps; gnuplot draws the figures
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "gnuplot-nox")
+# libreglab.so itself is in the package: dpkg-shlibdeps finds it in the build tree
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS_PRIVATE_DIRS "${CMAKE_BINARY_DIR}/${CMAKE_INSTALL_LIBDIR}")
+# what find_package(reglab) and a third-party plugin build against (reglabConfig.cmake)
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS
+    "cmake, g++, libpcl-dev, libeigen3-dev, libyaml-cpp-dev, libspdlog-dev, libboost-filesystem-dev")
+include(CPack)

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
@@ -10,6 +11,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "reglab/input_output.hpp"
@@ -40,6 +42,7 @@ json params_json(const ParamTable& table) {
     if (s.min) p["min"] = *s.min;
     if (s.max) p["max"] = *s.max;
     if (!s.choices.empty()) p["choices"] = s.choices;
+    if (!s.range_str().empty()) p["range"] = s.range_str();  // as printed: angles in deg, lengths in m
     arr.push_back(p);
   }
   return arr;
@@ -55,7 +58,9 @@ json matrix_json(const Eigen::Isometry3d& T) {
   return m;
 }
 
-void print_table(const PluginInfo& info, const std::string& library) {
+}  // namespace
+
+void print_plugin_table(const PluginInfo& info, const std::string& library) {
   std::cout << info.name << " (" << to_string(info.kind) << ", version " << info.version << ")\n  " << info.summary
             << "\n  library: " << library << "\n";
   if (info.params.specs().empty()) {
@@ -70,6 +75,34 @@ void print_table(const PluginInfo& info, const std::string& library) {
     std::cout << "  " << std::setw(static_cast<int>(w)) << s.name << "  " << std::setw(7) << to_string(s.type) << "  "
               << std::setw(12) << s.default_str() << "  " << std::setw(24) << s.range_str() << "  " << s.doc << "\n";
   std::cout << "\n  lengths accept 0.03, 3cm, 30mm or 6res (multiples of the measured cloud resolution)\n";
+}
+
+namespace {
+
+// Where the plugins came from: every folder searched, in order, with what it
+// gave; a folder other than the main one names its plugins.
+void print_origins(const Registry& registry) {
+  std::map<std::string, std::vector<std::string>> by_folder;
+  for (const auto& e : registry.entries())
+    by_folder[std::filesystem::path(e.library).parent_path().string()].push_back(e.info->name);
+  size_t most = 0;
+  for (const auto& [folder, names] : by_folder) most = std::max(most, names.size());
+  std::cout << "\nplugin folders, searched in this order:\n";
+  for (const auto& d : registry.directories()) {
+    const auto it = by_folder.find(d);
+    std::cout << "  " << d << ": ";
+    if (it == by_folder.end()) {
+      std::cout << (std::filesystem::is_directory(d) ? "no plugins" : "absent") << "\n";
+      continue;
+    }
+    std::cout << it->second.size() << (it->second.size() == 1 ? " plugin" : " plugins");
+    if (it->second.size() < most) {
+      std::string names;
+      for (const auto& n : it->second) names += (names.empty() ? "" : ", ") + n;
+      std::cout << " (" << names << ")";
+    }
+    std::cout << "\n";
+  }
 }
 
 }  // namespace
@@ -106,7 +139,7 @@ int cmd_plugins(const Global& g, const PluginsOptions& o) {
     return 0;
   }
   if (!o.name.empty()) {
-    for (const auto* e : shown) print_table(*e->info, e->library);
+    for (const auto* e : shown) print_plugin_table(*e->info, e->library);
     return 0;
   }
   for (Kind k : {Kind::Source, Kind::Filter, Kind::Detector, Kind::Descriptor, Kind::Aligner, Kind::Refiner}) {
@@ -117,15 +150,12 @@ int cmd_plugins(const Global& g, const PluginsOptions& o) {
       std::cout << "  " << std::left << std::setw(22) << e->info->name << e->info->summary << "\n";
     }
   }
+  print_origins(registry);
   if (!registry.diagnostics().empty()) {
     std::cout << "\nnot loaded:\n";
     for (const auto& d : registry.diagnostics()) std::cout << "  " << d << "\n";
   }
-  if (shown.empty()) std::cout << "no plugins found in: " << [&] {
-      std::string s;
-      for (const auto& d : registry.directories()) s += (s.empty() ? "" : ", ") + d;
-      return s;
-    }() << "\n";
+  if (shown.empty()) std::cout << "no plugins found\n";
   return 0;
 }
 

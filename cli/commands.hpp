@@ -50,3 +50,13 @@ std::vector<CLI::App*> add_study_commands(CLI::App& app);
 int cmd_study(const Global& g, bool quiet);
 int cmd_merge(const Global& g, bool quiet);
 }  // namespace reglab::cli
+namespace reglab {
+struct PluginInfo;
+}
+namespace reglab::cli {
+// commands.cpp: one plugin's header and parameter table (`plugins NAME`, `check-plugin`)
+void print_plugin_table(const PluginInfo& info, const std::string& library);
+// check_plugin.cpp: `check-plugin LIBRARY`
+CLI::App* add_check_plugin_command(CLI::App& app, Global& g);
+int cmd_check_plugin(const Global& g);
+}  // namespace reglab::cli

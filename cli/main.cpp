@@ -61,9 +61,10 @@ int main(int argc, char** argv) {
   auto* simulate = add_simulate_command(app);
   auto* reconstruct = add_reconstruct_command(app, g);
   const auto study_commands = add_study_commands(app);
+  auto* check_plugin = add_check_plugin_command(app, g);
 
   // global options (-v, --plugin-path, ...) may also follow the subcommand
-  for (auto* sub : {plugins, validate, run, simulate, reconstruct, study_commands[0], study_commands[1]})
+  for (auto* sub : {plugins, validate, run, simulate, reconstruct, study_commands[0], study_commands[1], check_plugin})
     sub->fallthrough();
   try {
     app.parse(argc, argv);
@@ -118,6 +119,7 @@ int main(int argc, char** argv) {
     if (*reconstruct) return cmd_reconstruct(g);
     if (*study_commands[0]) return cmd_study(g, quiet);
     if (*study_commands[1]) return cmd_merge(g, quiet);
+    if (*check_plugin) return cmd_check_plugin(g);
   } catch (const reglab::InputError& e) {
     std::cerr << "reglab: error: " << e.what() << "\n";
     return 2;

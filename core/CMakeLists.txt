@@ -6,6 +6,7 @@ configure_file(src/default_pipeline.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/default_
 add_library(reglab SHARED
   "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp"
   src/cloud.cpp
+  src/contract.cpp
   src/data.cpp
   src/errors.cpp
   src/interfaces.cpp

@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <boost/dll/shared_library.hpp>
 #include <cstdlib>
 #include <dlfcn.h>
@@ -75,12 +76,17 @@ bool Registry::add_library(const std::string& file) {
   const PluginInfo* info = nullptr;
   try {
     auto& fn = lib->get_alias<PluginInfoFn>(symbol);
-    // The abi member is first; read it before touching anything whose layout may differ.
+    // The key is first; its first int (the ABI number) is read before anything
+    // else, the rest of the key only when that number matches.
     const void* raw = &fn();
     const int abi = *static_cast<const int*>(raw);
     if (abi != kAbiVersion)
       return skip("built for plugin ABI " + std::to_string(abi) + ", this reglab uses ABI " +
                   std::to_string(kAbiVersion) + "; rebuild it against this reglab");
+    const std::string differs = abi_key_difference(*static_cast<const AbiKey*>(raw), this_build_abi_key());
+    if (!differs.empty())
+      return skip("built with another ABI key (plugin vs this reglab: " + differs +
+                  "); rebuild it against this reglab with the same compiler and libraries");
     info = static_cast<const PluginInfo*>(raw);
   } catch (const std::exception& e) {
     return skip(std::string("its plugin information could not be read (") + e.what() + ")");
@@ -95,6 +101,38 @@ bool Registry::add_library(const std::string& file) {
   }
   entries_.push_back({info, file, lib});
   return true;
+}
+
+std::string abi_key_difference(const AbiKey& plugin, const AbiKey& host) {
+  auto compiler = [](const AbiKey& k) {
+    const char* name = k.compiler == 1 ? "gcc" : k.compiler == 2 ? "clang" : "another compiler";
+    return std::string(name) + " " + std::to_string(k.compiler_major);
+  };
+  // PCL_VERSION is major * 100000 + minor * 100 + patch (101300: 1.13.0); Eigen's is 30407: 3.4.7
+  auto dotted = [](int v, int major_unit) {
+    return std::to_string(v / major_unit) + "." + std::to_string(v % major_unit / 100) + "." + std::to_string(v % 100);
+  };
+  std::vector<std::string> parts;
+  auto check = [&](bool same, const std::string& what, const std::string& a, const std::string& b) {
+    if (!same) parts.push_back(what + " " + a + " vs " + b);
+  };
+  check(plugin.version == host.version, "ABI", std::to_string(plugin.version), std::to_string(host.version));
+  check(plugin.compiler == host.compiler && plugin.compiler_major == host.compiler_major, "compiler", compiler(plugin),
+        compiler(host));
+  check(plugin.cxx11_abi == host.cxx11_abi, "_GLIBCXX_USE_CXX11_ABI", std::to_string(plugin.cxx11_abi),
+        std::to_string(host.cxx11_abi));
+  check(plugin.pcl_version == host.pcl_version, "PCL", dotted(plugin.pcl_version, 100000), dotted(host.pcl_version, 100000));
+  check(plugin.eigen_version == host.eigen_version, "Eigen", dotted(plugin.eigen_version, 10000),
+        dotted(host.eigen_version, 10000));
+  check(plugin.eigen_max_align == host.eigen_max_align, "EIGEN_MAX_STATIC_ALIGN_BYTES",
+        std::to_string(plugin.eigen_max_align), std::to_string(host.eigen_max_align));
+  char a[16], b[16];
+  std::snprintf(a, sizeof a, "%08x", plugin.layout);
+  std::snprintf(b, sizeof b, "%08x", host.layout);
+  check(plugin.layout == host.layout, "type layout", a, b);
+  std::string out;
+  for (const auto& p : parts) out += (out.empty() ? "" : "; ") + p;
+  return out;
 }
 
 const PluginEntry* Registry::find(Kind kind, const std::string& name) const {

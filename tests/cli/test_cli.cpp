@@ -1,5 +1,7 @@
 // The reglab command as users meet it: help, listings, JSON, exit codes and
 // one clear message (file:line:column and a fix) for every kind of bad input.
+#include <algorithm>
+#include <sstream>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -36,12 +38,25 @@ Files small_pair(const std::string& name) {
 }  // namespace
 
 TEST_CASE("every command has --help and exits 0") {
-  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
-           {"--help"}, {"plugins", "--help"}, {"validate", "--help"}, {"run", "--help"}}) {
-    const auto r = test::run_cli(args);
-    INFO(args[0]);
+  // the commands as `reglab --help` lists them: a new subcommand is covered here
+  const auto top = test::run_cli({"--help"});
+  REQUIRE(top.exit_code == 0);
+  const std::string list = top.out.substr(top.out.find("Subcommands:"));
+  std::vector<std::string> commands;
+  std::istringstream lines(list);
+  for (std::string line; std::getline(lines, line);)
+    if (line.size() > 2 && line[0] == ' ' && line[1] == ' ' && line[2] != ' ')
+      commands.push_back(line.substr(2, line.find(' ', 2) - 2));
+  INFO(list);
+  CHECK(commands.size() >= 8);  // plugins validate run simulate reconstruct study merge check-plugin
+  for (const std::string& c : {"plugins", "validate", "run", "simulate", "reconstruct", "study", "merge", "check-plugin"})
+    CHECK(std::find(commands.begin(), commands.end(), c) != commands.end());
+  for (const auto& c : commands) {
+    const auto r = test::run_cli({c, "--help"});
+    INFO(c << ": " << r.err);
     CHECK(r.exit_code == 0);
     CHECK_THAT(r.out, Contains("Usage"));
+    CHECK_THAT(r.out, Contains(c));
   }
 }
 

@@ -1,6 +1,7 @@
 // SHOT / SHOT-colour on generated scenes: valid descriptors, matching a moved copy
 // against ground truth, invalid local frames reported as invalid (never NaN) and
 // summarised instead of printed per point.
+#include <algorithm>
 #include <unistd.h>
 
 #include <cmath>
@@ -12,6 +13,9 @@
 #include "reglab/matching.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/synthetic.hpp"
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
+
 #include "test_support.hpp"
 
 using namespace reglab;
@@ -150,12 +154,32 @@ TEST_CASE("shot marks key points without a local reference frame invalid, in one
     k.scores.push_back(0);
   }
   Descriptors d;
+  // reglab's own log, captured at info level (spdlog's registry is shared with the plugin)
+  std::ostringstream log;
+  const auto previous = spdlog::default_logger();
+  const auto level = spdlog::get_level();
+  spdlog::set_default_logger(
+      std::make_shared<spdlog::logger>("capture", std::make_shared<spdlog::sinks::ostream_sink_mt>(log)));
+  spdlog::set_level(spdlog::level::info);
   const std::string err = stderr_of([&] { d = shot()->describe(f, k); });
+  spdlog::set_default_logger(previous);
+  spdlog::set_level(level);
   check_columns(d, 352, k.size());
   for (size_t i = good; i < k.size(); ++i) CHECK_FALSE(d.valid[i]);
   // PCL prints one warning per such point; none of them may reach the console.
   CHECK_THAT(err, !Catch::Contains("local reference frame is not valid"));
   CHECK_THAT(err, !Catch::Contains("Neighborhood has less than 5"));
+  // ... and reglab says it once: one line counting every invalid key point (the
+  // 20 far ones at least)
+  const std::string text = log.str();
+  INFO("log:\n" << text);
+  CHECK(std::count(text.begin(), text.end(), '\n') == 1);
+  const auto at = text.find("shot: ");
+  REQUIRE(at != std::string::npos);
+  const int invalid = std::stoi(text.substr(at + 6));
+  CHECK(invalid >= 20);
+  CHECK(invalid <= static_cast<int>(k.size()));
+  CHECK_THAT(text, Catch::Contains(" of " + std::to_string(k.size()) + " key points marked invalid"));
 }
 
 TEST_CASE("shot on degenerate input returns invalid columns, never NaN", "[shot]") {

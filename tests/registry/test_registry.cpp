@@ -1,27 +1,33 @@
 #include <filesystem>
+#include <optional>
 
+#include "reglab/plugin.hpp"
 #include "reglab/registry.hpp"
 #include "test_support.hpp"
 
 using namespace reglab;
 using Catch::Matchers::Contains;
 
-TEST_CASE("the registry loads every in-tree plugin") {
+TEST_CASE("the registry loads every in-tree plugin: one per folder plugins/<kind>s/<name>/") {
   const Registry& r = test::registry();
-  for (const auto& [kind, name] : std::vector<std::pair<Kind, std::string>>{
-           {Kind::Filter, "voxel_grid"},
-           {Kind::Filter, "normals"},
-           {Kind::Filter, "range_crop"},
-           {Kind::Filter, "statistical_outlier"},
-           {Kind::Source, "files"},
-           {Kind::Detector, "iss3d"},
-           {Kind::Descriptor, "fpfh"},
-           {Kind::Aligner, "ransac"},
-           {Kind::Refiner, "icp_point_to_plane"}}) {
-    INFO(name);
+  // the folders are the list: a plugin added by adding a folder is checked here
+  std::vector<std::pair<Kind, std::string>> expected;
+  for (const auto& kind_dir : std::filesystem::directory_iterator(REGLAB_PLUGIN_SOURCE_DIR)) {
+    const std::string k = kind_dir.path().filename().string();
+    if (k == "common" || !kind_dir.is_directory()) continue;
+    const std::optional<Kind> kind = kind_from_string(k.substr(0, k.size() - 1));  // "detectors" -> detector
+    REQUIRE(kind);
+    for (const auto& dir : std::filesystem::directory_iterator(kind_dir.path()))
+      if (std::filesystem::exists(dir.path() / "CMakeLists.txt")) expected.emplace_back(*kind, dir.path().filename().string());
+  }
+  CHECK(expected.size() >= 16);
+  CHECK(r.entries().size() == expected.size());
+  for (const auto& [kind, name] : expected) {
+    INFO(to_string(kind) << " " << name);
     const PluginEntry* e = r.find(kind, name);
     REQUIRE(e != nullptr);
-    CHECK(e->info->abi == kAbiVersion);
+    CHECK(e->info->abi.version == kAbiVersion);
+    CHECK(abi_key_difference(e->info->abi, this_build_abi_key()).empty());
     CHECK_FALSE(e->info->version.empty());
     CHECK_FALSE(e->info->summary.empty());
     CHECK(std::filesystem::exists(e->library));
@@ -36,13 +42,47 @@ TEST_CASE("bad libraries are skipped with the file and the reason, without crash
   REQUIRE(r.entries().size() == 1);
   CHECK(r.entries()[0].info->name == "test_pass_through");
   const auto& d = r.diagnostics();
-  REQUIRE(d.size() == 3);
+  REQUIRE(d.size() == 4);
   std::string all;
   for (const auto& line : d) all += line + "\n";
   CHECK_THAT(all, Contains("libgarbage.so: skipped: cannot be loaded"));
   CHECK_THAT(all, Contains("libreglab_test_not_a_plugin.so: skipped: not a reglab plugin"));
   CHECK_THAT(all, Contains("libreglab_test_wrong_abi.so: skipped: built for plugin ABI " + std::to_string(reglab::kAbiVersion + 100)));
   CHECK_THAT(all, Contains("rebuild it against this reglab"));
+  // the same ABI number built with other Eigen alignment: the key names what differs
+  CHECK_THAT(all, Contains("libreglab_test_other_key.so: skipped: built with another ABI key (plugin vs this reglab: "
+                           "EIGEN_MAX_STATIC_ALIGN_BYTES 0 vs " + std::to_string(EIGEN_MAX_STATIC_ALIGN_BYTES)));
+  CHECK_THAT(all, Contains("type layout "));
+}
+
+TEST_CASE("the ABI key names each part that differs, with both values") {
+  const AbiKey host = this_build_abi_key();
+  CHECK(abi_key_difference(host, host).empty());
+  AbiKey k = host;
+  k.pcl_version = 101201;  // 1.12.1
+  k.eigen_version = 30309;
+  k.compiler = 2;
+  k.compiler_major = 99;
+  k.cxx11_abi = 0;
+  k.layout = 0x12ab;
+  const std::string d = abi_key_difference(k, host);
+  CHECK_THAT(d, Contains("compiler clang 99 vs "));
+  CHECK_THAT(d, Contains("_GLIBCXX_USE_CXX11_ABI 0 vs 1"));
+  CHECK_THAT(d, Contains("PCL 1.12.1 vs " + std::to_string(PCL_MAJOR_VERSION) + "." + std::to_string(PCL_MINOR_VERSION) + "." +
+                         std::to_string(PCL_REVISION_VERSION)));
+  CHECK_THAT(d, Contains("Eigen 3.3.9 vs " + std::to_string(EIGEN_WORLD_VERSION) + "." +
+                         std::to_string(EIGEN_MAJOR_VERSION) + "." + std::to_string(EIGEN_MINOR_VERSION)));
+  CHECK_THAT(d, Contains("type layout 000012ab vs "));
+}
+
+// The layout signature of ABI kAbiVersion, as measured on x86_64 Linux (GCC and
+// Clang agree). When this fails, a type that crosses the plugin boundary changed
+// size or alignment: bump kAbiVersion (core/include/reglab/plugin.hpp), then set
+// both numbers here to the new ones this test prints.
+TEST_CASE("a layout change without an ABI bump fails here") {
+  INFO("kAbiVersion " << kAbiVersion << ", abi_layout_signature() 0x" << std::hex << abi_layout_signature());
+  CHECK(kAbiVersion == 4);
+  CHECK(abi_layout_signature() == 0xb282429du);
 }
 
 TEST_CASE("search order: the first directory wins, duplicates are reported") {

@@ -11,7 +11,7 @@ struct MatchOptions {
   int k = 1;            // candidates kept per source descriptor
   bool mutual = false;  // keep (i, j) only when i is also j's nearest source
   float ratio = 1.0f;   // Lowe's ratio test d1/d2 < ratio; 1 disables it
-  int threads = 0;      // 0 = all cores
+  int threads = 0;      // 0 = the calling thread's share of the budget (reglab/threads.hpp)
 };
 
 // For every valid source descriptor, its k nearest valid target descriptors,

@@ -1,1 +1,1 @@
-reglab_add_plugin(ransac KIND aligner SOURCES ransac.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(ransac KIND aligner SOURCES ransac.cpp)

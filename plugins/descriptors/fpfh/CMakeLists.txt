@@ -1,1 +1,1 @@
-reglab_add_plugin(fpfh KIND descriptor SOURCES fpfh.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(fpfh KIND descriptor SOURCES fpfh.cpp)

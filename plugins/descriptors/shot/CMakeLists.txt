@@ -1,1 +1,1 @@
-reglab_add_plugin(shot KIND descriptor SOURCES shot.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(shot KIND descriptor SOURCES shot.cpp)

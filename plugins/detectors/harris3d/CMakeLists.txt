@@ -1,1 +1,1 @@
-reglab_add_plugin(harris3d KIND detector SOURCES harris3d.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(harris3d KIND detector SOURCES harris3d.cpp)

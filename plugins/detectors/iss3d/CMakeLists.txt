@@ -1,1 +1,1 @@
-reglab_add_plugin(iss3d KIND detector SOURCES iss3d.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(iss3d KIND detector SOURCES iss3d.cpp)

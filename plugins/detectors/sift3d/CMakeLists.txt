@@ -1,1 +1,1 @@
-reglab_add_plugin(sift3d KIND detector SOURCES sift3d.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(sift3d KIND detector SOURCES sift3d.cpp)

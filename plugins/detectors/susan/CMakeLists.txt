@@ -1,1 +1,1 @@
-reglab_add_plugin(susan KIND detector SOURCES susan.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(susan KIND detector SOURCES susan.cpp)

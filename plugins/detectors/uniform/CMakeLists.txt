@@ -1,1 +1,1 @@
-reglab_add_plugin(uniform KIND detector SOURCES uniform.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(uniform KIND detector SOURCES uniform.cpp)

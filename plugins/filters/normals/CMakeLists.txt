@@ -1,1 +1,1 @@
-reglab_add_plugin(normals KIND filter SOURCES normals.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(normals KIND filter SOURCES normals.cpp)

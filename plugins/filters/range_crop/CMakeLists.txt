@@ -1,1 +1,1 @@
-reglab_add_plugin(range_crop KIND filter SOURCES range_crop.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(range_crop KIND filter SOURCES range_crop.cpp)

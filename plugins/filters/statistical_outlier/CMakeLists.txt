@@ -1,1 +1,1 @@
-reglab_add_plugin(statistical_outlier KIND filter SOURCES statistical_outlier.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(statistical_outlier KIND filter SOURCES statistical_outlier.cpp)

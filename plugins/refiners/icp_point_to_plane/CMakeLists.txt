@@ -1,1 +1,1 @@
-reglab_add_plugin(icp_point_to_plane KIND refiner SOURCES icp_point_to_plane.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(icp_point_to_plane KIND refiner SOURCES icp_point_to_plane.cpp)

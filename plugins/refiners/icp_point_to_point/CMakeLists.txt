@@ -1,1 +1,1 @@
-reglab_add_plugin(icp_point_to_point KIND refiner SOURCES icp_point_to_point.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(icp_point_to_point KIND refiner SOURCES icp_point_to_point.cpp)

@@ -1,1 +1,1 @@
-reglab_add_plugin(files KIND source SOURCES files.cpp LIBS reglab_plugin_support)
+reglab_add_plugin(files KIND source SOURCES files.cpp)

@@ -3,7 +3,7 @@ find_package(PNG REQUIRED)
 find_package(JPEG REQUIRED)
 reglab_add_plugin(kinect2 KIND source
   SOURCES kinect2.cpp sim.cpp scene.cpp replay.cpp trajectory_io.cpp image_io.cpp live.cpp
-  LIBS reglab_plugin_support embree PNG::PNG JPEG::JPEG)
+  LIBS embree PNG::PNG JPEG::JPEG)
 
 # Live capture only when libfreenect2 is there (REGLAB_WITH_FREENECT2 = auto | ON | OFF).
 string(TOUPPER "${REGLAB_WITH_FREENECT2}" _k2_fn2)

@@ -236,7 +236,7 @@ REGLAB_PLUGIN(
     Kinect2, "kinect2", "1.0.0",
     "Kinect V2 frames: simulated (ray-cast room or mesh, Fankhauser noise), replayed (TUM/Redwood/iai_kinect2/PCD) or live",
     {p_enum("mode", "simulate", {"simulate", "replay", "live"}, "where frames come from"),
-     p_int("threads", 0, 0, 256, "OpenMP threads for simulation (0 = all cores)"),
+     p_int("threads", 0, 0, 256, "OpenMP threads for simulation (0 = this run's share of the thread budget)"),
      p_int("seed", 1, 0, 9.0e15, "simulation seed: the same seed gives the same frames"),
      p_int("max_frames", 0, 0, 1.0e9, "stop after this many frames (0 = all; live: unbounded)"),
      p_string("record", "", "also write every frame to this folder (PCD + depth/colour PNG + TUM/Redwood poses)"),
