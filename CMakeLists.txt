@@ -71,6 +71,9 @@ install(DIRECTORY pipelines/ DESTINATION "${CMAKE_INSTALL_DATADIR}/reglab/pipeli
 install(DIRECTORY data/ DESTINATION "${CMAKE_INSTALL_DATADIR}/reglab/data")
 
 # scripts/package: a Debian package of everything installed above, under /usr.
+# Installing (and so packaging) needs only what is installed, not the tests:
+# scripts/package builds the CLI and the plugins, then cpack.
+set(CMAKE_SKIP_INSTALL_ALL_DEPENDENCY ON)
 set(CPACK_GENERATOR DEB)
 set(CPACK_PACKAGE_NAME reglab)
 set(CPACK_PACKAGE_VENDOR "reglab")

@@ -30,7 +30,7 @@ endfunction()
 
 # reglab_add_plugin_test(<name> KIND <kind>)
 #
-# A ctest "check-plugin: <kind> <name>" that runs `reglab check-plugin` on the
+# A ctest check-plugin.<kind>.<name> that runs `reglab check-plugin` on the
 # library reglab_add_plugin(<name> KIND <kind>) builds: the plugin contract every
 # in-tree plugin passes (loads, describes itself, accepts its defaults, rejects
 # a bad key, the documented outcome on empty / all-NaN / tiny / small-scene input,
@@ -41,7 +41,7 @@ function(reglab_add_plugin_test name)
   if(NOT TARGET ${target})
     message(FATAL_ERROR "reglab_add_plugin_test(${name} KIND ${ARG_KIND}): no plugin target ${target}; call reglab_add_plugin first")
   endif()
-  add_test(NAME "check-plugin: ${ARG_KIND} ${name}"
+  add_test(NAME check-plugin.${ARG_KIND}.${name}
            COMMAND $<TARGET_FILE:reglab::reglab_cli> check-plugin $<TARGET_FILE:${target}>)
 endfunction()
 

@@ -49,7 +49,7 @@ TEST_CASE("every command has --help and exits 0") {
       commands.push_back(line.substr(2, line.find(' ', 2) - 2));
   INFO(list);
   CHECK(commands.size() >= 8);  // plugins validate run simulate reconstruct study merge check-plugin
-  for (const std::string& c : {"plugins", "validate", "run", "simulate", "reconstruct", "study", "merge", "check-plugin"})
+  for (const char* c : {"plugins", "validate", "run", "simulate", "reconstruct", "study", "merge", "check-plugin"})
     CHECK(std::find(commands.begin(), commands.end(), c) != commands.end());
   for (const auto& c : commands) {
     const auto r = test::run_cli({c, "--help"});
