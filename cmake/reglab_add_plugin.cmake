@@ -1,7 +1,7 @@
 # reglab_add_plugin(<name> KIND <kind> SOURCES <files...> [LIBS <targets...>])
 #
 # Builds one plugin as a shared library (MODULE) named reglab_<kind>_<name>,
-# linked with reglab::reglab and the plugin kit reglab::plugin_support (the
+# linked with reglab::core and the plugin kit reglab::plugin_support (the
 # helpers every in-tree plugin uses: <reglab/support/...>), the same in reglab's
 # tree and in a third-party project. In reglab's own tree it goes to the build
 # tree's plugin folder and is installed with reglab; in a third-party project it
@@ -14,7 +14,7 @@ function(reglab_add_plugin name)
   endif()
   set(target reglab_${ARG_KIND}_${name})
   add_library(${target} MODULE ${ARG_SOURCES})
-  target_link_libraries(${target} PRIVATE reglab::reglab reglab::plugin_support ${ARG_LIBS})
+  target_link_libraries(${target} PRIVATE reglab::core reglab::plugin_support ${ARG_LIBS})
   set_target_properties(${target} PROPERTIES PREFIX "lib" CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
   if(REGLAB_PLUGIN_OUTPUT_DIR)
     set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${REGLAB_PLUGIN_OUTPUT_DIR}")

@@ -3,26 +3,48 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${PROJECT_SOURCE
 file(READ "${PROJECT_SOURCE_DIR}/pipelines/default.yaml" REGLAB_DEFAULT_PIPELINE_YAML)
 configure_file(src/default_pipeline.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp" @ONLY)
 
-add_library(reglab SHARED
-  "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp"
+# Two libraries, split at the plugin ABI line:
+# - reglab_core (reglab::core): what a plugin needs and nothing more: the types,
+#   interfaces, parameters, registry and ABI key, the plugin contract, cloud I/O,
+#   threads, nearest neighbours, matching, metrics. Its dependencies are the ones
+#   its headers need (Eigen, PCL, yaml-cpp, spdlog, Boost.DLL, OpenMP).
+# - reglab (reglab::reglab): the engines on top: pipeline, data, the sequence
+#   engine (Ceres, libpng) and the study engine (SQLite), private dependencies a
+#   plugin never links.
+add_library(reglab_core SHARED
   src/cloud.cpp
   src/contract.cpp
-  src/data.cpp
   src/errors.cpp
   src/interfaces.cpp
   src/matching.cpp
   src/metrics.cpp
   src/nearest.cpp
   src/params.cpp
-  src/pipeline.cpp
   src/registry.cpp
   src/synthetic.cpp
   src/threads.cpp
   src/yaml_util.cpp
+  src/sequence/trajectory_io.cpp
+)
+add_library(reglab::core ALIAS reglab_core)
+set_target_properties(reglab_core PROPERTIES EXPORT_NAME core VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+target_include_directories(reglab_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# PCL's headers are part of the ABI (Cloud); consumers get them as SYSTEM includes.
+target_include_directories(reglab_core SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
+target_link_libraries(reglab_core PUBLIC Eigen3::Eigen ${PCL_LIBRARIES} yaml-cpp spdlog::spdlog Boost::filesystem
+                                         OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
+# every symbol the core uses is its own or a dependency's: it never reaches into the engines
+target_link_options(reglab_core PRIVATE -Wl,--no-undefined)
+
+add_library(reglab SHARED
+  "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp"
+  src/data.cpp
+  src/pipeline.cpp
   src/sequence/outputs.cpp
   src/sequence/pose_graph.cpp
   src/sequence/sequence.cpp
-  src/sequence/trajectory_io.cpp
   src/sequence/trajectory_metrics.cpp
   src/study/spec.cpp
   src/study/kinds.cpp
@@ -31,16 +53,12 @@ add_library(reglab SHARED
   src/study/report.cpp
 )
 add_library(reglab::reglab ALIAS reglab)
-target_include_directories(reglab PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-# PCL's headers are part of the ABI (Cloud); consumers get them as SYSTEM includes.
-target_include_directories(reglab SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
-target_link_libraries(reglab PUBLIC Eigen3::Eigen ${PCL_LIBRARIES} yaml-cpp spdlog::spdlog Boost::filesystem
-                                    OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
-target_compile_definitions(reglab PRIVATE
-  REGLAB_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${REGLAB_PLUGIN_INSTALL_DIR}"
-  REGLAB_VERSION="${PROJECT_VERSION}")
+target_link_libraries(reglab PUBLIC reglab_core)
+foreach(t reglab_core reglab)
+  target_compile_definitions(${t} PRIVATE
+    REGLAB_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${REGLAB_PLUGIN_INSTALL_DIR}"
+    REGLAB_VERSION="${PROJECT_VERSION}")
+endforeach()
 # the study engine's results store and its JSON messages (private: not part of the ABI)
 find_package(SQLite3 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
@@ -53,6 +71,7 @@ set_target_properties(reglab PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${P
 find_package(Ceres REQUIRED)
 find_package(PNG REQUIRED)
 target_link_libraries(reglab PRIVATE Ceres::ceres PNG::PNG nlohmann_json::nlohmann_json)
+reglab_target_warnings(reglab_core)
 reglab_target_warnings(reglab)
-install(TARGETS reglab EXPORT reglabTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS reglab_core reglab EXPORT reglabTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/reglab DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

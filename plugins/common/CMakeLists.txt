@@ -5,7 +5,7 @@
 add_library(reglab_plugin_support STATIC src/support.cpp src/icp.cpp src/detector_support.cpp)
 target_include_directories(reglab_plugin_support PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(reglab_plugin_support PUBLIC reglab)
+target_link_libraries(reglab_plugin_support PUBLIC reglab_core)
 set_target_properties(reglab_plugin_support PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 reglab_target_warnings(reglab_plugin_support)
 add_library(reglab::plugin_support ALIAS reglab_plugin_support)

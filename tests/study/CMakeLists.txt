@@ -2,7 +2,7 @@
 # numbers, and (study_slurm) a real single-node SLURM running a sharded study.
 set(study_plugin_dir "${CMAKE_BINARY_DIR}/test_plugins/study")
 add_library(reglab_test_crash_detector MODULE crash_detector.cpp)
-target_link_libraries(reglab_test_crash_detector PRIVATE reglab)
+target_link_libraries(reglab_test_crash_detector PRIVATE reglab_core)
 set_target_properties(reglab_test_crash_detector PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${study_plugin_dir}"
                                                             CXX_VISIBILITY_PRESET hidden)
 reglab_target_warnings(reglab_test_crash_detector)
