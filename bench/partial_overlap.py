@@ -24,6 +24,10 @@ WORK=DIR keeps the generated pairs in DIR and Open3D's answers in DIR/open3d.jso
 Open3D for the rest (the printed Open3D times are then partly from an earlier run,
 and the summary says so); OPEN3D=skip leaves
 Open3D out (the captures, which have no ground truth, are then not scored).
+
+Measured here (quoted by reglab/sequence/options.hpp, degeneracy_probe): ICP's
+degeneracy probe cannot tell a wrong alignment with a minimum of its own from a
+right one: paper-best's frag 12+3, 129 degrees off, came back within 2 mm.
 """
 import contextlib
 import json

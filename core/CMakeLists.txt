@@ -18,11 +18,18 @@ add_library(reglab SHARED
   src/synthetic.cpp
   src/threads.cpp
   src/yaml_util.cpp
+  src/sequence/feed.cpp
+  src/sequence/keyframes.cpp
+  src/sequence/loop_closure.cpp
+  src/sequence/motion_prior.cpp
+  src/sequence/odometry.cpp
   src/sequence/outputs.cpp
+  src/sequence/pipelines.cpp
   src/sequence/pose_graph.cpp
   src/sequence/sequence.cpp
   src/sequence/trajectory_io.cpp
   src/sequence/trajectory_metrics.cpp
+  src/sequence/voxel_model.cpp
   src/study/spec.cpp
   src/study/kinds.cpp
   src/study/store.cpp

@@ -14,7 +14,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/sequence/outputs.hpp"
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
@@ -209,63 +209,8 @@ bool write_png_rgb(const char* path, const uint8_t* rgb, int w, int h) {
   return std::fclose(f) == 0;
 }
 
-}  // namespace
-
-void render_top_down_png(const Cloud& cloud, const Eigen::Vector3d& up, double max_height, const std::string& path,
-                         int max_pixels) {
-  const auto [e1, e2] = plane_axes(up);
-  const Eigen::Vector3d u = up.normalized();
-  double x0 = 1e18, x1 = -1e18, y0 = 1e18, y1 = -1e18, h0 = 1e18, h1 = -1e18;
-  std::vector<Eigen::Vector3d> pts;  // (plane x, plane y, height)
-  std::vector<std::array<uint8_t, 3>> rgb;
-  for (const auto& p : cloud.points) {
-    if (!is_finite(p)) continue;
-    const Eigen::Vector3d x = p.getVector3fMap().cast<double>();
-    const double h = x.dot(u);
-    if (h > max_height) continue;
-    pts.emplace_back(x.dot(e1), x.dot(e2), h);
-    rgb.push_back({p.r, p.g, p.b});
-    x0 = std::min(x0, pts.back().x());
-    x1 = std::max(x1, pts.back().x());
-    y0 = std::min(y0, pts.back().y());
-    y1 = std::max(y1, pts.back().y());
-    h0 = std::min(h0, h);
-    h1 = std::max(h1, h);
-  }
-  if (pts.empty()) throw RuntimeError("nothing to render in " + path + ": no point below the height cut");
-  const double extent = std::max({x1 - x0, y1 - y0, 1e-3});
-  const double px = extent / max_pixels;
-  const int w = std::max(1, static_cast<int>((x1 - x0) / px) + 1), hgt = std::max(1, static_cast<int>((y1 - y0) / px) + 1);
-  std::vector<uint8_t> img(static_cast<size_t>(w) * hgt * 3, 255);
-  std::vector<double> zbuf(static_cast<size_t>(w) * hgt, -1e18);
-  // splat: a square a little wider than the 1 cm model voxel, so surfaces close
-  const int rad = std::max(1, static_cast<int>(std::ceil(0.006 / px)) + 1);
-  for (size_t i = 0; i < pts.size(); ++i) {
-    const int cx = static_cast<int>((pts[i].x() - x0) / px);
-    const int cy = hgt - 1 - static_cast<int>((pts[i].y() - y0) / px);
-    // the top-most point wins; lower surfaces are shaded darker so height reads
-    const double shade = 0.55 + 0.45 * (h1 > h0 ? (pts[i].z() - h0) / (h1 - h0) : 1.0);
-    for (int dy = -rad + 1; dy < rad; ++dy)
-      for (int dx = -rad + 1; dx < rad; ++dx) {
-        const int xx = cx + dx, yy = cy + dy;
-        if (xx < 0 || yy < 0 || xx >= w || yy >= hgt) continue;
-        const size_t k = static_cast<size_t>(yy) * w + xx;
-        if (zbuf[k] >= pts[i].z()) continue;
-        zbuf[k] = pts[i].z();
-        for (int c = 0; c < 3; ++c) img[3 * k + c] = static_cast<uint8_t>(std::min(255.0, rgb[i][c] * shade));
-      }
-  }
-  if (!write_png_rgb(path.c_str(), img.data(), w, hgt)) throw RuntimeError("cannot write " + path);
-}
-
-void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name, const SequenceOutputInfo& info) {
-  const fs::path dir(dir_name);
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (!fs::is_directory(dir, ec)) throw InputError("cannot create the output directory", "give a writable -o DIR", {dir_name});
-  write_tum(r, dir / "trajectory.tum");
-  write_log(r, dir / "trajectory.log");
-
+// poses.json: a record per view
+json poses_json(const SequenceResult& r) {
   json poses = json::array();
   for (const auto& v : r.views) {
     json j = {{"index", v.index},       {"id", v.id},
@@ -283,8 +228,11 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
     if (v.truth) j["T_world_frame_truth"] = matrix_json(v.truth->matrix());
     poses.push_back(j);
   }
-  open_out(dir / "poses.json") << json({{"views", poses}}).dump(2) << "\n";
+  return json({{"views", poses}});
+}
 
+// pose_graph.json: the edges, the loop candidates and the optimisation
+json pose_graph_json(const SequenceResult& r) {
   json edges = json::array();
   for (const auto& e : r.edges)
     edges.push_back({{"target", e.target},
@@ -314,10 +262,11 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
     graph["optimisation"] = {{"iterations", r.graph->iterations}, {"initial_cost", r.graph->initial_cost},
                              {"final_cost", r.graph->final_cost},  {"pruned", r.graph->pruned},
                              {"converged", r.graph->converged},    {"report", r.graph->report}};
-  open_out(dir / "pose_graph.json") << graph.dump(2) << "\n";
+  return graph;
+}
 
-  if (r.model && !r.model->empty()) save_cloud((dir / "model.ply").string(), *r.model);
-
+// metrics.json: counts, timings per view and stage, trajectory metrics
+json sequence_metrics_json(const SequenceResult& r, const SequenceOutputInfo& info) {
   size_t accepted = 0, loops_active = 0;
   for (const auto& c : r.loop_candidates) accepted += c.accepted;
   for (const auto& e : r.edges) loops_active += e.kind == EdgeKind::Loop && e.active;
@@ -375,7 +324,73 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
   } else {
     m["ground_truth"] = false;
   }
-  open_out(dir / "metrics.json") << m.dump(2) << "\n";
+  return m;
+}
+
+
+}  // namespace
+
+void render_top_down_png(const Cloud& cloud, const Eigen::Vector3d& up, double max_height, const std::string& path,
+                         int max_pixels) {
+  const auto [e1, e2] = plane_axes(up);
+  const Eigen::Vector3d u = up.normalized();
+  double x0 = 1e18, x1 = -1e18, y0 = 1e18, y1 = -1e18, h0 = 1e18, h1 = -1e18;
+  std::vector<Eigen::Vector3d> pts;  // (plane x, plane y, height)
+  std::vector<std::array<uint8_t, 3>> rgb;
+  for (const auto& p : cloud.points) {
+    if (!is_finite(p)) continue;
+    const Eigen::Vector3d x = p.getVector3fMap().cast<double>();
+    const double h = x.dot(u);
+    if (h > max_height) continue;
+    pts.emplace_back(x.dot(e1), x.dot(e2), h);
+    rgb.push_back({p.r, p.g, p.b});
+    x0 = std::min(x0, pts.back().x());
+    x1 = std::max(x1, pts.back().x());
+    y0 = std::min(y0, pts.back().y());
+    y1 = std::max(y1, pts.back().y());
+    h0 = std::min(h0, h);
+    h1 = std::max(h1, h);
+  }
+  if (pts.empty()) throw RuntimeError("nothing to render in " + path + ": no point below the height cut");
+  const double extent = std::max({x1 - x0, y1 - y0, 1e-3});
+  const double px = extent / max_pixels;
+  const int w = std::max(1, static_cast<int>((x1 - x0) / px) + 1), hgt = std::max(1, static_cast<int>((y1 - y0) / px) + 1);
+  std::vector<uint8_t> img(static_cast<size_t>(w) * hgt * 3, 255);
+  std::vector<double> zbuf(static_cast<size_t>(w) * hgt, -1e18);
+  // splat: a square a little wider than the 1 cm model voxel, so surfaces close
+  const int rad = std::max(1, static_cast<int>(std::ceil(0.006 / px)) + 1);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const int cx = static_cast<int>((pts[i].x() - x0) / px);
+    const int cy = hgt - 1 - static_cast<int>((pts[i].y() - y0) / px);
+    // the top-most point wins; lower surfaces are shaded darker so height reads
+    const double shade = 0.55 + 0.45 * (h1 > h0 ? (pts[i].z() - h0) / (h1 - h0) : 1.0);
+    for (int dy = -rad + 1; dy < rad; ++dy)
+      for (int dx = -rad + 1; dx < rad; ++dx) {
+        const int xx = cx + dx, yy = cy + dy;
+        if (xx < 0 || yy < 0 || xx >= w || yy >= hgt) continue;
+        const size_t k = static_cast<size_t>(yy) * w + xx;
+        if (zbuf[k] >= pts[i].z()) continue;
+        zbuf[k] = pts[i].z();
+        for (int c = 0; c < 3; ++c) img[3 * k + c] = static_cast<uint8_t>(std::min(255.0, rgb[i][c] * shade));
+      }
+  }
+  if (!write_png_rgb(path.c_str(), img.data(), w, hgt)) throw RuntimeError("cannot write " + path);
+}
+
+void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name, const SequenceOutputInfo& info) {
+  const fs::path dir(dir_name);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (!fs::is_directory(dir, ec)) throw InputError("cannot create the output directory", "give a writable -o DIR", {dir_name});
+  write_tum(r, dir / "trajectory.tum");
+  write_log(r, dir / "trajectory.log");
+
+  open_out(dir / "poses.json") << poses_json(r).dump(2) << "\n";
+  open_out(dir / "pose_graph.json") << pose_graph_json(r).dump(2) << "\n";
+
+  if (r.model && !r.model->empty()) save_cloud((dir / "model.ply").string(), *r.model);
+
+  open_out(dir / "metrics.json") << sequence_metrics_json(r, info).dump(2) << "\n";
 
   write_trajectory_png(r, dir);
   if (r.model && !r.model->empty()) {

@@ -10,7 +10,8 @@
 
 #include "reglab/errors.hpp"
 #include "reglab/nearest.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/pipeline.hpp"
+#include "reglab/sequence/pose_graph.hpp"
 #include "reglab/threads.hpp"
 
 namespace reglab {
@@ -44,6 +45,12 @@ Matrix6d information_from_clouds(const Cloud& source, const Cloud& target, const
   }
   if (pairs) *pairs = n;
   return info;
+}
+
+Matrix6d edge_information(const PairResult& r, const Cloud& source, const Cloud& target, const Eigen::Isometry3d& T,
+                          double max_distance) {
+  if (r.refine && r.refine->information.cwiseAbs().maxCoeff() > 0) return r.refine->information;
+  return information_from_clouds(source, target, T, max_distance);
 }
 
 Matrix6d without_motion(const Matrix6d& information, const Eigen::Matrix<double, 6, 1>& motion, double keep) {

@@ -1,11 +1,14 @@
 // Trajectory metrics of DESIGN 6: cumulative error per view, ATE and RPE as the
 // TUM RGB-D benchmark defines them (Sturm et al. 2012), after aligning the
 // estimate on the first ground-truth pose.
+#include <spdlog/spdlog.h>
+
 #include <cmath>
 
 #include "reglab/errors.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/sequence/result.hpp"
+#include "reglab/sequence/trajectory_metrics.hpp"
 
 namespace reglab {
 
@@ -57,6 +60,26 @@ TrajectoryMetrics trajectory_metrics(const std::vector<Eigen::Isometry3d>& est, 
   m.rpe_translation_mean_m = mean(rt);
   m.rpe_rotation_rmse_deg = rms(rr);
   m.rpe_rotation_mean_deg = mean(rr);
+  return m;
+}
+
+SequenceMetrics sequence_metrics(const std::vector<ViewRecord>& views) {
+  SequenceMetrics m;
+  size_t with_truth = 0;
+  for (const auto& v : views) with_truth += v.truth.has_value();
+  if (with_truth == views.size()) {
+    std::vector<Eigen::Isometry3d> odo, est, gt;
+    for (const auto& v : views) {
+      odo.push_back(v.odometry);
+      est.push_back(v.pose);
+      gt.push_back(*v.truth);
+    }
+    m.odometry = trajectory_metrics(odo, gt);
+    m.poses = trajectory_metrics(est, gt);
+  } else if (with_truth > 0) {
+    spdlog::warn("{} of {} frames have a ground-truth pose: trajectory metrics need all of them", with_truth,
+                 views.size());
+  }
   return m;
 }
 
