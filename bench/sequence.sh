@@ -20,6 +20,20 @@
 # machine state, the old one copied out first (bin/reglab + lib/ keep their layout):
 #   REGLAB=/tmp/base/bin/reglab SCENES=room CONFIGS=p2plane+coarse MEMORY=0 nice -n 10 bench/sequence.sh /tmp/before
 #   SCENES=room CONFIGS=p2plane+coarse MEMORY=0 nice -n 10 bench/sequence.sh /tmp/after
+# Figures measured with this benchmark that the sequence engine's comments rely on
+# (moved here from reglab/sequence/*.hpp, issue 18):
+#  - the degenerate prior (SequenceOptions::degenerate_prior_m): a wrong velocity is
+#    carried along the free motion: on the frag_115 orbit point-to-point + coarse
+#    drifted 2.3 cm per view from view 1 on;
+#  - the degeneracy probe (SequenceOptions::degeneracy_probe, on in a sequence): on the
+#    frag_115 orbit it turned 24-27 flagged views of 36 into 3;
+#  - one coarse resolution for the sequence (SequenceResult::coarse_resolution): a
+#    per-frame value made the views' Nres descriptor radii differ by up to 6 % on the
+#    room pan;
+#  - the frame feed's one read-ahead thread (MEMORY=1): a new thread per view spread
+#    the preparations' allocations over malloc's per-thread arenas and the peak grew
+#    with the sequence length (433 MB at 36 views, 606 MB at 144; with one thread 434
+#    and 519 MB, on the room pan).
 # Usage: bench/sequence.sh [OUT_DIR]   (SCENES="room frag115" CONFIGS=... MEMORY=0|1
 #        DEGENERACY=X REGLAB=path/to/reglab to narrow or vary)
 set -euo pipefail
