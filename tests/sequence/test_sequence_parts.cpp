@@ -77,7 +77,7 @@ TEST_CASE("the voxel model keeps the mean position, colour and normal per voxel,
   CHECK(voxel_merge(c, 0.1)->size() == 2);
 }
 
-TEST_CASE("a frustum holds the tangent ranges and depth of a view's points; overlap counts a keyframe's points inside it") {
+TEST_CASE("a frustum holds the tangent ranges and depth of a view's points, and overlap counts a keyframe's points inside it") {
   const Cloud::Ptr w = wall();
   const Frustum f = frustum_of(*w);
   CHECK(f.tx0 == Approx(-0.25));
@@ -95,7 +95,7 @@ TEST_CASE("a frustum holds the tangent ranges and depth of a view's points; over
   CHECK(overlap(Cloud(), I, f, I) == 0);
 }
 
-TEST_CASE("a view is near the keyframe set within both 15 degrees and 30 cm of a keyframe; merging empties the set") {
+TEST_CASE("a view is near the keyframe set within both 15 degrees and 30 cm of a keyframe, and merging empties the set") {
   KeyframeSet set(15, 0.3);
   CHECK_FALSE(set.near(Eigen::Isometry3d::Identity()));
   set.add(keyframe_at(0, Eigen::Isometry3d::Identity()));
