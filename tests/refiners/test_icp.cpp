@@ -20,23 +20,6 @@ Eigen::Isometry3d perturbed(const Eigen::Isometry3d& T, double deg, const Eigen:
   return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
 }
 
-Cloud::Ptr grid_plane(double size, double step, double z, double noise_seed_offset = 0) {
-  auto c = std::make_shared<Cloud>();
-  const int n = static_cast<int>(size / step);
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) {
-      Point p;
-      p.x = static_cast<float>(i * step + noise_seed_offset);
-      p.y = static_cast<float>(j * step);
-      p.z = static_cast<float>(z);
-      p.normal_x = 0, p.normal_y = 0, p.normal_z = 1;
-      c->push_back(p);
-    }
-  c->width = static_cast<uint32_t>(c->size());
-  c->height = 1;
-  return c;
-}
-
 }  // namespace
 
 TEST_CASE("both ICPs declare one parameter table", "[icp]") {
@@ -176,8 +159,8 @@ TEST_CASE("ICP credibility: a plane slid within itself is degenerate, not conver
   const std::string name = GENERATE(from_range(kRefiners));
   // 1 m x 1 m plane on a 1 cm grid; the target is the same plane shifted 4 cm along x
   // (less than half a... the pairs still find the plane everywhere)
-  auto src = grid_plane(1.0, 0.01, 1.0);
-  auto tgt = grid_plane(1.0, 0.01, 1.0, 0.04);
+  auto src = test::grid_plane(1.0, 0.01, 1.0);
+  auto tgt = test::grid_plane(1.0, 0.01, 1.0, 0.04);
   const RefineResult r = test::refiner(name, {{"max_correspondence_distance", "0.03"}})
                              ->refine(test::frame_of(src, "plane"), test::frame_of(tgt, "slid"), Eigen::Isometry3d::Identity());
   INFO("reason: " << r.reason << ", fitness " << r.fitness);
@@ -201,44 +184,12 @@ TEST_CASE("ICP credibility: a plane slid within itself is degenerate, not conver
   CHECK(r.moved_along_weakest_m < 1e-3);
 }
 
-namespace {
-// A floor (z = 0) and a wall (x = 0), 1 m wide along y, with a ridge 10 cm long,
-// 5 cm wide and 3 cm high on the floor at y = 0.5-0.55: only the ridge's two
-// 10 x 3 cm faces (normals +-y) constrain a slide along y. Points are drawn at
-// random, about one per square centimetre (`seed`: source and target are
-// different samples, as two scans are; a regular grid would give point-to-point
-// false minima at every grid step).
-Cloud::Ptr corner_with_ridge(double shift_y, unsigned seed) {
-  auto c = std::make_shared<Cloud>();
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0, 1);
-  auto add = [&](double x, double y, double z, float nx, float ny, float nz) {
-    Point p;
-    p.x = static_cast<float>(x), p.y = static_cast<float>(y + shift_y), p.z = static_cast<float>(z);
-    p.normal_x = nx, p.normal_y = ny, p.normal_z = nz;
-    c->push_back(p);
-  };
-  for (int i = 0; i < 10000; ++i) {
-    const double a = u(rng), y = u(rng);
-    if (!(a > 0.45 && a < 0.55 && y > 0.5 && y < 0.55)) add(a, y, 0, 0, 0, 1);  // floor, but under the ridge
-    add(0, u(rng), u(rng), 1, 0, 0);                                            // wall
-  }
-  for (int i = 0; i < 30; ++i) {
-    add(0.45 + 0.1 * u(rng), 0.5, 0.03 * u(rng), 0, -1, 0);
-    add(0.45 + 0.1 * u(rng), 0.55, 0.03 * u(rng), 0, 1, 0);
-  }
-  for (int i = 0; i < 50; ++i) add(0.45 + 0.1 * u(rng), 0.5 + 0.05 * u(rng), 0.03, 0, 0, 1);
-  c->width = static_cast<uint32_t>(c->size());
-  c->height = 1;
-  return c;
-}
-}  // namespace
 
 TEST_CASE("ICP credibility: the degeneracy probe keeps a weakly but truly constrained slide", "[icp][credibility]") {
   const std::string name = GENERATE(from_range(kRefiners));
   // the source is the target 1 cm back along y; the ridge alone pulls it there
-  const Frame src = test::frame_of(corner_with_ridge(-0.01, 1), "corner"),
-              tgt = test::frame_of(corner_with_ridge(0, 2), "target");
+  const Frame src = test::frame_of(test::corner_with_ridge(-0.01, 1), "corner"),
+              tgt = test::frame_of(test::corner_with_ridge(0, 2), "target");
   const std::map<std::string, std::string> base = {{"max_correspondence_distance", "0.03"}, {"transformation_epsilon", "1e-12"},
                                                    {"relative_rmse", "0"}, {"max_iterations", "200"}};
   auto with = [&](const char* probe) {

@@ -1,0 +1,143 @@
+// Bit-identity of the two paper refiners across the ICP strategy refactor
+// (issue 19, section 1): every field of RefineResult, floating-point values as
+// exact hex floats (%a), for fixed pairs — neighbouring simulated views (75 % and
+// 30 % overlap), consecutive real captures, each rejector and kernel the
+// refactor kept, two threads, and the credibility paths (degenerate plane,
+// degeneracy probe).
+//
+// icp_golden.txt was written by this test with REGLAB_WRITE_ICP_GOLDEN=1 on the
+// build of the code before the refactor (commit 081b4bb plus this test); the
+// test compares the text of each result with it, character for character.
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <functional>
+#include <sstream>
+
+#include "reglab/synthetic.hpp"
+#include "views.hpp"
+
+using namespace reglab;
+
+namespace {
+
+std::string hex(double x) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%a", x);
+  return b;
+}
+
+template <class M>
+std::string hex_all(const M& m) {
+  std::string s;
+  for (Eigen::Index i = 0; i < m.size(); ++i) s += " " + hex(m.data()[i]);
+  return s;
+}
+
+std::string text_of(const RefineResult& r) {
+  std::ostringstream s;
+  s << "converged " << r.converged << " iterations " << r.iterations << " correspondences " << r.correspondences
+    << " degenerate " << r.degenerate << "\n";
+  s << "fitness " << hex(r.fitness) << " inlier_rmse " << hex(r.inlier_rmse) << " degeneracy_ratio "
+    << hex(r.degeneracy_ratio) << " moved_along_weakest_m " << hex(r.moved_along_weakest_m) << " degeneracy_probe_m "
+    << hex(r.degeneracy_probe_m) << "\n";
+  s << "T" << hex_all(r.T_target_source.matrix()) << "\n";
+  s << "information" << hex_all(r.information) << "\n";
+  s << "weakest_motion" << hex_all(r.weakest_motion) << "\n";
+  s << "rmse_per_iteration";
+  for (const double e : r.rmse_per_iteration) s << " " << hex(e);
+  s << "\nreason " << r.reason << "\n";
+  return s.str();
+}
+
+struct Case {
+  std::string name;
+  std::function<RefineResult()> run;
+};
+
+Eigen::Isometry3d perturbed(const Eigen::Isometry3d& T, double deg, const Eigen::Vector3d& t) {
+  return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
+}
+
+std::vector<Case> cases() {
+  using Values = std::map<std::string, std::string>;
+  std::vector<Case> out;
+  for (const std::string refiner : {"icp_point_to_point", "icp_point_to_plane"}) {
+    auto views = [=](int n, double deg, const Eigen::Vector3d& t, const Values& v) {
+      return [=] {
+        const test::ViewPair& p = test::kinect2_pair(n);
+        return test::refiner(refiner, v)->refine(p.source, p.target, perturbed(p.T_target_source, deg, t));
+      };
+    };
+    const Eigen::Vector3d small(0.01, -0.01, 0.005), large(0.03, -0.02, 0.01);
+    out.push_back({refiner + " views24", views(24, 0.5, small, {})});
+    out.push_back({refiner + " views8", views(8, 0.5, small, {})});
+    out.push_back({refiner + " views24 3deg", views(24, 3, large, {})});
+    out.push_back({refiner + " views24 huber", views(24, 3, large, {{"robust_kernel", "huber"}})});
+    out.push_back({refiner + " views24 tukey", views(24, 3, large, {{"robust_kernel", "tukey"}, {"kernel_scale", "2res"}})});
+    out.push_back({refiner + " views24 reciprocal", views(24, 0.5, small, {{"use_reciprocal_correspondences", "true"}})});
+    out.push_back({refiner + " views24 normal angle", views(24, 0.5, small, {{"max_normal_angle", "30deg"}})});
+    out.push_back({refiner + " views24 2 threads", views(24, 3, large, {{"threads", "2"}})});
+    out.push_back({refiner + " views24 max iterations",
+                   views(24, 3, large, {{"max_iterations", "5"}, {"fail_after_max_iterations", "true"}})});
+    out.push_back({refiner + " captures 1-2", [=] {
+                     Frame src = test::capture(1), tgt = test::capture(2);
+                     src.resolution = tgt.resolution = pair_resolution(src.resolution, tgt.resolution);
+                     return test::refiner(refiner, {{"max_iterations", "300"}})
+                         ->refine(src, tgt, Eigen::Isometry3d::Identity());
+                   }});
+    out.push_back({refiner + " plane slid", [=] {
+                     return test::refiner(refiner, {{"max_correspondence_distance", "0.03"}})
+                         ->refine(test::frame_of(test::grid_plane(1.0, 0.01, 1.0), "plane"),
+                                  test::frame_of(test::grid_plane(1.0, 0.01, 1.0, 0.04), "slid"),
+                                  Eigen::Isometry3d::Identity());
+                   }});
+    out.push_back({refiner + " ridge probe", [=] {
+                     return test::refiner(refiner, {{"max_correspondence_distance", "0.03"},
+                                                    {"transformation_epsilon", "1e-12"},
+                                                    {"relative_rmse", "0"},
+                                                    {"max_iterations", "200"},
+                                                    {"degeneracy_probe", "0.015"}})
+                         ->refine(test::frame_of(test::corner_with_ridge(-0.01, 1), "corner"),
+                                  test::frame_of(test::corner_with_ridge(0, 2), "target"), Eigen::Isometry3d::Identity());
+                   }});
+  }
+  return out;
+}
+
+// The golden file: "== name" then the result's text, per case.
+std::map<std::string, std::string> read_golden(const std::string& path) {
+  std::ifstream in(path);
+  REQUIRE(in.good());
+  std::map<std::string, std::string> golden;
+  std::string line, name;
+  while (std::getline(in, line)) {
+    if (line.rfind("== ", 0) == 0) {
+      name = line.substr(3);
+      golden[name];
+    } else {
+      golden[name] += line + "\n";
+    }
+  }
+  return golden;
+}
+
+}  // namespace
+
+TEST_CASE("ICP refactor: both paper refiners give bit-identical results to the pre-refactor code", "[icp][golden]") {
+  const std::string path = REGLAB_ICP_GOLDEN;
+  const std::vector<Case> all = cases();
+  if (std::getenv("REGLAB_WRITE_ICP_GOLDEN")) {
+    std::ofstream out(path);
+    for (const Case& c : all) out << "== " << c.name << "\n" << text_of(c.run());
+    WARN("wrote " << path);
+    return;
+  }
+  const auto golden = read_golden(path);
+  REQUIRE(golden.size() == all.size());
+  for (const Case& c : all) {
+    INFO("case " << c.name);
+    REQUIRE(golden.count(c.name) == 1);
+    CHECK(text_of(c.run()) == golden.at(c.name));
+  }
+}
