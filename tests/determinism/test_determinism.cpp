@@ -242,8 +242,8 @@ TEST_CASE("determinism: ransac with 1 and 2 threads", "[determinism]") {
   CHECK(a.T_target_source.matrix() == b.T_target_source.matrix());
 }
 
-TEST_CASE("determinism: both ICPs with 1 and 2 threads", "[determinism]") {
-  const std::string name = GENERATE(as<std::string>(), "icp_point_to_point", "icp_point_to_plane");
+TEST_CASE("determinism: every ICP refiner with 1 and 2 threads", "[determinism]") {
+  const std::string name = GENERATE(as<std::string>(), "icp_point_to_point", "icp_point_to_plane", "symmetric_icp");
   const std::string kernel = GENERATE(as<std::string>(), "none", "huber");
   INFO(name << ", robust_kernel " << kernel);
   const test::ViewPair& p = views();

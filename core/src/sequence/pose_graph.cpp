@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "reglab/errors.hpp"
+#include "reglab/information.hpp"
 #include "reglab/nearest.hpp"
 #include "reglab/sequence.hpp"
 #include "reglab/threads.hpp"
@@ -35,11 +36,7 @@ Matrix6d information_from_clouds(const Cloud& source, const Cloud& target, const
   // in query order: the sum is the same for any thread count
   for (size_t i = 0; i < queries.size(); ++i) {
     if (index[i] < 0 || sq[i] > max_sq) continue;
-    const Eigen::Vector3d q = target.points[static_cast<size_t>(index[i])].getVector3fMap().cast<double>();
-    Eigen::Matrix<double, 3, 6> J;
-    J.block<3, 3>(0, 0) << 0, q.z(), -q.y(), -q.z(), 0, q.x(), q.y(), -q.x(), 0;  // -[q]x
-    J.block<3, 3>(0, 3).setIdentity();
-    info.noalias() += J.transpose() * J;
+    add_point_information(info, target.points[static_cast<size_t>(index[i])].getVector3fMap().cast<double>());
     ++n;
   }
   if (pairs) *pairs = n;

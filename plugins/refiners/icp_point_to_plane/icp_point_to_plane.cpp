@@ -4,30 +4,8 @@
 // squared distances to the target tangent planes.
 //
 // The loop, its parameters and its credibility checks are the one ICP loop of
-// plugins/common (reglab/support/icp.hpp), shared with icp_point_to_point.
-#include "reglab/plugin.hpp"
-#include "reglab/support/icp.hpp"
+// plugins/common (reglab/support/icp.hpp), shared with every ICP refiner.
+#include "reglab/support/icp_refiner.hpp"
 
-namespace {
-
-class IcpPointToPlane : public reglab::Refiner {
- public:
-  explicit IcpPointToPlane(const reglab::Params& p) : p_(p), estimator_(reglab::support::point_to_plane_estimator()) {}
-
-  reglab::RefineResult refine(const reglab::Frame& source, const reglab::Frame& target,
-                              const Eigen::Isometry3d& T_init) const override {
-    return reglab::support::run_icp(source, target, T_init, *estimator_,
-                                    reglab::support::icp_options(p_, source, "icp_point_to_plane"),
-                                    "icp_point_to_plane");
-  }
-
- private:
-  reglab::Params p_;
-  std::unique_ptr<reglab::support::IcpEstimator> estimator_;
-};
-
-}  // namespace
-
-REGLAB_PLUGIN(IcpPointToPlane, "icp_point_to_plane", "2.0.0",
-              "Point-to-plane ICP, linearised least squares (Chen & Medioni 1992, Low 2004)",
-              reglab::support::icp_param_table())
+REGLAB_ICP_REFINER(reglab::support::PointToPlaneEstimator, "icp_point_to_plane", "2.0.0",
+                   "Point-to-plane ICP, linearised least squares (Chen & Medioni 1992, Low 2004)")

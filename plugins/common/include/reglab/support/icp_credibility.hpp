@@ -1,0 +1,62 @@
+#pragma once
+// The credibility checks of the one ICP loop (issue 10): a registration that
+// ran but is not credible is reported as not converged with the reason:
+// - fitness below min_fitness (the source mostly lands where the target is not);
+// - degenerate geometry: the smallest eigenvalue of the point-to-plane normal
+//   equations of the final pairs, relative to the largest, below
+//   degeneracy_threshold (a plane slides within itself, a line along and about
+//   itself). The point-to-plane system is the test for every estimator: pairs
+//   found by nearest neighbour on a smooth surface constrain only the normal
+//   direction, whatever the estimator (Gelfand et al. 2003). The reason says how
+//   far the refinement moved along that motion. Measured on the partial-overlap
+//   bench: neither that distance nor the coarse alignment's evidence separates
+//   right answers on weak geometry from wrong ones (bench/partial_overlap.py
+//   prints the verdict against the truth), so a degenerate result stays not
+//   converged even after a coarse alignment;
+// - unless the degeneracy probe (degeneracy_probe > 0) restarts ICP either side
+//   of the result along the weakest motion and both restarts come back.
+#include <Eigen/Geometry>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "reglab/support/icp_evaluation.hpp"
+#include "reglab/support/icp_options.hpp"
+
+namespace reglab::support {
+
+// The degeneracy measure of a set of pairs (target points q with unit normals n):
+// eigenvalues of sum j j^T, j = [((q - c) / L) x n ; n] (c their centroid, L their
+// RMS distance from it, so rotations and translations compare as displacements).
+struct Degeneracy {
+  double ratio = 0;          // smallest / largest eigenvalue (0 when fewer than 6 pairs)
+  size_t pairs = 0;          // pairs with a finite normal
+  std::string weakest;       // the least constrained motion, in words
+  // That motion as a unit vector x = [L w; t] (w rotation vector about c, t
+  // translation, both in metres of displacement), with c and L.
+  Eigen::Matrix<double, 6, 1> weakest_motion = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double scale = 0;
+};
+Degeneracy degeneracy(const std::vector<Eigen::Vector3d>& q, const std::vector<Eigen::Vector3d>& n);
+
+// d's least constrained motion as a unit twist (rx, ry, rz, tx, ty, tz) about the
+// origin of the pairs' frame (RefineResult::weakest_motion); zero when d has none.
+Eigen::Matrix<double, 6, 1> weakest_twist(const Degeneracy& d);
+
+// How far the motion from `from` to `to` goes along d's least constrained
+// motion (metres of displacement, >= 0).
+double displacement_along_weakest(const Degeneracy& d, const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
+
+// The fitness floor: not converged, with the reason, below o.min_fitness.
+void check_fitness(RefineResult& r, const IcpOptions& o);
+
+// ICP from a start, with the registration's clouds and options, the fitness floor
+// checked and no degeneracy check (what the probe restarts run).
+using IcpRestart = std::function<RefineResult(const Eigen::Isometry3d& start)>;
+
+// The checks on a converged result r of ICP from T_init with final pairs f.
+void check_credibility(RefineResult& r, const FinalPairs& f, const Eigen::Isometry3d& T_init, const IcpOptions& o,
+                       const IcpRestart& restart, const std::string& plugin);
+
+}  // namespace reglab::support

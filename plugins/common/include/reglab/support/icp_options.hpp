@@ -1,0 +1,36 @@
+#pragma once
+// The options of the one ICP loop: one meaning for every estimator.
+#include <string>
+
+namespace reglab::support {
+
+// One set of convergence criteria with one meaning for every estimator.
+struct IcpCriteria {
+  long max_iterations = 50;
+  // Stop when the increment's squared translation (m^2) and squared rotation
+  // angle (rad^2) are both below this.
+  double transformation_epsilon = 1e-10;
+  // Stop when the correspondences' RMSE changes by at most this fraction.
+  double relative_rmse = 1e-6;
+  // Reaching max_iterations counts as converged unless this is set (as PCL).
+  bool fail_after_max_iterations = false;
+};
+
+struct IcpOptions {
+  double max_correspondence_distance = 0.03;  // m
+  bool reciprocal = false;
+  double max_normal_angle = 0;  // rad; 0 = no normal-compatibility test
+  std::string kernel = "none";  // one of RobustKernel::names()
+  double kernel_scale = 0.01;   // m (robust_kernel.hpp)
+  IcpCriteria criteria;
+  double min_fitness = 0.2;
+  double degeneracy_threshold = 1e-2;
+  // When the ratio is below the threshold: ICP is restarted from the result moved
+  // this far (m of displacement at the pairs) either way along the weakest motion;
+  // when both restarts come back to within a third of it, the pairs do fix that
+  // motion (weakly, but to a single minimum) and the result stands. 0 = no probe.
+  double degeneracy_probe = 0;
+  int threads = 1;
+};
+
+}  // namespace reglab::support

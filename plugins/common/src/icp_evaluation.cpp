@@ -1,0 +1,29 @@
+#include "reglab/support/icp_evaluation.hpp"
+
+#include <cmath>
+
+#include "reglab/information.hpp"
+
+namespace reglab::support {
+
+FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d& T, RefineResult& r) {
+  Correspondences c;
+  search.nearest(T, c);
+  const Cloud& tgt = *search.clouds().target;
+  FinalPairs f;
+  double sum_d2 = 0;
+  for (size_t k = 0; k < c.target.size(); ++k) {
+    if (c.target[k] < 0) continue;
+    const Point& q = tgt[static_cast<size_t>(c.target[k])];
+    f.q.push_back(q.getVector3fMap().cast<double>());
+    f.n.push_back(q.getNormalVector3fMap().cast<double>());
+    sum_d2 += c.d2[k];
+  }
+  r.correspondences = f.q.size();
+  r.fitness = static_cast<double>(f.q.size()) / static_cast<double>(c.target.size());
+  r.inlier_rmse = f.q.empty() ? 0 : std::sqrt(sum_d2 / static_cast<double>(f.q.size()));
+  for (const Eigen::Vector3d& q : f.q) add_point_information(r.information, q);
+  return f;
+}
+
+}  // namespace reglab::support

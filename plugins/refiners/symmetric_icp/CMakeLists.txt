@@ -1,0 +1,1 @@
+reglab_add_plugin(symmetric_icp KIND refiner SOURCES symmetric_icp.cpp LIBS reglab_plugin_support)

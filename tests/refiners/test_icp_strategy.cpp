@@ -1,0 +1,133 @@
+// The ICP strategy interface (issue 19.1): symmetric_icp, a refiner written on
+// it, recovers known motions between neighbouring simulated views; every robust
+// kernel lowers the error against no kernel with 30 % outlier points; and ICP
+// from the identity on identical clouds returns the identity to rounding
+// (issue 16, "Also").
+#include <cmath>
+#include <random>
+
+#include "reglab/metrics.hpp"
+#include "reglab/support/robust_kernel.hpp"
+#include "views.hpp"
+
+using namespace reglab;
+
+namespace {
+
+const std::vector<std::string> kAllRefiners = {"icp_point_to_point", "icp_point_to_plane", "symmetric_icp"};
+
+Eigen::Isometry3d perturbed(const Eigen::Isometry3d& T, double deg, const Eigen::Vector3d& t) {
+  return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
+}
+
+// The source with 30 % more points: copies of random source points moved 2res
+// one way along x and up to 1res at random otherwise (a ghost of the surface,
+// as a moving object or a mixed-pixel fringe leaves), all within
+// max_correspondence_distance of the target, so every one of them is paired.
+Frame with_outliers(const Frame& f, unsigned seed) {
+  auto c = std::make_shared<Cloud>(*f.cloud);
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<size_t> pick(0, f.cloud->size() - 1);
+  std::uniform_real_distribution<float> u(-1, 1);
+  const auto res = static_cast<float>(f.resolution);
+  const size_t n = count_finite(*f.cloud);
+  for (size_t added = 0; added < 3 * n / 10;) {
+    Point p = (*f.cloud)[pick(rng)];
+    if (!is_finite(p)) continue;
+    p.x += 2 * res + res * u(rng);
+    p.y += res * u(rng);
+    p.z += res * u(rng);
+    c->push_back(p);
+    ++added;
+  }
+  c->width = static_cast<uint32_t>(c->size());
+  c->height = 1;
+  Frame out = f;
+  out.cloud = c;
+  return out;
+}
+
+double max_abs_from_identity(const Eigen::Isometry3d& T) {
+  return (T.matrix() - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff();
+}
+
+}  // namespace
+
+TEST_CASE("symmetric_icp recovers the motion between neighbouring simulated views", "[icp][symmetric][partial]") {
+  // 24 views: 15 degrees apart, about 75 % overlap; 12: 30 degrees, about 50 %; 8: 45 degrees, about 30 %
+  const int views = GENERATE(24, 12, 8);
+  const test::ViewPair& pair = test::kinect2_pair(views);
+  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  const RefineResult r = test::refiner("symmetric_icp")->refine(pair.source, pair.target, start);
+  const RefineResult plane = test::refiner("icp_point_to_plane")->refine(pair.source, pair.target, start);
+  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
+  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
+  INFO(views << " views: rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness << ", iterations "
+             << r.iterations << " (point-to-plane " << plane.iterations << "), reason '" << r.reason << "'");
+  CHECK(r.converged);
+  // the tolerances of the paper refiners' test (test_icp.cpp): 0.1 degrees (0.3 at
+  // 30 % overlap) and 5 mm, a quarter of the 2 cm voxel
+  CHECK(rre < (views == 8 ? 0.3 : 0.1));
+  CHECK(rte < 0.005);
+  CHECK(r.rmse_per_iteration.back() < r.rmse_per_iteration.front());
+}
+
+TEST_CASE("symmetric_icp from farther away: 3 degrees and 3.7 cm off on 15-degree neighbours", "[icp][symmetric][partial]") {
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01));
+  const RefineResult r = test::refiner("symmetric_icp")->refine(pair.source, pair.target, start);
+  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
+  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
+  INFO("rre " << rre << " deg, rte " << rte << " m, iterations " << r.iterations << ", reason '" << r.reason << "'");
+  CHECK(r.converged);
+  CHECK(rre < 0.1);
+  CHECK(rte < 0.005);
+}
+
+TEST_CASE("every robust kernel lowers the error against no kernel with 30 % outlier points", "[icp][kernel]") {
+  const std::string name = GENERATE(from_range(kAllRefiners));
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  const Frame source = with_outliers(pair.source, 11);
+  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  auto error = [&](const std::string& kernel) {
+    const RefineResult r = test::refiner(name, {{"robust_kernel", kernel}})->refine(source, pair.target, start);
+    return misalignment_rmse(*pair.source.cloud, r.T_target_source, pair.T_target_source);
+  };
+  const double none = error("none");
+  for (const std::string& kernel : support::RobustKernel::names()) {
+    if (kernel == "none") continue;
+    const double e = error(kernel);
+    INFO(name << ": misalignment RMSE " << e << " m with " << kernel << ", " << none << " m without a kernel");
+    // stated margin: at least a fifth lower
+    CHECK(e < 0.8 * none);
+  }
+}
+
+TEST_CASE("robust kernels: weights as defined, 1 at zero residual", "[icp][kernel]") {
+  const double k = 0.02;
+  auto w = [&](const char* name, double r) { return support::RobustKernel(name, k).weight(r); };
+  CHECK(w("none", 1.0) == 1.0);
+  CHECK(w("huber", 0.01) == 1.0);
+  CHECK(w("huber", -0.04) == Approx(0.5));
+  CHECK(w("tukey", 0.01) == Approx(0.5625));  // (1 - 1/4)^2
+  CHECK(w("tukey", 0.02) == 0.0);
+  CHECK(w("cauchy", 0.02) == Approx(0.5));
+  CHECK(w("geman_mcclure", 0.02) == Approx(0.25));
+  CHECK(w("welsch", 0.02) == Approx(std::exp(-1.0)));
+  for (const std::string& name : support::RobustKernel::names()) CHECK(support::RobustKernel(name, k).weight(0) == 1.0);
+  CHECK_THROWS_AS(support::RobustKernel("bisquare", k), std::invalid_argument);
+}
+
+TEST_CASE("ICP from the identity on identical clouds returns the identity to rounding (1e-9)", "[icp][identity]") {
+  const std::string name = GENERATE(from_range(kAllRefiners));
+  const bool real = GENERATE(false, true);
+  Frame f = real ? test::capture(1) : test::kinect2_pair(24).source;
+  const RefineResult r = test::refiner(name)->refine(f, f, Eigen::Isometry3d::Identity());
+  const double off = max_abs_from_identity(r.T_target_source);
+  INFO(name << (real ? " on capture0001" : " on a simulated view") << ": largest |T - I| entry " << off
+            << ", iterations " << r.iterations << ", reason '" << r.reason << "'");
+  CHECK(r.converged);
+  CHECK(off <= 1e-9);
+  CHECK(r.fitness == 1.0);
+  CHECK(r.inlier_rmse == 0.0);
+}
