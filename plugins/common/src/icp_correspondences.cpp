@@ -46,10 +46,18 @@ std::string too_few_points(const Frame& target, const IcpClouds& c, const IcpEst
 IcpClouds icp_clouds(const Frame& source, const Frame& target, const IcpEstimator& estimator, const IcpOptions& o,
                      const std::string& plugin, std::string& reason) {
   const bool normal_test = o.max_normal_angle > 0;
+  const bool target_normals = estimator.needs_target_normals() || normal_test;
+  const bool source_normals = normal_test || estimator.needs_source_normals();
   IcpClouds c;
-  c.target = target_cloud(target, estimator.needs_target_normals() || normal_test, o, plugin);
-  c.source = normal_test || estimator.needs_source_normals() ? remove_non_finite(*with_normals(source, plugin))
-                                                              : remove_non_finite(*source.cloud);
+  c.target = target_cloud(target, target_normals, o, plugin);
+  // The source selected as the target is: when only target points with a normal
+  // take part, so do only source points with one. Otherwise a source point whose
+  // own copy in the target was left out pairs with a neighbour of that copy, and
+  // ICP on identical clouds from the identity moved 3e-6 (issue 16).
+  if (target_normals && (source_normals || has_normals(*source.cloud)))
+    c.source = surface_with_normals(source, plugin);
+  else
+    c.source = source_normals ? remove_non_finite(*with_normals(source, plugin)) : remove_non_finite(*source.cloud);
   reason = too_few_points(target, c, estimator);
   if (!reason.empty()) return c;
   for (const auto& q : *c.target) c.reference += q.getVector3fMap().cast<double>();

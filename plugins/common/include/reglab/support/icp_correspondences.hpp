@@ -17,7 +17,9 @@ namespace reglab::support {
 // What one registration works on.
 struct IcpClouds {
   // Finite points; the target only those with a finite normal when the estimator
-  // or the normal test needs normals, the source with normals when either needs them.
+  // or the normal test needs normals, and then the source too (when it has normals
+  // or they are needed: estimated then); the source with normals when the
+  // estimator or the normal test needs them.
   Cloud::Ptr source, target;
   // Target centroid (summed in index order): statistics of points near it keep
   // their precision whatever the clouds' distance from the origin.
