@@ -1,8 +1,11 @@
 # The plugin kit: helpers every plugin may use (normals on demand, lengths, key
-# point helpers, the ICP loop, parallel reductions), installed and exported as
-# reglab::plugin_support. Static and PIC: each plugin carries its own copy, the
-# ABI stays core's types only.
-add_library(reglab_plugin_support STATIC src/support.cpp src/icp.cpp src/detector_support.cpp)
+# point helpers, the one ICP loop and its parts, parallel reductions), installed
+# and exported as reglab::plugin_support. Static and PIC: each plugin carries its
+# own copy, the ABI stays core's types only.
+add_library(reglab_plugin_support STATIC
+  src/support.cpp src/detector_support.cpp
+  src/icp.cpp src/icp_estimator.cpp src/robust_kernel.cpp src/icp_correspondences.cpp
+  src/icp_iteration.cpp src/icp_evaluation.cpp src/icp_credibility.cpp)
 target_include_directories(reglab_plugin_support PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(reglab_plugin_support PUBLIC reglab_core)
