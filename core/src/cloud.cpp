@@ -18,6 +18,8 @@
 #include <atomic>
 #include <cerrno>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <map>
@@ -480,6 +482,78 @@ const std::map<std::string, int>& ply_type_sizes() {
   return sizes;
 }
 
+// One element of a PLY header: its name, count and, per property, whether it is a list.
+struct PlyElement {
+  std::string name;
+  long long count = 0;
+  std::vector<bool> list_properties;
+};
+
+// The values of one ASCII PLY row, or a message saying what is wrong with it.
+std::string ply_row_problem(const std::string& line, const PlyElement& e, const Location& at, Location& where) {
+  std::vector<std::pair<size_t, size_t>> tokens;  // begin, length
+  for (size_t i = 0; i < line.size();) {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+    const size_t b = i;
+    while (i < line.size() && line[i] != ' ' && line[i] != '\t') ++i;
+    if (i > b) tokens.emplace_back(b, i - b);
+  }
+  for (const auto& [b, n] : tokens)
+    if (!ascii_number(line.data() + b, line.data() + b + n)) {
+      where = {at.file, at.line, static_cast<int>(b) + 1};
+      return "'" + line.substr(b, std::min<size_t>(n, 40)) + "' is not a number";
+    }
+  where = at;
+  size_t needed = 0;
+  for (const bool list : e.list_properties) {
+    if (!list) {
+      ++needed;
+      continue;
+    }
+    // a list: its count, then that many items
+    const double count = needed < tokens.size() ? std::atof(line.c_str() + tokens[needed].first) : -1;
+    if (count < 0 || count != std::floor(count) || count > static_cast<double>(tokens.size()))
+      return "row has " + std::to_string(tokens.size()) + " values, which its list count does not fit (element '" +
+             e.name + "')";
+    needed += 1 + static_cast<size_t>(count);
+  }
+  if (needed != tokens.size())
+    return "row has " + std::to_string(tokens.size()) + " values, the header declares " + std::to_string(needed) +
+           " for element '" + e.name + "'";
+  return {};
+}
+
+// PCL's ASCII PLY reader turns a word into nothing and drops the row: check
+// every row as strictly as the PCD reader does (file:line:column).
+void check_ply_ascii_body(std::istream& in, const std::string& path, int line_no,
+                          const std::vector<PlyElement>& elements) {
+  std::string line;
+  for (const PlyElement& e : elements) {
+    if (e.list_properties.empty()) continue;  // rows without values: nothing to check
+    const std::string fix = "each row of element '" + e.name + "' holds one number per property (a list: its " +
+                            "count, then the items); re-export the file";
+    for (long long row = 0; row < e.count;) {
+      if (!std::getline(in, line))
+        throw InputError("the file has " + std::to_string(row) + " rows of element '" + e.name +
+                             "', the header declares " + std::to_string(e.count),
+                         "re-export or re-copy the file (it is truncated, or the header's count is wrong)", {path});
+      ++line_no;
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      if (line.find_first_not_of(" \t") == std::string::npos) continue;
+      Location where;
+      if (const std::string problem = ply_row_problem(line, e, {path, line_no, 0}, where); !problem.empty())
+        throw InputError(problem, fix, where);
+      ++row;
+    }
+  }
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.find_first_not_of(" \t\r") != std::string::npos)
+      throw InputError("more rows than the header's element counts", "set the element counts to the number of rows",
+                       {path, line_no, 0});
+  }
+}
+
 void check_ply_header(const std::string& path) {
   const Location where{path};
   const std::string fix = "check that the file is a complete PLY file (re-export or re-copy it)";
@@ -492,6 +566,7 @@ void check_ply_header(const std::string& path) {
   long long vertices = 0, vertex_bytes = 0;
   bool in_vertex = false, has_list_in_vertex = false;
   std::vector<std::string> vertex_properties;
+  std::vector<PlyElement> elements;
   int line_no = 1, vertex_line = 0;
   size_t header_bytes = line.size() + 1;
   while (!end && std::getline(in, line)) {
@@ -521,10 +596,16 @@ void check_ply_header(const std::string& path) {
         throw InputError("malformed PLY element line '" + line.substr(0, 60) + "'", fix, {path, line_no, 0});
       in_vertex = name == "vertex";
       if (in_vertex) vertex = true, vertices = n, vertex_line = line_no;
+      elements.push_back({name, n, {}});
       check_declared_size(static_cast<unsigned long long>(n), 0, "element '" + name + "'", {path, line_no, 0});
+    } else if (key == "property" && !elements.empty() && !in_vertex) {
+      std::string type;
+      ls >> type;
+      elements.back().list_properties.push_back(type == "list");
     } else if (key == "property" && in_vertex) {
       std::string type, name;
       ls >> type;
+      elements.back().list_properties.push_back(type == "list");
       if (type == "list") {
         has_list_in_vertex = true;
         std::string count_type, item_type;
@@ -566,6 +647,7 @@ void check_ply_header(const std::string& path) {
     throw InputError("the file is truncated (" + std::to_string(std::max(0LL, available)) + " bytes for " +
                          std::to_string(vertices) + " vertices)",
                      fix, where);
+  if (!binary) check_ply_ascii_body(in, path, line_no, elements);
 }
 
 // fromPCLPointCloud2 copies a field only when its type is PointT's (float): a
@@ -593,6 +675,29 @@ void convert_non_float_fields(const pcl::PCLPointCloud2& blob, Cloud& cloud, con
       cloud[i].*member = static_cast<float>(v);
     }
   }
+}
+
+// Past 1e9 m (beyond the Moon) float coordinates are 64 m apart and their
+// squares near float's range: such points are corrupt values, not geometry.
+// A far point within it is valid and kept (voxel_grid hashes its voxels).
+void check_coordinates(const Cloud& cloud, const Location& where) {
+  constexpr float kMaxCoordinate = 1e9f;
+  size_t far = 0;
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+  for (const auto& p : cloud) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
+    const Eigen::Vector3f v = p.getVector3fMap();
+    if (v.cwiseAbs().maxCoeff() > kMaxCoordinate) ++far;
+    lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+  }
+  if (far == 0) return;
+  char extent[160];
+  std::snprintf(extent, sizeof extent, "x %.3g..%.3g, y %.3g..%.3g, z %.3g..%.3g m", lo.x(), hi.x(), lo.y(), hi.y(),
+                lo.z(), hi.z());
+  throw InputError(std::to_string(far) + " of " + std::to_string(cloud.size()) +
+                       " points lie farther than 1e9 m from the origin (the cloud spans " + extent + ")",
+                   "those values are corrupt: remove the points (an RGB-D capture spans metres) or re-export the file",
+                   where);
 }
 
 }  // namespace
@@ -667,6 +772,7 @@ Cloud::Ptr load_cloud(const std::string& path) {
   if (cloud->empty()) throw InputError("the cloud has no points", "give a non-empty cloud", where);
   if (count_finite(*cloud) == 0)
     throw InputError("the cloud has no finite point (all NaN or infinite)", "give a cloud with valid points", where);
+  check_coordinates(*cloud, where);
   return cloud;
 }
 

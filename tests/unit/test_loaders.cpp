@@ -257,6 +257,79 @@ TEST_CASE("ASCII PCD rows are parsed strictly") {
   CHECK((*c)[2].y == Approx(-0.01));
 }
 
+TEST_CASE("ASCII PLY rows are parsed as strictly as ASCII PCD rows (issue 16)") {
+  const std::string dir = test::temp_dir("loaders_ply_ascii");
+  auto header = [](int vertices, const std::string& more = "") {
+    return "ply\nformat ascii 1.0\nelement vertex " + std::to_string(vertices) +
+           "\nproperty float x\nproperty float y\nproperty float z\n" + more + "end_header\n";
+  };
+  // PCL's reader dropped these rows without a word and the run converged
+  test::write_file(dir + "/words.ply", header(3) + "1 2 3\nfoo bar baz\n4 5 6\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/words.ply"); }),
+             Contains("words.ply:9:1") && Contains("'foo' is not a number") && Contains("fix:"));
+  test::write_file(dir + "/names.ply", header(2) + "1 2 3\nx y z\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/names.ply"); }), Contains("names.ply:9:1") && Contains("'x'"));
+  test::write_file(dir + "/two.ply", header(2) + "1 2 3\n4 5\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/two.ply"); }), Contains("two.ply:9") && Contains("row has 2 values"));
+  test::write_file(dir + "/fewer.ply", header(3) + "1 2 3\n4 5 6\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/fewer.ply"); }), Contains("has 2 rows of element 'vertex'"));
+  test::write_file(dir + "/more.ply", header(1) + "1 2 3\n4 5 6\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/more.ply"); }), Contains("more.ply:9") && Contains("more rows than"));
+  // a face list: its count, then the items; a wrong count is a wrong row
+  const std::string faces = "element face 1\nproperty list uchar int vertex_indices\n";
+  test::write_file(dir + "/badface.ply", header(3, faces) + "0 0 0\n1 0 0\n0 1 0\n3 0 1\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/badface.ply"); }),
+             Contains("badface.ply:13") && Contains("element 'face'"));
+  // a mesh with faces, blank lines and nan: accepted as before
+  test::write_file(dir + "/ok.ply", header(3, faces) + "0 0 0\n\n1 0 0\nnan nan nan\n3 0 1 2\n");
+  const auto c = load_cloud(dir + "/ok.ply");
+  REQUIRE(c->size() == 3);
+  CHECK(count_finite(*c) == 2);
+}
+
+TEST_CASE("YAML aliases are bounded by what they expand to, not walked (issue 16)") {
+  auto bomb = [](int levels) {
+    std::string t = "a0: &a0 [x]\n";
+    for (int i = 1; i <= levels; ++i) {
+      t += "a" + std::to_string(i) + ": &a" + std::to_string(i) + " [";
+      for (int k = 0; k < 10; ++k) t += (k ? ", *a" : "*a") + std::to_string(i - 1);
+      t += "]\n";
+    }
+    return t;
+  };
+  // 10 levels of 10 are 10^10 values: refused at the alias that passes 100000,
+  // at once (the duplicate-key check used to walk every expansion: minutes)
+  CHECK_THAT(error_of([&] { parse_yaml(bomb(10), "b.yaml"); }),
+             Contains("b.yaml:6:") && Contains("expand to more than 100000") && Contains("fix:"));
+  CHECK_THAT(error_of([&] { parse_yaml(bomb(5), "b.yaml"); }), Contains("b.yaml:6:"));
+  // 4 levels add 23550 values: an ordinary document, its aliases resolved
+  const YAML::Node ok = parse_yaml(bomb(4), "ok.yaml");
+  CHECK(ok["a4"][9][9][9][9][0].as<std::string>() == "x");
+  CHECK_THAT(error_of([&] { parse_yaml("a: &a {b: *a}\n", "self.yaml"); }),
+             Contains("self.yaml:1:") && Contains("refers to a node that contains it"));
+  // a shared block of parameters is what aliases are for
+  CHECK(parse_yaml("p: &p {radius: 3}\nq: *p\n", "share.yaml")["q"]["radius"].as<int>() == 3);
+}
+
+TEST_CASE("validate of a cloud or image says what the file is, not a YAML error at a byte (issue 16)") {
+  const std::string dir = test::temp_dir("loaders_not_yaml");
+  test::write_file(dir + "/scan.pcd", ascii_pcd_header(1) + "1 2 3\n");
+  CHECK_THAT(error_of([&] { read_text_file(dir + "/scan.pcd"); }),
+             Contains("scan.pcd: is a point cloud (.pcd), not a YAML file") && Contains("fix:"));
+  test::write_file(dir + "/blob.yaml", std::string("reglab: 1\n\0\x01", 13));
+  CHECK_THAT(error_of([&] { read_text_file(dir + "/blob.yaml"); }), Contains("is a binary file"));
+}
+
+TEST_CASE("a cloud with points past 1e9 m is refused naming the file, its extent and the count (issue 16)") {
+  const std::string dir = test::temp_dir("loaders_far");
+  test::write_file(dir + "/far.pcd", ascii_pcd_header(3) + "1 2 3\n1e12 0 0\n0 0 1000\n");
+  CHECK_THAT(error_of([&] { load_cloud(dir + "/far.pcd"); }),
+             Contains("far.pcd: 1 of 3 points lie farther than 1e9 m") && Contains("x 1..1e+12"));
+  // 1000 m is far, and valid
+  test::write_file(dir + "/ok.pcd", ascii_pcd_header(2) + "1 2 3\n1000 1000 1000\n");
+  CHECK(load_cloud(dir + "/ok.pcd")->size() == 2);
+}
+
 TEST_CASE("declared sizes are checked against the limits before allocating") {
   const std::string dir = test::temp_dir("loaders_limits");
   // binary_compressed declaring 0xFFFFFFF0 bytes uncompressed (issue 10: 23 s and 8.4 GB)
