@@ -287,6 +287,26 @@ PreparedFrame Pipeline::prepare(const Frame& frame, double resolution, double co
   return p;
 }
 
+// A side with fewer points than registration needs cannot register, and the
+// pair's resolution, the mean of both sides', would be set by its few points
+// metres apart: metre radii for the other side's features (a 3-point source
+// against a real capture took 100 s and 6 GB to fail). Fail it after
+// preprocessing instead; the reason is empty when both sides have enough.
+PairResult Pipeline::too_few_points(const Frame& source, const Frame& target) const {
+  // a rigid transform needs 3 points; the shared ICP loop (plugins/common) 6
+  const size_t needed = refiner_ ? 6 : 3;
+  PairResult r;
+  r.source = source;
+  r.target = target;
+  for (const auto& [side, frame] : {std::pair<const char*, const Frame*>{"source", &source}, {"target", &target}}) {
+    const size_t n = count_finite(*frame->cloud);
+    if (n < needed && r.reason.empty())
+      r.reason = std::string("the ") + side + " has " + std::to_string(n) + " points after preprocessing; " +
+                 "registration needs at least " + std::to_string(needed);
+  }
+  return r;
+}
+
 PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const {
   // Source and target are independent until alignment: prepare them concurrently,
   // since much of PCL's work (tree building, serial sections) leaves a core idle.
@@ -300,6 +320,10 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
                   [&] { return timed([&] { return preprocess(target); }); });
   Frame& s = pre.first.first;
   Frame& t = pre.second.first;
+  if (PairResult r = too_few_points(s, t); !r.reason.empty()) {
+    r.timings_s.emplace_back("preprocess", std::max(pre.first.second, pre.second.second));
+    return r;
+  }
   const double res = pair_resolution(s.resolution, t.resolution);
   spdlog::info("resolution: source {:.4g} m, target {:.4g} m; the pair resolves Nres against {:.4g} m", s.resolution,
                t.resolution, res);

@@ -94,7 +94,9 @@ class Pipeline {
   // Registers source onto target: both sides preprocessed, the pair's resolution
   // fixed, then features and registration. The sides run concurrently, each on
   // its share of the calling thread's budget (reglab/threads.hpp). `T_init`
-  // seeds the refiner when there is no coarse stage (identity otherwise).
+  // seeds the refiner when there is no coarse stage (identity otherwise). A side
+  // with fewer than 6 points after preprocessing (3 without a refiner) fails the
+  // pair at once (converged = false, the reason naming the side).
   PairResult run(const Frame& source, const Frame& target,
                  const Eigen::Isometry3d& T_init = Eigen::Isometry3d::Identity()) const;
 
@@ -102,6 +104,8 @@ class Pipeline {
   PipelineSpec spec_;
   // detect + describe on `coarse` (already coarsened, resolutions final)
   PreparedFrame detect_describe(Frame dense, Frame coarse) const;
+  // A failed result when a side has too few points to register; reason "" otherwise.
+  PairResult too_few_points(const Frame& source, const Frame& target) const;
   std::vector<std::shared_ptr<Filter>> filters_, coarse_filters_;
   // Each stage's parameter table from the registry, whoever built the spec (a YAML
   // file or the study engine): "Nres" is range-checked once the resolution is known.
