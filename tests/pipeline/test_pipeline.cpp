@@ -1,6 +1,7 @@
 // Pipeline-level behaviour: one resolution per pair, coarse_preprocess (multi-scale),
 // the thread budget, the built-in default pipeline, and determinism for any thread
 // count on partial-overlap views of the simulated Kinect V2 room.
+#include <cmath>
 #include <cstring>
 #include <future>
 
@@ -155,6 +156,50 @@ TEST_CASE("preprocessing measures each distinct cloud once, with the values meas
     differ += std::memcmp(fa, fb, sizeof fa) != 0;  // bits: NaN normals compare equal too
   }
   CHECK(differ == 0);
+}
+
+TEST_CASE("voxel_grid keeps a cloud with one far point: the grid's voxels plus the far one (issue 16)",
+          "[pipeline][voxel_grid]") {
+  // PCL's grid numbers the cells of the bounding box in 32 bits: one point 1.7 km
+  // away at a 2 cm leaf needs 1.25e14 of them, and the plugin refused the cloud
+  // (before that, PCL returned it unfiltered). It now hashes the occupied voxels;
+  // where both work they must agree, so: the room view through the grid, and the
+  // same view plus the far point through the hash, voxel for voxel.
+  Registry registry = test::registry();
+  const auto grid = registry.create<Filter>(
+      "voxel_grid", registry.require(Kind::Filter, "voxel_grid").info->params.with({{"leaf", "2cm"}}));
+  Frame raw = room_views().source;
+  raw.resolution = 0;
+  const Frame by_grid = grid->apply(raw);
+  auto with_far = std::make_shared<Cloud>(*raw.cloud);
+  Point far;
+  far.x = far.y = far.z = 1000.f;
+  far.r = far.g = far.b = 200;
+  with_far->push_back(far);
+  with_far->width = static_cast<std::uint32_t>(with_far->size());
+  with_far->height = 1;
+  Frame f = raw;
+  f.cloud = with_far;
+  const Frame by_hash = grid->apply(f);
+  REQUIRE(by_grid.cloud->size() > 1000);
+  REQUIRE(by_hash.cloud->size() == by_grid.cloud->size() + 1);
+  // the far voxel sorts last (its z cell is the largest), and is the far point itself
+  const Point& last = by_hash.cloud->back();
+  CHECK(last.x == 1000.f);
+  CHECK(last.r == 200);
+  // Tolerances: a centroid sums a voxel's few points in float, in input order
+  // here and in the grid's sort order there: the sums may differ by rounding,
+  // 1e-6 m on room coordinates of metres (float spacing there is 1.2e-7 m);
+  // unit normals to 1e-5; colour channels are averaged integers: to 1.
+  size_t worse = 0;
+  for (size_t i = 0; i < by_grid.cloud->size(); ++i) {
+    const Point &a = (*by_grid.cloud)[i], &b = (*by_hash.cloud)[i];
+    const bool same_normal = (std::isnan(a.normal_x) && std::isnan(b.normal_x)) ||
+                             (a.getNormalVector3fMap() - b.getNormalVector3fMap()).norm() < 1e-5f;
+    worse += (a.getVector3fMap() - b.getVector3fMap()).norm() > 1e-6f || !same_normal ||
+             std::abs(int(a.r) - int(b.r)) > 1 || std::abs(int(a.g) - int(b.g)) > 1 || std::abs(int(a.b) - int(b.b)) > 1;
+  }
+  CHECK(worse == 0);
 }
 
 TEST_CASE("the built-in default pipeline is pipelines/default.yaml", "[pipeline][default]") {

@@ -1,14 +1,84 @@
 // Voxel-grid downsampling: one point per occupied voxel, the centroid of its
 // points (positions, colours and normals averaged), as PCL's VoxelGrid.
+#include <pcl/common/centroid.h>
 #include <pcl/common/common.h>
 #include <pcl/filters/voxel_grid.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
+#include <tuple>
+#include <unordered_map>
 
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
+
+// PCL's VoxelGrid numbers the cells of the bounding box in 32 bits and returns
+// its input unfiltered when they do not fit (one far point, a tiny leaf); it
+// also keeps the first cell's coordinates in an int. True when it would.
+bool pcl_grid_overflows(const reglab::Cloud& cloud, float leaf) {
+  Eigen::Vector4f lo, hi;
+  pcl::getMinMax3D(cloud, lo, hi);
+  const float inverse = 1.0f / leaf;  // PCL's inverse_leaf_size_
+  double cells = 1, far = 0;
+  for (int a = 0; a < 3; ++a) {
+    cells *= std::floor(static_cast<double>((hi[a] - lo[a]) * inverse)) + 1;  // PCL's dx, dy, dz
+    far = std::max({far, std::abs(static_cast<double>(lo[a] * inverse)), std::abs(static_cast<double>(hi[a] * inverse))});
+  }
+  return cells > static_cast<double>(std::numeric_limits<int32_t>::max()) ||
+         far >= static_cast<double>(std::numeric_limits<int32_t>::max() / 2);
+}
+
+struct VoxelKey {
+  std::int64_t x, y, z;
+  bool operator==(const VoxelKey& o) const { return x == o.x && y == o.y && z == o.z; }
+};
+struct VoxelKeyHash {
+  size_t operator()(const VoxelKey& k) const {
+    return std::hash<std::int64_t>()(k.x) ^ (std::hash<std::int64_t>()(k.y) * 0x9e3779b97f4a7c15ULL) ^
+           (std::hash<std::int64_t>()(k.z) * 0xc2b2ae3d27d4eb4fULL);
+  }
+};
+
+// The same voxels and centroids as PCL's grid (cell = floor(p / leaf) in float,
+// pcl::CentroidPoint per cell, output ordered by z, then y, then x cell), but
+// cells keyed in a hash map: memory per occupied voxel, not per cell of the
+// bounding box, so no extent overflows it. Points sum in input order, PCL's in
+// its sort's order: centroids agree to float rounding.
+reglab::Cloud hashed_voxel_grid(const reglab::Cloud& input, float leaf, unsigned min_points) {
+  const float inverse = 1.0f / leaf;
+  // load_cloud refuses coordinates past 1e9 m and the leaf is at least 0.1 mm,
+  // so real cells stay below 1e13; the clamp only keeps the cast defined
+  auto cell = [&](float v) {
+    return static_cast<std::int64_t>(std::clamp(std::floor(static_cast<double>(v * inverse)), -1e15, 1e15));
+  };
+  std::unordered_map<VoxelKey, size_t, VoxelKeyHash> slot;
+  std::vector<VoxelKey> keys;
+  std::vector<pcl::CentroidPoint<reglab::Point>> sums;
+  for (const auto& p : input) {
+    const VoxelKey k{cell(p.x), cell(p.y), cell(p.z)};
+    const auto [it, fresh] = slot.emplace(k, sums.size());
+    if (fresh) keys.push_back(k), sums.emplace_back();
+    sums[it->second].add(p);
+  }
+  std::vector<size_t> order(keys.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    const VoxelKey &ka = keys[a], &kb = keys[b];
+    return std::tie(ka.z, ka.y, ka.x) < std::tie(kb.z, kb.y, kb.x);
+  });
+  reglab::Cloud out;
+  for (const size_t i : order) {
+    if (sums[i].getSize() < min_points) continue;
+    reglab::Point q;
+    sums[i].get(q);
+    out.push_back(q);
+  }
+  return out;
+}
 
 class VoxelGrid : public reglab::Filter {
  public:
@@ -20,22 +90,18 @@ class VoxelGrid : public reglab::Filter {
     const reglab::Length l = p_.length("leaf");
     const double leaf = l.metres(l.in_resolution ? reglab::cloud_resolution(frame) : 0.0);
     auto input = reglab::remove_non_finite(*frame.cloud);
-    // PCL's VoxelGrid silently returns its input when the voxel index would overflow 32 bits.
-    Eigen::Vector4f lo, hi;
-    pcl::getMinMax3D(*input, lo, hi);
-    const double nx = std::floor((hi.x() - lo.x()) / leaf) + 1, ny = std::floor((hi.y() - lo.y()) / leaf) + 1,
-                 nz = std::floor((hi.z() - lo.z()) / leaf) + 1;
-    if (nx * ny * nz > static_cast<double>(std::numeric_limits<int32_t>::max()))
-      throw reglab::InputError("voxel_grid: leaf " + std::to_string(leaf) + " m is too small for a cloud " +
-                                   std::to_string(hi.x() - lo.x()) + " x " + std::to_string(hi.y() - lo.y()) +
-                                   " x " + std::to_string(hi.z() - lo.z()) + " m",
-                               "use a larger leaf, or crop the cloud first (range_crop)");
-    pcl::VoxelGrid<reglab::Point> vg;
-    vg.setInputCloud(input);
-    vg.setLeafSize(static_cast<float>(leaf), static_cast<float>(leaf), static_cast<float>(leaf));
-    vg.setMinimumPointsNumberPerVoxel(static_cast<unsigned>(p_.integer("min_points")));
+    const auto leaf_f = static_cast<float>(leaf);
+    const auto min_points = static_cast<unsigned>(p_.integer("min_points"));
     auto out = std::make_shared<reglab::Cloud>();
-    vg.filter(*out);
+    if (pcl_grid_overflows(*input, leaf_f)) {
+      *out = hashed_voxel_grid(*input, leaf_f, min_points);
+    } else {
+      pcl::VoxelGrid<reglab::Point> vg;
+      vg.setInputCloud(input);
+      vg.setLeafSize(leaf_f, leaf_f, leaf_f);
+      vg.setMinimumPointsNumberPerVoxel(min_points);
+      vg.filter(*out);
+    }
     // averaged normals are no longer unit length
     for (auto& q : *out) {
       Eigen::Vector3f n = q.getNormalVector3fMap();
