@@ -12,6 +12,7 @@ add_library(reglab SHARED
   src/matching.cpp
   src/metrics.cpp
   src/nearest.cpp
+  src/output_dir.cpp
   src/params.cpp
   src/pipeline.cpp
   src/registry.cpp

@@ -47,6 +47,7 @@ InputLimits& limits_storage() {
     l.max_yaml_bytes = env_limit("REGLAB_MAX_YAML_BYTES", l.max_yaml_bytes);
     l.max_text_bytes = env_limit("REGLAB_MAX_TEXT_BYTES", l.max_text_bytes);
     l.max_frame_index = env_limit("REGLAB_MAX_FRAME_INDEX", l.max_frame_index);
+    l.max_image_pixels = env_limit("REGLAB_MAX_IMAGE_PIXELS", l.max_image_pixels);
     return l;
   }();
   return limits;

@@ -4,6 +4,7 @@
 // people, and atomic file writes.
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "reglab/params.hpp"
 
@@ -21,12 +22,15 @@ namespace reglab {
 //   REGLAB_MAX_TEXT_BYTES   one transform/trajectory/list file default 256 MiB
 //   REGLAB_MAX_FRAME_INDEX  a --data frame index (sources read in order, so
 //                           frame N costs N frames)            default 20,000
+//   REGLAB_MAX_IMAGE_PIXELS pixels of one depth or colour image default 50,000,000
+//                           (8K is 33 M; 50 M RGB decode to 150 MB)
 struct InputLimits {
   std::uint64_t max_points = 500'000'000ULL;
   std::uint64_t max_cloud_bytes = 32ULL << 30;
   std::uint64_t max_yaml_bytes = 4ULL << 20;
   std::uint64_t max_text_bytes = 256ULL << 20;
   std::uint64_t max_frame_index = 20'000;
+  std::uint64_t max_image_pixels = 50'000'000ULL;
 };
 // The limits in force (the defaults overridden by the environment variables).
 const InputLimits& input_limits();
@@ -48,6 +52,14 @@ void check_resolved_lengths(const ParamTable& table, const Params& params, doubl
 // A length for people: three significant digits in um, mm, m or km
 // ("12.3 mm", "4.2 um"); never "0.000000 m".
 std::string fmt_length_m(double metres);
+
+// Makes `dir` ready to receive `outputs` (file names inside it), or throws an
+// InputError naming the path, with a fix (exit 2): -o empty, an existing file,
+// under a file, a dangling link, a folder that cannot be created or written
+// (a probe file tells permission, read-only mounts and quota apart), or an
+// output that is a link, a folder or a special file. Every command calls it
+// before its work, so a bad -o costs a second, not minutes and a raw error.
+void prepare_output_dir(const std::string& dir, const std::vector<std::string>& outputs = {});
 
 // Writes `text` to `path` atomically: a temporary file in the same folder,
 // fsync, rename over `path` (a symbolic link named `path` is replaced, never

@@ -12,6 +12,7 @@
 #include <memory>
 
 #include "reglab/errors.hpp"
+#include "reglab/input_output.hpp"
 
 namespace reglab::kinect2 {
 
@@ -25,12 +26,33 @@ struct File {
 };
 
 void on_warning(png_structp, png_const_charp) {}  // libpng warnings are not ours to print
+// libpng's default prints "libpng error: ..." on stderr: keep the text for our message
+[[noreturn]] void on_error(png_structp png, png_const_charp message) {
+  if (auto* text = static_cast<std::string*>(png_get_error_ptr(png))) *text = message;
+  png_longjmp(png, 1);
+}
 
 struct Raw {
   int width = 0, height = 0, bit_depth = 0, colour_type = 0, channels = 0;
   std::vector<uint8_t> bytes;
-  std::string error;
+  std::string error, fix;  // fix: when the caller's generic one does not fit
 };
+
+// A header may declare up to 2^31 x 2^31 pixels (PNG) or 65500 x 65500 (JPEG);
+// decoding allocates for them before it finds the data missing. The message
+// for a size over the limit, or empty when it is within.
+std::string image_size_problem(const char* format, unsigned long long width, unsigned long long height,
+                               int bytes_per_pixel) {
+  const unsigned long long limit = input_limits().max_image_pixels;
+  if (width > 0 && height > 0 && width * height <= limit) return {};
+  char gb[32];
+  std::snprintf(gb, sizeof gb, "%.3g", static_cast<double>(width * height) * bytes_per_pixel / 1e9);
+  return std::string("the ") + format + " header declares " + std::to_string(width) + " x " + std::to_string(height) +
+         " pixels (" + gb + " GB decoded), over the limit of " + std::to_string(limit) + " pixels";
+}
+const char* const kImageSizeFix =
+    "the file is corrupt or not a camera frame (Kinect V2 depth is 512 x 424, colour 1920 x 1080); re-copy it "
+    "(raise REGLAB_MAX_IMAGE_PIXELS if it really is this large)";
 
 // Reads the file as stored (after expanding palettes and low bit depths when
 // `expand`), so the caller can check the bit depth the file really has.
@@ -46,7 +68,8 @@ bool read_raw(const std::string& path, bool expand, Raw& out) {
     out.error = "not a PNG file";
     return false;
   }
-  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, on_warning);
+  std::string libpng_message;
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &libpng_message, on_error, on_warning);
   png_infop info = png ? png_create_info_struct(png) : nullptr;
   if (!png || !info) {
     png_destroy_read_struct(&png, &info, nullptr);
@@ -56,16 +79,24 @@ bool read_raw(const std::string& path, bool expand, Raw& out) {
   std::vector<png_bytep> rows;
   if (setjmp(png_jmpbuf(png))) {
     png_destroy_read_struct(&png, &info, nullptr);
-    out.error = "the PNG file is corrupt or truncated";
+    out.error = "the PNG file is corrupt or truncated" + (libpng_message.empty() ? "" : " (" + libpng_message + ")");
     return false;
   }
   png_init_io(png, file.f);
   png_set_sig_bytes(png, 8);
   png_read_info(png, info);
-  out.width = static_cast<int>(png_get_image_width(png, info));
-  out.height = static_cast<int>(png_get_image_height(png, info));
   out.bit_depth = png_get_bit_depth(png, info);
   out.colour_type = png_get_color_type(png, info);
+  const std::string too_large = image_size_problem("PNG", png_get_image_width(png, info),
+                                                   png_get_image_height(png, info), out.bit_depth == 16 ? 2 : 1);
+  if (!too_large.empty()) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    out.error = too_large;
+    out.fix = kImageSizeFix;
+    return false;
+  }
+  out.width = static_cast<int>(png_get_image_width(png, info));
+  out.height = static_cast<int>(png_get_image_height(png, info));
   if (expand) {
     if (out.colour_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
     if (out.bit_depth < 8) png_set_expand_gray_1_2_4_to_8(png);
@@ -117,7 +148,8 @@ void write_png(const std::string& path, int width, int height, int bit_depth, in
 
 DepthImage read_depth_png(const std::string& path) {
   Raw raw;
-  if (!read_raw(path, false, raw)) throw InputError(raw.error, "give a 16-bit single-channel depth PNG", {path});
+  if (!read_raw(path, false, raw))
+    throw InputError(raw.error, raw.fix.empty() ? "give a 16-bit single-channel depth PNG" : raw.fix, {path});
   if (raw.bit_depth != 16 || raw.colour_type != PNG_COLOR_TYPE_GRAY)
     throw InputError("the depth image is " + std::to_string(raw.bit_depth) + "-bit with " +
                          std::to_string(raw.channels) + " channel(s), not 16-bit single-channel",
@@ -132,7 +164,8 @@ DepthImage read_depth_png(const std::string& path) {
 
 ColourImage read_colour_png(const std::string& path) {
   Raw raw;
-  if (!read_raw(path, true, raw)) throw InputError(raw.error, "give an 8-bit PNG colour image", {path});
+  if (!read_raw(path, true, raw))
+    throw InputError(raw.error, raw.fix.empty() ? "give an 8-bit PNG colour image" : raw.fix, {path});
   ColourImage c;
   c.width = raw.width;
   c.height = raw.height;
@@ -181,6 +214,11 @@ static ColourImage read_colour_jpeg(const std::string& path) {
   jpeg_create_decompress(&info);
   jpeg_stdio_src(&info, file.get());
   jpeg_read_header(&info, TRUE);
+  if (const std::string too_large = image_size_problem("JPEG", info.image_width, info.image_height, 3);
+      !too_large.empty()) {
+    jpeg_destroy_decompress(&info);
+    throw InputError(too_large, kImageSizeFix, {path});
+  }
   info.out_color_space = JCS_RGB;
   jpeg_start_decompress(&info);
   c.width = static_cast<int>(info.output_width);
