@@ -1,4 +1,4 @@
-add_executable(reglab_cli main.cpp commands.cpp simulate.cpp reconstruct.cpp study.cpp)
+add_executable(reglab_cli main.cpp commands.cpp options.cpp simulate.cpp reconstruct.cpp study.cpp)
 set_target_properties(reglab_cli PROPERTIES OUTPUT_NAME reglab)
 target_link_libraries(reglab_cli PRIVATE reglab CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(reglab_cli PRIVATE REGLAB_VERSION="${PROJECT_VERSION}")

@@ -1,11 +1,6 @@
 #include "commands.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <cerrno>
 #include <chrono>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -159,39 +154,7 @@ struct RunInput {
   std::optional<Eigen::Isometry3d> truth_from_data;  // from the frames' ground-truth poses
 };
 
-const char* const kOutputFiles[] = {"aligned_source.ply", "merged.ply", "result.json"};
-
-// Everything that can make writing -o fail is checked before the work, so a
-// bad -o is exit 2 in a second, not exit 1 after minutes of registration.
-void check_output_dir(const std::string& dir) {
-  const std::string fix = "give a folder you can write to for -o";
-  std::error_code ec;
-  const auto st = fs::status(dir, ec);
-  if (fs::exists(st) && !fs::is_directory(st))
-    throw InputError("the output path exists and is not a directory", "give a directory for -o", {dir});
-  if (!fs::exists(st)) {
-    fs::create_directories(dir, ec);
-    if (ec) throw InputError("cannot create the output folder (" + ec.message() + ")", fix, {dir});
-  }
-  // a probe file tells permission, read-only mounts and quota apart from nothing
-  std::string probe = (fs::path(dir) / ".reglab-write-test-XXXXXX").string();
-  const int fd = ::mkstemp(probe.data());
-  if (fd < 0) throw InputError(std::string("cannot write in the output folder (") + std::strerror(errno) + ")", fix, {dir});
-  ::close(fd);
-  fs::remove(probe, ec);
-  for (const char* name : kOutputFiles) {
-    const fs::path p = fs::path(dir) / name;
-    const auto ls = fs::symlink_status(p, ec);
-    if (fs::is_symlink(ls))
-      throw InputError("is a symbolic link; reglab does not write outputs through links",
-                       "remove the link, or give another folder for -o", {p.string()});
-    if (fs::is_directory(ls))
-      throw InputError("is a directory, so the output file cannot be written",
-                       "remove or rename that directory, or give another folder for -o", {p.string()});
-    if (fs::exists(ls) && !fs::is_regular_file(ls))
-      throw InputError("exists and is not a regular file", "remove it, or give another folder for -o", {p.string()});
-  }
-}
+const std::vector<std::string> kOutputFiles = {"aligned_source.ply", "merged.ply", "result.json"};
 
 // Writes the outputs so that result.json exists only for a finished run:
 // the previous result goes first, each file is written atomically (cloud.hpp),
@@ -247,7 +210,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
                          "' computes the initial transform itself",
                      "drop --init, or use a refine-only pipeline (no detector, descriptor, aligner) to refine from it",
                      {o.init});
-  if (!o.output.empty()) check_output_dir(o.output);
+  if (o.output_given) prepare_output_dir(o.output, kOutputFiles);
   const RunInput in = read_input(o, registry);
   const bool truth_from_data = !truth && in.truth_from_data;
   if (truth_from_data) truth = in.truth_from_data;

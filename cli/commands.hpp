@@ -26,6 +26,7 @@ int cmd_validate(const Global& g, const std::string& file);
 
 struct RunOptions {
   std::string pipeline, source, target, data, truth, init, output;
+  bool output_given = false;  // -o was on the command line (perhaps empty)
 };
 // --source/--target files, or --data DATA.yaml (frames from a source plugin,
 // ground truth from their poses unless --truth is given).

@@ -9,6 +9,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "options.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/threads.hpp"
 #include "reglab/params.hpp"
@@ -28,7 +29,7 @@ int main(int argc, char** argv) {
       ->allow_extra_args(false);
   int threads = 0;
   app.add_option("--threads", threads, "thread budget of the whole command, split among concurrent work (0 = all cores)")
-      ->check(CLI::Range(0, 4096))
+      ->check(integer_in(0, kMaxThreads))
       ->type_name("N");
   app.add_flag("-v,--verbose", verbosity, "more detail on stderr (-vv for debug)");
   app.add_flag("-q,--quiet", quiet, "only errors on stderr");
@@ -53,7 +54,7 @@ int main(int argc, char** argv) {
   run->add_option("--data", ro.data, "instead of --source/--target: a YAML data block (source plugin, frame indices)");
   run->add_option("--truth", ro.truth, "ground-truth T_target_source: a text file with a 4x4 matrix, row-major");
   run->add_option("--init", ro.init, "initial T_target_source for a refine-only pipeline (4x4 text file)");
-  run->add_option("-o,--output", ro.output, "write aligned_source.ply, merged.ply and result.json here");
+  auto* run_output = run->add_option("-o,--output", ro.output, "write aligned_source.ply, merged.ply and result.json here");
   run->add_flag("--json", g.json, "print the result as one JSON object on stdout");
   run->add_flag("--allow-pipeline-plugin-paths", g.allow_pipeline_plugin_paths,
                 "let the pipeline add plugin directories (loading a library runs its code)");
@@ -99,6 +100,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   g.quiet = quiet;
+  ro.output_given = run_output->count() > 0;  // `-o ""` is a mistake, not "no outputs"
 
   auto logger = spdlog::stderr_color_mt("reglab");
   spdlog::set_default_logger(logger);
@@ -111,6 +113,7 @@ int main(int argc, char** argv) {
   pcl::console::setVerbosityLevel(verbosity >= 2 ? pcl::console::L_DEBUG : pcl::console::L_ALWAYS);
 
   try {
+    check_plugin_paths(g.plugin_paths);
     if (*plugins) return cmd_plugins(g, po);
     if (*validate) return cmd_validate(g, validate_file);
     if (*run) return cmd_run(g, ro);

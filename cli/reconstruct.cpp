@@ -10,6 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "options.hpp"
+#include "reglab/input_output.hpp"
 #include "reglab/data.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/params.hpp"
@@ -58,8 +60,13 @@ CLI::App* add_reconstruct_command(CLI::App& app, Global& g) {
       ->capture_default_str();
   sub->add_flag("--loop-closure,!--no-loop-closure", o.loop_closure, "detect revisits and optimise a pose graph (default on)");
   sub->add_option("--voxel", o.voxel, "voxel of the running and merged model")->capture_default_str();
-  sub->add_option("--max-frames", o.max_frames, "stop after this many frames (0 = all)")->capture_default_str();
-  sub->add_option("--threads", o.threads, "thread budget (0 = all cores)")->capture_default_str();
+  sub->add_option("--max-frames", o.max_frames, "stop after this many frames (0 = all)")
+      ->check(integer_in(0, 1000000000))
+      ->capture_default_str();
+  // the global --threads' range: 100000 threads crashed inside OpenMP
+  sub->add_option("--threads", o.threads, "thread budget (0 = all cores)")
+      ->check(integer_in(0, kMaxThreads))
+      ->capture_default_str();
   sub->add_flag("--allow-pipeline-plugin-paths", g.allow_pipeline_plugin_paths,
                 "let the pipeline add plugin directories (loading a library runs its code)");
   return sub;
@@ -67,9 +74,8 @@ CLI::App* add_reconstruct_command(CLI::App& app, Global& g) {
 
 int cmd_reconstruct(const Global& g) {
   const auto& o = reconstruct_options;
-  std::error_code ec;
-  if (fs::exists(o.output, ec) && !fs::is_directory(o.output, ec))
-    throw InputError("the output path exists and is not a directory", "give a directory for -o", {o.output});
+  prepare_output_dir(o.output, {"trajectory.tum", "trajectory.log", "poses.json", "pose_graph.json", "model.ply",
+                                "metrics.json", "trajectory.png", "model_top.png"});
   if (o.threads > 0) set_process_thread_budget(o.threads);
   Registry registry = Registry::with_default_paths(g.plugin_paths);
   const PipelineSpec spec = load_pipeline(o.pipeline, registry, {g.allow_pipeline_plugin_paths});

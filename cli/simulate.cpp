@@ -11,6 +11,8 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "options.hpp"
+#include "reglab/input_output.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/registry.hpp"
 
@@ -56,10 +58,15 @@ CLI::App* add_simulate_command(CLI::App& app) {
   auto& o = simulate_options;
   auto* sub = app.add_subcommand("simulate", "write simulated Kinect V2 frames (PCD, depth/colour PNG) with TUM and Redwood poses");
   sub->add_option("--scene", o.scene, "'room' (built-in furnished room) or a .ply/.obj mesh")->capture_default_str();
-  sub->add_option("--views", o.views, "number of views (pan360, path)")->capture_default_str();
+  // the ranges of the kinect2 plugin's `views` and `seed`
+  sub->add_option("--views", o.views, "number of views (pan360, path)")
+      ->check(integer_in(1, 100000))
+      ->capture_default_str();
   sub->add_option("--trajectory", o.trajectory, "pan360, path or poses")->capture_default_str();
   sub->add_option("--poses", o.poses, "poses file for --trajectory poses (TUM, 16 numbers a line, or .log)");
-  sub->add_option("--seed", o.seed, "noise seed: the same seed gives the same frames")->capture_default_str();
+  sub->add_option("--seed", o.seed, "noise seed: the same seed gives the same frames")
+      ->check(integer_in(0, 9000000000000000LL))
+      ->capture_default_str();
   sub->add_flag("--no-noise", o.no_noise, "exact depth (every noise term off)");
   sub->add_option("--set", o.set, "any kinect2 parameter as KEY=VALUE, e.g. --set tilt=-20deg; lists split at ';': --set 'waypoints=0 0 1.4 0; 1 0 1.4 90' (repeatable)")
       ->type_name("KEY=VALUE");
@@ -69,9 +76,7 @@ CLI::App* add_simulate_command(CLI::App& app) {
 
 int cmd_simulate(const Global& g) {
   const auto& o = simulate_options;
-  std::error_code ec;
-  if (fs::exists(o.output, ec) && !fs::is_directory(o.output, ec))
-    throw InputError("the output path exists and is not a directory", "give a directory for -o", {o.output});
+  prepare_output_dir(o.output, {"rgb.txt", "depth.txt", "groundtruth.txt", "trajectory.log", "intrinsics.yaml"});
   // before the source exists: creating it lays out the output folder. With
   // --trajectory poses the count is known only once the poses file is read.
   if (o.trajectory != "poses") check_free_space(o.output, static_cast<size_t>(std::max(0, o.views)));

@@ -7,6 +7,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "options.hpp"
 #include "reglab/study.hpp"
 
 namespace reglab::cli {
@@ -20,6 +21,17 @@ struct StudyCliOptions {
   std::string merge_output;
 };
 StudyCliOptions study_options;
+constexpr long long kMaxShards = 100000;  // a SLURM array's size limit is of this order
+
+// "I/N" with 0 <= I < N, strict digits (sscanf's %d overflows on 2^64 without
+// a word); "" when valid.
+std::string shard_problem(const std::string& text, long long& i, long long& n) {
+  const auto slash = text.find('/');
+  if (slash == std::string::npos) return "no '/'";
+  if (const auto p = integer_problem(text.substr(slash + 1), 1, kMaxShards, &n); !p.empty()) return "N: " + p;
+  if (const auto p = integer_problem(text.substr(0, slash), 0, n - 1, &i); !p.empty()) return "I: " + p;
+  return {};
+}
 
 std::string duration(double s) {
   char buf[32];
@@ -57,7 +69,9 @@ std::vector<CLI::App*> add_study_commands(CLI::App& app) {
   study->add_option("STUDY", o.file, "study YAML file")->required();
   study->add_option("-o,--output", o.output, "output directory (results.sqlite, results.csv, figures/, report.md)")
       ->required();
-  study->add_option("--jobs", o.jobs, "worker processes (each gets cores / jobs threads)")->capture_default_str();
+  study->add_option("--jobs", o.jobs, "worker processes (each gets cores / jobs threads)")
+      ->check(integer_in(1, kMaxThreads))
+      ->capture_default_str();
   study->add_flag("--resume", o.resume, "continue an interrupted study in the same directory");
   study->add_option("--shard", o.shard, "run only slice I of N (0-based), e.g. --shard 2/4")->type_name("I/N");
   auto* merge = app.add_subcommand("merge", "join the outputs of a study's shards into one");
@@ -75,12 +89,13 @@ int cmd_study(const Global& g, bool quiet) {
   so.jobs = o.jobs;
   so.resume = o.resume;
   if (!o.shard.empty()) {
-    int i = -1, n = 0;
-    char tail = 0;
-    if (std::sscanf(o.shard.c_str(), "%d/%d%c", &i, &n, &tail) != 2 || n < 1 || i < 0 || i >= n)
-      throw InputError("--shard '" + o.shard + "' is not I/N", "give e.g. --shard 0/4 (0 <= I < N)");
-    so.shard = i;
-    so.shards = n;
+    long long i = -1, n = 0;
+    const std::string problem = shard_problem(o.shard, i, n);
+    if (!problem.empty())
+      throw InputError("'" + o.shard + "' is not I/N (" + problem + ")",
+                       "give e.g. --shard 0/4 (0 <= I < N <= " + std::to_string(kMaxShards) + ")", {"--shard"});
+    so.shard = static_cast<int>(i);
+    so.shards = static_cast<int>(n);
   }
   so.progress = progress_printer(quiet);
   const StudySummary s = run_study(spec, registry, so);
@@ -88,6 +103,10 @@ int cmd_study(const Global& g, bool quiet) {
     std::cout << "study " << spec.name << ": " << s.ok << " cells ok, " << s.failed << " failed"
               << (s.skipped ? ", " + std::to_string(s.skipped) + " resumed" : "") << " in " << s.wall_s << " s\n"
               << "wrote " << o.output << "/{results.sqlite, results.csv, manifest.json, figures/, report.md}\n";
+  // a study (or shard) with cells and not one of them ok produced no result
+  if (s.stored_ok == 0 && s.ok + s.failed + s.skipped > 0)
+    throw RuntimeError("every cell of study '" + spec.name + "' failed (" + std::to_string(s.failed + s.skipped) +
+                       " cells); the reasons are under `failures` in " + o.output + "/manifest.json");
   return 0;
 }
 
@@ -98,6 +117,9 @@ int cmd_merge(const Global& g, bool quiet) {
   if (!quiet)
     std::cout << "merged " << o.merge_inputs.size() << " outputs: " << s.cells << " cells (" << s.ok << " ok, "
               << s.failed << " failed) into " << o.merge_output << "\n";
+  if (s.ok == 0)
+    throw RuntimeError("the merge holds no successful cell (" + std::to_string(s.cells) + " cells, " +
+                       std::to_string(s.failed) + " failed): there is nothing to report");
   return 0;
 }
 

@@ -164,6 +164,7 @@ struct StudyOptions {
 
 struct StudySummary {
   size_t cells = 0, ok = 0, failed = 0, skipped = 0;
+  size_t stored_ok = 0;  // ok cells in the store afterwards, resumed ones included
   double wall_s = 0;
 };
 

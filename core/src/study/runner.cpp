@@ -20,6 +20,7 @@
 #include <set>
 #include <thread>
 
+#include "reglab/input_output.hpp"
 #include "reglab/threads.hpp"
 #include "study_internal.hpp"
 
@@ -211,6 +212,19 @@ void write_outputs(const std::vector<StoredCell>& cells, json manifest, const st
 
 }  // namespace
 
+namespace {
+
+// What a study writes into -o (figures/ is a folder of its own).
+const std::vector<std::string> kStudyOutputs = {"results.sqlite", "results.csv", "manifest.json", "report.md"};
+
+// An SQLite file without a study's metadata (an empty file is a valid, empty database).
+InputError not_a_study_store(const std::string& db) {
+  return InputError("is not a study's results store (it records no study)",
+                    "give a folder written by `reglab study -o`, or move the file away and run the study again", {db});
+}
+
+}  // namespace
+
 StudySummary run_study(const StudySpec& spec, const Registry& registry, const StudyOptions& o) {
   const auto t0 = Clock::now();
   const std::time_t start = std::time(nullptr);
@@ -221,7 +235,7 @@ StudySummary run_study(const StudySpec& spec, const Registry& registry, const St
   const std::vector<Cell> all = expand_cells(spec);
   const std::string hash = study_hash(all);
   const std::vector<Cell> mine = shard_cells(all, o.shard, o.shards);
-  fs::create_directories(o.output);
+  prepare_output_dir(o.output, kStudyOutputs);
   const std::string db = (fs::path(o.output) / "results.sqlite").string();
   const bool existed = fs::exists(db);
   if (existed && !o.resume)
@@ -230,6 +244,7 @@ StudySummary run_study(const StudySpec& spec, const Registry& registry, const St
   Store store(db, true);
   const std::string shard_str = std::to_string(o.shard) + "/" + std::to_string(o.shards);
   if (existed) {
+    if (store.meta("study_hash").empty()) throw not_a_study_store(db);
     if (store.meta("study_hash") != hash)
       throw InputError("the output directory holds another study (config hash " + store.meta("study_hash") +
                            ", this one " + hash + ")",
@@ -383,6 +398,7 @@ StudySummary run_study(const StudySpec& spec, const Registry& registry, const St
   }
 
   const std::vector<StoredCell> stored = store.cells();
+  for (const StoredCell& c : stored) sum.stored_ok += c.result.ok;
   sum.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
   json manifest = {{"reglab_version", REGLAB_VERSION},
                    {"git_revision", REGLAB_GIT_REVISION},
@@ -408,6 +424,7 @@ StudySummary merge_studies(const std::vector<std::string>& inputs, const std::st
                            const Registry& registry) {
   const auto t0 = Clock::now();
   if (inputs.empty()) throw InputError("nothing to merge", "give shard output directories: reglab merge A B -o OUT");
+  prepare_output_dir(output, kStudyOutputs);  // before reading the shards, as every command checks -o first
   std::string hash, study, spec;
   std::vector<std::string> plan;
   std::map<std::string, StoredCell> cells;
@@ -418,6 +435,7 @@ StudySummary merge_studies(const std::vector<std::string>& inputs, const std::st
       throw InputError("no results.sqlite in '" + dir + "'", "give directories written by `reglab study -o`", {dir});
     Store s(db, false);
     const std::string h = s.meta("study_hash");
+    if (h.empty()) throw not_a_study_store(db);
     if (hash.empty()) {
       hash = h;
       study = s.meta("study");
@@ -459,7 +477,6 @@ StudySummary merge_studies(const std::vector<std::string>& inputs, const std::st
                          " cells are missing: " + list,
                      "run (or --resume) the shards that hold them, then merge again");
   }
-  fs::create_directories(output);
   const std::string db = (fs::path(output) / "results.sqlite").string();
   if (fs::exists(db)) throw InputError("the merge output already holds results.sqlite", "give a new -o directory", {output});
   Store out(db, true);
@@ -479,6 +496,7 @@ StudySummary merge_studies(const std::vector<std::string>& inputs, const std::st
     ++sum.cells;
     (s.result.ok ? sum.ok : sum.failed)++;
   }
+  sum.stored_ok = sum.ok;
   sum.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
   json manifest = {{"reglab_version", REGLAB_VERSION},
                    {"git_revision", REGLAB_GIT_REVISION},

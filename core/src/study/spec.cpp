@@ -385,9 +385,21 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
   std::string plugin;
   YAML::Node params;
   Location pwhere;
+  const std::vector<std::string> entry_keys = {"pairs", "max_pairs", "label"};
   for (auto it = item.begin(); it != item.end(); ++it) {
     const std::string key = it->first.Scalar();
-    if (key == "pairs" || key == "max_pairs" || key == "label") continue;
+    if (std::find(entry_keys.begin(), entry_keys.end(), key) != entry_keys.end()) continue;
+    // a misspelt entry key beside a source is not a second source
+    if (!registry.find(Kind::Source, key)) {
+      std::vector<std::string> candidates = entry_keys;
+      for (const auto& n : registry.names(Kind::Source)) candidates.push_back(n);
+      const std::string guess = did_you_mean(key, candidates);
+      throw InputError("unknown data key or source plugin '" + key + "'",
+                       guess.empty() ? "the keys of a data entry are one source plugin (`reglab plugins --kind "
+                                       "source`), pairs, max_pairs and label"
+                                     : "did you mean '" + guess + "'?",
+                       yaml_location(file, it->first));
+    }
     if (!plugin.empty())
       throw InputError("a data entry names two sources ('" + plugin + "' and '" + key + "')",
                        "one source plugin per entry; the other keys are pairs, max_pairs, label",
@@ -400,16 +412,6 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
     throw InputError("the data entry names no source plugin", "write e.g. `{files: {paths: [a.pcd]}, pairs: moved_copy}`",
                      d.where);
   const PluginEntry* entry = registry.find(Kind::Source, plugin);
-  if (!entry) {
-    // an unknown key here is either a misspelt entry key or an unknown source
-    std::vector<std::string> candidates = {"pairs", "max_pairs", "label"};
-    for (const auto& n : registry.names(Kind::Source)) candidates.push_back(n);
-    const std::string guess = did_you_mean(plugin, candidates);
-    throw InputError("unknown data key or source plugin '" + plugin + "'",
-                     guess.empty() ? "name a source plugin (`reglab plugins --kind source`) and `pairs`"
-                                   : "did you mean '" + guess + "'?",
-                     pwhere);
-  }
   d.source = StageSpec{plugin, entry->info->params.defaults(), pwhere};
   if (params && !params.IsNull()) {
     if (!params.IsMap())
@@ -621,7 +623,12 @@ StudySpec parse_study(const std::string& text, const std::string& file, Registry
   if (!root["study"]) throw InputError("the file has no `study:` name", "write `study: my-study`", {file, 1, 1});
   s.name = scalar(root["study"], file, "study");
   if (const auto v = root["seed"]) s.seed = static_cast<unsigned long long>(integer_of(v, file, "seed", 0));
+  if (const auto d = root["description"]; d && !d.IsNull()) scalar(d, file, "description");  // free text, one value
   const YAML::Node data = root["data"];
+  if (data && !data.IsSequence() && !data.IsNull())
+    throw InputError("`data` must be a list of data entries, not a " + std::string(data.IsMap() ? "map" : "single value"),
+                     "write each entry as a list item: `data:\n  - {files: {paths: [a.pcd]}, pairs: moved_copy}`",
+                     yaml_location(file, data));
   if (!data || !data.IsSequence() || data.size() == 0)
     throw InputError("the study has no data", "write `data:\\n  - {kinect2: {mode: simulate}, pairs: neighbours}`",
                      data ? yaml_location(file, data) : Location{file, 1, 1});
@@ -641,6 +648,7 @@ StudySpec parse_study(const std::string& text, const std::string& file, Registry
         throw InputError("an experiment must be a map", "write `- {name: rep, kind: repeatability, matrix: ...}`",
                          yaml_location(file, item));
       check_keys(item, kExperimentKeys, file, "experiment");
+      if (const auto d = item["description"]; d && !d.IsNull()) scalar(d, file, "description");
       if (!item["name"]) throw InputError("an experiment has no `name`", "write `name: ...`", yaml_location(file, item));
       ExperimentSpec e = parse_experiment(item, root, s, file, registry);
       if (!names.insert(e.name).second)

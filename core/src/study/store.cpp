@@ -71,6 +71,34 @@ Store::Store(const std::string& file, bool create) : file_(file) {
     throw InputError("cannot open results store: " + msg, "give a study output directory", {file});
   }
   sqlite3_busy_timeout(db_, 10000);
+  // SQLite's own text ("file is not a database", "malformed") names no file and no way out
+  if (const std::string problem = integrity_problem(); !problem.empty()) {
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw InputError("is damaged or not a study's results store (SQLite: " + problem + ")",
+                     "restore it from a copy, or run the study (or that shard) again into a new -o folder", {file});
+  }
+  create_tables();
+}
+
+// A truncated or overwritten store fails only when a page is read, perhaps
+// after the study ran for hours: look at every page now. "" when sound.
+std::string Store::integrity_problem() const {
+  sqlite3_stmt* st = nullptr;
+  if (sqlite3_prepare_v2(db_, "PRAGMA quick_check", -1, &st, nullptr) != SQLITE_OK) return sqlite3_errmsg(db_);
+  std::string problem;
+  int rc = 0;
+  while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    const auto* t = sqlite3_column_text(st, 0);
+    const std::string row = t ? reinterpret_cast<const char*>(t) : "";
+    if (row != "ok" && problem.empty()) problem = row;
+  }
+  if (rc != SQLITE_DONE && problem.empty()) problem = sqlite3_errmsg(db_);
+  sqlite3_finalize(st);
+  return problem;
+}
+
+void Store::create_tables() {
   exec("PRAGMA journal_mode=WAL");
   exec("PRAGMA synchronous=NORMAL");  // WAL + NORMAL: durable against a killed process
   exec("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)");

@@ -102,6 +102,7 @@ class Store {
  public:
   // Opens or creates `file`. A new store records the study hash and the plan (all
   // cell ids of this study, also other shards'); an existing one must match it.
+  // A damaged file, or one that is not SQLite, is an InputError naming it.
   Store(const std::string& file, bool create);
   ~Store();
   Store(const Store&) = delete;
@@ -118,6 +119,8 @@ class Store {
 
  private:
   void exec(const std::string& sql) const;
+  std::string integrity_problem() const;  // PRAGMA quick_check's first complaint, "" when sound
+  void create_tables();
   sqlite3* db_ = nullptr;
   std::string file_;
 };
