@@ -627,7 +627,7 @@ StudySpec parse_study(const std::string& text, const std::string& file, Registry
   const YAML::Node data = root["data"];
   if (data && !data.IsSequence() && !data.IsNull())
     throw InputError("`data` must be a list of data entries, not a " + std::string(data.IsMap() ? "map" : "single value"),
-                     "write each entry as a list item: `data:\n  - {files: {paths: [a.pcd]}, pairs: moved_copy}`",
+                     "write each entry as a list item: `data:\\n  - {files: {paths: [a.pcd]}, pairs: moved_copy}`",
                      yaml_location(file, data));
   if (!data || !data.IsSequence() || data.size() == 0)
     throw InputError("the study has no data", "write `data:\\n  - {kinect2: {mode: simulate}, pairs: neighbours}`",
