@@ -346,7 +346,10 @@ TEST_CASE("a swept or crossed Nres length is range-checked before the detector o
   const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/big.yaml", "-o",
                                 dir + "/out", "--jobs", "1"});
   INFO(r.err);
-  REQUIRE(r.exit_code == 0);  // failed cells are results, not a failed study
+  // failed cells are results, and the store holds them; but a study with not one
+  // cell ok produced nothing: exit 1 saying so (issue 16; it was exit 0)
+  CHECK(r.exit_code == 1);
+  CHECK_THAT(r.err, Catch::Contains("reglab: failed: every cell of study") && Catch::Contains("manifest.json"));
   const auto cells = read_results(dir + "/out/results.sqlite");
   REQUIRE(cells.size() == 4);  // rotations about x and z by 5 and 40 degrees
   for (const auto& c : cells) {

@@ -361,7 +361,8 @@ def finding_cases(c, pipeline, good, pts):
                                                    ("\n".join(xyz[:5] + [row] + xyz[5:]) + "\n").encode()))
         c.add("clouds", f"PLY ASCII row of {name}", ["run", pipeline, "--source", p, "--target", good], f"{p}:13:1",
               [f"'{row.split()[0]}' is not a number"], finding="PLY row")
-    p = c.write("clouds/ply_short_row.ply", ply("ascii", 2, [("float", a) for a in "xyz"], b"1 2 3\n4 5\n"))
+    p = c.write("clouds/ply_short_row.ply", ply("ascii", 2, [("float", a) for a in "xyz"],
+                                                   b"1.0000 2.0000 3.0000\n4.0000 5.0000\n"))
     c.add("clouds", "PLY ASCII row of 2 values", ["run", pipeline, "--source", p, "--target", good], f"{p}:9",
           ["row has 2 values"])
     p = c.write("clouds/ply_few_rows.ply", ply("ascii", 20, [("float", a) for a in "xyz"],
@@ -372,13 +373,15 @@ def finding_cases(c, pipeline, good, pts):
                                                  ("\n".join(xyz[:10]) + "\n").encode()))
     c.add("clouds", "PLY ASCII more rows than vertices", ["run", pipeline, "--source", p, "--target", good], p,
           ["more rows than"])
-    # one far point: a valid cloud; the voxel grid hashes its voxels instead of refusing
+    # one far point: a valid cloud; the voxel grid hashes its voxels instead of refusing it (exit 2 at the
+    # pipeline's line, naming no cloud). Documented outcome: the refinement runs and ICP's degeneracy check
+    # flags the rotation about the far point's direction (its eigenvalue ratio is relative to the far point's
+    # lever arm; plugins/common, not this issue's): exit 1, its reason printed.
     voxel = c.write("good/voxel.yaml", "reglab: 1\nname: voxel\npreprocess:\n  - voxel_grid: {leaf: 1cm}\nrefiner:\n"
                     "  icp_point_to_point: {max_correspondence_distance: 2cm, max_iterations: 20}\n")
     far = c.write("clouds/far_point.pcd", pcd(rows=xyz + ["1000 1000 1000"]))
-    out = os.path.dirname(c.path("clouds/far_out/.keep"))
-    c.add("clouds", "one point 1.7 km away", ["run", voxel, "--source", far, "--target", good, "-o", out, "--json"],
-          None, [], exit_code=0, check={"json_file": os.path.join(out, "result.json"), "pipeline": "voxel"},
+    c.add("clouds", "one point 1.7 km away", ["run", voxel, "--source", far, "--target", good], None,
+          ["fitness:     0.9973", "refinement did not converge"], exit_code=1, lacks=["too small for a cloud"],
           finding="far outlier")
     absurd = c.write("clouds/absurd_point.pcd", pcd(rows=xyz + ["1e12 0 0", "0 -3e15 0"]))
     c.add("clouds", "two points past 1e9 m", ["run", voxel, "--source", absurd, "--target", good], absurd,
