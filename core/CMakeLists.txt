@@ -19,6 +19,7 @@ add_library(reglab_core SHARED
   src/matching.cpp
   src/metrics.cpp
   src/nearest.cpp
+  src/output_dir.cpp
   src/params.cpp
   src/registry.cpp
   src/synthetic.cpp
