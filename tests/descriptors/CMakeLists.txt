@@ -1,1 +1,1 @@
-reglab_add_test_suite(descriptors_tests test_shot.cpp test_icp_point_to_point.cpp)
+reglab_add_test_suite(descriptors_tests test_shot.cpp)

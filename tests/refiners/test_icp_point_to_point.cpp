@@ -1,4 +1,4 @@
-// icp_point_to_point (PCL IterativeClosestPoint, SVD) on the generated scene:
+// icp_point_to_point (the shared ICP loop, plugins/common, with the closed-form SVD estimate) on the generated scene:
 // recovers a small offset, records a non-increasing RMSE per iteration, and fails
 // cleanly on degenerate input.
 #include <cmath>
