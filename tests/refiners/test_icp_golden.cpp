@@ -6,8 +6,16 @@
 // degeneracy probe).
 //
 // icp_golden.txt was written by this test with REGLAB_WRITE_ICP_GOLDEN=1 on the
-// build of the code before the refactor (commit 081b4bb plus this test); the
-// test compares the text of each result with it, character for character.
+// build of the code before the refactor (commit 081b4bb plus this test, 12b5854);
+// the test compares the text of each result with it, character for character,
+// and passed unchanged on the refactored loop (fdfd322). The issue 16 fix after
+// it (only source points with a normal when only target points with one take
+// part) changed, by design, the 11 entries whose source has points without a
+// normal and whose target is restricted to points with one: point-to-plane on
+// the simulated views and captures, point-to-point with max_normal_angle (T by
+// 5e-17 to 4.6e-4, fitness up 0.3-0.9 points); those were rewritten by the
+// build of that fix (git log -p icp_golden.txt shows them). The other 13 are
+// still the pre-refactor record.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
