@@ -15,6 +15,19 @@ namespace {
 
 const std::vector<std::string> kRefiners = {"icp_point_to_point", "icp_point_to_plane"};
 
+// The points of a cloud ICP uses: every finite one for point-to-point; for
+// point-to-plane, on both sides, only those with a finite normal (issue 16: the
+// source is selected as the target is).
+bool used(const std::string& refiner, const Point& p) {
+  return is_finite(p) && (refiner == "icp_point_to_point" || p.getNormalVector3fMap().allFinite());
+}
+
+size_t count_used(const std::string& refiner, const Cloud& c) {
+  size_t n = 0;
+  for (const auto& p : c) n += used(refiner, p) ? 1 : 0;
+  return n;
+}
+
 // The truth moved by a small error: what a coarse aligner hands over.
 Eigen::Isometry3d perturbed(const Eigen::Isometry3d& T, double deg, const Eigen::Vector3d& t) {
   return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
@@ -56,7 +69,7 @@ TEST_CASE("ICP refines neighbouring simulated Kinect V2 views (partial overlap)"
   CHECK(r.fitness > 0.2);  // the min_fitness default; converged implies it
   REQUIRE(r.rmse_per_iteration.size() == static_cast<size_t>(r.iterations));
   CHECK(r.rmse_per_iteration.back() < r.rmse_per_iteration.front());
-  CHECK(r.correspondences == static_cast<size_t>(std::lround(r.fitness * static_cast<double>(count_finite(*pair.source.cloud)))));
+  CHECK(r.correspondences == static_cast<size_t>(std::lround(r.fitness * static_cast<double>(count_used(name, *pair.source.cloud)))));
 }
 
 TEST_CASE("ICP with robust kernels, reciprocal pairs and the normal test on neighbouring views", "[icp][partial]") {
@@ -109,14 +122,14 @@ TEST_CASE("ICP information matrix follows Open3D's convention", "[icp]") {
   // Recomputed here from the definition: the final pairs by distance at the final T,
   // J = [-[q]x | I] for each target point q, information = sum J^T J.
   const double max_d = 3 * pair.source.resolution;
-  // point-to-plane pairs only with target points that have a normal
+  // point-to-plane pairs only points that have a normal
   Cloud surface;
   for (const auto& q : *pair.target.cloud)
-    if (is_finite(q) && (name == "icp_point_to_point" || q.getNormalVector3fMap().allFinite())) surface.push_back(q);
+    if (used(name, q)) surface.push_back(q);
   const NearestNeighbours tree(surface);
   std::vector<Eigen::Vector3f> moved;
   for (const auto& p : *pair.source.cloud)
-    if (is_finite(p)) moved.push_back((r.T_target_source.cast<float>() * p.getVector3fMap()));
+    if (used(name, p)) moved.push_back((r.T_target_source.cast<float>() * p.getVector3fMap()));
   std::vector<int> idx;
   std::vector<float> d2;
   tree.nearest(moved, idx, d2, 1);
