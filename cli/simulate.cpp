@@ -76,10 +76,18 @@ CLI::App* add_simulate_command(CLI::App& app) {
 
 int cmd_simulate(const Global& g) {
   const auto& o = simulate_options;
+  std::error_code ec;
+  const bool existed = fs::exists(o.output, ec);
   prepare_output_dir(o.output, {"rgb.txt", "depth.txt", "groundtruth.txt", "trajectory.log", "intrinsics.yaml"});
   // before the source exists: creating it lays out the output folder. With
   // --trajectory poses the count is known only once the poses file is read.
-  if (o.trajectory != "poses") check_free_space(o.output, static_cast<size_t>(std::max(0, o.views)));
+  // A refused run leaves nothing behind: not the (empty) folder just made either.
+  try {
+    if (o.trajectory != "poses") check_free_space(o.output, static_cast<size_t>(std::max(0, o.views)));
+  } catch (const InputError&) {
+    if (!existed) fs::remove(o.output, ec);
+    throw;
+  }
   const Registry registry = Registry::with_default_paths(g.plugin_paths);
   const PluginEntry& entry = registry.require(Kind::Source, "kinect2");
   std::map<std::string, std::string> params = {{"mode", "simulate"},

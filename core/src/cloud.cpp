@@ -677,29 +677,6 @@ void convert_non_float_fields(const pcl::PCLPointCloud2& blob, Cloud& cloud, con
   }
 }
 
-// Past 1e9 m (beyond the Moon) float coordinates are 64 m apart and their
-// squares near float's range: such points are corrupt values, not geometry.
-// A far point within it is valid and kept (voxel_grid hashes its voxels).
-void check_coordinates(const Cloud& cloud, const Location& where) {
-  constexpr float kMaxCoordinate = 1e9f;
-  size_t far = 0;
-  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
-  for (const auto& p : cloud) {
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
-    const Eigen::Vector3f v = p.getVector3fMap();
-    if (v.cwiseAbs().maxCoeff() > kMaxCoordinate) ++far;
-    lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
-  }
-  if (far == 0) return;
-  char extent[160];
-  std::snprintf(extent, sizeof extent, "x %.3g..%.3g, y %.3g..%.3g, z %.3g..%.3g m", lo.x(), hi.x(), lo.y(), hi.y(),
-                lo.z(), hi.z());
-  throw InputError(std::to_string(far) + " of " + std::to_string(cloud.size()) +
-                       " points lie farther than 1e9 m from the origin (the cloud spans " + extent + ")",
-                   "those values are corrupt: remove the points (an RGB-D capture spans metres) or re-export the file",
-                   where);
-}
-
 }  // namespace
 
 Cloud::Ptr load_cloud(const std::string& path) {
@@ -772,7 +749,6 @@ Cloud::Ptr load_cloud(const std::string& path) {
   if (cloud->empty()) throw InputError("the cloud has no points", "give a non-empty cloud", where);
   if (count_finite(*cloud) == 0)
     throw InputError("the cloud has no finite point (all NaN or infinite)", "give a cloud with valid points", where);
-  check_coordinates(*cloud, where);
   return cloud;
 }
 

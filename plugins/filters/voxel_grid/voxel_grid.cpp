@@ -50,8 +50,8 @@ struct VoxelKeyHash {
 // its sort's order: centroids agree to float rounding.
 reglab::Cloud hashed_voxel_grid(const reglab::Cloud& input, float leaf, unsigned min_points) {
   const float inverse = 1.0f / leaf;
-  // load_cloud refuses coordinates past 1e9 m and the leaf is at least 0.1 mm,
-  // so real cells stay below 1e13; the clamp only keeps the cast defined
+  // a point 1e11 m away at the smallest leaf (0.1 mm) is cell 1e15: the clamp
+  // only keeps the cast defined for garbage values past that
   auto cell = [&](float v) {
     return static_cast<std::int64_t>(std::clamp(std::floor(static_cast<double>(v * inverse)), -1e15, 1e15));
   };

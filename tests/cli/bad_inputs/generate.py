@@ -383,9 +383,6 @@ def finding_cases(c, pipeline, good, pts):
     c.add("clouds", "one point 1.7 km away", ["run", voxel, "--source", far, "--target", good], None,
           ["fitness:     0.9973", "refinement did not converge"], exit_code=1, lacks=["too small for a cloud"],
           finding="far outlier")
-    absurd = c.write("clouds/absurd_point.pcd", pcd(rows=xyz + ["1e12 0 0", "0 -3e15 0"]))
-    c.add("clouds", "two points past 1e9 m", ["run", voxel, "--source", absurd, "--target", good], absurd,
-          ["2 of 365 points lie farther than 1e9 m", "the cloud spans"], finding="far outlier")
     # documented outcome: exit 1, failed at once (it took 100 s and 6 GB against a real capture with paper-best:
     # the pair's resolution, the mean of both sides', set metre radii for the capture's features)
     three = c.write("clouds/three.pcd", pcd(rows=["0 0 0", "1 0 0", "0 1 0"]))
