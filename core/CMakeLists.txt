@@ -36,8 +36,12 @@ target_include_directories(reglab_core PUBLIC
 target_include_directories(reglab_core SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_link_libraries(reglab_core PUBLIC Eigen3::Eigen ${PCL_LIBRARIES} yaml-cpp spdlog::spdlog Boost::filesystem
                                          OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
-# every symbol the core uses is its own or a dependency's: it never reaches into the engines
-target_link_options(reglab_core PRIVATE -Wl,--no-undefined)
+# every symbol the core uses is its own or a dependency's: it never reaches into the
+# engines (not checkable in a sanitized build: clang leaves the sanitizer runtime's
+# symbols in shared libraries to the executable)
+if(NOT CMAKE_CXX_FLAGS MATCHES "-fsanitize")
+  target_link_options(reglab_core PRIVATE -Wl,--no-undefined)
+endif()
 
 add_library(reglab SHARED
   "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp"
