@@ -613,6 +613,12 @@ void check_ply_header(const std::string& path) {
         if (name == "x" || name == "y" || name == "z")
           throw InputError("vertex property '" + name + "' is a list (a coordinate needs one number)",
                            "write `property float " + name + "`", {path, line_no, 0});
+        // PCL's PLY reader aborts the process on some vertex lists (an assert in
+        // vertexListPropertyContentCallback, found by fuzz_ply), and reglab reads no
+        // vertex property that is a list
+        throw InputError("vertex property '" + name + "' is a list; reglab reads vertex properties of one number each",
+                         "remove the list from the vertex element, or move it to an element of its own",
+                         {path, line_no, 0});
       } else if (auto it = ply_type_sizes().find(type); it != ply_type_sizes().end()) {
         vertex_bytes += it->second;
         ls >> name;

@@ -87,7 +87,8 @@ std::vector<std::pair<int, Eigen::Isometry3d>> read_redwood_log(const std::strin
     ++no;
     if (blank_or_comment(line)) continue;
     const auto head = numbers(line, file, no, "a .log entry starts with three integers, then 4 rows of 4 numbers");
-    if (head.size() != 3 || head[0] != std::floor(head[0]))
+    // frame ids are ints: a larger number would not convert (found by fuzz_trajectory)
+    if (head.size() != 3 || head[0] != std::floor(head[0]) || std::abs(head[0]) > 2147483647.0)
       throw InputError("malformed trajectory line: expected three integers (frame ids) starting an entry",
                        "a .log entry is a line 'i j n' followed by 4 rows of 4 numbers", {file, no, 0});
     Eigen::Matrix4d m;
