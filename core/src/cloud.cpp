@@ -564,7 +564,7 @@ void check_ply_header(const std::string& path) {
     throw InputError("not a PLY file (it does not start with 'ply')", fix, {path, 1, 1});
   bool vertex = false, end = false, binary = false, format = false;
   long long vertices = 0, vertex_bytes = 0;
-  bool in_vertex = false, has_list_in_vertex = false;
+  bool in_vertex = false;
   std::vector<std::string> vertex_properties;
   std::vector<PlyElement> elements;
   int line_no = 1, vertex_line = 0;
@@ -607,7 +607,6 @@ void check_ply_header(const std::string& path) {
       ls >> type;
       elements.back().list_properties.push_back(type == "list");
       if (type == "list") {
-        has_list_in_vertex = true;
         std::string count_type, item_type;
         ls >> count_type >> item_type >> name;
         if (name == "x" || name == "y" || name == "z")
@@ -644,7 +643,8 @@ void check_ply_header(const std::string& path) {
                       "element 'vertex'", {path, vertex_line, 0});
   std::error_code ec;
   const auto available = static_cast<long long>(fs::file_size(path, ec)) - static_cast<long long>(header_bytes);
-  if (binary && !has_list_in_vertex && available < vertices * vertex_bytes)
+  // every vertex property has a fixed size (vertex lists are refused above)
+  if (binary && available < vertices * vertex_bytes)
     throw InputError("the file is truncated (" + std::to_string(std::max(0LL, available)) + " of " +
                          std::to_string(vertices * vertex_bytes) + " bytes of vertex data)",
                      fix, where);
