@@ -1,1 +1,1 @@
-reglab_add_test_suite(aligners_tests test_ransac.cpp)
+reglab_add_test_suite(aligners_tests test_ransac.cpp test_fgr.cpp test_gnc_tls.cpp)

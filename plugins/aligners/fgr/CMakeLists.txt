@@ -1,0 +1,1 @@
+reglab_add_plugin(fgr KIND aligner SOURCES fgr.cpp)
