@@ -1,1 +1,2 @@
 reglab_add_test_suite(aligners_tests test_ransac.cpp test_fgr.cpp test_gnc_tls.cpp)
+target_link_libraries(aligners_tests PRIVATE reglab_plugin_support)

@@ -2,7 +2,11 @@
 // outliers and from FPFH on simulated partial-overlap views; determinism; bad
 // parameters; too few correspondences.
 #include "aligner_cases.hpp"
+#include <set>
+
+#include "reglab/data.hpp"
 #include "reglab/pipeline.hpp"
+#include "reglab/support/feature_pairs.hpp"
 
 using namespace reglab;
 
@@ -86,4 +90,44 @@ TEST_CASE("fgr: descriptors of other sizes are an InputError, too few pairs are 
   CHECK_FALSE(r.converged);
   CHECK_THAT(r.reason, Catch::Matchers::Contains("min_inliers"));
   CHECK(r.T_target_source.matrix().allFinite());
+}
+
+TEST_CASE("fgr: the k-d tree and the distance-matrix feature searches find the same pairs", "[fgr]") {
+  const test::ViewPair& pair = test::kinect2_pair(24, 1, 0);
+  const test::Features source = test::fpfh_features(pair.source), target = test::fpfh_features(pair.target);
+  using support::FeatureSearch;
+  const auto a = support::nearest_feature_pairs(source.desc, target.desc, true, 2, FeatureSearch::KdTree);
+  const auto b = support::nearest_feature_pairs(source.desc, target.desc, true, 2, FeatureSearch::BruteForce);
+  std::set<std::pair<int, int>> in_a;
+  for (const auto& c : a) in_a.insert({c.source, c.target});
+  size_t shared = 0;
+  for (const auto& c : b) shared += in_a.count({c.source, c.target});
+  INFO(a.size() << " and " << b.size() << " mutual pairs, " << shared << " shared");
+  REQUIRE(a.size() > 500);
+  // both exact: they differ only where two descriptor distances tie within the
+  // rounding of |a|^2 + |b|^2 - 2ab against sum (a - b)^2; FPFH on planar patches
+  // gives near-identical histograms (measured here: 0.75 % of the pairs differ)
+  CHECK(shared >= a.size() - a.size() / 50);
+  CHECK(shared >= b.size() - b.size() / 50);
+}
+
+TEST_CASE("pipelines/beyond/fgr.yaml and gnc_tls.yaml register neighbouring simulated views", "[fgr][gnc_tls]") {
+  const std::string dir = test::temp_dir("beyond_pipelines");
+  test::write_file(dir + "/data.yaml",
+                   "reglab: 1\ndata:\n  source: {kinect2: {views: 24, seed: 1}}\n  frames: {source: 1, target: 0}\n");
+  Registry registry = test::registry();
+  const FramePair raw = load_pair(load_data(dir + "/data.yaml", registry), registry);
+  REQUIRE(raw.T_target_source);
+  for (const std::string name : {"fgr", "gnc_tls"}) {
+    const Pipeline pipeline(load_pipeline(std::string(REGLAB_SOURCE_DIR) + "/pipelines/beyond/" + name + ".yaml", registry),
+                            registry);
+    const PairResult r = pipeline.run(raw.source, raw.target);
+    const double rre = rotation_error_deg(r.T_target_source, *raw.T_target_source);
+    const double rte = translation_error_m(r.T_target_source, *raw.T_target_source);
+    INFO(name << ": rotation error " << rre << " deg, translation error " << rte << " m; " << r.reason);
+    CHECK(r.converged);
+    // after point-to-plane ICP on the 1 cm cloud (the default pipeline reaches 0.01 deg, 0.1 mm here)
+    CHECK(rre < 0.1);
+    CHECK(rte < 0.005);
+  }
 }

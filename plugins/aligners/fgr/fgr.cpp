@@ -26,6 +26,11 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
+reglab::support::FeatureSearch feature_search(const reglab::Params& p) {
+  return p.str("feature_search") == "kdtree" ? reglab::support::FeatureSearch::KdTree
+                                             : reglab::support::FeatureSearch::BruteForce;
+}
+
 // Key point pairs as double-precision points, one column per correspondence.
 struct PointPairs {
   std::vector<Vec3> p, q;
@@ -119,7 +124,8 @@ class Fgr : public reglab::Aligner {
 
     // Correspondences: reciprocity test, then the tuple test.
     const auto mutual =
-        reglab::support::nearest_feature_pairs(*source.descriptors, *target.descriptors, p_.boolean("reciprocity"), nthreads);
+        reglab::support::nearest_feature_pairs(*source.descriptors, *target.descriptors, p_.boolean("reciprocity"), nthreads,
+                                               feature_search(p_));
     r.correspondences = mutual;
     std::vector<reglab::Correspondence> used = mutual;
     if (p_.boolean("tuple_test"))
@@ -193,6 +199,9 @@ REGLAB_PLUGIN(
      reglab::p_double("decrease_factor", 1.4, 1.0001, 100.0,
                       "mu is divided by this every 4 iterations (Open3D division_factor: 1.4)"),
      reglab::p_bool("reciprocity", true, "keep only mutual nearest neighbours in feature space"),
+     reglab::p_enum("feature_search", "kdtree", {"kdtree", "brute_force"},
+                    "exact nearest descriptors: a FLANN k-d tree per direction (Open3D's way), or one pass of blocked "
+                    "distance matrices for both directions"),
      reglab::p_bool("tuple_test", true, "keep only correspondence triples whose edge lengths agree (Open3D: true)"),
      reglab::p_double("tuple_scale", 0.95, 0.0, 0.9999, "edge length ratio a tuple must reach (Open3D: 0.95)"),
      reglab::p_int("max_tuple_count", 1000, 1, 1e9, "accepted tuples after which the tuple test stops (Open3D: 1000)"),

@@ -31,6 +31,11 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
+reglab::support::FeatureSearch feature_search(const reglab::Params& p) {
+  return p.str("feature_search") == "kdtree" ? reglab::support::FeatureSearch::KdTree
+                                             : reglab::support::FeatureSearch::BruteForce;
+}
+
 // argmin_T sum w_i |T p_i - q_i|^2 over rigid T (Horn 1987 / Umeyama 1991).
 std::optional<Eigen::Isometry3d> weighted_rigid(const std::vector<Vec3>& p, const std::vector<Vec3>& q,
                                                 const std::vector<double>& w) {
@@ -127,7 +132,8 @@ class GncTls : public reglab::Aligner {
     const long min_inliers = p_.integer("min_inliers");
     const double bound = reglab::support::length_m(p_, "noise_bound", *source.frame, "gnc_tls");
     r.correspondences =
-        reglab::support::nearest_feature_pairs(*source.descriptors, *target.descriptors, p_.boolean("reciprocity"), nthreads);
+        reglab::support::nearest_feature_pairs(*source.descriptors, *target.descriptors, p_.boolean("reciprocity"), nthreads,
+                                               feature_search(p_));
     const size_t n = r.correspondences.size();
     if (static_cast<long>(n) < min_inliers) {
       r.reason = "only " + std::to_string(n) + " correspondences from feature matching (min_inliers " +
@@ -200,6 +206,9 @@ REGLAB_PLUGIN(
                       "stop once the weights are binary and the TLS cost changes by less than this x noise_bound^2 x "
                       "correspondences"),
      reglab::p_bool("reciprocity", true, "keep only mutual nearest neighbours in feature space"),
+     reglab::p_enum("feature_search", "kdtree", {"kdtree", "brute_force"},
+                    "exact nearest descriptors: a FLANN k-d tree per direction (Open3D's way), or one pass of blocked "
+                    "distance matrices for both directions"),
      reglab::p_bool("max_clique", true,
                     "keep only the maximum clique of the pairwise-consistency graph first (TEASER++); over a bound the "
                     "alignment is not converged"),
