@@ -214,7 +214,7 @@ REGLAB_PLUGIN(
                     "alignment is not converged"),
      reglab::p_int("max_clique_correspondences", 8000, 3, 50000,
                    "more correspondences than this and the max-clique pre-filter gives up (memory n^2/8 bytes)"),
-     reglab::p_double("max_clique_time_s", 2.0, 0.0, 3600.0, "time budget of the max-clique pre-filter", "s"),
+     reglab::p_double("max_clique_time_s", 2.0, 0.001, 3600.0, "time budget of the max-clique pre-filter", "s"),
      reglab::p_int("min_inliers", 5, 3, 1e9, "fewer inliers than this is a failed alignment"),
      reglab::p_int("threads", 0, 0, 1024,
                    "OpenMP threads of the feature search and the graph (0 = this run's share of the thread budget)")})
