@@ -16,4 +16,15 @@ inline void add_point_information(Eigen::Matrix<double, 6, 6>& information, cons
   information.noalias() += J.transpose() * J;
 }
 
+// Adds J^T J, J = [q x g ; g], of one scalar constraint of a correspondence with
+// target point q: a residual that changes by g . delta when q is displaced by
+// delta (a point-to-plane row has g = n; coloured ICP's photometric row the
+// weighted colour gradient). Rows e_x, e_y, e_z together are add_point_information.
+inline void add_row_information(Eigen::Matrix<double, 6, 6>& information, const Eigen::Vector3d& q,
+                                const Eigen::Vector3d& g) {
+  Eigen::Matrix<double, 6, 1> j;
+  j << q.cross(g), g;
+  information.noalias() += j * j.transpose();
+}
+
 }  // namespace reglab

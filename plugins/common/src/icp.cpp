@@ -1,5 +1,9 @@
 #include "reglab/support/icp.hpp"
 
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
 #include "reglab/support/icp_iteration.hpp"
 #include "reglab/support/support.hpp"
 
@@ -24,7 +28,7 @@ RefineResult refine_from(const CorrespondenceSearch& search, const IcpEstimator&
   r.rmse_per_iteration = std::move(it.rmse_per_iteration);
   r.reason = std::move(it.reason);
   if (!r.reason.empty()) return r;
-  final_pairs = evaluate(search, r.T_target_source, r);
+  final_pairs = evaluate(search, r.T_target_source, r, &estimator);
   r.converged = it.criteria || !o.criteria.fail_after_max_iterations;
   if (!r.converged)
     r.reason = "reached max_iterations (" + std::to_string(o.criteria.max_iterations) +
@@ -63,6 +67,36 @@ ParamTable icp_param_table() {
                "constrained motion; when both come back to within a third of it the result stands (0 = no probe; "
                "`reglab reconstruct` sets 1.5res: a wrong alignment can have a minimum of its own)"),
       p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")};
+}
+
+namespace {
+
+// core's ParamTable is built from an initializer list only: the joined specs
+// are spelled out as one, for the sizes a refiner's table can have.
+constexpr size_t kMaxIcpParams = 48;
+
+template <size_t... I>
+ParamTable table_of(const std::vector<ParamSpec>& s, std::index_sequence<I...>) {
+  return ParamTable{s[I]...};
+}
+
+template <size_t N = 0>
+ParamTable table_of(const std::vector<ParamSpec>& s) {
+  if constexpr (N > kMaxIcpParams) {
+    throw std::logic_error("icp_param_table: more than " + std::to_string(kMaxIcpParams) + " parameters");
+  } else {
+    if (s.size() == N) return table_of(s, std::make_index_sequence<N>{});
+    return table_of<N + 1>(s);
+  }
+}
+
+}  // namespace
+
+ParamTable icp_param_table(const ParamTable& own) {
+  std::vector<ParamSpec> specs = own.specs();
+  const ParamTable shared = icp_param_table();
+  for (const ParamSpec& s : shared.specs()) specs.push_back(s);
+  return table_of(specs);
 }
 
 IcpOptions icp_options(const Params& p, const Frame& source, const std::string& plugin) {

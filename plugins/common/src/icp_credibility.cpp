@@ -79,7 +79,8 @@ void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry
 
 }  // namespace
 
-Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n) {
+Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n, const std::vector<Vec3>& row_q,
+                      const std::vector<Vec3>& row_g) {
   Degeneracy d;
   Vec3 c = Vec3::Zero();
   for (size_t i = 0; i < q.size(); ++i)
@@ -103,6 +104,11 @@ Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n) {
     const Vec3 nn = n[i].normalized();
     Vec6 j;
     j << ((q[i] - c) / L).cross(nn), nn;
+    H.noalias() += j * j.transpose();
+  }
+  for (size_t i = 0; i < row_q.size(); ++i) {
+    Vec6 j;
+    j << ((row_q[i] - c) / L).cross(row_g[i]), row_g[i];
     H.noalias() += j * j.transpose();
   }
   const Eigen::SelfAdjointEigenSolver<Mat6> eig(H);
@@ -150,7 +156,7 @@ void check_fitness(RefineResult& r, const IcpOptions& o) {
 void check_credibility(RefineResult& r, const FinalPairs& f, const Eigen::Isometry3d& T_init, const IcpOptions& o,
                        const IcpRestart& restart, const std::string& plugin) {
   if (o.degeneracy_threshold > 0) {
-    const Degeneracy d = degeneracy(f.q, f.n);
+    const Degeneracy d = degeneracy(f.q, f.n, f.row_q, f.row_g);
     spdlog::debug("{}: degeneracy ratio {} over {} pairs (weakest: {})", plugin, d.ratio, d.pairs, d.weakest);
     r.degeneracy_ratio = d.ratio;
     if (d.ratio < o.degeneracy_threshold) {

@@ -23,6 +23,8 @@ namespace reglab::support {
 
 // The parameter table every ICP refiner plugin declares (one table, one meaning).
 ParamTable icp_param_table();
+// A refiner's own parameters (its estimator's), then the shared table.
+ParamTable icp_param_table(const ParamTable& own);
 // The options from a plugin's parameters (lengths resolved against the source frame).
 IcpOptions icp_options(const Params& p, const Frame& source, const std::string& plugin);
 

@@ -38,7 +38,10 @@ struct Degeneracy {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   double scale = 0;
 };
-Degeneracy degeneracy(const std::vector<Eigen::Vector3d>& q, const std::vector<Eigen::Vector3d>& n);
+// With rows (row_q, row_g), an estimator's further constraint rows (FinalPairs)
+// join them, j = [((row_q - c) / L) x row_g ; row_g], unnormalised.
+Degeneracy degeneracy(const std::vector<Eigen::Vector3d>& q, const std::vector<Eigen::Vector3d>& n,
+                      const std::vector<Eigen::Vector3d>& row_q = {}, const std::vector<Eigen::Vector3d>& row_g = {});
 
 // d's least constrained motion as a unit twist (rx, ry, rz, tx, ty, tz) about the
 // origin of the pairs' frame (RefineResult::weakest_motion); zero when d has none.

@@ -8,6 +8,7 @@
 // target (for floating-point conditioning) and expects the increment in the same
 // coordinates; it maps the increment back itself.
 #include <Eigen/Geometry>
+#include <vector>
 
 #include "reglab/cloud.hpp"
 
@@ -59,6 +60,15 @@ class IcpEstimator {
   // The increment from the summed pairs; false when it is undetermined. The
   // default solves the normal equations (solve_normal_equations, increment_of).
   virtual bool solve(const IcpAccumulator& a, Eigen::Isometry3d& increment) const;
+  // What the objective constrains at a final pair beyond its geometry (the
+  // photometric term of coloured ICP): each direction g appended means a residual
+  // that changes by g . delta when the pair's target point is displaced by delta,
+  // the row [q x g ; g] of a left perturbation (rx, ry, rz, tx, ty, tz), weighted
+  // against the pair's point-to-plane row [q x n ; n] (|n| = 1) as the objective
+  // weighs the two. The final evaluation adds these rows to the information matrix
+  // and the degeneracy check to its normal equations. The default appends none:
+  // geometry alone, for estimators whose objective is geometric.
+  virtual void add_constraint_rows(const IcpPair& /*pair*/, std::vector<Eigen::Vector3d>& /*directions*/) const {}
 
  protected:
   const Point& source_point(int i) const { return (*source_)[static_cast<size_t>(i)]; }

@@ -14,9 +14,15 @@ namespace reglab::support {
 // The target points of the final pairs and their normals (NaN where the target has none).
 struct FinalPairs {
   std::vector<Eigen::Vector3d> q, n;
+  // The estimator's further constraint rows (IcpEstimator::add_constraint_rows):
+  // row k is [row_q[k] x row_g[k] ; row_g[k]] (target coordinates); none by default.
+  std::vector<Eigen::Vector3d> row_q, row_g;
 };
 
-// Sets r.fitness, r.inlier_rmse, r.correspondences and r.information for the estimate T.
-FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d& T, RefineResult& r);
+// Sets r.fitness, r.inlier_rmse, r.correspondences and r.information for the
+// estimate T; with `estimator`, its constraint rows at the final pairs are
+// collected and added to r.information.
+FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d& T, RefineResult& r,
+                    const IcpEstimator* estimator = nullptr);
 
 }  // namespace reglab::support

@@ -46,6 +46,9 @@ class RobustEstimator : public IcpEstimator {
   double residual(const IcpPair& pair) const override { return inner_.residual(pair); }
   void add(const IcpPair& pair, double w, IcpAccumulator& a) const override;
   bool solve(const IcpAccumulator& a, Eigen::Isometry3d& increment) const override { return inner_.solve(a, increment); }
+  void add_constraint_rows(const IcpPair& pair, std::vector<Eigen::Vector3d>& directions) const override {
+    inner_.add_constraint_rows(pair, directions);
+  }
 
  private:
   IcpEstimator& inner_;

@@ -1,0 +1,16 @@
+reglab: 1
+name: beyond-gicp
+# default.yaml with Generalized ICP (Segal 2009) as the refiner: the same coarse
+# stages (FPFH and sample consensus on a 2 cm copy, key points on a 5 cm grid),
+# then plane-to-plane ICP with per-point covariances from 20 neighbours on the
+# 1 cm cloud, at the default's correspondence distance and iteration cap.
+# Measured against Open3D's registration_generalized_icp: bench/beyond_refiners.py.
+preprocess:
+  - voxel_grid: {leaf: 1cm}
+  - normals: {radius: 3res}
+coarse_preprocess:
+  - voxel_grid: {leaf: 2cm}
+detector:   {uniform: {leaf: 5cm}}
+descriptor: {fpfh: {radius: 5res}}
+aligner:    {ransac: {max_iterations: 50000, inlier_threshold: 2.5res, seed: 42}}
+refiner:    {gicp: {covariance_neighbours: 20, max_correspondence_distance: 3res, max_iterations: 50}}

@@ -1,0 +1,260 @@
+// Coloured ICP (Park, Zhou, Koltun, "Colored Point Cloud Registration
+// Revisited", ICCV 2017): the joint objective
+//   E = (1 - lambda) E_C + lambda E_G,
+// E_G = sum ((T p - q) . n_q)^2 (point-to-plane) and
+// E_C = sum (C_q(f(T p)) - C(p))^2, where C(p) is the source point's intensity,
+// f projects onto the tangent plane of q and C_q(u) = C(q) + d_q . (u - q) is the
+// target's intensity continued linearly along that plane. The gradient d_q (the
+// paper's eq. 10) is fitted once per registration in prepare(), by least
+// squares over q's nearest neighbours projected onto its tangent plane, in a
+// tangent basis (so d_q . n_q = 0 exactly). Because d_q lies in the plane,
+// C_q(f(T p)) = C(q) + d_q . (T p - q): linearised for a left perturbation
+// x = (w, t) about the loop's reference point, the photometric row is
+// [p x d_q ; d_q] beside point-to-plane's [p x n_q ; n_q], each weighted as E
+// weighs it, over the loop's shared 6x6 solve (Gauss-Newton, the paper's 4.2).
+//
+// The robust kernel weighs a pair by its point-to-plane distance (metres, as for
+// every refiner) and applies that weight to both terms.
+//
+// The photometric term constrains motions geometry does not (a slide along a
+// textured wall): add_constraint_rows() hands the final pairs' photometric rows,
+// scaled by sqrt((1 - lambda) / lambda) against the unit-normal geometric rows,
+// to the information matrix and the degeneracy check.
+//
+// Coarse to fine (the schedule of Open3D's coloured-ICP tutorial, 4, 2 and 1 cm):
+// with `scales` = S > 1 the loop first runs on voxel-grid copies of both frames
+// at leaves 2^(S-1), ..., 2 times the pair's resolution (normals estimated at
+// twice the leaf, lengths in `res` resolved against the leaf), each from the one
+// before, then on the frames as given. Only the last is judged (fitness floor,
+// degeneracy, probe): the coarse ones are a way to get there.
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <unordered_map>
+#include <vector>
+
+#include "reglab/nearest.hpp"
+#include "reglab/support/icp_refiner.hpp"
+#include "reglab/support/support.hpp"
+
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using reglab::support::IcpAccumulator;
+using reglab::support::IcpPair;
+
+const char* const kName = "colored_icp";
+
+double intensity(const reglab::Point& x) { return (x.r + x.g + x.b) / (3.0 * 255.0); }
+
+// The least-squares gradient of intensity on the tangent plane of point i from
+// its neighbours; zero when they do not span the plane.
+Vec3 tangent_gradient(const reglab::Cloud& cloud, size_t i, const std::vector<int>& list,
+                      const std::vector<float>& d2, double max_d2) {
+  const reglab::Point& q = cloud[i];
+  const Vec3 n = q.getNormalVector3fMap().cast<double>().normalized();
+  // an orthonormal tangent basis: the axis least aligned with n, crossed with it
+  const int axis = std::abs(n.x()) <= std::abs(n.y()) && std::abs(n.x()) <= std::abs(n.z()) ? 0
+                   : std::abs(n.y()) <= std::abs(n.z())                                      ? 1
+                                                                                             : 2;
+  const Vec3 t1 = n.cross(Vec3::Unit(axis)).normalized(), t2 = n.cross(t1);
+  const Vec3 pq = q.getVector3fMap().cast<double>();
+  const double cq = intensity(q);
+  Eigen::Matrix2d A = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d b = Eigen::Vector2d::Zero();
+  int used = 0;
+  for (size_t k = 0; k < list.size(); ++k) {
+    if (static_cast<size_t>(list[k]) == i || d2[k] > max_d2) continue;
+    const reglab::Point& x = cloud[static_cast<size_t>(list[k])];
+    const Vec3 v = x.getVector3fMap().cast<double>() - pq;
+    const Eigen::Vector2d u(v.dot(t1), v.dot(t2));
+    A.noalias() += u * u.transpose();
+    b += u * (intensity(x) - cq);
+    ++used;
+  }
+  // two neighbours at least, and not on one line through q (relative conditioning)
+  const double trace = A.trace();
+  if (used < 2 || !(A.determinant() > 1e-6 * trace * trace)) return Vec3::Zero();
+  const Eigen::Vector2d g = A.ldlt().solve(b);
+  const Vec3 d = g.x() * t1 + g.y() * t2;
+  return d.allFinite() ? d : Vec3::Zero();
+}
+
+class ColouredEstimator : public reglab::support::IcpEstimator {
+ public:
+  ColouredEstimator(const reglab::Params& p, const reglab::Frame& source)
+      : lambda_(p.real("lambda_geometric")),
+        neighbours_(static_cast<int>(p.integer("gradient_neighbours"))),
+        radius_(2 * reglab::support::length_m(p, "max_correspondence_distance", source, kName)),
+        threads_(reglab::support::threads(p.integer("threads"))) {}
+
+  const char* name() const override { return "coloured"; }
+  bool needs_target_normals() const override { return true; }
+  long min_pairs() const override { return 6; }
+
+  // Intensities of both clouds; the target's gradients from its nearest
+  // `gradient_neighbours` within twice max_correspondence_distance (Open3D's
+  // neighbourhood), each from its own neighbours: independent of the thread count.
+  void prepare(const reglab::Cloud& source, const reglab::Cloud& target) override {
+    IcpEstimator::prepare(source, target);
+    source_intensity_.resize(source.size());
+    for (size_t i = 0; i < source.size(); ++i) source_intensity_[i] = intensity(source[i]);
+    gradient_.assign(target.size(), Vec3::Zero());
+    const reglab::NearestNeighbours index(target);
+    const size_t block = 16384;  // bounds the neighbour lists' memory
+    std::vector<Eigen::Vector3f> queries;
+    for (size_t start = 0; start < target.size(); start += block) {
+      const size_t len = std::min(block, target.size() - start);
+      queries.resize(len);
+      for (size_t j = 0; j < len; ++j) queries[j] = target[start + j].getVector3fMap();
+      std::vector<std::vector<float>> d2;
+      const auto nn = index.neighbours(queries, 0, neighbours_ + 1, threads_, &d2);  // + 1: q itself
+#pragma omp parallel for num_threads(threads_) schedule(static)
+      for (long j = 0; j < static_cast<long>(len); ++j) {
+        const auto k = static_cast<size_t>(j);
+        gradient_[start + k] = tangent_gradient(target, start + k, nn[k], d2[k], radius_ * radius_);
+      }
+    }
+  }
+
+  double residual(const IcpPair& pair) const override { return (pair.p - pair.q).dot(normal(pair)); }
+
+  void add(const IcpPair& pair, double w, IcpAccumulator& a) const override {
+    const Vec3 n = normal(pair);
+    const Vec3 e = pair.p - pair.q;
+    Vec6 J;
+    J << pair.p.cross(n), n;
+    a.add_normal_equations(J, e.dot(n), w * lambda_);
+    const Vec3& d = gradient_[static_cast<size_t>(pair.target)];
+    const double r = intensity(target_point(pair.target)) + d.dot(e) - source_intensity_[static_cast<size_t>(pair.source)];
+    J << pair.p.cross(d), d;
+    a.add_normal_equations(J, r, w * (1 - lambda_));
+  }
+
+  void add_constraint_rows(const IcpPair& pair, std::vector<Vec3>& directions) const override {
+    const Vec3& d = gradient_[static_cast<size_t>(pair.target)];
+    if (!d.isZero()) directions.push_back(std::sqrt((1 - lambda_) / lambda_) * d);
+  }
+
+ private:
+  Vec3 normal(const IcpPair& pair) const { return normal_of(target_point(pair.target)); }
+
+  double lambda_;
+  int neighbours_;
+  double radius_;
+  int threads_;
+  std::vector<double> source_intensity_;
+  std::vector<Vec3> gradient_;
+};
+
+// The voxel-grid copy of a frame at `leaf` (centroids of positions and colours,
+// cells in order of first appearance), normals estimated at twice the leaf (as
+// Open3D's tutorial), its resolution the leaf.
+reglab::Frame coarse(const reglab::Frame& f, double leaf, int threads) {
+  struct Cell {
+    Vec3 sum = Vec3::Zero(), rgb = Vec3::Zero();
+    long n = 0;
+  };
+  std::unordered_map<long long, size_t> slot;
+  std::vector<Cell> cells;
+  auto cell = [&](float v) { return static_cast<long long>(std::floor(static_cast<double>(v) / leaf)); };
+  for (const auto& p : *f.cloud) {
+    if (!reglab::is_finite(p)) continue;
+    // 21 bits per axis: distinct cells within 1e6 leaves of the origin (40 km at 4 cm)
+    const long long key = ((cell(p.x) & 0x1fffff) << 42) | ((cell(p.y) & 0x1fffff) << 21) | (cell(p.z) & 0x1fffff);
+    const auto [it, fresh] = slot.emplace(key, cells.size());
+    if (fresh) cells.emplace_back();
+    Cell& c = cells[it->second];
+    c.sum += p.getVector3fMap().cast<double>();
+    c.rgb += Vec3(p.r, p.g, p.b);
+    ++c.n;
+  }
+  auto out = std::make_shared<reglab::Cloud>();
+  out->sensor_origin_ = f.cloud->sensor_origin_;
+  out->sensor_orientation_ = f.cloud->sensor_orientation_;
+  for (const Cell& c : cells) {
+    reglab::Point p;
+    const Vec3 x = c.sum / static_cast<double>(c.n), rgb = c.rgb / static_cast<double>(c.n);
+    p.x = static_cast<float>(x.x()), p.y = static_cast<float>(x.y()), p.z = static_cast<float>(x.z());
+    p.r = static_cast<uint8_t>(std::lround(rgb.x()));
+    p.g = static_cast<uint8_t>(std::lround(rgb.y()));
+    p.b = static_cast<uint8_t>(std::lround(rgb.z()));
+    out->push_back(p);
+  }
+  out->width = static_cast<uint32_t>(out->size());
+  out->height = 1;
+  if (out->size() >= 3) reglab::support::estimate_normals(*out, 2 * leaf, 0, threads);
+  reglab::Frame c = f;
+  c.cloud = out;
+  c.resolution = leaf;
+  return c;
+}
+
+void require_colour(const reglab::Frame& f) {
+  if (!reglab::has_colour(*f.cloud))
+    throw reglab::InputError(std::string(kName) + ": frame '" + f.id +
+                                 "' has no colour (every point is black): coloured ICP needs the intensities",
+                             "use icp_point_to_plane or gicp for clouds without colour, or a source that gives colour");
+}
+
+class ColouredIcp : public reglab::Refiner {
+ public:
+  explicit ColouredIcp(const reglab::Params& p) : p_(p) {}
+
+  reglab::RefineResult refine(const reglab::Frame& source, const reglab::Frame& target,
+                              const Eigen::Isometry3d& T_init) const override {
+    reglab::support::require_points(source, 1, kName);
+    reglab::support::require_points(target, 1, kName);
+    require_colour(source);
+    require_colour(target);
+    const auto scales = static_cast<int>(p_.integer("scales"));
+    const int threads = reglab::support::threads(p_.integer("threads"));
+    const double res = reglab::cloud_resolution(source);
+    Eigen::Isometry3d T = T_init;
+    int iterations = 0;
+    std::vector<double> rmse;
+    for (int level = scales - 1; level >= 1 && res > 0; --level) {
+      const double leaf = std::ldexp(res, level);
+      const reglab::Frame s = coarse(source, leaf, threads), t = coarse(target, leaf, threads);
+      reglab::support::IcpOptions o = reglab::support::icp_options(p_, s, kName);
+      o.min_fitness = 0;  // the coarse scales are a way to the fine one: only that one is judged
+      o.degeneracy_threshold = 0;
+      const reglab::RefineResult r = run(s, t, T, o);
+      iterations += r.iterations;
+      rmse.insert(rmse.end(), r.rmse_per_iteration.begin(), r.rmse_per_iteration.end());
+      spdlog::debug("{}: scale {} (leaf {:.4f} m): {} iterations, {}", kName, level, leaf, r.iterations,
+                    r.reason.empty() ? "done" : r.reason);
+      if (r.reason.empty()) T = r.T_target_source;
+    }
+    reglab::RefineResult r = run(source, target, T, reglab::support::icp_options(p_, source, kName));
+    r.iterations += iterations;
+    rmse.insert(rmse.end(), r.rmse_per_iteration.begin(), r.rmse_per_iteration.end());
+    r.rmse_per_iteration = std::move(rmse);
+    return r;
+  }
+
+ private:
+  reglab::RefineResult run(const reglab::Frame& s, const reglab::Frame& t, const Eigen::Isometry3d& start,
+                           const reglab::support::IcpOptions& o) const {
+    ColouredEstimator estimator(p_, s);
+    return reglab::support::run_icp(s, t, start, estimator, o, kName);
+  }
+
+  reglab::Params p_;
+};
+
+}  // namespace
+
+REGLAB_PLUGIN(
+    ColouredIcp, kName, "1.0.0", "Coloured ICP, joint photometric and geometric objective (Park, Zhou, Koltun 2017)",
+    reglab::support::icp_param_table(reglab::ParamTable{
+        reglab::p_double("lambda_geometric", 0.968, 1e-3, 1.0,
+                         "weight of the geometric (point-to-plane) term, 1 - this the photometric term's (Open3D's "
+                         "default)"),
+        reglab::p_int("gradient_neighbours", 30, 3, 200,
+                      "nearest neighbours (within twice max_correspondence_distance) a target point's colour gradient "
+                      "is fitted on (Open3D's max_nn)"),
+        reglab::p_int("scales", 3, 1, 6,
+                      "coarse-to-fine levels: voxel copies at 2^(scales-1), ..., 2 res before the frames as given (1 = "
+                      "the frames only)")}))

@@ -1,0 +1,1 @@
+reglab_add_plugin(gicp KIND refiner SOURCES gicp.cpp)

@@ -1,0 +1,122 @@
+// Coloured ICP (plugins/refiners/colored_icp): recovers known motions between
+// neighbouring simulated views (their surfaces are coloured), beats
+// point-to-plane on a textured flat wall sliding sideways (geometry cannot see
+// the slide, the colour can, and the degeneracy check says so), refuses clouds
+// without colour, gives the same result for any thread count, and bad
+// parameters are InputErrors with the file's line and column.
+#include "beyond_support.hpp"
+
+using namespace reglab;
+
+TEST_CASE("colored_icp recovers the motion between neighbouring simulated views", "[colored_icp][partial]") {
+  const int views = GENERATE(24, 12, 8);
+  const std::string scales = GENERATE(as<std::string>(), "1", "3");
+  const test::ViewPair& pair = test::kinect2_pair(views);
+  const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  const RefineResult r = test::refiner("colored_icp", {{"scales", scales}})->refine(pair.source, pair.target, start);
+  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
+  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
+  INFO(views << " views, scales " << scales << ": rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness
+             << ", iterations " << r.iterations << ", reason '" << r.reason << "'");
+  CHECK(r.converged);
+  // the paper refiners' tolerances (test_icp.cpp), but 1 cm at 30 % overlap
+  // (measured 7.0 mm, point-to-plane 2.8 mm: the simulated room's colours are
+  // flat per surface, so the photometric term pulls at colour edges, where the
+  // linear model of the target's colour fails, and a third of the pairs sit near
+  // the overlap's border)
+  CHECK(rre < (views == 8 ? 0.3 : 0.1));
+  CHECK(rte < (views == 8 ? 0.01 : 0.005));
+}
+
+TEST_CASE("colored_icp coarse to fine from 3 degrees and 3.7 cm off", "[colored_icp][partial]") {
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  const Eigen::Isometry3d start = test::near(pair.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01));
+  const RefineResult r = test::refiner("colored_icp")->refine(pair.source, pair.target, start);
+  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
+  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
+  INFO("rre " << rre << " deg, rte " << rte << " m, iterations " << r.iterations << ", reason '" << r.reason << "'");
+  CHECK(r.converged);
+  CHECK(rre < 0.1);
+  CHECK(rte < 0.005);
+}
+
+TEST_CASE("colored_icp beats point-to-plane on a textured flat wall sliding sideways", "[colored_icp][wall]") {
+  // 2 x 1.5 m of wall, the source slid 4 cm and -3 cm within it (less than a
+  // quarter of the texture's periods, 40 and 30 cm): point-to-plane pairs see a
+  // plane on a plane and cannot tell where along it; the photometric term can
+  const Eigen::Vector3d slide(0.04, -0.03, 0);
+  const Frame target = test::frame_of(test::textured_wall(2.0, 1.5, 0, 0, 1), "wall");
+  const Frame source = test::frame_of(test::textured_wall(1.8, 1.3, slide.x(), slide.y(), 2), "wall slid");
+  Eigen::Isometry3d truth = Eigen::Isometry3d::Identity();
+  truth.translation() = slide;
+  const RefineResult colour = test::refiner("colored_icp")->refine(source, target, Eigen::Isometry3d::Identity());
+  const RefineResult plane = test::refiner("icp_point_to_plane")->refine(source, target, Eigen::Isometry3d::Identity());
+  const double e_colour = translation_error_m(colour.T_target_source, truth);
+  const double e_plane = translation_error_m(plane.T_target_source, truth);
+  INFO("translation error: colored_icp " << e_colour << " m (" << colour.iterations << " iterations, degeneracy ratio "
+                                         << colour.degeneracy_ratio << ", reason '" << colour.reason
+                                         << "'), point-to-plane " << e_plane << " m (degeneracy ratio "
+                                         << plane.degeneracy_ratio << ", reason '" << plane.reason << "')");
+  // point-to-plane stays where it started along the wall (5 cm off) and says
+  // the slide is not constrained; coloured ICP recovers it to 2 mm
+  CHECK(e_plane > 0.045);
+  CHECK(e_colour < 0.002);
+  CHECK(e_plane - e_colour > 0.04);
+  CHECK_FALSE(plane.converged);
+  CHECK(plane.degenerate);
+  // the photometric rows are in the information matrix and the degeneracy check:
+  // the textured wall is not degenerate for coloured ICP
+  CHECK(colour.converged);
+  CHECK_FALSE(colour.degenerate);
+  CHECK(colour.degeneracy_ratio > 1e-2);
+  // Open3D's point information already holds a unit row per axis and pair; the
+  // photometric rows add a tenth at least along the slide (measured: a fifth)
+  CHECK(colour.information(3, 3) > 1.1 * plane.information(3, 3));
+  CHECK(colour.information(4, 4) > 1.1 * plane.information(4, 4));
+}
+
+TEST_CASE("colored_icp refuses clouds without colour with an InputError naming the fix", "[colored_icp]") {
+  const test::ViewPair& pair = test::kinect2_pair(24);
+  const Frame grey = test::without_colour(pair.source);
+  const auto refiner = test::refiner("colored_icp");
+  REQUIRE_THROWS_AS(refiner->refine(grey, pair.target, pair.T_target_source), InputError);
+  try {
+    refiner->refine(pair.source, test::without_colour(pair.target), pair.T_target_source);
+    FAIL("no InputError");
+  } catch (const InputError& e) {
+    CHECK_THAT(e.message(), Catch::Contains("has no colour"));
+    CHECK_THAT(e.fix(), Catch::Contains("icp_point_to_plane"));
+  }
+}
+
+TEST_CASE("colored_icp: 1 and 2 threads give bit-identical results", "[colored_icp][determinism]") {
+  const std::string kernel = GENERATE(as<std::string>(), "none", "huber");
+  const test::ViewPair& p = test::kinect2_pair(12);
+  const Eigen::Isometry3d start = test::near(p.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01));
+  auto run = [&](const char* threads) {
+    return test::refiner("colored_icp", {{"robust_kernel", kernel}, {"threads", threads}})
+        ->refine(p.source, p.target, start);
+  };
+  const RefineResult a = run("1"), b = run("2");
+  INFO("robust_kernel " << kernel << ": " << a.iterations << " iterations");
+  REQUIRE(a.iterations > 2);
+  CHECK(a.iterations == b.iterations);
+  CHECK(a.rmse_per_iteration == b.rmse_per_iteration);
+  CHECK(a.T_target_source.matrix() == b.T_target_source.matrix());
+  CHECK(a.information == b.information);
+  CHECK(a.degeneracy_ratio == b.degeneracy_ratio);
+}
+
+TEST_CASE("colored_icp: bad parameters are InputErrors, in a pipeline with file:line:column", "[colored_icp][params]") {
+  const auto& table = test::registry().require(Kind::Refiner, "colored_icp").info->params;
+  CHECK_THROWS_AS(table.with({{"lambda_geometric", "1.5"}}), InputError);
+  CHECK_THROWS_AS(table.with({{"lambda_geometric", "0"}}), InputError);
+  CHECK_THROWS_AS(table.with({{"scales", "0"}}), InputError);
+  CHECK_THROWS_AS(table.with({{"gradient_neighbours", "2"}}), InputError);
+  CHECK_THROWS_AS(table.with({{"lambda", "0.9"}}), InputError);
+  CHECK_NOTHROW(table.with({{"robust_kernel", "cauchy"}, {"kernel_scale", "1cm"}}));
+  const auto r = test::validate_refiner("colored_icp", "colored_icp: {scales: 9}");
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("p.yaml:3:25"));
+  CHECK_THAT(r.err, Catch::Contains("out of range"));
+}
