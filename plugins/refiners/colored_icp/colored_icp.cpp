@@ -30,7 +30,10 @@
 #include <spdlog/spdlog.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "reglab/nearest.hpp"
@@ -48,9 +51,46 @@ const char* const kName = "colored_icp";
 
 double intensity(const reglab::Point& x) { return (x.r + x.g + x.b) / (3.0 * 255.0); }
 
+// The intensity of every point, points at exactly one position sharing the
+// mean of theirs: they are one surface sample seen twice (an edge two surfaces
+// share, a merged cloud), and with colours of their own the photometric term
+// would pull apart points the geometry says coincide (a cloud onto itself from
+// the identity would move).
+std::vector<double> intensities(const reglab::Cloud& cloud) {
+  struct Key {
+    uint32_t x, y, z;
+    bool operator==(const Key& o) const { return x == o.x && y == o.y && z == o.z; }
+  };
+  struct Hash {
+    size_t operator()(const Key& k) const {
+      return (static_cast<size_t>(k.x) * 0x9e3779b97f4a7c15ULL) ^ (static_cast<size_t>(k.y) * 0xc2b2ae3d27d4eb4fULL) ^ k.z;
+    }
+  };
+  auto bits = [](float v) {
+    v += 0.0f;  // -0 and +0 are one position
+    uint32_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return b;
+  };
+  std::unordered_map<Key, std::pair<double, int>, Hash> at;
+  std::vector<Key> keys(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    keys[i] = Key{bits(cloud[i].x), bits(cloud[i].y), bits(cloud[i].z)};
+    auto& [sum, n] = at[keys[i]];
+    sum += intensity(cloud[i]);
+    ++n;
+  }
+  std::vector<double> out(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const auto& [sum, n] = at[keys[i]];
+    out[i] = n == 1 ? intensity(cloud[i]) : sum / n;
+  }
+  return out;
+}
+
 // The least-squares gradient of intensity on the tangent plane of point i from
 // its neighbours; zero when they do not span the plane.
-Vec3 tangent_gradient(const reglab::Cloud& cloud, size_t i, const std::vector<int>& list,
+Vec3 tangent_gradient(const reglab::Cloud& cloud, const std::vector<double>& I, size_t i, const std::vector<int>& list,
                       const std::vector<float>& d2, double max_d2) {
   const reglab::Point& q = cloud[i];
   const Vec3 n = q.getNormalVector3fMap().cast<double>().normalized();
@@ -60,7 +100,7 @@ Vec3 tangent_gradient(const reglab::Cloud& cloud, size_t i, const std::vector<in
                                                                                              : 2;
   const Vec3 t1 = n.cross(Vec3::Unit(axis)).normalized(), t2 = n.cross(t1);
   const Vec3 pq = q.getVector3fMap().cast<double>();
-  const double cq = intensity(q);
+  const double cq = I[i];
   Eigen::Matrix2d A = Eigen::Matrix2d::Zero();
   Eigen::Vector2d b = Eigen::Vector2d::Zero();
   int used = 0;
@@ -70,7 +110,7 @@ Vec3 tangent_gradient(const reglab::Cloud& cloud, size_t i, const std::vector<in
     const Vec3 v = x.getVector3fMap().cast<double>() - pq;
     const Eigen::Vector2d u(v.dot(t1), v.dot(t2));
     A.noalias() += u * u.transpose();
-    b += u * (intensity(x) - cq);
+    b += u * (I[static_cast<size_t>(list[k])] - cq);
     ++used;
   }
   // two neighbours at least, and not on one line through q (relative conditioning)
@@ -98,8 +138,8 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
   // neighbourhood), each from its own neighbours: independent of the thread count.
   void prepare(const reglab::Cloud& source, const reglab::Cloud& target) override {
     IcpEstimator::prepare(source, target);
-    source_intensity_.resize(source.size());
-    for (size_t i = 0; i < source.size(); ++i) source_intensity_[i] = intensity(source[i]);
+    source_intensity_ = intensities(source);
+    target_intensity_ = intensities(target);
     gradient_.assign(target.size(), Vec3::Zero());
     const reglab::NearestNeighbours index(target);
     const size_t block = 16384;  // bounds the neighbour lists' memory
@@ -113,7 +153,7 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
 #pragma omp parallel for num_threads(threads_) schedule(static)
       for (long j = 0; j < static_cast<long>(len); ++j) {
         const auto k = static_cast<size_t>(j);
-        gradient_[start + k] = tangent_gradient(target, start + k, nn[k], d2[k], radius_ * radius_);
+        gradient_[start + k] = tangent_gradient(target, target_intensity_, start + k, nn[k], d2[k], radius_ * radius_);
       }
     }
   }
@@ -127,7 +167,8 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
     J << pair.p.cross(n), n;
     a.add_normal_equations(J, e.dot(n), w * lambda_);
     const Vec3& d = gradient_[static_cast<size_t>(pair.target)];
-    const double r = intensity(target_point(pair.target)) + d.dot(e) - source_intensity_[static_cast<size_t>(pair.source)];
+    const double r = target_intensity_[static_cast<size_t>(pair.target)] + d.dot(e) -
+                     source_intensity_[static_cast<size_t>(pair.source)];
     J << pair.p.cross(d), d;
     a.add_normal_equations(J, r, w * (1 - lambda_));
   }
@@ -144,7 +185,7 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
   int neighbours_;
   double radius_;
   int threads_;
-  std::vector<double> source_intensity_;
+  std::vector<double> source_intensity_, target_intensity_;
   std::vector<Vec3> gradient_;
 };
 
