@@ -120,3 +120,15 @@ TEST_CASE("colored_icp: bad parameters are InputErrors, in a pipeline with file:
   CHECK_THAT(r.err, Catch::Contains("p.yaml:3:25"));
   CHECK_THAT(r.err, Catch::Contains("out of range"));
 }
+
+TEST_CASE("the shipped pipelines with gicp and colored_icp validate", "[colored_icp][gicp][pipelines]") {
+  const std::vector<std::pair<std::string, std::string>> files = {{"../pipelines/beyond/gicp.yaml", "gicp"},
+                                                                  {"../pipelines/beyond/colored_icp.yaml", "colored_icp"},
+                                                                  {"../pipelines/sequence/colour.yaml", "colored_icp"}};
+  for (const auto& [file, refiner] : files) {
+    const auto r = test::run_cli({"validate", test::data_file(file)});
+    INFO(file << ": " << r.err);
+    CHECK(r.exit_code == 0);
+    CHECK_THAT(r.out, Catch::Contains("refiner: " + refiner));
+  }
+}
