@@ -160,6 +160,21 @@ struct StudyOptions {
   bool resume = false;
   int shard = 0, shards = 1;
   std::function<void(const StudyProgress&)> progress;  // called in the parent process
+  // Polled in the parent at least every 0.2 s while cells run: true stops the study
+  // as a kill would (workers killed, the finished cells kept in the store, so
+  // --resume continues it) and run_study throws StudyStopped. An embedding
+  // application's Ctrl-C (the Python module's KeyboardInterrupt).
+  std::function<bool()> stop;
+};
+
+// What run_study throws when StudyOptions::stop said so: no outputs but the store.
+class StudyStopped : public RuntimeError {
+ public:
+  StudyStopped(size_t finished, size_t total);
+  size_t finished() const { return finished_; }
+
+ private:
+  size_t finished_ = 0;
 };
 
 struct StudySummary {
@@ -192,6 +207,23 @@ StudySummary merge_studies(const std::vector<std::string>& inputs, const std::st
 
 // Reads every finished cell of a results.sqlite.
 std::vector<StoredCell> read_results(const std::string& sqlite_file);
+// The study name a results.sqlite records ("" when it records none).
+std::string read_study_name(const std::string& sqlite_file);
+
+// One tidy row of results.csv (DESIGN 6): an ok cell x metric x sweep value.
+// `parameter` is "eps" for repeatability curves, the swept parameter's path for
+// sweeps, "" for scalars (x empty).
+struct TidyRow {
+  std::string study, cell, dataset, frame, transform, detector, descriptor, aligner, refiner, parameter;
+  std::optional<double> x;
+  std::string metric;
+  double value = 0, seconds = 0;
+  std::string experiment, kind;
+  int repeat = 0;
+};
+// The rows results.csv holds, in its order (failed cells have none: their
+// reasons are in manifest.json).
+std::vector<TidyRow> tidy_rows(const std::vector<StoredCell>& cells, const std::string& study);
 
 // ---- aggregation (what figures and the report show) -------------------------
 

@@ -52,22 +52,45 @@ std::string fmt(double v, int digits = 3) {
 
 }  // namespace
 
-void write_csv(const std::vector<StoredCell>& cells, const std::string& study, const std::string& file) {
-  std::ofstream out(file);
-  out << "study,cell,dataset,frame,transform,detector,descriptor,aligner,refiner,parameter,x,metric,value,seconds,"
-         "experiment,kind,repeat\n";
+std::vector<TidyRow> tidy_rows(const std::vector<StoredCell>& cells, const std::string& study) {
+  std::vector<TidyRow> out;
   for (const auto& s : cells) {
     if (!s.result.ok) continue;  // failed cells are listed in manifest.json with their reason
     const Cell& c = s.cell;
     for (const auto& r : s.result.rows) {
-      const std::string parameter = r.x && c.kind == "repeatability" ? "eps" : r.x ? c.parameter : "";
-      out << csv_field(study) << ',' << c.id << ',' << csv_field(c.dataset) << ',' << csv_field(c.frame) << ','
-          << csv_field(c.transform_label) << ',' << c.detector << ',' << c.descriptor << ',' << c.aligner << ','
-          << c.refiner << ',' << parameter << ',' << (r.x ? num(*r.x) : "") << ',' << r.metric << ',' << num(r.value)
-          << ',' << num(s.result.seconds) << ',' << csv_field(c.experiment_name) << ',' << c.kind << ',' << c.repeat
-          << '\n';
+      TidyRow t;
+      t.study = study;
+      t.cell = c.id;
+      t.dataset = c.dataset;
+      t.frame = c.frame;
+      t.transform = c.transform_label;
+      t.detector = c.detector;
+      t.descriptor = c.descriptor;
+      t.aligner = c.aligner;
+      t.refiner = c.refiner;
+      t.parameter = r.x && c.kind == "repeatability" ? "eps" : r.x ? c.parameter : "";
+      t.x = r.x;
+      t.metric = r.metric;
+      t.value = r.value;
+      t.seconds = s.result.seconds;
+      t.experiment = c.experiment_name;
+      t.kind = c.kind;
+      t.repeat = c.repeat;
+      out.push_back(std::move(t));
     }
   }
+  return out;
+}
+
+void write_csv(const std::vector<StoredCell>& cells, const std::string& study, const std::string& file) {
+  std::ofstream out(file);
+  out << "study,cell,dataset,frame,transform,detector,descriptor,aligner,refiner,parameter,x,metric,value,seconds,"
+         "experiment,kind,repeat\n";
+  for (const TidyRow& t : tidy_rows(cells, study))
+    out << csv_field(t.study) << ',' << t.cell << ',' << csv_field(t.dataset) << ',' << csv_field(t.frame) << ','
+        << csv_field(t.transform) << ',' << t.detector << ',' << t.descriptor << ',' << t.aligner << ',' << t.refiner
+        << ',' << t.parameter << ',' << (t.x ? num(*t.x) : "") << ',' << t.metric << ',' << num(t.value) << ','
+        << num(t.seconds) << ',' << csv_field(t.experiment) << ',' << t.kind << ',' << t.repeat << '\n';
 }
 
 std::vector<Curve> aggregate_curves(const std::vector<StoredCell>& cells, const std::string& metric) {

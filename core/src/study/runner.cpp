@@ -81,6 +81,10 @@ struct Worker {
   // die with the parent: a kill -9 of the study must not leave workers computing
   prctl(PR_SET_PDEATHSIG, SIGKILL);
   signal(SIGPIPE, SIG_DFL);
+  // Ctrl-C reaches the whole process group: the parent decides (the CLI dies and
+  // takes its workers along, an embedding application stops them through
+  // StudyOptions::stop); a worker killed by it would record its cell as failed
+  signal(SIGINT, SIG_IGN);
   set_process_thread_budget(threads);
   StudyCache cache;
   for (;;) {
@@ -119,6 +123,23 @@ Worker spawn(const StudySpec& spec, const std::vector<Cell>& cells, const Regist
   w.from = b[0];
   return w;
 }
+
+// Kills and reaps the workers still running when run_study leaves early (an
+// exception, a stop): without it they would wait for commands forever.
+struct WorkerReaper {
+  std::vector<Worker>& workers;
+  ~WorkerReaper() {
+    for (Worker& w : workers) {
+      if (w.pid < 0) continue;
+      ::kill(w.pid, SIGKILL);
+      if (w.to >= 0) ::close(w.to);
+      if (w.from >= 0) ::close(w.from);
+      int status = 0;
+      waitpid(w.pid, &status, 0);
+      w.pid = -1;
+    }
+  }
+};
 
 // Cells of one group share prepared frames (and key points when their detector
 // agrees): the data entry, its pair and the transform, across experiments, since
@@ -225,6 +246,12 @@ InputError not_a_study_store(const std::string& db) {
 
 }  // namespace
 
+StudyStopped::StudyStopped(size_t finished, size_t total)
+    : RuntimeError("the study was stopped with " + std::to_string(finished) + " of " + std::to_string(total) +
+                   " cells finished; they are kept in results.sqlite: run it again with --resume (resume=True) to "
+                   "continue"),
+      finished_(finished) {}
+
 StudySummary run_study(const StudySpec& spec, const Registry& registry, const StudyOptions& o) {
   const auto t0 = Clock::now();
   const std::time_t start = std::time(nullptr);
@@ -317,17 +344,22 @@ StudySummary run_study(const StudySpec& spec, const Registry& registry, const St
     if (o.progress) o.progress(prog);
   };
   signal(SIGPIPE, SIG_IGN);  // a dead worker's pipe is an EOF to handle, not a reason to die
+  const WorkerReaper reaper{workers};
   for (int j = 0; j < jobs && !pending.empty(); ++j) {
     workers.push_back(spawn(spec, all, registry, threads, workers));
     assign(workers.back());
   }
   while (finished < pending.size()) {
+    // the reaper kills the workers; the store keeps what finished
+    if (o.stop && o.stop()) throw StudyStopped(sum.skipped + finished, mine.size());
     std::vector<pollfd> fds;
     for (const Worker& w : workers) fds.push_back({w.from, POLLIN, 0});
-    if (poll(fds.data(), fds.size(), -1) < 0) {
+    const int ready = poll(fds.data(), fds.size(), o.stop ? 200 : -1);
+    if (ready < 0) {
       if (errno == EINTR) continue;
       throw RuntimeError(std::string("poll: ") + std::strerror(errno));
     }
+    if (ready == 0) continue;
     for (size_t k = 0; k < workers.size(); ++k) {
       if (!(fds[k].revents & (POLLIN | POLLHUP | POLLERR))) continue;
       Worker& w = workers[k];
@@ -395,6 +427,7 @@ StudySummary run_study(const StudySpec& spec, const Registry& registry, const St
     if (w.from >= 0) ::close(w.from);
     int status = 0;
     waitpid(w.pid, &status, 0);
+    w.pid = -1;
   }
 
   const std::vector<StoredCell> stored = store.cells();

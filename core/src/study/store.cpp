@@ -228,6 +228,7 @@ std::vector<StoredCell> Store::cells() const {
 }
 
 std::vector<StoredCell> read_results(const std::string& file) { return Store(file, false).cells(); }
+std::string read_study_name(const std::string& file) { return Store(file, false).meta("study"); }
 
 // ---- JSON forms (worker messages, the store's cell column) ------------------
 
