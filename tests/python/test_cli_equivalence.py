@@ -25,7 +25,7 @@ def test_files_default_pipeline_bit_identical():
     assert_same(cli, r.as_dict())
     assert np.array_equal(r.T, np.array(cli["T_target_source"]))
     assert r.fitness == cli["fitness"] and r.converged == cli["converged"]
-    assert list(r.timings)[-1] == "total" and list(r.timings)[:-1] == list(cli["timings_s"])[:-1]
+    assert list(r.timings)[-1] == "total" and set(r.timings) == set(cli["timings_s"])  # the CLI's JSON sorts keys
 
 
 def test_yaml_pipeline_with_truth_bit_identical(tmp_path):
