@@ -114,4 +114,8 @@ set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS_PRIVATE_DIRS "${CMAKE_BINARY_DIR}/${CMAKE_INS
 # what find_package(reglab) and a third-party plugin build against (reglabConfig.cmake)
 set(CPACK_DEBIAN_PACKAGE_RECOMMENDS
     "cmake, g++, libpcl-dev, libeigen3-dev, libyaml-cpp-dev, libspdlog-dev, libboost-filesystem-dev")
+if(REGLAB_BUILD_PYTHON)
+  # `import reglab` (/usr/lib/python3/dist-packages/reglab) needs numpy; pandas for load_results' DataFrame
+  string(APPEND CPACK_DEBIAN_PACKAGE_RECOMMENDS ", python3-numpy, python3-pandas")
+endif()
 include(CPack)

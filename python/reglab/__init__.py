@@ -94,3 +94,9 @@ def _cloud_to_open3d(self, drop_non_finite=True):
 
 Cloud.from_open3d = staticmethod(_cloud_from_open3d)
 Cloud.to_open3d = _cloud_to_open3d
+
+# help() and reprs name the public package, not the extension inside it
+for _obj in (Cloud, Frame, Pipeline, Reconstruction, Registration, load_pair, plugins, read_cloud, reconstruct,
+             set_log_level, simulate, study, write_cloud):
+    _obj.__module__ = __name__
+del _obj

@@ -42,8 +42,12 @@ def test_reconstruct_frames_data_and_cli_agree(tmp_path):
     assert len(a.model) > 1000 and a.views[1]["registered"]
     assert run_cli("reconstruct", pipeline, "--data", data, "--no-loop-closure", "--max-frames", 4,
                    "-o", tmp_path / "cli").returncode == 0
-    cli = json.loads((tmp_path / "cli" / "poses.json").read_text())
-    py = json.loads((tmp_path / "py" / "poses.json").read_text())
-    assert cli == py
+    def untimed(d):  # what a run computes, without how long it took
+        return {k: v for k, v in d.items() if "seconds" not in k}
+
+    cli = json.loads((tmp_path / "cli" / "poses.json").read_text())["views"]
+    py = json.loads((tmp_path / "py" / "poses.json").read_text())["views"]
+    assert [untimed(v) for v in cli] == [untimed(v) for v in py] and len(py) == 4
+    assert np.array_equal(np.array([v["T_world_frame"] for v in py]), a.poses)
     assert json.loads((tmp_path / "cli" / "metrics.json").read_text())["odometry_metrics"] == \
         json.loads((tmp_path / "py" / "metrics.json").read_text())["odometry_metrics"]
