@@ -33,21 +33,23 @@ def main():
     print(f"study {summary['study']}: {summary['ok']} ok, {summary['failed']} failed, "
           f"{summary['skipped']} resumed, {summary['wall_s']:.1f} s")
     rows = reglab.load_results(out)  # a pandas DataFrame
-    rep = rows[(rows.metric == "repeatability") & rows.x.notna()]
-    fig, axes = plt.subplots(1, rep.transform.nunique(), figsize=(4 * rep.transform.nunique(), 3.5), sharey=True)
-    for ax, (transform, group) in zip(axes, rep.groupby("transform", sort=False)):
-        for detector, curve in group.groupby("detector"):
-            mean = curve.groupby("x").value.mean()
+    rep = rows[(rows["metric"] == "repeatability") & rows["x"].notna()]
+    transforms = list(dict.fromkeys(rep["transform"]))  # in the study's order
+    fig, axes = plt.subplots(1, len(transforms), figsize=(4 * len(transforms), 3.5), sharey=True, squeeze=False)
+    for ax, transform in zip(axes[0], transforms):
+        for detector, curve in rep[rep["transform"] == transform].groupby("detector"):
+            mean = curve.groupby("x")["value"].mean()  # over the data pairs
             ax.plot(mean.index * 100, mean.values, label=detector)
         ax.set_title(transform)
         ax.set_xlabel("distance threshold (cm)")
-    axes[0].set_ylabel("repeatability")
-    axes[0].legend()
+    axes[0][0].set_ylabel("repeatability")
+    axes[0][0].legend()
     fig.tight_layout()
     fig.savefig(out / "repeatability_python.png", dpi=120)
-    at1 = rep[(rep.x - 0.01).abs() < 1e-9].groupby(["detector", "transform"], sort=False).value.mean()
-    print("repeatability at 1 cm:")
-    print(at1.unstack().round(3).to_string())
+    at1 = rep[(rep["x"] - 0.01).abs() < 1e-9].pivot_table(index="detector", columns="transform", values="value",
+                                                          sort=False)
+    print("repeatability at 1 cm (mean over the data pairs):")
+    print(at1[transforms].round(3).to_string())
     print(f"wrote {out / 'repeatability_python.png'}")
 
 

@@ -42,10 +42,10 @@ def rss_kb():
 def test_no_memory_growth_over_1000_registrations(icp_pipeline):
     a, b, T = small_pair(2000)  # 2000 points: a cloud copy is 96 kB, a leak of one per call 96 MB
     for _ in range(100):  # warm up: allocator pools, caches
-        r = icp_pipeline.register(a, b)
+        r = icp_pipeline.register(a, b, threads=1)
     before = rss_kb()
     for _ in range(1000):
-        r = icp_pipeline.register(a, b, truth=T)
+        r = icp_pipeline.register(a, b, truth=T, threads=1)  # one thread: a loaded machine slows OpenMP 10x
         assert r.converged and r.T.shape == (4, 4)
     grown = rss_kb() - before
     assert r.translation_error_m < 0.01
