@@ -10,7 +10,9 @@ capture0002 onto capture0001) and prints the medians of
     around the call in Python (argument conversion, GIL release, result included);
   - the whole command: `reglab run` as a process against a Python process that
     imports reglab, reads the two files, builds the pipeline and registers;
-and the import time of the module. Results must be equal bit for bit (checked)."""
+and the import time of the module. Results must be equal bit for bit (checked).
+THREADS=N gives both the same thread budget (`--threads N`, threads=N): on a
+machine shared with other work one thread keeps OpenMP's waits out of the numbers."""
 import json
 import os
 import pathlib
@@ -27,6 +29,8 @@ pipeline = sys.argv[2] if len(sys.argv) > 2 else str(ROOT / "pipelines" / "defau
 source, target = (sys.argv[3:5] if len(sys.argv) > 4 else
                   [str(ROOT / "data" / "pcl-pairwise" / f"capture000{i}.pcd") for i in (2, 1)])
 
+threads = int(os.environ["THREADS"]) if os.environ.get("THREADS") else None
+cli_threads = ["--threads", str(threads)] if threads else []
 t0 = time.perf_counter()
 import reglab  # noqa: E402
 import_s = time.perf_counter() - t0
@@ -36,27 +40,27 @@ first_pipeline_s = time.perf_counter() - t0  # scans and loads the plugins once
 src, tgt = reglab.read_cloud(source), reglab.read_cloud(target)
 
 ONE = ("import sys, reglab; p = reglab.Pipeline.from_yaml(sys.argv[1]); "
-       "p.register(reglab.read_cloud(sys.argv[2]), reglab.read_cloud(sys.argv[3]))")
+       "p.register(reglab.read_cloud(sys.argv[2]), reglab.read_cloud(sys.argv[3]), threads=int(sys.argv[4]) or None)")
 cli_total, py_total, cli_process, py_process = [], [], [], []
 for _ in range(runs):
     t0 = time.perf_counter()
-    out = subprocess.run([CLI, "run", pipeline, "--source", source, "--target", target, "--json"],
+    out = subprocess.run([CLI, *cli_threads, "run", pipeline, "--source", source, "--target", target, "--json"],
                          capture_output=True, text=True)
     cli_process.append(time.perf_counter() - t0)
     cli = json.loads(out.stdout)
     cli_total.append(cli["timings_s"]["total"])
     t0 = time.perf_counter()
-    r = p.register(src, tgt)
+    r = p.register(src, tgt, threads=threads)
     py_total.append(time.perf_counter() - t0)
     assert r.as_dict()["T_target_source"] == cli["T_target_source"] and r.fitness == cli["fitness"]
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", ONE, pipeline, source, target], check=True,
+    subprocess.run([sys.executable, "-c", ONE, pipeline, source, target, str(threads or 0)], check=True,
                    env={**os.environ, "PYTHONPATH": str(pathlib.Path(reglab.__file__).parents[1])})
     py_process.append(time.perf_counter() - t0)
 
 med = statistics.median
 print(f"pair: {pathlib.Path(source).name} -> {pathlib.Path(target).name}, pipeline {pathlib.Path(pipeline).name}, "
-      f"{runs} runs each, results identical")
+      f"{runs} runs each, threads {threads or 'all'}, results identical")
 print(f"import reglab: {import_s * 1000:.0f} ms; first pipeline (plugin scan): {first_pipeline_s * 1000:.0f} ms")
 print(f"registration: reglab run {med(cli_total):.3f} s, Python register() {med(py_total):.3f} s "
       f"-> {100 * (med(py_total) / med(cli_total) - 1):+.1f} %")

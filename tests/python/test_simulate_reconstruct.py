@@ -51,3 +51,23 @@ def test_reconstruct_frames_data_and_cli_agree(tmp_path):
     assert np.array_equal(np.array([v["T_world_frame"] for v in py]), a.poses)
     assert json.loads((tmp_path / "cli" / "metrics.json").read_text())["odometry_metrics"] == \
         json.loads((tmp_path / "py" / "metrics.json").read_text())["odometry_metrics"]
+
+
+def test_interrupt_stops_simulate_and_reconstruct():
+    """Ctrl-C (KeyboardInterrupt) in a progress callback stops the C++ work at once."""
+    calls = []
+
+    def stop_at_2(done, total):
+        calls.append(done)
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        reglab.simulate(views=200, progress=stop_at_2)  # 200 views would take minutes
+    assert calls == [1, 2]
+    frames = reglab.simulate(views=36, max_frames=3)
+    pipeline = {"preprocess": [{"voxel_grid": {"leaf": "3cm"}}, {"normals": {"radius": "3res"}}],
+                "refiner": {"icp_point_to_plane": {"max_correspondence_distance": "3res"}}}
+    with pytest.raises(KeyboardInterrupt):
+        reglab.reconstruct(pipeline, frames=frames, loop_closure=False,
+                           progress=lambda k, msg: (_ for _ in ()).throw(KeyboardInterrupt()))
