@@ -66,4 +66,8 @@ print(f"registration: reglab run {med(cli_total):.3f} s, Python register() {med(
       f"-> {100 * (med(py_total) / med(cli_total) - 1):+.1f} %")
 print(f"whole process: reglab run {med(cli_process):.3f} s, python3 -c {med(py_process):.3f} s "
       f"-> {100 * (med(py_process) / med(cli_process) - 1):+.1f} %")
+# the load of a shared machine drifts over minutes: each Python run against the CLI run just before it
+paired = [py / cli - 1 for py, cli in zip(py_total, cli_total)]
+print(f"registration, paired run by run: median {100 * med(paired):+.1f} % "
+      f"(each: {', '.join(f'{100 * v:+.1f}' for v in paired)} %)")
 print("all runs (s): cli", [round(v, 3) for v in cli_total], "python", [round(v, 3) for v in py_total])
