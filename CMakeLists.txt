@@ -50,6 +50,30 @@ add_subdirectory(core)
 add_subdirectory(plugins)
 add_subdirectory(cli)
 add_subdirectory(bench)
+# The Python module (python/, `import reglab`): on by default when pybind11 and
+# Python's headers are found. The interpreter is Debian's /usr/bin/python3 (its
+# numpy and Open3D), not whichever python3 comes first on PATH (a pyenv shim):
+# pass -DPython3_EXECUTABLE=... for another one.
+if(EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "the Python interpreter the module is built for")
+endif()
+find_package(Python3 3.7 QUIET COMPONENTS Interpreter Development.Module)
+if(Python3_FOUND)
+  find_package(pybind11 2.6 CONFIG QUIET)
+endif()
+if(Python3_FOUND AND pybind11_FOUND)
+  set(reglab_python_default ON)
+else()
+  set(reglab_python_default OFF)
+endif()
+option(REGLAB_BUILD_PYTHON "Build the Python module (needs pybind11-dev, python3-dev)" ${reglab_python_default})
+if(REGLAB_BUILD_PYTHON)
+  if(NOT Python3_FOUND OR NOT pybind11_FOUND)
+    message(FATAL_ERROR "REGLAB_BUILD_PYTHON is ON, but pybind11 or Python's headers are missing: "
+                        "apt-get install pybind11-dev python3-dev (scripts/setup), or -DREGLAB_BUILD_PYTHON=OFF")
+  endif()
+  add_subdirectory(python)
+endif()
 if(REGLAB_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
@@ -90,4 +114,8 @@ set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS_PRIVATE_DIRS "${CMAKE_BINARY_DIR}/${CMAKE_INS
 # what find_package(reglab) and a third-party plugin build against (reglabConfig.cmake)
 set(CPACK_DEBIAN_PACKAGE_RECOMMENDS
     "cmake, g++, libpcl-dev, libeigen3-dev, libyaml-cpp-dev, libspdlog-dev, libboost-filesystem-dev")
+if(REGLAB_BUILD_PYTHON)
+  # `import reglab` (/usr/lib/python3/dist-packages/reglab) needs numpy; pandas for load_results' DataFrame
+  string(APPEND CPACK_DEBIAN_PACKAGE_RECOMMENDS ", python3-numpy, python3-pandas")
+endif()
 include(CPack)
