@@ -13,9 +13,16 @@ Pairs (issue 8):
   moved-X    a real scan moved by 40 degrees about z and 1.5 m along x (fragment.pcd, mOSD)
 
 A pair is recovered when RRE < 2 deg and RTE < 5 cm (against the ground truth, or
-against Open3D's answer for the captures). Times exclude file I/O on both sides:
-reglab's `timings_s.total` (wall time of Pipeline::run) and Open3D's compute time.
-Each pair runs RUNS times interleaved; the median time is reported.
+against the best-fitting answer for the captures). Times exclude file I/O on both
+sides: reglab's `timings_s.total` (wall time of Pipeline::run) and Open3D's compute
+time; the whole-process line adds reglab's start-up, reading and writing (the wall
+time of `reglab run`) against the same Open3D compute time. Each method and each
+Open3D configuration runs RUNS times; the median time is reported.
+
+The Open3D anchor (issue 20) is, per pair, the fastest of open3d_pair.CONFIGURATIONS
+(the tutorial's voxel sizes 5/3/2 cm, with and without the mutual filter) that
+recovers the pair; open3d_pair.FALLBACK (1 cm, mutual) only when none does. The
+configuration of each pair is listed after the table.
 
 Usage: partial_overlap.py REGLAB RUNS PIPELINE... (run from the repository root)
 PAIRS=REGEX (environment) keeps only the pairs whose name matches.
@@ -53,11 +60,51 @@ VOXEL = 0.01  # Open3D's voxel: the pipelines' preprocess leaf
 ERRORS = []  # reglab runs that failed outright (printed after the table)
 FITS = {}  # capture pair -> {method: fitness of its answer}
 CONVERGED = {}  # (pipeline, source, target) -> reglab's own verdict
+WALL = {}  # (pipeline, source, target) -> [wall seconds of `reglab run`, one per run]
+ANCHOR = {}  # pair -> the Open3D configuration timed as the anchor
+REFS = {}  # capture pair -> the reference open3d_anchor chose (over every configuration)
 
 
-def open3d_register(src_path, tgt_path):
-    T, seconds, _ = open3d_pair.register(src_path, tgt_path, VOXEL)
-    return T, seconds, {}
+def open3d_configs(src_path, tgt_path, configs):
+    """{config name: (T, median seconds)} of Open3D's pipeline under each configuration."""
+    src, tgt = open3d_pair.read(src_path), open3d_pair.read(tgt_path)
+    out = {}
+    for config in configs:
+        runs = [open3d_pair.register_clouds(src, tgt, *config) for _ in range(RUNS)]
+        out[open3d_pair.config_name(config)] = (runs[-1][0], statistics.median(r[1] for r in runs))
+    return out
+
+
+def recovered(T, ref):
+    if T is None or ref is None:
+        return False
+    rre, rte = rre_rte(T, ref)
+    return rre < MAX_RRE and rte < MAX_RTE
+
+
+def open3d_anchor(name, src, tgt, G, configs, reglab_answers):
+    """(T, seconds, {}) of the fastest configuration that recovers the pair, running the
+    fallback when none does; the reference for a capture is the best-fitting answer of
+    every configuration and every pipeline."""
+    def ref_of():
+        if G is not None:
+            return G
+        answers = dict(reglab_answers)
+        answers.update({"open3d " + c: T for c, (T, _) in configs.items()})
+        fits = {m: fitness_of(src, tgt, T) for m, T in answers.items() if T is not None}
+        FITS[name] = fits
+        return answers[max(fits, key=fits.get)] if fits else None
+    ref = ref_of()
+    good = {c: v for c, v in configs.items() if recovered(v[0], ref)}
+    if not good and open3d_pair.config_name(open3d_pair.FALLBACK) not in configs:
+        configs.update(open3d_configs(src, tgt, [open3d_pair.FALLBACK]))
+        ref = ref_of()
+        good = {c: v for c, v in configs.items() if recovered(v[0], ref)}
+    if G is None:
+        REFS[name] = ref
+    pick = min(good, key=lambda c: good[c][1]) if good else open3d_pair.config_name(open3d_pair.FALLBACK)
+    ANCHOR[name] = pick + ("" if good else " (none recovers)")
+    return configs[pick][0], configs[pick][1], {}
 
 
 def fitness_of(src_path, tgt_path, T):
@@ -67,7 +114,10 @@ def fitness_of(src_path, tgt_path, T):
 
 
 def capture_reference(name, src, tgt, methods, results):
-    """The best-fitting answer of all methods (the captures have no ground truth)."""
+    """The best-fitting answer of all methods (the captures have no ground truth); with
+    Open3D, the one open3d_anchor chose over all its configurations."""
+    if name in REFS:
+        return REFS[name]
     fits = {m: fitness_of(src, tgt, results[(name, m)][0]) for m in methods if results[(name, m)][0] is not None}
     FITS[name] = fits
     if not fits:
@@ -76,8 +126,10 @@ def capture_reference(name, src, tgt, methods, results):
 
 
 def reglab_register(pipeline, src_path, tgt_path):
+    t0 = time.perf_counter()
     p = subprocess.run([REGLAB, "-q", "run", pipeline, "--source", src_path, "--target", tgt_path, "--json"],
                        capture_output=True, text=True)
+    WALL.setdefault((pipeline, src_path, tgt_path), []).append(time.perf_counter() - t0)
     if p.returncode not in (0, 1) or not p.stdout.strip():
         ERRORS.append(f"{pipeline} {src_path} -> {tgt_path}: exit {p.returncode}: {p.stderr.strip()[:300]}")
         return None, float("nan"), {}
@@ -157,18 +209,20 @@ def main():
         cache_path = os.path.join(work, "open3d.json")
         cache = json.load(open(cache_path)) if os.path.exists(cache_path) and keep else {}
         results = {}  # (pair, method) -> (T, median time, stages)
-        for name, src, tgt, _ in pairs:
-            for m in methods:
-                if m == "open3d" and cached and name in cache:
-                    results[(name, m)] = (np.array(cache[name]["T"]), cache[name]["seconds"], {})
-                    continue
-                runs = []
-                for _ in range(RUNS):
-                    runs.append(open3d_register(src, tgt) if m == "open3d" else reglab_register(m, src, tgt))
+        for name, src, tgt, G in pairs:
+            for m in PIPELINES:
+                runs = [reglab_register(m, src, tgt) for _ in range(RUNS)]
                 times = [r[1] for r in runs if r[0] is not None]
                 results[(name, m)] = (runs[-1][0], statistics.median(times) if times else float("nan"), runs[-1][2])
-                if m == "open3d" and keep:  # saved pair by pair: an interrupted run keeps its answers
-                    cache[name] = {"T": results[(name, m)][0].tolist(), "seconds": results[(name, m)][1]}
+            if not skip:
+                if cached and name in cache:
+                    configs = {c: (np.array(v["T"]), v["seconds"]) for c, v in cache[name].items()}
+                else:
+                    configs = open3d_configs(src, tgt, open3d_pair.CONFIGURATIONS)
+                results[(name, "open3d")] = open3d_anchor(name, src, tgt, G, configs,
+                                                          {m: results[(name, m)][0] for m in PIPELINES})
+                if keep:  # saved pair by pair: an interrupted run keeps its answers
+                    cache[name] = {c: {"T": T.tolist(), "seconds": t} for c, (T, t) in configs.items()}
                     json.dump(cache, open(cache_path, "w"))
             G = next(p[3] for p in pairs if p[0] == name)
             ref = G if G is not None else capture_reference(name, src, tgt, methods, results)
@@ -229,8 +283,17 @@ def main():
         print(row)
     print(f"{'recovered':34s}" + "".join(f" | {ok[m]:>2d}/{len(pairs):<29d}" for m in methods))
     print(f"{'total seconds':34s}" + "".join(f" | {total[m]:32.2f}" for m in methods))
+    wall = {m: sum(statistics.median(WALL[(m, src, tgt)]) for _, src, tgt, _ in pairs if (m, src, tgt) in WALL)
+            for m in PIPELINES}
+    print(f"{'whole process seconds':34s}" + (f" | {'-':>32s}" if not skip else "")
+          + "".join(f" | {wall[m]:32.2f}" for m in PIPELINES))
     if not skip:
-        print(f"{'time vs open3d':34s}" + "".join(f" | {total[m] / total['open3d']:32.2f}" for m in methods))
+        print(f"{'computation vs open3d':34s}" + "".join(f" | {total[m] / total['open3d']:32.2f}" for m in methods))
+        print(f"{'whole process vs open3d':34s} | {'-':>32s}"
+              + "".join(f" | {wall[m] / total['open3d']:32.2f}" for m in PIPELINES))
+        print("Open3D anchor per pair (the fastest configuration that recovers it):")
+        for name, _, _, _ in pairs:
+            print(f"  {name:34s} {ANCHOR.get(name, '-')}")
     print("reglab's verdict: '!' = wrong but reported converged, '?' = right but reported not converged")
     for m in PIPELINES:
         print(f"  {short[m]:24s} wrong but converged: {len(silent[m])} {silent[m]}; "

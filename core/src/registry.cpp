@@ -40,10 +40,32 @@ Registry Registry::with_default_paths(const std::vector<std::string>& extra) {
   return r;
 }
 
+Registry::Registry() : mutex_(std::make_unique<std::recursive_mutex>()) {}
+Registry::Registry(Registry&&) noexcept = default;
+Registry& Registry::operator=(Registry&&) noexcept = default;
+Registry::~Registry() = default;
+
+namespace {
+// What a library's file name says it holds: libreglab_<kind>_<name>.so (as
+// reglab_add_plugin names it), else nothing.
+std::pair<std::string, std::string> named_for(const fs::path& file) {
+  const std::string stem = file.stem().string();
+  const std::string prefix = "libreglab_";
+  if (stem.rfind(prefix, 0) != 0) return {};
+  for (Kind k : {Kind::Source, Kind::Filter, Kind::Detector, Kind::Descriptor, Kind::Aligner, Kind::Refiner}) {
+    const std::string kind = to_string(k);
+    if (stem.compare(prefix.size(), kind.size() + 1, kind + "_") == 0 && stem.size() > prefix.size() + kind.size() + 1)
+      return {kind, stem.substr(prefix.size() + kind.size() + 1)};
+  }
+  return {};
+}
+}  // namespace
+
 void Registry::add_directory(const std::string& dir) {
   std::error_code ec;
   const fs::path canonical = fs::weakly_canonical(dir, ec);
   const std::string key = ec ? dir : canonical.string();
+  std::lock_guard lock(*mutex_);
   if (std::find(directories_.begin(), directories_.end(), key) != directories_.end()) return;
   directories_.push_back(key);
   if (!fs::is_directory(key, ec)) {
@@ -54,10 +76,25 @@ void Registry::add_directory(const std::string& dir) {
   for (const auto& e : fs::directory_iterator(key, ec))
     if (e.is_regular_file(ec) && looks_like_library(e.path())) files.push_back(e.path());
   std::sort(files.begin(), files.end());  // deterministic order
-  for (const auto& f : files) add_library(f.string());
+  for (const auto& f : files) {
+    auto [kind, name] = named_for(f);
+    found_.push_back({f.string(), kind, name});
+  }
+  all_loaded_ = false;
 }
 
 bool Registry::add_library(const std::string& file) {
+  std::lock_guard lock(*mutex_);
+  load_all();  // what was found before it comes first
+  auto [kind, name] = named_for(file);
+  found_.push_back({file, kind, name});
+  all_loaded_ = false;
+  return load(found_.size() - 1);
+}
+
+bool Registry::load(size_t i) const {
+  found_[i].loaded = true;
+  const std::string& file = found_[i].file;
   auto skip = [&](const std::string& why) {
     diagnostics_.push_back(file + ": skipped: " + why);
     spdlog::warn("plugin library {} skipped: {}", file, why);
@@ -92,15 +129,53 @@ bool Registry::add_library(const std::string& file) {
     return skip(std::string("its plugin information could not be read (") + e.what() + ")");
   }
   if (info->name.empty() || !info->create) return skip("its plugin information is incomplete");
-  if (const PluginEntry* prev = find(info->kind, info->name)) {
-    diagnostics_.push_back(file + ": " + to_string(info->kind) + " '" + info->name + "' already loaded from " +
-                           prev->library + "; this copy is ignored");
-    spdlog::info("{}: duplicate {} '{}' ignored (first from {})", file, to_string(info->kind), info->name,
-                 prev->library);
-    return false;
+  const std::string kind = to_string(info->kind);
+  if (!found_[i].name.empty() && (found_[i].kind != kind || found_[i].name != info->name))
+    diagnostics_.push_back(file + ": named for " + found_[i].kind + " '" + found_[i].name + "' but holds " + kind +
+                           " '" + info->name + "'; rename it libreglab_" + kind + "_" + info->name +
+                           ".so, or a lookup may pass it by");
+  // The first in search order wins, whichever was loaded first.
+  for (size_t j = 0; j < found_.size(); ++j) {
+    const PluginEntry* prev = found_[j].entry;
+    if (j == i || !prev || prev->info->kind != info->kind || prev->info->name != info->name) continue;
+    const std::string& later = j < i ? file : found_[j].file;
+    const std::string& first = j < i ? found_[j].file : file;
+    diagnostics_.push_back(later + ": " + kind + " '" + info->name + "' already loaded from " + first +
+                           "; this copy is ignored");
+    spdlog::info("{}: duplicate {} '{}' ignored (first from {})", later, kind, info->name, first);
+    if (j < i) return false;
+    found_[j].entry = nullptr;
   }
-  entries_.push_back({info, file, lib});
+  loaded_.push_back({info, file, lib});
+  found_[i].entry = &loaded_.back();
   return true;
+}
+
+void Registry::load_all() const {
+  for (size_t i = 0; i < found_.size(); ++i)
+    if (!found_[i].loaded) load(i);
+  if (all_loaded_) return;
+  all_.clear();
+  for (const auto& f : found_)
+    if (f.entry) all_.push_back(*f.entry);
+  all_loaded_ = true;
+}
+
+const std::vector<PluginEntry>& Registry::entries() const {
+  std::lock_guard lock(*mutex_);
+  load_all();
+  return all_;
+}
+
+const std::vector<std::string>& Registry::diagnostics() const {
+  std::lock_guard lock(*mutex_);
+  load_all();
+  return diagnostics_;
+}
+
+size_t Registry::loaded_libraries() const {
+  std::lock_guard lock(*mutex_);
+  return static_cast<size_t>(std::count_if(found_.begin(), found_.end(), [](const Found& f) { return f.loaded; }));
 }
 
 std::string abi_key_difference(const AbiKey& plugin, const AbiKey& host) {
@@ -136,14 +211,22 @@ std::string abi_key_difference(const AbiKey& plugin, const AbiKey& host) {
 }
 
 const PluginEntry* Registry::find(Kind kind, const std::string& name) const {
-  for (const auto& e : entries_)
-    if (e.info->kind == kind && e.info->name == name) return &e;
+  std::lock_guard lock(*mutex_);
+  const std::string k = to_string(kind);
+  for (size_t i = 0; i < found_.size(); ++i) {
+    const Found& f = found_[i];
+    if (!f.loaded) {
+      if (!f.name.empty() && (f.kind != k || f.name != name)) continue;  // named for another plugin
+      load(i);
+    }
+    if (f.entry && f.entry->info->kind == kind && f.entry->info->name == name) return f.entry;
+  }
   return nullptr;
 }
 
 std::vector<std::string> Registry::names(Kind kind) const {
   std::vector<std::string> n;
-  for (const auto& e : entries_)
+  for (const auto& e : entries())
     if (e.info->kind == kind) n.push_back(e.info->name);
   std::sort(n.begin(), n.end());
   return n;
