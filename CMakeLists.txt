@@ -40,6 +40,13 @@ find_package(nlohmann_json 3 REQUIRED)
 
 include(cmake/reglab_add_plugin.cmake)
 
+# Every library and executable records only the shared libraries it uses. The
+# core reads and writes clouds itself (core/src/io), so libpcl_io, and the VTK and
+# OpenNI libraries it brings, are not loaded by reglab or its plugins: about a
+# tenth of a second of every command's start-up (bench/startup.py). Tests that
+# compare with PCL's readers still get it.
+add_link_options("LINKER:--as-needed")
+
 # PCL through one interface target whose headers are SYSTEM (no warnings from them).
 add_library(reglab_pcl INTERFACE)
 target_include_directories(reglab_pcl SYSTEM INTERFACE ${PCL_INCLUDE_DIRS})

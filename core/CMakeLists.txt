@@ -16,6 +16,10 @@ add_library(reglab_core SHARED
   src/contract.cpp
   src/errors.cpp
   src/interfaces.cpp
+  src/io/fields.cpp
+  src/io/lzf.cpp
+  src/io/pcd.cpp
+  src/io/ply.cpp
   src/matching.cpp
   src/metrics.cpp
   src/nearest.cpp

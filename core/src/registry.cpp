@@ -41,6 +41,19 @@ Registry Registry::with_default_paths(const std::vector<std::string>& extra) {
 }
 
 Registry::Registry() : mutex_(std::make_unique<std::recursive_mutex>()) {}
+Registry::Registry(const Registry& other) : Registry() { *this = other; }
+Registry& Registry::operator=(const Registry& other) {
+  if (this == &other) return *this;
+  if (!mutex_) mutex_ = std::make_unique<std::recursive_mutex>();
+  std::scoped_lock lock(*mutex_, *other.mutex_);
+  directories_ = other.directories_;
+  found_ = other.found_;
+  loaded_ = other.loaded_;
+  diagnostics_ = other.diagnostics_;
+  all_ = other.all_;
+  all_loaded_ = other.all_loaded_;
+  return *this;
+}
 Registry::Registry(Registry&&) noexcept = default;
 Registry& Registry::operator=(Registry&&) noexcept = default;
 Registry::~Registry() = default;
@@ -136,7 +149,7 @@ bool Registry::load(size_t i) const {
                            ".so, or a lookup may pass it by");
   // The first in search order wins, whichever was loaded first.
   for (size_t j = 0; j < found_.size(); ++j) {
-    const PluginEntry* prev = found_[j].entry;
+    const PluginEntry* prev = found_[j].entry >= 0 ? &loaded_[static_cast<size_t>(found_[j].entry)] : nullptr;
     if (j == i || !prev || prev->info->kind != info->kind || prev->info->name != info->name) continue;
     const std::string& later = j < i ? file : found_[j].file;
     const std::string& first = j < i ? found_[j].file : file;
@@ -144,10 +157,10 @@ bool Registry::load(size_t i) const {
                            "; this copy is ignored");
     spdlog::info("{}: duplicate {} '{}' ignored (first from {})", later, kind, info->name, first);
     if (j < i) return false;
-    found_[j].entry = nullptr;
+    found_[j].entry = -1;
   }
   loaded_.push_back({info, file, lib});
-  found_[i].entry = &loaded_.back();
+  found_[i].entry = static_cast<long>(loaded_.size()) - 1;
   return true;
 }
 
@@ -157,7 +170,7 @@ void Registry::load_all() const {
   if (all_loaded_) return;
   all_.clear();
   for (const auto& f : found_)
-    if (f.entry) all_.push_back(*f.entry);
+    if (f.entry >= 0) all_.push_back(loaded_[static_cast<size_t>(f.entry)]);
   all_loaded_ = true;
 }
 
@@ -219,7 +232,9 @@ const PluginEntry* Registry::find(Kind kind, const std::string& name) const {
       if (!f.name.empty() && (f.kind != k || f.name != name)) continue;  // named for another plugin
       load(i);
     }
-    if (f.entry && f.entry->info->kind == kind && f.entry->info->name == name) return f.entry;
+    if (f.entry < 0) continue;
+    const PluginEntry& e = loaded_[static_cast<size_t>(f.entry)];
+    if (e.info->kind == kind && e.info->name == name) return &e;
   }
   return nullptr;
 }

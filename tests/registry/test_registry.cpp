@@ -1,5 +1,6 @@
 #include <filesystem>
 #include <optional>
+#include <thread>
 
 #include "reglab/plugin.hpp"
 #include "reglab/registry.hpp"
@@ -99,6 +100,69 @@ TEST_CASE("search order: the first directory wins, duplicates are reported") {
   for (const auto& d : r.diagnostics())
     if (d.find("already loaded from") != std::string::npos && d.find(copy_dir) != std::string::npos) reported = true;
   CHECK(reported);
+}
+
+TEST_CASE("a lookup loads only the libraries that may hold the plugin") {
+  Registry r;
+  r.add_directory(REGLAB_TEST_PLUGIN_DIR);
+  CHECK(r.loaded_libraries() == 0);  // listed, not loaded
+  const PluginEntry* vg = r.find(Kind::Filter, "voxel_grid");
+  REQUIRE(vg);
+  CHECK(r.loaded_libraries() == 1);  // every in-tree library is named for what it holds
+  CHECK(r.find(Kind::Refiner, "icp_point_to_plane"));
+  CHECK(r.loaded_libraries() == 2);
+  CHECK(r.find(Kind::Filter, "no_such_filter") == nullptr);
+  CHECK(r.loaded_libraries() == 2);
+  CHECK(r.entries().size() == test::registry().entries().size());  // entries() loads them all
+  CHECK(r.loaded_libraries() == r.entries().size());
+  CHECK(r.find(Kind::Filter, "voxel_grid") == vg);  // addresses stay valid as libraries load
+}
+
+TEST_CASE("the first library in search order wins whichever was loaded first; a misnamed one is reported") {
+  const std::string first = test::temp_dir("lazy_first"), second = test::temp_dir("lazy_second");
+  const std::string vg = test::registry().find(Kind::Filter, "voxel_grid")->library;
+  std::filesystem::copy_file(vg, first + "/libreglab_filter_voxel_grid.so");
+  std::filesystem::copy_file(vg, second + "/custom.so");  // its name says nothing: loaded by every lookup
+  Registry r;
+  r.add_directory(first);
+  r.add_directory(second);
+  CHECK(r.find(Kind::Filter, "normals") == nullptr);  // loads custom.so only
+  CHECK(r.loaded_libraries() == 1);
+  const PluginEntry* e = r.find(Kind::Filter, "voxel_grid");
+  REQUIRE(e);
+  CHECK(e->library == first + "/libreglab_filter_voxel_grid.so");
+  REQUIRE(r.entries().size() == 1);
+  CHECK(r.entries()[0].library == e->library);
+  bool duplicate = false;
+  for (const auto& d : r.diagnostics())
+    duplicate |= d.find(second + "/custom.so: filter 'voxel_grid' already loaded from " + first) == 0;
+  CHECK(duplicate);
+
+  Registry m;
+  const std::string misnamed = test::temp_dir("lazy_misnamed");
+  std::filesystem::copy_file(vg, misnamed + "/libreglab_filter_other.so");
+  m.add_directory(misnamed);
+  REQUIRE(m.entries().size() == 1);
+  REQUIRE(m.diagnostics().size() == 1);
+  CHECK_THAT(m.diagnostics()[0], Contains("named for filter 'other' but holds filter 'voxel_grid'; rename it "
+                                          "libreglab_filter_voxel_grid.so"));
+}
+
+TEST_CASE("lookups from several threads at once load each library once") {
+  Registry r;
+  r.add_directory(REGLAB_TEST_PLUGIN_DIR);
+  const std::vector<std::pair<Kind, std::string>> wanted = {
+      {Kind::Filter, "voxel_grid"}, {Kind::Filter, "normals"}, {Kind::Detector, "iss3d"}, {Kind::Descriptor, "fpfh"}};
+  std::vector<const PluginEntry*> got(wanted.size() * 4);
+  std::vector<std::thread> threads;
+  for (size_t i = 0; i < got.size(); ++i)
+    threads.emplace_back([&, i] { got[i] = r.find(wanted[i % wanted.size()].first, wanted[i % wanted.size()].second); });
+  for (auto& t : threads) t.join();
+  for (size_t i = 0; i < got.size(); ++i) {
+    REQUIRE(got[i]);
+    CHECK(got[i] == got[i % wanted.size()]);
+  }
+  CHECK(r.loaded_libraries() == wanted.size());
 }
 
 TEST_CASE("REGLAB_PLUGIN_PATH adds directories before the build tree") {

@@ -30,6 +30,8 @@ struct PluginEntry {
 class Registry {
  public:
   Registry();
+  Registry(const Registry& other);  // copies what was found and loaded so far
+  Registry& operator=(const Registry& other);
   Registry(Registry&&) noexcept;
   Registry& operator=(Registry&&) noexcept;
   ~Registry();
@@ -75,7 +77,7 @@ class Registry {
     std::string file;
     std::string kind, name;  // what its file name says it holds; empty when it says nothing
     bool loaded = false;
-    const PluginEntry* entry = nullptr;  // in loaded_, when it gave a plugin that counts
+    long entry = -1;  // index in loaded_, when it gave a plugin that counts
   };
   // Loads found_[i] (the lock held); false when it holds no new plugin.
   bool load(size_t i) const;
@@ -83,7 +85,7 @@ class Registry {
 
   std::vector<std::string> directories_;
   mutable std::vector<Found> found_;           // every library file, in search order
-  mutable std::deque<PluginEntry> loaded_;     // in load order (stable addresses)
+  mutable std::deque<PluginEntry> loaded_;     // in load order (push_back keeps addresses)
   mutable std::vector<std::string> diagnostics_;
   mutable std::vector<PluginEntry> all_;       // entries(): set once every library is loaded
   mutable bool all_loaded_ = false;
