@@ -152,7 +152,10 @@ void convert_non_float_fields(const pcl::PCLPointCloud2& blob, Cloud& cloud, con
 
 }  // namespace
 
-Cloud::Ptr load_cloud(const std::string& path) {
+namespace {
+
+// load_cloud, and with `faces` the faces of a PLY mesh
+Cloud::Ptr read_cloud_file(const std::string& path, std::vector<std::vector<int>>* faces) {
   const Location where{path};
   std::error_code ec;
   if (!fs::exists(path, ec))
@@ -177,7 +180,7 @@ Cloud::Ptr load_cloud(const std::string& path) {
     origin = pcd.origin;
     orientation = pcd.orientation;
   } else {
-    blob = read_ply(path);
+    blob = read_ply(path, faces);
   }
   if (!has_field(blob, "x") || !has_field(blob, "y") || !has_field(blob, "z"))
     throw InputError("the file has no x, y, z fields", "give a point cloud with x y z coordinates", where);
@@ -204,6 +207,25 @@ Cloud::Ptr load_cloud(const std::string& path) {
   if (count_finite(*cloud) == 0)
     throw InputError("the cloud has no finite point (all NaN or infinite)", "give a cloud with valid points", where);
   return cloud;
+}
+
+}  // namespace
+
+Cloud::Ptr load_cloud(const std::string& path) { return read_cloud_file(path, nullptr); }
+
+PlyMesh load_ply_mesh(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  if (ext != ".ply") throw InputError("not a PLY file", "give a .ply mesh", {path});
+  PlyMesh mesh;
+  mesh.vertices = read_cloud_file(path, &mesh.faces);
+  const auto n = static_cast<long long>(mesh.vertices->size());
+  for (const auto& f : mesh.faces)
+    for (const int v : f)
+      if (v < 0 || v >= n)
+        throw InputError("a face refers to vertex " + std::to_string(v) + " of " + std::to_string(n),
+                         "fix or re-export the mesh", {path});
+  return mesh;
 }
 
 namespace {

@@ -35,6 +35,16 @@ Cloud::Ptr load_cloud(const std::string& path);
 void save_cloud(const std::string& path, const Cloud& cloud);
 Frame load_frame(const std::string& path);
 
+// A polygon mesh from a PLY file: the vertices as load_cloud reads them (colour
+// when the file has it), and each face's vertex indices (element `face`, list
+// property `vertex_indices`), checked to be within the vertices. For sources
+// that render meshes (kinect2's scene: mesh.ply).
+struct PlyMesh {
+  Cloud::Ptr vertices;
+  std::vector<std::vector<int>> faces;
+};
+PlyMesh load_ply_mesh(const std::string& path);
+
 // A 4x4 matrix (16 numbers, row-major, whitespace or commas) from a text file.
 Eigen::Isometry3d load_transform(const std::string& path);
 // Checks that a 4x4 matrix is a rigid transform; throws InputError naming `what`.

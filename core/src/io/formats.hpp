@@ -16,6 +16,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
@@ -34,8 +35,10 @@ void write_pcd(const std::string& path, const Cloud& cloud);
 
 // PLY (ascii, binary_little_endian, binary_big_endian): the vertex element, with
 // PCL's names for what PLY names otherwise (nx -> normal_x; red, green, blue and
-// alpha -> one packed rgb field); other elements (faces) are skipped.
-pcl::PCLPointCloud2 read_ply(const std::string& path);
+// alpha -> one packed rgb field). With `faces`, also the vertex indices of each
+// face (element face, list property vertex_indices or vertex_index); other
+// elements are skipped.
+pcl::PCLPointCloud2 read_ply(const std::string& path, std::vector<std::vector<int>>* faces = nullptr);
 // binary little-endian PLY: x y z, nx ny nz curvature (when the cloud has normals), red green blue
 void write_ply(const std::string& path, const Cloud& cloud);
 

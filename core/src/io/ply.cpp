@@ -300,14 +300,37 @@ void pack_colour(std::uint8_t* point, const pcl::PCLPointCloud2& blob, const std
   std::memcpy(point + blob.fields.back().offset, &packed, 4);
 }
 
+// The list property of a face element that holds its vertex indices.
+bool face_indices(const PlyElement& e, const PlyProperty& p) {
+  return e.name == "face" && p.list() && (p.name == "vertex_indices" || p.name == "vertex_index");
+}
+
+// Reads the vertices into blob and, with `faces`, the faces' vertex indices; stops
+// after the vertices when faces is null.
 void read_ply_ascii(std::istream& in, const PlyLayout& layout, pcl::PCLPointCloud2& blob,
-                    const std::vector<VertexSlot>& slots, bool colour, bool alpha) {
+                    const std::vector<VertexSlot>& slots, bool colour, bool alpha,
+                    std::vector<std::vector<int>>* faces) {
   std::string line, tok;
+  bool vertices_read = false;
   for (const PlyElement& e : layout.elements) {
     if (e.properties.empty()) continue;  // no rows (as check_ply_ascii_body reads them)
     const bool vertex = e.name == "vertex";
     for (long long row = 0; row < e.count && std::getline(in, line);) {
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      if (!vertex && faces && e.name == "face") {
+        std::istringstream ls(line);
+        for (const PlyProperty& p : e.properties) {
+          if (!p.list()) {
+            ls >> tok;
+            continue;
+          }
+          ls >> tok;
+          const long n = std::strtol(tok.c_str(), nullptr, 10);  // checked by check_ply_ascii_body
+          std::vector<int> face;
+          for (long k = 0; k < n && ls >> tok; ++k) face.push_back(static_cast<int>(std::strtol(tok.c_str(), nullptr, 10)));
+          if (face_indices(e, p)) faces->push_back(std::move(face));
+        }
+      }
       if (vertex) {
         std::istringstream ls(line);
         std::uint8_t* point = blob.data.data() + static_cast<size_t>(row) * blob.point_step;
@@ -321,12 +344,14 @@ void read_ply_ascii(std::istream& in, const PlyLayout& layout, pcl::PCLPointClou
       }
       ++row;
     }
-    if (vertex) return;
+    vertices_read |= vertex;
+    if (vertices_read && (!faces || e.name == "face")) return;
   }
 }
 
 void read_ply_binary(std::istream& in, const PlyLayout& layout, pcl::PCLPointCloud2& blob,
-                     const std::vector<VertexSlot>& slots, bool colour, bool alpha, const std::string& path) {
+                     const std::vector<VertexSlot>& slots, bool colour, bool alpha, const std::string& path,
+                     std::vector<std::vector<int>>* faces) {
   const std::string fix = "check that the file is a complete PLY file (re-export or re-copy it)";
   auto read = [&](std::uint8_t* out, size_t n) {
     if (!in.read(reinterpret_cast<char*>(out), static_cast<std::streamsize>(n)))
@@ -341,8 +366,10 @@ void read_ply_binary(std::istream& in, const PlyLayout& layout, pcl::PCLPointClo
     return n;
   };
   std::uint8_t value[8];
+  bool vertices_read = false;
   for (const PlyElement& e : layout.elements) {
-    if (e.name != "vertex") {  // skipped: the rows before the vertices
+    if (e.name != "vertex") {  // skipped, but for the faces' vertex indices
+      const bool face = faces && e.name == "face";
       for (long long row = 0; row < e.count; ++row)
         for (const PlyProperty& p : e.properties) {
           if (!p.list()) {
@@ -356,8 +383,18 @@ void read_ply_binary(std::istream& in, const PlyLayout& layout, pcl::PCLPointClo
           if (!(items >= 0) || items > 1e9)
             throw InputError("a list of element '" + e.name + "' declares " + std::to_string(items) + " items", fix,
                              {path});
-          in.seekg(static_cast<std::streamoff>(items) * static_cast<std::streamoff>(item), std::ios::cur);
+          if (!face || !face_indices(e, p)) {
+            in.seekg(static_cast<std::streamoff>(items) * static_cast<std::streamoff>(item), std::ios::cur);
+            continue;
+          }
+          std::vector<int> f(static_cast<size_t>(items));
+          for (int& index : f) {
+            read(value, item);
+            index = static_cast<int>(std::clamp(field_value(value, ply_datatype(p.item_type)), -1.0, 2147483647.0));
+          }
+          faces->push_back(std::move(f));
         }
+      if (vertices_read && face) return;
       continue;
     }
     for (long long row = 0; row < e.count; ++row) {
@@ -370,13 +407,14 @@ void read_ply_binary(std::istream& in, const PlyLayout& layout, pcl::PCLPointClo
       }
       if (colour) pack_colour(point, blob, rgba);
     }
-    return;
+    vertices_read = true;
+    if (!faces) return;
   }
 }
 
 }  // namespace
 
-pcl::PCLPointCloud2 read_ply(const std::string& path) {
+pcl::PCLPointCloud2 read_ply(const std::string& path, std::vector<std::vector<int>>* faces) {
   const PlyLayout layout = check_ply_header(path);
   const auto vertex = std::find_if(layout.elements.begin(), layout.elements.end(),
                                    [](const PlyElement& e) { return e.name == "vertex"; });
@@ -393,9 +431,9 @@ pcl::PCLPointCloud2 read_ply(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   in.seekg(static_cast<std::streamoff>(layout.header_bytes));
   if (layout.binary)
-    read_ply_binary(in, layout, blob, slots, colour, alpha, path);
+    read_ply_binary(in, layout, blob, slots, colour, alpha, path, faces);
   else
-    read_ply_ascii(in, layout, blob, slots, colour, alpha);
+    read_ply_ascii(in, layout, blob, slots, colour, alpha, faces);
   return blob;
 }
 

@@ -1,8 +1,5 @@
 #include "scene.hpp"
 
-#include <pcl/PolygonMesh.h>
-#include <pcl/conversions.h>
-#include <pcl/io/ply_io.h>
 #include <pcl/point_types.h>
 
 #include <cmath>
@@ -10,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
 
 namespace fs = std::filesystem;
@@ -497,23 +495,15 @@ Scene load_obj(const std::string& path) {
 }
 
 Scene load_ply(const std::string& path) {
-  pcl::PolygonMesh pm;
-  if (pcl::io::loadPLYFile(path, pm) < 0 || pm.cloud.width * pm.cloud.height == 0)
-    throw InputError("cannot read the PLY mesh", "check that it is a complete PLY file with vertices and faces", {path});
+  const PlyMesh pm = load_ply_mesh(path);
   Scene s;
-  bool colour = false;
-  for (const auto& f : pm.cloud.fields) colour = colour || f.name == "rgb" || f.name == "rgba" || f.name == "red";
-  pcl::PointCloud<pcl::PointXYZRGB> pts;
-  pcl::fromPCLPointCloud2(pm.cloud, pts);
-  for (const auto& p : pts) {
+  const bool colour = has_colour(*pm.vertices);
+  for (const auto& p : *pm.vertices) {
     s.mesh.vertices.emplace_back(p.x, p.y, p.z);
     if (colour) s.mesh.vertex_colour.emplace_back(p.r / 255.0f, p.g / 255.0f, p.b / 255.0f);
   }
-  for (const auto& poly : pm.polygons) {
-    const auto& v = poly.vertices;
-    for (size_t k = 1; k + 1 < v.size(); ++k)
-      s.mesh.triangles.emplace_back(static_cast<int>(v[0]), static_cast<int>(v[k]), static_cast<int>(v[k + 1]));
-  }
+  for (const auto& v : pm.faces)
+    for (size_t k = 1; k + 1 < v.size(); ++k) s.mesh.triangles.emplace_back(v[0], v[k], v[k + 1]);
   return finish_mesh(std::move(s), path);
 }
 
