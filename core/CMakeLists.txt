@@ -51,6 +51,7 @@ add_library(reglab SHARED
   "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp"
   src/data.cpp
   src/pipeline.cpp
+  src/sequence/caption.cpp
   src/sequence/feed.cpp
   src/sequence/keyframes.cpp
   src/sequence/loop_closure.cpp
@@ -61,6 +62,7 @@ add_library(reglab SHARED
   src/sequence/pose_graph.cpp
   src/sequence/sequence.cpp
   src/sequence/trajectory_metrics.cpp
+  src/sequence/up_axis.cpp
   src/sequence/voxel_model.cpp
   src/study/spec.cpp
   src/study/kinds.cpp

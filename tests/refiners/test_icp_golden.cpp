@@ -14,8 +14,15 @@
 // normal and whose target is restricted to points with one: point-to-plane on
 // the simulated views and captures, point-to-point with max_normal_angle (T by
 // 5e-17 to 4.6e-4, fitness up 0.3-0.9 points); those were rewritten by the
-// build of that fix (git log -p icp_golden.txt shows them). The other 13 are
-// still the pre-refactor record.
+// build of that fix (git log -p icp_golden.txt shows them).
+//
+// The 18 entries on simulated views were rewritten once more when the
+// simulator's Embree kernels were pinned to SSE4.2 (before, Embree chose by the
+// CPU, and on a machine with AVX-512 the views, and so these 18 results,
+// differed in the last bits from the record: the old code failed here exactly
+// as the new one). They are now the record of the code of that change
+// (sequence: git log -p icp_golden.txt). The capture, plane and ridge entries
+// are still the pre-refactor record and pass unchanged.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>

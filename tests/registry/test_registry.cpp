@@ -118,7 +118,7 @@ TEST_CASE("a lookup loads only the libraries that may hold the plugin") {
   CHECK(r.find(Kind::Filter, "voxel_grid") == vg);  // addresses stay valid as libraries load
 }
 
-TEST_CASE("the first library in search order wins whichever was loaded first; a misnamed one is reported") {
+TEST_CASE("the first library in search order wins whichever was loaded first, and a misnamed one is reported") {
   const std::string first = test::temp_dir("lazy_first"), second = test::temp_dir("lazy_second");
   const std::string vg = test::registry().find(Kind::Filter, "voxel_grid")->library;
   std::filesystem::copy_file(vg, first + "/libreglab_filter_voxel_grid.so");

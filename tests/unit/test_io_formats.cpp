@@ -53,7 +53,7 @@ void put(std::string& bytes, T v, bool big_endian) {
 
 }  // namespace
 
-TEST_CASE("LZF: what PCL's compressor wrote decompresses exactly; corrupt data gives 0") {
+TEST_CASE("LZF: what PCL's compressor wrote decompresses exactly, and corrupt data gives 0") {
   std::mt19937 rng(5);
   for (const size_t n : {1u, 31u, 32u, 1000u, 100000u}) {
     std::vector<char> raw(n);

@@ -15,6 +15,7 @@
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/sequence/outputs.hpp"
+#include "caption.hpp"
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
@@ -90,6 +91,14 @@ std::pair<Eigen::Vector3d, Eigen::Vector3d> plane_axes(const Eigen::Vector3d& up
   e1 = (e1 - e1.dot(u) * u).normalized();
   const Eigen::Vector3d e2 = u.cross(e1);
   return {e1, e2};
+}
+
+// model_top.png's caption: the up axis and where it came from.
+std::string up_caption(const SequenceResult& r) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(2) << "up (" << r.up.x() << ", " << r.up.y() << ", " << r.up.z()
+    << "): " << r.up_source;
+  return s.str();
 }
 
 // The height along `up` above which model points are dropped from the top-down
@@ -282,6 +291,8 @@ json sequence_metrics_json(const SequenceResult& r, const SequenceOutputInfo& in
             {"loop_accepted", accepted},
             {"loop_edges_in_graph", loops_active},
             {"model_points", r.model ? r.model->size() : 0},
+            {"up", {r.up.x(), r.up.y(), r.up.z()}},
+            {"up_from", r.up_source},
             {"seconds", r.seconds}};
   if (!info.config_json.empty()) m["config"] = json::parse(info.config_json, nullptr, false);
   json failed = json::array();
@@ -331,7 +342,7 @@ json sequence_metrics_json(const SequenceResult& r, const SequenceOutputInfo& in
 }  // namespace
 
 void render_top_down_png(const Cloud& cloud, const Eigen::Vector3d& up, double max_height, const std::string& path,
-                         int max_pixels) {
+                         int max_pixels, const std::string& caption) {
   const auto [e1, e2] = plane_axes(up);
   const Eigen::Vector3d u = up.normalized();
   double x0 = 1e18, x1 = -1e18, y0 = 1e18, y1 = -1e18, h0 = 1e18, h1 = -1e18;
@@ -374,7 +385,8 @@ void render_top_down_png(const Cloud& cloud, const Eigen::Vector3d& up, double m
         for (int c = 0; c < 3; ++c) img[3 * k + c] = static_cast<uint8_t>(std::min(255.0, rgb[i][c] * shade));
       }
   }
-  if (!write_png_rgb(path.c_str(), img.data(), w, hgt)) throw RuntimeError("cannot write " + path);
+  const int rows = caption.empty() ? hgt : add_caption(img, w, hgt, caption);
+  if (!write_png_rgb(path.c_str(), img.data(), w, rows)) throw RuntimeError("cannot write " + path);
 }
 
 void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name, const SequenceOutputInfo& info) {
@@ -394,7 +406,7 @@ void write_sequence_outputs(const SequenceResult& r, const std::string& dir_name
 
   write_trajectory_png(r, dir);
   if (r.model && !r.model->empty()) {
-    render_top_down_png(*r.model, r.up, top_down_cut(r), (dir / "model_top.png").string());
+    render_top_down_png(*r.model, r.up, top_down_cut(r), (dir / "model_top.png").string(), 1000, up_caption(r));
   }
 }
 

@@ -9,6 +9,7 @@
 #include "clock.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/sequence.hpp"
+#include "reglab/sequence/up_axis.hpp"
 #include "reglab/sequence/feed.hpp"
 #include "reglab/sequence/keyframes.hpp"
 #include "reglab/sequence/loop_closure.hpp"
@@ -87,7 +88,6 @@ class SequenceRun {
   void odometry(size_t k, ViewRecord v, PreparedFrame view) {
     if (k == 0) {
       v.odometry = v.truth ? *v.truth : Eigen::Isometry3d::Identity();
-      if (!v.truth) result_.up = -Eigen::Vector3d::UnitY();  // camera y points down
       odometry_->start(std::move(view), v.odometry);
     } else {
       const MotionPrior prior = motion_prior(result_.views, o_.guess);
@@ -188,6 +188,9 @@ class SequenceRun {
     for (const auto& v : result_.views) poses.push_back(v.pose);
     result_.keyframes = keyframes_.size();
     result_.model = keyframes_.merge(poses, o_.model_voxel_m);
+    const UpAxis up = estimate_up(poses, result_.model.get());
+    result_.up = up.up;
+    result_.up_source = up.source;
     SequenceMetrics m = sequence_metrics(result_.views);
     result_.odometry_metrics = std::move(m.odometry);
     result_.metrics = std::move(m.poses);

@@ -124,7 +124,16 @@ void check(RTCDevice d, const char* what) {
 
 Simulator::Simulator(Scene scene, int threads) : scene_(std::move(scene)), threads_(std::max(1, threads)) {
   rt_ = std::make_unique<Embree>();
+  // Embree picks its kernels by the CPU's vector units, and SSE4.2, AVX, AVX2 and
+  // AVX-512 kernels give rays that differ in the last bits: the same seed gave
+  // other views on another machine. Pinned to SSE4.2 (every x86-64 machine this
+  // runs on has it; the simulation of 6 views took the same time within noise),
+  // so a seed gives the same frames on every machine.
+#if defined(__x86_64__)
+  rt_->device = rtcNewDevice("isa=sse4.2");
+#else
   rt_->device = rtcNewDevice(nullptr);
+#endif
   if (!rt_->device) throw RuntimeError("kinect2: cannot create an Embree device");
   rt_->scene = rtcNewScene(rt_->device);
   rtcSetSceneBuildQuality(rt_->scene, RTC_BUILD_QUALITY_HIGH);

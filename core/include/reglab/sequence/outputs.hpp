@@ -16,8 +16,9 @@ struct SequenceOutputInfo {
 void write_sequence_outputs(const SequenceResult& result, const std::string& dir, const SequenceOutputInfo& info = {});
 
 // A top-down splat of the cloud (looking down `up`, points above `max_height`
-// along up dropped so a ceiling does not hide the room) into an RGB PNG.
+// along up dropped so a ceiling does not hide the room) into an RGB PNG, with
+// `caption` in a band above it when given.
 void render_top_down_png(const Cloud& cloud, const Eigen::Vector3d& up, double max_height, const std::string& path,
-                         int max_pixels = 1000);
+                         int max_pixels = 1000, const std::string& caption = "");
 
 }  // namespace reglab

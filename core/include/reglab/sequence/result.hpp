@@ -73,9 +73,10 @@ struct SequenceResult {
   size_t keyframes = 0;
   std::optional<TrajectoryMetrics> odometry_metrics, metrics;  // with ground truth only
   double seconds = 0;
-  // the up axis of the world the poses live in: +z when the first view had a
-  // ground-truth pose (poses are then in that world), else camera 0's -y
+  // the up axis of the world the poses live in, from the data (sequence/up_axis.hpp),
+  // and how it was found
   Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  std::string up_source;
 };
 
 }  // namespace reglab
