@@ -11,12 +11,14 @@ namespace reglab {
 namespace {
 
 constexpr double kHorizontalDeg = 25;  // a surface this close to level counts as horizontal
+constexpr double kLevelDeg = 8;        // the second pass: this close to the first mean
 constexpr size_t kSamples = 20000;     // model points whose surface normal is estimated
 constexpr int kNeighbours = 16;
 
 // The mean of the sample points' surface normals (PCA of their neighbours) that lie
-// within kHorizontalDeg of `guess`, each turned to agree with it; nullopt when fewer
-// than a tenth of the samples are such surfaces.
+// within kHorizontalDeg of `guess`, each turned to agree with it, then of those
+// within kLevelDeg of that mean (sloped surfaces and noisy normals left out);
+// false when fewer than a tenth of the samples are horizontal surfaces.
 bool horizontal_surfaces(const Cloud& model, const Eigen::Vector3d& guess, Eigen::Vector3d& up, size_t& count) {
   const NearestNeighbours index(model);
   std::vector<Eigen::Vector3f> samples;
@@ -25,9 +27,8 @@ bool horizontal_surfaces(const Cloud& model, const Eigen::Vector3d& guess, Eigen
     if (is_finite(model[i])) samples.push_back(model[i].getVector3fMap());
   if (samples.size() < 100) return false;
   const auto hoods = index.neighbours(samples, 0, kNeighbours);
-  const double cos_max = std::cos(kHorizontalDeg * M_PI / 180);
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  count = 0;
+  std::vector<Eigen::Vector3d> normals;
+  normals.reserve(hoods.size());
   for (const auto& hood : hoods) {
     if (hood.size() < 5) continue;
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -39,13 +40,26 @@ bool horizontal_surfaces(const Cloud& model, const Eigen::Vector3d& guess, Eigen
       cov += d * d.transpose();
     }
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-    Eigen::Vector3d n = eig.eigenvectors().col(0);  // the smallest eigenvalue's: the surface normal
-    if (n.dot(guess) < 0) n = -n;
-    if (n.dot(guess) < cos_max) continue;
-    sum += n;
-    ++count;
+    normals.push_back(eig.eigenvectors().col(0));  // the smallest eigenvalue's: the surface normal
   }
+  // the normals within `deg` of `axis`, turned to agree with it: their sum and count
+  auto near = [&](const Eigen::Vector3d& axis, double deg, Eigen::Vector3d& sum) {
+    const double cos_max = std::cos(deg * M_PI / 180);
+    sum.setZero();
+    size_t n = 0;
+    for (Eigen::Vector3d v : normals) {
+      if (v.dot(axis) < 0) v = -v;
+      if (v.dot(axis) < cos_max) continue;
+      sum += v;
+      ++n;
+    }
+    return n;
+  };
+  Eigen::Vector3d sum;
+  count = near(guess, kHorizontalDeg, sum);
   if (count * 10 < samples.size() || sum.norm() == 0) return false;
+  const Eigen::Vector3d first = sum.normalized();
+  if (near(first, kLevelDeg, sum) == 0 || sum.norm() == 0) return false;
   up = sum.normalized();
   return true;
 }
