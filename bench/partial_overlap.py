@@ -25,6 +25,11 @@ Open3D for the rest (the printed Open3D times are then partly from an earlier ru
 and the summary says so); OPEN3D=skip leaves
 Open3D out (the captures, which have no ground truth, are then not scored).
 
+reglab's verdict (ok / weak / failed, DESIGN 9) is counted against the truth per
+pipeline: right answers (recovered, as above) reported ok / weak / failed, and
+wrong ones reported ok / weak / failed. The goals: no wrong answer ok, no right
+answer failed.
+
 Measured here (quoted by reglab/sequence/options.hpp, degeneracy_probe): ICP's
 degeneracy probe cannot tell a wrong alignment with a minimum of its own from a
 right one: paper-best's frag 12+3, 129 degrees off, came back within 2 mm.
@@ -52,7 +57,8 @@ MAX_RRE, MAX_RTE = 2.0, 0.05
 VOXEL = 0.01  # Open3D's voxel: the pipelines' preprocess leaf
 ERRORS = []  # reglab runs that failed outright (printed after the table)
 FITS = {}  # capture pair -> {method: fitness of its answer}
-CONVERGED = {}  # (pipeline, source, target) -> reglab's own verdict
+VERDICT = {}  # (pipeline, source, target) -> reglab's own verdict: "ok", "weak" or "failed"
+STATES = ("ok", "weak", "failed")
 
 
 def open3d_register(src_path, tgt_path):
@@ -82,7 +88,8 @@ def reglab_register(pipeline, src_path, tgt_path):
         ERRORS.append(f"{pipeline} {src_path} -> {tgt_path}: exit {p.returncode}: {p.stderr.strip()[:300]}")
         return None, float("nan"), {}
     r = json.loads(p.stdout)
-    CONVERGED[(pipeline, src_path, tgt_path)] = r["converged"]
+    # builds before the three-state verdict had only `converged`
+    VERDICT[(pipeline, src_path, tgt_path)] = r.get("verdict", "ok" if r["converged"] else "failed")
     T = np.array(r["T_target_source"]).reshape(4, 4)
     stages = {k: v for k, v in r["timings_s"].items() if k != "total"}
     return T, r["timings_s"]["total"], stages
@@ -186,10 +193,8 @@ def main():
           + ("; OPEN3D=cached: Open3D's answers and times come from an earlier run" if cached else ""))
     print(f"{'pair':34s}" + "".join(f" | {short[m][:22]:>22s} RRE/RTE/s" for m in methods))
     ok = {m: 0 for m in methods}
-    # reglab's own verdict against the truth: wrong answers reported converged
-    # (silently wrong) and right ones reported not converged (false alarms)
-    silent = {m: [] for m in PIPELINES}
-    alarms = {m: [] for m in PIPELINES}
+    # reglab's own verdict against the truth: (right?, verdict) -> pair names
+    verdicts = {m: {(good, v): [] for good in (True, False) for v in STATES} for m in PIPELINES}
     total = {m: 0.0 for m in methods}
     stage_sum = {m: {} for m in PIPELINES}
     captures = {}
@@ -218,23 +223,28 @@ def main():
                 captures[(name, m)] = T
             mark = " "
             if m in PIPELINES:
-                conv = CONVERGED.get((m, src, tgt))
-                if conv and not good:
-                    silent[m].append(name)
-                    mark = "!"
-                elif conv is False and good:
-                    alarms[m].append(name)
-                    mark = "?"
+                v = VERDICT.get((m, src, tgt))
+                if v in STATES:
+                    verdicts[m][(good, v)].append(name)
+                    mark = {(False, "ok"): "!", (True, "failed"): "?"}.get((good, v), "~" if v == "weak" else " ")
             row += f" | {'ok ' if good else 'MISS'}{mark}{rre:6.2f} {100 * rte:6.2f}cm {secs:6.2f}"
         print(row)
     print(f"{'recovered':34s}" + "".join(f" | {ok[m]:>2d}/{len(pairs):<29d}" for m in methods))
     print(f"{'total seconds':34s}" + "".join(f" | {total[m]:32.2f}" for m in methods))
     if not skip:
         print(f"{'time vs open3d':34s}" + "".join(f" | {total[m] / total['open3d']:32.2f}" for m in methods))
-    print("reglab's verdict: '!' = wrong but reported converged, '?' = right but reported not converged")
+    print("reglab's verdict against the truth: '!' = wrong but ok (silently wrong), '?' = right but failed "
+          "(a false alarm), '~' = weak (the result stands, one named motion hardly constrained)")
+    print(f"  {'pipeline':24s} {'right: ok':>9s} {'weak':>5s} {'failed':>6s} | {'wrong: ok':>9s} {'weak':>5s} {'failed':>6s}"
+          "   (goals: wrong ok = 0, right failed = 0)")
     for m in PIPELINES:
-        print(f"  {short[m]:24s} wrong but converged: {len(silent[m])} {silent[m]}; "
-              f"right but not converged: {len(alarms[m])} {alarms[m]}")
+        n = {k: len(v) for k, v in verdicts[m].items()}
+        print(f"  {short[m]:24s} {n[(True, 'ok')]:9d} {n[(True, 'weak')]:5d} {n[(True, 'failed')]:6d} | "
+              f"{n[(False, 'ok')]:9d} {n[(False, 'weak')]:5d} {n[(False, 'failed')]:6d}")
+    for m in PIPELINES:
+        for (good, v), names in verdicts[m].items():
+            if names and (v != "ok" or not good):
+                print(f"  {short[m]:24s} {'right' if good else 'wrong'} and {v}: {', '.join(names)}")
     print("captures without ground truth: the best-fitting answer is the reference; fitness at 2 cm per method:")
     for name, fits in FITS.items():
         print(f"  {name:24s} " + ", ".join(f"{short[m]} {f:.3f}" for m, f in fits.items()))

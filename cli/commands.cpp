@@ -8,6 +8,7 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include "reglab/input_output.hpp"
 #include "reglab/cloud.hpp"
@@ -223,6 +224,21 @@ RunInput read_input(const RunOptions& o, Registry& registry) {
   return in;
 }
 
+// ok: 0; weak: 0 with one warning line naming the motion (stderr, silenced by
+// -q like every warning), 1 under --strict; failed: 1.
+int run_exit_code(const PairResult& r, bool strict) {
+  if (r.verdict == Verdict::ok) return 0;
+  if (r.verdict == Verdict::failed) return 1;
+  const Eigen::Matrix<double, 6, 1>& w = r.weak_twist;
+  char twist[160];
+  std::snprintf(twist, sizeof twist, "(%.3g, %.3g, %.3g, %.3g, %.3g, %.3g)", w[0], w[1], w[2], w[3], w[4], w[5]);
+  spdlog::warn("weak registration: the data hardly constrain {} (unit twist rx ry rz tx ty tz {}, target frame): along "
+               "it the result is about the initial estimate's; {}",
+               r.weak_motion.empty() ? "one motion" : r.weak_motion, twist,
+               strict ? "--strict: exit 1" : "the result stands (exit 0; --strict makes it exit 1)");
+  return strict ? 1 : 0;
+}
+
 }  // namespace
 
 int cmd_run(const Global& g, const RunOptions& o) {
@@ -256,6 +272,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
               {"T_target_source", matrix_json(r.T_target_source)},
               {"fitness", r.fitness},
               {"inlier_rmse", r.inlier_rmse},
+              {"verdict", to_string(r.verdict)},
               {"converged", r.converged},
               {"source_points", r.source.cloud->size()},
               {"target_points", r.target.cloud->size()},
@@ -263,6 +280,9 @@ int cmd_run(const Global& g, const RunOptions& o) {
               {"target_keypoints", r.target_keypoints}};
   if (!o.data.empty()) out["data"] = o.data;
   if (!r.converged) out["reason"] = r.reason;
+  if (r.verdict == Verdict::weak)
+    out["weak_motion"] = {{"words", r.weak_motion},
+                          {"twist", std::vector<double>(r.weak_twist.data(), r.weak_twist.data() + 6)}};
   json timings = json::object();
   for (const auto& [stage, s] : r.timings_s) timings[stage] = s;
   timings["total"] = total;
@@ -271,6 +291,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
   if (r.refine) {
     out["refine_iterations"] = r.refine->iterations;
     out["rmse_per_iteration"] = r.refine->rmse_per_iteration;
+    if (r.refine->degeneracy_ratio >= 0) out["degeneracy_ratio"] = r.refine->degeneracy_ratio;
   }
   if (truth) {
     out["T_target_source_truth"] = matrix_json(*truth);
@@ -299,8 +320,8 @@ int cmd_run(const Global& g, const RunOptions& o) {
       std::cout << "\n";
     }
     std::cout << std::defaultfloat << std::setprecision(4);
-    std::cout << "fitness:     " << r.fitness << "\ninlier_rmse: " << fmt_length_m(r.inlier_rmse) << "\nconverged:   "
-              << (r.converged ? "yes" : "no (" + r.reason + ")") << "\ntimings:    ";
+    std::cout << "fitness:     " << r.fitness << "\ninlier_rmse: " << fmt_length_m(r.inlier_rmse) << "\nverdict:     "
+              << to_string(r.verdict) << (r.converged ? "" : " (" + r.reason + ")") << "\ntimings:    ";
     for (const auto& [stage, s] : r.timings_s) std::cout << " " << stage << " " << std::setprecision(3) << s << " s,";
     std::cout << " total " << total << " s\n";
     if (truth)
@@ -309,7 +330,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
                 << (truth_from_data ? " (ground truth from the frames' poses)" : "") << "\n";
     if (!o.output.empty()) std::cout << "wrote " << o.output << "/{aligned_source.ply, merged.ply, result.json}\n";
   }
-  return r.converged ? 0 : 1;
+  return run_exit_code(r, o.strict);
 }
 
 }  // namespace reglab::cli

@@ -27,9 +27,12 @@ int cmd_validate(const Global& g, const std::string& file);
 struct RunOptions {
   std::string pipeline, source, target, data, truth, init, output;
   bool output_given = false;  // -o was on the command line (perhaps empty)
+  bool strict = false;        // --strict: a weak verdict exits 1
 };
 // --source/--target files, or --data DATA.yaml (frames from a source plugin,
-// ground truth from their poses unless --truth is given).
+// ground truth from their poses unless --truth is given). Exit 0 when the
+// verdict is ok or weak (weak: a warning on stderr naming the motion; 1 with
+// --strict), 1 when it failed.
 int cmd_run(const Global& g, const RunOptions& o);
 
 }  // namespace reglab::cli

@@ -1,5 +1,6 @@
 // reglab: command-line entry. Parses arguments and calls core; exit codes:
-// 0 success, 1 runtime failure (e.g. registration did not converge), 2 bad input.
+// 0 success (`run`: verdict ok, or weak without --strict), 1 runtime failure
+// (`run`: verdict failed, or weak with --strict), 2 bad input.
 #include <pcl/console/print.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
@@ -48,6 +49,10 @@ int main(int argc, char** argv) {
 
   RunOptions ro;
   auto* run = app.add_subcommand("run", "register a source cloud onto a target cloud with a pipeline");
+  run->footer(
+      "Verdict and exit code: ok (exit 0); weak (exit 0, one warning line naming the motion the data hardly "
+      "constrain, e.g. a slide along a wall; the JSON carries `verdict` and `weak_motion`; exit 1 with --strict); "
+      "failed (exit 1). Bad input exits 2.");
   run->add_option("PIPELINE", ro.pipeline, "pipeline YAML file (default: pipelines/default.yaml, built in)");
   run->add_option("--source", ro.source, "source cloud (.pcd or .ply)");
   run->add_option("--target", ro.target, "target cloud (.pcd or .ply)");
@@ -56,6 +61,8 @@ int main(int argc, char** argv) {
   run->add_option("--init", ro.init, "initial T_target_source for a refine-only pipeline (4x4 text file)");
   auto* run_output = run->add_option("-o,--output", ro.output, "write aligned_source.ply, merged.ply and result.json here");
   run->add_flag("--json", g.json, "print the result as one JSON object on stdout");
+  run->add_flag("--strict", ro.strict,
+                "exit 1 also when the verdict is weak (the result stands, but one named motion is hardly constrained)");
   run->add_flag("--allow-pipeline-plugin-paths", g.allow_pipeline_plugin_paths,
                 "let the pipeline add plugin directories (loading a library runs its code)");
 

@@ -128,6 +128,9 @@ std::string refine_result_error(const RefineResult& r) {
   for (double v : r.rmse_per_iteration)
     if (!std::isfinite(v)) return "an iteration's RMSE is not finite";
   if (!r.converged && r.reason.empty()) return "not converged, with no reason";
+  // converged means the verdict ok (a refiner that sets only `converged` leaves verdict failed: read as ok)
+  if (r.converged && r.verdict == Verdict::weak) return "converged and weak at once (converged means the verdict ok)";
+  if (!r.weakest_motion.allFinite()) return "the weakest motion is not finite";
   return "";
 }
 

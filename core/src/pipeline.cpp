@@ -370,7 +370,7 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
                  sd.resolution, td.resolution);
   r.timings_s.emplace_back("preprocess", std::max(s.preprocess_s, t.preprocess_s));
   Eigen::Isometry3d T = T_init;
-  bool converged = true;
+  Verdict verdict = Verdict::ok;
   if (aligner_) {
     r.timings_s.emplace_back("detect", std::max(s.detect_s, t.detect_s));
     r.timings_s.emplace_back("describe", std::max(s.describe_s, t.describe_s));
@@ -385,7 +385,7 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
     if (r.align->converged) {
       T = r.align->T_target_source;
     } else {
-      converged = false;
+      verdict = Verdict::failed;
       r.reason = "coarse alignment failed: " + r.align->reason;
     }
   }
@@ -396,10 +396,16 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
     T = r.refine->T_target_source;
     r.fitness = r.refine->fitness;
     r.inlier_rmse = r.refine->inlier_rmse;
-    if (!r.refine->converged) {
-      converged = false;
+    const Verdict refined = verdict_of(*r.refine);
+    if (refined != Verdict::ok) {
       if (!r.reason.empty()) r.reason += "; ";
-      r.reason += "refinement did not converge: " + r.refine->reason;
+      r.reason += (refined == Verdict::weak ? "refinement weak: " : "refinement did not converge: ") + r.refine->reason;
+    }
+    if (refined == Verdict::failed) verdict = Verdict::failed;
+    if (refined == Verdict::weak && verdict == Verdict::ok) {
+      verdict = Verdict::weak;
+      r.weak_motion = r.refine->weakest_motion_words;
+      r.weak_twist = r.refine->weakest_motion;
     }
   } else {
     const Fit fit = evaluate_fit(*r.source.cloud, *r.target.cloud, T, 3 * res);
@@ -407,7 +413,8 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
     r.inlier_rmse = fit.inlier_rmse;
   }
   r.T_target_source = T;
-  r.converged = converged;
+  r.verdict = verdict;
+  r.converged = verdict == Verdict::ok;
   return r;
 }
 

@@ -140,6 +140,9 @@ TEST_CASE("run registers, prints JSON and writes the outputs") {
   CHECK(j["T_target_source"].size() == 4);
   CHECK(j["T_target_source"][0].size() == 4);
   CHECK(j["converged"] == true);
+  CHECK(j["verdict"] == "ok");
+  CHECK_FALSE(j.contains("weak_motion"));
+  CHECK_FALSE(j.contains("reason"));
   CHECK(j["timings_s"].contains("refine"));
   CHECK(j["rotation_error_deg"].get<double>() < 0.2);     // a 1 degree, 1 cm offset refined by ICP
   CHECK(j["translation_error_m"].get<double>() < 0.005);
@@ -168,6 +171,61 @@ TEST_CASE("run registers, prints JSON and writes the outputs") {
   // lengths print with their own precision, never a fixed "0.000000 m" (this
   // pair's exact fit has an RMSE of ~1e-8 m, which `std::fixed` printed so)
   CHECK_THAT(human.out, Contains("inlier_rmse: ") && !Contains("0.000000 m"));
+  CHECK_THAT(human.out, Contains("verdict:     ok\n"));
+  CHECK(human.err.find("weak") == std::string::npos);
+}
+
+TEST_CASE("run: a weak verdict exits 0 with one warning naming the motion, 1 with --strict; failed exits 1") {
+  // a floor and a wall, the source 2 cm back along their common line: nothing
+  // constrains that slide, the other five motions are fixed
+  const std::string dir = test::temp_dir("cli_weak");
+  const std::string pipeline = dir + "/refine.yaml", source = dir + "/corner.pcd", target = dir + "/target.pcd";
+  test::write_file(pipeline, kRefineOnly);
+  save_cloud(source, *test::floor_and_wall(-0.02, 1, false));
+  save_cloud(target, *test::floor_and_wall(0, 2, false));
+  const auto r = test::run_cli({"run", pipeline, "--source", source, "--target", target, "--json"});
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  const auto j = nlohmann::json::parse(r.out);
+  CHECK(j["verdict"] == "weak");
+  CHECK(j["converged"] == false);  // converged means ok
+  const std::string words = j["weak_motion"]["words"];
+  CHECK_THAT(words, Catch::StartsWith("translation along ("));
+  REQUIRE(j["weak_motion"]["twist"].size() == 6);
+  CHECK(std::abs(std::abs(j["weak_motion"]["twist"][4].get<double>()) - 1) < 1e-2);  // the slide along y
+  CHECK_THAT(j["reason"].get<std::string>(), Contains(words));
+  CHECK(j["degeneracy_ratio"].get<double>() < 1e-2);
+  // one warning line on stderr, naming the motion and the way to make it fail
+  size_t lines = 0;
+  std::istringstream err(r.err);
+  for (std::string line; std::getline(err, line);)
+    if (line.find("weak") != std::string::npos) {
+      ++lines;
+      CHECK_THAT(line, Contains("[warning] weak registration") && Contains(words) && Contains("--strict"));
+    }
+  CHECK(lines == 1);
+
+  const auto strict = test::run_cli({"run", pipeline, "--source", source, "--target", target, "--json", "--strict"});
+  CHECK(strict.exit_code == 1);
+  CHECK(nlohmann::json::parse(strict.out)["verdict"] == "weak");
+  CHECK_THAT(strict.err, Contains("--strict: exit 1"));
+  const auto quiet = test::run_cli({"-q", "run", pipeline, "--source", source, "--target", target});
+  CHECK(quiet.exit_code == 0);
+  CHECK(quiet.err.empty());  // -q keeps only errors; the verdict is in the output
+  CHECK_THAT(quiet.out, Contains("verdict:     weak (refinement weak: degenerate geometry"));
+
+  // failed: the source 1.5 m up, out of ICP's reach (no pair within 5 cm), exits 1 with --strict or without
+  const std::string far = dir + "/far.pcd";
+  save_cloud(far, *transformed(*test::floor_and_wall(0, 1, false), make_transform(0, Eigen::Vector3d::UnitZ(), {0, 0, 1.5})));
+  for (const bool with_strict : {false, true}) {
+    std::vector<std::string> args = {"run", pipeline, "--source", far, "--target", target, "--json"};
+    if (with_strict) args.push_back("--strict");
+    const auto failed = test::run_cli(args);
+    INFO(failed.err);
+    CHECK(failed.exit_code == 1);
+    CHECK(nlohmann::json::parse(failed.out)["verdict"] == "failed");
+    CHECK(failed.err.find("weak registration") == std::string::npos);
+  }
 }
 
 TEST_CASE("run -o: outputs are checked before the work and never written through links") {

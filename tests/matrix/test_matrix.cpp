@@ -64,8 +64,11 @@ void check(const std::string& label, const PairResult& r, const Eigen::Isometry3
   const double rre = rotation_error_deg(r.T_target_source, truth), rte = translation_error_m(r.T_target_source, truth);
   INFO(label << ": rotation error " << rre << " deg, translation error " << rte << " m (tolerance " << tol.rre_deg
              << " deg, " << tol.rte_m << " m: " << tol.why << "); key points " << r.source_keypoints << "/"
-             << r.target_keypoints << (r.converged ? "" : "; not converged: " + r.reason));
+             << r.target_keypoints << "; verdict " << to_string(r.verdict) << (r.converged ? "" : ": " + r.reason));
   if (require_converged) CHECK(r.converged);
+  // where a weak verdict is allowed, a right answer (the tolerance below) still
+  // must not fail: DESIGN 9, a right one on weakly constrained geometry is not a failure
+  else CHECK(r.verdict != Verdict::failed);
   CHECK(rre < tol.rre_deg);
   CHECK(rte < tol.rte_m);
 }
@@ -192,7 +195,7 @@ const Tolerance kShipped = {2.0, 0.05, "recovered: RRE < 2 deg and RTE < 5 cm"};
 // Views +1 .. +max_offset onto view 0 (15 degrees of pan apart each).
 // `require_converged` false: the frag_115 views, where ICP's degeneracy check flags
 // correct registrations (eigenvalue ratio 0.0019 < 0.01 at 0.29 deg / 4.6 mm error,
-// measured): a known false positive of that check, so only the accuracy is asserted.
+// measured): their verdict may be weak (one motion hardly constrained), not failed.
 void views_onto_first(const std::string& file, const std::vector<Frame>& views, const std::string& what,
                       size_t max_offset, bool require_converged = true) {
   const Pipeline pipeline = shipped(file);

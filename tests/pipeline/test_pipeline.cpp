@@ -122,8 +122,54 @@ TEST_CASE("one resolution per pair and the coarse stages see the coarse cloud", 
   INFO("rotation error " << rotation_error_deg(r.T_target_source, v.truth) << " deg, translation error "
                          << translation_error_m(r.T_target_source, v.truth) << " m");
   CHECK(r.converged);
+  CHECK(r.verdict == Verdict::ok);
+  CHECK(r.reason.empty());
+  CHECK(r.weak_motion.empty());
   CHECK(rotation_error_deg(r.T_target_source, v.truth) < 1.0);
   CHECK(translation_error_m(r.T_target_source, v.truth) < 0.02);
+}
+
+TEST_CASE("the pair's verdict: weak on a floor and a wall slid along both, the slide named; failed when the coarse "
+          "alignment fails",
+          "[pipeline][verdict]") {
+  Registry registry = test::registry();
+  const Pipeline refine_only(
+      parse("reglab: 1\nrefiner: {icp_point_to_plane: {max_correspondence_distance: 3cm}}\n", registry), registry);
+  const Frame src = test::frame_of(test::floor_and_wall(-0.02, 1, false), "corner"),
+              tgt = test::frame_of(test::floor_and_wall(0, 2, false), "target");
+  const PairResult r = refine_only.run(src, tgt);
+  INFO(r.reason);
+  REQUIRE(r.refine);
+  CHECK(r.verdict == Verdict::weak);
+  CHECK_FALSE(r.converged);  // converged means ok
+  CHECK(r.weak_motion == r.refine->weakest_motion_words);
+  CHECK_THAT(r.weak_motion, Catch::StartsWith("translation along ("));
+  CHECK(r.weak_twist == r.refine->weakest_motion);
+  CHECK(std::abs(std::abs(r.weak_twist[4]) - 1) < 1e-2);  // the slide along y
+  CHECK_THAT(r.reason, Catch::StartsWith("refinement weak: degenerate geometry"));
+  // the five constrained motions are right; the slide keeps the start's 2 cm
+  CHECK(rotation_error_deg(r.T_target_source, Eigen::Isometry3d::Identity()) < 0.1);
+  CHECK(std::abs(r.T_target_source.translation().x()) < 1e-3);
+  CHECK(std::abs(r.T_target_source.translation().z()) < 1e-3);
+
+  // coarse stages that cannot align (here: more inliers asked for than there are
+  // key points) fail the pair, whatever the refinement says after them
+  const Pipeline coarse(parse(R"(reglab: 1
+detector:   {uniform: {leaf: 5cm}}
+descriptor: {fpfh: {radius: 5cm}}
+aligner:    {ransac: {max_iterations: 200, inlier_threshold: 1cm, min_inliers: 100000}}
+refiner:    {icp_point_to_plane: {max_correspondence_distance: 3cm}}
+)",
+                              registry),
+                        registry);
+  const PairResult f = coarse.run(src, tgt);
+  INFO(f.reason);
+  REQUIRE(f.align);
+  CHECK_FALSE(f.align->converged);
+  CHECK(f.verdict == Verdict::failed);
+  CHECK_FALSE(f.converged);
+  CHECK(f.weak_motion.empty());
+  CHECK_THAT(f.reason, Catch::StartsWith("coarse alignment failed"));
 }
 
 TEST_CASE("preprocessing measures each distinct cloud once, with the values measuring every step gave",

@@ -165,6 +165,7 @@ TEST_CASE("ICP criteria: transformation_epsilon means one thing for both estimat
                                   ->refine(pair.source, pair.target, pair.T_target_source);
   CHECK(strict.iterations == 7);
   CHECK_FALSE(strict.converged);
+  CHECK(strict.verdict == Verdict::failed);
   CHECK_THAT(strict.reason, Catch::Contains("max_iterations"));
 }
 
@@ -195,6 +196,53 @@ TEST_CASE("ICP credibility: a plane slid within itself is degenerate, not conver
   CHECK(std::abs(r.weakest_motion[1]) < 1e-6);
   CHECK(std::abs(r.weakest_motion[5]) < 1e-6);
   CHECK(r.moved_along_weakest_m < 1e-3);
+  // three motions free (two slides and the turn), not one a weak verdict can name: failed
+  CHECK(r.verdict == Verdict::failed);
+  CHECK_THAT(r.reason, Catch::Contains("3 motions are below the threshold"));
+}
+
+TEST_CASE("ICP verdict: a floor and a wall slid along their common line are weak, the slide named", "[icp][verdict]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  // the source is the corner 2 cm back along y: nothing in the pairs pulls it there
+  const Frame src = test::frame_of(test::floor_and_wall(-0.02, 1, false), "corner"),
+              tgt = test::frame_of(test::floor_and_wall(0, 2, false), "target");
+  const RefineResult r = test::refiner(name, {{"max_correspondence_distance", "0.03"}})
+                             ->refine(src, tgt, Eigen::Isometry3d::Identity());
+  INFO(name << ": " << r.reason << ", fitness " << r.fitness);
+  CHECK(r.verdict == Verdict::weak);
+  CHECK(verdict_of(r) == Verdict::weak);
+  CHECK_FALSE(r.converged);
+  CHECK(r.degenerate);
+  CHECK(r.fitness > 0.9);  // otherwise credible: the source lies on the target
+  CHECK_THAT(r.weakest_motion_words, Catch::StartsWith("translation along ("));
+  // the named motion is the slide along y: a unit twist (0, 0, 0, 0, +-1, 0) within 1e-2
+  CHECK(std::abs(std::abs(r.weakest_motion[4]) - 1) < 1e-2);
+  CHECK(r.weakest_motion.head<3>().norm() < 1e-2);
+  // the five other motions are the data's: no rotation, no x or z offset
+  CHECK(rotation_error_deg(r.T_target_source, Eigen::Isometry3d::Identity()) < 0.1);
+  CHECK(std::abs(r.T_target_source.translation().x()) < 1e-3);
+  CHECK(std::abs(r.T_target_source.translation().z()) < 1e-3);
+  // along the slide only the edges pull (point-to-point's edge pairs: 9 mm of
+  // the 2 cm, measured; point-to-plane's none): the result says how far it moved
+  CHECK(std::abs(r.T_target_source.translation().y()) < 0.02);
+  CHECK(r.moved_along_weakest_m == Approx(std::abs(r.T_target_source.translation().y())).margin(1e-4));
+  CHECK_THAT(r.reason, Catch::StartsWith("degenerate geometry") && Catch::Contains(r.weakest_motion_words));
+}
+
+TEST_CASE("ICP verdict: a weak result below the fitness floor fails, with both reasons", "[icp][verdict]") {
+  const std::string name = GENERATE(from_range(kRefiners));
+  // 5 cm back: the source's last 2 cm along y have no target point within 3 cm
+  // (fitness 0.98; point-to-point's edge pairs pull it 2 cm closer: 0.997)
+  const Frame src = test::frame_of(test::floor_and_wall(-0.05, 1, false), "corner"),
+              tgt = test::frame_of(test::floor_and_wall(0, 2, false), "target");
+  const RefineResult r = test::refiner(name, {{"max_correspondence_distance", "0.03"}, {"min_fitness", "0.999"}})
+                             ->refine(src, tgt, Eigen::Isometry3d::Identity());
+  INFO(name << ": " << r.reason << ", fitness " << r.fitness);
+  REQUIRE(r.fitness < 0.999);
+  CHECK(r.degenerate);
+  CHECK(r.verdict == Verdict::failed);
+  CHECK_FALSE(r.converged);
+  CHECK_THAT(r.reason, Catch::StartsWith("fitness") && Catch::Contains("degenerate geometry"));
 }
 
 
@@ -215,9 +263,11 @@ TEST_CASE("ICP credibility: the degeneracy probe keeps a weakly but truly constr
   REQUIRE(off.degeneracy_ratio < 1e-2);  // the case is real: the ratio alone flags it
   CHECK(off.degenerate);
   CHECK_FALSE(off.converged);
+  CHECK(off.verdict == Verdict::weak);  // one motion, the slide, below the threshold
   const RefineResult probed = with("0.015");
   INFO(name << " with a 1.5 cm probe: " << probed.reason << "; restarts ended " << probed.degeneracy_probe_m << " m away");
   CHECK(probed.converged);
+  CHECK(probed.verdict == Verdict::ok);
   CHECK_FALSE(probed.degenerate);
   CHECK(probed.degeneracy_probe_m < 0.005);  // a third of the probe
   CHECK(probed.degeneracy_ratio == off.degeneracy_ratio);
@@ -231,6 +281,7 @@ TEST_CASE("ICP credibility: well-conditioned pairs report their ratio and are no
   const test::ViewPair& pair = test::kinect2_pair(24);
   const RefineResult r = test::refiner(name)->refine(pair.source, pair.target, pair.T_target_source);
   CHECK(r.converged);
+  CHECK(r.verdict == Verdict::ok);
   CHECK_FALSE(r.degenerate);
   CHECK(r.degeneracy_ratio >= 1e-2);  // the default threshold
   CHECK(r.weakest_motion.isZero());
@@ -313,6 +364,7 @@ TEST_CASE("ICP credibility: a line against a shifted line is degenerate, not con
   INFO("reason: " << r.reason);
   CHECK_FALSE(r.converged);
   CHECK_THAT(r.reason, Catch::StartsWith("degenerate"));
+  CHECK(r.verdict == Verdict::failed);  // no tangent planes: no motion to name
   CHECK(r.T_target_source.matrix().allFinite());
 }
 
@@ -335,5 +387,6 @@ TEST_CASE("ICP credibility: a refine-only start 180 degrees off ends not converg
   INFO("rre " << rre << " deg, fitness " << r.fitness << ", reason '" << r.reason << "'");
   REQUIRE(rre > 90);  // local refinement cannot undo half a turn
   CHECK_FALSE(r.converged);
+  CHECK(r.verdict == Verdict::failed);  // a wrong answer is never ok, and this one is not weak either
   CHECK_FALSE(r.reason.empty());
 }

@@ -86,35 +86,8 @@ inline Cloud::Ptr grid_plane(double size, double step, double z, double shift_x 
   return c;
 }
 
-// A floor (z = 0) and a wall (x = 0), 1 m wide along y, with a ridge 10 cm long,
-// 5 cm wide and 3 cm high on the floor at y = 0.5-0.55: only the ridge's two
-// 10 x 3 cm faces (normals +-y) constrain a slide along y. Points are drawn at
-// random, about one per square centimetre (`seed`: source and target are
-// different samples, as two scans are; a regular grid would give point-to-point
-// false minima at every grid step).
-inline Cloud::Ptr corner_with_ridge(double shift_y, unsigned seed) {
-  auto c = std::make_shared<Cloud>();
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0, 1);
-  auto add = [&](double x, double y, double z, float nx, float ny, float nz) {
-    Point p;
-    p.x = static_cast<float>(x), p.y = static_cast<float>(y + shift_y), p.z = static_cast<float>(z);
-    p.normal_x = nx, p.normal_y = ny, p.normal_z = nz;
-    c->push_back(p);
-  };
-  for (int i = 0; i < 10000; ++i) {
-    const double a = u(rng), y = u(rng);
-    if (!(a > 0.45 && a < 0.55 && y > 0.5 && y < 0.55)) add(a, y, 0, 0, 0, 1);  // floor, but under the ridge
-    add(0, u(rng), u(rng), 1, 0, 0);                                            // wall
-  }
-  for (int i = 0; i < 30; ++i) {
-    add(0.45 + 0.1 * u(rng), 0.5, 0.03 * u(rng), 0, -1, 0);
-    add(0.45 + 0.1 * u(rng), 0.55, 0.03 * u(rng), 0, 1, 0);
-  }
-  for (int i = 0; i < 50; ++i) add(0.45 + 0.1 * u(rng), 0.5 + 0.05 * u(rng), 0.03, 0, 0, 1);
-  c->width = static_cast<uint32_t>(c->size());
-  c->height = 1;
-  return c;
-}
+// A floor and a wall with a ridge on the floor (test_support.hpp, floor_and_wall):
+// only the ridge constrains a slide along y.
+inline Cloud::Ptr corner_with_ridge(double shift_y, unsigned seed) { return floor_and_wall(shift_y, seed, true); }
 
 }  // namespace reglab::test

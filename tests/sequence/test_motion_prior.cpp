@@ -29,12 +29,15 @@ PairResult result(const Eigen::Isometry3d& T, bool converged, double fitness) {
   return r;
 }
 
-// a refinement that failed only the degeneracy check, after a converged coarse alignment at `coarse`
+// a refinement that is weak (it failed only the degeneracy check, with one motion
+// free), after a converged coarse alignment at `coarse`
 PairResult degenerate(const Eigen::Isometry3d& T, double fitness, std::optional<Eigen::Isometry3d> coarse) {
   PairResult r = result(T, false, fitness);
   r.reason = "degenerate: a slide along x";
+  r.verdict = Verdict::weak;
   r.refine.emplace();
   r.refine->degenerate = true;
+  r.refine->verdict = Verdict::weak;
   r.refine->T_target_source = T;
   if (coarse) {
     r.align.emplace();
@@ -156,8 +159,11 @@ TEST_CASE("the degenerate prior completes a result that failed only the degenera
   CHECK_FALSE(prior_fixes(degenerate(turned, 0.6, v), turned, p, o));
   CHECK_FALSE(prior_fixes(degenerate(near, 0.29, v), near, p, o));  // below min_fitness
   PairResult other = degenerate(near, 0.6, v);
-  other.refine->degenerate = false;  // failed for another reason
+  other.refine->verdict = Verdict::failed;  // degenerate, but failed for another reason (the fitness floor)
   CHECK_FALSE(prior_fixes(other, near, p, o));
+  PairResult flagless = degenerate(near, 0.6, v);
+  flagless.refine->degenerate = false;  // a refiner that says weak without the flag: the verdict decides
+  CHECK(prior_fixes(flagless, near, p, o));
   PairResult coarse_failed = degenerate(near, 0.6, v);
   coarse_failed.align->converged = false;
   CHECK_FALSE(prior_fixes(coarse_failed, near, p, o));

@@ -13,6 +13,8 @@
 #include <set>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "reglab/cloud.hpp"
 #include "reglab/sequence.hpp"
 #include "reglab/study.hpp"
@@ -443,6 +445,87 @@ TEST_CASE("jobs and threads do not change the numbers, shards merge, merge refus
   CHECK(header.rfind("study,cell,dataset,frame,transform,detector,descriptor,aligner,refiner,parameter,x,metric,value,"
                      "seconds",
                      0) == 0);
+}
+
+namespace {
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void sql(const std::string& db, const std::string& statement) {
+  sqlite3* h = nullptr;
+  REQUIRE(sqlite3_open(db.c_str(), &h) == SQLITE_OK);
+  char* err = nullptr;
+  const int rc = sqlite3_exec(h, statement.c_str(), nullptr, nullptr, &err);
+  INFO(statement << ": " << (err ? err : ""));
+  sqlite3_free(err);
+  sqlite3_close(h);
+  REQUIRE(rc == SQLITE_OK);
+}
+}  // namespace
+
+TEST_CASE("alignment cells record the verdict; a store written before verdicts resumes, its cells unrecorded") {
+  const std::string dir = scene_dir("study_verdict");
+  // two alignments of a 10 degree rotated copy (about x and about z): both recovered
+  test::write_file(dir + "/align.yaml",
+                   replace(replace(kStudy, "kind: repeatability", "kind: alignment"), "degrees: [5, 40]", "degrees: [10]"));
+  const std::vector<std::string> base = {"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/align.yaml",
+                                         "-o", dir + "/out"};
+  const auto first = test::run_cli(base);
+  INFO(first.err);
+  REQUIRE(first.exit_code == 0);
+  const auto whole = rows_of(dir + "/out");
+  const auto cells = read_results(dir + "/out/results.sqlite");
+  REQUIRE(cells.size() == 2);
+  for (const auto& c : cells) {
+    INFO(c.cell.transform_label);
+    CHECK(c.result.verdict == "ok");
+  }
+  // overall, and per pipeline and transform (one cell each)
+  CHECK_THAT(slurp(dir + "/out/report.md"), Catch::Contains("registration verdicts") &&
+                                                Catch::Contains("2 ok, 0 weak, 0 failed") &&
+                                                Catch::Contains("| 1 / 0 / 0 |"));
+  const auto manifest = nlohmann::json::parse(slurp(dir + "/out/manifest.json"));
+  CHECK(manifest["verdicts"]["ok"] == 2);
+  CHECK(manifest["verdicts"]["unrecorded"] == 0);
+  {
+    std::ifstream csv(dir + "/out/results.csv");
+    std::string line;
+    std::getline(csv, line);
+    CHECK_THAT(line, Catch::EndsWith(",verdict"));
+    std::getline(csv, line);
+    CHECK_THAT(line, Catch::EndsWith(",ok"));
+  }
+
+  // the store as reglab wrote it before verdicts: no verdict column; and
+  // interrupted, the second cell not committed
+  const std::string db = dir + "/out/results.sqlite";
+  sql(db, "ALTER TABLE cells DROP COLUMN verdict");
+  const std::string second = cells[1].cell.id;
+  sql(db, "DELETE FROM rows WHERE cell = '" + second + "'; DELETE FROM timings WHERE cell = '" + second +
+              "'; DELETE FROM cells WHERE id = '" + second + "'");
+  auto resume = base;
+  resume.push_back("--resume");
+  const auto resumed = test::run_cli(resume);
+  INFO(resumed.err);
+  REQUIRE(resumed.exit_code == 0);
+  CHECK(rows_of(dir + "/out") == whole);  // nothing lost, nothing twice
+  const auto after = read_results(db);
+  REQUIRE(after.size() == 2);
+  for (const auto& c : after) CHECK(c.result.verdict == (c.cell.id == second ? "ok" : ""));
+  CHECK_THAT(slurp(dir + "/out/report.md"),
+             Catch::Contains("1 ok, 0 weak, 0 failed (1 stored before verdicts were recorded)"));
+  const auto manifest2 = nlohmann::json::parse(slurp(dir + "/out/manifest.json"));
+  CHECK(manifest2["verdicts"]["ok"] == 1);
+  CHECK(manifest2["verdicts"]["unrecorded"] == 1);
+  // and a merge with the old cell takes it as it is
+  const auto merged = test::run_cli({"merge", dir + "/out", "-o", dir + "/merged"});
+  INFO(merged.err);
+  REQUIRE(merged.exit_code == 0);
+  CHECK(rows_of(dir + "/merged") == whole);
 }
 
 namespace {

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 
@@ -72,6 +73,33 @@ Frame frame_of(Cloud::Ptr cloud, const std::string& id) {
   f.id = id;
   f.cloud = std::move(cloud);
   return f;
+}
+
+Cloud::Ptr floor_and_wall(double shift_y, unsigned seed, bool ridge) {
+  auto c = std::make_shared<Cloud>();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  auto add = [&](double x, double y, double z, float nx, float ny, float nz) {
+    Point p;
+    p.x = static_cast<float>(x), p.y = static_cast<float>(y + shift_y), p.z = static_cast<float>(z);
+    p.normal_x = nx, p.normal_y = ny, p.normal_z = nz;
+    c->push_back(p);
+  };
+  for (int i = 0; i < 10000; ++i) {
+    const double a = u(rng), y = u(rng);
+    if (!ridge || !(a > 0.45 && a < 0.55 && y > 0.5 && y < 0.55)) add(a, y, 0, 0, 0, 1);  // floor, but under the ridge
+    add(0, u(rng), u(rng), 1, 0, 0);                                                       // wall
+  }
+  if (ridge) {
+    for (int i = 0; i < 30; ++i) {
+      add(0.45 + 0.1 * u(rng), 0.5, 0.03 * u(rng), 0, -1, 0);
+      add(0.45 + 0.1 * u(rng), 0.55, 0.03 * u(rng), 0, 1, 0);
+    }
+    for (int i = 0; i < 50; ++i) add(0.45 + 0.1 * u(rng), 0.5 + 0.05 * u(rng), 0.03, 0, 0, 1);
+  }
+  c->width = static_cast<uint32_t>(c->size());
+  c->height = 1;
+  return c;
 }
 
 }  // namespace reglab::test

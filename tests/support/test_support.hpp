@@ -32,4 +32,13 @@ std::string data_file(const std::string& relative);
 // A frame around a cloud.
 Frame frame_of(Cloud::Ptr cloud, const std::string& id = "test");
 
+// A floor (z = 0) and a wall (x = 0), 1 m wide along y, moved `shift_y` along y,
+// with normals. Nothing but `ridge` constrains a slide along y: a ridge 10 cm
+// long, 5 cm wide and 3 cm high on the floor at y = 0.5-0.55, whose two 10 x 3 cm
+// faces (normals +-y) pull weakly. Points are drawn at random, about one per
+// square centimetre (`seed`: source and target are different samples, as two
+// scans are; a regular grid would give point-to-point false minima at every grid
+// step).
+Cloud::Ptr floor_and_wall(double shift_y, unsigned seed, bool ridge);
+
 }  // namespace reglab::test

@@ -47,8 +47,17 @@ PipelineSpec parse_pipeline(const std::string& yaml_text, const std::string& fil
 struct PairResult {
   Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();
   double fitness = 0, inlier_rmse = 0;
+  // ok, weak or failed (DESIGN 9, reglab/types.hpp): failed when a side has too
+  // few points, the coarse alignment failed or the refinement failed; weak when
+  // the refinement is weak; ok otherwise. `converged` is verdict == ok.
+  Verdict verdict = Verdict::failed;
   bool converged = false;
-  std::string reason;  // when not converged
+  std::string reason;  // when not ok: why it failed, or which motion is weak and why
+  // weak: the motion the registration hardly constrains, in words ("translation
+  // along (0.02, 1, 0)") and as a unit twist (rx, ry, rz, tx, ty, tz) in the
+  // target frame (RefineResult::weakest_motion); empty and zero otherwise
+  std::string weak_motion;
+  Eigen::Matrix<double, 6, 1> weak_twist = Eigen::Matrix<double, 6, 1>::Zero();
   // stage name -> seconds, in order; source and target are prepared concurrently, so
   // preprocess/detect/describe report the longer of the two sides
   std::vector<std::pair<std::string, double>> timings_s;
@@ -96,7 +105,7 @@ class Pipeline {
   // its share of the calling thread's budget (reglab/threads.hpp). `T_init`
   // seeds the refiner when there is no coarse stage (identity otherwise). A side
   // with fewer than 6 points after preprocessing (3 without a refiner) fails the
-  // pair at once (converged = false, the reason naming the side).
+  // pair at once (verdict failed, the reason naming the side).
   PairResult run(const Frame& source, const Frame& target,
                  const Eigen::Isometry3d& T_init = Eigen::Isometry3d::Identity()) const;
 

@@ -131,8 +131,12 @@ struct ResultRow {
 };
 
 struct CellResult {
-  bool ok = false;
+  bool ok = false;     // the cell ran (false: an exception or a signal)
   std::string reason;  // when not ok: exception text or the signal name
+  // the registration's verdict in a cell that registers a pair (alignment):
+  // "ok", "weak" or "failed" (DESIGN 9); "" for kinds without one and for cells
+  // stored before verdicts were recorded
+  std::string verdict;
   double seconds = 0;
   long peak_rss_kb = 0;
   std::vector<ResultRow> rows;

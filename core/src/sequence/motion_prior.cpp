@@ -49,7 +49,7 @@ std::string why_guess_won(const PairResult& coarse, const PairResult& g, double 
 }
 
 bool prior_fixes(const PairResult& r, const Eigen::Isometry3d& rel, const MotionPrior& prior, const SequenceOptions& o) {
-  if (!(o.degenerate_prior_m > 0 && o.degenerate_prior_deg > 0 && r.refine && r.refine->degenerate &&
+  if (!(o.degenerate_prior_m > 0 && o.degenerate_prior_deg > 0 && r.refine && verdict_of(*r.refine) == Verdict::weak &&
         (!r.align || r.align->converged) && r.fitness >= o.min_fitness))
     return false;
   auto near = [&](const Eigen::Isometry3d& guess) {

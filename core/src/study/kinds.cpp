@@ -490,7 +490,8 @@ class AlignmentKind : public StudyKind {
     r.rows.push_back({"rre_deg", x, rotation_error_deg(pr.T_target_source, T_gt)});
     r.rows.push_back({"rte_m", x, translation_error_m(pr.T_target_source, T_gt)});
     r.rows.push_back({"success", x, registration_success(pr.T_target_source, T_gt) ? 1.0 : 0.0});
-    r.rows.push_back({"converged", x, pr.converged ? 1.0 : 0.0});
+    r.rows.push_back({"converged", x, pr.converged ? 1.0 : 0.0});  // verdict ok
+    r.verdict = to_string(pr.verdict);
     r.rows.push_back({"fitness", x, pr.fitness});
     r.rows.push_back({"inlier_rmse", x, pr.inlier_rmse});
     if (pr.align) r.rows.push_back({"coarse_inliers", x, static_cast<double>(pr.align->inliers.size())});

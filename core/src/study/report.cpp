@@ -55,7 +55,7 @@ std::string fmt(double v, int digits = 3) {
 void write_csv(const std::vector<StoredCell>& cells, const std::string& study, const std::string& file) {
   std::ofstream out(file);
   out << "study,cell,dataset,frame,transform,detector,descriptor,aligner,refiner,parameter,x,metric,value,seconds,"
-         "experiment,kind,repeat\n";
+         "experiment,kind,repeat,verdict\n";
   for (const auto& s : cells) {
     if (!s.result.ok) continue;  // failed cells are listed in manifest.json with their reason
     const Cell& c = s.cell;
@@ -65,7 +65,7 @@ void write_csv(const std::vector<StoredCell>& cells, const std::string& study, c
           << csv_field(c.transform_label) << ',' << c.detector << ',' << c.descriptor << ',' << c.aligner << ','
           << c.refiner << ',' << parameter << ',' << (r.x ? num(*r.x) : "") << ',' << r.metric << ',' << num(r.value)
           << ',' << num(s.result.seconds) << ',' << csv_field(c.experiment_name) << ',' << c.kind << ',' << c.repeat
-          << '\n';
+          << ',' << s.result.verdict << '\n';
     }
   }
 }
@@ -530,6 +530,33 @@ std::string timing_figure(const std::vector<StoredCell>& cells, const std::strin
 
 }  // namespace
 
+namespace {
+void add_verdict(VerdictCounts& v, const StoredCell& s) {
+  const std::string& x = s.result.verdict;
+  if (x == "ok") ++v.ok;
+  else if (x == "weak") ++v.weak;
+  else if (x == "failed") ++v.failed;
+  else if (s.cell.kind == "alignment") ++v.unrecorded;
+}
+}  // namespace
+
+VerdictCounts count_verdicts(const std::vector<StoredCell>& cells, const std::string& experiment) {
+  VerdictCounts v;
+  for (const auto& s : cells)
+    if (s.result.ok && (experiment.empty() || s.cell.experiment_name == experiment)) add_verdict(v, s);
+  return v;
+}
+
+namespace {
+// "3 ok, 1 weak, 0 failed" (and the cells stored before verdicts, if any)
+std::string verdict_text(const VerdictCounts& v) {
+  std::string t = std::to_string(v.ok) + " ok, " + std::to_string(v.weak) + " weak, " + std::to_string(v.failed) +
+                  " failed";
+  if (v.unrecorded) t += " (" + std::to_string(v.unrecorded) + " stored before verdicts were recorded)";
+  return t;
+}
+}  // namespace
+
 void write_figures_and_report(const std::vector<StoredCell>& cells, const json& manifest, const std::string& dir) {
   const fs::path figdir = fs::path(dir) / "figures";
   fs::create_directories(figdir);
@@ -539,9 +566,12 @@ void write_figures_and_report(const std::vector<StoredCell>& cells, const json& 
   md << "# Study " << manifest.value("study", std::string()) << "\n\n";
   size_t ok = 0, failed = 0;
   for (const auto& c : cells) (c.result.ok ? ok : failed)++;
-  md << "- cells: " << ok << " ok, " << failed << " failed";
+  md << "- cells: " << ok << " ran, " << failed << " failed to run";
   if (manifest.contains("wall_s")) md << "; wall time " << fmt(manifest["wall_s"].get<double>(), 1) << " s";
   if (manifest.contains("jobs")) md << " with " << manifest["jobs"] << " worker process(es)";
+  if (const VerdictCounts v = count_verdicts(cells); v.recorded() || v.unrecorded)
+    md << "\n- registration verdicts (DESIGN 9: weak = the result stands, one named motion hardly constrained): "
+       << verdict_text(v);
   md << "\n- reglab " << manifest.value("reglab_version", std::string()) << ", revision "
      << manifest.value("git_revision", std::string()) << "; study hash " << manifest.value("study_hash", std::string())
      << "\n- numbers: `results.csv` (tidy rows), `results.sqlite` (store of record), `manifest.json`\n\n";
@@ -581,11 +611,14 @@ void write_figures_and_report(const std::vector<StoredCell>& cells, const json& 
     }
     // secondary alignment numbers: mean RRE/RTE/recall per series and transform
     if (kind_name == "alignment") {
-      md << "| dataset | transform | pipeline | mean RMSE (cm) | mean RRE (deg) | mean RTE (cm) | recall |\n"
-            "|---|---|---|---|---|---|---|\n";
+      md << "| dataset | transform | pipeline | mean RMSE (cm) | mean RRE (deg) | mean RTE (cm) | recall "
+            "| verdicts ok / weak / failed |\n"
+            "|---|---|---|---|---|---|---|---|\n";
       std::map<std::tuple<std::string, std::string, std::string>, std::array<double, 5>> acc;
+      std::map<std::tuple<std::string, std::string, std::string>, VerdictCounts> verdicts;
       for (const auto& s : cells) {
         if (!s.result.ok || s.cell.experiment_name != name) continue;
+        add_verdict(verdicts[{s.cell.dataset, s.cell.transform_label, series_of(s.cell)}], s);
         auto& a = acc[{s.cell.dataset, s.cell.transform_label, series_of(s.cell)}];
         for (const auto& r : s.result.rows) {
           if (r.metric == "rmse") a[0] += r.value;
@@ -595,10 +628,13 @@ void write_figures_and_report(const std::vector<StoredCell>& cells, const json& 
         }
         a[4] += 1;
       }
-      for (const auto& [k, a] : acc)
+      for (const auto& [k, a] : acc) {
+        const VerdictCounts& v = verdicts[k];
         md << "| " << std::get<0>(k) << " | " << std::get<1>(k) << " | " << std::get<2>(k) << " | "
            << fmt(a[0] / a[4] * 100, 2) << " | " << fmt(a[1] / a[4], 2) << " | " << fmt(a[2] / a[4] * 100, 2) << " | "
-           << fmt(a[3] / a[4], 2) << " |\n";
+           << fmt(a[3] / a[4], 2) << " | " << v.ok << " / " << v.weak << " / " << v.failed
+           << (v.unrecorded ? " (" + std::to_string(v.unrecorded) + " unrecorded)" : std::string()) << " |\n";
+      }
       md << "\n";
     }
     if (kind_name == "sequence") {

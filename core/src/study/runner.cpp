@@ -180,6 +180,11 @@ json spec_json(const StudySpec& spec) {
   return {{"file", spec.file}, {"text", spec.text}, {"seed", spec.seed}, {"data", data}, {"experiments", ex}};
 }
 
+json verdict_counts_json(const std::vector<StoredCell>& cells) {
+  const VerdictCounts v = count_verdicts(cells);
+  return {{"ok", v.ok}, {"weak", v.weak}, {"failed", v.failed}, {"unrecorded", v.unrecorded}};
+}
+
 void write_outputs(const std::vector<StoredCell>& cells, json manifest, const std::string& study,
                    const std::string& dir) {
   size_t ok = 0, failed = 0;
@@ -190,6 +195,7 @@ void write_outputs(const std::vector<StoredCell>& cells, json manifest, const st
   for (const auto& c : cells)
     if (!c.result.ok) failures.push_back({{"cell", c.cell.id}, {"reason", c.result.reason}});
   manifest["failures"] = failures;
+  manifest["verdicts"] = verdict_counts_json(cells);
   // where the time goes: per experiment, cells and the seconds they took (summed
   // over workers, so it can exceed the wall time) and per stage
   json per = json::object();
@@ -456,7 +462,10 @@ StudySummary merge_studies(const std::vector<std::string>& inputs, const std::st
       // a duplicate must carry the same numbers (the seconds may differ)
       const auto& a = it->second.result.rows;
       const auto& b = c.result.rows;
-      bool same = a.size() == b.size() && it->second.result.ok == c.result.ok;
+      // a verdict of "" (a shard stored before verdicts) agrees with any
+      const std::string &va = it->second.result.verdict, &vb = c.result.verdict;
+      bool same = a.size() == b.size() && it->second.result.ok == c.result.ok && (va.empty() || vb.empty() || va == vb);
+      if (same && va.empty()) it->second.result.verdict = vb;
       for (size_t i = 0; same && i < a.size(); ++i)
         same = a[i].metric == b[i].metric && a[i].x == b[i].x &&
                (a[i].value == b[i].value || (std::isnan(a[i].value) && std::isnan(b[i].value)));

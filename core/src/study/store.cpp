@@ -28,6 +28,7 @@ class Statement {
     else sqlite3_bind_null(st_, i);  // SQLite has no NaN: NULL, read back as NaN
   }
   void bind(int i, long long v) { sqlite3_bind_int64(st_, i, v); }
+  void bind_null(int i) { sqlite3_bind_null(st_, i); }
   void bind(int i, std::optional<double> v) {
     if (v) bind(i, *v);
     else sqlite3_bind_null(st_, i);
@@ -109,6 +110,16 @@ void Store::create_tables() {
        "metric TEXT NOT NULL, x REAL, value REAL, PRIMARY KEY (cell, n))");
   exec("CREATE TABLE IF NOT EXISTS timings (cell TEXT NOT NULL REFERENCES cells(id), stage TEXT NOT NULL, "
        "seconds REAL, PRIMARY KEY (cell, stage))");
+  // the verdict column came after the first stores: add it to one written
+  // before (its cells keep NULL, read back as ""), so --resume and merge take it
+  if (!has_column("cells", "verdict")) exec("ALTER TABLE cells ADD COLUMN verdict TEXT");
+}
+
+bool Store::has_column(const std::string& table, const std::string& column) const {
+  Statement st(db_, "SELECT count(*) FROM pragma_table_info(?) WHERE name = ?");
+  st.bind(1, table);
+  st.bind(2, column);
+  return st.step() && st.integer(0) > 0;
 }
 
 Store::~Store() { sqlite3_close(db_); }
@@ -165,7 +176,9 @@ void Store::put(const Cell& cell, const CellResult& r) {
   exec("BEGIN IMMEDIATE");
   try {
     {
-      Statement st(db_, "INSERT INTO cells (id, idx, status, reason, seconds, peak_rss_kb, cell) VALUES (?,?,?,?,?,?,?)");
+      Statement st(db_,
+                   "INSERT INTO cells (id, idx, status, reason, seconds, peak_rss_kb, cell, verdict) "
+                   "VALUES (?,?,?,?,?,?,?,?)");
       st.bind(1, cell.id);
       st.bind(2, static_cast<long long>(cell.index));
       st.bind(3, std::string(r.ok ? "ok" : "failed"));
@@ -173,6 +186,8 @@ void Store::put(const Cell& cell, const CellResult& r) {
       st.bind(5, r.seconds);
       st.bind(6, static_cast<long long>(r.peak_rss_kb));
       st.bind(7, cell_to_json(cell).dump());
+      if (r.verdict.empty()) st.bind_null(8);
+      else st.bind(8, r.verdict);
       st.step();
     }
     Statement rows(db_, "INSERT INTO rows (cell, n, metric, x, value) VALUES (?,?,?,?,?)");
@@ -204,12 +219,13 @@ std::vector<StoredCell> Store::cells() const {
   std::vector<StoredCell> out;
   std::map<std::string, size_t> at;
   {
-    Statement st(db_, "SELECT id, status, reason, seconds, peak_rss_kb, cell FROM cells ORDER BY idx");
+    Statement st(db_, "SELECT id, status, reason, seconds, peak_rss_kb, cell, verdict FROM cells ORDER BY idx");
     while (st.step()) {
       StoredCell s;
       s.cell = cell_from_json(json::parse(st.text(5)));
       s.result.ok = st.text(1) == "ok";
       s.result.reason = st.text(2);
+      s.result.verdict = st.text(6);  // NULL (before verdicts, kinds without one): ""
       s.result.seconds = st.real(3);
       s.result.peak_rss_kb = static_cast<long>(st.integer(4));
       at[s.cell.id] = out.size();
@@ -298,14 +314,15 @@ json result_to_json(const CellResult& r) {
                     std::isfinite(row.value) ? json(row.value) : json(nullptr)});
   json t = json::array();
   for (const auto& [s, v] : r.timings_s) t.push_back({s, v});
-  return {{"ok", r.ok}, {"reason", r.reason}, {"seconds", r.seconds}, {"peak_rss_kb", r.peak_rss_kb},
-          {"rows", rows}, {"timings", t}};
+  return {{"ok", r.ok},   {"reason", r.reason}, {"verdict", r.verdict}, {"seconds", r.seconds},
+          {"peak_rss_kb", r.peak_rss_kb}, {"rows", rows}, {"timings", t}};
 }
 
 CellResult result_from_json(const json& j) {
   CellResult r;
   r.ok = j.at("ok");
   r.reason = j.at("reason");
+  r.verdict = j.value("verdict", std::string());
   r.seconds = j.at("seconds");
   r.peak_rss_kb = j.at("peak_rss_kb");
   for (const auto& row : j.at("rows")) {

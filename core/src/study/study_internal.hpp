@@ -119,6 +119,7 @@ class Store {
 
  private:
   void exec(const std::string& sql) const;
+  bool has_column(const std::string& table, const std::string& column) const;
   std::string integrity_problem() const;  // PRAGMA quick_check's first complaint, "" when sound
   void create_tables();
   sqlite3* db_ = nullptr;
@@ -126,6 +127,15 @@ class Store {
 };
 
 // ---- outputs -----------------------------------------------------------------
+
+// The registrations' verdicts (CellResult::verdict) over the cells that ran, of
+// one experiment ("" = all): `unrecorded` counts alignment cells stored before
+// verdicts were (a resumed or merged older store); other kinds have none.
+struct VerdictCounts {
+  size_t ok = 0, weak = 0, failed = 0, unrecorded = 0;
+  size_t recorded() const { return ok + weak + failed; }
+};
+VerdictCounts count_verdicts(const std::vector<StoredCell>& cells, const std::string& experiment = "");
 
 void write_csv(const std::vector<StoredCell>& cells, const std::string& study, const std::string& file);
 void write_figures_and_report(const std::vector<StoredCell>& cells, const nlohmann::json& manifest,

@@ -26,6 +26,7 @@ RefineResult refine_from(const CorrespondenceSearch& search, const IcpEstimator&
   if (!r.reason.empty()) return r;
   final_pairs = evaluate(search, r.T_target_source, r);
   r.converged = it.criteria || !o.criteria.fail_after_max_iterations;
+  r.verdict = r.converged ? Verdict::ok : Verdict::failed;
   if (!r.converged)
     r.reason = "reached max_iterations (" + std::to_string(o.criteria.max_iterations) +
                ") without meeting the convergence criteria";
@@ -54,13 +55,14 @@ ParamTable icp_param_table() {
                "cauchy, geman_mcclure and welsch weigh against"),
       p_double("min_fitness", 0.2, 0.0, 1.0,
                "below this fraction of source points with a target point within max_correspondence_distance the "
-               "result is not converged"),
+               "result fails"),
       p_double("degeneracy_threshold", 1e-2, 0.0, 1.0,
-               "the result is not converged when the smallest / largest eigenvalue of the final pairs' "
-               "point-to-plane normal equations is below this (0 = off), unless the probe below finds one minimum"),
+               "below this smallest / largest eigenvalue of the final pairs' point-to-plane normal equations the "
+               "verdict is weak, naming the least constrained motion (0 = off), unless the probe below finds one "
+               "minimum"),
       p_length("degeneracy_probe", "0", 0.0, 10.0,
                "below degeneracy_threshold, ICP restarts from the result moved this far either way along the least "
-               "constrained motion; when both come back to within a third of it the result stands (0 = no probe; "
+               "constrained motion; when both come back to within a third of it the verdict is ok (0 = no probe; "
                "`reglab reconstruct` sets 1.5res: a wrong alignment can have a minimum of its own)"),
       p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")};
 }

@@ -58,14 +58,22 @@ bool probe_comes_back(RefineResult& r, const Degeneracy& d, const IcpOptions& o,
   return back;
 }
 
+// Weak when the pairs leave one motion free and fix the other five: the result
+// stands, that motion named. Failed when they leave more than one (a plane
+// within itself: two slides and a turn; a weak verdict names one motion, and the
+// result would not stand along the others), or none can be named (fewer than 6
+// pairs with a normal, all pairs at one point).
 void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry3d& T_init, const IcpOptions& o,
                      bool probed) {
   // how far the refinement moved along that motion (~0: that component is
   // the initial estimate's; more: the weak pull of the pairs moved it)
   const double moved = displacement_along_weakest(d, T_init, r.T_target_source);
+  const int free = d.motions_below(o.degeneracy_threshold);
   r.converged = false;
+  r.verdict = d.scale > 0 && free == 1 ? Verdict::weak : Verdict::failed;
   r.degenerate = true;
   r.weakest_motion = weakest_twist(d);
+  if (d.scale > 0) r.weakest_motion_words = d.weakest;
   r.moved_along_weakest_m = moved;
   r.reason = "degenerate geometry: the final pairs constrain " + d.weakest +
              " hardly at all (smallest/largest eigenvalue of the point-to-plane normal equations " + number(d.ratio) +
@@ -75,6 +83,9 @@ void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry
              (probed ? " (restarted " + fmt_length_m(o.degeneracy_probe) + " along it, ICP ended " +
                            fmt_length_m(r.degeneracy_probe_m) + " from the result, not within a third of that)"
                      : std::string());
+  if (d.scale > 0 && free > 1)
+    r.reason += "; " + std::to_string(free) + " motions are below the threshold, not one: the pairs fix only " +
+                std::to_string(6 - free) + " of the six";
 }
 
 }  // namespace
@@ -107,7 +118,8 @@ Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n) {
   }
   const Eigen::SelfAdjointEigenSolver<Mat6> eig(H);
   const Vec6 lambda = eig.eigenvalues();
-  d.ratio = lambda[5] > 0 ? std::max(0.0, lambda[0]) / lambda[5] : 0.0;
+  for (int i = 0; i < 6; ++i) d.ratios[i] = lambda[5] > 0 ? std::max(0.0, lambda[i]) / lambda[5] : 0.0;
+  d.ratio = d.ratios[0];
   const Vec6 e = eig.eigenvectors().col(0);
   d.weakest_motion = e;
   d.centroid = c;
@@ -142,8 +154,11 @@ double displacement_along_weakest(const Degeneracy& d, const Eigen::Isometry3d& 
 void check_fitness(RefineResult& r, const IcpOptions& o) {
   if (r.fitness < o.min_fitness) {
     r.converged = false;
+    r.verdict = Verdict::failed;
+    // a degenerate result that also fails the floor: both reasons
     r.reason = "fitness " + number(r.fitness) + " is below min_fitness " + number(o.min_fitness) +
-               ": few source points land near the target (a wrong start, or too little overlap)";
+               ": few source points land near the target (a wrong start, or too little overlap)" +
+               (r.reason.empty() ? std::string() : "; and " + r.reason);
   }
 }
 
@@ -151,14 +166,14 @@ void check_credibility(RefineResult& r, const FinalPairs& f, const Eigen::Isomet
                        const IcpRestart& restart, const std::string& plugin) {
   if (o.degeneracy_threshold > 0) {
     const Degeneracy d = degeneracy(f.q, f.n);
-    spdlog::debug("{}: degeneracy ratio {} over {} pairs (weakest: {})", plugin, d.ratio, d.pairs, d.weakest);
+    spdlog::debug("{}: degeneracy ratio {} (next {}) over {} pairs (weakest: {})", plugin, d.ratio, d.ratios[1],
+                  d.pairs, d.weakest);
     r.degeneracy_ratio = d.ratio;
     if (d.ratio < o.degeneracy_threshold) {
       const bool probed = o.degeneracy_probe > 0 && d.scale > 0;
-      if (!probed || !probe_comes_back(r, d, o, restart, plugin)) {
-        mark_degenerate(r, d, T_init, o, probed);
-        return;
-      }
+      // weak: the result stands along the other five motions, if it passes the
+      // other checks (a degenerate result with a low fitness fails)
+      if (!probed || !probe_comes_back(r, d, o, restart, plugin)) mark_degenerate(r, d, T_init, o, probed);
     }
   }
   check_fitness(r, o);

@@ -48,9 +48,10 @@ bool guess_wins(const PairResult& coarse, const PairResult& from_guess, bool dep
 std::string why_guess_won(const PairResult& coarse, const PairResult& from_guess, double coarse_vs_guess_m,
                           double coarse_vs_guess_deg, const SequenceOptions& o);
 
-// The degenerate prior: a registration that failed only the refiner's degeneracy
-// check (RefineResult::degenerate, coarse alignment converged if any, fitness at
-// least min_fitness) and whose motion `rel` lies within degenerate_prior_m and
+// The degenerate prior: a registration whose refinement is weak (the degeneracy
+// check left one motion free, every other check passed: RefineResult::verdict),
+// coarse alignment converged if any, fitness at least min_fitness, and whose
+// motion `rel` lies within degenerate_prior_m and
 // degenerate_prior_deg of the prior: the pairs fix five motions, the prior the
 // sixth. The prior is the constant-velocity guess, and for view 1 (no velocity
 // yet) the coarse alignment's estimate (key points and descriptors, independent of

@@ -43,9 +43,9 @@ struct SequenceOptions {
   // slide along a wall) are settled by the motion, not by the key points. 0 = off.
   double recheck_motion_m = 0.03, recheck_motion_deg = 3;
   double recheck_fitness_tie = 0.01;
-  // A registration whose refinement failed only ICP's degeneracy check (the pairs
-  // leave one motion, a slide along a wall or a turn about a pillar, nearly free:
-  // RefineResult::degenerate) is used when its motion lies within both of these of
+  // A registration whose refinement is weak (the pairs leave one motion, a slide
+  // along a wall or a turn about a pillar, nearly free and pass every other check:
+  // RefineResult::verdict) is used when its motion lies within both of these of
   // the constant-velocity guess (from the third view on; for the second, which has
   // no velocity yet, of the coarse alignment's estimate): the pairs fix five motions
   // and the prior the sixth, better than the guess alone, which is all a failed

@@ -1,20 +1,26 @@
 #pragma once
-// The credibility checks of the one ICP loop (issue 10): a registration that
-// ran but is not credible is reported as not converged with the reason:
-// - fitness below min_fitness (the source mostly lands where the target is not);
-// - degenerate geometry: the smallest eigenvalue of the point-to-plane normal
-//   equations of the final pairs, relative to the largest, below
+// The credibility checks of the one ICP loop (issue 10) and the verdict they
+// give (RefineResult::verdict, DESIGN 9):
+// - failed: fitness below min_fitness (the source mostly lands where the target
+//   is not), with the reason;
+// - weak: degenerate geometry: the smallest eigenvalue of the point-to-plane
+//   normal equations of the final pairs, relative to the largest, below
 //   degeneracy_threshold (a plane slides within itself, a line along and about
 //   itself). The point-to-plane system is the test for every estimator: pairs
 //   found by nearest neighbour on a smooth surface constrain only the normal
-//   direction, whatever the estimator (Gelfand et al. 2003). The reason says how
-//   far the refinement moved along that motion. Measured on the partial-overlap
-//   bench: neither that distance nor the coarse alignment's evidence separates
-//   right answers on weak geometry from wrong ones (bench/partial_overlap.py
-//   prints the verdict against the truth), so a degenerate result stays not
-//   converged even after a coarse alignment;
-// - unless the degeneracy probe (degeneracy_probe > 0) restarts ICP either side
-//   of the result along the weakest motion and both restarts come back.
+//   direction, whatever the estimator (Gelfand et al. 2003). The result names
+//   that motion (words and unit twist) and says how far the refinement moved
+//   along it. Measured on the partial-overlap bench: neither that distance nor
+//   the coarse alignment's evidence separates right answers on weak geometry
+//   from wrong ones (bench/partial_overlap.py counts the verdicts against the
+//   truth), so a degenerate result is never ok, even after a coarse alignment;
+//   it is weak when exactly one motion is below the threshold (the five others
+//   are the data's), and failed when more are (a plane within itself), when no
+//   motion can be named (fewer than 6 pairs with a normal), or when it also
+//   falls below the fitness floor;
+// - ok, unless one of those: also a degenerate result when the degeneracy probe
+//   (degeneracy_probe > 0) restarts ICP either side of the result along the
+//   weakest motion and both restarts come back.
 #include <Eigen/Geometry>
 #include <functional>
 #include <string>
@@ -30,6 +36,8 @@ namespace reglab::support {
 // RMS distance from it, so rotations and translations compare as displacements).
 struct Degeneracy {
   double ratio = 0;          // smallest / largest eigenvalue (0 when fewer than 6 pairs)
+  // every eigenvalue / the largest, ascending (ratios[0] == ratio; zero when fewer than 6 pairs)
+  Eigen::Matrix<double, 6, 1> ratios = Eigen::Matrix<double, 6, 1>::Zero();
   size_t pairs = 0;          // pairs with a finite normal
   std::string weakest;       // the least constrained motion, in words
   // That motion as a unit vector x = [L w; t] (w rotation vector about c, t
@@ -37,6 +45,12 @@ struct Degeneracy {
   Eigen::Matrix<double, 6, 1> weakest_motion = Eigen::Matrix<double, 6, 1>::Zero();
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   double scale = 0;
+  // how many motions the pairs hardly constrain: eigenvalue ratios below `threshold`
+  int motions_below(double threshold) const {
+    int n = 0;
+    for (int i = 0; i < 6; ++i) n += ratios[i] < threshold;
+    return n;
+  }
 };
 Degeneracy degeneracy(const std::vector<Eigen::Vector3d>& q, const std::vector<Eigen::Vector3d>& n);
 
@@ -48,7 +62,7 @@ Eigen::Matrix<double, 6, 1> weakest_twist(const Degeneracy& d);
 // motion (metres of displacement, >= 0).
 double displacement_along_weakest(const Degeneracy& d, const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
 
-// The fitness floor: not converged, with the reason, below o.min_fitness.
+// The fitness floor: failed (not converged), with the reason, below o.min_fitness.
 void check_fitness(RefineResult& r, const IcpOptions& o);
 
 // ICP from a start, with the registration's clouds and options, the fitness floor
