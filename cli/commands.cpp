@@ -232,9 +232,11 @@ int run_exit_code(const PairResult& r, bool strict) {
   const Eigen::Matrix<double, 6, 1>& w = r.weak_twist;
   char twist[160];
   std::snprintf(twist, sizeof twist, "(%.3g, %.3g, %.3g, %.3g, %.3g, %.3g)", w[0], w[1], w[2], w[3], w[4], w[5]);
-  spdlog::warn("weak registration: the data hardly constrain {} (unit twist rx ry rz tx ty tz {}, target frame): along "
-               "it the result is about the initial estimate's; {}",
-               r.weak_motion.empty() ? "one motion" : r.weak_motion, twist,
+  const std::string more =
+      r.weak_motions > 1 ? " and " + std::to_string(r.weak_motions - 1) + " more motion(s) about as weak" : "";
+  spdlog::warn("weak registration: the data hardly constrain {} (unit twist rx ry rz tx ty tz {}, target frame){}: "
+               "along it the result is about the initial estimate's; {}",
+               r.weak_motion.empty() ? "one motion" : r.weak_motion, twist, more,
                strict ? "--strict: exit 1" : "the result stands (exit 0; --strict makes it exit 1)");
   return strict ? 1 : 0;
 }
@@ -282,7 +284,8 @@ int cmd_run(const Global& g, const RunOptions& o) {
   if (!r.converged) out["reason"] = r.reason;
   if (r.verdict == Verdict::weak)
     out["weak_motion"] = {{"words", r.weak_motion},
-                          {"twist", std::vector<double>(r.weak_twist.data(), r.weak_twist.data() + 6)}};
+                          {"twist", std::vector<double>(r.weak_twist.data(), r.weak_twist.data() + 6)},
+                          {"count", r.weak_motions}};
   json timings = json::object();
   for (const auto& [stage, s] : r.timings_s) timings[stage] = s;
   timings["total"] = total;

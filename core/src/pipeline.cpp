@@ -406,6 +406,7 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
       verdict = Verdict::weak;
       r.weak_motion = r.refine->weakest_motion_words;
       r.weak_twist = r.refine->weakest_motion;
+      r.weak_motions = std::max(1, r.refine->weak_motions);
     }
   } else {
     const Fit fit = evaluate_fit(*r.source.cloud, *r.target.cloud, T, 3 * res);

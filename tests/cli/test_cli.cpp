@@ -192,6 +192,7 @@ TEST_CASE("run: a weak verdict exits 0 with one warning naming the motion, 1 wit
   const std::string words = j["weak_motion"]["words"];
   CHECK_THAT(words, Catch::StartsWith("translation along ("));
   REQUIRE(j["weak_motion"]["twist"].size() == 6);
+  CHECK(j["weak_motion"]["count"] == 1);
   CHECK(std::abs(std::abs(j["weak_motion"]["twist"][4].get<double>()) - 1) < 1e-2);  // the slide along y
   CHECK_THAT(j["reason"].get<std::string>(), Contains(words));
   CHECK(j["degeneracy_ratio"].get<double>() < 1e-2);

@@ -146,6 +146,7 @@ TEST_CASE("the pair's verdict: weak on a floor and a wall slid along both, the s
   CHECK_THAT(r.weak_motion, Catch::StartsWith("translation along ("));
   CHECK(r.weak_twist == r.refine->weakest_motion);
   CHECK(std::abs(std::abs(r.weak_twist[4]) - 1) < 1e-2);  // the slide along y
+  CHECK(r.weak_motions == 1);
   CHECK_THAT(r.reason, Catch::StartsWith("refinement weak: degenerate geometry"));
   // the five constrained motions are right; the slide keeps the start's 2 cm
   CHECK(rotation_error_deg(r.T_target_source, Eigen::Isometry3d::Identity()) < 0.1);

@@ -196,9 +196,11 @@ TEST_CASE("ICP credibility: a plane slid within itself is degenerate, not conver
   CHECK(std::abs(r.weakest_motion[1]) < 1e-6);
   CHECK(std::abs(r.weakest_motion[5]) < 1e-6);
   CHECK(r.moved_along_weakest_m < 1e-3);
-  // three motions free (two slides and the turn), not one a weak verdict can name: failed
-  CHECK(r.verdict == Verdict::failed);
-  CHECK_THAT(r.reason, Catch::Contains("3 motions are below the threshold"));
+  // weak, the weakest of three free motions (two slides and the turn) named, and counted
+  CHECK(r.verdict == Verdict::weak);
+  CHECK(r.weak_motions == 3);
+  CHECK_FALSE(r.weakest_motion_words.empty());
+  CHECK_THAT(r.reason, Catch::Contains("3 motions are below the threshold: the pairs fix 3 of the six well"));
 }
 
 TEST_CASE("ICP verdict: a floor and a wall slid along their common line are weak, the slide named", "[icp][verdict]") {
@@ -213,6 +215,7 @@ TEST_CASE("ICP verdict: a floor and a wall slid along their common line are weak
   CHECK(verdict_of(r) == Verdict::weak);
   CHECK_FALSE(r.converged);
   CHECK(r.degenerate);
+  CHECK(r.weak_motions == 1);
   CHECK(r.fitness > 0.9);  // otherwise credible: the source lies on the target
   CHECK_THAT(r.weakest_motion_words, Catch::StartsWith("translation along ("));
   // the named motion is the slide along y: a unit twist (0, 0, 0, 0, +-1, 0) within 1e-2

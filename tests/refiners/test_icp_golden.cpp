@@ -15,7 +15,9 @@
 // the simulated views and captures, point-to-point with max_normal_angle (T by
 // 5e-17 to 4.6e-4, fitness up 0.3-0.9 points); those were rewritten by the
 // build of that fix (git log -p icp_golden.txt shows them). The other 13 are
-// still the pre-refactor record.
+// still the pre-refactor record. The three-state verdict (issue 19, section 3)
+// appended one clause to the reason of the two "plane slid" entries (how many
+// motions are below the degeneracy threshold); their numbers are unchanged.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>

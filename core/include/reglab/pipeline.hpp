@@ -58,6 +58,7 @@ struct PairResult {
   // target frame (RefineResult::weakest_motion); empty and zero otherwise
   std::string weak_motion;
   Eigen::Matrix<double, 6, 1> weak_twist = Eigen::Matrix<double, 6, 1>::Zero();
+  int weak_motions = 0;  // how many motions are that weak (RefineResult::weak_motions; >= 1 when weak)
   // stage name -> seconds, in order; source and target are prepared concurrently, so
   // preprocess/detect/describe report the longer of the two sides
   std::vector<std::pair<std::string, double>> timings_s;

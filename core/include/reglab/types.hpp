@@ -127,6 +127,9 @@ struct RefineResult {
   bool degenerate = false;
   Eigen::Matrix<double, 6, 1> weakest_motion = Eigen::Matrix<double, 6, 1>::Zero();
   std::string weakest_motion_words;
+  // how many motions are below the threshold (weakest_motion is the weakest of
+  // them): 1 for a floor and a wall, 3 for a plane within itself; 0 when not degenerate
+  int weak_motions = 0;
   double moved_along_weakest_m = 0;
   // with a degeneracy probe (ICP's degeneracy_probe): how far from the result,
   // along the weakest motion, the restarts either side of it ended (the farthest

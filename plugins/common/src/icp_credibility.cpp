@@ -58,11 +58,12 @@ bool probe_comes_back(RefineResult& r, const Degeneracy& d, const IcpOptions& o,
   return back;
 }
 
-// Weak when the pairs leave one motion free and fix the other five: the result
-// stands, that motion named. Failed when they leave more than one (a plane
-// within itself: two slides and a turn; a weak verdict names one motion, and the
-// result would not stand along the others), or none can be named (fewer than 6
-// pairs with a normal, all pairs at one point).
+// Weak: the result stands, the weakest motion named, and how many are below the
+// threshold (a floor and a wall: one, the slide along both; a plane within
+// itself: three, two slides and a turn). Failed when no motion can be named
+// (fewer than 6 pairs with a normal, all pairs at one point). Measured on the
+// partial-overlap bench: right answers on frag_115 views and a tabletop scan have
+// 2 and 3 motions below 0.01, so the count does not tell right from wrong either.
 void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry3d& T_init, const IcpOptions& o,
                      bool probed) {
   // how far the refinement moved along that motion (~0: that component is
@@ -70,7 +71,8 @@ void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry
   const double moved = displacement_along_weakest(d, T_init, r.T_target_source);
   const int free = d.motions_below(o.degeneracy_threshold);
   r.converged = false;
-  r.verdict = d.scale > 0 && free == 1 ? Verdict::weak : Verdict::failed;
+  r.verdict = d.scale > 0 ? Verdict::weak : Verdict::failed;
+  r.weak_motions = d.scale > 0 ? free : 0;
   r.degenerate = true;
   r.weakest_motion = weakest_twist(d);
   if (d.scale > 0) r.weakest_motion_words = d.weakest;
@@ -84,8 +86,8 @@ void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry
                            fmt_length_m(r.degeneracy_probe_m) + " from the result, not within a third of that)"
                      : std::string());
   if (d.scale > 0 && free > 1)
-    r.reason += "; " + std::to_string(free) + " motions are below the threshold, not one: the pairs fix only " +
-                std::to_string(6 - free) + " of the six";
+    r.reason += "; " + std::to_string(free) + " motions are below the threshold: the pairs fix " +
+                std::to_string(6 - free) + " of the six well";
 }
 
 }  // namespace

@@ -14,10 +14,9 @@
 //   the coarse alignment's evidence separates right answers on weak geometry
 //   from wrong ones (bench/partial_overlap.py counts the verdicts against the
 //   truth), so a degenerate result is never ok, even after a coarse alignment;
-//   it is weak when exactly one motion is below the threshold (the five others
-//   are the data's), and failed when more are (a plane within itself), when no
-//   motion can be named (fewer than 6 pairs with a normal), or when it also
-//   falls below the fitness floor;
+//   it is weak, naming the weakest motion and counting those below the
+//   threshold, and failed when no motion can be named (fewer than 6 pairs with a
+//   normal) or when it also falls below the fitness floor;
 // - ok, unless one of those: also a degenerate result when the degeneracy probe
 //   (degeneracy_probe > 0) restarts ICP either side of the result along the
 //   weakest motion and both restarts come back.
