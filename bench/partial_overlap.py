@@ -23,7 +23,8 @@ WORK=DIR keeps the generated pairs in DIR and Open3D's answers in DIR/open3d.jso
 (saved pair by pair); OPEN3D=cached then reuses the answers found there and runs
 Open3D for the rest (the printed Open3D times are then partly from an earlier run,
 and the summary says so); OPEN3D=skip leaves
-Open3D out (the captures, which have no ground truth, are then not scored).
+Open3D out (the captures, which have no ground truth, are then scored against the
+best-fitting of the pipelines' own answers, which proves little: count them apart).
 
 reglab's verdict (ok / weak / failed, DESIGN 9) is counted against the truth per
 pipeline: right answers (recovered, as above) reported ok / weak / failed, and
