@@ -43,7 +43,7 @@ __all__ = [
 
 # the columns of results.csv, in its order (DESIGN section 6)
 RESULT_COLUMNS = ["study", "cell", "dataset", "frame", "transform", "detector", "descriptor", "aligner", "refiner",
-                  "parameter", "x", "metric", "value", "seconds", "experiment", "kind", "repeat"]
+                  "parameter", "x", "metric", "value", "seconds", "experiment", "kind", "repeat", "verdict"]
 
 
 def load_results(path, as_frame=None):

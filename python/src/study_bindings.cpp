@@ -119,7 +119,8 @@ py::list result_rows(py::handle path) {
                         "aligner"_a = t.aligner, "refiner"_a = t.refiner, "parameter"_a = t.parameter,
                         "x"_a = t.x ? finite_or_none(*t.x) : py::object(py::none()), "metric"_a = t.metric,
                         "value"_a = finite_or_none(t.value), "seconds"_a = finite_or_none(t.seconds),
-                        "experiment"_a = t.experiment, "kind"_a = t.kind, "repeat"_a = t.repeat));
+                        "experiment"_a = t.experiment, "kind"_a = t.kind, "repeat"_a = t.repeat,
+                        "verdict"_a = t.verdict));
   return out;
 }
 

@@ -22,7 +22,10 @@
 // differed in the last bits from the record: the old code failed here exactly
 // as the new one). They are now the record of the code of that change
 // (sequence: git log -p icp_golden.txt). The capture, plane and ridge entries
-// are still the pre-refactor record and pass unchanged.
+// are still the pre-refactor record and pass unchanged. The three-state
+// verdict (issue 19, section 3) appended one clause to the reason of the two
+// "plane slid" entries (how many motions are below the degeneracy threshold);
+// their numbers are unchanged.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>

@@ -58,14 +58,24 @@ bool probe_comes_back(RefineResult& r, const Degeneracy& d, const IcpOptions& o,
   return back;
 }
 
+// Weak: the result stands, the weakest motion named, and how many are below the
+// threshold (a floor and a wall: one, the slide along both; a plane within
+// itself: three, two slides and a turn). Failed when no motion can be named
+// (fewer than 6 pairs with a normal, all pairs at one point). Measured on the
+// partial-overlap bench: right answers on frag_115 views and a tabletop scan have
+// 2 and 3 motions below 0.01, so the count does not tell right from wrong either.
 void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry3d& T_init, const IcpOptions& o,
                      bool probed) {
   // how far the refinement moved along that motion (~0: that component is
   // the initial estimate's; more: the weak pull of the pairs moved it)
   const double moved = displacement_along_weakest(d, T_init, r.T_target_source);
+  const int free = d.motions_below(o.degeneracy_threshold);
   r.converged = false;
+  r.verdict = d.scale > 0 ? Verdict::weak : Verdict::failed;
+  r.weak_motions = d.scale > 0 ? free : 0;
   r.degenerate = true;
   r.weakest_motion = weakest_twist(d);
+  if (d.scale > 0) r.weakest_motion_words = d.weakest;
   r.moved_along_weakest_m = moved;
   r.reason = "degenerate geometry: the final pairs constrain " + d.weakest +
              " hardly at all (smallest/largest eigenvalue of the point-to-plane normal equations " + number(d.ratio) +
@@ -75,6 +85,9 @@ void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry
              (probed ? " (restarted " + fmt_length_m(o.degeneracy_probe) + " along it, ICP ended " +
                            fmt_length_m(r.degeneracy_probe_m) + " from the result, not within a third of that)"
                      : std::string());
+  if (d.scale > 0 && free > 1)
+    r.reason += "; " + std::to_string(free) + " motions are below the threshold: the pairs fix " +
+                std::to_string(6 - free) + " of the six well";
 }
 
 }  // namespace
@@ -113,7 +126,8 @@ Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n, co
   }
   const Eigen::SelfAdjointEigenSolver<Mat6> eig(H);
   const Vec6 lambda = eig.eigenvalues();
-  d.ratio = lambda[5] > 0 ? std::max(0.0, lambda[0]) / lambda[5] : 0.0;
+  for (int i = 0; i < 6; ++i) d.ratios[i] = lambda[5] > 0 ? std::max(0.0, lambda[i]) / lambda[5] : 0.0;
+  d.ratio = d.ratios[0];
   const Vec6 e = eig.eigenvectors().col(0);
   d.weakest_motion = e;
   d.centroid = c;
@@ -148,8 +162,11 @@ double displacement_along_weakest(const Degeneracy& d, const Eigen::Isometry3d& 
 void check_fitness(RefineResult& r, const IcpOptions& o) {
   if (r.fitness < o.min_fitness) {
     r.converged = false;
+    r.verdict = Verdict::failed;
+    // a degenerate result that also fails the floor: both reasons
     r.reason = "fitness " + number(r.fitness) + " is below min_fitness " + number(o.min_fitness) +
-               ": few source points land near the target (a wrong start, or too little overlap)";
+               ": few source points land near the target (a wrong start, or too little overlap)" +
+               (r.reason.empty() ? std::string() : "; and " + r.reason);
   }
 }
 
@@ -157,14 +174,14 @@ void check_credibility(RefineResult& r, const FinalPairs& f, const Eigen::Isomet
                        const IcpRestart& restart, const std::string& plugin) {
   if (o.degeneracy_threshold > 0) {
     const Degeneracy d = degeneracy(f.q, f.n, f.row_q, f.row_g);
-    spdlog::debug("{}: degeneracy ratio {} over {} pairs (weakest: {})", plugin, d.ratio, d.pairs, d.weakest);
+    spdlog::debug("{}: degeneracy ratio {} (next {}) over {} pairs (weakest: {})", plugin, d.ratio, d.ratios[1],
+                  d.pairs, d.weakest);
     r.degeneracy_ratio = d.ratio;
     if (d.ratio < o.degeneracy_threshold) {
       const bool probed = o.degeneracy_probe > 0 && d.scale > 0;
-      if (!probed || !probe_comes_back(r, d, o, restart, plugin)) {
-        mark_degenerate(r, d, T_init, o, probed);
-        return;
-      }
+      // weak: the result stands along the other five motions, if it passes the
+      // other checks (a degenerate result with a low fitness fails)
+      if (!probed || !probe_comes_back(r, d, o, restart, plugin)) mark_degenerate(r, d, T_init, o, probed);
     }
   }
   check_fitness(r, o);
