@@ -197,20 +197,30 @@ py::dict timings_dict(const Registration& g) {
   return d;
 }
 
+// The weak motion of a weak verdict, as `reglab run --json` gives it.
+py::dict weak_motion_dict(const PairResult& r) {
+  return py::dict("words"_a = r.weak_motion,
+                  "twist"_a = std::vector<double>(r.weak_twist.data(), r.weak_twist.data() + 6),
+                  "count"_a = r.weak_motions);
+}
+
 // The keys and values of `reglab run --json` / result.json.
 py::dict result_dict(const Registration& g) {
   const PairResult& r = g.r;
   py::dict d("pipeline"_a = g.pipeline, "source"_a = g.source, "target"_a = g.target,
              "T_target_source"_a = matrix_rows(r.T_target_source), "fitness"_a = r.fitness,
-             "inlier_rmse"_a = r.inlier_rmse, "converged"_a = r.converged, "source_points"_a = r.source.cloud->size(),
+             "inlier_rmse"_a = r.inlier_rmse, "verdict"_a = to_string(r.verdict), "converged"_a = r.converged,
+             "source_points"_a = r.source.cloud->size(),
              "target_points"_a = r.target.cloud->size(), "source_keypoints"_a = r.source_keypoints,
              "target_keypoints"_a = r.target_keypoints);
   if (!r.converged) d["reason"] = r.reason;
+  if (r.verdict == Verdict::weak) d["weak_motion"] = weak_motion_dict(r);
   d["timings_s"] = timings_dict(g);
   if (r.align) d["coarse_inliers"] = r.align->inliers.size();
   if (r.refine) {
     d["refine_iterations"] = r.refine->iterations;
     d["rmse_per_iteration"] = r.refine->rmse_per_iteration;
+    if (r.refine->degeneracy_ratio >= 0) d["degeneracy_ratio"] = r.refine->degeneracy_ratio;
   }
   if (g.truth) {
     d["T_target_source_truth"] = matrix_rows(*g.truth);
@@ -268,7 +278,17 @@ the errors. as_dict() gives the keys of `reglab run --json`.
                              "Fraction of source points with a target point within the refiner's distance.")
       .def_property_readonly("inlier_rmse", [](const Registration& g) { return g.r.inlier_rmse; },
                              "RMSE of those pairs, metres.")
-      .def_property_readonly("converged", [](const Registration& g) { return g.r.converged; })
+      .def_property_readonly("verdict", [](const Registration& g) { return to_string(g.r.verdict); },
+                             "'ok'; 'weak' (the result stands, but one named motion is hardly constrained: see "
+                             "weak_motion); or 'failed' (see reason).")
+      .def_property_readonly(
+          "weak_motion",
+          [](const Registration& g) -> py::object {
+            return g.r.verdict == Verdict::weak ? py::object(weak_motion_dict(g.r)) : py::none();
+          },
+          "For a weak verdict: {'words', 'twist' (rx, ry, rz, tx, ty, tz unit twist), 'count'}; else None.")
+      .def_property_readonly("converged", [](const Registration& g) { return g.r.converged; },
+                             "True when the verdict is 'ok'.")
       .def_property_readonly(
           "reason", [](const Registration& g) -> py::object {
             if (g.r.converged) return py::none();

@@ -7,7 +7,8 @@ import reglab
 from conftest import CAPTURE1, CAPTURE2, PIPELINES, cli_json, run_cli, write_matrix
 
 # what both report about the registration itself (names and timings differ by nature)
-SAME = ["T_target_source", "fitness", "inlier_rmse", "converged", "reason", "source_points", "target_points",
+SAME = ["T_target_source", "fitness", "inlier_rmse", "verdict", "converged", "reason", "weak_motion",
+        "degeneracy_ratio", "source_points", "target_points",
         "source_keypoints", "target_keypoints", "coarse_inliers", "refine_iterations", "rmse_per_iteration",
         "T_target_source_truth", "rotation_error_deg", "translation_error_m"]
 
