@@ -175,7 +175,7 @@ TEST_CASE("run registers, prints JSON and writes the outputs") {
   CHECK(human.err.find("weak") == std::string::npos);
 }
 
-TEST_CASE("run: a weak verdict exits 0 with one warning naming the motion, 1 with --strict; failed exits 1") {
+TEST_CASE("run: a weak verdict exits 0 with one warning naming the motion, 1 with --strict, and failed exits 1") {
   // a floor and a wall, the source 2 cm back along their common line: nothing
   // constrains that slide, the other five motions are fixed
   const std::string dir = test::temp_dir("cli_weak");

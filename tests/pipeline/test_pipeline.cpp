@@ -129,7 +129,7 @@ TEST_CASE("one resolution per pair and the coarse stages see the coarse cloud", 
   CHECK(translation_error_m(r.T_target_source, v.truth) < 0.02);
 }
 
-TEST_CASE("the pair's verdict: weak on a floor and a wall slid along both, the slide named; failed when the coarse "
+TEST_CASE("the pair's verdict: weak on a floor and a wall slid along both, the slide named, and failed when the coarse "
           "alignment fails",
           "[pipeline][verdict]") {
   Registry registry = test::registry();

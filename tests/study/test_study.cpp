@@ -467,7 +467,7 @@ void sql(const std::string& db, const std::string& statement) {
 }
 }  // namespace
 
-TEST_CASE("alignment cells record the verdict; a store written before verdicts resumes, its cells unrecorded") {
+TEST_CASE("alignment cells record the verdict, and a store written before verdicts resumes, its cells unrecorded") {
   const std::string dir = scene_dir("study_verdict");
   // two alignments of a 10 degree rotated copy (about x and about z): both recovered
   test::write_file(dir + "/align.yaml",
