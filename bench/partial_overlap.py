@@ -311,7 +311,7 @@ def main():
                 print(f"  {short[m]:24s} {'right' if good else 'wrong'} and {v}: {', '.join(names)}")
     print("captures without ground truth: the best-fitting answer is the reference; fitness at 2 cm per method:")
     for name, fits in FITS.items():
-        print(f"  {name:24s} " + ", ".join(f"{short[m]} {f:.3f}" for m, f in fits.items()))
+        print(f"  {name:24s} " + ", ".join(f"{short.get(m, m)} {f:.3f}" for m, f in fits.items()))
     print("loop consistency T_12 T_23 vs T_13 (capture k->k+1 maps k+1 into k):")
     for m in methods:
         try:
