@@ -291,7 +291,12 @@ std::vector<VertexSlot> vertex_slots(const PlyElement& vertex, pcl::PCLPointClou
   return slots;
 }
 
-std::uint8_t colour_byte(double v) { return static_cast<std::uint8_t>(std::clamp(std::round(v), 0.0, 255.0)); }
+// A colour channel of any property type as a byte: rounded and clamped to
+// 0-255, NaN as 0 (a float colour can be anything; found by fuzz_ply).
+std::uint8_t colour_byte(double v) {
+  if (!(v > 0)) return 0;
+  return static_cast<std::uint8_t>(std::min(std::round(v), 255.0));
+}
 
 // Packs the channels of one vertex into its rgb field.
 void pack_colour(std::uint8_t* point, const pcl::PCLPointCloud2& blob, const std::uint8_t rgba[4]) {
