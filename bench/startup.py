@@ -12,8 +12,9 @@ Each command runs RUNS times; the median wall time is reported:
   run            `reglab run PIPELINE --source S --target T --json`
   stages         run's own timings_s.total (Pipeline::run, file I/O excluded)
 
-and run's time outside its stages (run - stages), of which reading the clouds and
-writing the JSON is what validate does not also spend (run - stages - validate).
+and run's time outside its stages (run - stages). Reading the clouds and writing
+the JSON is that minus validate's time; it is left unprinted, being a difference
+of medians smaller than their noise (it came out negative on a loaded machine).
 
 Usage: bench/startup.py REGLAB [RUNS] [PIPELINE]   (run from the repository root)
 BASELINE=OTHER_REGLAB (environment) times another build in the same runs,
@@ -80,7 +81,6 @@ def main():
     print(f"  {'':22s}" + "".join(f" {b[-28:]:>28s}" for b in REGLABS) + ("   ratio" if len(REGLABS) > 1 else ""))
     rows = [(k, lambda b, k=k: med[(b, k)]) for k in keys]
     rows.append(("run outside stages", lambda b: med[(b, "run")] - med[(b, "stages")]))
-    rows.append(("  reading, writing", lambda b: med[(b, "run")] - med[(b, "stages")] - med[(b, "validate")]))
     for name, value in rows:
         line = f"  {name:22s}" + "".join(f" {value(b):28.3f}" for b in REGLABS)
         if len(REGLABS) > 1 and value(REGLABS[1]) > 0:
