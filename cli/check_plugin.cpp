@@ -48,7 +48,9 @@ int cmd_check_plugin(const Global& g) {
                             {"failed", failed},
                             {"checks", checks}})
               << "\n";
-    return failed ? 1 : 0;
+    return failed ? failed_exit(report.plugin + ": " + std::to_string(failed) + " of " +
+                                std::to_string(report.checks.size()) + " contract checks failed")
+                  : 0;
   }
   print_plugin_table(*entry.info, entry.library);
   std::cout << "\ncontract (reglab " << REGLAB_VERSION << ", plugin ABI " << kAbiVersion << "):\n";
@@ -58,7 +60,9 @@ int cmd_check_plugin(const Global& g) {
   }
   std::cout << "\n" << to_string(report.kind) << " " << report.plugin << ": " << report.checks.size() - failed
             << " passed, " << failed << " failed\n";
-  return failed ? 1 : 0;
+  return failed ? failed_exit(report.plugin + ": " + std::to_string(failed) + " of " +
+                              std::to_string(report.checks.size()) + " contract checks failed")
+                : 0;
 }
 
 }  // namespace reglab::cli

@@ -28,6 +28,11 @@ std::string json_text(const nlohmann::json& j, int indent) {
   return j.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
+int failed_exit(const std::string& what) {
+  std::cerr << "reglab: failed: " << what << "\n";
+  return 1;
+}
+
 namespace {
 
 json params_json(const ParamTable& table) {
@@ -226,9 +231,10 @@ RunInput read_input(const RunOptions& o, Registry& registry) {
 
 // ok: 0; weak: 0 with one warning line naming the motion (stderr, silenced by
 // -q like every warning), 1 under --strict; failed: 1.
-int run_exit_code(const PairResult& r, bool strict) {
+int run_exit_code(const PairResult& r, bool strict, const std::string& pair) {
   if (r.verdict == Verdict::ok) return 0;
-  if (r.verdict == Verdict::failed) return 1;
+  if (r.verdict == Verdict::failed)
+    return failed_exit("the registration " + pair + " failed" + (r.reason.empty() ? "" : ": " + r.reason));
   const Eigen::Matrix<double, 6, 1>& w = r.weak_twist;
   char twist[160];
   std::snprintf(twist, sizeof twist, "(%.3g, %.3g, %.3g, %.3g, %.3g, %.3g)", w[0], w[1], w[2], w[3], w[4], w[5]);
@@ -238,7 +244,9 @@ int run_exit_code(const PairResult& r, bool strict) {
                "along it the result is about the initial estimate's; {}",
                r.weak_motion.empty() ? "one motion" : r.weak_motion, twist, more,
                strict ? "--strict: exit 1" : "the result stands (exit 0; --strict makes it exit 1)");
-  return strict ? 1 : 0;
+  return strict ? failed_exit("the registration " + pair + " is weak (" +
+                               (r.weak_motion.empty() ? "one motion" : r.weak_motion) + " hardly constrained), and --strict")
+                : 0;
 }
 
 }  // namespace
@@ -333,7 +341,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
                 << (truth_from_data ? " (ground truth from the frames' poses)" : "") << "\n";
     if (!o.output.empty()) std::cout << "wrote " << o.output << "/{aligned_source.ply, merged.ply, result.json}\n";
   }
-  return run_exit_code(r, o.strict);
+  return run_exit_code(r, o.strict, in.source_name + " -> " + in.target_name);
 }
 
 }  // namespace reglab::cli

@@ -17,6 +17,11 @@ struct Global {
 // path) become U+FFFD instead of aborting the dump after the work is done.
 std::string json_text(const nlohmann::json& j, int indent = 2);
 
+// Every command ends a failure (exit 1) the same way: one line on stderr,
+// "reglab: failed: <what>", whatever it printed before (run's result, the
+// contract's table); bad input is "reglab: error: ..." with a fix (exit 2).
+int failed_exit(const std::string& what);
+
 struct PluginsOptions {
   std::string kind, name;
 };

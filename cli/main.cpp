@@ -134,8 +134,7 @@ int main(int argc, char** argv) {
     std::cerr << "reglab: error: " << e.what() << "\n";
     return 2;
   } catch (const std::exception& e) {
-    std::cerr << "reglab: failed: " << e.what() << "\n";
-    return 1;
+    return reglab::cli::failed_exit(e.what());
   }
   return 2;
 }

@@ -16,26 +16,32 @@ add_library(reglab_core SHARED
   src/contract.cpp
   src/errors.cpp
   src/interfaces.cpp
+  src/io/cloud_io.cpp
   src/io/fields.cpp
+  src/io/input_output.cpp
   src/io/lzf.cpp
+  src/io/output_dir.cpp
   src/io/pcd.cpp
   src/io/ply.cpp
+  src/io/trajectory_io.cpp
+  src/io/transform_io.cpp
   src/matching.cpp
   src/metrics.cpp
   src/nearest.cpp
-  src/output_dir.cpp
   src/params.cpp
   src/registry.cpp
   src/synthetic.cpp
   src/threads.cpp
   src/yaml_util.cpp
-  src/sequence/trajectory_io.cpp
 )
 add_library(reglab::core ALIAS reglab_core)
 set_target_properties(reglab_core PROPERTIES EXPORT_NAME core VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 target_include_directories(reglab_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# Test-only code (the synthetic scene the contract's small-scene check and the
+# tests use) is not part of the installed API: its header is in core/testing/.
+target_include_directories(reglab_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/testing/include)
 # PCL's headers are part of the ABI (Cloud); consumers get them as SYSTEM includes.
 target_include_directories(reglab_core SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_link_libraries(reglab_core PUBLIC Eigen3::Eigen ${PCL_LIBRARIES} yaml-cpp spdlog::spdlog Boost::filesystem

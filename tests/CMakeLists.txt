@@ -3,7 +3,9 @@ include(Catch)
 
 # Shared test helpers: the registry of the build tree, running the CLI, temp dirs, shared data.
 add_library(reglab_test_support STATIC support/test_support.cpp support/catch_main.cpp)
-target_include_directories(reglab_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+# the synthetic scene (test-only, not installed: core/testing/)
+target_include_directories(reglab_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support
+                                                     ${PROJECT_SOURCE_DIR}/core/testing/include)
 target_link_libraries(reglab_test_support PUBLIC reglab Catch2::Catch2)
 target_compile_definitions(reglab_test_support PUBLIC
   REGLAB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

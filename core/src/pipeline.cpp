@@ -15,6 +15,7 @@
 #include "reglab/metrics.hpp"
 #include "reglab/threads.hpp"
 #include "reglab/yaml_util.hpp"
+#include "clock.hpp"
 
 namespace fs = std::filesystem;
 
@@ -226,10 +227,26 @@ Frame apply_filters(const Frame& frame, const std::vector<std::shared_ptr<Filter
   f.resolution = measured.of(f.cloud);
   return f;
 }
+
+// A few stray points far from the rest inflate the resolution, and with it every
+// length in "res": say so, naming the frame (the run goes on; its verdict says
+// whether the result stands).
+void warn_far_points(const Frame& f) {
+  const FarPoints far = far_points(*f.cloud);
+  if (far.count == 0) return;
+  const Eigen::Vector3d& e = far.rest_extent;
+  spdlog::warn("frame '{}': {} of {} points lie far outside the others (which span {} x {} x {}; the farthest is {} "
+               "from their median): they pull the resolution up to {}, and every length given in res with it; remove "
+               "them in preprocess (range_crop, or statistical_outlier)",
+               f.id, far.count, far.finite, fmt_length_m(e.x()), fmt_length_m(e.y()), fmt_length_m(e.z()),
+               fmt_length_m(far.farthest), fmt_length_m(f.resolution));
+}
 }  // namespace
 
 Frame Pipeline::preprocess(const Frame& frame) const {
-  return apply_filters(frame, filters_, spec_.preprocess, filter_tables_);
+  Frame f = apply_filters(frame, filters_, spec_.preprocess, filter_tables_);
+  warn_far_points(f);
+  return f;
 }
 
 Frame Pipeline::coarsen(const Frame& preprocessed) const {
@@ -238,9 +255,8 @@ Frame Pipeline::coarsen(const Frame& preprocessed) const {
 }
 
 namespace {
-using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
+using timing::Clock;
+using timing::seconds_since;
 
 void log_resolved_lengths(const std::optional<StageSpec>& stage, const char* kind, double resolution) {
   if (!stage || !spdlog::should_log(spdlog::level::info)) return;

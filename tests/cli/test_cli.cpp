@@ -210,6 +210,9 @@ TEST_CASE("run: a weak verdict exits 0 with one warning naming the motion, 1 wit
   CHECK(strict.exit_code == 1);
   CHECK(nlohmann::json::parse(strict.out)["verdict"] == "weak");
   CHECK_THAT(strict.err, Contains("--strict: exit 1"));
+  // every exit 1 ends in one "reglab: failed:" line, as study, merge and check-plugin do
+  CHECK_THAT(strict.err, Contains("reglab: failed: the registration " + source + " -> " + target + " is weak (") &&
+                             Contains(words + " hardly constrained), and --strict"));
   const auto quiet = test::run_cli({"-q", "run", pipeline, "--source", source, "--target", target});
   CHECK(quiet.exit_code == 0);
   CHECK(quiet.err.empty());  // -q keeps only errors; the verdict is in the output
@@ -226,6 +229,7 @@ TEST_CASE("run: a weak verdict exits 0 with one warning naming the motion, 1 wit
     CHECK(failed.exit_code == 1);
     CHECK(nlohmann::json::parse(failed.out)["verdict"] == "failed");
     CHECK(failed.err.find("weak registration") == std::string::npos);
+    CHECK_THAT(failed.err, Contains("reglab: failed: the registration " + far + " -> " + target + " failed: "));
   }
 }
 

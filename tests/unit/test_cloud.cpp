@@ -11,7 +11,9 @@
 using namespace reglab;
 using Catch::Matchers::Contains;
 
-TEST_CASE("cloud resolution is the mean nearest-neighbour spacing") {
+namespace {
+// 50 x 50 points at 1 cm spacing on the plane z = 1
+Cloud::Ptr grid_50x50() {
   auto c = std::make_shared<Cloud>();
   for (int i = 0; i < 50; ++i)
     for (int j = 0; j < 50; ++j) {
@@ -19,6 +21,12 @@ TEST_CASE("cloud resolution is the mean nearest-neighbour spacing") {
       p.x = i * 0.01f, p.y = j * 0.01f, p.z = 1;
       c->push_back(p);
     }
+  return c;
+}
+}  // namespace
+
+TEST_CASE("cloud resolution is the mean nearest-neighbour spacing") {
+  auto c = grid_50x50();
   CHECK(cloud_resolution(c) == Approx(0.01).epsilon(1e-3));
   // a frame's stored resolution wins over measuring (the pipeline's one value per pair)
   Frame f;
@@ -31,6 +39,36 @@ TEST_CASE("cloud resolution is the mean nearest-neighbour spacing") {
   CHECK(pair_resolution(0, 0) == 0);
   auto scene = make_synthetic_scene({0.02});
   CHECK(cloud_resolution(scene) == Approx(0.02).epsilon(0.15));
+}
+
+TEST_CASE("far_points finds a stray point kilometres from a tabletop, and nothing in a plain scene") {
+  // a 50 x 50 grid at 1 cm spacing on z = 1 (0.49 m x 0.49 m): quartiles 0.12 and 0.37 m
+  // on x and y, so the scale is 0.25 m and "far" is beyond 20 x 0.25 = 5 m of the median
+  auto c = grid_50x50();
+  CHECK(far_points(*c).count == 0);
+  CHECK(far_points(*c).finite == 2500);
+  Point stray;
+  stray.x = stray.y = stray.z = 1000;  // 1.7 km away
+  c->push_back(stray);
+  Point nan;
+  nan.x = nan.y = nan.z = std::numeric_limits<float>::quiet_NaN();
+  c->push_back(nan);
+  const FarPoints far = far_points(*c);
+  CHECK(far.count == 1);
+  CHECK(far.finite == 2501);
+  // the others span exactly the grid
+  CHECK(far.rest_extent.x() == Approx(0.49).margin(1e-6));
+  CHECK(far.rest_extent.y() == Approx(0.49).margin(1e-6));
+  CHECK(far.rest_extent.z() == Approx(0.0).margin(1e-9));
+  // from the median point (0.25, 0.25, 1): sqrt(2 x 999.75^2 + 999^2) = 1731.3 m
+  CHECK(far.farthest == Approx(std::sqrt(2 * 999.75 * 999.75 + 999.0 * 999.0)).epsilon(1e-6));
+  // 4 m from the grid's centre is within 5 m: not a stray
+  c->back() = stray;
+  c->back().x = 0.25f + 4.0f, c->back().y = 0.25f, c->back().z = 1;
+  CHECK(far_points(*c).count == 1);  // still only the point at 1.7 km
+  // a group of more than 1 % of the points is part of the scene, not strays
+  for (int k = 0; k < 30; ++k) c->push_back(stray);
+  CHECK(far_points(*c).count == 0);
 }
 
 TEST_CASE("cloud_resolution: the batched search gives the per-point PCL k-d tree value exactly") {

@@ -1,5 +1,7 @@
 #pragma once
-// Small cloud utilities every stage needs: resolution, validity, transforms, I/O.
+// Small cloud utilities every stage needs: resolution, validity, transforms.
+// The file readers and writers are in cloud_io.hpp and transform_io.hpp
+// (core/src/io/), included here so that one include gives a stage everything.
 #include <string>
 
 #include "reglab/types.hpp"
@@ -22,32 +24,27 @@ double cloud_resolution(const Frame& frame);
 // resolutions (either alone when the other is 0).
 double pair_resolution(double source_resolution, double target_resolution);
 
+// Points far outside the rest of a cloud: one stray return kilometres away pulls
+// the mean nearest-neighbour distance (the resolution, hence every length given
+// in "res") up by orders of magnitude. A finite point is far when one of its
+// coordinates lies more than `factor` times the cloud's scale from the median,
+// the scale being the largest interquartile range over x, y and z. Reported only
+// when they are few (at most 1 % of the finite points, at least one): a larger
+// group is part of the scene. O(n); the pipeline warns with it after preprocessing.
+struct FarPoints {
+  size_t count = 0;                    // far points (0: none, or too many to be strays)
+  size_t finite = 0;                   // finite points considered
+  Eigen::Vector3d rest_extent{0, 0, 0};  // bounding-box size of the other finite points
+  double farthest = 0;                 // largest distance of a far point from the median point
+};
+FarPoints far_points(const Cloud& cloud, double factor = 20.0);
+
 // A copy without non-finite points (unorganized).
 Cloud::Ptr remove_non_finite(const Cloud& cloud);
 // Transforms points and normals.
 Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T);
 
-// Reads a PCD or PLY file. Throws InputError (exit 2) for a missing file, a
-// directory, an unknown extension, an unreadable/truncated file, an empty cloud
-// or one without a finite point. Missing normals are NaN, missing colour is black.
-Cloud::Ptr load_cloud(const std::string& path);
-// Writes PLY (binary) or PCD (binary) by extension. Throws RuntimeError on failure.
-void save_cloud(const std::string& path, const Cloud& cloud);
-Frame load_frame(const std::string& path);
-
-// A polygon mesh from a PLY file: the vertices as load_cloud reads them (colour
-// when the file has it), and each face's vertex indices (element `face`, list
-// property `vertex_indices`), checked to be within the vertices. For sources
-// that render meshes (kinect2's scene: mesh.ply).
-struct PlyMesh {
-  Cloud::Ptr vertices;
-  std::vector<std::vector<int>> faces;
-};
-PlyMesh load_ply_mesh(const std::string& path);
-
-// A 4x4 matrix (16 numbers, row-major, whitespace or commas) from a text file.
-Eigen::Isometry3d load_transform(const std::string& path);
-// Checks that a 4x4 matrix is a rigid transform; throws InputError naming `what`.
-Eigen::Isometry3d to_isometry(const Eigen::Matrix4d& m, const std::string& what);
-
 }  // namespace reglab
+
+#include "reglab/cloud_io.hpp"
+#include "reglab/transform_io.hpp"

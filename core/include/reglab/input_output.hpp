@@ -1,7 +1,8 @@
 #pragma once
 // Safe input and output: the sizes a file may declare before reglab allocates
-// for it, the range check of lengths given in "res", lengths printed for
-// people, and atomic file writes.
+// for it, output folders, and atomic file writes (core/src/io/input_output.cpp,
+// output_dir.cpp). The range check of lengths given in "res" and lengths printed
+// for people are in params.hpp.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -36,22 +37,14 @@ struct InputLimits {
 const InputLimits& input_limits();
 // Replaces the limits for this process (tests, embedding applications).
 void set_input_limits(const InputLimits& limits);
+// One line of a text file reglab reads (transforms, trajectories, list files):
+// strips a '#' comment from `line` and says whether nothing but blanks is left.
+bool blank_or_comment(std::string& line);
+
 // Throws InputError naming `file` when it is bigger than max_text_bytes: a
 // trajectory or list file that size is not one (and would take minutes to read).
 void check_text_file_size(const std::string& file);
 
-// Lengths given in "res" can only be range-checked once the resolution is
-// known. Throws InputError (at `where`, naming the plugin `context`) when one
-// of `params` resolves outside its spec's [min, max] at `resolution`
-// (`1e5res` on a 1 cm cloud would otherwise search 1 km radii for minutes).
-// Call it wherever a stage's Nres values are resolved, before the stage runs.
-// (At parse time a multiple over max / 1 um is already refused for any cloud.)
-void check_resolved_lengths(const ParamTable& table, const Params& params, double resolution, const Location& where,
-                            const std::string& context);
-
-// A length for people: three significant digits in um, mm, m or km
-// ("12.3 mm", "4.2 um"); never "0.000000 m".
-std::string fmt_length_m(double metres);
 
 // Makes `dir` ready to receive `outputs` (file names inside it), or throws an
 // InputError naming the path, with a fix (exit 2): -o empty, an existing file,

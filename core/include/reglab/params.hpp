@@ -117,4 +117,17 @@ class Params {
 
 std::string value_to_string(const ParamValue& v);
 
+// Lengths given in "res" can only be range-checked once the resolution is
+// known. Throws InputError (at `where`, naming the plugin `context`) when one
+// of `params` resolves outside its spec's [min, max] at `resolution`
+// (`1e5res` on a 1 cm cloud would otherwise search 1 km radii for minutes).
+// Call it wherever a stage's Nres values are resolved, before the stage runs.
+// (At parse time a multiple over max / 1 um is already refused for any cloud.)
+void check_resolved_lengths(const ParamTable& table, const Params& params, double resolution, const Location& where,
+                            const std::string& context);
+
+// A length for people: three significant digits in um, mm, m or km
+// ("12.3 mm", "4.2 um"); never "0.000000 m".
+std::string fmt_length_m(double metres);
+
 }  // namespace reglab

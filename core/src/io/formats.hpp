@@ -1,6 +1,6 @@
 #pragma once
 // The cloud file formats, one reader (and writer) each, behind load_cloud and
-// save_cloud (cloud.cpp): pcd.cpp, ply.cpp, and the LZF decompressor of
+// save_cloud (cloud_io.cpp): pcd.cpp, ply.cpp, and the LZF decompressor of
 // binary_compressed PCD (lzf.cpp). Our own, not PCL's: PCL's readers trust
 // their headers (crashes and silent prefixes found by fuzzing, hence the strict
 // checks here), and libpcl_io brings VTK and OpenNI into every process that
@@ -9,12 +9,13 @@
 // Each reader checks the whole file before it allocates (sizes against
 // input_limits(), every ASCII row, truncation) and throws InputError with
 // file:line:column and a fix; it returns the points as a PCL blob, which
-// cloud.cpp converts to Cloud.
+// cloud_io.cpp converts to Cloud.
 #include <pcl/PCLPointCloud2.h>
 
 #include <Eigen/Geometry>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,13 @@ void write_ply(const std::string& path, const Cloud& cloud);
 // Decompresses LZF data (liblzf's format, as PCL writes binary_compressed PCD);
 // the number of bytes written, or 0 when the data is corrupt or does not fit.
 size_t lzf_decompress(const std::uint8_t* in, size_t in_size, std::uint8_t* out, size_t out_size);
+
+// Writes `path` atomically: `write` fills a fresh temporary file beside it
+// (ending in `ext`, so writers that pick a format by extension agree), which
+// then replaces `path` by rename (input_output.cpp). An exception from `write`
+// removes the temporary file and becomes a RuntimeError naming `path`.
+void write_atomically(const std::string& path, const std::string& ext,
+                      const std::function<void(const std::string& temporary)>& write);
 
 // Shared by the readers.
 bool has_field(const pcl::PCLPointCloud2& c, const std::string& name);

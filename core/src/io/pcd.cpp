@@ -44,28 +44,27 @@ std::uint8_t pcd_datatype(const std::string& type, long long size) {
   }
 }
 
-// PCL's readers trust their headers: they can crash on garbage, read a prefix
-// of the data, allocate what a corrupt header declares, and leave fields of a
-// type PointT does not have at 0. Check the header, the data size and (ASCII)
-// every row ourselves before handing the file over.
-PcdHeader check_pcd_header(const std::string& path) {
-  const Location where{path};
-  const std::string fix = "check that the file is a complete PCD file (re-export or re-copy it)";
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError("cannot be opened", "check its permissions", where);
-  std::string line;
+// The header's lines as written, before their values are checked against each other.
+struct PcdHeaderLines {
   std::vector<std::string> fields, sizes, types, counts;
-  int fields_line = 0, type_line = 0;
+  int fields_line = 0, type_line = 0, line_no = 0;  // line_no: the DATA line's
   long long width = -1, height = 1, points = -1;
   std::string data;
   size_t header_bytes = 0;
-  int line_no = 0;
   std::array<double, 7> viewpoint = {0, 0, 0, 1, 0, 0, 0};
-  while (data.empty() && std::getline(in, line)) {
-    ++line_no;
-    header_bytes += line.size() + 1;
+};
+
+const char* const kPcdFix = "check that the file is a complete PCD file (re-export or re-copy it)";
+
+// Reads the header's lines up to DATA (the stream is left at the point data).
+PcdHeaderLines read_pcd_header_lines(std::istream& in, const std::string& path) {
+  PcdHeaderLines h;
+  std::string line;
+  while (h.data.empty() && std::getline(in, line)) {
+    const int line_no = ++h.line_no;
+    h.header_bytes += line.size() + 1;
     if (line.size() > 4096 || line.find('\0') != std::string::npos)
-      throw InputError("not a PCD file (binary data where the header should be)", fix, {path, line_no, 0});
+      throw InputError("not a PCD file (binary data where the header should be)", kPcdFix, {path, line_no, 0});
     // PCL skips an empty line but ends its header at a line of only white space
     // ("\r" in CRLF files): it then reads no fields and crashed in PCDReader::read
     // (found by fuzzing). Refuse what PCL would read differently from this check.
@@ -82,11 +81,11 @@ PcdHeader check_pcd_header(const std::string& path) {
     for (std::string v; ls >> v;) values.push_back(v);
     auto number = [&](long long& out) {
       char* end = nullptr;
-      if (values.size() != 1) throw InputError("malformed PCD header line '" + line + "'", fix, {path, line_no, 0});
+      if (values.size() != 1) throw InputError("malformed PCD header line '" + line + "'", kPcdFix, {path, line_no, 0});
       errno = 0;
       out = std::strtoll(values[0].c_str(), &end, 10);
       if (*end != '\0' || out < 0 || errno == ERANGE)
-        throw InputError("malformed PCD header line '" + line + "'", fix, {path, line_no, 0});
+        throw InputError("malformed PCD header line '" + line + "'", kPcdFix, {path, line_no, 0});
     };
     if (key == "VERSION") continue;
     if (key == "VIEWPOINT") {
@@ -100,145 +99,186 @@ PcdHeader check_pcd_header(const std::string& path) {
       if (!ok)
         throw InputError("malformed PCD header line '" + line.substr(0, 60) + "'",
                          "VIEWPOINT holds 7 numbers: tx ty tz qw qx qy qz", {path, line_no, 0});
-      viewpoint = {v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
+      h.viewpoint = {v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
       continue;
     }
-    if (key == "FIELDS") fields = values, fields_line = line_no;
-    else if (key == "SIZE") sizes = values;
-    else if (key == "TYPE") types = values, type_line = line_no;
-    else if (key == "COUNT") counts = values;
-    else if (key == "WIDTH") number(width);
-    else if (key == "HEIGHT") number(height);
-    else if (key == "POINTS") number(points);
-    else if (key == "DATA") data = values.empty() ? "?" : values[0];
-    else throw InputError("not a PCD file (unexpected header line '" + line.substr(0, 60) + "')", fix, {path, line_no, 0});
+    if (key == "FIELDS") h.fields = values, h.fields_line = line_no;
+    else if (key == "SIZE") h.sizes = values;
+    else if (key == "TYPE") h.types = values, h.type_line = line_no;
+    else if (key == "COUNT") h.counts = values;
+    else if (key == "WIDTH") number(h.width);
+    else if (key == "HEIGHT") number(h.height);
+    else if (key == "POINTS") number(h.points);
+    else if (key == "DATA") h.data = values.empty() ? "?" : values[0];
+    else throw InputError("not a PCD file (unexpected header line '" + line.substr(0, 60) + "')", kPcdFix, {path, line_no, 0});
   }
-  if (data.empty()) throw InputError("not a PCD file (no DATA line in the header)", fix, where);
-  if (fields.empty() || sizes.size() != fields.size() || types.size() != fields.size() ||
-      (!counts.empty() && counts.size() != fields.size()))
-    throw InputError("malformed PCD header (FIELDS, SIZE, TYPE and COUNT disagree)", fix, where);
-  if (width < 0) throw InputError("malformed PCD header (no WIDTH)", fix, where);
+  return h;
+}
+
+// The point count: WIDTH x HEIGHT, agreeing with POINTS, within the limits.
+long long check_pcd_point_count(PcdHeaderLines& h, const Location& where) {
+  if (h.data.empty()) throw InputError("not a PCD file (no DATA line in the header)", kPcdFix, where);
+  if (h.fields.empty() || h.sizes.size() != h.fields.size() || h.types.size() != h.fields.size() ||
+      (!h.counts.empty() && h.counts.size() != h.fields.size()))
+    throw InputError("malformed PCD header (FIELDS, SIZE, TYPE and COUNT disagree)", kPcdFix, where);
+  if (h.width < 0) throw InputError("malformed PCD header (no WIDTH)", kPcdFix, where);
   // bound the factors before multiplying so the product cannot overflow
   const auto max_points = static_cast<long long>(input_limits().max_points);
-  if (width > max_points || height > max_points) check_declared_size(std::max(width, height), 0, "the header", where);
-  if (points < 0) points = width * height;
-  if (points != width * height)
-    throw InputError("malformed PCD header (POINTS " + std::to_string(points) + " is not WIDTH x HEIGHT)", fix, where);
-  if (points == 0) throw InputError("the cloud has no points", "give a non-empty cloud", where);
-  if (data != "ascii" && data != "binary" && data != "binary_compressed")
-    throw InputError("unknown PCD DATA type '" + data + "'", fix, where);
+  if (h.width > max_points || h.height > max_points)
+    check_declared_size(std::max(h.width, h.height), 0, "the header", where);
+  if (h.points < 0) h.points = h.width * h.height;
+  if (h.points != h.width * h.height)
+    throw InputError("malformed PCD header (POINTS " + std::to_string(h.points) + " is not WIDTH x HEIGHT)", kPcdFix,
+                     where);
+  if (h.points == 0) throw InputError("the cloud has no points", "give a non-empty cloud", where);
+  if (h.data != "ascii" && h.data != "binary" && h.data != "binary_compressed")
+    throw InputError("unknown PCD DATA type '" + h.data + "'", kPcdFix, where);
+  return h.points;
+}
+
+// Each field's PCL type and count, and the bytes per point; the header keeps them.
+// Returns the values per ASCII row.
+long long check_pcd_fields(const PcdHeaderLines& h, PcdHeader& header, const std::string& path) {
+  const Location where{path};
   long long step = 0, values_per_row = 0;
-  PcdHeader header;
-  for (size_t i = 0; i < fields.size(); ++i) {
+  for (size_t i = 0; i < h.fields.size(); ++i) {
     char* end = nullptr;
-    const long long size = std::strtoll(sizes[i].c_str(), &end, 10);
+    const long long size = std::strtoll(h.sizes[i].c_str(), &end, 10);
     const bool size_ok = *end == '\0';
-    const long long count = counts.empty() ? 1 : std::strtoll(counts[i].c_str(), &end, 10);
+    const long long count = h.counts.empty() ? 1 : std::strtoll(h.counts[i].c_str(), &end, 10);
     if (!size_ok || *end != '\0' || size <= 0 || size > 8 || count <= 0 || count > 1'000'000)
-      throw InputError("malformed PCD header (bad SIZE or COUNT of field '" + fields[i] + "')", fix, where);
-    const std::string& t = types[i];
+      throw InputError("malformed PCD header (bad SIZE or COUNT of field '" + h.fields[i] + "')", kPcdFix, where);
+    const std::string& t = h.types[i];
     const bool readable = (t == "F" && (size == 4 || size == 8)) ||
                           ((t == "I" || t == "U") && (size == 1 || size == 2 || size == 4 || size == 8));
     if (!readable)
-      throw InputError("field '" + fields[i] + "' has TYPE " + t + " SIZE " + std::to_string(size) +
+      throw InputError("field '" + h.fields[i] + "' has TYPE " + t + " SIZE " + std::to_string(size) +
                            ", which is not a PCD number type",
-                       "write fields as TYPE F (SIZE 4 or 8) or TYPE I/U (SIZE 1, 2, 4 or 8)", {path, type_line, 0});
-    const bool coordinate = fields[i] == "x" || fields[i] == "y" || fields[i] == "z" || fields[i] == "normal_x" ||
-                            fields[i] == "normal_y" || fields[i] == "normal_z";
+                       "write fields as TYPE F (SIZE 4 or 8) or TYPE I/U (SIZE 1, 2, 4 or 8)", {path, h.type_line, 0});
+    const bool coordinate = h.fields[i] == "x" || h.fields[i] == "y" || h.fields[i] == "z" ||
+                            h.fields[i] == "normal_x" || h.fields[i] == "normal_y" || h.fields[i] == "normal_z";
     if (coordinate && count != 1)
-      throw InputError("field '" + fields[i] + "' has COUNT " + std::to_string(count) + " (a coordinate needs 1)",
-                       "write one value per coordinate field", {path, fields_line, 0});
+      throw InputError("field '" + h.fields[i] + "' has COUNT " + std::to_string(count) + " (a coordinate needs 1)",
+                       "write one value per coordinate field", {path, h.fields_line, 0});
     step += size * count;
     values_per_row += count;
     header.datatypes.push_back(pcd_datatype(t, size));
     header.counts.push_back(static_cast<std::uint32_t>(count));
   }
-  header.fields = fields;
-  header.width = width;
-  header.height = height;
-  header.points = points;
   header.step = step;
-  header.data = data;
-  header.header_bytes = header_bytes;
-  header.origin = Eigen::Vector4f(static_cast<float>(viewpoint[0]), static_cast<float>(viewpoint[1]),
-                                  static_cast<float>(viewpoint[2]), 0.f);
-  header.orientation = Eigen::Quaternionf(static_cast<float>(viewpoint[3]), static_cast<float>(viewpoint[4]),
-                                          static_cast<float>(viewpoint[5]), static_cast<float>(viewpoint[6]));
   for (const char* axis : {"x", "y", "z"})
-    if (std::find(fields.begin(), fields.end(), axis) == fields.end())
+    if (std::find(h.fields.begin(), h.fields.end(), axis) == h.fields.end())
       throw InputError(std::string("the file has no '") + axis + "' field", "give a point cloud with x y z fields",
-                       {path, fields_line, 0});
-  if (points > max_points || static_cast<unsigned long long>(points) * static_cast<unsigned long long>(step) >
-                                 input_limits().max_cloud_bytes)
-    check_declared_size(static_cast<unsigned long long>(points),
-                        static_cast<unsigned long long>(points) * static_cast<unsigned long long>(step), "the header",
-                        where);
+                       {path, h.fields_line, 0});
+  return values_per_row;
+}
+
+// Binary data: the file holds what the header declares; compressed data: its
+// sizes agree with the header and with what LZF can expand to.
+void check_pcd_binary_size(std::istream& in, const PcdHeader& header, const std::string& path) {
+  const Location where{path};
+  const long long points = header.points, step = header.step;
   std::error_code ec;
   const auto file_size = static_cast<long long>(fs::file_size(path, ec));
-  const long long available = file_size - static_cast<long long>(header_bytes);
-  if (data == "binary" && available < points * step)
+  const long long available = file_size - static_cast<long long>(header.header_bytes);
+  if (header.data == "binary" && available < points * step)
     throw InputError("the file is truncated (" + std::to_string(std::max(0LL, available)) + " of " +
                          std::to_string(points * step) + " bytes of point data)",
-                     fix, where);
-  if (data == "binary_compressed") {
-    if (available < 8) throw InputError("the file is truncated (no compressed data)", fix, where);
-    std::uint32_t sizes_le[2] = {0, 0};
-    in.read(reinterpret_cast<char*>(sizes_le), sizeof sizes_le);
-    const unsigned long long compressed = sizes_le[0], uncompressed = sizes_le[1];
-    if (uncompressed != static_cast<unsigned long long>(points * step))
-      throw InputError("the compressed data declares " + with_commas(uncompressed) + " bytes uncompressed, but " +
-                           std::to_string(points) + " points of " + std::to_string(step) + " bytes are " +
-                           with_commas(static_cast<unsigned long long>(points * step)),
-                       fix, where);
-    if (static_cast<long long>(compressed) > available - 8)
-      throw InputError("the file is truncated (" + with_commas(static_cast<unsigned long long>(available - 8)) +
-                           " of " + with_commas(compressed) + " bytes of compressed data)",
-                       fix, where);
-    // LZF cannot expand a byte string more than ~100 times (a back reference
-    // of at most 264 bytes costs 2-3 bytes); more is a corrupt header
-    if (uncompressed > 128 * compressed + 4096)
-      throw InputError("the compressed data (" + with_commas(compressed) + " bytes) cannot hold " +
-                           with_commas(uncompressed) + " bytes",
-                       fix, where);
-  }
-  if (data == "ascii") {
-    // strict rows: PCL turns a non-number into 0 and silently reads a prefix
-    long long rows = 0;
-    while (std::getline(in, line)) {
-      ++line_no;
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      const char* p = line.c_str();
-      const char* e = p + line.size();
-      long long n = 0;
-      bool blank = true;
-      while (p < e) {
-        while (p < e && (*p == ' ' || *p == '\t')) ++p;
-        if (p == e) break;
-        const char* b = p;
-        while (p < e && *p != ' ' && *p != '\t') ++p;
-        blank = false;
-        if (!ascii_number(b, p))
-          throw InputError("'" + std::string(b, static_cast<size_t>(std::min<long>(p - b, 40))) + "' is not a number",
-                           "each row of an ASCII PCD holds " + std::to_string(values_per_row) + " numbers",
-                           {path, line_no, static_cast<int>(b - line.c_str()) + 1});
-        ++n;
-      }
-      if (blank) continue;
-      ++rows;
-      if (rows > points)
-        throw InputError("more rows than the header's POINTS " + std::to_string(points),
-                         "set POINTS, WIDTH and HEIGHT to the number of rows", {path, line_no, 0});
-      if (n != values_per_row)
-        throw InputError("row has " + std::to_string(n) + " values, the header declares " +
-                             std::to_string(values_per_row),
-                         "each row of an ASCII PCD holds one value per field (and COUNT values for arrays)",
-                         {path, line_no, 0});
+                     kPcdFix, where);
+  if (header.data != "binary_compressed") return;
+  if (available < 8) throw InputError("the file is truncated (no compressed data)", kPcdFix, where);
+  std::uint32_t sizes_le[2] = {0, 0};
+  in.read(reinterpret_cast<char*>(sizes_le), sizeof sizes_le);
+  const unsigned long long compressed = sizes_le[0], uncompressed = sizes_le[1];
+  if (uncompressed != static_cast<unsigned long long>(points * step))
+    throw InputError("the compressed data declares " + with_commas(uncompressed) + " bytes uncompressed, but " +
+                         std::to_string(points) + " points of " + std::to_string(step) + " bytes are " +
+                         with_commas(static_cast<unsigned long long>(points * step)),
+                     kPcdFix, where);
+  if (static_cast<long long>(compressed) > available - 8)
+    throw InputError("the file is truncated (" + with_commas(static_cast<unsigned long long>(available - 8)) +
+                         " of " + with_commas(compressed) + " bytes of compressed data)",
+                     kPcdFix, where);
+  // LZF cannot expand a byte string more than ~100 times (a back reference
+  // of at most 264 bytes costs 2-3 bytes); more is a corrupt header
+  if (uncompressed > 128 * compressed + 4096)
+    throw InputError("the compressed data (" + with_commas(compressed) + " bytes) cannot hold " +
+                         with_commas(uncompressed) + " bytes",
+                     kPcdFix, where);
+}
+
+// ASCII data: strict rows (PCL turns a non-number into 0 and silently reads a
+// prefix), as many as POINTS, each of `values_per_row` numbers.
+void check_pcd_ascii_rows(std::istream& in, long long points, long long values_per_row, int line_no,
+                          const std::string& path) {
+  std::string line;
+  long long rows = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const char* p = line.c_str();
+    const char* e = p + line.size();
+    long long n = 0;
+    bool blank = true;
+    while (p < e) {
+      while (p < e && (*p == ' ' || *p == '\t')) ++p;
+      if (p == e) break;
+      const char* b = p;
+      while (p < e && *p != ' ' && *p != '\t') ++p;
+      blank = false;
+      if (!ascii_number(b, p))
+        throw InputError("'" + std::string(b, static_cast<size_t>(std::min<long>(p - b, 40))) + "' is not a number",
+                         "each row of an ASCII PCD holds " + std::to_string(values_per_row) + " numbers",
+                         {path, line_no, static_cast<int>(b - line.c_str()) + 1});
+      ++n;
     }
-    if (rows < points)
-      throw InputError("the file has " + std::to_string(rows) + " rows, the header's POINTS says " +
-                           std::to_string(points),
-                       "set POINTS, WIDTH and HEIGHT to the number of rows, or re-copy the file", where);
+    if (blank) continue;
+    ++rows;
+    if (rows > points)
+      throw InputError("more rows than the header's POINTS " + std::to_string(points),
+                       "set POINTS, WIDTH and HEIGHT to the number of rows", {path, line_no, 0});
+    if (n != values_per_row)
+      throw InputError("row has " + std::to_string(n) + " values, the header declares " +
+                           std::to_string(values_per_row),
+                       "each row of an ASCII PCD holds one value per field (and COUNT values for arrays)",
+                       {path, line_no, 0});
   }
+  if (rows < points)
+    throw InputError("the file has " + std::to_string(rows) + " rows, the header's POINTS says " +
+                         std::to_string(points),
+                     "set POINTS, WIDTH and HEIGHT to the number of rows, or re-copy the file", {path});
+}
+
+// PCL's readers trust their headers: they can crash on garbage, read a prefix
+// of the data, allocate what a corrupt header declares, and leave fields of a
+// type PointT does not have at 0. Check the header, the data size and (ASCII)
+// every row ourselves before handing the file over.
+PcdHeader check_pcd_header(const std::string& path) {
+  const Location where{path};
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("cannot be opened", "check its permissions", where);
+  PcdHeaderLines h = read_pcd_header_lines(in, path);
+  const long long points = check_pcd_point_count(h, where);
+  PcdHeader header;
+  const long long values_per_row = check_pcd_fields(h, header, path);
+  header.fields = h.fields;
+  header.width = h.width;
+  header.height = h.height;
+  header.points = points;
+  header.data = h.data;
+  header.header_bytes = h.header_bytes;
+  const auto& v = h.viewpoint;
+  header.origin = Eigen::Vector4f(static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2]), 0.f);
+  header.orientation = Eigen::Quaternionf(static_cast<float>(v[3]), static_cast<float>(v[4]), static_cast<float>(v[5]),
+                                          static_cast<float>(v[6]));
+  const auto max_points = static_cast<long long>(input_limits().max_points);
+  if (points > max_points || static_cast<unsigned long long>(points) * static_cast<unsigned long long>(header.step) >
+                                 input_limits().max_cloud_bytes)
+    check_declared_size(static_cast<unsigned long long>(points),
+                        static_cast<unsigned long long>(points) * static_cast<unsigned long long>(header.step),
+                        "the header", where);
+  check_pcd_binary_size(in, header, path);
+  if (header.data == "ascii") check_pcd_ascii_rows(in, points, values_per_row, h.line_no, path);
   return header;
 }
 
@@ -267,7 +307,7 @@ void read_pcd_ascii(std::istream& in, pcl::PCLPointCloud2& blob) {
 
 pcl::PCLPointCloud2 read_pcd_body(const std::string& path, const PcdHeader& h) {
   const Location where{path};
-  const std::string fix = "check that the file is a complete PCD file (re-export or re-copy it)";
+  const std::string fix = kPcdFix;
   pcl::PCLPointCloud2 blob;
   blob.width = static_cast<std::uint32_t>(h.width);
   blob.height = static_cast<std::uint32_t>(h.height);

@@ -6,14 +6,14 @@
 #include <mutex>
 #include <thread>
 
-#include "clock.hpp"
+#include "../clock.hpp"
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/threads.hpp"
 
 namespace reglab {
 
-using namespace sequence_clock;
+using namespace timing;
 
 // A thread that runs one job at a time with its own thread budget, for the life
 // of a sequence. One thread for the whole sequence, not one per view: a new thread

@@ -6,7 +6,7 @@
 #include <memory>
 #include <optional>
 
-#include "clock.hpp"
+#include "../clock.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/sequence.hpp"
 #include "reglab/sequence/up_axis.hpp"
@@ -22,7 +22,7 @@ namespace reglab {
 
 namespace {
 
-using namespace sequence_clock;
+using namespace timing;
 
 void check_inputs(const SequenceOptions& o, const Source& source) {
   if (!(o.model_voxel_m > 0)) throw InputError("the model voxel must be positive", "give e.g. --voxel 1cm");

@@ -35,8 +35,19 @@ void warn_once(const std::string& key, const std::string& message) {
   if (seen.insert(key).second) spdlog::warn("{}", message);
 }
 
+Frame with_filtered_cloud(const Frame& frame, Cloud::Ptr filtered) {
+  filtered->sensor_origin_ = frame.cloud->sensor_origin_;
+  filtered->sensor_orientation_ = frame.cloud->sensor_orientation_;
+  Frame f = frame;
+  f.cloud = std::move(filtered);
+  return f;
+}
+
 double length_m(const Params& p, const std::string& name, const Frame& frame, const std::string& plugin) {
-  const Length l = p.length(name);
+  return length_m(p.length(name), name, frame, plugin);
+}
+
+double length_m(const Length& l, const std::string& name, const Frame& frame, const std::string& plugin) {
   const double res = cloud_resolution(frame);
   const double m = l.metres(res);
   if (res > 0 && m > 0 && m < res)

@@ -32,12 +32,13 @@ bool finite_lrf(const pcl::ReferenceFrame& rf) {
 
 class Shot : public reglab::Descriptor {
  public:
-  explicit Shot(const reglab::Params& p) : p_(p) {}
+  explicit Shot(const reglab::Params& p)
+      : radius_(p.length("radius")), lrf_radius_(p.length("lrf_radius")), colour_mode_(p.str("color")),
+        threads_(p.integer("threads")) {}
 
   reglab::Descriptors describe(const reglab::Frame& frame, const reglab::Keypoints& kp) const override {
     // "auto": SHOT-colour when the frame has colour, plain SHOT when it has none
-    const std::string colour_mode = p_.str("color");
-    const bool color = colour_mode == "true" || (colour_mode == "auto" && reglab::has_colour(*frame.cloud));
+    const bool color = colour_mode_ == "true" || (colour_mode_ == "auto" && reglab::has_colour(*frame.cloud));
     const long dim = color ? 1344 : 352;
     reglab::Descriptors d;
     d.data = Eigen::MatrixXf::Zero(dim, static_cast<long>(kp.size()));
@@ -47,10 +48,10 @@ class Shot : public reglab::Descriptor {
     if (color && !reglab::has_colour(*frame.cloud))
       throw reglab::InputError("shot: color: true but frame '" + frame.id + "' has no colour (every point is black)",
                                "use color: false (or auto: colour when the cloud has it) or a coloured cloud");
-    const double radius = reglab::support::length_m(p_, "radius", frame, "shot");
-    double lrf_radius = reglab::support::length_m(p_, "lrf_radius", frame, "shot");
+    const double radius = reglab::support::length_m(radius_, "radius", frame, "shot");
+    double lrf_radius = reglab::support::length_m(lrf_radius_, "lrf_radius", frame, "shot");
     if (!(lrf_radius > 0)) lrf_radius = radius;
-    const unsigned nthreads = static_cast<unsigned>(reglab::support::threads(p_.integer("threads")));
+    const unsigned nthreads = static_cast<unsigned>(reglab::support::threads(threads_));
 
     // The search surface: finite points with finite normals (PCL warns per point
     // about NaN normals in a neighbourhood, and they carry no information).
@@ -150,7 +151,10 @@ class Shot : public reglab::Descriptor {
   }
 
  private:
-  reglab::Params p_;
+  // the parameters, read once
+  reglab::Length radius_, lrf_radius_;
+  std::string colour_mode_;  // false, true or auto
+  long long threads_;
 };
 
 }  // namespace

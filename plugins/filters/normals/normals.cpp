@@ -7,22 +7,23 @@ namespace {
 
 class Normals : public reglab::Filter {
  public:
-  explicit Normals(const reglab::Params& p) : p_(p) {}
+  explicit Normals(const reglab::Params& p)
+      : radius_(p.length("radius")), k_(static_cast<int>(p.integer("k"))), threads_(p.integer("threads")) {}
 
   reglab::Frame apply(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 3, "normals");
-    const int k = static_cast<int>(p_.integer("k"));
-    const double radius = k > 0 ? 0.0 : reglab::support::length_m(p_, "radius", frame, "normals");
+    const double radius = k_ > 0 ? 0.0 : reglab::support::length_m(radius_, "radius", frame, "normals");
     // keeps the cloud's layout (organized clouds stay organized; NaN points get NaN normals)
     auto cloud = std::make_shared<reglab::Cloud>(*frame.cloud);
-    reglab::support::estimate_normals(*cloud, radius, k, reglab::support::threads(p_.integer("threads")));
-    reglab::Frame f = frame;
-    f.cloud = cloud;
-    return f;
+    reglab::support::estimate_normals(*cloud, radius, k_, reglab::support::threads(threads_));
+    return reglab::support::with_filtered_cloud(frame, cloud);
   }
 
  private:
-  reglab::Params p_;
+  // the parameters, read once
+  reglab::Length radius_;
+  int k_;
+  long long threads_;
 };
 
 }  // namespace

@@ -9,37 +9,34 @@ namespace {
 
 class RangeCrop : public reglab::Filter {
  public:
-  explicit RangeCrop(const reglab::Params& p) : p_(p) {
-    if (p_.real("max") <= p_.real("min"))
-      throw reglab::InputError("range_crop: max (" + p_.value_str("max") + ") must be larger than min (" +
-                                   p_.value_str("min") + ")",
+  explicit RangeCrop(const reglab::Params& p)
+      : min_(p.real("min")), max_(p.real("max")), depth_(p.str("measure") == "depth") {
+    if (max_ <= min_)
+      throw reglab::InputError("range_crop: max (" + p.value_str("max") + ") must be larger than min (" +
+                                   p.value_str("min") + ")",
                                "set min < max");
   }
 
   reglab::Frame apply(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 1, "range_crop");
-    const double lo = p_.real("min"), hi = p_.real("max");
-    const bool depth = p_.str("measure") == "depth";
     const Eigen::Vector3f origin = frame.cloud->sensor_origin_.head<3>();
     auto out = std::make_shared<reglab::Cloud>();
     out->reserve(frame.cloud->size());
     for (const auto& q : *frame.cloud) {
       if (!reglab::is_finite(q)) continue;
       const Eigen::Vector3f v = q.getVector3fMap() - origin;
-      const double d = depth ? v.z() : v.norm();
-      if (d >= lo && d <= hi) out->push_back(q);
+      const double d = depth_ ? v.z() : v.norm();
+      if (d >= min_ && d <= max_) out->push_back(q);
     }
     out->width = static_cast<uint32_t>(out->size());
     out->height = 1;
-    out->sensor_origin_ = frame.cloud->sensor_origin_;
-    out->sensor_orientation_ = frame.cloud->sensor_orientation_;
-    reglab::Frame f = frame;
-    f.cloud = out;
-    return f;
+    return reglab::support::with_filtered_cloud(frame, out);
   }
 
  private:
-  reglab::Params p_;
+  // the parameters, read once
+  double min_, max_;
+  bool depth_;  // measure: depth (z), else range
 };
 
 }  // namespace

@@ -10,26 +10,25 @@ namespace {
 
 class StatisticalOutlier : public reglab::Filter {
  public:
-  explicit StatisticalOutlier(const reglab::Params& p) : p_(p) {}
+  explicit StatisticalOutlier(const reglab::Params& p)
+      : mean_k_(p.integer("mean_k")), stddev_mul_(p.real("stddev_mul")) {}
 
   reglab::Frame apply(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 2, "statistical_outlier");
     auto input = reglab::remove_non_finite(*frame.cloud);
     pcl::StatisticalOutlierRemoval<reglab::Point> sor;
     sor.setInputCloud(input);
-    sor.setMeanK(static_cast<int>(std::min<long long>(p_.integer("mean_k"), static_cast<long long>(input->size()) - 1)));
-    sor.setStddevMulThresh(p_.real("stddev_mul"));
+    sor.setMeanK(static_cast<int>(std::min<long long>(mean_k_, static_cast<long long>(input->size()) - 1)));
+    sor.setStddevMulThresh(stddev_mul_);
     auto out = std::make_shared<reglab::Cloud>();
     sor.filter(*out);
-    out->sensor_origin_ = frame.cloud->sensor_origin_;
-    out->sensor_orientation_ = frame.cloud->sensor_orientation_;
-    reglab::Frame f = frame;
-    f.cloud = out;
-    return f;
+    return reglab::support::with_filtered_cloud(frame, out);
   }
 
  private:
-  reglab::Params p_;
+  // the parameters, read once
+  long long mean_k_;
+  double stddev_mul_;
 };
 
 }  // namespace

@@ -82,24 +82,23 @@ reglab::Cloud hashed_voxel_grid(const reglab::Cloud& input, float leaf, unsigned
 
 class VoxelGrid : public reglab::Filter {
  public:
-  explicit VoxelGrid(const reglab::Params& p) : p_(p) {}
+  explicit VoxelGrid(const reglab::Params& p)
+      : leaf_(p.length("leaf")), min_points_(static_cast<unsigned>(p.integer("min_points"))) {}
 
   reglab::Frame apply(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 1, "voxel_grid");
     // not support::length_m: a leaf below the resolution is legal (it keeps every point)
-    const reglab::Length l = p_.length("leaf");
-    const double leaf = l.metres(l.in_resolution ? reglab::cloud_resolution(frame) : 0.0);
+    const double leaf = leaf_.metres(leaf_.in_resolution ? reglab::cloud_resolution(frame) : 0.0);
     auto input = reglab::remove_non_finite(*frame.cloud);
     const auto leaf_f = static_cast<float>(leaf);
-    const auto min_points = static_cast<unsigned>(p_.integer("min_points"));
     auto out = std::make_shared<reglab::Cloud>();
     if (pcl_grid_overflows(*input, leaf_f)) {
-      *out = hashed_voxel_grid(*input, leaf_f, min_points);
+      *out = hashed_voxel_grid(*input, leaf_f, min_points_);
     } else {
       pcl::VoxelGrid<reglab::Point> vg;
       vg.setInputCloud(input);
       vg.setLeafSize(leaf_f, leaf_f, leaf_f);
-      vg.setMinimumPointsNumberPerVoxel(min_points);
+      vg.setMinimumPointsNumberPerVoxel(min_points_);
       vg.filter(*out);
     }
     // averaged normals are no longer unit length
@@ -108,15 +107,13 @@ class VoxelGrid : public reglab::Filter {
       const float len = n.norm();
       if (std::isfinite(len) && len > 1e-6f) q.getNormalVector3fMap() = n / len;
     }
-    out->sensor_origin_ = frame.cloud->sensor_origin_;
-    out->sensor_orientation_ = frame.cloud->sensor_orientation_;
-    reglab::Frame f = frame;
-    f.cloud = out;
-    return f;
+    return reglab::support::with_filtered_cloud(frame, out);
   }
 
  private:
-  reglab::Params p_;
+  // the parameters, read once
+  reglab::Length leaf_;
+  unsigned min_points_;
 };
 
 }  // namespace

@@ -58,29 +58,90 @@ std::vector<double> parse_numbers(const std::string& s, const std::string& what,
   return v;
 }
 
-std::vector<Eigen::Isometry3d> make_trajectory(const reglab::Params& p, const reglab::kinect2::Scene& scene) {
-  const std::string kind = p.str("trajectory");
+// Every parameter, read once when the source is built, whatever the mode: a
+// misspelt name then fails in the contract suite (which builds the plugin with
+// its defaults), not only on the branch that reads it.
+struct Settings {
+  std::string mode, record, scene, trajectory, pan, poses;
+  long long threads = 0, seed = 1, max_frames = 0, views = 24;
+  std::vector<std::string> centre, waypoints;
+  bool height_given = false;
+  double height = 1.4, radius = 1.0, tilt = 0, start_yaw = 0, jitter_translation = 0, jitter_rotation = 0;
+  bool noise = true;
+  NoiseModel noise_model;  // the noise terms when `noise` is on
+  double min_depth = 0.5, max_depth = 4.5;
+  reglab::kinect2::ReplayOptions replay;
+  std::string serial;
+};
+
+Settings read_settings(const reglab::Params& p) {
+  Settings s;
+  s.mode = p.str("mode");
+  s.threads = p.integer("threads");
+  s.seed = p.integer("seed");
+  s.max_frames = p.integer("max_frames");
+  s.record = p.str("record");
+  s.scene = p.str("scene");
+  s.trajectory = p.str("trajectory");
+  s.views = p.integer("views");
+  s.pan = p.str("pan");
+  s.centre = p.list("centre");
+  s.height_given = p.given("height");
+  s.height = p.length("height").value;
+  s.radius = p.length("radius").value;
+  s.tilt = p.angle("tilt");
+  s.start_yaw = p.angle("start_yaw");
+  s.jitter_translation = p.length("jitter_translation").value;
+  s.jitter_rotation = p.angle("jitter_rotation");
+  s.waypoints = p.list("waypoints");
+  s.poses = p.str("poses");
+  s.noise = p.boolean("noise");
+  s.noise_model.axial_scale = p.real("axial_noise");
+  s.noise_model.lateral_px = p.real("lateral_noise");
+  s.noise_model.flying_probability = p.real("flying_pixels");
+  s.noise_model.edge_threshold = p.length("edge_threshold").value;
+  s.noise_model.dropout_scale = p.real("dropout");
+  s.noise_model.grazing_start = p.angle("grazing_start");
+  s.noise_model.grazing_end = p.angle("grazing_end");
+  s.noise_model.random_dropout = p.real("random_dropout");
+  s.noise_model.colour_sigma = p.real("colour_noise");
+  s.min_depth = p.length("min_depth").value;
+  s.max_depth = p.length("max_depth").value;
+  s.replay.path = p.str("path");
+  s.replay.format = p.str("format");
+  s.replay.intrinsics = p.str("intrinsics");
+  s.replay.camera = p.str("camera");
+  s.replay.depth_scale = p.real("depth_scale");
+  s.replay.max_time_difference = p.real("max_time_difference");
+  s.replay.skip_unmatched = p.boolean("skip_unmatched");
+  s.replay.trajectory = s.poses;
+  s.serial = p.str("serial");
+  return s;
+}
+
+std::vector<Eigen::Isometry3d> make_trajectory(const Settings& p, const reglab::kinect2::Scene& scene) {
+  const std::string& kind = p.trajectory;
   std::vector<Eigen::Isometry3d> poses;
   if (kind == "poses") {
-    if (p.str("poses").empty())
+    if (p.poses.empty())
       throw InputError("kinect2: trajectory 'poses' needs a poses file", "give `poses: FILE` (TUM, 4x4 rows or .log)");
-    return reglab::kinect2::read_trajectory(p.str("poses"));
+    return reglab::kinect2::read_trajectory(p.poses);
   }
-  const int n = static_cast<int>(p.integer("views"));
+  const int n = static_cast<int>(p.views);
   if (kind == "pan360") {
     Eigen::Vector2d c = scene.view_centre.head<2>().cast<double>();
-    if (!p.list("centre").empty()) {
-      const auto v = parse_numbers(p.list("centre").size() == 1 ? p.list("centre")[0] : [&] {
+    if (!p.centre.empty()) {
+      const auto v = parse_numbers(p.centre.size() == 1 ? p.centre[0] : [&] {
         std::string s;
-        for (const auto& x : p.list("centre")) s += x + " ";
+        for (const auto& x : p.centre) s += x + " ";
         return s;
       }(), "centre", 2, 2);
       c = Eigen::Vector2d(v[0], v[1]);
     }
-    const double h = p.given("height") || scene.name != "room" ? p.length("height").value : scene.view_centre.z();
-    const double tilt = p.angle("tilt"), yaw0 = p.angle("start_yaw");
-    const double radius = p.length("radius").value;
-    const bool orbit = p.str("pan") == "orbit";
+    const double h = p.height_given || scene.name != "room" ? p.height : scene.view_centre.z();
+    const double tilt = p.tilt, yaw0 = p.start_yaw;
+    const double radius = p.radius;
+    const bool orbit = p.pan == "orbit";
     for (int k = 0; k < n; ++k) {
       const double a = yaw0 + 2 * kPi * k / n;
       Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -94,7 +155,7 @@ std::vector<Eigen::Isometry3d> make_trajectory(const reglab::Params& p, const re
       poses.push_back(T);
     }
   } else {  // path
-    const auto& wp = p.list("waypoints");
+    const auto& wp = p.waypoints;
     if (wp.size() < 2)
       throw InputError("kinect2: trajectory 'path' needs at least two waypoints",
                        "give `waypoints: [\"x y z yaw_deg [tilt_deg]\", ...]`");
@@ -103,7 +164,7 @@ std::vector<Eigen::Isometry3d> make_trajectory(const reglab::Params& p, const re
     for (const auto& w : wp) {
       const auto v = parse_numbers(w, "waypoint '" + w + "'", 4, 5);
       pos.emplace_back(v[0], v[1], v[2]);
-      rot.emplace_back(look(v[3] * kPi / 180, v.size() > 4 ? v[4] * kPi / 180 : p.angle("tilt")));
+      rot.emplace_back(look(v[3] * kPi / 180, v.size() > 4 ? v[4] * kPi / 180 : p.tilt));
     }
     std::vector<double> s(1, 0.0);
     for (size_t i = 1; i < pos.size(); ++i) s.push_back(s.back() + std::max(1e-9, (pos[i] - pos[i - 1]).norm()));
@@ -119,9 +180,9 @@ std::vector<Eigen::Isometry3d> make_trajectory(const reglab::Params& p, const re
     }
   }
   // hand-held jitter, seeded apart from the sensor noise
-  const double jt = p.length("jitter_translation").value, jr = p.angle("jitter_rotation");
+  const double jt = p.jitter_translation, jr = p.jitter_rotation;
   if (jt > 0 || jr > 0) {
-    std::mt19937_64 rng(splitmix64(static_cast<uint64_t>(p.integer("seed")) ^ 0x7261796a6974ull));
+    std::mt19937_64 rng(splitmix64(static_cast<uint64_t>(p.seed) ^ 0x7261796a6974ull));
     std::normal_distribution<double> g(0, 1);
     for (auto& T : poses) {
       const Eigen::Vector3d dt(g(rng) * jt, g(rng) * jt, g(rng) * jt);
@@ -135,53 +196,32 @@ std::vector<Eigen::Isometry3d> make_trajectory(const reglab::Params& p, const re
 
 class Kinect2 : public reglab::Source {
  public:
-  explicit Kinect2(const reglab::Params& p) : mode_(p.str("mode")) {
-    threads_ = reglab::support::threads(p.integer("threads"));
-    seed_ = static_cast<uint64_t>(p.integer("seed"));
-    max_frames_ = static_cast<size_t>(p.integer("max_frames"));
+  explicit Kinect2(const reglab::Params& params) : Kinect2(read_settings(params)) {}
+  explicit Kinect2(const Settings& s) : mode_(s.mode) {
+    threads_ = reglab::support::threads(s.threads);
+    seed_ = static_cast<uint64_t>(s.seed);
+    max_frames_ = static_cast<size_t>(s.max_frames);
     if (mode_ == "simulate") {
-      const std::string scene = p.str("scene");
-      auto s = scene == "room" ? reglab::kinect2::make_room() : reglab::kinect2::load_mesh_scene(scene);
-      poses_ = make_trajectory(p, s);
-      sim_ = std::make_unique<reglab::kinect2::Simulator>(std::move(s), threads_);
+      auto scene = s.scene == "room" ? reglab::kinect2::make_room() : reglab::kinect2::load_mesh_scene(s.scene);
+      poses_ = make_trajectory(s, scene);
+      sim_ = std::make_unique<reglab::kinect2::Simulator>(std::move(scene), threads_);
       K_ = reglab::kinect2::kinect2_intrinsics();
-      K_.min_depth = p.length("min_depth").value;
-      K_.max_depth = p.length("max_depth").value;
+      K_.min_depth = s.min_depth;
+      K_.max_depth = s.max_depth;
       if (K_.max_depth <= K_.min_depth)
         throw InputError("kinect2: max_depth must exceed min_depth", "the Kinect V2 range is 0.5-4.5 m");
-      if (p.boolean("noise")) {
-        noise_.axial_scale = p.real("axial_noise");
-        noise_.lateral_px = p.real("lateral_noise");
-        noise_.flying_probability = p.real("flying_pixels");
-        noise_.edge_threshold = p.length("edge_threshold").value;
-        noise_.dropout_scale = p.real("dropout");
-        noise_.grazing_start = p.angle("grazing_start");
-        noise_.grazing_end = p.angle("grazing_end");
-        noise_.random_dropout = p.real("random_dropout");
-        noise_.colour_sigma = p.real("colour_noise");
-      } else {
-        noise_ = NoiseModel::none();
-      }
+      noise_ = s.noise ? s.noise_model : NoiseModel::none();
       if (max_frames_ > 0 && poses_.size() > max_frames_) poses_.resize(max_frames_);
       spdlog::info("kinect2 simulate: scene '{}', {} triangles, {} views", sim_->scene().name,
                    sim_->scene().mesh.triangles.size(), poses_.size());
     } else if (mode_ == "replay") {
-      reglab::kinect2::ReplayOptions o;
-      o.path = p.str("path");
-      o.format = p.str("format");
-      o.intrinsics = p.str("intrinsics");
-      o.camera = p.str("camera");
-      o.depth_scale = p.real("depth_scale");
-      o.max_time_difference = p.real("max_time_difference");
-      o.skip_unmatched = p.boolean("skip_unmatched");
-      o.trajectory = p.str("poses");
-      replay_ = std::make_unique<reglab::kinect2::Replay>(o);
+      replay_ = std::make_unique<reglab::kinect2::Replay>(s.replay);
     } else {
-      live_ = reglab::kinect2::open_live(p.str("serial"));
+      live_ = reglab::kinect2::open_live(s.serial);
     }
-    if (!p.str("record").empty())
-      recorder_ = std::make_unique<reglab::kinect2::Recorder>(
-          p.str("record"), sim_ ? K_ : reglab::kinect2::kinect2_intrinsics());
+    if (!s.record.empty())
+      recorder_ = std::make_unique<reglab::kinect2::Recorder>(s.record,
+                                                              sim_ ? K_ : reglab::kinect2::kinect2_intrinsics());
   }
 
   std::optional<reglab::Frame> next() override {

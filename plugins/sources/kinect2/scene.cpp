@@ -195,227 +195,275 @@ Eigen::Vector3f shade(const Material& m, const Eigen::Vector3f& p, const Eigen::
   }
 }
 
-Scene make_room() {
-  Scene s;
-  s.name = "room";
-  Builder b(s);
-  using P = Material::Pattern;
-  // materials
-  const int wall_a = b.material(P::Noise, V3(0.85f, 0.80f, 0.65f), V3(0.70f, 0.62f, 0.45f), 0.25f);  // warm plaster
-  const int wall_b = b.material(P::Stripes, V3(0.55f, 0.70f, 0.80f), V3(0.80f, 0.85f, 0.90f), 0.12f);  // wallpaper
-  const int brick = b.material(P::Bricks, V3(0.65f, 0.30f, 0.22f), V3(0.80f, 0.78f, 0.72f), 0.075f);
-  const int wall_d = b.material(P::Dots, V3(0.70f, 0.80f, 0.60f), V3(0.35f, 0.50f, 0.30f), 0.15f);
-  const int floor_m = b.material(P::Planks, V3(0.62f, 0.42f, 0.24f), V3(0.35f, 0.22f, 0.10f), 0.15f);
-  const int ceiling = b.material(P::Tiles, V3(0.92f, 0.92f, 0.90f), V3(0.60f, 0.60f, 0.60f), 0.6f);
-  const int wood = b.material(P::Planks, V3(0.50f, 0.32f, 0.18f), V3(0.25f, 0.15f, 0.07f), 0.08f);
-  const int dark_wood = b.material(P::Noise, V3(0.30f, 0.18f, 0.10f), V3(0.15f, 0.08f, 0.04f), 0.05f);
-  const int white = b.material(P::Solid, V3(0.95f, 0.95f, 0.93f));
-  const int fabric_red = b.material(P::Checker, V3(0.70f, 0.15f, 0.15f), V3(0.45f, 0.08f, 0.10f), 0.05f);
-  const int fabric_blue = b.material(P::Noise, V3(0.20f, 0.30f, 0.65f), V3(0.10f, 0.15f, 0.40f), 0.04f);
-  const int fabric_green = b.material(P::Stripes, V3(0.25f, 0.55f, 0.30f), V3(0.85f, 0.85f, 0.70f), 0.06f);
-  const int rug = b.material(P::Checker, V3(0.75f, 0.60f, 0.20f), V3(0.30f, 0.20f, 0.45f), 0.2f);
-  const int metal = b.material(P::Solid, V3(0.60f, 0.62f, 0.65f));
-  const int black = b.material(P::Solid, V3(0.08f, 0.08f, 0.09f));
-  const int screen = b.material(P::Noise, V3(0.10f, 0.15f, 0.35f), V3(0.45f, 0.60f, 0.85f), 0.1f);
-  const int glass = b.material(P::Noise, V3(0.65f, 0.80f, 0.95f), V3(0.90f, 0.95f, 1.0f), 0.3f);
-  const int shade_m = b.material(P::Stripes, V3(0.95f, 0.85f, 0.55f), V3(0.90f, 0.70f, 0.35f), 0.03f);
-  const int ceramic = b.material(P::Dots, V3(0.90f, 0.90f, 0.85f), V3(0.20f, 0.35f, 0.70f), 0.03f);
-  const int orange = b.material(P::Solid, V3(0.95f, 0.50f, 0.10f));
-  const int yellow = b.material(P::Checker, V3(0.95f, 0.85f, 0.15f), V3(0.20f, 0.20f, 0.25f), 0.04f);
-  const int leaves = b.material(P::Noise, V3(0.15f, 0.50f, 0.15f), V3(0.40f, 0.70f, 0.20f), 0.03f);
-  const int terracotta = b.material(P::Solid, V3(0.75f, 0.40f, 0.25f));
-  const int painting_a = b.material(P::Checker, V3(0.90f, 0.20f, 0.20f), V3(0.15f, 0.25f, 0.80f), 0.1f);
-  const int painting_b = b.material(P::Noise, V3(0.95f, 0.75f, 0.20f), V3(0.20f, 0.45f, 0.30f), 0.08f);
-  int book_m[6];
-  const V3 book_colours[6] = {V3(0.8f, 0.1f, 0.1f), V3(0.1f, 0.3f, 0.8f), V3(0.1f, 0.6f, 0.2f),
-                              V3(0.9f, 0.8f, 0.2f), V3(0.5f, 0.2f, 0.6f), V3(0.9f, 0.5f, 0.1f)};
-  for (int i = 0; i < 6; ++i) book_m[i] = b.material(P::Stripes, book_colours[i], book_colours[i] * 0.5f, 0.02f);
+namespace {
 
+// The built-in room, one piece of furniture group after another (the order of
+// the calls is the order of the triangles, so it fixes the simulated frames'
+// bits). Materials are members, so each group's code names them as it did.
+class Room {
+ public:
+  explicit Room(Builder& builder) : b(builder) {
+    using P = Material::Pattern;
+    wall_a = b.material(P::Noise, V3(0.85f, 0.80f, 0.65f), V3(0.70f, 0.62f, 0.45f), 0.25f);  // warm plaster
+    wall_b = b.material(P::Stripes, V3(0.55f, 0.70f, 0.80f), V3(0.80f, 0.85f, 0.90f), 0.12f);  // wallpaper
+    brick = b.material(P::Bricks, V3(0.65f, 0.30f, 0.22f), V3(0.80f, 0.78f, 0.72f), 0.075f);
+    wall_d = b.material(P::Dots, V3(0.70f, 0.80f, 0.60f), V3(0.35f, 0.50f, 0.30f), 0.15f);
+    floor_m = b.material(P::Planks, V3(0.62f, 0.42f, 0.24f), V3(0.35f, 0.22f, 0.10f), 0.15f);
+    ceiling = b.material(P::Tiles, V3(0.92f, 0.92f, 0.90f), V3(0.60f, 0.60f, 0.60f), 0.6f);
+    wood = b.material(P::Planks, V3(0.50f, 0.32f, 0.18f), V3(0.25f, 0.15f, 0.07f), 0.08f);
+    dark_wood = b.material(P::Noise, V3(0.30f, 0.18f, 0.10f), V3(0.15f, 0.08f, 0.04f), 0.05f);
+    white = b.material(P::Solid, V3(0.95f, 0.95f, 0.93f));
+    fabric_red = b.material(P::Checker, V3(0.70f, 0.15f, 0.15f), V3(0.45f, 0.08f, 0.10f), 0.05f);
+    fabric_blue = b.material(P::Noise, V3(0.20f, 0.30f, 0.65f), V3(0.10f, 0.15f, 0.40f), 0.04f);
+    fabric_green = b.material(P::Stripes, V3(0.25f, 0.55f, 0.30f), V3(0.85f, 0.85f, 0.70f), 0.06f);
+    rug = b.material(P::Checker, V3(0.75f, 0.60f, 0.20f), V3(0.30f, 0.20f, 0.45f), 0.2f);
+    metal = b.material(P::Solid, V3(0.60f, 0.62f, 0.65f));
+    black = b.material(P::Solid, V3(0.08f, 0.08f, 0.09f));
+    screen = b.material(P::Noise, V3(0.10f, 0.15f, 0.35f), V3(0.45f, 0.60f, 0.85f), 0.1f);
+    glass = b.material(P::Noise, V3(0.65f, 0.80f, 0.95f), V3(0.90f, 0.95f, 1.0f), 0.3f);
+    shade_m = b.material(P::Stripes, V3(0.95f, 0.85f, 0.55f), V3(0.90f, 0.70f, 0.35f), 0.03f);
+    ceramic = b.material(P::Dots, V3(0.90f, 0.90f, 0.85f), V3(0.20f, 0.35f, 0.70f), 0.03f);
+    orange = b.material(P::Solid, V3(0.95f, 0.50f, 0.10f));
+    yellow = b.material(P::Checker, V3(0.95f, 0.85f, 0.15f), V3(0.20f, 0.20f, 0.25f), 0.04f);
+    leaves = b.material(P::Noise, V3(0.15f, 0.50f, 0.15f), V3(0.40f, 0.70f, 0.20f), 0.03f);
+    terracotta = b.material(P::Solid, V3(0.75f, 0.40f, 0.25f));
+    painting_a = b.material(P::Checker, V3(0.90f, 0.20f, 0.20f), V3(0.15f, 0.25f, 0.80f), 0.1f);
+    painting_b = b.material(P::Noise, V3(0.95f, 0.75f, 0.20f), V3(0.20f, 0.45f, 0.30f), 0.08f);
+    const V3 book_colours[6] = {V3(0.8f, 0.1f, 0.1f), V3(0.1f, 0.3f, 0.8f), V3(0.1f, 0.6f, 0.2f),
+                                V3(0.9f, 0.8f, 0.2f), V3(0.5f, 0.2f, 0.6f), V3(0.9f, 0.5f, 0.1f)};
+    for (int i = 0; i < 6; ++i) book_m[i] = b.material(P::Stripes, book_colours[i], book_colours[i] * 0.5f, 0.02f);
+  }
+  void build() {
+    shell();
+    window_and_bookshelf();
+    sofa_corner();
+    floor_lamp();
+    door_and_radiator();
+    wall_shelf_clock_coat();
+    cabinet_corner();
+    dining_table();
+    tv_wall();
+  }
+
+ private:
   // shell: x in [-3, 3], y in [-2.5, 2.5], z in [0, 2.7]; walls are slabs so corners are solid
-  const float X = 3.0f, Y = 2.5f, H = 2.7f, T = 0.1f;
-  b.aabb(V3(-X - T, -Y - T, -T), V3(X + T, Y + T, 0), floor_m);
-  b.aabb(V3(-X - T, -Y - T, H), V3(X + T, Y + T, H + T), ceiling);
-  b.aabb(V3(X, -Y, 0), V3(X + T, Y, H), brick);     // +x
-  b.aabb(V3(-X - T, -Y, 0), V3(-X, Y, H), wall_a);  // -x
-  b.aabb(V3(-X, Y, 0), V3(X, Y + T, H), wall_b);    // +y
-  b.aabb(V3(-X, -Y - T, 0), V3(X, -Y, H), wall_d);  // -y
-  // skirting boards
-  b.aabb(V3(-X, -Y, 0), V3(X, -Y + 0.015f, 0.09f), white);
-  b.aabb(V3(-X, Y - 0.015f, 0), V3(X, Y, 0.09f), white);
-  b.aabb(V3(-X, -Y, 0), V3(-X + 0.015f, Y, 0.09f), white);
-  b.aabb(V3(X - 0.015f, -Y, 0), V3(X, Y, 0.09f), white);
-  // ceiling beam and lamp
-  b.aabb(V3(-X, -0.15f, H - 0.25f), V3(X, 0.15f, H), dark_wood);
-  b.cylinder(V3(1.2f, 1.2f, H - 0.12f), 0.25f, 0.12f, white);
+  static constexpr float X = 3.0f, Y = 2.5f, H = 2.7f, T = 0.1f;
+  Builder& b;
+  // the materials' indices
+  int wall_a, wall_b, brick, wall_d, floor_m, ceiling, wood, dark_wood, white, fabric_red, fabric_blue, fabric_green;
+  int rug, metal, black, screen, glass, shade_m, ceramic, orange, yellow, leaves, terracotta, painting_a, painting_b;
+  int book_m[6];
+
+  // the floor, ceiling, walls, skirting boards, ceiling beam and lamp
+  void shell() {
+    b.aabb(V3(-X - T, -Y - T, -T), V3(X + T, Y + T, 0), floor_m);
+    b.aabb(V3(-X - T, -Y - T, H), V3(X + T, Y + T, H + T), ceiling);
+    b.aabb(V3(X, -Y, 0), V3(X + T, Y, H), brick);     // +x
+    b.aabb(V3(-X - T, -Y, 0), V3(-X, Y, H), wall_a);  // -x
+    b.aabb(V3(-X, Y, 0), V3(X, Y + T, H), wall_b);    // +y
+    b.aabb(V3(-X, -Y - T, 0), V3(X, -Y, H), wall_d);  // -y
+    // skirting boards
+    b.aabb(V3(-X, -Y, 0), V3(X, -Y + 0.015f, 0.09f), white);
+    b.aabb(V3(-X, Y - 0.015f, 0), V3(X, Y, 0.09f), white);
+    b.aabb(V3(-X, -Y, 0), V3(-X + 0.015f, Y, 0.09f), white);
+    b.aabb(V3(X - 0.015f, -Y, 0), V3(X, Y, 0.09f), white);
+    // ceiling beam and lamp
+    b.aabb(V3(-X, -0.15f, H - 0.25f), V3(X, 0.15f, H), dark_wood);
+    b.cylinder(V3(1.2f, 1.2f, H - 0.12f), 0.25f, 0.12f, white);
+  }
 
   // +x wall: window (recess with frame, sill, cross bars) and a bookshelf
-  b.aabb(V3(X - 0.02f, 0.4f, 0.9f), V3(X, 1.8f, 2.1f), glass);
-  b.aabb(V3(X - 0.08f, 0.35f, 0.85f), V3(X, 0.4f, 2.15f), white);
-  b.aabb(V3(X - 0.08f, 1.8f, 0.85f), V3(X, 1.85f, 2.15f), white);
-  b.aabb(V3(X - 0.08f, 0.35f, 2.1f), V3(X, 1.85f, 2.15f), white);
-  b.aabb(V3(X - 0.2f, 0.3f, 0.82f), V3(X, 1.9f, 0.88f), white);  // sill
-  b.aabb(V3(X - 0.05f, 1.08f, 0.9f), V3(X - 0.02f, 1.12f, 2.1f), white);
-  b.aabb(V3(X - 0.05f, 0.4f, 1.48f), V3(X - 0.02f, 1.8f, 1.52f), white);
-  b.frustum(V3(X - 0.12f, 1.5f, 0.88f), 0.07f, 0.09f, 0.12f, terracotta);  // pot on the sill
-  b.sphere(V3(X - 0.12f, 1.5f, 1.08f), 0.1f, leaves, 10, 16);
-  {
-    const float x0 = X - 0.35f, y0 = -1.6f, y1 = -0.4f;
-    b.aabb(V3(x0, y0, 0), V3(X, y0 + 0.03f, 2.0f), wood);
-    b.aabb(V3(x0, y1 - 0.03f, 0), V3(X, y1, 2.0f), wood);
-    b.aabb(V3(X - 0.02f, y0, 0), V3(X, y1, 2.0f), dark_wood);
-    uint32_t k = 1;
-    for (int shelf = 0; shelf < 5; ++shelf) {
-      const float z = 0.05f + shelf * 0.48f;
-      b.aabb(V3(x0, y0, z - 0.025f), V3(X, y1, z), wood);
-      if (shelf == 4) break;
-      // books of varied height, thickness and depth; some lying flat
-      float y = y0 + 0.05f;
-      while (y < y1 - 0.1f) {
-        k = k * 1664525u + 1013904223u;
-        const float t = 0.02f + 0.03f * ((k >> 8) % 100) / 100.0f;
-        const float h = 0.18f + 0.15f * ((k >> 16) % 100) / 100.0f;
-        const float d = 0.16f + 0.1f * ((k >> 4) % 100) / 100.0f;
-        const int mi = book_m[(k >> 20) % 6];
-        if ((k >> 28) % 7 == 0 && y + 0.25f < y1) {  // a lying stack
-          for (int j = 0; j < 3; ++j) b.aabb(V3(X - 0.3f, y, z + j * 0.04f), V3(X - 0.3f + d, y + 0.22f, z + (j + 1) * 0.04f), book_m[(k + j) % 6]);
-          y += 0.26f;
-        } else {
-          b.aabb(V3(X - 0.05f - d, y, z), V3(X - 0.05f, y + t, z + h), mi);
-          y += t + 0.003f;
+  void window_and_bookshelf() {
+    b.aabb(V3(X - 0.02f, 0.4f, 0.9f), V3(X, 1.8f, 2.1f), glass);
+    b.aabb(V3(X - 0.08f, 0.35f, 0.85f), V3(X, 0.4f, 2.15f), white);
+    b.aabb(V3(X - 0.08f, 1.8f, 0.85f), V3(X, 1.85f, 2.15f), white);
+    b.aabb(V3(X - 0.08f, 0.35f, 2.1f), V3(X, 1.85f, 2.15f), white);
+    b.aabb(V3(X - 0.2f, 0.3f, 0.82f), V3(X, 1.9f, 0.88f), white);  // sill
+    b.aabb(V3(X - 0.05f, 1.08f, 0.9f), V3(X - 0.02f, 1.12f, 2.1f), white);
+    b.aabb(V3(X - 0.05f, 0.4f, 1.48f), V3(X - 0.02f, 1.8f, 1.52f), white);
+    b.frustum(V3(X - 0.12f, 1.5f, 0.88f), 0.07f, 0.09f, 0.12f, terracotta);  // pot on the sill
+    b.sphere(V3(X - 0.12f, 1.5f, 1.08f), 0.1f, leaves, 10, 16);
+    {
+      const float x0 = X - 0.35f, y0 = -1.6f, y1 = -0.4f;
+      b.aabb(V3(x0, y0, 0), V3(X, y0 + 0.03f, 2.0f), wood);
+      b.aabb(V3(x0, y1 - 0.03f, 0), V3(X, y1, 2.0f), wood);
+      b.aabb(V3(X - 0.02f, y0, 0), V3(X, y1, 2.0f), dark_wood);
+      uint32_t k = 1;
+      for (int shelf = 0; shelf < 5; ++shelf) {
+        const float z = 0.05f + shelf * 0.48f;
+        b.aabb(V3(x0, y0, z - 0.025f), V3(X, y1, z), wood);
+        if (shelf == 4) break;
+        // books of varied height, thickness and depth; some lying flat
+        float y = y0 + 0.05f;
+        while (y < y1 - 0.1f) {
+          k = k * 1664525u + 1013904223u;
+          const float t = 0.02f + 0.03f * ((k >> 8) % 100) / 100.0f;
+          const float h = 0.18f + 0.15f * ((k >> 16) % 100) / 100.0f;
+          const float d = 0.16f + 0.1f * ((k >> 4) % 100) / 100.0f;
+          const int mi = book_m[(k >> 20) % 6];
+          if ((k >> 28) % 7 == 0 && y + 0.25f < y1) {  // a lying stack
+            for (int j = 0; j < 3; ++j) b.aabb(V3(X - 0.3f, y, z + j * 0.04f), V3(X - 0.3f + d, y + 0.22f, z + (j + 1) * 0.04f), book_m[(k + j) % 6]);
+            y += 0.26f;
+          } else {
+            b.aabb(V3(X - 0.05f - d, y, z), V3(X - 0.05f, y + t, z + h), mi);
+            y += t + 0.003f;
+          }
         }
+        if (shelf == 1) b.sphere(V3(X - 0.18f, y1 - 0.09f, z + 0.07f), 0.06f, orange);
       }
-      if (shelf == 1) b.sphere(V3(X - 0.18f, y1 - 0.09f, z + 0.07f), 0.06f, orange);
     }
   }
 
   // -x wall: sofa with cushions, paintings above, coffee table with objects and a rug
-  {
-    const float x0 = -X + 0.05f;
-    b.aabb(V3(x0, -1.1f, 0.08f), V3(x0 + 0.9f, 1.1f, 0.45f), fabric_blue);    // base
-    b.aabb(V3(x0, -1.1f, 0.45f), V3(x0 + 0.22f, 1.1f, 0.95f), fabric_blue);   // back
-    b.aabb(V3(x0, -1.3f, 0.08f), V3(x0 + 0.9f, -1.1f, 0.65f), fabric_blue);   // arms
-    b.aabb(V3(x0, 1.1f, 0.08f), V3(x0 + 0.9f, 1.3f, 0.65f), fabric_blue);
-    for (int i = 0; i < 3; ++i) {
-      const float y = -1.1f + i * 0.733f;
-      b.aabb(V3(x0 + 0.22f, y + 0.01f, 0.45f), V3(x0 + 0.88f, y + 0.72f, 0.58f), fabric_red);  // seat cushions
+  void sofa_corner() {
+    {
+      const float x0 = -X + 0.05f;
+      b.aabb(V3(x0, -1.1f, 0.08f), V3(x0 + 0.9f, 1.1f, 0.45f), fabric_blue);    // base
+      b.aabb(V3(x0, -1.1f, 0.45f), V3(x0 + 0.22f, 1.1f, 0.95f), fabric_blue);   // back
+      b.aabb(V3(x0, -1.3f, 0.08f), V3(x0 + 0.9f, -1.1f, 0.65f), fabric_blue);   // arms
+      b.aabb(V3(x0, 1.1f, 0.08f), V3(x0 + 0.9f, 1.3f, 0.65f), fabric_blue);
+      for (int i = 0; i < 3; ++i) {
+        const float y = -1.1f + i * 0.733f;
+        b.aabb(V3(x0 + 0.22f, y + 0.01f, 0.45f), V3(x0 + 0.88f, y + 0.72f, 0.58f), fabric_red);  // seat cushions
+      }
+      b.box(V3(x0 + 0.35f, -0.6f, 0.72f), V3(0.07f, 0.2f, 0.17f), yellow, 0.25f);  // throw cushions
+      b.box(V3(x0 + 0.35f, 0.7f, 0.72f), V3(0.07f, 0.18f, 0.16f), fabric_green, -0.3f);
+      for (float y : {-1.3f, -1.1f, 1.1f, 1.3f})
+        b.aabb(V3(x0 + 0.05f, y - 0.03f, 0), V3(x0 + 0.11f, y + 0.03f, 0.08f), black);  // feet
+      b.aabb(V3(-X, -1.2f, 1.3f), V3(-X + 0.04f, -0.2f, 2.0f), dark_wood);
+      b.aabb(V3(-X + 0.04f, -1.15f, 1.35f), V3(-X + 0.045f, -0.25f, 1.95f), painting_a);
+      b.aabb(V3(-X, 0.3f, 1.2f), V3(-X + 0.04f, 0.9f, 1.9f), dark_wood);
+      b.aabb(V3(-X + 0.04f, 0.35f, 1.25f), V3(-X + 0.045f, 0.85f, 1.85f), painting_b);
+      b.aabb(V3(-2.1f, -1.0f, 0), V3(-0.9f, 1.0f, 0.01f), rug);
+      b.aabb(V3(-1.8f, -0.5f, 0.38f), V3(-1.2f, 0.5f, 0.42f), dark_wood);  // coffee table
+      for (float x : {-1.75f, -1.25f})
+        for (float y : {-0.45f, 0.45f}) b.cylinder(V3(x, y, 0.01f), 0.025f, 0.37f, metal, 12);
+      b.sphere(V3(-1.5f, 0.2f, 0.5f), 0.08f, ceramic);  // teapot: body, spout, lid
+      b.cylinder(V3(-1.5f, 0.2f, 0.57f), 0.03f, 0.03f, ceramic, 16);
+      b.box(V3(-1.4f, 0.2f, 0.5f), V3(0.05f, 0.012f, 0.012f), ceramic);
+      b.torus(V3(-1.5f, -0.2f, 0.43f), 0.07f, 0.012f, orange);
+      b.aabb(V3(-1.65f, -0.35f, 0.42f), V3(-1.45f, -0.05f, 0.45f), book_m[1]);
     }
-    b.box(V3(x0 + 0.35f, -0.6f, 0.72f), V3(0.07f, 0.2f, 0.17f), yellow, 0.25f);  // throw cushions
-    b.box(V3(x0 + 0.35f, 0.7f, 0.72f), V3(0.07f, 0.18f, 0.16f), fabric_green, -0.3f);
-    for (float y : {-1.3f, -1.1f, 1.1f, 1.3f})
-      b.aabb(V3(x0 + 0.05f, y - 0.03f, 0), V3(x0 + 0.11f, y + 0.03f, 0.08f), black);  // feet
-    b.aabb(V3(-X, -1.2f, 1.3f), V3(-X + 0.04f, -0.2f, 2.0f), dark_wood);
-    b.aabb(V3(-X + 0.04f, -1.15f, 1.35f), V3(-X + 0.045f, -0.25f, 1.95f), painting_a);
-    b.aabb(V3(-X, 0.3f, 1.2f), V3(-X + 0.04f, 0.9f, 1.9f), dark_wood);
-    b.aabb(V3(-X + 0.04f, 0.35f, 1.25f), V3(-X + 0.045f, 0.85f, 1.85f), painting_b);
-    b.aabb(V3(-2.1f, -1.0f, 0), V3(-0.9f, 1.0f, 0.01f), rug);
-    b.aabb(V3(-1.8f, -0.5f, 0.38f), V3(-1.2f, 0.5f, 0.42f), dark_wood);  // coffee table
-    for (float x : {-1.75f, -1.25f})
-      for (float y : {-0.45f, 0.45f}) b.cylinder(V3(x, y, 0.01f), 0.025f, 0.37f, metal, 12);
-    b.sphere(V3(-1.5f, 0.2f, 0.5f), 0.08f, ceramic);  // teapot: body, spout, lid
-    b.cylinder(V3(-1.5f, 0.2f, 0.57f), 0.03f, 0.03f, ceramic, 16);
-    b.box(V3(-1.4f, 0.2f, 0.5f), V3(0.05f, 0.012f, 0.012f), ceramic);
-    b.torus(V3(-1.5f, -0.2f, 0.43f), 0.07f, 0.012f, orange);
-    b.aabb(V3(-1.65f, -0.35f, 0.42f), V3(-1.45f, -0.05f, 0.45f), book_m[1]);
   }
 
   // floor lamp in the (-x, +y) corner
-  b.cylinder(V3(-2.5f, 2.0f, 0), 0.18f, 0.03f, black);
-  b.cylinder(V3(-2.5f, 2.0f, 0.03f), 0.015f, 1.45f, metal, 12);
-  b.frustum(V3(-2.5f, 2.0f, 1.45f), 0.25f, 0.14f, 0.3f, shade_m, 32, false);
-  b.torus(V3(-2.5f, 2.0f, 1.45f), 0.25f, 0.008f, metal);
+  void floor_lamp() {
+    b.cylinder(V3(-2.5f, 2.0f, 0), 0.18f, 0.03f, black);
+    b.cylinder(V3(-2.5f, 2.0f, 0.03f), 0.015f, 1.45f, metal, 12);
+    b.frustum(V3(-2.5f, 2.0f, 1.45f), 0.25f, 0.14f, 0.3f, shade_m, 32, false);
+    b.torus(V3(-2.5f, 2.0f, 1.45f), 0.25f, 0.008f, metal);
+  }
 
   // +y wall: door with frame and handle, radiator with ribs
-  b.aabb(V3(-1.0f, Y - 0.04f, 0), V3(-0.1f, Y, 2.05f), wood);
-  b.aabb(V3(-1.08f, Y - 0.06f, 0), V3(-1.0f, Y, 2.13f), white);
-  b.aabb(V3(-0.1f, Y - 0.06f, 0), V3(-0.02f, Y, 2.13f), white);
-  b.aabb(V3(-1.08f, Y - 0.06f, 2.05f), V3(-0.02f, Y, 2.13f), white);
-  for (int i = 0; i < 2; ++i) b.aabb(V3(-0.9f, Y - 0.05f, 0.2f + i * 1.0f), V3(-0.2f, Y - 0.04f, 0.9f + i * 1.0f), dark_wood);
-  b.sphere(V3(-0.22f, Y - 0.09f, 1.0f), 0.03f, metal, 8, 12);
-  for (int i = 0; i < 12; ++i)
-    b.aabb(V3(0.6f + i * 0.07f, Y - 0.12f, 0.2f), V3(0.64f + i * 0.07f, Y - 0.04f, 0.8f), white);
-  b.aabb(V3(0.6f, Y - 0.1f, 0.15f), V3(1.41f, Y - 0.06f, 0.2f), white);
+  void door_and_radiator() {
+    b.aabb(V3(-1.0f, Y - 0.04f, 0), V3(-0.1f, Y, 2.05f), wood);
+    b.aabb(V3(-1.08f, Y - 0.06f, 0), V3(-1.0f, Y, 2.13f), white);
+    b.aabb(V3(-0.1f, Y - 0.06f, 0), V3(-0.02f, Y, 2.13f), white);
+    b.aabb(V3(-1.08f, Y - 0.06f, 2.05f), V3(-0.02f, Y, 2.13f), white);
+    for (int i = 0; i < 2; ++i) b.aabb(V3(-0.9f, Y - 0.05f, 0.2f + i * 1.0f), V3(-0.2f, Y - 0.04f, 0.9f + i * 1.0f), dark_wood);
+    b.sphere(V3(-0.22f, Y - 0.09f, 1.0f), 0.03f, metal, 8, 12);
+    for (int i = 0; i < 12; ++i)
+      b.aabb(V3(0.6f + i * 0.07f, Y - 0.12f, 0.2f), V3(0.64f + i * 0.07f, Y - 0.04f, 0.8f), white);
+    b.aabb(V3(0.6f, Y - 0.1f, 0.15f), V3(1.41f, Y - 0.06f, 0.2f), white);
+  }
 
   // +y wall: a wall shelf with objects, a clock, a framed picture, a coat stand
-  b.aabb(V3(-2.7f, Y - 0.25f, 1.45f), V3(-1.5f, Y, 1.48f), wood);
-  for (float x : {-2.6f, -1.6f}) b.aabb(V3(x - 0.02f, Y - 0.2f, 1.3f), V3(x + 0.02f, Y, 1.45f), dark_wood);
-  b.frustum(V3(-2.45f, Y - 0.12f, 1.48f), 0.06f, 0.03f, 0.25f, ceramic, 20);
-  b.box(V3(-2.1f, Y - 0.12f, 1.56f), V3(0.12f, 0.08f, 0.08f), painting_a, 0.2f);
-  b.sphere(V3(-1.75f, Y - 0.12f, 1.56f), 0.08f, orange, 10, 20);
-  for (int j = 0; j < 4; ++j) b.aabb(V3(-1.98f + j * 0.035f, Y - 0.2f, 1.48f), V3(-1.95f + j * 0.035f, Y - 0.04f, 1.70f - 0.03f * j), book_m[j]);
-  {
-    // the clock faces the room: a disc in the wall plane (a cylinder along y)
-    const int n = 32;
-    for (int i = 0; i < n; ++i) {
-      const float a0 = 2 * kPi * i / n, a1 = 2 * kPi * (i + 1) / n;
-      const V3 c0(0.3f, Y - 0.05f, 1.9f);
-      const V3 p0 = c0 + V3(0.17f * std::cos(a0), 0, 0.17f * std::sin(a0)), p1 = c0 + V3(0.17f * std::cos(a1), 0, 0.17f * std::sin(a1));
-      b.tri(c0, p0, p1, ceramic);
-      b.quad(p0, p1, p1 + V3(0, 0.05f, 0), p0 + V3(0, 0.05f, 0), black);
+  void wall_shelf_clock_coat() {
+    b.aabb(V3(-2.7f, Y - 0.25f, 1.45f), V3(-1.5f, Y, 1.48f), wood);
+    for (float x : {-2.6f, -1.6f}) b.aabb(V3(x - 0.02f, Y - 0.2f, 1.3f), V3(x + 0.02f, Y, 1.45f), dark_wood);
+    b.frustum(V3(-2.45f, Y - 0.12f, 1.48f), 0.06f, 0.03f, 0.25f, ceramic, 20);
+    b.box(V3(-2.1f, Y - 0.12f, 1.56f), V3(0.12f, 0.08f, 0.08f), painting_a, 0.2f);
+    b.sphere(V3(-1.75f, Y - 0.12f, 1.56f), 0.08f, orange, 10, 20);
+    for (int j = 0; j < 4; ++j) b.aabb(V3(-1.98f + j * 0.035f, Y - 0.2f, 1.48f), V3(-1.95f + j * 0.035f, Y - 0.04f, 1.70f - 0.03f * j), book_m[j]);
+    {
+      // the clock faces the room: a disc in the wall plane (a cylinder along y)
+      const int n = 32;
+      for (int i = 0; i < n; ++i) {
+        const float a0 = 2 * kPi * i / n, a1 = 2 * kPi * (i + 1) / n;
+        const V3 c0(0.3f, Y - 0.05f, 1.9f);
+        const V3 p0 = c0 + V3(0.17f * std::cos(a0), 0, 0.17f * std::sin(a0)), p1 = c0 + V3(0.17f * std::cos(a1), 0, 0.17f * std::sin(a1));
+        b.tri(c0, p0, p1, ceramic);
+        b.quad(p0, p1, p1 + V3(0, 0.05f, 0), p0 + V3(0, 0.05f, 0), black);
+      }
+      b.box(V3(0.3f, Y - 0.06f, 1.95f), V3(0.01f, 0.01f, 0.06f), black);
+      b.box(V3(0.34f, Y - 0.065f, 1.9f), V3(0.05f, 0.01f, 0.008f), black);
     }
-    b.box(V3(0.3f, Y - 0.06f, 1.95f), V3(0.01f, 0.01f, 0.06f), black);
-    b.box(V3(0.34f, Y - 0.065f, 1.9f), V3(0.05f, 0.01f, 0.008f), black);
+    b.aabb(V3(1.55f, Y - 0.04f, 1.15f), V3(2.45f, Y, 1.85f), dark_wood);
+    b.aabb(V3(1.6f, Y - 0.045f, 1.2f), V3(2.4f, Y - 0.04f, 1.8f), painting_b);
+    b.cylinder(V3(-1.35f, Y - 0.3f, 0), 0.2f, 0.03f, black);
+    b.cylinder(V3(-1.35f, Y - 0.3f, 0.03f), 0.02f, 1.75f, dark_wood, 12);
+    for (int k = 0; k < 4; ++k) {
+      const float a = kPi / 4 + k * kPi / 2;
+      b.box(V3(-1.35f + 0.1f * std::cos(a), Y - 0.3f + 0.1f * std::sin(a), 1.7f), V3(0.1f, 0.012f, 0.012f), metal, a);
+      b.sphere(V3(-1.35f + 0.2f * std::cos(a), Y - 0.3f + 0.2f * std::sin(a), 1.72f), 0.02f, metal, 6, 10);
+    }
+    b.box(V3(-1.35f, Y - 0.2f, 1.3f), V3(0.12f, 0.06f, 0.3f), fabric_red, 0.3f);  // a coat
   }
-  b.aabb(V3(1.55f, Y - 0.04f, 1.15f), V3(2.45f, Y, 1.85f), dark_wood);
-  b.aabb(V3(1.6f, Y - 0.045f, 1.2f), V3(2.4f, Y - 0.04f, 1.8f), painting_b);
-  b.cylinder(V3(-1.35f, Y - 0.3f, 0), 0.2f, 0.03f, black);
-  b.cylinder(V3(-1.35f, Y - 0.3f, 0.03f), 0.02f, 1.75f, dark_wood, 12);
-  for (int k = 0; k < 4; ++k) {
-    const float a = kPi / 4 + k * kPi / 2;
-    b.box(V3(-1.35f + 0.1f * std::cos(a), Y - 0.3f + 0.1f * std::sin(a), 1.7f), V3(0.1f, 0.012f, 0.012f), metal, a);
-    b.sphere(V3(-1.35f + 0.2f * std::cos(a), Y - 0.3f + 0.2f * std::sin(a), 1.72f), 0.02f, metal, 6, 10);
-  }
-  b.box(V3(-1.35f, Y - 0.2f, 1.3f), V3(0.12f, 0.06f, 0.3f), fabric_red, 0.3f);  // a coat
 
   // the (-x, -y) corner: wall cabinet with objects, a corner shelf, a picture, a stool
-  b.aabb(V3(-2.9f, -Y, 1.35f), V3(-2.0f, -Y + 0.3f, 1.75f), white);
-  b.aabb(V3(-2.88f, -Y + 0.3f, 1.38f), V3(-2.47f, -Y + 0.31f, 1.72f), fabric_green);  // cabinet doors
-  b.aabb(V3(-2.43f, -Y + 0.3f, 1.38f), V3(-2.02f, -Y + 0.31f, 1.72f), fabric_red);
-  b.sphere(V3(-2.6f, -Y + 0.15f, 1.83f), 0.08f, yellow, 10, 20);
-  b.frustum(V3(-2.3f, -Y + 0.15f, 1.75f), 0.05f, 0.08f, 0.2f, ceramic, 20);
-  for (int j = 0; j < 3; ++j) b.aabb(V3(-X, -Y + 0.05f, 0.9f + 0.35f * j), V3(-X + 0.35f - 0.05f * j, -Y + 0.4f - 0.05f * j, 0.93f + 0.35f * j), wood);
-  b.box(V3(-X + 0.15f, -Y + 0.2f, 1.03f), V3(0.06f, 0.06f, 0.1f), book_m[2], 0.5f);
-  b.sphere(V3(-X + 0.12f, -Y + 0.15f, 1.33f), 0.06f, painting_a, 10, 16);
-  b.aabb(V3(-X, -2.1f, 1.2f), V3(-X + 0.03f, -1.6f, 1.9f), black);
-  b.aabb(V3(-X + 0.03f, -2.05f, 1.25f), V3(-X + 0.035f, -1.65f, 1.85f), yellow);
-  b.cylinder(V3(-2.3f, -1.7f, 0), 0.16f, 0.45f, dark_wood, 16);  // stool
-  b.torus(V3(-2.3f, -1.7f, 0.2f), 0.17f, 0.015f, metal);
-  b.aabb(V3(-2.45f, -1.85f, 0.45f), V3(-2.2f, -1.6f, 0.5f), book_m[5]);
+  void cabinet_corner() {
+    b.aabb(V3(-2.9f, -Y, 1.35f), V3(-2.0f, -Y + 0.3f, 1.75f), white);
+    b.aabb(V3(-2.88f, -Y + 0.3f, 1.38f), V3(-2.47f, -Y + 0.31f, 1.72f), fabric_green);  // cabinet doors
+    b.aabb(V3(-2.43f, -Y + 0.3f, 1.38f), V3(-2.02f, -Y + 0.31f, 1.72f), fabric_red);
+    b.sphere(V3(-2.6f, -Y + 0.15f, 1.83f), 0.08f, yellow, 10, 20);
+    b.frustum(V3(-2.3f, -Y + 0.15f, 1.75f), 0.05f, 0.08f, 0.2f, ceramic, 20);
+    for (int j = 0; j < 3; ++j) b.aabb(V3(-X, -Y + 0.05f, 0.9f + 0.35f * j), V3(-X + 0.35f - 0.05f * j, -Y + 0.4f - 0.05f * j, 0.93f + 0.35f * j), wood);
+    b.box(V3(-X + 0.15f, -Y + 0.2f, 1.03f), V3(0.06f, 0.06f, 0.1f), book_m[2], 0.5f);
+    b.sphere(V3(-X + 0.12f, -Y + 0.15f, 1.33f), 0.06f, painting_a, 10, 16);
+    b.aabb(V3(-X, -2.1f, 1.2f), V3(-X + 0.03f, -1.6f, 1.9f), black);
+    b.aabb(V3(-X + 0.03f, -2.05f, 1.25f), V3(-X + 0.035f, -1.65f, 1.85f), yellow);
+    b.cylinder(V3(-2.3f, -1.7f, 0), 0.16f, 0.45f, dark_wood, 16);  // stool
+    b.torus(V3(-2.3f, -1.7f, 0.2f), 0.17f, 0.015f, metal);
+    b.aabb(V3(-2.45f, -1.85f, 0.45f), V3(-2.2f, -1.6f, 0.5f), book_m[5]);
+  }
 
   // dining table near (1.2, 1.0) with chairs and objects on it
-  {
-    const V3 c(1.3f, 1.0f, 0);
-    b.aabb(c + V3(-0.6f, -0.4f, 0.72f), c + V3(0.6f, 0.4f, 0.76f), wood);
-    for (int sx : {-1, 1})
-      for (int sy : {-1, 1}) b.aabb(c + V3(sx * 0.55f - 0.03f, sy * 0.35f - 0.03f, 0), c + V3(sx * 0.55f + 0.03f, sy * 0.35f + 0.03f, 0.72f), dark_wood);
-    chair(b, c + V3(-0.35f, -0.65f, 0), kPi + 0.1f, dark_wood, fabric_green);
-    chair(b, c + V3(0.3f, -0.62f, 0), kPi - 0.15f, dark_wood, fabric_green);
-    chair(b, c + V3(0.85f, 0.05f, 0), -kPi / 2 + 0.2f, dark_wood, fabric_red);
-    const float z = 0.76f;
-    b.cylinder(c + V3(-0.3f, 0.1f, z), 0.04f, 0.1f, ceramic, 24);              // cup
-    b.torus(c + V3(-0.3f, 0.1f, z + 0.1f), 0.04f, 0.004f, ceramic, 24, 6);
-    b.sphere(c + V3(0.0f, -0.15f, z + 0.04f), 0.1f, orange, 12, 24, 0.45f);    // bowl-ish
-    for (int j = 0; j < 3; ++j)
-      b.box(c + V3(0.35f, 0.15f, z + 0.02f + j * 0.04f), V3(0.12f - 0.015f * j, 0.09f, 0.02f), book_m[(j + 3) % 6], 0.3f * j);
-    b.sphere(c + V3(0.2f, 0.25f, z + 0.06f), 0.06f, yellow, 12, 24);        // ball
-    b.frustum(c + V3(-0.1f, 0.25f, z), 0.05f, 0.02f, 0.22f, fabric_red, 24);  // vase
-    b.box(c + V3(-0.45f, -0.2f, z + 0.05f), V3(0.06f, 0.04f, 0.05f), painting_b, 0.6f);
+  void dining_table() {
+    {
+      const V3 c(1.3f, 1.0f, 0);
+      b.aabb(c + V3(-0.6f, -0.4f, 0.72f), c + V3(0.6f, 0.4f, 0.76f), wood);
+      for (int sx : {-1, 1})
+        for (int sy : {-1, 1}) b.aabb(c + V3(sx * 0.55f - 0.03f, sy * 0.35f - 0.03f, 0), c + V3(sx * 0.55f + 0.03f, sy * 0.35f + 0.03f, 0.72f), dark_wood);
+      chair(b, c + V3(-0.35f, -0.65f, 0), kPi + 0.1f, dark_wood, fabric_green);
+      chair(b, c + V3(0.3f, -0.62f, 0), kPi - 0.15f, dark_wood, fabric_green);
+      chair(b, c + V3(0.85f, 0.05f, 0), -kPi / 2 + 0.2f, dark_wood, fabric_red);
+      const float z = 0.76f;
+      b.cylinder(c + V3(-0.3f, 0.1f, z), 0.04f, 0.1f, ceramic, 24);              // cup
+      b.torus(c + V3(-0.3f, 0.1f, z + 0.1f), 0.04f, 0.004f, ceramic, 24, 6);
+      b.sphere(c + V3(0.0f, -0.15f, z + 0.04f), 0.1f, orange, 12, 24, 0.45f);    // bowl-ish
+      for (int j = 0; j < 3; ++j)
+        b.box(c + V3(0.35f, 0.15f, z + 0.02f + j * 0.04f), V3(0.12f - 0.015f * j, 0.09f, 0.02f), book_m[(j + 3) % 6], 0.3f * j);
+      b.sphere(c + V3(0.2f, 0.25f, z + 0.06f), 0.06f, yellow, 12, 24);        // ball
+      b.frustum(c + V3(-0.1f, 0.25f, z), 0.05f, 0.02f, 0.22f, fabric_red, 24);  // vase
+      b.box(c + V3(-0.45f, -0.2f, z + 0.05f), V3(0.06f, 0.04f, 0.05f), painting_b, 0.6f);
+    }
   }
 
   // -y wall: TV on a cabinet, a plant, boxes on the floor
-  {
-    b.aabb(V3(-0.5f, -Y, 0), V3(1.1f, -Y + 0.45f, 0.5f), dark_wood);
-    for (int i = 0; i < 3; ++i) b.aabb(V3(-0.45f + i * 0.52f, -Y + 0.45f, 0.06f), V3(-0.01f + i * 0.52f, -Y + 0.46f, 0.44f), wood);
-    b.aabb(V3(-0.2f, -Y + 0.15f, 0.5f), V3(0.8f, -Y + 0.2f, 1.1f), black);
-    b.aabb(V3(-0.18f, -Y + 0.2f, 0.52f), V3(0.78f, -Y + 0.205f, 1.08f), screen);
-    b.aabb(V3(0.25f, -Y + 0.12f, 0.5f), V3(0.35f, -Y + 0.3f, 0.52f), black);
-    b.frustum(V3(1.6f, -Y + 0.35f, 0), 0.15f, 0.2f, 0.35f, terracotta);
-    b.sphere(V3(1.6f, -Y + 0.35f, 0.65f), 0.28f, leaves, 12, 20, 1.3f);
-    b.box(V3(-1.3f, -Y + 0.4f, 0.2f), V3(0.25f, 0.2f, 0.2f), yellow, 0.4f);
-    b.box(V3(-1.3f, -Y + 0.4f, 0.5f), V3(0.15f, 0.12f, 0.1f), book_m[4], 0.9f);
-    b.aabb(V3(-2.6f, -Y, 0), V3(-1.9f, -Y + 0.5f, 0.8f), white);  // side board
-    b.cylinder(V3(-2.2f, -Y + 0.25f, 0.8f), 0.08f, 0.25f, ceramic);
+  void tv_wall() {
+    {
+      b.aabb(V3(-0.5f, -Y, 0), V3(1.1f, -Y + 0.45f, 0.5f), dark_wood);
+      for (int i = 0; i < 3; ++i) b.aabb(V3(-0.45f + i * 0.52f, -Y + 0.45f, 0.06f), V3(-0.01f + i * 0.52f, -Y + 0.46f, 0.44f), wood);
+      b.aabb(V3(-0.2f, -Y + 0.15f, 0.5f), V3(0.8f, -Y + 0.2f, 1.1f), black);
+      b.aabb(V3(-0.18f, -Y + 0.2f, 0.52f), V3(0.78f, -Y + 0.205f, 1.08f), screen);
+      b.aabb(V3(0.25f, -Y + 0.12f, 0.5f), V3(0.35f, -Y + 0.3f, 0.52f), black);
+      b.frustum(V3(1.6f, -Y + 0.35f, 0), 0.15f, 0.2f, 0.35f, terracotta);
+      b.sphere(V3(1.6f, -Y + 0.35f, 0.65f), 0.28f, leaves, 12, 20, 1.3f);
+      b.box(V3(-1.3f, -Y + 0.4f, 0.2f), V3(0.25f, 0.2f, 0.2f), yellow, 0.4f);
+      b.box(V3(-1.3f, -Y + 0.4f, 0.5f), V3(0.15f, 0.12f, 0.1f), book_m[4], 0.9f);
+      b.aabb(V3(-2.6f, -Y, 0), V3(-1.9f, -Y + 0.5f, 0.8f), white);  // side board
+      b.cylinder(V3(-2.2f, -Y + 0.25f, 0.8f), 0.08f, 0.25f, ceramic);
+    }
   }
+};
 
+}  // namespace
+
+Scene make_room() {
+  Scene s;
+  s.name = "room";
+  Builder b(s);
+  Room(b).build();
   s.bounds.setEmpty();
   for (const auto& v : s.mesh.vertices) s.bounds.extend(v);
   s.view_centre = V3(0.1f, -0.2f, 1.4f);

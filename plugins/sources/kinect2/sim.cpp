@@ -157,22 +157,35 @@ Simulator::Simulator(Scene scene, int threads) : scene_(std::move(scene)), threa
 
 Simulator::~Simulator() = default;
 
+// What each pixel's ray saw: NaN depth where it hit nothing.
+struct Simulator::Rays {
+  std::vector<float> depth, cos_theta;
+  std::vector<Eigen::Vector3f> colour;
+};
+
 Cloud::Ptr Simulator::render(const Eigen::Isometry3d& T_world_camera, const CameraIntrinsics& K,
                              const NoiseModel& noise, uint64_t seed) const {
+  // Per-row engines seeded from the frame's engine: the same seed gives the
+  // same frame whatever the number of threads (rows 0..H-1 for the rays, H..2H-1
+  // for the sensor model).
+  std::mt19937_64 frame_rng(seed);
+  std::vector<uint64_t> row_seed(static_cast<size_t>(2 * K.height));
+  for (auto& s : row_seed) s = frame_rng();
+  return measure(cast(T_world_camera, K, noise, row_seed), K, noise, row_seed);
+}
+
+Simulator::Rays Simulator::cast(const Eigen::Isometry3d& T_world_camera, const CameraIntrinsics& K,
+                                const NoiseModel& noise, const std::vector<uint64_t>& row_seed) const {
   const int W = K.width, H = K.height;
   const size_t N = static_cast<size_t>(W) * H;
   constexpr float nan = std::numeric_limits<float>::quiet_NaN();
   const Eigen::Matrix3f R = T_world_camera.linear().cast<float>();
   const Eigen::Vector3f o = T_world_camera.translation().cast<float>();
-
-  // Per-row engines seeded from the frame's engine: the same seed gives the
-  // same frame whatever the number of threads.
-  std::mt19937_64 frame_rng(seed);
-  std::vector<uint64_t> row_seed(static_cast<size_t>(2 * H));
-  for (auto& s : row_seed) s = frame_rng();
-
-  std::vector<float> depth(N, nan), cos_theta(N, 1.0f);
-  std::vector<Eigen::Vector3f> colour(N, Eigen::Vector3f::Zero());
+  Rays rays{std::vector<float>(N, nan), std::vector<float>(N, 1.0f),
+            std::vector<Eigen::Vector3f>(N, Eigen::Vector3f::Zero())};
+  std::vector<float>& depth = rays.depth;
+  std::vector<float>& cos_theta = rays.cos_theta;
+  std::vector<Eigen::Vector3f>& colour = rays.colour;
   const bool lateral = noise.lateral_px > 0;
 
 #pragma omp parallel for schedule(dynamic, 8) num_threads(threads_)
@@ -244,7 +257,14 @@ Cloud::Ptr Simulator::render(const Eigen::Isometry3d& T_world_camera, const Came
       }
     }
   }
+  return rays;
+}
 
+Cloud::Ptr Simulator::measure(const Rays& rays, const CameraIntrinsics& K, const NoiseModel& noise,
+                              const std::vector<uint64_t>& row_seed) const {
+  const int W = K.width, H = K.height;
+  constexpr float nan = std::numeric_limits<float>::quiet_NaN();
+  const std::vector<float>& depth = rays.depth;
   auto cloud = std::make_shared<Cloud>(static_cast<uint32_t>(W), static_cast<uint32_t>(H));
   cloud->is_dense = false;
   cloud->sensor_origin_.setZero();
@@ -279,7 +299,7 @@ Cloud::Ptr Simulator::render(const Eigen::Isometry3d& T_world_camera, const Came
         if (jump > noise.edge_threshold && rng.uniform() < noise.flying_probability)
           z += static_cast<float>(rng.uniform()) * (other - z);
       }
-      const double theta = std::acos(std::clamp(static_cast<double>(cos_theta[i]), 0.0, 1.0));
+      const double theta = std::acos(std::clamp(static_cast<double>(rays.cos_theta[i]), 0.0, 1.0));
       if (noise.dropout_scale > 0 && theta > noise.grazing_start) {
         const double pr = noise.dropout_scale * std::min(1.0, (theta - noise.grazing_start) / span);
         if (rng.uniform() < pr) continue;
@@ -290,7 +310,7 @@ Cloud::Ptr Simulator::render(const Eigen::Isometry3d& T_world_camera, const Came
       p.x = static_cast<float>((u - K.cx) * z / K.fx);
       p.y = static_cast<float>((v - K.cy) * z / K.fy);
       p.z = z;
-      Eigen::Vector3f c = colour[i];
+      Eigen::Vector3f c = rays.colour[i];
       if (noise.colour_sigma > 0)
         for (int k = 0; k < 3; ++k) c[k] += static_cast<float>(noise.colour_sigma * rng.normal());
       auto to8 = [](float x) { return static_cast<uint8_t>(std::lround(255.0f * std::clamp(x, 0.0f, 1.0f))); };

@@ -3,6 +3,7 @@
 // Fankhauser et al. 2015 (axial, lateral), flying pixels and grazing dropout.
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 #include "reglab/types.hpp"
 #include "scene.hpp"
@@ -46,6 +47,15 @@ class Simulator {
 
  private:
   struct Embree;
+  struct Rays;
+  // the first pass: one ray per pixel (lateral noise moves where it samples): the
+  // exact depth, incidence and colour of what each pixel sees
+  Rays cast(const Eigen::Isometry3d& T_world_camera, const CameraIntrinsics& K, const NoiseModel& noise,
+            const std::vector<uint64_t>& row_seed) const;
+  // the second pass: the sensor's noise on each pixel (flying pixels, dropout,
+  // axial noise, range limits, colour noise), back-projected to a point
+  Cloud::Ptr measure(const Rays& rays, const CameraIntrinsics& K, const NoiseModel& noise,
+                     const std::vector<uint64_t>& row_seed) const;
   Scene scene_;
   int threads_;
   std::unique_ptr<Embree> rt_;

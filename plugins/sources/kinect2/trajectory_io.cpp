@@ -14,16 +14,6 @@ namespace fs = std::filesystem;
 
 namespace reglab::kinect2 {
 
-namespace {
-
-bool blank_or_comment(std::string& line) {
-  if (auto h = line.find('#'); h != std::string::npos) line.resize(h);
-  return line.find_first_not_of(" \t\r\n") == std::string::npos;
-}
-
-
-}  // namespace
-
 // TUM list files (rgb.txt, depth.txt): "timestamp filename" a line.
 std::vector<Stamped> read_list(const std::string& file) {
   check_text_file_size(file);

@@ -378,13 +378,14 @@ def finding_cases(c, pipeline, good, pts):
     # the right answer, and ICP's degeneracy check finds rotations the pairs hardly constrain (the eigenvalue
     # ratio is relative to the far point's lever arm): the verdict is weak (issue 19.3), exit 0 with the
     # warning naming the motion, beside the warning that the resolution (2.4 m) dwarfs the correspondence
-    # distance.
+    # distance, and the warning that names the frame, its one far point and the extent of the others.
     voxel = c.write("good/voxel.yaml", "reglab: 1\nname: voxel\npreprocess:\n  - voxel_grid: {leaf: 1cm}\nrefiner:\n"
                     "  icp_point_to_point: {max_correspondence_distance: 2cm, max_iterations: 20}\n")
     far = c.write("clouds/far_point.pcd", pcd(rows=xyz + ["1000 1000 1000"]))
     c.add("clouds", "one point 1.7 km away", ["run", voxel, "--source", far, "--target", good], None,
           ["fitness:     0.9973", "verdict:     weak", "weak registration: the data hardly constrain rotation",
-           "below the cloud resolution"], exit_code=0, lacks=["too small for a cloud"], finding="far outlier")
+           "below the cloud resolution", "frame 'far_point': 1 of", "points lie far outside the others",
+           "remove them in preprocess"], exit_code=0, lacks=["too small for a cloud"], finding="far outlier")
     # documented outcome: exit 1, failed at once (it took 100 s and 6 GB against a real capture with paper-best:
     # the pair's resolution, the mean of both sides', set metre radii for the capture's features)
     three = c.write("clouds/three.pcd", pcd(rows=["0 0 0", "1 0 0", "0 1 0"]))

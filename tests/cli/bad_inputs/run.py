@@ -73,8 +73,11 @@ def check_case(reglab, case, measured):
         if text in err:
             problems.append(f"stderr holds '{text}'")
     if case["exit"] == 1:
-        # a runtime failure says what failed: on stderr (`reglab: failed: ...`), or
-        # in the result `run` prints (converged: no (reason))
+        # a runtime failure ends in one line `reglab: failed: ...` on stderr, whatever
+        # the command printed before (run's result with its verdict and reason)
+        failed = [l for l in err.splitlines() if l.startswith("reglab: failed:")]
+        if len(failed) != 1:
+            problems.append(f"{len(failed)} 'reglab: failed:' lines on stderr, expected 1")
         output = err + p.stdout.decode("utf-8", "replace")
         for text in case["contains"]:
             if text not in output:

@@ -13,9 +13,16 @@ namespace reglab::support {
 // the process budget, reglab/threads.hpp).
 int threads(long long requested);
 
+// What a filter returns: `frame` with `filtered` as its cloud, which keeps the
+// input's sensor origin and orientation (PCL's filters do not copy them).
+Frame with_filtered_cloud(const Frame& frame, Cloud::Ptr filtered);
+
 // A length parameter in metres, resolving "Nres" against the frame's resolution.
 // Warns (once per plugin and parameter) when the radius is below the resolution.
 double length_m(const Params& p, const std::string& name, const Frame& frame, const std::string& plugin);
+// The same for a length a plugin's settings already hold (read once in its
+// constructor); `name` is the parameter's name for the warning.
+double length_m(const Length& length, const std::string& name, const Frame& frame, const std::string& plugin);
 
 // The cloud of the frame with normals: the frame's own when it has them,
 // otherwise estimated (radius = 3 x resolution) with a warning naming the filter to add.

@@ -35,11 +35,6 @@ std::vector<double> numbers(const std::string& line, const std::string& file, in
   return v;
 }
 
-bool blank_or_comment(std::string& line) {
-  if (auto h = line.find('#'); h != std::string::npos) line.resize(h);
-  return line.find_first_not_of(" \t\r\n") == std::string::npos;
-}
-
 Eigen::Isometry3d pose_from_tum(const double* v, const std::string& file, int no) {
   Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
   if (std::abs(q.norm() - 1.0) > 1e-3)

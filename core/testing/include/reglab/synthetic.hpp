@@ -1,7 +1,9 @@
 #pragma once
-// A generated indoor scene with known geometry, for tests, benchmarks and the
-// demo where no camera data is at hand: floor, two walls, a table, boxes, a
-// sphere and a cylinder, densely sampled with exact normals and colour patterns.
+// A generated indoor scene with known geometry, for the tests and the plugin
+// contract's small-scene check (core/src/contract.cpp): floor, two walls, a
+// table, boxes, a sphere and a cylinder, densely sampled with exact normals and
+// colour patterns. Test-only: not installed, not part of reglab's API (the
+// functions are in libreglab_core because the contract uses them).
 #include <cstdint>
 
 #include "reglab/types.hpp"

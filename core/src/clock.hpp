@@ -1,9 +1,10 @@
 #pragma once
-// Wall and process CPU time for the sequence engine's records (private).
+// Wall and process CPU time for the engines' records: the pipeline's stage
+// timings, the study's cell times, the sequence's frame times (private to core/src).
 #include <chrono>
 #include <ctime>
 
-namespace reglab::sequence_clock {
+namespace reglab::timing {
 
 using Clock = std::chrono::steady_clock;
 inline double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
@@ -14,4 +15,4 @@ inline double cpu_now() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
-}  // namespace reglab::sequence_clock
+}  // namespace reglab::timing
