@@ -26,10 +26,21 @@
 // verdict (issue 19, section 3) appended one clause to the reason of the two
 // "plane slid" entries (how many motions are below the degeneracy threshold);
 // their numbers are unchanged.
+//
+// The simulated pairs are now stored (golden_views/: the 2 cm voxel grid of the
+// views, xyz and colour, and the truth as hex floats), and the record is of those
+// inputs: the simulator gave other last bits again on another machine (an AMD
+// EPYC after the Intel one the record was written on, with Embree pinned to
+// SSE4.2 on both), so a record of simulated views tested the machine as much as
+// the refiners. The capture and plane entries never needed this: their inputs
+// are files and formulas. REGLAB_WRITE_ICP_GOLDEN=1 rewrites the views from the
+// simulator first, then the record.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <functional>
+#include <limits>
+#include <map>
 #include <sstream>
 
 #include "reglab/synthetic.hpp"
@@ -68,6 +79,50 @@ std::string text_of(const RefineResult& r) {
   return s.str();
 }
 
+// ---- the stored simulated pairs ----------------------------------------------
+
+std::string views_base(int n) { return std::string(REGLAB_ICP_GOLDEN_VIEWS) + "/room" + std::to_string(n); }
+
+void write_stored_pair(int n) {
+  const test::ViewPair& p = test::kinect2_pair(n);
+  for (const auto& [side, frame] : {std::pair<const char*, const Frame*>{"source", &p.source}, {"target", &p.target}}) {
+    Cloud points = *frame->cloud;  // the voxel grid's points; normals are recomputed from them when read
+    for (auto& q : points) q.normal_x = q.normal_y = q.normal_z = q.curvature = std::numeric_limits<float>::quiet_NaN();
+    save_cloud(views_base(n) + "." + side + ".ply", points);
+  }
+  std::string truth;
+  for (Eigen::Index i = 0; i < 16; ++i) truth += hex(p.T_target_source.matrix().data()[i]) + "\n";
+  test::write_file(views_base(n) + ".truth.txt", truth);
+}
+
+// What test::kinect2_pair(n) gives, from the stored voxel grids: normals at
+// 3res and one resolution per pair, as views.hpp prepares them.
+const test::ViewPair& stored_pair(int n) {
+  static std::map<int, test::ViewPair> cache;
+  auto it = cache.find(n);
+  if (it != cache.end()) return it->second;
+  const Registry& reg = test::registry();
+  auto normals = reg.create<Filter>("normals", reg.require(Kind::Filter, "normals").info->params.with({{"radius", "3res"}}));
+  auto side = [&](const char* name) {
+    Frame f = normals->apply(test::frame_of(load_cloud(views_base(n) + "." + name + ".ply"), name));
+    f.resolution = cloud_resolution(f.cloud);
+    return f;
+  };
+  test::ViewPair p;
+  p.source = side("source");
+  p.target = side("target");
+  p.source.resolution = p.target.resolution = pair_resolution(p.source.resolution, p.target.resolution);
+  std::ifstream in(views_base(n) + ".truth.txt");
+  Eigen::Matrix4d m;
+  for (Eigen::Index i = 0; i < 16; ++i) {
+    std::string v;
+    REQUIRE(in >> v);
+    m.data()[i] = std::strtod(v.c_str(), nullptr);  // hex floats: the exact bits
+  }
+  p.T_target_source.matrix() = m;
+  return cache.emplace(n, p).first->second;
+}
+
 struct Case {
   std::string name;
   std::function<RefineResult()> run;
@@ -83,7 +138,7 @@ std::vector<Case> cases() {
   for (const std::string refiner : {"icp_point_to_point", "icp_point_to_plane"}) {
     auto views = [=](int n, double deg, const Eigen::Vector3d& t, const Values& v) {
       return [=] {
-        const test::ViewPair& p = test::kinect2_pair(n);
+        const test::ViewPair& p = stored_pair(n);
         return test::refiner(refiner, v)->refine(p.source, p.target, perturbed(p.T_target_source, deg, t));
       };
     };
@@ -146,6 +201,7 @@ TEST_CASE("ICP refactor: both paper refiners give bit-identical results to the p
   const std::string path = REGLAB_ICP_GOLDEN;
   const std::vector<Case> all = cases();
   if (std::getenv("REGLAB_WRITE_ICP_GOLDEN")) {
+    for (const int n : {24, 8}) write_stored_pair(n);
     std::ofstream out(path);
     for (const Case& c : all) out << "== " << c.name << "\n" << text_of(c.run());
     WARN("wrote " << path);
