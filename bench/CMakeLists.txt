@@ -31,3 +31,14 @@ if(benchmark_FOUND)
                    reglab_filter_normals)
   reglab_target_warnings(reglab_bench_iss3d)
 endif()
+
+# Each stage of the shipped pipelines against its floor, on real pairs (issue 20).
+# No Google Benchmark: one table, every number from bench/stage_floor.hpp.
+add_executable(reglab_bench_stage_floor stage_floor.cpp)
+target_link_libraries(reglab_bench_stage_floor PRIVATE reglab)
+target_include_directories(reglab_bench_stage_floor PRIVATE ${PROJECT_SOURCE_DIR}/plugins/aligners/ransac)
+target_compile_definitions(reglab_bench_stage_floor PRIVATE REGLAB_BENCH_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}"
+                                                            REGLAB_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+reglab_target_warnings(reglab_bench_stage_floor)
+get_property(reglab_bench_plugins GLOBAL PROPERTY REGLAB_PLUGIN_TARGETS)
+add_dependencies(reglab_bench_stage_floor ${reglab_bench_plugins})

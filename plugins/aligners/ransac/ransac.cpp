@@ -29,6 +29,7 @@
 #include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
+#include "ransac_iterations.hpp"
 
 #include <spdlog/spdlog.h>
 
@@ -90,22 +91,51 @@ class TopHypotheses {
   std::vector<Hypothesis> list_;
 };
 
+// The parameters, read once (issue 18.4): a misspelt name fails when the plugin is built.
+struct Settings {
+  int sample_size;
+  int correspondence_randomness;
+  double similarity_threshold;
+  reglab::Length inlier_threshold;  // resolved against the source frame per call
+  double inlier_fraction;
+  std::string inlier_fraction_text;  // as the user gave it, for the failure reason
+  long min_inliers;
+  long max_iterations;
+  double confidence;
+  size_t verify;
+  uint64_t seed;
+  long long threads;
+  explicit Settings(const reglab::Params& p)
+      : sample_size(static_cast<int>(p.integer("sample_size"))),
+        correspondence_randomness(static_cast<int>(p.integer("correspondence_randomness"))),
+        similarity_threshold(p.real("similarity_threshold")),
+        inlier_threshold(p.length("inlier_threshold")),
+        inlier_fraction(p.real("inlier_fraction")),
+        inlier_fraction_text(p.value_str("inlier_fraction")),
+        min_inliers(static_cast<long>(p.integer("min_inliers"))),
+        max_iterations(static_cast<long>(p.integer("max_iterations"))),
+        confidence(p.real("confidence")),
+        verify(static_cast<size_t>(p.integer("verify"))),
+        seed(static_cast<uint64_t>(p.integer("seed"))),
+        threads(p.integer("threads")) {}
+};
+
 class Ransac : public reglab::Aligner {
  public:
-  explicit Ransac(const reglab::Params& p) : p_(p) {}
+  explicit Ransac(const reglab::Params& p) : s_(p) {}
 
   reglab::AlignResult align(const reglab::FeatureSet& source, const reglab::FeatureSet& target) const override {
     reglab::AlignResult r;
-    const int s = static_cast<int>(p_.integer("sample_size"));
-    const int k = static_cast<int>(p_.integer("correspondence_randomness"));
-    const int nthreads = reglab::support::threads(p_.integer("threads"));
+    const int s = s_.sample_size;
+    const int k = s_.correspondence_randomness;
+    const int nthreads = reglab::support::threads(s_.threads);
     if (source.descriptors->dim() != target.descriptors->dim()) {
       throw reglab::InputError("ransac: source and target descriptors differ in size (" +
                                std::to_string(source.descriptors->dim()) + " vs " +
                                std::to_string(target.descriptors->dim()) + ")",
                                "describe both frames with the same descriptor");
     }
-    const double threshold = reglab::support::length_m(p_, "inlier_threshold", *source.frame, "ransac");
+    const double threshold = reglab::support::length_m(s_.inlier_threshold, "inlier_threshold", *source.frame, "ransac");
     const float thr2 = static_cast<float>(threshold * threshold);
 
     // Candidate correspondences: for each source key point its k nearest target descriptors.
@@ -146,12 +176,11 @@ class Ransac : public reglab::Aligner {
       h.error = err;
     };
 
-    const long max_iter = p_.integer("max_iterations");
-    const double sim = p_.real("similarity_threshold");
-    const double confidence = p_.real("confidence");
-    const auto seed = static_cast<uint64_t>(p_.integer("seed"));
+    const long max_iter = s_.max_iterations;
+    const double sim = s_.similarity_threshold;
+    const uint64_t seed = s_.seed;
     const long batch = 256;
-    const size_t verify = static_cast<size_t>(p_.integer("verify"));
+    const size_t verify = s_.verify;
     Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
     for (const int i : sources) centroid += P[static_cast<size_t>(i)];
     centroid /= static_cast<float>(sources.size());
@@ -199,14 +228,9 @@ class Ransac : public reglab::Aligner {
       for (const auto& h : drawn) top.offer(h);
       done = end;
       const long best_inliers = top.list().empty() ? 0 : top.list().front().inliers;
-      if (confidence < 1.0 && best_inliers > 0) {
-        const double w = std::min(1.0, static_cast<double>(best_inliers) / static_cast<double>(n_corr));
-        const double p_good = std::pow(w, s);
-        if (p_good >= 1.0) {
-          needed = done;
-        } else if (p_good > 0) {
-          needed = static_cast<long>(std::ceil(std::log(1.0 - confidence) / std::log(1.0 - p_good)));
-        }
+      if (best_inliers > 0) {
+        const double w = static_cast<double>(best_inliers) / static_cast<double>(n_corr);
+        if (const auto n = reglab::ransac::iterations_needed(w, s, s_.confidence)) needed = *n;
       }
     }
     r.iterations = static_cast<int>(done);
@@ -266,12 +290,12 @@ class Ransac : public reglab::Aligner {
     r.T_target_source.linear() = svd.matrixU() * svd.matrixV().transpose();
     r.T_target_source.translation() = best.T.topRightCorner<3, 1>().cast<double>();
     const double fraction = static_cast<double>(best.inliers) / static_cast<double>(sources.size());
-    const long min_inliers = p_.integer("min_inliers");
+    const long min_inliers = s_.min_inliers;
     if (best.inliers < min_inliers) {
       r.reason = "best hypothesis explains only " + std::to_string(best.inliers) + " key points (min_inliers " +
                  std::to_string(min_inliers) + ")";
-    } else if (fraction < p_.real("inlier_fraction")) {
-      r.reason = "inlier fraction " + std::to_string(fraction) + " is below inlier_fraction " + p_.value_str("inlier_fraction");
+    } else if (fraction < s_.inlier_fraction) {
+      r.reason = "inlier fraction " + std::to_string(fraction) + " is below inlier_fraction " + s_.inlier_fraction_text;
     } else {
       r.converged = true;
     }
@@ -316,7 +340,7 @@ class Ransac : public reglab::Aligner {
   }
 
  private:
-  reglab::Params p_;
+  Settings s_;
 };
 
 }  // namespace

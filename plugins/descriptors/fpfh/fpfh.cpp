@@ -1,48 +1,145 @@
-// Fast Point Feature Histograms (Rusu et al. 2009; PCL FPFHEstimationOMP):
-// 33-bin histograms of the angles between normals around each key point,
-// computed over the whole frame as search surface.
-#include <pcl/features/fpfh_omp.h>
-#include <pcl/search/kdtree.h>
+// Fast Point Feature Histograms (Rusu, Blodow, Beetz, ICRA 2009): 33-bin
+// histograms of the angles between normals around each key point, computed over
+// the whole frame as search surface. The values of PCL's FPFHEstimation(OMP)
+// (the same neighbourhoods, pcl::computePairFeatures, binning and weighting, in
+// the same arithmetic and order), computed faster:
+//  - the neighbour searches are batched (reglab::NearestNeighbours, one parallel
+//    FLANN batch; PCL's per-point pcl::search::KdTree queries inside an OpenMP
+//    loop open a FLANN parallel region per query);
+//  - each surface point's SPFH is computed once, only for the points within
+//    `radius` of a key point (as PCL's estimator does), and each key point's
+//    neighbourhood is searched once (PCL searches it twice: once to find the
+//    points needing an SPFH, once to weight them).
+// Equal to PCL's FPFHEstimation within the tolerance tests/descriptors checks
+// on a real capture. Every key point's histogram depends on its own
+// neighbourhood only, so the thread count does not change it.
+#include <pcl/features/pfh_tools.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
 
+constexpr int kBins = 11;          // per angle feature (PCL's nr_bins_f1/f2/f3)
+constexpr int kDim = 3 * kBins;    // 33
+using Histogram = std::array<float, kDim>;
+
+// What the plugin reads from its parameters, once.
+struct Settings {
+  reglab::Length radius;
+  long long threads = 0;
+  explicit Settings(const reglab::Params& p) : radius(p.length("radius")), threads(p.integer("threads")) {}
+};
+
+// PCL FPFHEstimation::computePointSPFHSignature for point `p` of `surface` over
+// its neighbourhood `nn` (which includes p itself).
+Histogram spfh(const reglab::Cloud& surface, int p, const std::vector<int>& nn) {
+  Histogram h{};
+  const float d_pi = 1.0f / (2.0f * static_cast<float>(M_PI));
+  const float hist_incr = 100.0f / static_cast<float>(nn.size() - 1);
+  const auto& a = surface[static_cast<size_t>(p)];
+  for (const int q : nn) {
+    if (q == p) continue;
+    const auto& b = surface[static_cast<size_t>(q)];
+    float f1, f2, f3, f4;
+    if (!pcl::computePairFeatures(a.getVector4fMap(), a.getNormalVector4fMap(), b.getVector4fMap(),
+                                  b.getNormalVector4fMap(), f1, f2, f3, f4))
+      continue;
+    int i = static_cast<int>(std::floor(kBins * ((f1 + M_PI) * d_pi)));
+    h[static_cast<size_t>(std::clamp(i, 0, kBins - 1))] += hist_incr;
+    i = static_cast<int>(std::floor(kBins * ((f2 + 1.0) * 0.5)));
+    h[static_cast<size_t>(kBins + std::clamp(i, 0, kBins - 1))] += hist_incr;
+    i = static_cast<int>(std::floor(kBins * ((f3 + 1.0) * 0.5)));
+    h[static_cast<size_t>(2 * kBins + std::clamp(i, 0, kBins - 1))] += hist_incr;
+  }
+  return h;
+}
+
+// PCL FPFHEstimation::weightPointSPFHSignature: the SPFHs of the neighbours
+// (not the point itself: squared distance 0), weighted by 1 / squared distance,
+// each third normalised to sum to 100.
+Eigen::VectorXf weighted(const std::vector<Histogram>& table, const std::vector<int>& row_of,
+                         const std::vector<int>& nn, const std::vector<float>& d2) {
+  Eigen::VectorXf out = Eigen::VectorXf::Zero(kDim);
+  std::array<double, 3> sum{0.0, 0.0, 0.0};
+  for (size_t n = 0; n < nn.size(); ++n) {
+    if (d2[n] == 0) continue;
+    const float weight = 1.0f / d2[n];
+    const Histogram& h = table[static_cast<size_t>(row_of[static_cast<size_t>(nn[n])])];
+    for (int b = 0; b < kDim; ++b) {
+      const float v = h[static_cast<size_t>(b)] * weight;
+      sum[static_cast<size_t>(b / kBins)] += v;
+      out[b] += v;
+    }
+  }
+  for (int b = 0; b < kDim; ++b) {
+    const double s = sum[static_cast<size_t>(b / kBins)];
+    out[b] = static_cast<float>(out[b] * (s != 0 ? 100.0 / s : 0.0));
+  }
+  return out;
+}
+
 class Fpfh : public reglab::Descriptor {
  public:
-  explicit Fpfh(const reglab::Params& p) : p_(p) {}
+  explicit Fpfh(const reglab::Params& p) : s_(p) {}
 
   reglab::Descriptors describe(const reglab::Frame& frame, const reglab::Keypoints& kp) const override {
     reglab::Descriptors d;
-    d.data = Eigen::MatrixXf::Zero(33, static_cast<long>(kp.size()));
+    d.data = Eigen::MatrixXf::Zero(kDim, static_cast<long>(kp.size()));
     d.valid.assign(kp.size(), false);
     if (kp.size() == 0) return d;
     reglab::support::require_points(frame, 1, "fpfh");
-    const double radius = reglab::support::length_m(p_, "radius", frame, "fpfh");
+    const double radius = reglab::support::length_m(s_.radius, "radius", frame, "fpfh");
+    const int threads = reglab::support::threads(s_.threads);
     const auto surface = reglab::support::surface_with_normals(frame, "fpfh");
     if (surface->empty()) return d;
-    const auto keypoints = reglab::support::keypoint_cloud(kp);
-    pcl::FPFHEstimationOMP<reglab::Point, reglab::Point, pcl::FPFHSignature33> est(
-        static_cast<unsigned>(reglab::support::threads(p_.integer("threads"))));
-    est.setInputCloud(keypoints);
-    est.setSearchSurface(surface);
-    est.setInputNormals(surface);
-    est.setSearchMethod(std::make_shared<pcl::search::KdTree<reglab::Point>>());
-    est.setRadiusSearch(radius);
-    pcl::PointCloud<pcl::FPFHSignature33> out;
-    est.compute(out);
-    size_t invalid = 0;
-    for (size_t i = 0; i < out.size() && i < kp.size(); ++i) {
-      Eigen::Map<const Eigen::VectorXf> h(out[i].histogram, 33);
-      const bool ok = h.allFinite() && h.squaredNorm() > 0;
-      d.valid[i] = ok;
-      if (ok)
-        d.data.col(static_cast<long>(i)) = h;
-      else
-        ++invalid;
+    const reglab::NearestNeighbours index(*surface);  // surface is dense: its indices are the tree's
+
+    // Each key point's neighbourhood, once; the surface points in any of them need an SPFH.
+    std::vector<std::vector<float>> kp_d2;
+    const auto kp_nn = index.neighbours(kp.positions, radius, 0, threads, &kp_d2);
+    std::vector<int> row_of(surface->size(), -1);
+    std::vector<int> needed;
+    for (const auto& list : kp_nn)
+      for (const int q : list)
+        if (row_of[static_cast<size_t>(q)] < 0) row_of[static_cast<size_t>(q)] = 0, needed.push_back(q);
+    std::sort(needed.begin(), needed.end());
+    for (size_t r = 0; r < needed.size(); ++r) row_of[static_cast<size_t>(needed[r])] = static_cast<int>(r);
+
+    // The SPFH of every needed point, in blocks that bound the neighbour lists' memory.
+    std::vector<Histogram> table(needed.size());
+    const size_t block = 8192;
+    std::vector<Eigen::Vector3f> queries;
+    for (size_t start = 0; start < needed.size(); start += block) {
+      const size_t len = std::min(block, needed.size() - start);
+      queries.resize(len);
+      for (size_t j = 0; j < len; ++j) queries[j] = (*surface)[static_cast<size_t>(needed[start + j])].getVector3fMap();
+      const auto nn = index.neighbours(queries, radius, 0, threads);
+#pragma omp parallel for num_threads(threads) schedule(static)
+      for (long j = 0; j < static_cast<long>(len); ++j) {
+        const auto k = static_cast<size_t>(j);
+        if (!nn[k].empty()) table[start + k] = spfh(*surface, needed[start + k], nn[k]);
+      }
     }
+
+    std::vector<char> ok(kp.size(), 0);  // not std::vector<bool>: threads write neighbouring entries
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (long i = 0; i < static_cast<long>(kp.size()); ++i) {
+      const auto k = static_cast<size_t>(i);
+      if (kp_nn[k].empty()) continue;
+      const Eigen::VectorXf h = weighted(table, row_of, kp_nn[k], kp_d2[k]);
+      if (!h.allFinite() || !(h.squaredNorm() > 0)) continue;
+      d.data.col(i) = h;
+      ok[k] = 1;
+    }
+    size_t invalid = 0;
+    for (size_t k = 0; k < kp.size(); ++k) d.valid[k] = ok[k] != 0, invalid += ok[k] == 0;
     if (invalid)
       spdlog::info("fpfh: {} of {} key points have too few neighbours within {:.4f} m and are marked invalid", invalid,
                    kp.size(), radius);
@@ -50,11 +147,11 @@ class Fpfh : public reglab::Descriptor {
   }
 
  private:
-  reglab::Params p_;
+  Settings s_;
 };
 
 }  // namespace
 
-REGLAB_PLUGIN(Fpfh, "fpfh", "1.0.0", "Fast Point Feature Histograms, 33 bins (Rusu 2009, PCL FPFHEstimationOMP)",
+REGLAB_PLUGIN(Fpfh, "fpfh", "1.0.0", "Fast Point Feature Histograms, 33 bins (Rusu 2009, PCL FPFHEstimation's values)",
               {reglab::p_length("radius", "5res", 1e-4, 10.0, "feature radius (must exceed the normals radius)"),
                reglab::p_int("threads", 0, 0, 1024, "OpenMP threads (0 = this run's share of the thread budget)")})
