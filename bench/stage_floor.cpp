@@ -23,7 +23,8 @@
 // degrees about z and 1.5 m along x, and neighbouring simulated Kinect V2 views
 // of the built-in room 15 degrees apart (kinect2 source, ground truth from its poses).
 //
-// Run: build/bin/reglab_bench_stage_floor [--repeat N] [PIPELINE.yaml ...]
+// Run: build/bin/reglab_bench_stage_floor [--repeat N] [--plugins DIR] [PIPELINE.yaml ...]
+// (--plugins: another build's plugin folder, for a before/after comparison in one command)
 #include <unistd.h>
 
 #include <chrono>
@@ -305,10 +306,13 @@ int main(int argc, char** argv) {
   spdlog::set_level(spdlog::level::warn);
   int repeat = 3;
   std::vector<std::string> files;
+  std::string plugins = REGLAB_BENCH_PLUGIN_DIR;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--repeat" && i + 1 < argc)
       repeat = std::max(1, std::atoi(argv[++i]));
+    else if (a == "--plugins" && i + 1 < argc)
+      plugins = argv[++i];
     else
       files.push_back(a);
   }
@@ -317,10 +321,10 @@ int main(int argc, char** argv) {
              std::string(REGLAB_BENCH_SOURCE_DIR) + "/pipelines/paper-best.yaml"};
   try {
     Registry reg;
-    reg.add_directory(REGLAB_BENCH_PLUGIN_DIR);
+    reg.add_directory(plugins);
     const std::vector<Pair> all = pairs(reg);
-    std::printf("stage vs floor (issue 20): median of %d runs; times in seconds, both sides summed where per side\n",
-                repeat);
+    std::printf("stage vs floor (issue 20): plugins %s, median of %d runs; seconds, both sides summed where per side\n",
+                plugins.c_str(), repeat);
     std::map<std::string, std::map<std::string, double>> worst;  // pipeline -> stage -> largest ratio
     for (const auto& file : files) {
       const PipelineSpec spec = load_pipeline(file, reg);
