@@ -40,5 +40,7 @@ target_include_directories(reglab_bench_stage_floor PRIVATE ${PROJECT_SOURCE_DIR
 target_compile_definitions(reglab_bench_stage_floor PRIVATE REGLAB_BENCH_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}"
                                                             REGLAB_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 reglab_target_warnings(reglab_bench_stage_floor)
-get_property(reglab_bench_plugins GLOBAL PROPERTY REGLAB_PLUGIN_TARGETS)
-add_dependencies(reglab_bench_stage_floor ${reglab_bench_plugins})
+# the plugins of the shipped pipelines and the simulated views' source
+add_dependencies(reglab_bench_stage_floor reglab_filter_voxel_grid reglab_filter_normals reglab_detector_uniform
+                 reglab_detector_iss3d reglab_descriptor_fpfh reglab_descriptor_shot reglab_aligner_ransac
+                 reglab_refiner_icp_point_to_plane reglab_source_kinect2)

@@ -13,7 +13,8 @@
 //   align       one hypothesis verification (move the correspondences' source key
 //               points, count those within inlier_threshold of their candidate)
 //               times the iterations needed at the measured inlier ratio
-//               (inliers / correspondences, sample_size, confidence)
+//               (inliers / correspondences, sample_size, confidence), over the
+//               thread budget (verifications are independent)
 //   refine      a tree over the target, then per iteration run one bounded
 //               nearest-neighbour search of every source point and one 6x6 solve
 // Stages run one after the other (source, then target), each on the whole thread
@@ -46,6 +47,7 @@
 #include "reglab/pipeline.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/synthetic.hpp"
+#include "reglab/threads.hpp"
 #include "stage_floor.hpp"
 
 namespace {
@@ -274,7 +276,7 @@ Measured measure(const Pipeline& pipe, const Pair& pair, int repeat) {
                                                  static_cast<int>(ap.integer("sample_size")), ap.real("confidence"),
                                                  static_cast<long>(ap.integer("max_iterations")));
       const double v = verify_seconds(*r.align, ps.keypoints, pt.keypoints, thr);
-      m.add("align", stage_time("align"), bench::align_floor(v, iters));
+      m.add("align", stage_time("align"), bench::align_floor(v, iters, thread_budget()));
       std::snprintf(note, sizeof note,
                     "key points %zu / %zu, correspondences %zu, inliers %zu, iterations run %d, needed %ld",
                     ps.keypoints.size(), pt.keypoints.size(), r.align->correspondences.size(), r.align->inliers.size(),

@@ -7,7 +7,8 @@
 //   preprocess, detect, describe  one k-d tree build over the cloud the stage sees
 //                                 plus one neighbour query per point it computes at
 //   align                         one hypothesis verification times the iterations
-//                                 sample consensus needs at the measured inlier ratio
+//                                 sample consensus needs at the measured inlier ratio,
+//                                 over the threads the stage runs on
 //   refine                        one k-d tree build over the target plus, per
 //                                 iteration run, one correspondence search and one
 //                                 6x6 solve
@@ -50,7 +51,10 @@ inline long align_iterations(long inliers, long correspondences, int sample_size
                                            sample_size, confidence);
   return n ? std::min(*n, max_iterations) : max_iterations;
 }
-inline double align_floor(double verify_s, long iterations) { return verify_s * static_cast<double>(iterations); }
+// Verifications are independent: on `threads` threads they take 1 / threads of the time.
+inline double align_floor(double verify_s, long iterations, int threads) {
+  return verify_s * static_cast<double>(iterations) / static_cast<double>(std::max(1, threads));
+}
 
 // The refiner: the target's tree once, then one search and one solve per iteration.
 inline double refine_floor(double build_s, double search_s, double solve_s, int iterations) {

@@ -47,7 +47,9 @@ TEST_CASE("stage floor: ratio, median and the floors' sums on hand-computed case
   CHECK(align_iterations(100, 1000, 3, 0.999, 5000) == 5000);  // capped at max_iterations
   CHECK(align_iterations(0, 1000, 3, 0.999, 5000) == 5000);    // no inlier: every iteration
   CHECK(align_iterations(0, 0, 3, 0.999, 5000) == 0);          // nothing to verify
-  CHECK(align_floor(2e-6, 6905) == Approx(0.01381));
+  CHECK(align_floor(2e-6, 6905, 1) == Approx(0.01381));
+  CHECK(align_floor(2e-6, 6905, 2) == Approx(0.006905));  // verifications split over two threads
+  CHECK(align_floor(2e-6, 6905, 0) == Approx(0.01381));   // no thread count: one
   CHECK(format_row("refine", 0.5, 0.25) ==
         "refine                                          0.5000    0.2500   2.00x");
   CHECK(format_row("refine", 0.5, 0) ==

@@ -91,6 +91,14 @@ class TopHypotheses {
   std::vector<Hypothesis> list_;
 };
 
+// A length of the settings in metres for `frame`, through the kit's one resolver
+// (support::length_m: "Nres" against the frame's resolution, the below-resolution warning).
+double metres(const reglab::Length& length, const std::string& name, const reglab::Frame& frame) {
+  reglab::Params one;
+  one.set_value(name, length, false);
+  return reglab::support::length_m(one, name, frame, "ransac");
+}
+
 // The parameters, read once (issue 18.4): a misspelt name fails when the plugin is built.
 struct Settings {
   int sample_size;
@@ -135,7 +143,7 @@ class Ransac : public reglab::Aligner {
                                std::to_string(target.descriptors->dim()) + ")",
                                "describe both frames with the same descriptor");
     }
-    const double threshold = reglab::support::length_m(s_.inlier_threshold, "inlier_threshold", *source.frame, "ransac");
+    const double threshold = metres(s_.inlier_threshold, "inlier_threshold", *source.frame);
     const float thr2 = static_cast<float>(threshold * threshold);
 
     // Candidate correspondences: for each source key point its k nearest target descriptors.
@@ -185,53 +193,65 @@ class Ransac : public reglab::Aligner {
     for (const int i : sources) centroid += P[static_cast<size_t>(i)];
     centroid /= static_cast<float>(sources.size());
     TopHypotheses top(std::max<size_t>(verify, 1), centroid, static_cast<float>(2 * threshold));
-    long done = 0, needed = max_iter;
+    // One hypothesis per iteration, from a generator of its own: the result does
+    // not depend on the thread count or on which thread draws it.
+    auto draw = [&](long it) {
+      Hypothesis h;
+      std::mt19937_64 rng(seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
+      Eigen::Matrix3Xd a(3, s), b(3, s);
+      std::vector<int> picked;
+      std::uniform_int_distribution<size_t> pick(0, sources.size() - 1);
+      int guard = 0;
+      while (static_cast<int>(picked.size()) < s && guard++ < 100 * s) {
+        const int i = sources[pick(rng)];
+        if (std::find(picked.begin(), picked.end(), i) == picked.end()) picked.push_back(i);
+      }
+      if (static_cast<int>(picked.size()) < s) return h;
+      for (int m = 0; m < s; ++m) {
+        const auto& list = knn[static_cast<size_t>(picked[static_cast<size_t>(m)])];
+        std::uniform_int_distribution<size_t> choose(0, list.size() - 1);
+        const auto& c = list[choose(rng)];
+        a.col(m) = P[static_cast<size_t>(c.source)].cast<double>();
+        b.col(m) = Q[static_cast<size_t>(c.target)].cast<double>();
+      }
+      // pre-rejection: a rigid motion preserves edge lengths
+      for (int m = 0; m < s; ++m) {
+        const int n = (m + 1) % s;
+        const double la = (a.col(m) - a.col(n)).norm(), lb = (b.col(m) - b.col(n)).norm();
+        const double lo = std::min(la, lb), hi = std::max(la, lb);
+        if (hi <= 0 || lo / hi < sim || la < 2 * threshold) return h;
+      }
+      Hypothesis fit;
+      fit.T = Eigen::umeyama(a, b, false).cast<float>();
+      if (!fit.T.allFinite()) return h;
+      score(fit.T, fit);
+      fit.iteration = it;
+      return fit;
+    };
+    // Iterations are drawn in parallel chunks (256 at first, doubling up to 8192:
+    // one parallel region per 256 iterations spent most of a small pair's time in
+    // OpenMP barriers on a loaded machine) and offered in iteration order; the
+    // confidence is checked every `batch` iterations as they are offered, so
+    // where it stops, and with what, does not depend on the chunks. Iterations
+    // drawn past the stop are discarded.
+    long done = 0, needed = max_iter, chunk = batch;
+    std::vector<Hypothesis> drawn;
     while (done < std::min(max_iter, needed)) {
-      const long end = std::min({done + batch, max_iter});
-      std::vector<Hypothesis> drawn(static_cast<size_t>(end - done));  // one slot per iteration
-#pragma omp parallel for num_threads(nthreads) schedule(static)
-      for (long it = done; it < end; ++it) {
-        // per-iteration generator: results do not depend on the thread count
-        std::mt19937_64 rng(seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
-        Eigen::Matrix3Xd a(3, s), b(3, s);
-        std::vector<int> picked;
-        std::uniform_int_distribution<size_t> pick(0, sources.size() - 1);
-        int guard = 0;
-        while (static_cast<int>(picked.size()) < s && guard++ < 100 * s) {
-          const int i = sources[pick(rng)];
-          if (std::find(picked.begin(), picked.end(), i) == picked.end()) picked.push_back(i);
+      const long first = done, last = std::min(done + chunk, max_iter);
+      drawn.assign(static_cast<size_t>(last - first), Hypothesis{});
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 32)
+      for (long it = first; it < last; ++it) drawn[static_cast<size_t>(it - first)] = draw(it);
+      while (done < last && done < std::min(max_iter, needed)) {
+        const long end = std::min(done + batch, max_iter);
+        for (long it = done; it < end; ++it) top.offer(drawn[static_cast<size_t>(it - first)]);
+        done = end;
+        const long best_inliers = top.list().empty() ? 0 : top.list().front().inliers;
+        if (best_inliers > 0) {
+          const double w = static_cast<double>(best_inliers) / static_cast<double>(n_corr);
+          if (const auto n = reglab::ransac::iterations_needed(w, s, s_.confidence)) needed = *n;
         }
-        if (static_cast<int>(picked.size()) < s) continue;
-        for (int m = 0; m < s; ++m) {
-          const auto& list = knn[static_cast<size_t>(picked[static_cast<size_t>(m)])];
-          std::uniform_int_distribution<size_t> choose(0, list.size() - 1);
-          const auto& c = list[choose(rng)];
-          a.col(m) = P[static_cast<size_t>(c.source)].cast<double>();
-          b.col(m) = Q[static_cast<size_t>(c.target)].cast<double>();
-        }
-        // pre-rejection: a rigid motion preserves edge lengths
-        bool ok = true;
-        for (int m = 0; m < s && ok; ++m) {
-          const int n = (m + 1) % s;
-          const double la = (a.col(m) - a.col(n)).norm(), lb = (b.col(m) - b.col(n)).norm();
-          const double lo = std::min(la, lb), hi = std::max(la, lb);
-          if (hi <= 0 || lo / hi < sim || la < 2 * threshold) ok = false;
-        }
-        if (!ok) continue;
-        Hypothesis h;
-        h.T = Eigen::umeyama(a, b, false).cast<float>();
-        if (!h.T.allFinite()) continue;
-        score(h.T, h);
-        h.iteration = it;
-        drawn[static_cast<size_t>(it - done)] = h;
       }
-      for (const auto& h : drawn) top.offer(h);
-      done = end;
-      const long best_inliers = top.list().empty() ? 0 : top.list().front().inliers;
-      if (best_inliers > 0) {
-        const double w = static_cast<double>(best_inliers) / static_cast<double>(n_corr);
-        if (const auto n = reglab::ransac::iterations_needed(w, s, s_.confidence)) needed = *n;
-      }
+      chunk = std::min(2 * chunk, 32 * batch);
     }
     r.iterations = static_cast<int>(done);
     if (top.list().empty()) {
