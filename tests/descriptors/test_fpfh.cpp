@@ -1,6 +1,7 @@
 // FPFH: the plugin's own estimator (batched neighbourhoods, each SPFH once)
 // against PCL's FPFHEstimation on a real capture, at the default pipeline's
-// settings and at a radius where some key points have no neighbour.
+// settings and at a radius where some key points have no neighbour. Stated
+// tolerance: none, the values are PCL's bit for bit.
 #include <pcl/features/fpfh.h>
 #include <pcl/search/kdtree.h>
 
@@ -90,10 +91,10 @@ TEST_CASE("fpfh: equals PCL's FPFHEstimation on a real capture at the default pi
                    << cmp.max_abs);
   CHECK(cmp.same_validity == c.kp.size());
   REQUIRE(cmp.valid > 200);
-  // Each third of a histogram sums to 100. The same neighbourhoods and arithmetic:
-  // only the order of equidistant neighbours could change a sum's rounding.
-  CHECK(cmp.max_abs <= 1e-4);
-  CHECK(cmp.identical >= cmp.valid * 99 / 100);
+  // The same neighbourhoods (the same FLANN tree, nearest first), the same
+  // arithmetic in the same order: bit for bit (measured: all 5267 valid columns).
+  CHECK(cmp.max_abs == 0);
+  CHECK(cmp.identical == cmp.valid);
 }
 
 TEST_CASE("fpfh: key points without neighbours are invalid, as PCL's NaN histograms", "[fpfh]") {
@@ -105,7 +106,8 @@ TEST_CASE("fpfh: key points without neighbours are invalid, as PCL's NaN histogr
   INFO(cmp.valid << " valid of " << c.kp.size() << ", max |diff| " << cmp.max_abs);
   CHECK(cmp.same_validity == c.kp.size());
   CHECK(cmp.valid < c.kp.size());
-  CHECK(cmp.max_abs <= 1e-4);
+  CHECK(cmp.valid > 0);
+  CHECK(cmp.max_abs == 0);
   REQUIRE(ours.data.allFinite());
   for (long i = 0; i < ours.size(); ++i)
     if (!ours.valid[static_cast<size_t>(i)]) CHECK(ours.data.col(i).isZero(0));

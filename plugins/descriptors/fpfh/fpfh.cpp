@@ -10,8 +10,8 @@
 //    `radius` of a key point (as PCL's estimator does), and each key point's
 //    neighbourhood is searched once (PCL searches it twice: once to find the
 //    points needing an SPFH, once to weight them).
-// Equal to PCL's FPFHEstimation within the tolerance tests/descriptors checks
-// on a real capture. Every key point's histogram depends on its own
+// Equal to PCL's FPFHEstimation bit for bit on a real capture
+// (tests/descriptors). Every key point's histogram depends on its own
 // neighbourhood only, so the thread count does not change it.
 #include <pcl/features/pfh_tools.h>
 #include <spdlog/spdlog.h>
