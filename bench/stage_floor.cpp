@@ -33,6 +33,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <optional>
 #include <random>
@@ -157,21 +158,27 @@ double verify_seconds(const AlignResult& a, const Keypoints& skp, const Keypoint
   const Eigen::Matrix3f R = a.T_target_source.linear().cast<float>();
   const Eigen::Vector3f t = a.T_target_source.translation().cast<float>();
   const float thr2 = static_cast<float>(threshold * threshold);
-  const int reps = 200;
+  // the least of 5 trials of at least ~2 million correspondence checks each: a
+  // floor, and robust to the preemptions of a loaded machine
+  const int reps = static_cast<int>(std::max<size_t>(200, 2000000 / std::max<size_t>(1, n)));
   long sink = 0;
-  const double s = seconds([&] {
-    for (int r = 0; r < reps; ++r) {
-      long count = 0;
-      int last = -1;
-      for (size_t c = 0; c < n; ++c) {
-        const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
-        if (d2 < thr2 && a.correspondences[c].source != last) ++count, last = a.correspondences[c].source;
+  double best = std::numeric_limits<double>::infinity();
+  for (int trial = 0; trial < 5; ++trial) {
+    const double s = seconds([&] {
+      for (int r = 0; r < reps; ++r) {
+        long count = 0;
+        int last = -1;
+        for (size_t c = 0; c < n; ++c) {
+          const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
+          if (d2 < thr2 && a.correspondences[c].source != last) ++count, last = a.correspondences[c].source;
+        }
+        sink += count;
       }
-      sink += count;
-    }
-  });
+    });
+    best = std::min(best, s / reps);
+  }
   if (sink < 0) std::printf("impossible\n");
-  return s / reps;
+  return best;
 }
 
 double solve6_seconds() {
