@@ -47,7 +47,6 @@
 #include "reglab/nearest.hpp"
 #include "reglab/pipeline.hpp"
 #include "reglab/registry.hpp"
-#include "reglab/synthetic.hpp"
 #include "reglab/threads.hpp"
 #include "stage_floor.hpp"
 
@@ -83,7 +82,9 @@ std::vector<Pair> pairs(const Registry& reg) {
     Pair p;
     p.name = "mosd learn17 moved 40deg 1.5m";
     p.source = load_frame(data + "mosd/learn17.pcd");
-    const Eigen::Isometry3d T = make_transform(40, Eigen::Vector3d::UnitZ(), Eigen::Vector3d(1.5, 0, 0));
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();  // 40 degrees about z, then 1.5 m along x
+    T.linear() = Eigen::AngleAxisd(40 * EIGEN_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T.translation() = Eigen::Vector3d(1.5, 0, 0);
     p.target = p.source;
     p.target.id = "learn17 moved";
     p.target.cloud = transformed(*p.source.cloud, T);
