@@ -91,14 +91,6 @@ class TopHypotheses {
   std::vector<Hypothesis> list_;
 };
 
-// A length of the settings in metres for `frame`, through the kit's one resolver
-// (support::length_m: "Nres" against the frame's resolution, the below-resolution warning).
-double metres(const reglab::Length& length, const std::string& name, const reglab::Frame& frame) {
-  reglab::Params one;
-  one.set_value(name, length, false);
-  return reglab::support::length_m(one, name, frame, "ransac");
-}
-
 // The parameters, read once (issue 18.4): a misspelt name fails when the plugin is built.
 struct Settings {
   int sample_size;
@@ -143,7 +135,7 @@ class Ransac : public reglab::Aligner {
                                std::to_string(target.descriptors->dim()) + ")",
                                "describe both frames with the same descriptor");
     }
-    const double threshold = metres(s_.inlier_threshold, "inlier_threshold", *source.frame);
+    const double threshold = reglab::support::length_m(s_.inlier_threshold, "inlier_threshold", *source.frame, "ransac");
     const float thr2 = static_cast<float>(threshold * threshold);
 
     // Candidate correspondences: for each source key point its k nearest target descriptors.

@@ -30,14 +30,6 @@ constexpr int kBins = 11;          // per angle feature (PCL's nr_bins_f1/f2/f3)
 constexpr int kDim = 3 * kBins;    // 33
 using Histogram = std::array<float, kDim>;
 
-// A length of the settings in metres for `frame`, through the kit's one resolver
-// (support::length_m: "Nres" against the frame's resolution, the below-resolution warning).
-double metres(const reglab::Length& length, const std::string& name, const reglab::Frame& frame) {
-  reglab::Params one;
-  one.set_value(name, length, false);
-  return reglab::support::length_m(one, name, frame, "fpfh");
-}
-
 // What the plugin reads from its parameters, once.
 struct Settings {
   reglab::Length radius;
@@ -103,7 +95,7 @@ class Fpfh : public reglab::Descriptor {
     d.valid.assign(kp.size(), false);
     if (kp.size() == 0) return d;
     reglab::support::require_points(frame, 1, "fpfh");
-    const double radius = metres(s_.radius, "radius", frame);
+    const double radius = reglab::support::length_m(s_.radius, "radius", frame, "fpfh");
     const int threads = reglab::support::threads(s_.threads);
     const auto surface = reglab::support::surface_with_normals(frame, "fpfh");
     if (surface->empty()) return d;
