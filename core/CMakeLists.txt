@@ -47,6 +47,8 @@ if(NOT CMAKE_CXX_FLAGS MATCHES "-fsanitize")
   target_link_options(reglab_core PRIVATE -Wl,--no-undefined)
 endif()
 
+# a study kind is one file under src/study/kinds/ (it registers itself)
+file(GLOB reglab_study_kinds CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/study/kinds/*.cpp")
 add_library(reglab SHARED
   "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp"
   src/data.cpp
@@ -65,7 +67,9 @@ add_library(reglab SHARED
   src/sequence/up_axis.cpp
   src/sequence/voxel_model.cpp
   src/study/spec.cpp
+  src/study/frames.cpp
   src/study/kinds.cpp
+  ${reglab_study_kinds}
   src/study/store.cpp
   src/study/runner.cpp
   src/study/report.cpp

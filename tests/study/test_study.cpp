@@ -221,6 +221,40 @@ TEST_CASE("study files: bad input is an InputError at file:line:column, before a
   }
 }
 
+TEST_CASE("kinds: each kind reads its own options, another kind's option is refused where it is written") {
+  const std::string dir = scene_dir("study_kind_options");
+  Registry r = study_registry();
+  SECTION("the kinds in their order, and an unknown one") {
+    const InputError e = parse_error(dir, replace(kStudy, "kind: repeatability", "kind: zzz"));
+    CHECK(e.message() == "unknown study kind 'zzz'");
+    CHECK(e.fix() == "known kinds: repeatability, matching, alignment, sequence");
+  }
+  SECTION("another kind's option in the experiment") {
+    const InputError e = parse_error(dir, replace(kStudy, "matrix:", "tau: 2cm\nmatrix:"));
+    CHECK(e.message() == "`tau` is an option of the matching kind, not of 'repeatability'");
+    CHECK(e.where().line == 9);
+    const InputError m = parse_error(
+        dir, "reglab: 1\nstudy: x\ndata:\n  - {files: {paths: [scene.pcd]}, pairs: moved_copy}\n"
+             "experiments:\n  - {name: m, kind: matching, eps: {to: 2cm}, matrix: {base: base.yaml}}\n");
+    CHECK(m.message() == "`eps` is an option of the repeatability kind, not of 'matching'");
+    CHECK(m.where().line == 6);
+  }
+  SECTION("a top-level default serves the kinds that take it; one no experiment takes is refused") {
+    const std::string two = "reglab: 1\nstudy: x\neps: {to: 2cm, steps: 4}\ndata:\n"
+                            "  - {files: {paths: [scene.pcd]}, pairs: moved_copy}\nexperiments:\n"
+                            "  - {name: r, kind: repeatability, matrix: {base: base.yaml}}\n"
+                            "  - {name: m, kind: matching, matrix: {base: base.yaml}}\n";
+    const auto cells = expand_cells(parse_study(two, dir + "/two.yaml", r));
+    REQUIRE(cells.size() == 2);
+    CHECK_THAT(cells[0].config, Catch::Contains("\"kind_params\":{\"eps_steps\":4,\"max_eps\":0.02}"));
+    CHECK_THAT(cells[1].config, Catch::Contains("\"kind_params\":{\"tau\":0.0}"));
+    const InputError e = parse_error(dir, replace(replace(two, "eps: {to: 2cm, steps: 4}", "coarse: [true]"),
+                                                  "  - {name: m, kind: matching, matrix: {base: base.yaml}}\n", ""));
+    CHECK(e.message() == "`coarse` is an option of the sequence kind, and no experiment here is one");
+    CHECK(e.where().line == 3);
+  }
+}
+
 TEST_CASE("expansion: the cross-product, stable ids, per-cell seeds, shards") {
   const std::string dir = scene_dir("study_expand");
   Registry r = study_registry();

@@ -5,8 +5,10 @@
 // SQLite (exactly-once, resumable) and writes results.csv, manifest.json,
 // figures/ and report.md.
 //
-// Adding a kind: derive a class from StudyKind (core/src/study/study_internal.hpp)
-// and add it to the table at the bottom of core/src/study/kinds.cpp. The
+// Adding a kind: one file under core/src/study/kinds/ (see core/src/study/kind.hpp):
+// a class derived from StudyKind that parses its own options, says which data
+// shapes it runs, runs a cell, names its figure metric and writes its report
+// section and findings, registered by a REGLAB_STUDY_KIND line in that file. The
 // `sequence` kind (experiment 4, reglab/sequence.hpp) is one such class: a data
 // entry with `pairs: sequence` is one whole sequence, each cell runs the sequence
 // module over it (frames preprocessed once per worker and shared by the cells)
@@ -59,6 +61,13 @@ struct SweepSpec {
   std::string path() const { return stage + "." + param; }
 };
 
+// The options a kind reads from its experiment (`eps` of repeatability, `tau` of
+// matching, `coarse`, `loop_closure`, `odometry` of sequence): each kind's own
+// type, defined in its file under core/src/study/kinds/.
+struct KindOptions {
+  virtual ~KindOptions() = default;
+};
+
 struct ExperimentSpec {
   std::string name;  // the study name for single-experiment files
   std::string kind;
@@ -66,15 +75,8 @@ struct ExperimentSpec {
   std::vector<PipelineSpec> pipelines;  // the expanded matrix
   std::optional<SweepSpec> sweep;
   std::vector<size_t> data;  // indices into StudySpec::data
-  double max_eps = 0.03;     // repeatability curve
-  int eps_steps = 30;
-  double tau = 0;            // matching: 0 = 2 x voxel leaf
   int repeats = 1;
-  // sequence kind (DESIGN 6b): with / without coarse alignment in the odometry
-  // (a dimension of the cross-product), loop closure, odometry mode
-  std::vector<bool> coarse = {true};
-  bool loop_closure = true;
-  std::string odometry = "frame-to-frame";  // or frame-to-model
+  std::shared_ptr<const KindOptions> options;  // parsed by the kind, never null after parsing
   Location where;
 };
 
@@ -199,6 +201,9 @@ class StudyCache {
   ~StudyCache();
   StudyCache(const StudyCache&) = delete;
   StudyCache& operator=(const StudyCache&) = delete;
+
+ private:
+  friend struct StudyCacheAccess;  // the study engine's own sources (core/src/study/frames.hpp)
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -11,6 +11,8 @@
 #include <set>
 #include <sstream>
 
+#include "kind.hpp"
+#include "report_parts.hpp"
 #include "study_internal.hpp"
 
 namespace fs = std::filesystem;
@@ -43,14 +45,14 @@ std::string num(double v) {
   return buf;
 }
 
-std::string fmt(double v, int digits = 3) {
+}  // namespace
+
+std::string fmt(double v, int digits) {
   if (!std::isfinite(v)) return "n/a";
   char buf[40];
   std::snprintf(buf, sizeof buf, "%.*f", digits, v);
   return buf;
 }
-
-}  // namespace
 
 std::vector<TidyRow> tidy_rows(const std::vector<StoredCell>& cells, const std::string& study) {
   std::vector<TidyRow> out;
@@ -68,7 +70,8 @@ std::vector<TidyRow> tidy_rows(const std::vector<StoredCell>& cells, const std::
       t.descriptor = c.descriptor;
       t.aligner = c.aligner;
       t.refiner = c.refiner;
-      t.parameter = r.x && c.kind == "repeatability" ? "eps" : r.x ? c.parameter : "";
+      const StudyKind* kind = find_kind(c.kind);
+      t.parameter = !r.x ? "" : kind ? kind->x_parameter(c) : c.parameter;
       t.x = r.x;
       t.metric = r.metric;
       t.value = r.value;
@@ -128,12 +131,8 @@ std::vector<Curve> aggregate_curves(const std::vector<StoredCell>& cells, const 
   return out;
 }
 
-namespace {
+// ---- reading curves (report_parts.hpp) ------------------------------------------
 
-// Mean of a curve's y over transforms matching `pred`, per x, for one series of one dataset.
-struct Pooled {
-  std::vector<double> x, y;
-};
 Pooled pool(const std::vector<Curve>& curves, const std::string& dataset, const std::string& series,
             const std::function<bool(const std::string&)>& transform_pred) {
   std::map<double, std::pair<double, size_t>> acc;
@@ -198,9 +197,6 @@ std::set<std::string> series_of_curves(const std::vector<Curve>& curves, const s
 
 std::string verdict(bool measured, bool holds) { return !measured ? "not measured" : holds ? "holds" : "does not hold"; }
 
-// ---- the sequence kind ---------------------------------------------------------
-
-// Mean of a scalar row (no x) over the ok cells of one dataset and series.
 double scalar_mean(const std::vector<StoredCell>& cells, const std::string& experiment, const std::string& dataset,
                    const std::string& series, const std::string& metric) {
   double sum = 0;
@@ -217,207 +213,10 @@ double scalar_mean(const std::vector<StoredCell>& cells, const std::string& expe
   return n ? sum / static_cast<double>(n) : std::nan("");
 }
 
-// Mean seconds per registered view (odometry and loop closure timings over the views).
-double seconds_per_view(const std::vector<StoredCell>& cells, const std::string& experiment, const std::string& dataset,
-                        const std::string& series) {
-  double seconds = 0, views = 0;
-  for (const auto& s : cells) {
-    if (!s.result.ok || s.cell.experiment_name != experiment || s.cell.dataset != dataset || series_of(s.cell) != series)
-      continue;
-    for (const auto& [stage, t] : s.result.timings_s)
-      if (stage == "odometry" || stage == "loop_closure") seconds += t;
-    for (const auto& r : s.result.rows)
-      if (r.metric == "views") views += r.value;
-  }
-  return views > 0 ? seconds / views : std::nan("");
-}
-
-// (experiment, dataset) -> series of the sequence cells, in cell order
-std::vector<std::pair<std::pair<std::string, std::string>, std::vector<std::string>>> sequence_groups(
-    const std::vector<StoredCell>& cells) {
-  std::vector<std::pair<std::pair<std::string, std::string>, std::vector<std::string>>> out;
-  for (const auto& s : cells) {
-    if (s.cell.kind != "sequence" || !s.result.ok) continue;
-    const auto key = std::make_pair(s.cell.experiment_name, s.cell.dataset);
-    auto it = std::find_if(out.begin(), out.end(), [&](const auto& g) { return g.first == key; });
-    if (it == out.end()) {
-      out.push_back({key, {}});
-      it = out.end() - 1;
-    }
-    const std::string series = series_of(s.cell);
-    if (std::find(it->second.begin(), it->second.end(), series) == it->second.end()) it->second.push_back(series);
-  }
-  return out;
-}
-
-// The paper's four configurations of experiment 4 and its numbers (metres).
-struct PaperConfig {
-  const char* refiner;  // a substring of the series
-  const char* variant;
-  const char* label;
-  double paper_m;
-  const char* paper;  // as the paper prints it
-};
-const PaperConfig kPaperSequence[] = {
-    {"icp_point_to_plane", "coarse", "point-to-plane with coarse alignment", 0.18, "18 cm"},
-    {"icp_point_to_point", "coarse", "point-to-point with coarse alignment", 0.98, "98 cm"},
-    {"icp_point_to_plane", "no coarse", "point-to-plane without coarse alignment", 2.14, "2.14 m"},
-    {"icp_point_to_point", "no coarse", "point-to-point without coarse alignment", 5.17, "5.17 m"}};
-
-// The series of a group that is configuration `c` ("" when the study has none).
-std::string series_for(const std::vector<std::string>& series, const PaperConfig& c) {
-  const std::string suffix = std::string(" ") + c.variant;
-  for (const auto& s : series)
-    if (s.find(c.refiner) != std::string::npos && s.size() > suffix.size() &&
-        s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0)
-      return s;
-  return "";
-}
-
-std::vector<Finding> sequence_findings(const std::vector<StoredCell>& cells) {
-  std::vector<Finding> out;
-  for (const auto& [key, series] : sequence_groups(cells)) {
-    const auto& [experiment, ds] = key;
-    std::vector<std::pair<double, std::string>> ours;  // final error, label, in the paper's order
-    for (const PaperConfig& c : kPaperSequence) {
-      const std::string s = series_for(series, c);
-      const double v = s.empty() ? std::nan("") : scalar_mean(cells, experiment, ds, s, "final_drift_m");
-      const double m = s.empty() ? std::nan("") : scalar_mean(cells, experiment, ds, s, "max_cumulative_error_m");
-      const double loop = s.empty() ? std::nan("") : scalar_mean(cells, experiment, ds, s, "final_drift_m_loop");
-      std::string text = "not in this study";
-      if (std::isfinite(v)) {
-        // the paper's sequence has 36 views: a shorter one accumulates less error
-        const double views = scalar_mean(cells, experiment, ds, s, "views");
-        text = fmt(v * 100, 2) + " cm at the last of " + fmt(views, 0) + " views (largest " + fmt(m * 100, 2) + " cm)";
-        if (std::isfinite(loop)) text += "; with loop closure " + fmt(loop * 100, 2) + " cm";
-      }
-      out.push_back({"[" + ds + "] cumulative error of " + c.label + ", no loop closure: at most the paper's",
-                     c.paper, text, verdict(std::isfinite(v), v <= c.paper_m)});
-      ours.emplace_back(v, c.label);
-    }
-    bool all = true, ordered = true;
-    for (size_t i = 0; i < ours.size(); ++i) {
-      all = all && std::isfinite(ours[i].first);
-      if (i > 0 && all) ordered = ordered && ours[i - 1].first < ours[i].first;
-    }
-    std::string order;
-    if (all) {
-      auto sorted = ours;
-      std::sort(sorted.begin(), sorted.end());
-      for (const auto& [v, label] : sorted) order += (order.empty() ? "" : " < ") + label + " (" + fmt(v * 100, 2) + " cm)";
-    } else {
-      order = "the study does not run all four configurations";
-    }
-    out.push_back({"[" + ds + "] the paper's ordering: point-to-plane < point-to-point with coarse alignment < "
-                                 "point-to-plane < point-to-point without",
-                   "18 cm < 98 cm < 2.14 m < 5.17 m", order, verdict(all, ordered)});
-    // beyond the paper: loop closure, and issue 9's goal of ten times better than 18 cm
-    const std::string best = series_for(series, kPaperSequence[0]);
-    if (!best.empty()) {
-      const double ate = scalar_mean(cells, experiment, ds, best, "ate_rmse_m");
-      const double ate_loop = scalar_mean(cells, experiment, ds, best, "ate_rmse_m_loop");
-      const double drift_loop = scalar_mean(cells, experiment, ds, best, "final_drift_m_loop");
-      if (std::isfinite(ate_loop))
-        out.push_back({"[" + ds + "] with loop closure, point-to-plane with coarse alignment: ATE RMSE and final "
-                                     "drift below 1.8 cm (ten times better than the paper's 18 cm)",
-                       "18 cm (no loop closure)",
-                       "ATE " + fmt(ate_loop * 100, 2) + " cm (odometry alone " + fmt(ate * 100, 2) + " cm), drift " +
-                           fmt(drift_loop * 100, 2) + " cm",
-                       verdict(true, ate_loop < 0.018 && drift_loop < 0.018)});
-    }
-  }
-  if (out.empty())
-    out.push_back({"multi-view cumulative error (point-to-plane with init 18 cm, point-to-point 98 cm, no init 2.14 / "
-                   "5.17 m)",
-                   "18 cm / 98 cm / 2.14 m / 5.17 m", "the sequence kind is not part of this study", "not measured"});
-  return out;
-}
-
-}  // namespace
-
 std::vector<Finding> reference_findings(const std::vector<StoredCell>& cells) {
   std::vector<Finding> out;
-  const auto rep = aggregate_curves(cells, "repeatability");
-  const auto succ = aggregate_curves(cells, "success_rate");
-  const auto rmse = aggregate_curves(cells, "rmse");
-  auto all = [](const std::string&) { return true; };
-
-  for (const std::string& ds : datasets_of(rep)) {
-    const auto series = series_of_curves(rep, ds);
-    // ranking by the mean repeatability over eps and all transforms
-    std::string best, worst;
-    double bv = -1, wv = 2;
-    for (const auto& s : series) {
-      const double m = mean_of(pool(rep, ds, s, all));
-      if (m > bv) bv = m, best = s;
-      if (m < wv) wv = m, worst = s;
-    }
-    out.push_back({"[" + ds + "] ISS3D is the most repeatable detector", "ISS3D best",
-                   best + " best (mean " + fmt(bv) + " over eps and transforms)",
-                   verdict(series.count("iss3d") && series.size() > 1, best == "iss3d")});
-    out.push_back({"[" + ds + "] SUSAN is the least repeatable detector", "SUSAN worst",
-                   worst + " worst (mean " + fmt(wv) + ")",
-                   verdict(series.count("susan") && series.size() > 1, worst == "susan")});
-    if (series.count("iss3d")) {
-      const Pooled p = pool(rep, ds, "iss3d", is_rot5);
-      const double v = value_at(p, 0.005);
-      out.push_back({"[" + ds + "] ISS3D near-perfect at eps = 0.5 cm under 5 deg rotations",
-                     "near 1.0 at 0.5 cm", "ISS3D " + fmt(v) + " at 0.5 cm",
-                     verdict(std::isfinite(v), v >= 0.9)});
-      if (series.count("sift3d")) {
-        const Pooled q = pool(rep, ds, "sift3d", is_rot5);
-        const double level = std::isfinite(v) ? v : 0.9;
-        const double x = first_x_reaching(q, level);
-        out.push_back({"[" + ds + "] SIFT3D needs a larger eps (1.3 cm) to reach ISS3D's level at 0.5 cm",
-                       "1.3 cm", std::isfinite(x) ? fmt(x * 100, 1) + " cm (level " + fmt(level, 2) + ")"
-                                                  : "never reaches " + fmt(level, 2) + " within the curve",
-                       verdict(!q.y.empty(), !std::isfinite(x) || x > 0.005 + 1e-9)});
-      }
-    }
-  }
-  for (const std::string& ds : datasets_of(succ)) {
-    const auto series = series_of_curves(succ, ds);
-    for (const auto& [combo, level] : std::vector<std::pair<std::string, double>>{{"iss3d-shot", 0.99}, {"iss3d-fpfh", 0.9}}) {
-      if (!series.count(combo)) continue;
-      const Pooled p = pool(succ, ds, combo, is_translate);
-      if (p.y.empty()) continue;
-      const size_t b = argmax(p);
-      out.push_back({"[" + ds + "] " + combo + " success rate under translation", "> " + fmt(level, 2),
-                     fmt(p.y[b]) + " (best, at radius " + fmt(p.x[b] * 100, 1) + " cm)", verdict(true, p.y[b] > level)});
-    }
-    // best radius over all combinations and transforms
-    for (const auto& s : series) {
-      const Pooled p = pool(succ, ds, s, all);
-      if (p.y.empty()) continue;
-      const size_t b = argmax(p);
-      out.push_back({"[" + ds + "] best descriptor radius for " + s, "3.5-4.5 cm", fmt(p.x[b] * 100, 1) + " cm",
-                     verdict(true, p.x[b] >= 0.035 - 1e-9 && p.x[b] <= 0.045 + 1e-9)});
-    }
-  }
-  for (const std::string& ds : datasets_of(rmse)) {
-    const auto series = series_of_curves(rmse, ds);
-    double best = std::nan("");
-    std::string who;
-    for (const auto& s : series) {
-      const double m = min_of(pool(rmse, ds, s, is_rot5));
-      if (std::isfinite(m) && !(m >= best)) best = m, who = s;
-    }
-    if (!who.empty())
-      out.push_back({"[" + ds + "] misalignment under 5 deg rotations", "< 1 cm",
-                     fmt(best * 100, 2) + " cm (" + who + ", best radius)", verdict(true, best < 0.01)});
-    for (const auto& [prefix, paper] :
-         std::vector<std::pair<std::string, std::string>>{{"sift3d-fpfh", "about 2 cm"}, {"sift3d-shot", "about 10 cm"}}) {
-      for (const auto& s : series) {
-        if (s.rfind(prefix, 0) != 0) continue;
-        const double m = min_of(pool(rmse, ds, s, is_translate));
-        if (!std::isfinite(m)) continue;
-        const double target = prefix == "sift3d-fpfh" ? 0.02 : 0.10;
-        out.push_back({"[" + ds + "] " + s + " misalignment under translation", paper,
-                       fmt(m * 100, 2) + " cm (best radius)", verdict(true, m <= 2 * target)});
-      }
-    }
-  }
-  for (Finding& f : sequence_findings(cells)) out.push_back(std::move(f));
+  for (const auto& name : kind_names())
+    for (Finding& f : find_kind(name)->findings(cells)) out.push_back(std::move(f));
   return out;
 }
 
@@ -555,15 +354,14 @@ std::string timing_figure(const std::vector<StoredCell>& cells, const std::strin
 
 }  // namespace
 
-namespace {
 void add_verdict(VerdictCounts& v, const StoredCell& s) {
   const std::string& x = s.result.verdict;
+  const StudyKind* kind = find_kind(s.cell.kind);
   if (x == "ok") ++v.ok;
   else if (x == "weak") ++v.weak;
   else if (x == "failed") ++v.failed;
-  else if (s.cell.kind == "alignment") ++v.unrecorded;
+  else if (kind && kind->records_verdict()) ++v.unrecorded;
 }
-}  // namespace
 
 VerdictCounts count_verdicts(const std::vector<StoredCell>& cells, const std::string& experiment) {
   VerdictCounts v;
@@ -610,82 +408,23 @@ void write_figures_and_report(const std::vector<StoredCell>& cells, const json& 
   for (const auto& [name, kind_name, parameter] : experiments) {
     const StudyKind* kind = find_kind(kind_name);
     if (!kind) continue;
-    const std::string metric = kind->figure_metric();
-    auto curves = aggregate_curves(cells, metric);
-    if (kind_name == "sequence")  // one line per configuration, with and without loop closure
-      for (Curve c : aggregate_curves(cells, metric + "_loop")) {
-        c.series += " + loop closure";
-        curves.push_back(std::move(c));
-      }
+    const auto curves = kind->figure_curves(cells);
     md << "## " << name << " (" << kind_name << ")\n\n";
-    const double xs = kind_name == "repeatability" || parameter.find("radius") != std::string::npos ? 100.0 : 1.0;
-    const double ys = metric == "rmse" || metric == "cumulative_error" ? 100.0 : 1.0;
     std::set<std::string> datasets;
     for (const auto& c : curves)
       if (c.experiment == name) datasets.insert(c.dataset);
     if (datasets.empty())
-      md << "No curve: " << (parameter.empty() && kind_name != "repeatability" ? "the experiment has no sweep. " : "")
+      md << "No curve: " << (parameter.empty() && kind->curve_over_sweep() ? "the experiment has no sweep. " : "")
          << "See results.csv.\n\n";
     for (const auto& ds : datasets) {
       if (!gnuplot) continue;
       const std::string base = curve_figure(curves, name, ds, kind->figure_ylabel(), kind->figure_xlabel(parameter),
-                                            xs, ys, figdir);
+                                            kind->figure_x_scale(parameter), kind->figure_y_scale(), figdir);
       if (!base.empty())
         md << "### " << ds << "\n\n![" << name << " " << ds << "](figures/" << base << ".png)\n\n[svg](figures/"
            << base << ".svg)\n\n";
     }
-    // secondary alignment numbers: mean RRE/RTE/recall per series and transform
-    if (kind_name == "alignment") {
-      md << "| dataset | transform | pipeline | mean RMSE (cm) | mean RRE (deg) | mean RTE (cm) | recall "
-            "| verdicts ok / weak / failed |\n"
-            "|---|---|---|---|---|---|---|---|\n";
-      std::map<std::tuple<std::string, std::string, std::string>, std::array<double, 5>> acc;
-      std::map<std::tuple<std::string, std::string, std::string>, VerdictCounts> verdicts;
-      for (const auto& s : cells) {
-        if (!s.result.ok || s.cell.experiment_name != name) continue;
-        add_verdict(verdicts[{s.cell.dataset, s.cell.transform_label, series_of(s.cell)}], s);
-        auto& a = acc[{s.cell.dataset, s.cell.transform_label, series_of(s.cell)}];
-        for (const auto& r : s.result.rows) {
-          if (r.metric == "rmse") a[0] += r.value;
-          if (r.metric == "rre_deg") a[1] += r.value;
-          if (r.metric == "rte_m") a[2] += r.value;
-          if (r.metric == "success") a[3] += r.value;
-        }
-        a[4] += 1;
-      }
-      for (const auto& [k, a] : acc) {
-        const VerdictCounts& v = verdicts[k];
-        md << "| " << std::get<0>(k) << " | " << std::get<1>(k) << " | " << std::get<2>(k) << " | "
-           << fmt(a[0] / a[4] * 100, 2) << " | " << fmt(a[1] / a[4], 2) << " | " << fmt(a[2] / a[4] * 100, 2) << " | "
-           << fmt(a[3] / a[4], 2) << " | " << v.ok << " / " << v.weak << " / " << v.failed
-           << (v.unrecorded ? " (" + std::to_string(v.unrecorded) + " unrecorded)" : std::string()) << " |\n";
-      }
-      md << "\n";
-    }
-    if (kind_name == "sequence") {
-      md << "Rows without loop closure are the odometry alone; with loop closure, after the pose graph (one run "
-            "gives both: the graph is solved after the last view). Errors are against the ground-truth poses, "
-            "after aligning the first pose (DESIGN 6).\n\n"
-            "| dataset | configuration | views | failed views | loop edges | final error (cm) | ATE (cm) | RPE (cm) "
-            "| RPE (deg) | with loop closure: final (cm) | ATE (cm) | RPE (cm) | s per view |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-      for (const auto& [key, series] : sequence_groups(cells)) {
-        if (key.first != name) continue;
-        for (const auto& s : series) {
-          // not structured bindings in the capture: C++17 lambdas cannot capture those (clang)
-          const std::string& experiment = name;
-          const std::string& dataset = key.second;
-          const auto v = [&](const std::string& m) { return scalar_mean(cells, experiment, dataset, s, m); };
-          md << "| " << key.second << " | " << s << " | " << fmt(v("views"), 0) << " | " << fmt(v("failures"), 1)
-             << " | " << fmt(v("loop_edges"), 1) << " | " << fmt(v("final_drift_m") * 100, 2) << " | "
-             << fmt(v("ate_rmse_m") * 100, 2) << " | " << fmt(v("rpe_translation_rmse_m") * 100, 2) << " | "
-             << fmt(v("rpe_rotation_rmse_deg"), 3) << " | " << fmt(v("final_drift_m_loop") * 100, 2) << " | "
-             << fmt(v("ate_rmse_m_loop") * 100, 2) << " | " << fmt(v("rpe_translation_rmse_m_loop") * 100, 2)
-             << " | " << fmt(seconds_per_view(cells, name, key.second, s), 2) << " |\n";
-        }
-      }
-      md << "\n";
-    }
+    kind->write_section(cells, name, md);
     if (gnuplot) {
       const std::string t = timing_figure(cells, name, figdir);
       if (!t.empty()) md << "Stage timings:\n\n![timings](figures/" << t << ".png)\n\n";

@@ -17,6 +17,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <set>
 #include <thread>
 
@@ -37,8 +38,6 @@ using nlohmann::json;
 namespace reglab {
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
 
 bool write_all(int fd, const void* data, size_t n) {
   const char* p = static_cast<const char*>(data);
@@ -258,6 +257,184 @@ StudyStopped::StudyStopped(size_t finished, size_t total)
                    "continue"),
       finished_(finished) {}
 
+namespace {
+
+// The pool of forked workers running the pending cells (indices into `all`); the
+// parent hands each result to `record`. Its destructor kills and reaps the workers
+// still running when the study leaves early (an exception, a stop).
+class WorkerPool {
+ public:
+  using Record = std::function<void(const Cell&, const CellResult&)>;
+  WorkerPool(const StudySpec& spec, const std::vector<Cell>& all, const std::vector<size_t>& pending,
+             const Registry& registry, int threads)
+      : spec_(spec), all_(all), pending_(pending), registry_(registry), threads_(threads),
+        taken_(pending.size(), false), reaper_{workers_} {}
+
+  // Runs every pending cell with `jobs` workers; `stop` (may be empty) is polled
+  // at least every 0.2 s and throws StudyStopped(skipped + finished, total).
+  void run(int jobs, const Record& record, const std::function<bool()>& stop, size_t skipped, size_t total) {
+    signal(SIGPIPE, SIG_IGN);  // a dead worker's pipe is an EOF to handle, not a reason to die
+    for (int j = 0; j < jobs && !pending_.empty(); ++j) {
+      workers_.push_back(spawn(spec_, all_, registry_, threads_, workers_));
+      assign(workers_.back());
+    }
+    while (finished_ < pending_.size()) {
+      // the reaper kills the workers; the store keeps what finished
+      if (stop && stop()) throw StudyStopped(skipped + finished_, total);
+      std::vector<pollfd> fds;
+      for (const Worker& w : workers_) fds.push_back({w.from, POLLIN, 0});
+      const int ready = poll(fds.data(), fds.size(), stop ? 200 : -1);
+      if (ready < 0) {
+        if (errno == EINTR) continue;
+        throw RuntimeError(std::string("poll: ") + std::strerror(errno));
+      }
+      if (ready == 0) continue;
+      for (size_t k = 0; k < workers_.size(); ++k)
+        if (fds[k].revents & (POLLIN | POLLHUP | POLLERR)) collect(k, record);
+      drop_finished();
+    }
+    for (Worker& w : workers_) {
+      if (w.to >= 0) ::close(w.to);
+      if (w.from >= 0) ::close(w.from);
+      int status = 0;
+      waitpid(w.pid, &status, 0);
+      w.pid = -1;
+    }
+  }
+
+ private:
+  // Gives the worker its next cell: its own group first (its frames are cached),
+  // then a group no one runs, then any. False when none is left.
+  bool assign(Worker& w) {
+    long pick = -1;
+    for (size_t i = next_free_; i < pending_.size() && pick < 0; ++i)
+      if (!taken_[i] && group_of(all_[pending_[i]]) == w.group) pick = static_cast<long>(i);
+    for (size_t i = next_free_; i < pending_.size() && pick < 0; ++i)
+      if (!taken_[i] && !busy_groups_.count(group_of(all_[pending_[i]]))) pick = static_cast<long>(i);
+    for (size_t i = next_free_; i < pending_.size() && pick < 0; ++i)
+      if (!taken_[i]) pick = static_cast<long>(i);
+    if (pick < 0) return false;
+    taken_[static_cast<size_t>(pick)] = true;
+    while (next_free_ < pending_.size() && taken_[next_free_]) ++next_free_;
+    w.cell = pick;
+    w.group = group_of(all_[pending_[static_cast<size_t>(pick)]]);
+    busy_groups_.insert(w.group);
+    const uint32_t idx = static_cast<uint32_t>(pending_[static_cast<size_t>(pick)]);
+    if (!write_all(w.to, &idx, sizeof idx)) throw RuntimeError("a study worker stopped reading");
+    return true;
+  }
+
+  // Worker k is readable: its result, or its death in the middle of a cell
+  // (the cell fails with the signal and a fresh worker takes its place).
+  void collect(size_t k, const Record& record) {
+    Worker& w = workers_[k];
+    uint64_t n = 0;
+    std::string msg;
+    bool got = read_all(w.from, &n, sizeof n);
+    if (got) {
+      msg.resize(n);
+      got = read_all(w.from, msg.data(), n);
+    }
+    const Cell& c = all_[pending_[static_cast<size_t>(w.cell)]];
+    busy_groups_.erase(w.group);
+    if (got) {
+      ++finished_;
+      record(c, result_from_json(json::parse(msg)));
+      w.cell = -1;
+      if (!assign(w)) {
+        ::close(w.to);
+        w.to = -1;
+      }
+      return;
+    }
+    ::close(w.to);
+    ::close(w.from);
+    int status = 0;
+    waitpid(w.pid, &status, 0);
+    CellResult r;
+    r.ok = false;
+    r.reason = WIFSIGNALED(status) ? "worker killed by " + signal_name(WTERMSIG(status))
+                                   : "worker exited with status " + std::to_string(WEXITSTATUS(status));
+    ++finished_;
+    record(c, r);
+    Worker fresh;
+    fresh.pid = -1;
+    if (next_free_ < pending_.size()) {
+      std::vector<Worker> others;
+      for (size_t q = 0; q < workers_.size(); ++q)
+        if (q != k) others.push_back(workers_[q]);
+      fresh = spawn(spec_, all_, registry_, threads_, others);
+      fresh.group = w.group;
+      w = fresh;
+      assign(w);
+    } else {
+      w.to = w.from = -1;
+      w.pid = -1;
+    }
+  }
+
+  // Drops finished workers from the poll set.
+  void drop_finished() {
+    std::vector<Worker> alive;
+    for (Worker& w : workers_) {
+      if (w.pid < 0) continue;
+      if (w.to < 0) {
+        ::close(w.from);
+        int status = 0;
+        waitpid(w.pid, &status, 0);
+        continue;
+      }
+      alive.push_back(w);
+    }
+    workers_ = alive;
+    if (workers_.empty() && finished_ < pending_.size())
+      throw RuntimeError("study workers are gone with cells left to run");
+  }
+
+  const StudySpec& spec_;
+  const std::vector<Cell>& all_;
+  const std::vector<size_t>& pending_;
+  const Registry& registry_;
+  const int threads_;
+  std::vector<Worker> workers_;
+  std::vector<bool> taken_;
+  size_t next_free_ = 0, finished_ = 0;
+  std::set<std::string> busy_groups_;
+  const WorkerReaper reaper_;
+};
+
+// Opens (-o new) or reopens (--resume) the study's store; refuses another study or shard.
+std::unique_ptr<Store> open_store(const StudySpec& spec, const StudyOptions& o, const std::vector<Cell>& all,
+                                  const std::string& hash, const std::string& shard_str) {
+  prepare_output_dir(o.output, kStudyOutputs);
+  const std::string db = (fs::path(o.output) / "results.sqlite").string();
+  const bool existed = fs::exists(db);
+  if (existed && !o.resume)
+    throw InputError("the output directory already holds a study (results.sqlite)",
+                     "pass --resume to continue it, or give a new -o directory", {o.output});
+  auto store = std::make_unique<Store>(db, true);
+  if (existed) {
+    if (store->meta("study_hash").empty()) throw not_a_study_store(db);
+    if (store->meta("study_hash") != hash)
+      throw InputError("the output directory holds another study (config hash " + store->meta("study_hash") +
+                           ", this one " + hash + ")",
+                       "resume with the same study file, or give a new -o directory", {o.output});
+    if (store->meta("shard") != shard_str)
+      throw InputError("the output directory holds shard " + store->meta("shard") + ", not " + shard_str,
+                       "resume with the same --shard", {o.output});
+  } else {
+    store->set_meta("study_hash", hash);
+    store->set_meta("study", spec.name);
+    store->set_meta("shard", shard_str);
+    store->set_meta("cells_total", std::to_string(all.size()));
+    store->set_meta("spec", spec_json(spec).dump());
+    store->set_plan(all);
+  }
+  return store;
+}
+
+}  // namespace
+
 StudySummary run_study(const StudySpec& spec, const Registry& registry, const StudyOptions& o) {
   const auto t0 = Clock::now();
   const std::time_t start = std::time(nullptr);
@@ -268,33 +445,10 @@ StudySummary run_study(const StudySpec& spec, const Registry& registry, const St
   const std::vector<Cell> all = expand_cells(spec);
   const std::string hash = study_hash(all);
   const std::vector<Cell> mine = shard_cells(all, o.shard, o.shards);
-  prepare_output_dir(o.output, kStudyOutputs);
-  const std::string db = (fs::path(o.output) / "results.sqlite").string();
-  const bool existed = fs::exists(db);
-  if (existed && !o.resume)
-    throw InputError("the output directory already holds a study (results.sqlite)",
-                     "pass --resume to continue it, or give a new -o directory", {o.output});
-  Store store(db, true);
   const std::string shard_str = std::to_string(o.shard) + "/" + std::to_string(o.shards);
-  if (existed) {
-    if (store.meta("study_hash").empty()) throw not_a_study_store(db);
-    if (store.meta("study_hash") != hash)
-      throw InputError("the output directory holds another study (config hash " + store.meta("study_hash") +
-                           ", this one " + hash + ")",
-                       "resume with the same study file, or give a new -o directory", {o.output});
-    if (store.meta("shard") != shard_str)
-      throw InputError("the output directory holds shard " + store.meta("shard") + ", not " + shard_str,
-                       "resume with the same --shard", {o.output});
-  } else {
-    store.set_meta("study_hash", hash);
-    store.set_meta("study", spec.name);
-    store.set_meta("shard", shard_str);
-    store.set_meta("cells_total", std::to_string(all.size()));
-    store.set_meta("spec", spec_json(spec).dump());
-    store.set_plan(all);
-  }
+  const std::unique_ptr<Store> store = open_store(spec, o, all, hash, shard_str);
   std::set<std::string> done;
-  for (const auto& id : store.finished_ids()) done.insert(id);
+  for (const auto& id : store->finished_ids()) done.insert(id);
   std::vector<size_t> pending;  // indices into `all`
   for (const Cell& c : mine)
     if (!done.count(c.id)) pending.push_back(c.index);
@@ -311,134 +465,27 @@ StudySummary run_study(const StudySpec& spec, const Registry& registry, const St
   // the pool: jobs x threads per job <= cores
   const int jobs = std::max(1, std::min<int>(o.jobs, static_cast<int>(std::max<size_t>(pending.size(), 1))));
   const int threads = std::max(1, process_thread_budget() / jobs);
-  std::vector<Worker> workers;
-  std::vector<bool> taken(pending.size(), false);
-  size_t next_free = 0, finished = 0;
-  std::set<std::string> busy_groups;
-  auto assign = [&](Worker& w) {
-    // prefer the worker's own group (its frames are cached), then a group no one runs
-    long pick = -1;
-    for (size_t i = next_free; i < pending.size() && pick < 0; ++i)
-      if (!taken[i] && group_of(all[pending[i]]) == w.group) pick = static_cast<long>(i);
-    for (size_t i = next_free; i < pending.size() && pick < 0; ++i)
-      if (!taken[i] && !busy_groups.count(group_of(all[pending[i]]))) pick = static_cast<long>(i);
-    for (size_t i = next_free; i < pending.size() && pick < 0; ++i)
-      if (!taken[i]) pick = static_cast<long>(i);
-    if (pick < 0) return false;
-    taken[static_cast<size_t>(pick)] = true;
-    while (next_free < pending.size() && taken[next_free]) ++next_free;
-    w.cell = pick;
-    w.group = group_of(all[pending[static_cast<size_t>(pick)]]);
-    busy_groups.insert(w.group);
-    const uint32_t idx = static_cast<uint32_t>(pending[static_cast<size_t>(pick)]);
-    if (!write_all(w.to, &idx, sizeof idx)) throw RuntimeError("a study worker stopped reading");
-    return true;
-  };
-  auto record = [&](const Cell& c, const CellResult& r) {
-    store.put(c, r);
+  size_t finished = 0;
+  const auto record = [&](const Cell& c, const CellResult& r) {
+    store->put(c, r);
     ++finished;
     (r.ok ? sum.ok : sum.failed)++;
     if (!r.ok) spdlog::warn("cell {} ({} {} {} {}) failed: {}", c.id, c.experiment_name, c.dataset, c.transform_label,
                             series_of(c), r.reason);
     prog.done = sum.skipped + finished;
     prog.failed = sum.failed;
-    prog.elapsed_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    prog.elapsed_s = seconds_since(t0);
     prog.eta_s = prog.elapsed_s / static_cast<double>(finished) * static_cast<double>(pending.size() - finished);
     prog.last = c.experiment_name + " " + c.dataset + " " + c.frame + " " + c.transform_label + " " + series_of(c) +
                 (c.x ? " " + c.parameter + "=" + std::to_string(*c.x) : "");
     prog.last_failed = !r.ok;
     if (o.progress) o.progress(prog);
   };
-  signal(SIGPIPE, SIG_IGN);  // a dead worker's pipe is an EOF to handle, not a reason to die
-  const WorkerReaper reaper{workers};
-  for (int j = 0; j < jobs && !pending.empty(); ++j) {
-    workers.push_back(spawn(spec, all, registry, threads, workers));
-    assign(workers.back());
-  }
-  while (finished < pending.size()) {
-    // the reaper kills the workers; the store keeps what finished
-    if (o.stop && o.stop()) throw StudyStopped(sum.skipped + finished, mine.size());
-    std::vector<pollfd> fds;
-    for (const Worker& w : workers) fds.push_back({w.from, POLLIN, 0});
-    const int ready = poll(fds.data(), fds.size(), o.stop ? 200 : -1);
-    if (ready < 0) {
-      if (errno == EINTR) continue;
-      throw RuntimeError(std::string("poll: ") + std::strerror(errno));
-    }
-    if (ready == 0) continue;
-    for (size_t k = 0; k < workers.size(); ++k) {
-      if (!(fds[k].revents & (POLLIN | POLLHUP | POLLERR))) continue;
-      Worker& w = workers[k];
-      uint64_t n = 0;
-      std::string msg;
-      bool got = read_all(w.from, &n, sizeof n);
-      if (got) {
-        msg.resize(n);
-        got = read_all(w.from, msg.data(), n);
-      }
-      const Cell& c = all[pending[static_cast<size_t>(w.cell)]];
-      busy_groups.erase(w.group);
-      if (got) {
-        record(c, result_from_json(json::parse(msg)));
-        w.cell = -1;
-        if (!assign(w)) {
-          ::close(w.to);
-          w.to = -1;
-        }
-        continue;
-      }
-      // the worker died in the middle of a cell
-      ::close(w.to);
-      ::close(w.from);
-      int status = 0;
-      waitpid(w.pid, &status, 0);
-      CellResult r;
-      r.ok = false;
-      r.reason = WIFSIGNALED(status) ? "worker killed by " + signal_name(WTERMSIG(status))
-                                     : "worker exited with status " + std::to_string(WEXITSTATUS(status));
-      record(c, r);
-      Worker fresh;
-      fresh.pid = -1;
-      if (next_free < pending.size()) {
-        std::vector<Worker> others;
-        for (size_t q = 0; q < workers.size(); ++q)
-          if (q != k) others.push_back(workers[q]);
-        fresh = spawn(spec, all, registry, threads, others);
-        fresh.group = w.group;
-        w = fresh;
-        assign(w);
-      } else {
-        w.to = w.from = -1;
-        w.pid = -1;
-      }
-    }
-    // drop finished workers from the poll set
-    std::vector<Worker> alive;
-    for (Worker& w : workers) {
-      if (w.pid < 0) continue;
-      if (w.to < 0) {
-        ::close(w.from);
-        int status = 0;
-        waitpid(w.pid, &status, 0);
-        continue;
-      }
-      alive.push_back(w);
-    }
-    workers = alive;
-    if (workers.empty() && finished < pending.size())
-      throw RuntimeError("study workers are gone with cells left to run");
-  }
-  for (Worker& w : workers) {
-    if (w.to >= 0) ::close(w.to);
-    if (w.from >= 0) ::close(w.from);
-    int status = 0;
-    waitpid(w.pid, &status, 0);
-    w.pid = -1;
-  }
+  WorkerPool(spec, all, pending, registry, threads).run(jobs, record, o.stop, sum.skipped, mine.size());
 
-  const std::vector<StoredCell> stored = store.cells();
+  const std::vector<StoredCell> stored = store->cells();
   for (const StoredCell& c : stored) sum.stored_ok += c.result.ok;
-  sum.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  sum.wall_s = seconds_since(t0);
   json manifest = {{"reglab_version", REGLAB_VERSION},
                    {"git_revision", REGLAB_GIT_REVISION},
                    {"study", spec.name},
@@ -539,7 +586,7 @@ StudySummary merge_studies(const std::vector<std::string>& inputs, const std::st
     (s.result.ok ? sum.ok : sum.failed)++;
   }
   sum.stored_ok = sum.ok;
-  sum.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  sum.wall_s = seconds_since(t0);
   json manifest = {{"reglab_version", REGLAB_VERSION},
                    {"git_revision", REGLAB_GIT_REVISION},
                    {"study", study},

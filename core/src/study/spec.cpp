@@ -9,6 +9,7 @@
 
 #include "reglab/study.hpp"
 #include "reglab/yaml_util.hpp"
+#include "kind.hpp"
 #include "study_internal.hpp"
 
 namespace fs = std::filesystem;
@@ -18,12 +19,18 @@ namespace reglab {
 
 namespace {
 
-const std::vector<std::string> kTopKeys = {"reglab",  "study", "description", "kind",   "seed",       "repeats",
-                                           "data",    "transforms", "matrix", "sweep", "eps",  "tau",
-                                           "experiments", "coarse", "loop_closure", "odometry"};
-const std::vector<std::string> kExperimentKeys = {"name", "kind", "data",  "transforms", "matrix",
-                                                  "sweep", "eps", "tau",  "repeats",    "description",
-                                                  "coarse", "loop_closure", "odometry"};
+// the keys of a study file and of an experiment, then every kind's option keys
+std::vector<std::string> with_kind_options(std::vector<std::string> keys) {
+  for (const auto& k : kind_option_keys()) keys.push_back(k);
+  return keys;
+}
+std::vector<std::string> top_keys() {
+  return with_kind_options({"reglab", "study", "description", "kind", "seed", "repeats", "data", "transforms",
+                            "matrix", "sweep", "experiments"});
+}
+std::vector<std::string> experiment_keys() {
+  return with_kind_options({"name", "kind", "data", "transforms", "matrix", "sweep", "repeats", "description"});
+}
 const std::vector<std::string> kStages = {"detector", "descriptor", "aligner", "refiner"};
 
 std::string resolve_relative(const std::string& file, const std::string& path) {
@@ -34,7 +41,9 @@ std::string resolve_relative(const std::string& file, const std::string& path) {
   return path;
 }
 
-long long integer_of(const YAML::Node& n, const std::string& file, const std::string& key, long long min) {
+}  // namespace
+
+long long yaml_integer(const YAML::Node& n, const std::string& file, const std::string& key, long long min) {
   const std::string s = scalar(n, file, key);
   char* end = nullptr;
   const long long v = std::strtoll(s.c_str(), &end, 10);
@@ -43,6 +52,17 @@ long long integer_of(const YAML::Node& n, const std::string& file, const std::st
                      "write e.g. `" + key + ": " + std::to_string(std::max(min, 1LL)) + "`", yaml_location(file, n));
   return v;
 }
+
+bool yaml_boolean(const YAML::Node& v, const std::string& file, const std::string& key) {
+  const std::string t = scalar(v, file, key);
+  if (t == "true" || t == "on" || t == "yes") return true;
+  if (t == "false" || t == "off" || t == "no") return false;
+  throw InputError("`" + key + "` must be true or false, not '" + t + "'", "write `" + key + ": true`",
+                   yaml_location(file, v));
+}
+
+namespace {
+
 
 // One stage entry of the matrix: a plugin name (keeping the base's parameters when
 // the base uses the same plugin) or {plugin: {params}}.
@@ -253,7 +273,7 @@ SweepSpec parse_sweep(const YAML::Node& n, const std::string& file, const std::v
     if (a.second != b.second)
       throw InputError("`from` and `to` have incompatible units (one in res, one metric)",
                        "give both as lengths (1cm, 5cm) or both in res (4res, 12res)", yaml_location(file, n["to"]));
-    const long long steps = integer_of(n["steps"], file, "steps", 1);
+    const long long steps = yaml_integer(n["steps"], file, "steps", 1);
     if (steps > 10000)
       throw InputError("a sweep of " + std::to_string(steps) + " steps", "use at most 10000", yaml_location(file, n["steps"]));
     for (long long i = 0; i < steps; ++i) {
@@ -444,7 +464,7 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
                      guess.empty() ? "use neighbours, moved_copy or sequence" : "did you mean '" + guess + "'?",
                      yaml_location(file, item["pairs"]));
   }
-  if (item["max_pairs"]) d.max_pairs = static_cast<size_t>(integer_of(item["max_pairs"], file, "max_pairs", 1));
+  if (item["max_pairs"]) d.max_pairs = static_cast<size_t>(yaml_integer(item["max_pairs"], file, "max_pairs", 1));
   d.id = plugin + "#" + std::to_string(index);
   d.label = item["label"] ? scalar(item["label"], file, "label") : plugin + " " + pairs;
 
@@ -464,6 +484,91 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
     throw InputError("`pairs: " + pairs + "` needs at least two frames", "give the source more frames (e.g. views: 24)",
                      d.where);
   return d;
+}
+
+// The kinds whose option `key` is, as text: "the sequence kind", "the a or b kind".
+std::string owners_of(const std::string& key) {
+  std::string owners;
+  for (const auto& name : kind_names())
+    for (const auto& k : find_kind(name)->option_keys())
+      if (k == key) owners += (owners.empty() ? "" : " or ") + name;
+  return "the " + owners + " kind";
+}
+
+// The kind's options: its own keys from the experiment (or the top-level
+// defaults); another kind's option in the experiment's own map is an error (a
+// typo elsewhere must not pass silently).
+void parse_kind_options(ExperimentSpec& e, const StudyKind& k, const YAML::Node& n, const YAML::Node& root,
+                        const std::string& file) {
+  const auto own = k.option_keys();
+  for (const auto& key : kind_option_keys())
+    if (n[key] && std::find(own.begin(), own.end(), key) == own.end())
+      throw InputError("`" + key + "` is an option of " + owners_of(key) + ", not of '" + e.kind + "'",
+                       "remove it, or use the kind it belongs to", yaml_location(file, n[key]));
+  e.options = k.parse_options(
+      [&](const std::string& key) -> YAML::Node { return n[key] ? n[key] : root[key]; }, file);
+}
+
+std::string shape_name(DataEntry::Pairs p) {
+  switch (p) {
+    case DataEntry::Pairs::Neighbours:
+      return "neighbours";
+    case DataEntry::Pairs::Sequence:
+      return "sequence";
+    case DataEntry::Pairs::MovedCopy:
+      break;
+  }
+  return "moved_copy";
+}
+const DataEntry::Pairs kShapes[] = {DataEntry::Pairs::Neighbours, DataEntry::Pairs::MovedCopy,
+                                    DataEntry::Pairs::Sequence};
+
+// "`pairs: neighbours` or `pairs: moved_copy`": the shapes a kind runs
+std::string shapes_of(const StudyKind& k) {
+  std::string t;
+  for (const auto p : kShapes)
+    if (k.runs(p)) t += (t.empty() ? "" : " or ") + ("`pairs: " + shape_name(p) + "`");
+  return t;
+}
+
+// The experiment's data: the listed entries, or every entry of a shape the kind runs.
+void select_data(ExperimentSpec& e, const StudyKind& k, const YAML::Node& n, const YAML::Node& root,
+                 const StudySpec& study, const std::string& file) {
+  const bool listed = n["data"] && &n != &root;
+  if (listed) {
+    for (const auto& item : n["data"]) {
+      const long long i = yaml_integer(item, file, "data", 0);
+      if (static_cast<size_t>(i) >= study.data.size())
+        throw InputError("data index " + std::to_string(i) + " does not exist (the study has " +
+                             std::to_string(study.data.size()) + " data entries)",
+                         "give indices into the top-level `data` list, from 0", yaml_location(file, item));
+      e.data.push_back(static_cast<size_t>(i));
+    }
+  } else {
+    // without a list: every entry the kind runs, so one data list serves all experiments
+    for (size_t i = 0; i < study.data.size(); ++i)
+      if (k.runs(study.data[i].pairs)) e.data.push_back(i);
+    if (e.data.empty())
+      throw InputError("kind '" + e.kind + "' runs " + shapes_of(k) + " data, and the study has no " + shapes_of(k) +
+                           " data",
+                       "add a data entry with " + shapes_of(k) + " (e.g. `- {kinect2: {mode: simulate, views: 36}, " +
+                           shapes_of(k).substr(1, shapes_of(k).find('`', 1) - 1) + "}`)",
+                       e.where);
+  }
+  for (size_t di : e.data) {
+    const DataEntry& d = study.data[di];
+    if (k.runs(d.pairs)) continue;
+    std::vector<std::string> runners;
+    for (const auto& name : kind_names())
+      if (find_kind(name)->runs(d.pairs)) runners.push_back(name);
+    const std::string which = runners.size() == 1 ? "only the " + runners[0] + " kind runs"
+                                                  : "kind '" + e.kind + "' does not run";
+    throw InputError("data '" + d.label + "' is a `pairs: " + shape_name(d.pairs) + "` entry, which " + which,
+                     listed ? "list the data entries of experiment '" + e.name + "' with `data: [indices]` of " +
+                                  shapes_of(k) + " entries"
+                            : "give it " + shapes_of(k) + ", or list the experiment's data with `data: [indices]`",
+                     listed ? yaml_location(file, n["data"]) : d.where);
+  }
 }
 
 ExperimentSpec parse_experiment(const YAML::Node& n, const YAML::Node& root, const StudySpec& study,
@@ -489,7 +594,7 @@ ExperimentSpec parse_experiment(const YAML::Node& n, const YAML::Node& root, con
                      guess.empty() ? "known kinds: " + known : "did you mean '" + guess + "'?",
                      yaml_location(file, kind));
   }
-  if (const YAML::Node r = get("repeats")) e.repeats = static_cast<int>(integer_of(r, file, "repeats", 1));
+  if (const YAML::Node r = get("repeats")) e.repeats = static_cast<int>(yaml_integer(r, file, "repeats", 1));
   if (const YAML::Node t = get("transforms")) e.transforms = parse_transforms(t, file);
   else {
     TransformSpec none;
@@ -500,96 +605,25 @@ ExperimentSpec parse_experiment(const YAML::Node& n, const YAML::Node& root, con
   if (!m) throw InputError("no `matrix`", "write `matrix: {base: ../paper-best.yaml}` (relative to the study)", e.where);
   e.pipelines = parse_matrix(m, file, registry);
   if (const YAML::Node s = get("sweep")) e.sweep = parse_sweep(s, file, e.pipelines, registry);
-  if (const YAML::Node eps = get("eps")) {
-    if (!eps.IsMap()) throw InputError("`eps` must be a map", "write `eps: {to: 3cm, steps: 30}`", yaml_location(file, eps));
-    check_keys(eps, {"to", "steps"}, file, "eps");
-    if (eps["to"]) {
-      const Length l = parse_length(scalar(eps["to"], file, "to"), yaml_location(file, eps["to"]));
-      if (l.in_resolution || l.value <= 0)
-        throw InputError("`eps.to` must be a positive metric length", "write e.g. 3cm", yaml_location(file, eps["to"]));
-      e.max_eps = l.value;
-    }
-    if (eps["steps"]) e.eps_steps = static_cast<int>(integer_of(eps["steps"], file, "steps", 1));
-  }
-  if (const YAML::Node tau = get("tau")) {
-    const Length l = parse_length(scalar(tau, file, "tau"), yaml_location(file, tau));
-    if (l.in_resolution || l.value <= 0)
-      throw InputError("`tau` must be a positive metric length", "write e.g. 2cm", yaml_location(file, tau));
-    e.tau = l.value;
-  }
-  // the sequence kind's options: only there (a typo elsewhere must not pass silently)
-  auto boolean = [&](const YAML::Node& v, const std::string& key) {
-    const std::string t = scalar(v, file, key);
-    if (t == "true" || t == "on" || t == "yes") return true;
-    if (t == "false" || t == "off" || t == "no") return false;
-    throw InputError("`" + key + "` must be true or false, not '" + t + "'", "write `" + key + ": true`",
-                     yaml_location(file, v));
-  };
-  for (const char* key : {"coarse", "loop_closure", "odometry"}) {
-    const YAML::Node v = get(key);
-    if (!v) continue;
-    if (e.kind != "sequence")
-      throw InputError(std::string("`") + key + "` is an option of the sequence kind, not of '" + e.kind + "'",
-                       "remove it, or use `kind: sequence`", yaml_location(file, v));
-    if (std::string(key) == "coarse") {
-      e.coarse.clear();
-      if (v.IsSequence()) {
-        for (const auto& b : v) e.coarse.push_back(boolean(b, key));
-      } else {
-        e.coarse.push_back(boolean(v, key));
-      }
-      if (e.coarse.empty())
-        throw InputError("the `coarse` list is empty", "write `coarse: [true, false]`", yaml_location(file, v));
-      if (e.coarse.size() == 2 && e.coarse[0] == e.coarse[1])
-        throw InputError("`coarse` names one value twice", "write `coarse: [true, false]`", yaml_location(file, v));
-      if (e.coarse.size() > 2)
-        throw InputError("`coarse` has more than two values", "write `coarse: [true, false]`", yaml_location(file, v));
-    } else if (std::string(key) == "loop_closure") {
-      e.loop_closure = boolean(v, key);
-    } else {
-      e.odometry = scalar(v, file, key);
-      if (e.odometry != "frame-to-frame" && e.odometry != "frame-to-model") {
-        const std::string guess = did_you_mean(e.odometry, {"frame-to-frame", "frame-to-model"});
-        throw InputError("unknown odometry '" + e.odometry + "'",
-                         guess.empty() ? "use frame-to-frame or frame-to-model" : "did you mean '" + guess + "'?",
-                         yaml_location(file, v));
-      }
-    }
-  }
-  if (const YAML::Node d = n["data"]; d && &n != &root) {
-    for (const auto& item : d) {
-      const long long i = integer_of(item, file, "data", 0);
-      if (static_cast<size_t>(i) >= study.data.size())
-        throw InputError("data index " + std::to_string(i) + " does not exist (the study has " +
-                             std::to_string(study.data.size()) + " data entries)",
-                         "give indices into the top-level `data` list, from 0", yaml_location(file, item));
-      e.data.push_back(static_cast<size_t>(i));
-    }
-  } else {
-    // without a list: every entry the kind runs (whole sequences for the sequence
-    // kind, pairs for the others), so one data list serves all experiments
-    for (size_t i = 0; i < study.data.size(); ++i)
-      if ((study.data[i].pairs == DataEntry::Pairs::Sequence) == (e.kind == "sequence")) e.data.push_back(i);
-    if (e.data.empty())
-      throw InputError(e.kind == "sequence" ? "the sequence kind runs whole sequences, and the study has no `pairs: sequence` data"
-                                            : "kind '" + e.kind + "' runs pairs, and the study has only `pairs: sequence` data",
-                       e.kind == "sequence" ? "add e.g. `- {kinect2: {mode: simulate, views: 36}, pairs: sequence}` to `data`"
-                                            : "add a `pairs: neighbours` or `pairs: moved_copy` data entry",
-                       e.where);
-  }
-  // a whole sequence is one cell of the sequence kind; the other kinds run pairs
-  for (size_t di : e.data) {
-    const DataEntry& d = study.data[di];
-    const bool seq = d.pairs == DataEntry::Pairs::Sequence;
-    if (seq != (e.kind == "sequence"))
-      throw InputError(seq ? "data '" + d.label + "' is a `pairs: sequence` entry, which only the sequence kind runs"
-                           : "the sequence kind runs whole sequences, and data '" + d.label + "' is not one",
-                       seq ? "list the data entries of experiment '" + e.name + "' with `data: [indices]`"
-                           : "give it `pairs: sequence`, or list the experiment's data with `data: [indices]`",
-                       n["data"] && &n != &root ? yaml_location(file, n["data"]) : d.where);
-  }
+  parse_kind_options(e, *k, n, root, file);
+  select_data(e, *k, n, root, study, file);
   k->validate(e, study, file);
   return e;
+}
+
+// A top-level option default that no experiment's kind takes is a mistake.
+void check_top_level_options(const YAML::Node& root, const StudySpec& s, const std::string& file) {
+  for (const auto& key : kind_option_keys()) {
+    if (!root[key]) continue;
+    bool taken = false;
+    for (const auto& e : s.experiments) {
+      const auto own = find_kind(e.kind)->option_keys();
+      taken = taken || std::find(own.begin(), own.end(), key) != own.end();
+    }
+    if (!taken)
+      throw InputError("`" + key + "` is an option of " + owners_of(key) + ", and no experiment here is one",
+                       "remove it, or move it into the experiment it belongs to", yaml_location(file, root[key]));
+  }
 }
 
 }  // namespace
@@ -614,7 +648,7 @@ StudySpec parse_study(const std::string& text, const std::string& file, Registry
   const YAML::Node root = parse_yaml(text, file);
   if (!root.IsMap())
     throw InputError("a study file must be a YAML map", "start with `reglab: 1` and `study: NAME`", {file, 1, 1});
-  check_keys(root, kTopKeys, file, "study");
+  check_keys(root, top_keys(), file, "study");
   if (const auto v = root["reglab"]; v && (!v.IsScalar() || v.Scalar() != "1"))
     throw InputError("unsupported study format version", "write `reglab: 1`", yaml_location(file, v));
   StudySpec s;
@@ -622,7 +656,7 @@ StudySpec parse_study(const std::string& text, const std::string& file, Registry
   s.text = text;
   if (!root["study"]) throw InputError("the file has no `study:` name", "write `study: my-study`", {file, 1, 1});
   s.name = scalar(root["study"], file, "study");
-  if (const auto v = root["seed"]) s.seed = static_cast<unsigned long long>(integer_of(v, file, "seed", 0));
+  if (const auto v = root["seed"]) s.seed = static_cast<unsigned long long>(yaml_integer(v, file, "seed", 0));
   if (const auto d = root["description"]; d && !d.IsNull()) scalar(d, file, "description");  // free text, one value
   const YAML::Node data = root["data"];
   if (data && !data.IsSequence() && !data.IsNull())
@@ -637,7 +671,7 @@ StudySpec parse_study(const std::string& text, const std::string& file, Registry
     for (const char* k : {"kind", "matrix", "sweep"})
       if (root[k])
         throw InputError(std::string("`") + k + "` at the top level and `experiments` together",
-                         "move it into each experiment (top-level transforms, repeats, eps and tau are defaults)",
+                         "move it into each experiment (top-level transforms, repeats and kind options are defaults)",
                          yaml_location(file, root[k]));
     if (!ex.IsSequence() || ex.size() == 0)
       throw InputError("`experiments` must be a non-empty list", "write `experiments:\\n  - {name: ..., kind: ...}`",
@@ -647,7 +681,7 @@ StudySpec parse_study(const std::string& text, const std::string& file, Registry
       if (!item.IsMap())
         throw InputError("an experiment must be a map", "write `- {name: rep, kind: repeatability, matrix: ...}`",
                          yaml_location(file, item));
-      check_keys(item, kExperimentKeys, file, "experiment");
+      check_keys(item, experiment_keys(), file, "experiment");
       if (const auto d = item["description"]; d && !d.IsNull()) scalar(d, file, "description");
       if (!item["name"]) throw InputError("an experiment has no `name`", "write `name: ...`", yaml_location(file, item));
       ExperimentSpec e = parse_experiment(item, root, s, file, registry);
@@ -656,6 +690,7 @@ StudySpec parse_study(const std::string& text, const std::string& file, Registry
                          yaml_location(file, item["name"]));
       s.experiments.push_back(std::move(e));
     }
+    check_top_level_options(root, s, file);
   } else {
     s.experiments.push_back(parse_experiment(root, root, s, file, registry));
   }
@@ -734,9 +769,7 @@ std::vector<Cell> expand_cells(const StudySpec& spec) {
                 cfg["kind"] = e.kind;
                 cfg["kind_params"] = find_kind(e.kind)->config(e);
                 cfg["data"] = {{"source", stage_json(d.source)},
-                               {"pairs", d.pairs == DataEntry::Pairs::Neighbours ? "neighbours"
-                                         : d.pairs == DataEntry::Pairs::Sequence ? "sequence"
-                                                                                  : "moved_copy"},
+                               {"pairs", shape_name(d.pairs)},
                                {"source_frame", src},
                                {"target_frame", tgt}};
                 cfg["transform"] = {{"type", static_cast<int>(t.type)},

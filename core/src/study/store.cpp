@@ -4,6 +4,8 @@
 #include <sqlite3.h>
 
 #include <cmath>
+#include <optional>
+#include <type_traits>
 
 #include "study_internal.hpp"
 
@@ -248,63 +250,69 @@ std::string read_study_name(const std::string& file) { return Store(file, false)
 
 // ---- JSON forms (worker messages, the store's cell column) ------------------
 
+namespace {
+
+// Every field of a Cell under its JSON key, for both directions (the worker
+// messages and the store's cell column): f(key, member, required). Stores written
+// before kinds had variants have neither variant key.
+template <class C, class F>
+void cell_fields(C& c, F&& f) {
+  f("id", c.id, true);
+  f("index", c.index, true);
+  f("experiment", c.experiment, true);
+  f("data", c.data, true);
+  f("transform", c.transform, true);
+  f("pipeline", c.pipeline, true);
+  f("sweep", c.sweep, true);
+  f("repeat", c.repeat, true);
+  f("source_frame", c.source_frame, true);
+  f("target_frame", c.target_frame, true);
+  f("seed", c.seed, true);
+  f("config", c.config, true);
+  f("experiment_name", c.experiment_name, true);
+  f("kind", c.kind, true);
+  f("dataset", c.dataset, true);
+  f("frame", c.frame, true);
+  f("transform_label", c.transform_label, true);
+  f("detector", c.detector, true);
+  f("descriptor", c.descriptor, true);
+  f("aligner", c.aligner, true);
+  f("refiner", c.refiner, true);
+  f("parameter", c.parameter, true);
+  f("variant", c.variant, false);
+  f("variant_label", c.variant_label, false);
+  f("x", c.x, true);  // null when the cell has no sweep value
+}
+
+template <class T>
+struct is_optional : std::false_type {};
+template <class T>
+struct is_optional<std::optional<T>> : std::true_type {};
+
+}  // namespace
+
 json cell_to_json(const Cell& c) {
-  json j = {{"id", c.id},
-            {"index", c.index},
-            {"experiment", c.experiment},
-            {"data", c.data},
-            {"transform", c.transform},
-            {"pipeline", c.pipeline},
-            {"sweep", c.sweep},
-            {"repeat", c.repeat},
-            {"source_frame", c.source_frame},
-            {"target_frame", c.target_frame},
-            {"seed", c.seed},
-            {"config", c.config},
-            {"experiment_name", c.experiment_name},
-            {"kind", c.kind},
-            {"dataset", c.dataset},
-            {"frame", c.frame},
-            {"transform_label", c.transform_label},
-            {"detector", c.detector},
-            {"descriptor", c.descriptor},
-            {"aligner", c.aligner},
-            {"refiner", c.refiner},
-            {"parameter", c.parameter},
-            {"variant", c.variant},
-            {"variant_label", c.variant_label}};
-  j["x"] = c.x ? json(*c.x) : json(nullptr);
+  json j = json::object();
+  cell_fields(c, [&](const char* key, const auto& v, bool) {
+    using T = std::decay_t<decltype(v)>;
+    if constexpr (is_optional<T>::value) j[key] = v ? json(*v) : json(nullptr);
+    else j[key] = v;
+  });
   return j;
 }
 
 Cell cell_from_json(const json& j) {
   Cell c;
-  c.id = j.at("id");
-  c.index = j.at("index");
-  c.experiment = j.at("experiment");
-  c.data = j.at("data");
-  c.transform = j.at("transform");
-  c.pipeline = j.at("pipeline");
-  c.sweep = j.at("sweep");
-  c.repeat = j.at("repeat");
-  c.source_frame = j.at("source_frame");
-  c.target_frame = j.at("target_frame");
-  c.seed = j.at("seed");
-  c.config = j.at("config");
-  c.experiment_name = j.at("experiment_name");
-  c.kind = j.at("kind");
-  c.dataset = j.at("dataset");
-  c.frame = j.at("frame");
-  c.transform_label = j.at("transform_label");
-  c.detector = j.at("detector");
-  c.descriptor = j.at("descriptor");
-  c.aligner = j.at("aligner");
-  c.refiner = j.at("refiner");
-  c.parameter = j.at("parameter");
-  // stores written before kinds had variants have neither key
-  c.variant = j.value("variant", size_t{0});
-  c.variant_label = j.value("variant_label", std::string());
-  if (!j.at("x").is_null()) c.x = j.at("x").get<double>();
+  cell_fields(c, [&](const char* key, auto& v, bool required) {
+    using T = std::decay_t<decltype(v)>;
+    if (!required && !j.contains(key)) return;
+    const json& value = j.at(key);  // throws for a missing required key
+    if constexpr (is_optional<T>::value) {
+      if (!value.is_null()) v = value.get<typename T::value_type>();
+    } else {
+      v = value.get<T>();
+    }
+  });
   return c;
 }
 

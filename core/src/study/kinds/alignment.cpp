@@ -1,0 +1,125 @@
+// Experiment 3 (paper Fig. 5): the whole pipeline registers the pair (coarse
+// alignment and refinement); the misalignment against the ground truth.
+#include <array>
+#include <map>
+#include <tuple>
+
+#include "../frames.hpp"
+#include "../kind.hpp"
+#include "../paper.hpp"
+#include "../report_parts.hpp"
+#include "../study_internal.hpp"
+#include "reglab/metrics.hpp"
+
+using nlohmann::json;
+
+namespace reglab {
+namespace {
+
+struct NoOptions : KindOptions {};
+
+class AlignmentKind : public StudyKind {
+ public:
+  std::string name() const override { return "alignment"; }
+  std::shared_ptr<const KindOptions> parse_options(const OptionLookup&, const std::string&) const override {
+    return std::make_shared<NoOptions>();
+  }
+  bool runs(DataEntry::Pairs shape) const override { return shape != DataEntry::Pairs::Sequence; }
+  bool uses_stage(const std::string&) const override { return true; }
+  void validate(const ExperimentSpec& e, const StudySpec&, const std::string&) const override { no_scale(e); }
+  json config(const ExperimentSpec&) const override { return json::object(); }
+  double estimate_seconds(const StudySpec&, const Cell&) const override { return 2.0; }
+  bool records_verdict() const override { return true; }
+
+  CellResult run(const CellInput& in) const override {
+    CellResult r;
+    const PairFrames pf = pair_frames(in.spec, in.cell, in.pipeline, in.registry, in.cache);
+    const Pipeline pipeline(in.pipeline, in.registry);
+    const auto [s, t] = features_pair(pf, pipeline, in.registry, in.cache);
+    const PairResult pr = pipeline.register_prepared(*s, *t);
+    const Eigen::Isometry3d T_gt(pf.A_target_source.matrix());
+    const Misalignment m = misalignment(*pf.source->cloud, pr.T_target_source, T_gt);
+    const auto x = in.cell.x;
+    r.rows.push_back({"rmse", x, m.rmse});
+    r.rows.push_back({"mse", x, m.mse});
+    r.rows.push_back({"rre_deg", x, rotation_error_deg(pr.T_target_source, T_gt)});
+    r.rows.push_back({"rte_m", x, translation_error_m(pr.T_target_source, T_gt)});
+    r.rows.push_back({"success", x, registration_success(pr.T_target_source, T_gt) ? 1.0 : 0.0});
+    r.rows.push_back({"converged", x, pr.converged ? 1.0 : 0.0});  // verdict ok
+    r.verdict = to_string(pr.verdict);
+    r.rows.push_back({"fitness", x, pr.fitness});
+    r.rows.push_back({"inlier_rmse", x, pr.inlier_rmse});
+    if (pr.align) r.rows.push_back({"coarse_inliers", x, static_cast<double>(pr.align->inliers.size())});
+    r.timings_s = pr.timings_s;
+    r.ok = true;
+    return r;
+  }
+
+  std::string figure_metric() const override { return "rmse"; }
+  std::string figure_ylabel() const override { return "misalignment RMSE (cm)"; }
+  std::string figure_xlabel(const std::string& p) const override { return p.empty() ? "cell" : p + " (cm)"; }
+  double figure_y_scale() const override { return 100.0; }
+
+  // secondary numbers: mean RRE/RTE/recall and the verdicts per series and transform
+  void write_section(const std::vector<StoredCell>& cells, const std::string& name, std::ostream& md) const override {
+    md << "| dataset | transform | pipeline | mean RMSE (cm) | mean RRE (deg) | mean RTE (cm) | recall "
+          "| verdicts ok / weak / failed |\n"
+          "|---|---|---|---|---|---|---|---|\n";
+    using Key = std::tuple<std::string, std::string, std::string>;
+    std::map<Key, std::array<double, 5>> acc;
+    std::map<Key, VerdictCounts> verdicts;
+    for (const auto& s : cells) {
+      if (!s.result.ok || s.cell.experiment_name != name) continue;
+      const Key k{s.cell.dataset, s.cell.transform_label, series_of(s.cell)};
+      add_verdict(verdicts[k], s);
+      auto& a = acc[k];
+      for (const auto& r : s.result.rows) {
+        if (r.metric == "rmse") a[0] += r.value;
+        if (r.metric == "rre_deg") a[1] += r.value;
+        if (r.metric == "rte_m") a[2] += r.value;
+        if (r.metric == "success") a[3] += r.value;
+      }
+      a[4] += 1;
+    }
+    for (const auto& [k, a] : acc) {
+      const VerdictCounts& v = verdicts[k];
+      md << "| " << std::get<0>(k) << " | " << std::get<1>(k) << " | " << std::get<2>(k) << " | "
+         << fmt(a[0] / a[4] * 100, 2) << " | " << fmt(a[1] / a[4], 2) << " | " << fmt(a[2] / a[4] * 100, 2) << " | "
+         << fmt(a[3] / a[4], 2) << " | " << v.ok << " / " << v.weak << " / " << v.failed
+         << (v.unrecorded ? " (" + std::to_string(v.unrecorded) + " unrecorded)" : std::string()) << " |\n";
+    }
+    md << "\n";
+  }
+
+  std::vector<Finding> findings(const std::vector<StoredCell>& cells) const override {
+    std::vector<Finding> out;
+    const auto rmse = aggregate_curves(cells, "rmse");
+    for (const std::string& ds : datasets_of(rmse)) {
+      const auto series = series_of_curves(rmse, ds);
+      double best = std::nan("");
+      std::string who;
+      for (const auto& s : series) {
+        const double m = min_of(pool(rmse, ds, s, is_rot5));
+        if (std::isfinite(m) && !(m >= best)) best = m, who = s;
+      }
+      if (!who.empty())
+        out.push_back({"[" + ds + "] " + paper::kRotationMisalignment.claim, paper::kRotationMisalignment.paper,
+                       fmt(best * 100, 2) + " cm (" + who + ", best radius)",
+                       verdict(true, best < paper::kRotationMisalignment.level)});
+      for (const auto& c : paper::kTranslationMisalignment)
+        for (const auto& s : series) {
+          if (s.rfind(c.prefix, 0) != 0) continue;
+          const double m = min_of(pool(rmse, ds, s, is_translate));
+          if (!std::isfinite(m)) continue;
+          out.push_back({"[" + ds + "] " + s + " misalignment under translation", c.paper,
+                         fmt(m * 100, 2) + " cm (best radius)", verdict(true, m <= 2 * c.level)});
+        }
+    }
+    return out;
+  }
+};
+
+REGLAB_STUDY_KIND(30, AlignmentKind);
+
+}  // namespace
+}  // namespace reglab
