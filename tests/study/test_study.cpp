@@ -723,3 +723,16 @@ TEST_CASE("sequence kind: kill -9 in the middle, then --resume, gives exactly th
   CHECK(ss.str().find("| 18 cm |") != std::string::npos);
   CHECK(fs::exists(out + "/figures/seq-pan.png"));
 }
+
+TEST_CASE("cell ids: paper-quick.yaml expands to the cells main (1c53082) stored, so older stores resume") {
+  // the study hash (every cell id in order) that main's binary wrote into its
+  // manifest running `reglab study pipelines/studies/paper-quick.yaml` from the
+  // repository root; the paths in the cell configs are relative to it
+  const fs::path cwd = fs::current_path();
+  fs::current_path(REGLAB_SOURCE_DIR);
+  Registry registry = study_registry();
+  const auto cells = expand_cells(load_study("pipelines/studies/paper-quick.yaml", registry));
+  fs::current_path(cwd);
+  CHECK(cells.size() == 68);
+  CHECK(study_hash(cells) == "74c9f012c2ae224e");
+}
