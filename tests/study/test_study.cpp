@@ -7,9 +7,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <set>
 #include <sstream>
 
@@ -722,6 +724,185 @@ TEST_CASE("sequence kind: kill -9 in the middle, then --resume, gives exactly th
   CHECK(ss.str().find("figures/seq-pan.png") != std::string::npos);
   CHECK(ss.str().find("| 18 cm |") != std::string::npos);
   CHECK(fs::exists(out + "/figures/seq-pan.png"));
+}
+
+namespace {
+
+// 20000 seeded random points in a 0.5 m cube (every neighbourhood different, so
+// no two key points share a descriptor) and a base pipeline beside it: a 2 cm
+// voxel grid, normals, every 20th point a key point, FPFH.
+std::string random_cloud_dir(const std::string& name) {
+  const std::string dir = test::temp_dir(name);
+  Cloud cloud;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0.0f, 0.5f);
+  for (int i = 0; i < 20000; ++i) {
+    Point p;
+    p.x = u(rng);
+    p.y = u(rng);
+    p.z = 1.0f + u(rng);
+    cloud.push_back(p);
+  }
+  save_cloud(dir + "/cloud.pcd", cloud);
+  test::write_file(dir + "/base.yaml", R"(reglab: 1
+name: base
+preprocess:
+  - voxel_grid: {leaf: 2cm}
+  - normals: {radius: 3res}
+detector:   {test_crash: {mode: ok, step: 20}}
+descriptor: {fpfh: {radius: 8cm}}
+aligner:    {ransac: {max_iterations: 10000, inlier_threshold: 3cm}}
+refiner:    {icp_point_to_point: {max_correspondence_distance: 5cm, max_iterations: 20}}
+)");
+  return dir;
+}
+
+const char* kProtocols = R"(reglab: 1
+study: protocols
+kind: matching
+seed: 3
+data:
+  - {files: {paths: [cloud.pcd]}, pairs: exact_copy, label: copies exact}
+  - {files: {paths: [cloud.pcd]}, pairs: moved_copy, label: copies moved}
+transforms:
+  - {translate: {random: [0.5m]}}
+matrix: {base: base.yaml, descriptor: [fpfh, shot]}
+sweep: {param: descriptor.radius, values: [8cm]}
+)";
+
+}  // namespace
+
+TEST_CASE("exact_copy: under a pure translation every key point matches its own image, the resampled copy does not") {
+  const std::string dir = random_cloud_dir("study_exact_copy");
+  test::write_file(dir + "/protocols.yaml", kProtocols);
+  Registry registry = study_registry();
+  const StudySpec spec = parse_study(kProtocols, dir + "/protocols.yaml", registry);
+  const auto cells = expand_cells(spec);
+  REQUIRE(cells.size() == 4);  // 2 protocols x 2 descriptors
+  // the protocol is part of the configuration: other ids, the moved copy's as before the exact copy existed
+  std::set<std::string> exact, moved;
+  for (const Cell& c : cells) (c.dataset == "copies exact" ? exact : moved).insert(c.id);
+  CHECK(exact.size() == 2);
+  CHECK(moved.size() == 2);
+  for (const auto& id : exact) CHECK_FALSE(moved.count(id));
+  const auto moved_alone =
+      expand_cells(parse_study(replace(kProtocols, "  - {files: {paths: [cloud.pcd]}, pairs: exact_copy, label: copies exact}\n", ""),
+                               dir + "/protocols.yaml", registry));
+  REQUIRE(moved_alone.size() == 2);
+  for (const Cell& c : moved_alone) CHECK(moved.count(c.id));
+
+  const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/protocols.yaml", "-o",
+                                dir + "/out", "--jobs", "1"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  for (const StoredCell& s : read_results(dir + "/out/results.sqlite")) {
+    INFO(s.cell.dataset << " " << s.cell.descriptor << ": " << s.result.reason);
+    REQUIRE(s.result.ok);
+    const double rate = row_value(s.result, "success_rate", s.cell.x);
+    const double correspondences = row_value(s.result, "correspondences", s.cell.x);
+    const double keypoints = row_value(s.result, "keypoints_source");
+    if (s.cell.dataset == "copies exact") {
+      // by hand: the copy is the voxelised cloud moved by 0.5 m, point for point; key
+      // point i of the copy is source key point i moved; FPFH and SHOT see the same
+      // neighbourhood translated, so each source descriptor's nearest is its own image
+      CHECK(row_value(s.result, "keypoints_target") == keypoints);
+      CHECK(keypoints > 100);
+      CHECK(correspondences > 0.9 * keypoints);  // every key point with a valid descriptor
+      CHECK(rate == 1.0);
+      CHECK(row_value(s.result, "correct", s.cell.x) == correspondences);
+    } else {
+      // the copy voxelised after the move: other points, other key points
+      CHECK(rate < 1.0);
+    }
+  }
+  // the report puts both protocols side by side, and counts per curve point
+  const std::string report = slurp(dir + "/out/report.md");
+  CHECK_THAT(report, Catch::Contains("## The paper's protocol beside ours") &&
+                         Catch::Contains("| copies exact / copies moved | best descriptor radius for test_crash-fpfh |") &&
+                         Catch::Contains("| dataset | transform | series | x | cells | success_rate | keypoints_source |"));
+}
+
+TEST_CASE("the protocol table: the paper's number, ours under each protocol, a verdict each, why (hand-computed)") {
+  auto cell = [](const std::string& dataset, const std::string& pairs, double x, double rate) {
+    StoredCell s;
+    s.cell.id = dataset + std::to_string(x) + std::to_string(rate);
+    s.cell.experiment_name = "matching";
+    s.cell.kind = "matching";
+    s.cell.dataset = dataset;
+    s.cell.detector = "iss3d";
+    s.cell.descriptor = "shot";
+    s.cell.transform_label = "translate 0.5m";
+    s.cell.parameter = "descriptor.radius";
+    s.cell.x = x;
+    s.cell.config = nlohmann::json{{"data", {{"pairs", pairs}, {"source", {{"plugin", "files"}, {"params", {{"paths", "a.pcd"}}}}}}}}.dump();
+    s.result.ok = true;
+    s.result.rows = {{"success_rate", x, rate}};
+    return s;
+  };
+  // two frames per point: exact 1.0, 1.0 at 4 cm and 0.98, 1.0 at 6 cm (means 1.00, 0.99);
+  // moved 0.2, 0.4 at 4 cm and 0.31, 0.33 at 6 cm (means 0.30, 0.32)
+  std::vector<StoredCell> cells = {cell("copies exact", "exact_copy", 0.04, 1.0), cell("copies exact", "exact_copy", 0.04, 1.0),
+                                   cell("copies exact", "exact_copy", 0.06, 0.98), cell("copies exact", "exact_copy", 0.06, 1.0),
+                                   cell("copies moved", "moved_copy", 0.04, 0.2), cell("copies moved", "moved_copy", 0.04, 0.4),
+                                   cell("copies moved", "moved_copy", 0.06, 0.31), cell("copies moved", "moved_copy", 0.06, 0.33)};
+  const auto rows = protocol_findings(cells);
+  REQUIRE(rows.size() == 2);
+  CHECK(rows[0].source == "copies exact / copies moved");
+  CHECK(rows[0].what == "iss3d-shot success rate under translation");
+  CHECK(rows[0].paper == "> 0.99");
+  CHECK(rows[0].exact == "1.000 (best, at radius 4.0 cm)");
+  CHECK(rows[0].exact_verdict == "holds");
+  CHECK(rows[0].moved == "0.320 (best, at radius 6.0 cm)");
+  CHECK(rows[0].moved_verdict == "does not hold");
+  CHECK_THAT(rows[0].why, Catch::Contains("resampled"));
+  CHECK(rows[1].what == "best descriptor radius for iss3d-shot");
+  CHECK(rows[1].paper == "3.5-4.5 cm");
+  CHECK(rows[1].exact == "4.0 cm");
+  CHECK(rows[1].exact_verdict == "holds");
+  CHECK(rows[1].moved == "6.0 cm");
+  CHECK(rows[1].moved_verdict == "does not hold");
+  // the spread behind a curve point: 0.2 and 0.4, sample standard deviation 0.1 sqrt(2)
+  const auto curves = aggregate_curves(cells, "success_rate");
+  REQUIRE(curves.size() == 2);
+  CHECK(curves[1].dataset == "copies moved");
+  CHECK(curves[1].mean[0] == Approx(0.3));
+  CHECK(curves[1].sd[0] == Approx(0.1 * std::sqrt(2.0)));
+  CHECK(curves[0].sd[0] == 0.0);
+  // without a moved copy of the same source there is nothing to put beside it
+  cells.resize(4);
+  CHECK(protocol_findings(cells).empty());
+}
+
+TEST_CASE("paper-full.yaml: the paper's ranges at the captures' resolution under both protocols, valid") {
+  Registry registry = study_registry();
+  const StudySpec spec = load_study(REGLAB_SOURCE_DIR "/pipelines/studies/paper-full.yaml", registry);
+  std::set<std::string> pairs;
+  for (const auto& d : spec.data) pairs.insert(d.pairs == DataEntry::Pairs::ExactCopy ? "exact" : d.pairs == DataEntry::Pairs::MovedCopy ? "moved" : "other");
+  CHECK(pairs.count("exact"));
+  CHECK(pairs.count("moved"));
+  bool matching = false;
+  for (const auto& e : spec.experiments) {
+    for (const auto& p : e.pipelines)
+      for (const auto& f : p.preprocess) CHECK(f.plugin != "voxel_grid");  // the captures' own resolution
+    if (e.kind != "matching") continue;
+    matching = true;
+    REQUIRE(e.sweep);
+    CHECK(e.sweep->path() == "descriptor.radius");
+    // 0-5 cm fine enough to show 3.5, 4.0 and 4.5 cm
+    for (const double r : {0.035, 0.04, 0.045})
+      CHECK(std::any_of(e.sweep->xs.begin(), e.sweep->xs.end(), [&](double x) { return std::abs(x - r) < 1e-9; }));
+    CHECK(e.sweep->xs.back() == Approx(0.05));
+  }
+  CHECK(matching);
+  // repeatability: eps 0-3 cm in 30 steps (the default), in every cell's id
+  const auto cells = expand_cells(spec);
+  size_t rep = 0;
+  for (const Cell& c : cells)
+    if (c.kind == "repeatability") {
+      ++rep;
+      CHECK_THAT(c.config, Catch::Contains("\"kind_params\":{\"eps_steps\":30,\"max_eps\":0.03}"));
+    }
+  CHECK(rep > 0);
 }
 
 TEST_CASE("cell ids: paper-quick.yaml expands to the cells main (1c53082) stored, so older stores resume") {

@@ -46,9 +46,14 @@ struct DataEntry {
   std::string id;      // "kinect2#0": plugin name and position in the file
   std::string label;   // for tables and figures: "kinect2 neighbours", "files moved_copy"
   StageSpec source;    // source plugin and its validated parameters
+  // moved_copy: each frame against a copy moved first and preprocessed after (a
+  //   voxel grid resamples it; a match is correct within tau);
+  // exact_copy: the paper's protocol, the copy is the preprocessed frame moved point
+  //   for point (the copy's key points are the source's moved, a match is correct
+  //   when it pairs a key point with its own image);
   // sequence: the frames in order are one multi-view sequence (kind `sequence`)
-  enum class Pairs { Neighbours, MovedCopy, Sequence } pairs = Pairs::MovedCopy;
-  size_t max_pairs = 0;  // neighbours, sequence: first N pairs (N + 1 frames; 0 = all); moved_copy: first N frames
+  enum class Pairs { Neighbours, MovedCopy, Sequence, ExactCopy } pairs = Pairs::MovedCopy;
+  size_t max_pairs = 0;  // neighbours, sequence: first N pairs (N + 1 frames; 0 = all); copies: first N frames
   size_t frames = 0;     // how many frames the source is read for (set at expansion)
   Location where;
 };
@@ -243,7 +248,8 @@ std::vector<TidyRow> tidy_rows(const std::vector<StoredCell>& cells, const std::
 struct Curve {
   std::string experiment, kind, dataset, transform, series, metric;
   std::vector<double> x, mean;
-  std::vector<size_t> n;  // cells averaged at each x
+  std::vector<double> sd;  // sample standard deviation over those cells (0 for one cell)
+  std::vector<size_t> n;   // cells averaged at each x
 };
 // Groups rows into curves (mean at each x over data pairs and repeats); rows
 // without x are ignored. Failed cells never contribute.
@@ -253,7 +259,23 @@ std::string series_of(const Cell& cell);
 // One line of the report's reference table.
 struct Finding {
   std::string claim, paper, ours, verdict;  // verdict: "holds", "does not hold", "not measured"
+  std::string dataset;  // the dataset it was measured on ("" for findings about none)
+  std::string what;     // the claim without its "[dataset] " prefix
+  std::string kind;     // the kind that measured it
 };
 std::vector<Finding> reference_findings(const std::vector<StoredCell>& cells);
+
+// The paper's protocol beside ours (DESIGN 6): for every finding measured on an
+// `exact_copy` dataset and on a `moved_copy` dataset of the same source, the
+// paper's number, ours under each, a verdict for each and, where the verdicts
+// differ, one sentence on why.
+struct ProtocolFinding {
+  std::string source;  // the two datasets: "capture exact / capture moved"
+  std::string what, paper;
+  std::string exact, exact_verdict;  // "" / "not measured" when only one protocol measured it
+  std::string moved, moved_verdict;
+  std::string why;  // "" when the verdicts agree
+};
+std::vector<ProtocolFinding> protocol_findings(const std::vector<StoredCell>& cells);
 
 }  // namespace reglab

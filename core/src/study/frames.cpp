@@ -186,19 +186,36 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
 
   const Pipeline pre(pipeline_spec, registry);
   const std::string pk = preprocess_key(pipeline_spec);
+  out.exact_copy = d.pairs == DataEntry::Pairs::ExactCopy;
   out.source_key = d.id + "/" + std::to_string(cell.source_frame) + "/none/" + pk;
-  out.target_key = d.id + "/" + std::to_string(cell.target_frame) + "/" + t.label + "/" + std::to_string(tseed) + "/" + pk;
+  out.target_key = d.id + "/" + std::to_string(cell.target_frame) + "/" + t.label + "/" + std::to_string(tseed) + "/" + pk +
+                   (out.exact_copy ? "/exact" : "");
   const auto pre_side = [&pre](const Frame& f) {
     return timed([&] { return std::shared_ptr<const Frame>(std::make_shared<const Frame>(pre.preprocess(f))); });
   };
-  const auto [sp, tp] = cached_pair(
-      StudyCacheAccess::of(cache).preprocessed, out.source_key, out.target_key, [&] { return pre_side(src_raw); },
-      [&] {
-        // the copy is moved first and preprocessed after, so a voxel grid resamples it
-        Frame moved = tgt_raw;
-        moved.cloud = moved_cloud(*tgt_raw.cloud, M);
-        return pre_side(moved);
+  auto& preprocessed = StudyCacheAccess::of(cache).preprocessed;
+  Timed<Frame> sp, tp;
+  if (out.exact_copy) {
+    // the paper's protocol: the preprocessed source itself moved, point for point
+    if (!preprocessed.count(out.source_key)) preprocessed[out.source_key] = pre_side(src_raw);
+    sp = preprocessed.at(out.source_key);
+    if (!preprocessed.count(out.target_key))
+      preprocessed[out.target_key] = timed([&] {
+        auto copy = std::make_shared<Frame>(*sp.first);
+        copy->cloud = moved_cloud(*sp.first->cloud, M);
+        return std::shared_ptr<const Frame>(copy);
       });
+    tp = preprocessed.at(out.target_key);
+  } else {
+    std::tie(sp, tp) = cached_pair(
+        preprocessed, out.source_key, out.target_key, [&] { return pre_side(src_raw); },
+        [&] {
+          // the copy is moved first and preprocessed after, so a voxel grid resamples it
+          Frame moved = tgt_raw;
+          moved.cloud = moved_cloud(*tgt_raw.cloud, M);
+          return pre_side(moved);
+        });
+  }
   const auto& src = sp.first;
   const auto& tgt = tp.first;
   const double s_src = sp.second, s_tgt = tp.second;
@@ -227,7 +244,8 @@ std::string res_key(const Frame& f) {
 
 }  // namespace
 
-TimedPair keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& registry, StudyCache& cache) {
+TimedPair keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& registry, StudyCache& cache,
+                         bool copy_keypoints) {
   const auto det = plugin_object<Detector>(detector, registry, cache);
   const auto side = [&](const Frame& f) {
     check_lengths(detector, Kind::Detector, registry, f);
@@ -241,9 +259,24 @@ TimedPair keypoints_pair(const PairFrames& pf, const StageSpec& detector, const 
     });
   };
   const std::string d = "/" + stage_key(detector);
+  auto& map = StudyCacheAccess::of(cache).keypoints;
+  const std::string source_key = pf.source_key + "/" + res_key(*pf.source) + d;
+  if (pf.exact_copy && copy_keypoints) {
+    // the paper's protocol: key point i of the copy is the image of source key point i
+    // (the kinds that copy them, matching and alignment, describe only copied ones)
+    if (!map.count(source_key)) map[source_key] = side(*pf.source);
+    const Timed<Keypoints> s = map.at(source_key);
+    const std::string target_key = pf.target_key + "/" + res_key(*pf.target) + d + "/copied";
+    if (!map.count(target_key))
+      map[target_key] = timed([&] {
+        auto k = std::make_shared<Keypoints>(*s.first);
+        k->positions = moved_points(s.first->positions, pf.A_target_source);
+        return std::shared_ptr<const Keypoints>(k);
+      });
+    return {s, map.at(target_key)};
+  }
   return cached_pair(
-      StudyCacheAccess::of(cache).keypoints, pf.source_key + "/" + res_key(*pf.source) + d,
-      pf.target_key + "/" + res_key(*pf.target) + d, [&] { return side(*pf.source); },
+      map, source_key, pf.target_key + "/" + res_key(*pf.target) + d, [&] { return side(*pf.source); },
       [&] { return side(*pf.target); });
 }
 
@@ -283,7 +316,7 @@ std::pair<std::shared_ptr<const PreparedFrame>, std::shared_ptr<const PreparedFr
     // the coarse stages see the preprocessed frame itself: the key points and
     // descriptors the repeatability and matching cells computed on the same frames
     // are the ones Pipeline::features would compute (same plugins, frame, resolution)
-    const auto kp = keypoints_pair(pf, *spec.detector, registry, cache);
+    const auto kp = keypoints_pair(pf, *spec.detector, registry, cache, true);
     const auto d = descriptors_pair(pf, kp, *spec.detector, *spec.descriptor, registry, cache);
     const auto make = [&](const std::shared_ptr<const Frame>& f, const auto& k, const auto& dd) {
       auto p = std::make_shared<PreparedFrame>();

@@ -41,6 +41,9 @@ struct PairFrames {
   // (rotation, translation, uniform scale about the target's centroid).
   Eigen::Affine3d A_target_source = Eigen::Affine3d::Identity();
   bool rigid = true;  // false for a scale transform
+  // `pairs: exact_copy`: the target is the preprocessed source moved by
+  // A_target_source point for point (target point i is the image of source point i)
+  bool exact_copy = false;
   double preprocess_s = 0;  // the longer side
   double voxel_leaf = 0;    // of the pipeline's voxel_grid filter, 0 without one
 };
@@ -51,8 +54,11 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
 
 using TimedPair = std::pair<Timed<Keypoints>, Timed<Keypoints>>;
 // Key points of both sides (cached on frame, resolution and detector configuration).
+// On an exact copy the matching and alignment kinds take the copy's key points as
+// the source's moved (`copy_keypoints`, the paper's protocol); repeatability
+// detects on the copy (what it measures).
 TimedPair keypoints_pair(const PairFrames& pf, const StageSpec& detector, const Registry& registry,
-                         StudyCache& cache);
+                         StudyCache& cache, bool copy_keypoints = false);
 // Descriptors of both sides' key points (cached on frame, resolution, detector and
 // descriptor configuration).
 std::pair<Timed<Descriptors>, Timed<Descriptors>> descriptors_pair(const PairFrames& pf, const TimedPair& kp,

@@ -89,6 +89,8 @@ class StudyKind {
   virtual void write_section(const std::vector<StoredCell>&, const std::string& /*experiment*/, std::ostream&) const {}
   // the paper's findings this kind measures, for the reference table
   virtual std::vector<Finding> findings(const std::vector<StoredCell>&) const { return {}; }
+  // one sentence on why its findings differ between `exact_copy` and `moved_copy`
+  virtual std::string protocol_note() const { return ""; }
 };
 
 const StudyKind* find_kind(const std::string& name);

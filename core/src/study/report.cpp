@@ -99,19 +99,17 @@ void write_csv(const std::vector<StoredCell>& cells, const std::string& study, c
 }
 
 std::vector<Curve> aggregate_curves(const std::vector<StoredCell>& cells, const std::string& metric) {
-  // (experiment, dataset, transform, series) -> x -> (sum, n); std::map keeps the order stable
-  std::map<std::tuple<std::string, std::string, std::string, std::string>, std::map<double, std::pair<double, size_t>>>
-      acc;
-  std::map<std::tuple<std::string, std::string, std::string, std::string>, std::string> kinds;
+  // (experiment, dataset, transform, series) -> x -> values; std::map keeps the order stable
+  using Key = std::tuple<std::string, std::string, std::string, std::string>;
+  std::map<Key, std::map<double, std::vector<double>>> acc;
+  std::map<Key, std::string> kinds;
   for (const auto& s : cells) {
     if (!s.result.ok) continue;
     const Cell& c = s.cell;
     const auto key = std::make_tuple(c.experiment_name, c.dataset, c.transform_label, series_of(c));
     for (const auto& r : s.result.rows) {
       if (r.metric != metric || !r.x || !std::isfinite(r.value)) continue;
-      auto& a = acc[key][*r.x];
-      a.first += r.value;
-      a.second += 1;
+      acc[key][*r.x].push_back(r.value);
       kinds[key] = c.kind;
     }
   }
@@ -121,10 +119,16 @@ std::vector<Curve> aggregate_curves(const std::vector<StoredCell>& cells, const 
     std::tie(c.experiment, c.dataset, c.transform, c.series) = key;
     c.kind = kinds[key];
     c.metric = metric;
-    for (const auto& [x, a] : xs) {
+    for (const auto& [x, values] : xs) {
+      double sum = 0;
+      for (double v : values) sum += v;
+      const double n = static_cast<double>(values.size()), mean = sum / n;
+      double ss = 0;
+      for (double v : values) ss += (v - mean) * (v - mean);
       c.x.push_back(x);
-      c.mean.push_back(a.first / static_cast<double>(a.second));
-      c.n.push_back(a.second);
+      c.mean.push_back(mean);
+      c.sd.push_back(values.size() > 1 ? std::sqrt(ss / (n - 1)) : 0.0);
+      c.n.push_back(values.size());
     }
     out.push_back(std::move(c));
   }
@@ -213,11 +217,129 @@ double scalar_mean(const std::vector<StoredCell>& cells, const std::string& expe
   return n ? sum / static_cast<double>(n) : std::nan("");
 }
 
+Finding finding(const std::string& dataset, const std::string& what, const std::string& paper, const std::string& ours,
+                const std::string& verdict) {
+  return {"[" + dataset + "] " + what, paper, ours, verdict, dataset, what, ""};
+}
+
 std::vector<Finding> reference_findings(const std::vector<StoredCell>& cells) {
   std::vector<Finding> out;
   for (const auto& name : kind_names())
-    for (Finding& f : find_kind(name)->findings(cells)) out.push_back(std::move(f));
+    for (Finding& f : find_kind(name)->findings(cells)) {
+      f.kind = name;
+      if (f.what.empty()) f.what = f.claim;
+      out.push_back(std::move(f));
+    }
   return out;
+}
+
+namespace {
+
+// A dataset's protocol (`pairs:`) and source (plugin and parameters), from its cells' configs.
+struct DatasetShape {
+  std::string pairs, source;
+};
+std::vector<std::pair<std::string, DatasetShape>> dataset_shapes(const std::vector<StoredCell>& cells) {
+  std::vector<std::pair<std::string, DatasetShape>> out;
+  for (const auto& s : cells) {
+    if (std::any_of(out.begin(), out.end(), [&](const auto& d) { return d.first == s.cell.dataset; })) continue;
+    const json cfg = json::parse(s.cell.config, nullptr, false);
+    if (cfg.is_discarded() || !cfg.contains("data")) continue;
+    out.push_back({s.cell.dataset, {cfg["data"].value("pairs", std::string()), cfg["data"]["source"].dump()}});
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<ProtocolFinding> protocol_findings(const std::vector<StoredCell>& cells) {
+  std::vector<ProtocolFinding> out;
+  const auto shapes = dataset_shapes(cells);
+  const auto findings = reference_findings(cells);
+  for (const auto& [exact, e] : shapes) {
+    if (e.pairs != "exact_copy") continue;
+    const auto moved = std::find_if(shapes.begin(), shapes.end(), [&](const auto& d) {
+      return d.second.pairs == "moved_copy" && d.second.source == e.source;
+    });
+    if (moved == shapes.end()) continue;
+    std::vector<std::string> order;  // the findings of either dataset, in the table's order
+    for (const Finding& f : findings)
+      if ((f.dataset == exact || f.dataset == moved->first) && std::find(order.begin(), order.end(), f.what) == order.end())
+        order.push_back(f.what);
+    for (const std::string& what : order) {
+      ProtocolFinding p;
+      p.source = exact + " / " + moved->first;
+      p.what = what;
+      p.exact = p.moved = "not in this study";
+      p.exact_verdict = p.moved_verdict = "not measured";
+      std::string kind;
+      for (const Finding& f : findings) {
+        if (f.what != what || (f.dataset != exact && f.dataset != moved->first)) continue;
+        p.paper = f.paper;
+        kind = f.kind;
+        (f.dataset == exact ? p.exact : p.moved) = f.ours;
+        (f.dataset == exact ? p.exact_verdict : p.moved_verdict) = f.verdict;
+      }
+      const bool both = p.exact_verdict != "not measured" && p.moved_verdict != "not measured";
+      if (both && p.exact_verdict != p.moved_verdict)
+        if (const StudyKind* k = find_kind(kind)) p.why = k->protocol_note();
+      out.push_back(std::move(p));
+    }
+  }
+  return out;
+}
+
+std::string sweep_parameter_of(const std::vector<StoredCell>& cells, const std::string& experiment) {
+  for (const auto& s : cells)
+    if (s.cell.experiment_name == experiment) return s.cell.parameter;
+  return "";
+}
+
+void write_curve_counts(const std::vector<StoredCell>& cells, const std::string& experiment, const std::string& metric,
+                        const std::vector<std::string>& counts, double x_scale, std::ostream& md) {
+  // (dataset, transform, series, sweep value) -> metric values, count sums, cells
+  using Key = std::tuple<std::string, std::string, std::string, double>;
+  struct Acc {
+    std::vector<double> values;
+    std::vector<double> sums;
+    size_t cells = 0;
+  };
+  std::map<Key, Acc> acc;
+  for (const auto& s : cells) {
+    if (!s.result.ok || s.cell.experiment_name != experiment) continue;
+    const Key k{s.cell.dataset, s.cell.transform_label, series_of(s.cell), s.cell.x ? *s.cell.x : std::nan("")};
+    Acc& a = acc[k];
+    a.sums.resize(counts.size(), 0.0);
+    ++a.cells;
+    for (const auto& r : s.result.rows) {
+      if (!metric.empty() && r.metric == metric && r.x == s.cell.x && std::isfinite(r.value)) a.values.push_back(r.value);
+      for (size_t i = 0; i < counts.size(); ++i)
+        if (r.metric == counts[i] && std::isfinite(r.value)) a.sums[i] += r.value;
+    }
+  }
+  if (acc.empty()) return;
+  md << "Per point of each curve: the cells behind it (data pairs, seeds, repeats)"
+     << (metric.empty() ? "" : ", " + metric + " as mean ± sample standard deviation over them") << ", and the mean "
+     << "counts.\n\n| dataset | transform | series | x | cells |" << (metric.empty() ? "" : " " + metric + " |");
+  for (const auto& c : counts) md << " " << c << " |";
+  md << "\n|---|---|---|---|---|" << (metric.empty() ? "" : "---|");
+  for (size_t i = 0; i < counts.size(); ++i) md << "---|";
+  md << "\n";
+  for (const auto& [k, a] : acc) {
+    const double x = std::get<3>(k);
+    md << "| " << std::get<0>(k) << " | " << std::get<1>(k) << " | " << std::get<2>(k) << " | "
+       << (std::isfinite(x) ? fmt(x * x_scale, 2) : "-") << " | " << a.cells << " |";
+    if (!metric.empty()) {
+      double sum = 0, ss = 0;
+      for (double v : a.values) sum += v;
+      const double n = static_cast<double>(a.values.size()), mean = sum / n;
+      for (double v : a.values) ss += (v - mean) * (v - mean);
+      md << " " << fmt(mean) << " ± " << fmt(a.values.size() > 1 ? std::sqrt(ss / (n - 1)) : 0.0) << " |";
+    }
+    for (double sum : a.sums) md << " " << fmt(sum / static_cast<double>(a.cells), 1) << " |";
+    md << "\n";
+  }
+  md << "\n";
 }
 
 // ---- figures ---------------------------------------------------------------
@@ -431,6 +553,20 @@ void write_figures_and_report(const std::vector<StoredCell>& cells, const json& 
     }
   }
 
+  if (const auto protocol = protocol_findings(cells); !protocol.empty()) {
+    md << "## The paper's protocol beside ours\n\n"
+          "Each finding on a copy of one capture under both protocols: `exact_copy` is the paper's (the copy is the "
+          "preprocessed frame moved point for point, its key points are the source's moved, a match is correct when it "
+          "pairs a key point with its own image); `moved_copy` is ours (the copy is moved first and preprocessed after, "
+          "so a voxel grid resamples it; key points are detected on it and a match is correct within tau).\n\n"
+          "| copies | claim | paper | ours, exact_copy | finding | ours, moved_copy | finding | why they differ |\n"
+          "|---|---|---|---|---|---|---|---|\n";
+    const auto bold = [](const std::string& v) { return v == "does not hold" ? "**does not hold**" : v; };
+    for (const ProtocolFinding& p : protocol)
+      md << "| " << p.source << " | " << p.what << " | " << p.paper << " | " << p.exact << " | " << bold(p.exact_verdict)
+         << " | " << p.moved << " | " << bold(p.moved_verdict) << " | " << p.why << " |\n";
+    md << "\n";
+  }
   md << "## The paper's reference results beside ours\n\n"
         "Each claim of Amamra & Boumaza (DESIGN section 1), the paper's number, ours, and whether the paper's "
         "qualitative finding holds on our data. Curves are means over the data pairs (and repeats) of a dataset; "

@@ -3,6 +3,7 @@
 // curves (defined in report.cpp).
 #include <cmath>
 #include <functional>
+#include <ostream>
 #include <set>
 #include <string>
 #include <vector>
@@ -13,6 +14,9 @@ namespace reglab {
 
 // "0.123" ("n/a" when not finite)
 std::string fmt(double v, int digits = 3);
+// A finding about one dataset: claim "[dataset] what".
+Finding finding(const std::string& dataset, const std::string& what, const std::string& paper, const std::string& ours,
+                const std::string& verdict);
 // "holds", "does not hold", "not measured"
 std::string verdict(bool measured, bool holds);
 
@@ -34,6 +38,15 @@ bool is_translate(const std::string& transform_label);
 
 std::set<std::string> datasets_of(const std::vector<Curve>& curves);
 std::set<std::string> series_of_curves(const std::vector<Curve>& curves, const std::string& dataset);
+// The report's table of one experiment's curve points: per (dataset, transform,
+// series, sweep value) the cells behind it, `metric` at the cell's x as mean ± sd
+// ("" = none), and the mean of each count row (key points, correspondences).
+void write_curve_counts(const std::vector<StoredCell>& cells, const std::string& experiment, const std::string& metric,
+                        const std::vector<std::string>& counts, double x_scale, std::ostream& md);
+
+// The sweep parameter of an experiment's cells ("" without a sweep).
+std::string sweep_parameter_of(const std::vector<StoredCell>& cells, const std::string& experiment);
+
 // Mean of a scalar row (no x) over the ok cells of one experiment, dataset and series.
 double scalar_mean(const std::vector<StoredCell>& cells, const std::string& experiment, const std::string& dataset,
                    const std::string& series, const std::string& metric);

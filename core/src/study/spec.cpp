@@ -457,11 +457,12 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
   const std::string pairs = scalar(item["pairs"], file, "pairs");
   if (pairs == "neighbours") d.pairs = DataEntry::Pairs::Neighbours;
   else if (pairs == "moved_copy") d.pairs = DataEntry::Pairs::MovedCopy;
+  else if (pairs == "exact_copy") d.pairs = DataEntry::Pairs::ExactCopy;
   else if (pairs == "sequence") d.pairs = DataEntry::Pairs::Sequence;
   else {
-    const std::string guess = did_you_mean(pairs, {"neighbours", "moved_copy", "sequence"});
+    const std::string guess = did_you_mean(pairs, {"neighbours", "moved_copy", "exact_copy", "sequence"});
     throw InputError("unknown pairs '" + pairs + "'",
-                     guess.empty() ? "use neighbours, moved_copy or sequence" : "did you mean '" + guess + "'?",
+                     guess.empty() ? "use neighbours, moved_copy, exact_copy or sequence" : "did you mean '" + guess + "'?",
                      yaml_location(file, item["pairs"]));
   }
   if (item["max_pairs"]) d.max_pairs = static_cast<size_t>(yaml_integer(item["max_pairs"], file, "max_pairs", 1));
@@ -471,7 +472,8 @@ DataEntry parse_data_entry(const YAML::Node& item, size_t index, const std::stri
   // how many frames: the source says, or max_pairs bounds it
   auto source = registry.create<Source>(plugin, d.source.params);
   const std::optional<size_t> n = source->size();
-  const bool chained = d.pairs != DataEntry::Pairs::MovedCopy;  // N pairs of N + 1 frames
+  // N pairs of N + 1 frames; a copy pairs each frame with itself
+  const bool chained = d.pairs == DataEntry::Pairs::Neighbours || d.pairs == DataEntry::Pairs::Sequence;
   const size_t need = d.max_pairs == 0 ? 0 : (chained ? d.max_pairs + 1 : d.max_pairs);
   if (!n && need == 0)
     throw InputError("source '" + plugin + "' does not know its length", "give `max_pairs: N`", d.where);
@@ -515,13 +517,15 @@ std::string shape_name(DataEntry::Pairs p) {
       return "neighbours";
     case DataEntry::Pairs::Sequence:
       return "sequence";
+    case DataEntry::Pairs::ExactCopy:
+      return "exact_copy";
     case DataEntry::Pairs::MovedCopy:
       break;
   }
   return "moved_copy";
 }
 const DataEntry::Pairs kShapes[] = {DataEntry::Pairs::Neighbours, DataEntry::Pairs::MovedCopy,
-                                    DataEntry::Pairs::Sequence};
+                                    DataEntry::Pairs::ExactCopy, DataEntry::Pairs::Sequence};
 
 // "`pairs: neighbours` or `pairs: moved_copy`": the shapes a kind runs
 std::string shapes_of(const StudyKind& k) {

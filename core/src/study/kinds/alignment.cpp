@@ -26,7 +26,19 @@ class AlignmentKind : public StudyKind {
   }
   bool runs(DataEntry::Pairs shape) const override { return shape != DataEntry::Pairs::Sequence; }
   bool uses_stage(const std::string&) const override { return true; }
-  void validate(const ExperimentSpec& e, const StudySpec&, const std::string&) const override { no_scale(e); }
+  void validate(const ExperimentSpec& e, const StudySpec& study, const std::string&) const override {
+    no_scale(e);
+    // on an exact copy the copy's key points are the source's moved: the coarse
+    // stages must see the preprocessed frame itself, not a coarse_preprocess'ed one
+    for (size_t di : e.data)
+      if (study.data[di].pairs == DataEntry::Pairs::ExactCopy)
+        for (const auto& p : e.pipelines)
+          if (!p.coarse_preprocess.empty())
+            throw InputError("`pairs: exact_copy` takes the copy's key points from the source's, and pipeline '" +
+                                 p.name + "' detects on a coarse_preprocess'ed frame",
+                             "remove coarse_preprocess from the pipeline, or use `pairs: moved_copy`",
+                             study.data[di].where);
+  }
   json config(const ExperimentSpec&) const override { return json::object(); }
   double estimate_seconds(const StudySpec&, const Cell&) const override { return 2.0; }
   bool records_verdict() const override { return true; }
@@ -89,6 +101,11 @@ class AlignmentKind : public StudyKind {
          << (v.unrecorded ? " (" + std::to_string(v.unrecorded) + " unrecorded)" : std::string()) << " |\n";
     }
     md << "\n";
+    write_curve_counts(cells, name, "rmse", {"coarse_inliers"}, figure_x_scale(sweep_parameter_of(cells, name)), md);
+  }
+  std::string protocol_note() const override {
+    return "The exact copy gives the coarse alignment correspondences between identical points; on the resampled copy "
+           "they are displaced by up to a voxel leaf and partly wrong, which the refinement must absorb.";
   }
 
   std::vector<Finding> findings(const std::vector<StoredCell>& cells) const override {
@@ -103,16 +120,16 @@ class AlignmentKind : public StudyKind {
         if (std::isfinite(m) && !(m >= best)) best = m, who = s;
       }
       if (!who.empty())
-        out.push_back({"[" + ds + "] " + paper::kRotationMisalignment.claim, paper::kRotationMisalignment.paper,
+        out.push_back(finding(ds, paper::kRotationMisalignment.claim, paper::kRotationMisalignment.paper,
                        fmt(best * 100, 2) + " cm (" + who + ", best radius)",
-                       verdict(true, best < paper::kRotationMisalignment.level)});
+                       verdict(true, best < paper::kRotationMisalignment.level)));
       for (const auto& c : paper::kTranslationMisalignment)
         for (const auto& s : series) {
           if (s.rfind(c.prefix, 0) != 0) continue;
           const double m = min_of(pool(rmse, ds, s, is_translate));
           if (!std::isfinite(m)) continue;
-          out.push_back({"[" + ds + "] " + s + " misalignment under translation", c.paper,
-                         fmt(m * 100, 2) + " cm (best radius)", verdict(true, m <= 2 * c.level)});
+          out.push_back(finding(ds, s + " misalignment under translation", c.paper,
+                         fmt(m * 100, 2) + " cm (best radius)", verdict(true, m <= 2 * c.level)));
         }
     }
     return out;

@@ -88,6 +88,15 @@ class RepeatabilityKind : public StudyKind {
   std::string figure_xlabel(const std::string&) const override { return "distance threshold eps (cm)"; }
   double figure_x_scale(const std::string&) const override { return 100.0; }
   bool curve_over_sweep() const override { return false; }
+  void write_section(const std::vector<StoredCell>& cells, const std::string& name, std::ostream& md) const override {
+    write_curve_counts(cells, name, "", {"keypoints_source", "keypoints_target", "keypoints_considered"},
+                       StudyKind::figure_x_scale(sweep_parameter_of(cells, name)), md);
+  }
+  std::string protocol_note() const override {
+    return "The exact copy holds the source's own points moved, so only the detector's response to the motion "
+           "counts; the moved copy is resampled by the voxel grid after the move, so its key points shift by up to a "
+           "leaf and some have no counterpart.";
+  }
 
   std::vector<Finding> findings(const std::vector<StoredCell>& cells) const override {
     std::vector<Finding> out;
@@ -102,24 +111,24 @@ class RepeatabilityKind : public StudyKind {
         if (m > bv) bv = m, best = s;
         if (m < wv) wv = m, worst = s;
       }
-      out.push_back({"[" + ds + "] " + paper::kMostRepeatable.claim, paper::kMostRepeatable.paper,
+      out.push_back(finding(ds, paper::kMostRepeatable.claim, paper::kMostRepeatable.paper,
                      best + " best (mean " + fmt(bv) + " over eps and transforms)",
-                     verdict(series.count("iss3d") && series.size() > 1, best == "iss3d")});
-      out.push_back({"[" + ds + "] " + paper::kLeastRepeatable.claim, paper::kLeastRepeatable.paper,
+                     verdict(series.count("iss3d") && series.size() > 1, best == "iss3d")));
+      out.push_back(finding(ds, paper::kLeastRepeatable.claim, paper::kLeastRepeatable.paper,
                      worst + " worst (mean " + fmt(wv) + ")",
-                     verdict(series.count("susan") && series.size() > 1, worst == "susan")});
+                     verdict(series.count("susan") && series.size() > 1, worst == "susan")));
       if (!series.count("iss3d")) continue;
       const double v = value_at(pool(rep, ds, "iss3d", is_rot5), paper::kIss3dEps);
-      out.push_back({"[" + ds + "] " + paper::kIss3dNearPerfect.claim, paper::kIss3dNearPerfect.paper,
-                     "ISS3D " + fmt(v) + " at 0.5 cm", verdict(std::isfinite(v), v >= paper::kIss3dNearPerfect.level)});
+      out.push_back(finding(ds, paper::kIss3dNearPerfect.claim, paper::kIss3dNearPerfect.paper,
+                     "ISS3D " + fmt(v) + " at 0.5 cm", verdict(std::isfinite(v), v >= paper::kIss3dNearPerfect.level)));
       if (!series.count("sift3d")) continue;
       const Pooled q = pool(rep, ds, "sift3d", is_rot5);
       const double level = std::isfinite(v) ? v : paper::kIss3dNearPerfect.level;
       const double x = first_x_reaching(q, level);
-      out.push_back({"[" + ds + "] " + paper::kSift3dLargerEps.claim, paper::kSift3dLargerEps.paper,
+      out.push_back(finding(ds, paper::kSift3dLargerEps.claim, paper::kSift3dLargerEps.paper,
                      std::isfinite(x) ? fmt(x * 100, 1) + " cm (level " + fmt(level, 2) + ")"
                                       : "never reaches " + fmt(level, 2) + " within the curve",
-                     verdict(!q.y.empty(), !std::isfinite(x) || x > paper::kIss3dEps + 1e-9)});
+                     verdict(!q.y.empty(), !std::isfinite(x) || x > paper::kIss3dEps + 1e-9)));
     }
     return out;
   }

@@ -79,8 +79,8 @@ std::vector<Finding> sequence_findings(const std::vector<StoredCell>& cells) {
         text = fmt(v * 100, 2) + " cm at the last of " + fmt(views, 0) + " views (largest " + fmt(m * 100, 2) + " cm)";
         if (std::isfinite(loop)) text += "; with loop closure " + fmt(loop * 100, 2) + " cm";
       }
-      out.push_back({"[" + ds + "] cumulative error of " + c.label + ", no loop closure: at most the paper's",
-                     c.paper, text, verdict(std::isfinite(v), v <= c.paper_m)});
+      out.push_back(finding(ds, std::string("cumulative error of ") + c.label + ", no loop closure: at most the paper's",
+                     c.paper, text, verdict(std::isfinite(v), v <= c.paper_m)));
       ours.emplace_back(v, c.label);
     }
     bool all = true, ordered = true;
@@ -96,9 +96,9 @@ std::vector<Finding> sequence_findings(const std::vector<StoredCell>& cells) {
     } else {
       order = "the study does not run all four configurations";
     }
-    out.push_back({"[" + ds + "] the paper's ordering: point-to-plane < point-to-point with coarse alignment < "
+    out.push_back(finding(ds, "the paper's ordering: point-to-plane < point-to-point with coarse alignment < "
                                  "point-to-plane < point-to-point without",
-                   paper::kSequenceOrder, order, verdict(all, ordered)});
+                   paper::kSequenceOrder, order, verdict(all, ordered)));
     // beyond the paper: loop closure, and issue 9's goal of ten times better than 18 cm
     const std::string best = series_for(series, paper::kSequence[0]);
     if (!best.empty()) {
@@ -106,18 +106,18 @@ std::vector<Finding> sequence_findings(const std::vector<StoredCell>& cells) {
       const double ate_loop = scalar_mean(cells, experiment, ds, best, "ate_rmse_m_loop");
       const double drift_loop = scalar_mean(cells, experiment, ds, best, "final_drift_m_loop");
       if (std::isfinite(ate_loop))
-        out.push_back({"[" + ds + "] with loop closure, point-to-plane with coarse alignment: ATE RMSE and final "
+        out.push_back(finding(ds, "with loop closure, point-to-plane with coarse alignment: ATE RMSE and final "
                                      "drift below 1.8 cm (ten times better than the paper's 18 cm)",
                        "18 cm (no loop closure)",
                        "ATE " + fmt(ate_loop * 100, 2) + " cm (odometry alone " + fmt(ate * 100, 2) + " cm), drift " +
                            fmt(drift_loop * 100, 2) + " cm",
-                       verdict(true, ate_loop < paper::kLoopClosureGoal_m && drift_loop < paper::kLoopClosureGoal_m)});
+                       verdict(true, ate_loop < paper::kLoopClosureGoal_m && drift_loop < paper::kLoopClosureGoal_m)));
     }
   }
   if (out.empty())
-    out.push_back({"multi-view cumulative error (point-to-plane with init 18 cm, point-to-point 98 cm, no init 2.14 / "
+    out.push_back(Finding{"multi-view cumulative error (point-to-plane with init 18 cm, point-to-point 98 cm, no init 2.14 / "
                    "5.17 m)",
-                   "18 cm / 98 cm / 2.14 m / 5.17 m", "the sequence kind is not part of this study", "not measured"});
+                   "18 cm / 98 cm / 2.14 m / 5.17 m", "the sequence kind is not part of this study", "not measured", "", "", ""});
   return out;
 }
 
