@@ -868,6 +868,15 @@ TEST_CASE("the protocol table: the paper's number, ours under each protocol, a v
   CHECK(curves[1].mean[0] == Approx(0.3));
   CHECK(curves[1].sd[0] == Approx(0.1 * std::sqrt(2.0)));
   CHECK(curves[0].sd[0] == 0.0);
+  // radii tied at the best value show no optimum: 1.0 at 4 and at 6 cm
+  std::vector<StoredCell> tied = {cell("copies exact", "exact_copy", 0.04, 1.0), cell("copies exact", "exact_copy", 0.06, 1.0),
+                                  cell("copies moved", "moved_copy", 0.04, 0.5)};
+  const auto t = protocol_findings(tied);
+  REQUIRE(t.size() == 2);
+  CHECK(t[1].exact == "4.0-6.0 cm, tied at 1.000");
+  CHECK(t[1].exact_verdict == "does not hold");
+  CHECK(t[1].moved == "4.0 cm");
+  CHECK(t[1].moved_verdict == "holds");
   // without a moved copy of the same source there is nothing to put beside it
   cells.resize(4);
   CHECK(protocol_findings(cells).empty());

@@ -319,7 +319,8 @@ void write_curve_counts(const std::vector<StoredCell>& cells, const std::string&
   }
   if (acc.empty()) return;
   md << "Per point of each curve: the cells behind it (data pairs, seeds, repeats)"
-     << (metric.empty() ? "" : ", " + metric + " as mean ± sample standard deviation over them") << ", and the mean "
+     << (metric.empty() ? "" : ", " + metric + " (SI units) as mean ± sample standard deviation over them")
+     << ", and the mean "
      << "counts.\n\n| dataset | transform | series | x | cells |" << (metric.empty() ? "" : " " + metric + " |");
   for (const auto& c : counts) md << " " << c << " |";
   md << "\n|---|---|---|---|---|" << (metric.empty() ? "" : "---|");
@@ -334,7 +335,13 @@ void write_curve_counts(const std::vector<StoredCell>& cells, const std::string&
       for (double v : a.values) sum += v;
       const double n = static_cast<double>(a.values.size()), mean = sum / n;
       for (double v : a.values) ss += (v - mean) * (v - mean);
-      md << " " << fmt(mean) << " ± " << fmt(a.values.size() > 1 ? std::sqrt(ss / (n - 1)) : 0.0) << " |";
+      // significant digits, not decimals: RMSEs are in metres and can be a tenth of a millimetre
+      const auto sig = [](double v) {
+        char buf[40];
+        std::snprintf(buf, sizeof buf, "%.3g", v);
+        return std::string(buf);
+      };
+      md << " " << sig(mean) << " ± " << sig(a.values.size() > 1 ? std::sqrt(ss / (n - 1)) : 0.0) << " |";
     }
     for (double sum : a.sums) md << " " << fmt(sum / static_cast<double>(a.cells), 1) << " |";
     md << "\n";

@@ -1,6 +1,8 @@
 // Experiment 2 (paper Fig. 4): the matching success rate of detector and
 // descriptor, nearest neighbours in descriptor space (as PCL's
 // CorrespondenceEstimation the paper used), over a descriptor parameter.
+#include <algorithm>
+
 #include "../frames.hpp"
 #include "../kind.hpp"
 #include "../paper.hpp"
@@ -124,8 +126,17 @@ class MatchingKind : public StudyKind {
         const Pooled p = pool(succ, ds, s, any_transform);
         if (p.y.empty()) continue;
         const size_t b = argmax(p);
-        out.push_back(finding(ds, "best descriptor radius for " + s, paper::kBestRadius, fmt(p.x[b] * 100, 1) + " cm",
-                       verdict(true, p.x[b] >= paper::kBestRadiusFrom - 1e-9 && p.x[b] <= paper::kBestRadiusTo + 1e-9)));
+        // radii tied at the best value (an exact copy scores 1.0 at every radius) do not show an optimum
+        const auto in_range = [](double x) { return x >= paper::kBestRadiusFrom - 1e-9 && x <= paper::kBestRadiusTo + 1e-9; };
+        std::vector<double> tied;
+        for (size_t i = 0; i < p.x.size(); ++i)
+          if (p.y[i] >= p.y[b] - 1e-12) tied.push_back(p.x[i]);
+        const bool holds = std::all_of(tied.begin(), tied.end(), in_range);
+        out.push_back(finding(ds, "best descriptor radius for " + s, paper::kBestRadius,
+                              tied.size() == 1 ? fmt(p.x[b] * 100, 1) + " cm"
+                                               : fmt(tied.front() * 100, 1) + "-" + fmt(tied.back() * 100, 1) +
+                                                     " cm, tied at " + fmt(p.y[b]),
+                              verdict(true, holds)));
       }
     }
     return out;
