@@ -2,22 +2,20 @@
 // Internals of the study engine shared by its files: the SQLite store, hashing,
 // the outputs, the JSON forms of cells and results. The kind extension point is
 // kind.hpp, the frame cache frames.hpp.
-#include <chrono>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "reglab/study.hpp"
+#include "../clock.hpp"
 
 struct sqlite3;
 
 namespace reglab {
 
-using Clock = std::chrono::steady_clock;
-inline double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
+using timing::Clock;  // ../clock.hpp: the engines' one clock
+using timing::seconds_since;
 
 std::string hash_hex(const std::string& text);
 unsigned long long mix_seed(unsigned long long a, const std::string& b);
