@@ -256,7 +256,10 @@ std::vector<ProtocolFinding> protocol_findings(const std::vector<StoredCell>& ce
   std::vector<ProtocolFinding> out;
   const auto shapes = dataset_shapes(cells);
   const auto findings = reference_findings(cells);
-  for (const auto& [exact, e] : shapes) {
+  for (const auto& shape : shapes) {
+    // not a structured binding: C++17 lambdas cannot capture those (clang)
+    const auto& exact = shape.first;
+    const auto& e = shape.second;
     if (e.pairs != "exact_copy") continue;
     const auto moved = std::find_if(shapes.begin(), shapes.end(), [&](const auto& d) {
       return d.second.pairs == "moved_copy" && d.second.source == e.source;
