@@ -1,18 +1,15 @@
 #pragma once
 // Shared by the tests of the refiners beyond the paper (gicp, colored_icp):
-// a start near the truth, a textured wall, the validate CLI on a bad parameter.
+// a textured wall, the validate CLI on a bad parameter (a start near the truth
+// and the recovery checks are views.hpp's, shared with the paper refiners').
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "reglab/metrics.hpp"
 #include "views.hpp"
 
 namespace reglab::test {
-
-// The truth moved by a small error: what a coarse aligner hands over.
-inline Eigen::Isometry3d near(const Eigen::Isometry3d& T, double deg, const Eigen::Vector3d& t) {
-  return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
-}
 
 // A flat wall z = 2 m, `width` x `height` from the origin, sampled at random
 // about one point per square centimetre (`seed`: two scans are two samples),

@@ -11,29 +11,16 @@ TEST_CASE("gicp recovers the motion between neighbouring simulated views", "[gic
   const int views = GENERATE(24, 12, 8);
   const test::ViewPair& pair = test::kinect2_pair(views);
   const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
-  const RefineResult r = test::refiner("gicp")->refine(pair.source, pair.target, start);
-  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
-  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
-  INFO(views << " views: rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness << ", iterations "
-             << r.iterations << ", reason '" << r.reason << "'");
-  CHECK(r.converged);
-  // the paper refiners' tolerances (test_icp.cpp): 0.1 degrees (0.3 at 30 %
-  // overlap) and 5 mm, a quarter of the 2 cm voxel
-  CHECK(rre < (views == 8 ? 0.3 : 0.1));
-  CHECK(rte < 0.005);
-  CHECK(r.rmse_per_iteration.back() < r.rmse_per_iteration.front());
+  // the paper refiners' tolerances (test_icp.cpp), the RMSE falling
+  test::check_recovers(test::refiner("gicp")->refine(pair.source, pair.target, start), pair, views, "gicp");
 }
 
 TEST_CASE("gicp from farther away: 3 degrees and 3.7 cm off on 15-degree neighbours", "[gicp][partial]") {
   const test::ViewPair& pair = test::kinect2_pair(24);
   const Eigen::Isometry3d start = test::near(pair.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01));
-  const RefineResult r = test::refiner("gicp")->refine(pair.source, pair.target, start);
-  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
-  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
-  INFO("rre " << rre << " deg, rte " << rte << " m, iterations " << r.iterations << ", reason '" << r.reason << "'");
-  CHECK(r.converged);
-  CHECK(rre < 0.1);
-  CHECK(rte < 0.005);
+  // 0.1 degrees and 5 mm
+  test::check_recovers(test::refiner("gicp")->refine(pair.source, pair.target, start), pair, 24, "gicp from 3 degrees",
+                       test::ViewTolerance().rmse_not_compared());
 }
 
 TEST_CASE("gicp on identical clouds from the identity returns the identity to rounding (1e-9)", "[gicp][identity]") {

@@ -28,11 +28,6 @@ size_t count_used(const std::string& refiner, const Cloud& c) {
   return n;
 }
 
-// The truth moved by a small error: what a coarse aligner hands over.
-Eigen::Isometry3d perturbed(const Eigen::Isometry3d& T, double deg, const Eigen::Vector3d& t) {
-  return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
-}
-
 }  // namespace
 
 TEST_CASE("both ICPs declare one parameter table", "[icp]") {
@@ -54,21 +49,14 @@ TEST_CASE("ICP refines neighbouring simulated Kinect V2 views (partial overlap)"
   const test::ViewPair& pair = test::kinect2_pair(views);
   // start 0.5 degrees and 1.5 cm off the truth, as after a coarse alignment
   // (0.5 degrees move points 3 m away by 2.6 cm: within 3res = 5.7 cm at 2 cm voxels)
-  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
   const RefineResult r = test::refiner(name)->refine(pair.source, pair.target, start);
-  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
-  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
-  INFO(name << ", " << views << " views: rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness
-            << ", iterations " << r.iterations << ", reason '" << r.reason << "'");
-  CHECK(r.converged);
-  // Stated tolerances: 0.1 degrees (0.3 at 30 % overlap, where point-to-point
-  // stops at max_iterations 0.24 degrees off and point-to-plane 0.11 off) and 5 mm
-  // (a quarter of the voxel size).
-  CHECK(rre < (views == 8 ? 0.3 : 0.1));
-  CHECK(rte < 0.005);
-  CHECK(r.fitness > 0.2);  // the min_fitness default; converged implies it
+  // Stated tolerances (views.hpp's defaults): 0.1 degrees (0.3 at 30 % overlap,
+  // where point-to-point stops at max_iterations 0.24 degrees off and
+  // point-to-plane 0.11 off) and 5 mm (a quarter of the voxel size), the RMSE falling.
   REQUIRE(r.rmse_per_iteration.size() == static_cast<size_t>(r.iterations));
-  CHECK(r.rmse_per_iteration.back() < r.rmse_per_iteration.front());
+  test::check_recovers(r, pair, views, name);
+  CHECK(r.fitness > 0.2);  // the min_fitness default; converged implies it
   CHECK(r.correspondences == static_cast<size_t>(std::lround(r.fitness * static_cast<double>(count_used(name, *pair.source.cloud)))));
 }
 
@@ -80,15 +68,10 @@ TEST_CASE("ICP with robust kernels, reciprocal pairs and the normal test on neig
       std::map<std::string, std::string>{{"use_reciprocal_correspondences", "true"}},
       std::map<std::string, std::string>{{"max_normal_angle", "30deg"}});
   const test::ViewPair& pair = test::kinect2_pair(24);
-  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
   const RefineResult r = test::refiner(name, option)->refine(pair.source, pair.target, start);
-  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
-  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
-  INFO(name << " " << option.begin()->first << ": rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness
-            << ", iterations " << r.iterations << ", reason '" << r.reason << "'");
-  CHECK(r.converged);
-  CHECK(rre < 0.1);
-  CHECK(rte < 0.005);
+  // 0.1 degrees and 5 mm
+  test::check_recovers(r, pair, 24, name + " " + option.begin()->first, test::ViewTolerance().rmse_not_compared());
 }
 
 TEST_CASE("ICP on consecutive real captures: both estimators agree", "[icp][partial][real]") {

@@ -18,10 +18,6 @@ namespace {
 
 const std::vector<std::string> kAllRefiners = {"icp_point_to_point", "icp_point_to_plane", "symmetric_icp"};
 
-Eigen::Isometry3d perturbed(const Eigen::Isometry3d& T, double deg, const Eigen::Vector3d& t) {
-  return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
-}
-
 // The source with 30 % more points: copies of random source points moved 5res
 // along (1, 1, 1) / sqrt(3), plus up to 0.5res at random on each axis (a ghost
 // of the surface, as a moving object or a mixed-pixel fringe leaves, that every
@@ -61,31 +57,20 @@ TEST_CASE("symmetric_icp recovers the motion between neighbouring simulated view
   // 24 views: 15 degrees apart, about 75 % overlap; 12: 30 degrees, about 50 %; 8: 45 degrees, about 30 %
   const int views = GENERATE(24, 12, 8);
   const test::ViewPair& pair = test::kinect2_pair(views);
-  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
   const RefineResult r = test::refiner("symmetric_icp")->refine(pair.source, pair.target, start);
   const RefineResult plane = test::refiner("icp_point_to_plane")->refine(pair.source, pair.target, start);
-  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
-  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
-  INFO(views << " views: rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness << ", iterations "
-             << r.iterations << " (point-to-plane " << plane.iterations << "), reason '" << r.reason << "'");
-  CHECK(r.converged);
-  // the tolerances of the paper refiners' test (test_icp.cpp): 0.1 degrees (0.3 at
-  // 30 % overlap) and 5 mm, a quarter of the 2 cm voxel
-  CHECK(rre < (views == 8 ? 0.3 : 0.1));
-  CHECK(rte < 0.005);
-  CHECK(r.rmse_per_iteration.back() < r.rmse_per_iteration.front());
+  // the tolerances of the paper refiners' test (test_icp.cpp), the RMSE falling
+  test::check_recovers(r, pair, views,
+                       "symmetric_icp (point-to-plane: " + std::to_string(plane.iterations) + " iterations)");
 }
 
 TEST_CASE("symmetric_icp from farther away: 3 degrees and 3.7 cm off on 15-degree neighbours", "[icp][symmetric][partial]") {
   const test::ViewPair& pair = test::kinect2_pair(24);
-  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01));
-  const RefineResult r = test::refiner("symmetric_icp")->refine(pair.source, pair.target, start);
-  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
-  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
-  INFO("rre " << rre << " deg, rte " << rte << " m, iterations " << r.iterations << ", reason '" << r.reason << "'");
-  CHECK(r.converged);
-  CHECK(rre < 0.1);
-  CHECK(rte < 0.005);
+  const Eigen::Isometry3d start = test::near(pair.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01));
+  // 0.1 degrees and 5 mm
+  test::check_recovers(test::refiner("symmetric_icp")->refine(pair.source, pair.target, start), pair, 24,
+                       "symmetric_icp from 3 degrees", test::ViewTolerance().rmse_not_compared());
 }
 
 TEST_CASE("every robust kernel lowers the error against no kernel with 30 % outlier points", "[icp][kernel]") {
@@ -95,7 +80,7 @@ TEST_CASE("every robust kernel lowers the error against no kernel with 30 % outl
   // 0.2 degrees and 7.5 mm off; kernel_scale 2res: the inliers' residuals at
   // that start (sampling, up to 1res, and the start error, up to 0.5res at 3 m)
   // lie below it, the outliers' above
-  const Eigen::Isometry3d start = perturbed(pair.T_target_source, 0.2, Eigen::Vector3d(0.005, -0.005, 0.0025));
+  const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.2, Eigen::Vector3d(0.005, -0.005, 0.0025));
   auto error = [&](const std::string& kernel) {
     const RefineResult r = test::refiner(name, {{"robust_kernel", kernel},
                                                 {"kernel_scale", "2res"},

@@ -11,6 +11,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/data.hpp"
+#include "reglab/metrics.hpp"
 #include "reglab/nearest.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
@@ -61,6 +62,48 @@ inline Frame capture(int k) {
   char name[64];
   std::snprintf(name, sizeof name, "pcl-pairwise/capture%04d.pcd", k);
   return preprocess(frame_of(load_cloud(data_file(name)), name), "1cm");
+}
+
+// The truth moved by a small error: what a coarse aligner hands over (`deg`
+// about (0.3, 1, 0.2), then `t`).
+inline Eigen::Isometry3d near(const Eigen::Isometry3d& T, double deg, const Eigen::Vector3d& t) {
+  return make_transform(deg, Eigen::Vector3d(0.3, 1.0, 0.2), t) * T;
+}
+
+// What "recovers the motion between neighbouring views" asserts of every
+// refiner: converged, within `rre_deg` / `rte_m` of the truth (the `_30` bounds at
+// 30 % overlap, the 8-view pan), and, with `rmse_falls`, the RMSE of the last
+// iteration below the first's. The defaults are the paper refiners' stated
+// tolerances (test_icp.cpp): 0.1 degrees (0.3 at 30 % overlap) and 5 mm, a
+// quarter of the 2 cm voxel.
+struct ViewTolerance {
+  double rre_deg = 0.1, rre_deg_30 = 0.3;
+  double rte_m = 0.005, rte_m_30 = 0.005;
+  bool rmse_falls = true;
+  ViewTolerance& rte_at_30(double m) {
+    rte_m_30 = m;
+    return *this;
+  }
+  ViewTolerance& rmse_not_compared() {
+    rmse_falls = false;
+    return *this;
+  }
+};
+// r: a refinement of `pair` (views `views` of the pan apart); `what` names it in
+// the failure message (refiner, views, anything else worth printing).
+inline void check_recovers(const RefineResult& r, const ViewPair& pair, int views, const std::string& what,
+                           const ViewTolerance& tol = {}) {
+  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
+  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
+  INFO(what << ", " << views << " views: rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness
+            << ", iterations " << r.iterations << ", reason '" << r.reason << "'");
+  CHECK(r.converged);
+  CHECK(rre < (views == 8 ? tol.rre_deg_30 : tol.rre_deg));
+  CHECK(rte < (views == 8 ? tol.rte_m_30 : tol.rte_m));
+  if (tol.rmse_falls) {
+    REQUIRE_FALSE(r.rmse_per_iteration.empty());
+    CHECK(r.rmse_per_iteration.back() < r.rmse_per_iteration.front());
+  }
 }
 
 inline std::shared_ptr<Refiner> refiner(const std::string& name, const std::map<std::string, std::string>& values = {}) {
