@@ -14,30 +14,21 @@ TEST_CASE("colored_icp recovers the motion between neighbouring simulated views"
   const test::ViewPair& pair = test::kinect2_pair(views);
   const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
   const RefineResult r = test::refiner("colored_icp", {{"scales", scales}})->refine(pair.source, pair.target, start);
-  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
-  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
-  INFO(views << " views, scales " << scales << ": rre " << rre << " deg, rte " << rte << " m, fitness " << r.fitness
-             << ", iterations " << r.iterations << ", reason '" << r.reason << "'");
-  CHECK(r.converged);
   // the paper refiners' tolerances (test_icp.cpp), but 1 cm at 30 % overlap
   // (measured 7.0 mm, point-to-plane 2.8 mm: the simulated room's colours are
   // flat per surface, so the photometric term pulls at colour edges, where the
   // linear model of the target's colour fails, and a third of the pairs sit near
-  // the overlap's border)
-  CHECK(rre < (views == 8 ? 0.3 : 0.1));
-  CHECK(rte < (views == 8 ? 0.01 : 0.005));
+  // the overlap's border); the RMSE is not compared (the coarse scales' come first)
+  test::check_recovers(r, pair, views, "colored_icp, scales " + scales,
+                       test::ViewTolerance().rte_at_30(0.01).rmse_not_compared());
 }
 
 TEST_CASE("colored_icp coarse to fine from 3 degrees and 3.7 cm off", "[colored_icp][partial]") {
   const test::ViewPair& pair = test::kinect2_pair(24);
   const Eigen::Isometry3d start = test::near(pair.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01));
-  const RefineResult r = test::refiner("colored_icp")->refine(pair.source, pair.target, start);
-  const double rre = rotation_error_deg(r.T_target_source, pair.T_target_source);
-  const double rte = translation_error_m(r.T_target_source, pair.T_target_source);
-  INFO("rre " << rre << " deg, rte " << rte << " m, iterations " << r.iterations << ", reason '" << r.reason << "'");
-  CHECK(r.converged);
-  CHECK(rre < 0.1);
-  CHECK(rte < 0.005);
+  // 0.1 degrees and 5 mm
+  test::check_recovers(test::refiner("colored_icp")->refine(pair.source, pair.target, start), pair, 24,
+                       "colored_icp from 3 degrees", test::ViewTolerance().rmse_not_compared());
 }
 
 TEST_CASE("colored_icp beats point-to-plane on a textured flat wall sliding sideways", "[colored_icp][wall]") {
@@ -64,15 +55,56 @@ TEST_CASE("colored_icp beats point-to-plane on a textured flat wall sliding side
   CHECK(e_plane - e_colour > 0.04);
   CHECK_FALSE(plane.converged);
   CHECK(plane.degenerate);
+  // the verdict (DESIGN 9): point-to-plane's result stands with the slide named
+  // as hardly constrained (weak), coloured ICP's is ok
+  CHECK(plane.verdict == Verdict::weak);
+  CHECK(plane.weak_motions >= 1);
+  CHECK_THAT(plane.weakest_motion_words, Catch::StartsWith("translation along"));
   // the photometric rows are in the information matrix and the degeneracy check:
   // the textured wall is not degenerate for coloured ICP
   CHECK(colour.converged);
+  CHECK(colour.verdict == Verdict::ok);
   CHECK_FALSE(colour.degenerate);
   CHECK(colour.degeneracy_ratio > 1e-2);
   // Open3D's point information already holds a unit row per axis and pair; the
   // photometric rows add a tenth at least along the slide (measured: a fifth)
   CHECK(colour.information(3, 3) > 1.1 * plane.information(3, 3));
   CHECK(colour.information(4, 4) > 1.1 * plane.information(4, 4));
+}
+
+TEST_CASE("reglab run on the textured wall: ok with colored_icp, weak with point-to-plane", "[colored_icp][wall][cli]") {
+  // the same wall pair as above, through the CLI: the verdict a user's script
+  // sees (JSON verdict and exit code; --strict makes weak exit 1)
+  const std::string dir = test::temp_dir("colored_icp_wall_cli");
+  save_cloud(dir + "/target.pcd", *test::textured_wall(2.0, 1.5, 0, 0, 1));
+  save_cloud(dir + "/source.pcd", *test::textured_wall(1.8, 1.3, 0.04, -0.03, 2));
+  auto run = [&](const std::string& refiner, bool strict) {
+    test::write_file(dir + "/" + refiner + ".yaml", "reglab: 1\nrefiner: {" + refiner + ": {}}\n");
+    std::vector<std::string> args = {"run", dir + "/" + refiner + ".yaml", "--source", dir + "/source.pcd",
+                                     "--target", dir + "/target.pcd", "--json"};
+    if (strict) args.push_back("--strict");
+    return test::run_cli(args);
+  };
+  for (const bool strict : {false, true}) {
+    const auto colour = run("colored_icp", strict), plane = run("icp_point_to_plane", strict);
+    INFO("strict " << strict << "\ncolored_icp: exit " << colour.exit_code << "\n" << colour.out << colour.err
+                   << "\nicp_point_to_plane: exit " << plane.exit_code << "\n" << plane.out << plane.err);
+    REQUIRE(colour.exit_code == 0);
+    REQUIRE(plane.exit_code == (strict ? 1 : 0));
+    const auto c = nlohmann::json::parse(colour.out), p = nlohmann::json::parse(plane.out);
+    CHECK(c["verdict"] == "ok");
+    CHECK(c["converged"] == true);
+    CHECK_FALSE(c.contains("weak_motion"));
+    CHECK(p["verdict"] == "weak");
+    CHECK(p["converged"] == false);
+    REQUIRE(p.contains("weak_motion"));
+    CHECK_THAT(p["weak_motion"]["words"].get<std::string>(), Catch::StartsWith("translation along"));
+    CHECK_THAT(plane.err, Catch::Contains("weak"));
+    // the slide recovered by colour, left at the start by geometry (as above)
+    Eigen::Vector3d t;
+    for (int i = 0; i < 3; ++i) t[i] = c["T_target_source"][i][3].get<double>();
+    CHECK((t - Eigen::Vector3d(0.04, -0.03, 0)).norm() < 0.002);
+  }
 }
 
 TEST_CASE("colored_icp refuses clouds without colour with an InputError naming the fix", "[colored_icp]") {
