@@ -19,7 +19,7 @@ maximum_correspondence_distance (use_absolute_scale) and RANSAC's distance 2.5re
 Open3D's RANSAC: 3 points, edge-length checker 0.9 and distance checker,
 RANSACConvergenceCriteria(100000, 0.999), timed with mutual_filter False and
 True; its anchor per pair is the faster of the two that recovers (the faster of
-both when neither does).
+both when neither does: beyond_metrics.anchor).
 
 Time: the aligner alone (reglab's `timings_s.align`; Open3D's call), features
 excluded on both sides. Success: every coarse answer is refined the same way
@@ -49,6 +49,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 sys.argv = [sys.argv[0], REGLAB, "1"]  # partial_overlap reads REGLAB RUNS from its arguments at import
 import partial_overlap as po  # noqa: E402
+import beyond_metrics as bm  # noqa: E402
 from open3d_pair import rre_rte  # noqa: E402
 
 reg = o3d.pipelines.registration
@@ -125,8 +126,11 @@ def refine(src, tgt, T):
     return np.asarray(r.transformation), r.fitness
 
 
-def main():
-    work = os.environ.get("WORK") or tempfile.mkdtemp(prefix="beyond_aligners_")
+def run(work=None):
+    """Every method on every pair: (pairs, rows [(pair, method, success, rre, rte,
+    seconds, verdict)], with a row per pair for o3d_ransac_anchor, the faster of
+    Open3D's two RANSAC configurations that recovers the pair (beyond_metrics.anchor))."""
+    work = work or os.environ.get("WORK") or tempfile.mkdtemp(prefix="beyond_aligners_")
     os.makedirs(work, exist_ok=True)
     keep = re.compile(os.environ.get("PAIRS", r"^(room|capture|moved)"))
     pairs = [p for p in po.build_pairs(work) if keep.search(p[0])]
@@ -145,18 +149,25 @@ def main():
         reference = truth if truth is not None else refined[max(refined, key=lambda m: refined[m][1])][0]
         for m in methods:
             T, s, verdict = answers[m]
-            ok = all(e < lim for e, lim in zip(rre_rte(refined[m][0], reference), (po.MAX_RRE, po.MAX_RTE)))
+            ok = bm.recovered(refined[m][0], reference, po.MAX_RRE, po.MAX_RTE)
             rre, rte = rre_rte(T, reference)
             rows.append((name, m, ok, rre, rte, s, verdict))
             print(f"{name:34} {m:18} {'yes' if ok else 'no':>3} {rre:8.3f} {rte:8.4f} {s:8.3f}  {verdict}", flush=True)
-    # Open3D RANSAC's anchor per pair: the faster of the two that recovers
     by = {(r[0], r[1]): r for r in rows}
     for name, *_ in pairs:
-        a, b = by[(name, "o3d_ransac")], by[(name, "o3d_ransac_mutual")]
-        cands = [r for r in (a, b) if r[2]] or [a, b]
-        best = min(cands, key=lambda r: r[5])
-        rows.append((name, "o3d_ransac_anchor") + best[2:6] + (best[1],))
-    summary(rows, pairs, methods + ["o3d_ransac_anchor"])
+        c, _ = bm.anchor({m: by[(name, m)][2:6] for m in ("o3d_ransac", "o3d_ransac_mutual")})
+        rows.append((name, "o3d_ransac_anchor") + by[(name, c)][2:6] + (c,))
+    return pairs, rows
+
+
+def records(rows):
+    """{(pair, method): (success, rre, rte, seconds)} of run()'s rows."""
+    return {(r[0], r[1]): tuple(r[2:6]) for r in rows}
+
+
+def main():
+    pairs, rows = run()
+    summary(rows, pairs, list(OURS) + O3D + ["o3d_ransac_anchor"])
 
 
 def summary(rows, pairs, methods):
@@ -167,26 +178,25 @@ def summary(rows, pairs, methods):
     stats = {}
     for m in methods:
         rs = [r for r in rows if r[1] == m]
-        good = [r for r in rs if r[2]]
-        med = lambda xs: statistics.median(xs) if xs else float("nan")
+        st = stats[m] = bm.summarise([r[2:6] for r in rs])
         wrong = sum(1 for r in rs if not r[2] and r[6] == "converged")
-        stats[m] = (len(good), med([r[3] for r in good]), med([r[4] for r in good]), med([r[5] for r in rs]),
-                    sum(r[5] for r in rs))
         wr = str(wrong) if m in OURS else "-"
-        print(f"{m:18} {len(good):>5}/{n:<3} {stats[m][1]:8.3f} {stats[m][2]:8.4f} {stats[m][3]:9.3f} {stats[m][4]:8.2f} "
-              f"{wr:>13}")
+        med = statistics.median([r[5] for r in rs]) if rs else float("nan")
+        print(f"{m:18} {st['recovered']:>5}/{n:<3} {st['rre_deg']:8.3f} {st['rte_m']:8.4f} {med:9.3f} "
+              f"{st['seconds']:8.2f} {wr:>13}")
     print("\nGoals:")
     for ours_m, theirs in (("fgr", "o3d_fgr"), ("ransac", "o3d_ransac_anchor")):
         so, st = stats[ours_m], stats[theirs]
-        ratio = so[4] / st[4] if st[4] > 0 else float("nan")
-        met = so[0] >= st[0] and ratio <= 0.5
-        print(f"  {ours_m} vs {theirs}: success {so[0]} vs {st[0]}, time {ratio:.2f}x (sum) -> "
+        ratio = bm.ratio(so["seconds"], st["seconds"])
+        met = so["recovered"] >= st["recovered"] and ratio <= 0.5
+        print(f"  {ours_m} vs {theirs}: success {so['recovered']} vs {st['recovered']}, time {ratio:.2f}x (sum) -> "
               f"{'met' if met else 'NOT met'}")
     print("  gnc_tls: Open3D 0.16 has no GNC-TLS registration; compared with the others in the table only")
     f, r = stats["fgr"], stats["ransac"]
-    speed = r[4] / f[4] if f[4] > 0 else float("nan")
-    print(f"  fgr {speed:.1f}x faster than ours ransac (sum), success {f[0]} vs {r[0]} -> "
-          f"{'met' if speed >= 5 and f[0] >= r[0] else 'NOT met'}")
+    speed = bm.ratio(r["seconds"], f["seconds"])
+    print(f"  fgr {speed:.1f}x faster than ours ransac (sum), success {f['recovered']} vs {r['recovered']} -> "
+          f"{'met' if speed >= 5 and f['recovered'] >= r['recovered'] else 'NOT met'}")
+    return stats
 
 
 if __name__ == "__main__":

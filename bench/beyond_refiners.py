@@ -23,10 +23,24 @@ and (2, -1.5, 1) cm (the identity for the captures). A pair is recovered when
 RRE < 0.5 deg and RTE < 1 cm. Times: our `timings_s.refine` (the refiner alone,
 covariances and colour gradients included) and Open3D's call, both median of RUNS.
 
-Usage: beyond_refiners.py REGLAB [RUNS]   (from the repository root)
+Robust kernels (huber, tukey, cauchy, geman_mcclure; Open3D 0.16 has no
+Welsch): our icp_point_to_plane with `robust_kernel` and kernel_scale 2 cm
+beside Open3D's registration_icp with TransformationEstimationPointToPlane(
+HuberLoss / TukeyLoss / CauchyLoss (k = 2 cm) / GMLoss (k = (2 cm)^2: Open3D's
+Geman-McClure weight is k / (k + r^2)^2, ours (s^2 / (s^2 + r^2))^2, the same up
+to a constant factor when k = s^2)). Coloured ICP has two Open3D
+configurations (one scale, the tutorial's three); each pair's anchor is the
+faster one that recovers it (beyond_metrics.anchor).
+
+Usage: beyond_refiners.py REGLAB [RUNS]   (from the repository root;
+REFINER_PAIRS=REGEX keeps the pairs whose name matches)
+As a module: run(reglab, runs, work) -> (pairs, records, iterations, failures);
+report(*that) prints the per-pair table and the summary, and returns the
+comparisons (beyond_metrics.compare per method) and the times per iteration.
 """
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -37,42 +51,40 @@ import numpy as np
 import open3d as o3d
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from open3d_pair import rre_rte  # noqa: E402
+import beyond_metrics as bm  # noqa: E402
+from beyond_metrics import pose_matrix, rre_rte  # noqa: E402
 
 reg = o3d.pipelines.registration
-REGLAB = sys.argv[1]
-RUNS = int(sys.argv[2]) if len(sys.argv) > 2 else 1
+REGLAB = None  # set by run()
 DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
-VOXEL, DIST, ITERS = 0.01, 0.03, 50
+VOXEL, DIST, ITERS, KERNEL = 0.01, 0.03, 50, 0.02
 MAX_RRE, MAX_RTE = 0.5, 0.01
+KERNELS = ("huber", "tukey", "cauchy", "geman_mcclure")
 OURS = {  # name -> (plugin, its own parameters)
     "icp_point_to_plane": ("icp_point_to_plane", {}),
     "gicp": ("gicp", {}),
     "colored_icp s1": ("colored_icp", {"scales": 1}),
     "colored_icp s3": ("colored_icp", {"scales": 3}),
+    **{f"p2plane {k}": ("icp_point_to_plane", {"robust_kernel": k, "kernel_scale": f"{100 * KERNEL:g}cm"}) for k in KERNELS},
 }
-OPEN3D = ["o3d point-to-plane", "o3d gicp", "o3d colored", "o3d colored 3 scales"]
-# which of ours each Open3D method is the anchor of (time ratio, success)
-ANCHOR = {"icp_point_to_plane": "o3d point-to-plane", "gicp": "o3d gicp", "colored_icp s1": "o3d colored",
-          "colored_icp s3": "o3d colored 3 scales"}
+# each of ours -> Open3D's configurations of the same method (the anchor per pair: the fastest that recovers it)
+FAMILY = {"icp_point_to_plane": ["o3d point-to-plane"], "gicp": ["o3d gicp"],
+          "colored_icp s1": ["o3d colored", "o3d colored 3 scales"],
+          "colored_icp s3": ["o3d colored", "o3d colored 3 scales"],
+          **{f"p2plane {k}": [f"o3d point-to-plane {k}"] for k in KERNELS}}
+OPEN3D = list(dict.fromkeys(c for cs in FAMILY.values() for c in cs))
 COLOURED = {"colored_icp s1", "colored_icp s3", "o3d colored", "o3d colored 3 scales"}
+
+
+def o3d_kernel(name):
+    return {"huber": lambda: reg.HuberLoss(KERNEL), "tukey": lambda: reg.TukeyLoss(KERNEL),
+            "cauchy": lambda: reg.CauchyLoss(KERNEL), "geman_mcclure": lambda: reg.GMLoss(KERNEL * KERNEL)}[name]()
 
 
 def make_transform(deg, axis, t):
     T = np.eye(4)
     T[:3, :3] = o3d.geometry.get_rotation_matrix_from_axis_angle(np.radians(deg) * np.asarray(axis) / np.linalg.norm(axis))
     T[:3, 3] = t
-    return T
-
-
-def pose_matrix(line):
-    v = [float(x) for x in line.split()]
-    x, y, z, w = v[4:8]
-    T = np.eye(4)
-    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
-    T[:3, 3] = v[1:4]
     return T
 
 
@@ -122,6 +134,10 @@ def open3d_run(method, src, tgt, start):
     t0 = time.perf_counter()
     if method == "o3d point-to-plane":
         r = reg.registration_icp(s, t, DIST, start, reg.TransformationEstimationPointToPlane(), crit)
+    elif method.startswith("o3d point-to-plane "):
+        kernel = o3d_kernel(method.split()[-1])
+        t0 = time.perf_counter()  # the kernel object is not part of the registration
+        r = reg.registration_icp(s, t, DIST, start, reg.TransformationEstimationPointToPlane(kernel), crit)
     elif method == "o3d gicp":
         r = reg.registration_generalized_icp(s, t, DIST, start, reg.TransformationEstimationForGeneralizedICP(), crit)
     elif method == "o3d colored":
@@ -153,78 +169,104 @@ def ours_run(method, src, tgt, start, work):
     return np.array(r["T_target_source"]).reshape(4, 4), r["timings_s"]["refine"], r["refine_iterations"]
 
 
-def main():
+def run(reglab, runs=1, work=None):
+    """Every method on every pair: (pairs [(name, src, tgt, truth)], records
+    {(pair, method): (recovered?, rre_deg, rte_m, seconds)}, iterations
+    {(pair, method): refine iterations of ours}, failures {(pair, method): reason})."""
+    global REGLAB
+    REGLAB = reglab
     methods = OPEN3D + list(OURS)
-    with tempfile.TemporaryDirectory() as work:
-        pairs = build_pairs(work)
-        res = {}
-        for name, src, tgt, G in pairs:
-            start = make_transform(1.5, (0.3, 1, 0.2), (0.02, -0.015, 0.01)) @ G if G is not None else np.eye(4)
-            coloured = np.asarray(read(src).colors).size > 0
-            for m in methods:
-                if m in COLOURED and not coloured:
-                    res[(name, m)] = (None, float("nan"), "no colour")
-                    continue
-                runs = [open3d_run(m, src, tgt, start) if m in OPEN3D else ours_run(m, src, tgt, start, work)
-                        for _ in range(RUNS)]
-                ok = [r for r in runs if r[0] is not None]
-                res[(name, m)] = (runs[-1][0], statistics.median(r[1] for r in ok) if ok else float("nan"), runs[-1][2])
-            if G is None:  # the captures: the best-fitting answer at 1 cm is the reference
-                s, t = read(src), read(tgt)
-                fit = {m: reg.evaluate_registration(s, t, VOXEL, res[(name, m)][0]).fitness
-                       for m in methods if res[(name, m)][0] is not None}
-                G = res[(name, max(fit, key=fit.get))][0]
-            pairs[pairs.index(next(p for p in pairs if p[0] == name))] = (name, src, tgt, G)
-            print(f"  done {name}", file=sys.stderr, flush=True)
-        report(pairs, methods, res)
-
-
-def report(pairs, methods, res):
-    print(f"refiners beyond the paper vs Open3D 0.16: {len(pairs)} pairs, start 1.5 deg / 2.7 cm off the truth "
-          f"(captures: identity), max correspondence distance {DIST} m, at most {ITERS} iterations, 1 cm voxels; "
-          f"recovered = RRE < {MAX_RRE} deg and RTE < {100 * MAX_RTE:.0f} cm; seconds: median of {RUNS}")
-    print(f"{'pair':22s}" + "".join(f" | {m[:20]:>20s} RRE/RTEmm/s" for m in methods))
-    stats = {m: {"ok": 0, "n": 0, "s": 0.0, "rte": [], "iters": 0} for m in methods}
+    own = tempfile.TemporaryDirectory() if work is None else None
+    work = own.name if own else work
+    os.makedirs(work, exist_ok=True)
+    keep = re.compile(os.environ.get("REFINER_PAIRS", ""))
+    pairs = [p for p in build_pairs(work) if keep.search(p[0])]
+    res = {}
+    for name, src, tgt, G in pairs:
+        start = make_transform(1.5, (0.3, 1, 0.2), (0.02, -0.015, 0.01)) @ G if G is not None else np.eye(4)
+        coloured = np.asarray(read(src).colors).size > 0
+        for m in methods:
+            if m in COLOURED and not coloured:
+                res[(name, m)] = (None, float("nan"), "no colour")
+                continue
+            runs_ = [open3d_run(m, src, tgt, start) if m in OPEN3D else ours_run(m, src, tgt, start, work)
+                     for _ in range(runs)]
+            ok = [r for r in runs_ if r[0] is not None]
+            res[(name, m)] = (runs_[-1][0], statistics.median(r[1] for r in ok) if ok else float("nan"), runs_[-1][2])
+        if G is None:  # the captures: the best-fitting answer at 1 cm is the reference
+            s, t = read(src), read(tgt)
+            fit = {m: reg.evaluate_registration(s, t, VOXEL, res[(name, m)][0]).fitness
+                   for m in methods if res[(name, m)][0] is not None}
+            G = res[(name, max(fit, key=fit.get))][0]
+        pairs[pairs.index(next(p for p in pairs if p[0] == name))] = (name, src, tgt, G)
+        print(f"  refiners: done {name}", file=sys.stderr, flush=True)
+    records, iterations, failures = {}, {}, {}
     for name, _, _, G in pairs:
-        row = f"{name:22s}"
         for m in methods:
             T, secs, extra = res[(name, m)]
             if T is None:
-                row += f" | {str(extra)[:31]:>31s}"
+                failures[(name, m)] = str(extra)
                 continue
             rre, rte = rre_rte(T, G)
-            good = rre < MAX_RRE and rte < MAX_RTE
-            st = stats[m]
-            st["ok"] += good
-            st["n"] += 1
-            st["s"] += secs
-            st["rte"].append(rte)
+            records[(name, m)] = (bm.recovered(T, G, MAX_RRE, MAX_RTE), rre, rte, secs)
             if isinstance(extra, int):
-                st["iters"] += extra
-            row += f" | {'ok ' if good else 'MISS'} {rre:5.2f} {1000 * rte:6.1f} {secs:6.2f}"
+                iterations[(name, m)] = extra
+    if own:
+        own.cleanup()
+    return pairs, records, iterations, failures
+
+
+def report(pairs, records, iterations, failures):
+    methods = OPEN3D + list(OURS)
+    print(f"refiners beyond the paper vs Open3D 0.16: {len(pairs)} pairs, start 1.5 deg / 2.7 cm off the truth "
+          f"(captures: identity), max correspondence distance {DIST} m, at most {ITERS} iterations, 1 cm voxels, "
+          f"kernel scale {KERNEL} m; recovered = RRE < {MAX_RRE} deg and RTE < {100 * MAX_RTE:.0f} cm")
+    print(f"{'pair':22s}" + "".join(f" | {m[:22]:>22s} RRE/RTEmm/s" for m in methods))
+    for name, *_ in pairs:
+        row = f"{name:22s}"
+        for m in methods:
+            if (name, m) not in records:
+                row += f" | {failures.get((name, m), '-')[:33]:>33s}"
+                continue
+            good, rre, rte, secs = records[(name, m)]
+            row += f" | {'ok ' if good else 'MISS'} {rre:6.2f} {1000 * rte:7.1f} {secs:6.2f}"
         print(row)
-    print(f"{'recovered':22s}" + "".join(f" | {stats[m]['ok']:>2d}/{stats[m]['n']:<28d}" for m in methods))
-    print(f"{'median RTE mm':22s}" + "".join(
-        f" | {1000 * statistics.median(stats[m]['rte']) if stats[m]['rte'] else float('nan'):31.2f}" for m in methods))
-    print(f"{'total seconds':22s}" + "".join(f" | {stats[m]['s']:31.2f}" for m in methods))
-    print("ours against Open3D's same method (same pairs where both ran):")
-    for m, a in ANCHOR.items():
-        both = [n for n, *_ in pairs if res[(n, m)][0] is not None and res[(n, a)][0] is not None]
-        ts, ta = sum(res[(n, m)][1] for n in both), sum(res[(n, a)][1] for n in both)
-        okm = sum(1 for n, _, _, G in pairs if n in both and all(v < lim for v, lim in zip(rre_rte(res[(n, m)][0], G), (MAX_RRE, MAX_RTE))))
-        oka = sum(1 for n, _, _, G in pairs if n in both and all(v < lim for v, lim in zip(rre_rte(res[(n, a)][0], G), (MAX_RRE, MAX_RTE))))
-        print(f"  {m:20s} recovered {okm}/{len(both)} vs {a} {oka}/{len(both)}; time {ts:.2f} s vs {ta:.2f} s "
-              f"= {ts / ta if ta else float('nan'):.2f}x")
+    names = [p[0] for p in pairs]
+    print("ours against Open3D's same method (its fastest configuration that recovers each pair; pairs where both ran):")
+    print(f"  {'ours':20s} {'pairs':>5s} | {'recovered':>9s} {'RRE deg':>8s} {'RTE mm':>7s} {'s':>7s} | "
+          f"{'Open3D':>9s} {'RRE deg':>8s} {'RTE mm':>7s} {'s':>7s} | {'RRE x':>6s} {'RTE x':>6s} {'time x':>6s}")
+    out = {}
+    for m, configs in FAMILY.items():
+        c = bm.compare(names, records, m, configs)
+        out[m] = c
+        a, b = c["ours"], c["theirs"]
+        print(f"  {m:20s} {c['pairs']:5d} | {a['recovered']:>9d} {a['rre_deg']:8.3f} {1000 * a['rte_m']:7.2f} "
+              f"{a['seconds']:7.2f} | {b['recovered']:>9d} {b['rre_deg']:8.3f} {1000 * b['rte_m']:7.2f} {b['seconds']:7.2f}"
+              f" | {c['rre_ratio']:6.2f} {c['rte_ratio']:6.2f} {c['time_ratio']:6.2f}")
+        used = sorted(set(c["anchors"].values()))
+        if len(configs) > 1:
+            print(f"  {'':20s} anchors: " + ", ".join(f"{u} on {sum(1 for v in c['anchors'].values() if v == u)}" for u in used))
+    per_it = {}
     for m in ("icp_point_to_plane", "gicp", "colored_icp s1"):
-        st = stats[m]
-        if st["iters"]:
-            print(f"  {m:20s} {1000 * st['s'] / st['iters']:.1f} ms per iteration over {st['iters']} iterations")
-    real = [n for n, *_ in pairs if n.startswith("crop-")]
+        both = [n for n in names if (n, m) in iterations and (n, "icp_point_to_plane") in iterations]
+        its = sum(iterations[(n, m)] for n in both)
+        secs = sum(records[(n, m)][3] for n in both)
+        per_it[m] = secs / its if its else float("nan")
+        print(f"  {m:20s} {1000 * per_it[m]:.2f} ms per iteration over {its} iterations ({len(both)} pairs)")
+    print(f"  gicp / point-to-plane time per iteration: {bm.ratio(per_it['gicp'], per_it['icp_point_to_plane']):.2f}x "
+          f"(goal <= 1.5x)")
+    real = [n for n in names if n.startswith("crop-")]
     for m in ("colored_icp s1", "colored_icp s3", "icp_point_to_plane", "o3d colored", "o3d point-to-plane"):
-        rtes = [1000 * rre_rte(res[(n, m)][0], G)[1] for n, _, _, G in pairs if n in real and res[(n, m)][0] is not None]
+        rtes = [1000 * records[(n, m)][2] for n in real if (n, m) in records]
         if rtes:
             print(f"  real coloured pairs (crop-*), {m:20s} mean RTE {statistics.mean(rtes):.2f} mm: "
                   + ", ".join(f"{v:.2f}" for v in rtes))
+    return out, per_it
+
+
+def main():
+    runs = int(sys.argv[2]) if len(sys.argv) > 2 else 1
+    report(*run(sys.argv[1], runs))
 
 
 if __name__ == "__main__":
