@@ -99,9 +99,10 @@ def main():
         rows, _ = seq
         print("sequences by odometry alone (no loop closure), ours / Open3D's RGB-D odometry (hybrid term):")
         for s in sorted({r["sequence"] for r in rows}):
-            theirs = next(r for r in rows if r["sequence"] == s and r["method"].startswith("open3d"))
+            theirs = so.open3d_anchor(rows, s)
+            print(f"  {s:8s} Open3D's anchor: {theirs['method']}")
             for r in rows:
-                if r["sequence"] != s or r is theirs:
+                if r["sequence"] != s or r["method"].startswith("open3d"):
                     continue
                 if r["ate_m"] is None:
                     print(f"  {s:8s} {r['method']:30s} did not run: {r['note']}")

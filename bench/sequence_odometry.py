@@ -31,8 +31,9 @@ core's trajectory_metrics; the bench checks it against reglab's own
 metrics.json). Time per view: reglab's mean_seconds_per_view without the
 source stage (reading / replaying frames), Open3D's RGBD image creation and
 odometry call (file reading excluded). Open3D's odometry runs with its default
-options (pyramid 20/10/5 iterations, depth_diff_max 3 cm) and depth_max the
-sensor's; a failed call (success False) keeps the identity for that step, as
+options (pyramid 20/10/5 iterations) and depth_max the sensor's, with
+depth_diff_max 3 cm (its default) and 7 cm (its reconstruction system's): the
+ratios are against the one with the lower ATE; a failed call (success False) keeps the identity for that step, as
 Open3D's own reconstruction system does, and is counted.
 
 Usage: sequence_odometry.py REGLAB   (from the repository root; WORK=DIR keeps
@@ -63,7 +64,7 @@ THREADS = int(os.environ.get("THREADS", "2"))
 
 
 def simulate_frag115(reglab, work, views):
-    out = os.path.join(work, f"frag115-{views}")
+    out = os.path.join(work, "frag115")  # all 36 views; the runs read the first `views`
     if not os.path.exists(os.path.join(out, "groundtruth.txt")):
         subprocess.run([reglab, "-q", "simulate", "--scene", os.path.join(ROOT, "data/open3d/frag_115.ply"),
                         "--views", "36", "--seed", "1", "--set", "pan=orbit", "--set", "radius=2m", "--set",
@@ -130,11 +131,26 @@ def pcl_frames(work):
                    "max_depth": 10.0, "fit_residual_px": max(f[4] for f in fits)}
 
 
-def open3d_odometry(files, K):
+# Open3D's odometry configurations: its default depth_diff_max (3 cm) and its
+# reconstruction system's (7 cm); the anchor is the one with the lower ATE
+DEPTH_DIFF_MAX = (0.03, 0.07)
+
+
+def open3d_name(ddm):
+    return f"open3d rgbd odometry (hybrid, ddm {100 * ddm:g} cm)"
+
+
+def open3d_anchor(rows, sequence):
+    """The Open3D row of `sequence` with the lowest ATE."""
+    theirs = [r for r in rows if r["sequence"] == sequence and r["method"].startswith("open3d")]
+    return min(theirs, key=lambda r: r["ate_m"]) if theirs else None
+
+
+def open3d_odometry(files, K, depth_diff_max=0.03):
     """T_world_frame per frame (the first at the identity), seconds per view
     (images from memory to odometry), failed steps."""
     intr = o3d.camera.PinholeCameraIntrinsic(int(K["width"]), int(K["height"]), K["fx"], K["fy"], K["cx"], K["cy"])
-    option = odo.OdometryOption(depth_max=float(K.get("max_depth", 4.5)))
+    option = odo.OdometryOption(depth_diff_max=depth_diff_max, depth_max=float(K.get("max_depth", 4.5)))
     images = [(o3d.io.read_image(c), o3d.io.read_image(d)) for c, d in files]
     seconds, failed, rel = 0.0, 0, []
     t0 = time.perf_counter()
@@ -217,9 +233,10 @@ def run(reglab, work, views=36, sequences=("frag115", "pcl")):
                 raise RuntimeError(f"{name}: the bench's ATE {ate} differs from metrics.json's {core}")
             rows.append(dict(sequence="frag115", method=name, views=len(P), failed=m["failures"], ate_m=ate,
                              s_per_view=seconds_per_view(m), note=f"ATE = metrics.json's ({core:.6f} m)"))
-        P, s, failed = open3d_odometry(files, K)
-        rows.append(dict(sequence="frag115", method="open3d rgbd odometry (hybrid)", views=len(P), failed=failed,
-                         ate_m=bm.ate_rmse(P, gt), s_per_view=s, note=""))
+        for ddm in DEPTH_DIFF_MAX:
+            P, s, failed = open3d_odometry(files, K, ddm)
+            rows.append(dict(sequence="frag115", method=open3d_name(ddm), views=len(P), failed=failed,
+                             ate_m=bm.ate_rmse(P, gt), s_per_view=s, note=""))
     if "pcl" in sequences:
         files, K = pcl_frames(work)
         notes.append(f"pcl intrinsics fitted: fx {K['fx']:.2f} fy {K['fy']:.2f} cx {K['cx']:.2f} cy {K['cy']:.2f} "
@@ -232,8 +249,10 @@ def run(reglab, work, views=36, sequences=("frag115", "pcl")):
             P, m, err = reconstruct(reglab, pipe, data, os.path.join(work, "out-pcl-" + os.path.basename(pipe)))
             answers[name] = P
             found.append((name, P, m, err))
-        P, s, failed = open3d_odometry(files, K)
-        answers["open3d rgbd odometry (hybrid)"] = P
+        theirs = {}
+        for ddm in DEPTH_DIFF_MAX:
+            theirs[ddm] = open3d_odometry(files, K, ddm)
+            answers[open3d_name(ddm)] = theirs[ddm][0]
         ref, picks = capture_reference(pcds, answers)
         notes += [f"pcl reference pair {p}: {w} (fitness {f:.3f} at 1 cm)" for p, w, f in picks]
         for name, Pm, m, err in found:
@@ -242,26 +261,27 @@ def run(reglab, work, views=36, sequences=("frag115", "pcl")):
             else:
                 rows.append(dict(sequence="pcl", method=name, views=len(Pm), failed=m["failures"],
                                  ate_m=bm.ate_rmse(Pm, ref), s_per_view=seconds_per_view(m), note="vs reference"))
-        rows.append(dict(sequence="pcl", method="open3d rgbd odometry (hybrid)", views=len(P), failed=failed,
-                         ate_m=bm.ate_rmse(P, ref), s_per_view=s, note="vs reference; grey image"))
+        for ddm, (P, s, failed) in theirs.items():
+            rows.append(dict(sequence="pcl", method=open3d_name(ddm), views=len(P), failed=failed,
+                             ate_m=bm.ate_rmse(P, ref), s_per_view=s, note="vs reference; grey image"))
     return rows, notes
 
 
 def report(rows, notes):
     print("sequences by odometry alone (no loop closure): ATE (RMS, aligned on the first pose), seconds per view")
-    print(f"  {'sequence':9s} {'method':32s} {'views':>5s} {'failed':>6s} {'ATE mm':>8s} {'s/view':>7s}  note")
+    print(f"  {'sequence':9s} {'method':40s} {'views':>5s} {'failed':>6s} {'ATE mm':>8s} {'s/view':>7s}  note")
     for r in rows:
         ate = "-" if r["ate_m"] is None else f"{1000 * r['ate_m']:8.2f}"
         spv = "-" if r["s_per_view"] is None else f"{r['s_per_view']:7.3f}"
         failed = "-" if r["failed"] is None else str(r["failed"])
-        print(f"  {r['sequence']:9s} {r['method']:32s} {r['views']:5d} {failed:>6s} {ate:>8s} {spv:>7s}  {r['note']}")
+        print(f"  {r['sequence']:9s} {r['method']:40s} {r['views']:5d} {failed:>6s} {ate:>8s} {spv:>7s}  {r['note']}")
     for n in notes:
         print("  " + n)
-    print("  ours / Open3D's RGB-D odometry:")
+    print("  ours / Open3D's RGB-D odometry (its configuration with the lower ATE):")
     for seq in sorted({r["sequence"] for r in rows}):
-        theirs = next((r for r in rows if r["sequence"] == seq and r["method"].startswith("open3d")), None)
+        theirs = open3d_anchor(rows, seq)
         for r in rows:
-            if r["sequence"] != seq or r is theirs or theirs is None:
+            if r["sequence"] != seq or r["method"].startswith("open3d") or theirs is None:
                 continue
             print(f"    {seq:9s} {r['method']:32s} ATE {bm.ratio(r['ate_m'], theirs['ate_m']):.2f}x, "
                   f"time per view {bm.ratio(r['s_per_view'], theirs['s_per_view']):.2f}x")
