@@ -10,6 +10,7 @@
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/metrics.hpp"
+#include "reglab/pipeline.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 
@@ -73,7 +74,68 @@ void check_keypoints(const Frame& frame, const Keypoints& kp) {
   CHECK(std::adjacent_find(seen.begin(), seen.end()) == seen.end());  // no duplicate key points
 }
 
+// Every kind of scan the studies and tests use, preprocessed as pipelines/paper/
+// does (1 cm voxel grid, normals at 3res): PCL's real Kinect captures (83k points
+// each after the grid), the mOSD tabletop scenes (about 10k), Open3D's fused
+// fragment (about 100k) and a simulated Kinect V2 room view (about 150k before the
+// grid).
+struct Scan {
+  std::string label;
+  Frame frame;
+};
+
+const std::vector<Scan>& shipped_scans() {
+  static const std::vector<Scan> scans = [] {
+    Registry registry = test::registry();
+    const Pipeline pre(parse_pipeline("reglab: 1\nname: scans\npreprocess:\n  - voxel_grid: {leaf: 1cm}\n"
+                                      "  - normals: {radius: 3res}\n",
+                                      "scans.yaml", registry),
+                       registry);
+    std::vector<Scan> out;
+    for (const char* f : {"pcl-pairwise/capture0001.pcd", "pcl-pairwise/capture0002.pcd", "pcl-pairwise/capture0003.pcd",
+                          "pcl-pairwise/capture0004.pcd", "pcl-pairwise/capture0005.pcd", "mosd/learn0.pcd",
+                          "mosd/learn17.pcd", "mosd/learn33.pcd", "open3d/fragment.pcd"})
+      out.push_back({f, pre.preprocess(load_frame(test::data_file(f)))});
+    const auto& entry = test::registry().require(Kind::Source, "kinect2");
+    auto source = test::registry().create<Source>("kinect2", entry.info->params.defaults());
+    out.push_back({"simulated kinect2 room view 0", pre.preprocess(source->next().value())});
+    return out;
+  }();
+  return scans;
+}
+
+Keypoints detect_with_threads(const std::string& name, int threads, const Frame& frame) {
+  const auto& entry = test::registry().require(Kind::Detector, name);
+  const auto p = name == "uniform" ? entry.info->params.defaults()
+                                   : entry.info->params.with({{"threads", std::to_string(threads)}});
+  return test::registry().create<Detector>(name, p)->detect(frame);
+}
+
+// The least number of key points each detector gives with its defaults on every
+// shipped scan (measured counts in each detector's README): what a pairwise
+// registration needs (RANSAC samples 3 and wants 5 inliers; with FPFH or SHOT
+// matches, below about 50 key points a pair of partial views rarely has them).
+size_t floor_of(const std::string& detector) {
+  if (detector == "uniform") return 5000;  // every point of the cloud
+  return 50;
+}
+
 }  // namespace
+
+TEST_CASE("detectors: defaults give a usable number of key points on every shipped scan, the same with 1 and 2 threads",
+          "[detectors][shared-data]") {
+  const std::string name = GENERATE(as<std::string>{}, "harris3d", "iss3d", "sift3d", "susan", "uniform");
+  for (const Scan& scan : shipped_scans()) {
+    INFO("detector " << name << " on " << scan.label << " (" << scan.frame.cloud->size() << " points)");
+    const Keypoints one = detect_with_threads(name, 1, scan.frame), two = detect_with_threads(name, 2, scan.frame);
+    INFO("key points: " << one.size() << " (floor " << floor_of(name) << ")");
+    CHECK(one.size() >= floor_of(name));
+    check_keypoints(scan.frame, one);
+    // bit-identical whatever the thread count
+    CHECK(one.indices == two.indices);
+    CHECK(one.scores == two.scores);
+  }
+}
 
 TEST_CASE("detectors: defaults find key points on the 1 cm synthetic scene, deterministically", "[detectors]") {
   const std::string name = GENERATE(as<std::string>{}, "harris3d", "sift3d", "susan");

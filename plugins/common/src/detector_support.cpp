@@ -66,4 +66,11 @@ Cloud::ConstPtr with_curvature(const Cloud::ConstPtr& cloud, double radius, int 
   return c;
 }
 
+float quantile(std::vector<float> values, double q) {
+  if (values.empty()) return 0.0f;
+  const auto k = static_cast<size_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(values.size() - 1));
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
+  return values[k];
+}
+
 }  // namespace reglab::support

@@ -36,7 +36,10 @@ void warn_once(const std::string& key, const std::string& message) {
 }
 
 double length_m(const Params& p, const std::string& name, const Frame& frame, const std::string& plugin) {
-  const Length l = p.length(name);
+  return length_m(p.length(name), name, frame, plugin);
+}
+
+double length_m(const Length& l, const std::string& name, const Frame& frame, const std::string& plugin) {
   const double res = cloud_resolution(frame);
   const double m = l.metres(res);
   if (res > 0 && m > 0 && m < res)

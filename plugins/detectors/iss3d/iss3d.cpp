@@ -207,6 +207,38 @@ IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals
   return out;
 }
 
+// The parameters, read once when the plugin is built (a misspelt name fails then,
+// not on the branch that reads it); radii stay Lengths, resolved per frame.
+struct IssParams {
+  reglab::Length salient_radius, non_max_radius, border_radius;
+  double gamma_21, gamma_32;
+  int min_neighbors;
+  float angle_threshold;
+  long long threads;
+  explicit IssParams(const reglab::Params& p)
+      : salient_radius(p.length("salient_radius")),
+        non_max_radius(p.length("non_max_radius")),
+        border_radius(p.length("border_radius")),
+        gamma_21(p.real("gamma_21")),
+        gamma_32(p.real("gamma_32")),
+        min_neighbors(static_cast<int>(p.integer("min_neighbors"))),
+        angle_threshold(static_cast<float>(p.angle("angle_threshold"))),
+        threads(p.integer("threads")) {}
+
+  IssSettings resolve(const reglab::Frame& frame) const {
+    IssSettings s;
+    s.salient_radius = reglab::support::length_m(salient_radius, "salient_radius", frame, "iss3d");
+    s.non_max_radius = reglab::support::length_m(non_max_radius, "non_max_radius", frame, "iss3d");
+    s.border_radius = reglab::support::length_m(border_radius, "border_radius", frame, "iss3d");
+    s.gamma_21 = gamma_21;
+    s.gamma_32 = gamma_32;
+    s.min_neighbors = min_neighbors;
+    s.angle_threshold = angle_threshold;
+    s.threads = std::max(1, reglab::support::threads(threads));
+    return s;
+  }
+};
+
 class Iss3d : public reglab::Detector {
  public:
   explicit Iss3d(const reglab::Params& p) : p_(p) {}
@@ -214,16 +246,8 @@ class Iss3d : public reglab::Detector {
   reglab::Keypoints detect(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 1, "iss3d");
     const auto view = reglab::support::finite_view(frame);
-    if (view.cloud->size() < static_cast<size_t>(p_.integer("min_neighbors"))) return {};
-    IssSettings s;
-    s.salient_radius = reglab::support::length_m(p_, "salient_radius", frame, "iss3d");
-    s.non_max_radius = reglab::support::length_m(p_, "non_max_radius", frame, "iss3d");
-    s.border_radius = reglab::support::length_m(p_, "border_radius", frame, "iss3d");
-    s.gamma_21 = p_.real("gamma_21");
-    s.gamma_32 = p_.real("gamma_32");
-    s.min_neighbors = static_cast<int>(p_.integer("min_neighbors"));
-    s.angle_threshold = static_cast<float>(p_.angle("angle_threshold"));
-    s.threads = std::max(1, reglab::support::threads(p_.integer("threads")));
+    if (view.cloud->size() < static_cast<size_t>(p_.min_neighbors)) return {};
+    const IssSettings s = p_.resolve(frame);
     reglab::Cloud::Ptr normals;
     if (s.border_radius > 0) {
       // border detection needs normals and compares angles between neighbours
@@ -240,7 +264,7 @@ class Iss3d : public reglab::Detector {
   }
 
  private:
-  reglab::Params p_;
+  IssParams p_;
 };
 
 }  // namespace

@@ -27,15 +27,32 @@ const char* to_string(Field f) {
   return "?";
 }
 
+// The parameters, read once when the plugin is built (a misspelt name fails then,
+// not on the branch that reads it); min_scale stays a Length, resolved per frame.
+struct SiftSettings {
+  std::string intensity;  // auto, colour, curvature, z
+  reglab::Length min_scale;
+  int octaves, scales_per_octave;
+  double min_contrast;  // < 0: the field's default
+  long long threads;
+  explicit SiftSettings(const reglab::Params& p)
+      : intensity(p.str("intensity")),
+        min_scale(p.length("min_scale")),
+        octaves(static_cast<int>(p.integer("octaves"))),
+        scales_per_octave(static_cast<int>(p.integer("scales_per_octave"))),
+        min_contrast(p.real("min_contrast")),
+        threads(p.integer("threads")) {}
+};
+
 class Sift3d : public reglab::Detector {
  public:
-  explicit Sift3d(const reglab::Params& p) : p_(p) {}
+  explicit Sift3d(const reglab::Params& p) : s_(p) {}
 
   reglab::Keypoints detect(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 1, "sift3d");
     const Field field = choose_field(frame);
-    const double min_scale = reglab::support::length_m(p_, "min_scale", frame, "sift3d");
-    const int nthreads = reglab::support::threads(p_.integer("threads"));
+    const double min_scale = reglab::support::length_m(s_.min_scale, "min_scale", frame, "sift3d");
+    const int nthreads = reglab::support::threads(s_.threads);
 
     // PCL stops at an octave with fewer than 25 points; below that nothing is found.
     if (reglab::count_finite(*frame.cloud) < 25) return {};
@@ -64,8 +81,7 @@ class Sift3d : public reglab::Detector {
     pcl::SIFTKeypoint<pcl::PointXYZI, pcl::PointWithScale> sift;
     sift.setInputCloud(cloud);
     sift.setSearchMethod(std::make_shared<pcl::search::KdTree<pcl::PointXYZI>>());
-    sift.setScales(static_cast<float>(min_scale), static_cast<int>(p_.integer("octaves")),
-                   static_cast<int>(p_.integer("scales_per_octave")));
+    sift.setScales(static_cast<float>(min_scale), s_.octaves, s_.scales_per_octave);
     sift.setMinimumContrast(static_cast<float>(contrast(field)));
     pcl::PointCloud<pcl::PointWithScale> out;
     sift.compute(out);
@@ -91,7 +107,7 @@ class Sift3d : public reglab::Detector {
 
  private:
   Field choose_field(const reglab::Frame& frame) const {
-    const std::string& want = p_.str("intensity");
+    const std::string& want = s_.intensity;
     if (want == "colour") {
       if (!reglab::has_colour(*frame.cloud))
         throw reglab::InputError("sift3d: intensity: colour, but frame '" + frame.id + "' has no colour (all black)",
@@ -106,7 +122,7 @@ class Sift3d : public reglab::Detector {
   // min_contrast < 0 selects a default per field: the fields live on different
   // scales (colour in [0, 1], curvature in [0, 1/3], z in metres).
   double contrast(Field field) const {
-    const double c = p_.real("min_contrast");
+    const double c = s_.min_contrast;
     if (c >= 0) return c;
     switch (field) {
       case Field::Colour: return 0.01;
@@ -122,7 +138,7 @@ class Sift3d : public reglab::Detector {
                                            3 * reglab::cloud_resolution(frame), nthreads, "sift3d");
   }
 
-  reglab::Params p_;
+  SiftSettings s_;
 };
 
 }  // namespace

@@ -23,25 +23,44 @@
 
 namespace {
 
+// The parameters, read once when the plugin is built (a misspelt name fails then,
+// not on the branch that reads it); lengths stay Lengths, resolved per frame.
+struct SusanSettings {
+  reglab::Length radius, distance_threshold, normal_radius;
+  double angular_threshold;  // radians
+  double intensity_threshold;
+  bool nonmax, geometric_validation;
+  long long threads;
+  explicit SusanSettings(const reglab::Params& p)
+      : radius(p.length("radius")),
+        distance_threshold(p.length("distance_threshold")),
+        normal_radius(p.length("normal_radius")),
+        angular_threshold(p.angle("angular_threshold")),
+        intensity_threshold(p.real("intensity_threshold")),
+        nonmax(p.boolean("nonmax")),
+        geometric_validation(p.boolean("geometric_validation")),
+        threads(p.integer("threads")) {}
+};
+
 class Susan : public reglab::Detector {
  public:
-  explicit Susan(const reglab::Params& p) : p_(p) {}
+  explicit Susan(const reglab::Params& p) : s_(p) {}
 
   reglab::Keypoints detect(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 1, "susan");
-    const double radius = reglab::support::length_m(p_, "radius", frame, "susan");
-    const double distance = reglab::support::length_m(p_, "distance_threshold", frame, "susan");
-    const double normal_radius = reglab::support::length_m(p_, "normal_radius", frame, "susan");
-    const int nthreads = reglab::support::threads(p_.integer("threads"));
+    const double radius = reglab::support::length_m(s_.radius, "radius", frame, "susan");
+    const double distance = reglab::support::length_m(s_.distance_threshold, "distance_threshold", frame, "susan");
+    const double normal_radius = reglab::support::length_m(s_.normal_radius, "normal_radius", frame, "susan");
+    const int nthreads = reglab::support::threads(s_.threads);
 
     const reglab::Frame with_n = reglab::support::frame_with_normals(frame, normal_radius, nthreads, "susan");
     const auto view = reglab::support::finite_view(with_n);
     if (view.cloud->size() < 5) return {};
 
     // PCL's test is 1 - n_i . n_0 <= t; the parameter is the angle between normals.
-    const float angular = static_cast<float>(1.0 - std::cos(p_.angle("angular_threshold")));
-    const bool colour = reglab::has_colour(*frame.cloud) && p_.real("intensity_threshold") >= 0;
-    const float intensity = colour ? static_cast<float>(p_.real("intensity_threshold")) : -1.0f;
+    const float angular = static_cast<float>(1.0 - std::cos(s_.angular_threshold));
+    const bool colour = reglab::has_colour(*frame.cloud) && s_.intensity_threshold >= 0;
+    const float intensity = colour ? static_cast<float>(s_.intensity_threshold) : -1.0f;
 
     // The constructor is the only place that sets PCL's line tolerance of the
     // geometric validation (2 x distance threshold).
@@ -51,7 +70,7 @@ class Susan : public reglab::Detector {
     susan.setNormals(view.cloud);
     susan.setSearchMethod(std::make_shared<pcl::search::KdTree<reglab::Point>>());
     susan.setNonMaxSupression(false);
-    susan.setGeometricValidation(p_.boolean("geometric_validation"));
+    susan.setGeometricValidation(s_.geometric_validation);
     susan.setNumberOfThreads(static_cast<unsigned>(nthreads));
     pcl::PointCloud<pcl::PointXYZI> response;
     susan.compute(response);
@@ -70,7 +89,7 @@ class Susan : public reglab::Detector {
                                                         reglab::support::SnapTie::MaxScore, 0, {}, nthreads);
     const size_t m = snapped.index.size();
     std::vector<size_t> kept;
-    if (!p_.boolean("nonmax")) {
+    if (!s_.nonmax) {
       for (size_t k = 0; k < m; ++k) kept.push_back(k);
     } else if (m > 0) {
       // A point is kept when no response within radius is larger; ties go to the
@@ -110,16 +129,16 @@ class Susan : public reglab::Detector {
           "susan.none",
           "susan: no key points on frame '" + frame.id + "' (" + std::to_string(view.cloud->size()) +
               " points; radius " + std::to_string(radius) + " m, angular_threshold " +
-              std::to_string(p_.angle("angular_threshold") * 180.0 / M_PI) + " deg" +
-              (p_.boolean("geometric_validation") ? ", geometric_validation on" : "") +
+              std::to_string(s_.angular_threshold * 180.0 / M_PI) + " deg" +
+              (s_.geometric_validation ? ", geometric_validation on" : "") +
               "): returning none. Lower angular_threshold, raise radius" +
-              (p_.boolean("geometric_validation") ? ", or set geometric_validation: false" : "") +
+              (s_.geometric_validation ? ", or set geometric_validation: false" : "") +
               " (further frames without key points are not reported)");
     return reglab::support::keypoints_from_indices(frame, original, scores);
   }
 
  private:
-  reglab::Params p_;
+  SusanSettings s_;
 };
 
 }  // namespace

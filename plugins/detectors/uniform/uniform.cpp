@@ -11,14 +11,21 @@
 
 namespace {
 
+// The parameters, read once (a misspelt name fails when the plugin is built, not
+// on the branch that reads it); the leaf stays a Length ("2res" resolves per frame).
+struct UniformSettings {
+  reglab::Length leaf;
+  explicit UniformSettings(const reglab::Params& p) : leaf(p.length("leaf")) {}
+};
+
 class Uniform : public reglab::Detector {
  public:
-  explicit Uniform(const reglab::Params& p) : p_(p) {}
+  explicit Uniform(const reglab::Params& p) : s_(p) {}
 
   reglab::Keypoints detect(const reglab::Frame& frame) const override {
     reglab::support::require_points(frame, 1, "uniform");
     const reglab::Cloud& cloud = *frame.cloud;
-    const double leaf = reglab::support::length_m(p_, "leaf", frame, "uniform");
+    const double leaf = reglab::support::length_m(s_.leaf, "leaf", frame, "uniform");
     std::vector<int> picked;
     if (leaf <= 0) {
       for (size_t i = 0; i < cloud.size(); ++i)
@@ -61,7 +68,7 @@ class Uniform : public reglab::Detector {
   }
 
  private:
-  reglab::Params p_;
+  UniformSettings s_;
 };
 
 }  // namespace

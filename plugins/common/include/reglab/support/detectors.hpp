@@ -32,4 +32,9 @@ Snapped snap_to_cloud(const Cloud& cloud, const std::vector<Eigen::Vector3f>& po
 // Warns once per `plugin` when it re-estimates.
 Cloud::ConstPtr with_curvature(const Cloud::ConstPtr& cloud, double radius, int threads, const std::string& plugin);
 
+// The q-quantile (q in [0, 1]) of `values`, nearest rank below: the value at
+// position floor(q (n - 1)) of the sorted values; 0 when empty. The relative
+// thresholds of the detectors (a response above a quantile of the cloud's).
+float quantile(std::vector<float> values, double q);
+
 }  // namespace reglab::support

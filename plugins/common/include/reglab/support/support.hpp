@@ -16,6 +16,8 @@ int threads(long long requested);
 // A length parameter in metres, resolving "Nres" against the frame's resolution.
 // Warns (once per plugin and parameter) when the radius is below the resolution.
 double length_m(const Params& p, const std::string& name, const Frame& frame, const std::string& plugin);
+// The same for a length a plugin keeps in its settings (read once from its Params).
+double length_m(const Length& length, const std::string& name, const Frame& frame, const std::string& plugin);
 
 // The cloud of the frame with normals: the frame's own when it has them,
 // otherwise estimated (radius = 3 x resolution) with a warning naming the filter to add.
