@@ -6,5 +6,4 @@ target_link_libraries(detector_counts PRIVATE reglab)
 target_compile_definitions(detector_counts PRIVATE
   REGLAB_PLUGIN_DIR="${PROJECT_BINARY_DIR}/${CMAKE_INSTALL_LIBDIR}/reglab/plugins")
 reglab_target_warnings(detector_counts)
-get_property(detector_plugins GLOBAL PROPERTY REGLAB_PLUGIN_TARGETS)
-add_dependencies(detector_counts ${detector_plugins})
+# the plugins it loads are built with them (reglab_plugins); it does not force them

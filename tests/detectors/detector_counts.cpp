@@ -87,7 +87,8 @@ int main(int argc, char** argv) {
     const std::vector<std::string> detectors = split(positional[0], ',');
     // the preprocessing of pipelines/paper/*.yaml, with the leaf given
     const std::string yaml = "reglab: 1\nname: detector-counts\npreprocess:\n  - voxel_grid: {leaf: " + leaf +
-                             "}\n  - normals: {radius: 3res}\n";
+                             "}\n  - normals: {radius: 3res}\n"
+                             "refiner: {icp_point_to_plane: {}}\n";  // a pipeline needs a stage; never run
     const reglab::Pipeline pre(reglab::parse_pipeline(yaml, "detector_counts", registry), registry);
     std::printf("%-40s %8s %7s %-10s %9s %8s %10s %10s %10s\n", "file", "points", "res_mm", "detector", "keypoints",
                 "seconds", "score_q10", "score_q50", "score_q90");

@@ -128,7 +128,7 @@ REGLAB_PLUGIN(Harris3d, "harris3d", "1.0.0", "3D Harris corners on normal covari
                reglab::p_length("radius", "5res", 1e-4, 10.0, "neighbourhood of the response and of the non-maximum suppression"),
                reglab::p_double("threshold", -1.0, -1.0, 1.0,
                                 "minimum response of a key point (PCL: 0); -1 = relative to the cloud: see response_quantile"),
-               reglab::p_double("response_quantile", 0.5, 0.0, 1.0,
+               reglab::p_double("response_quantile", 0.1, 0.0, 1.0,
                                 "with threshold -1: keep the local maxima whose response exceeds this quantile of all local maxima's"),
                reglab::p_bool("non_max_suppression", true, "keep only local maxima of the response within radius"),
                reglab::p_bool("refine", true, "move corners to the least-squares intersection of tangent planes, then snap to the nearest cloud point"),

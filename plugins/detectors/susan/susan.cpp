@@ -17,17 +17,43 @@
 #include <algorithm>
 #include <cmath>
 
+#include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/detectors.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
 
+// PCL's normal test value 1 - n_i . n_j between the normals of every 4th point
+// and of its neighbours within `radius`, at quantile q: the relative angular
+// threshold (a fraction q of the cloud's neighbour pairs count as alike). Every
+// 4th point bounds the cost at a quarter of SUSAN's own search; the order of the
+// values is the points' order, so the result does not depend on the threads.
+float relative_normal_threshold(const reglab::Cloud& cloud, double radius, double q, int threads) {
+  std::vector<Eigen::Vector3f> queries;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < cloud.size(); i += 4) {
+    queries.push_back(cloud[i].getVector3fMap());
+    which.push_back(i);
+  }
+  const reglab::NearestNeighbours index(cloud);
+  const auto nn = index.neighbours(queries, radius, 0, threads);
+  std::vector<float> values;
+  for (size_t k = 0; k < which.size(); ++k) {
+    const Eigen::Vector3f n0 = cloud[which[k]].getNormalVector3fMap();
+    for (const int j : nn[k])
+      if (static_cast<size_t>(j) != which[k])
+        values.push_back(1.0f - n0.dot(cloud[static_cast<size_t>(j)].getNormalVector3fMap()));
+  }
+  return reglab::support::quantile(values, q);
+}
+
 // The parameters, read once when the plugin is built (a misspelt name fails then,
 // not on the branch that reads it); lengths stay Lengths, resolved per frame.
 struct SusanSettings {
   reglab::Length radius, distance_threshold, normal_radius;
-  double angular_threshold;  // radians
+  double angular_threshold;  // radians; 0: relative (angle_quantile)
+  double angle_quantile;
   double intensity_threshold;
   bool nonmax, geometric_validation;
   long long threads;
@@ -36,6 +62,7 @@ struct SusanSettings {
         distance_threshold(p.length("distance_threshold")),
         normal_radius(p.length("normal_radius")),
         angular_threshold(p.angle("angular_threshold")),
+        angle_quantile(p.real("angle_quantile")),
         intensity_threshold(p.real("intensity_threshold")),
         nonmax(p.boolean("nonmax")),
         geometric_validation(p.boolean("geometric_validation")),
@@ -58,7 +85,9 @@ class Susan : public reglab::Detector {
     if (view.cloud->size() < 5) return {};
 
     // PCL's test is 1 - n_i . n_0 <= t; the parameter is the angle between normals.
-    const float angular = static_cast<float>(1.0 - std::cos(s_.angular_threshold));
+    const float angular = s_.angular_threshold > 0
+                              ? static_cast<float>(1.0 - std::cos(s_.angular_threshold))
+                              : relative_normal_threshold(*view.cloud, radius, s_.angle_quantile, nthreads);
     const bool colour = reglab::has_colour(*frame.cloud) && s_.intensity_threshold >= 0;
     const float intensity = colour ? static_cast<float>(s_.intensity_threshold) : -1.0f;
 
@@ -129,7 +158,7 @@ class Susan : public reglab::Detector {
           "susan.none",
           "susan: no key points on frame '" + frame.id + "' (" + std::to_string(view.cloud->size()) +
               " points; radius " + std::to_string(radius) + " m, angular_threshold " +
-              std::to_string(s_.angular_threshold * 180.0 / M_PI) + " deg" +
+              std::to_string(std::acos(1.0 - angular) * 180.0 / M_PI) + " deg" +
               (s_.geometric_validation ? ", geometric_validation on" : "") +
               "): returning none. Lower angular_threshold, raise radius" +
               (s_.geometric_validation ? ", or set geometric_validation: false" : "") +
@@ -147,10 +176,12 @@ REGLAB_PLUGIN(Susan, "susan", "1.0.0", "SUSAN corners on normals (and colour) in
               {reglab::p_length("radius", "4res", 1e-4, 10.0, "neighbourhood of the USAN and of the non-maximum suppression"),
                reglab::p_length("distance_threshold", "1res", 0.0, 10.0,
                                 "geometric validation: minimum nucleus-to-USAN-centroid distance (PCL: 1mm)"),
-               reglab::p_angle("angular_threshold", "45deg", 0.0, 180.0,
-                               "neighbours whose normal is within this angle join the USAN (PCL: 0.81deg)"),
-               reglab::p_double("intensity_threshold", 7.0, -1.0, 255.0,
-                                "neighbours within this grey level (0-255) join the USAN; -1 or no colour = off"),
+               reglab::p_angle("angular_threshold", "0deg", 0.0, 180.0,
+                               "neighbours whose normal is within this angle join the USAN (PCL: 0.81deg); 0 = relative: see angle_quantile"),
+               reglab::p_double("angle_quantile", 0.5, 0.0, 1.0,
+                                "with angular_threshold 0: the angle is this quantile of the angles between neighbours' normals in the cloud"),
+               reglab::p_double("intensity_threshold", -1.0, -1.0, 255.0,
+                                "neighbours within this grey level (0-255) join the USAN (PCL: 7); -1 or no colour = off"),
                reglab::p_bool("nonmax", true, "keep only local maxima of the response within radius"),
                reglab::p_bool("geometric_validation", false, "keep only points whose USAN lies between nucleus and centroid"),
                reglab::p_length("normal_radius", "0", 0.0, 10.0, "re-estimate normals with this radius (0 = the frame's normals, or 3res when it has none)"),
