@@ -88,7 +88,7 @@ const std::vector<Scan>& shipped_scans() {
   static const std::vector<Scan> scans = [] {
     Registry registry = test::registry();
     const Pipeline pre(parse_pipeline("reglab: 1\nname: scans\npreprocess:\n  - voxel_grid: {leaf: 1cm}\n"
-                                      "  - normals: {radius: 3res}\n",
+                                      "  - normals: {radius: 3res}\nrefiner: {icp_point_to_plane: {}}\n",
                                       "scans.yaml", registry),
                        registry);
     std::vector<Scan> out;
