@@ -37,6 +37,20 @@ Registry study_registry() {
   return r;
 }
 
+// A fast base pipeline in dir/base.yaml (the test detector, every 20th point),
+// with normals in preprocessing or without.
+void write_fast_base(const std::string& dir, bool normals) {
+  test::write_file(dir + "/base.yaml", std::string(R"(reglab: 1
+name: base
+preprocess:
+  - voxel_grid: {leaf: 2cm}
+)") + (normals ? "  - normals: {radius: 3res}\n" : "") + R"(detector:   {test_crash: {mode: ok, step: 20}}
+descriptor: {fpfh: {radius: 8cm}}
+aligner:    {ransac: {max_iterations: 10000, inlier_threshold: 3cm}}
+refiner:    {icp_point_to_point: {max_correspondence_distance: 5cm, max_iterations: 20}}
+)");
+}
+
 // A small generated scene as a PCD file and a fast base pipeline beside it.
 std::string scene_dir(const std::string& name) {
   const std::string dir = test::temp_dir(name);
@@ -44,15 +58,7 @@ std::string scene_dir(const std::string& name) {
   o.spacing = 0.02;
   o.extent = 1.5;
   save_cloud(dir + "/scene.pcd", *make_synthetic_scene(o));
-  test::write_file(dir + "/base.yaml", R"(reglab: 1
-name: base
-preprocess:
-  - voxel_grid: {leaf: 2cm}
-detector:   {test_crash: {mode: ok, step: 20}}
-descriptor: {fpfh: {radius: 8cm}}
-aligner:    {ransac: {max_iterations: 10000, inlier_threshold: 3cm}}
-refiner:    {icp_point_to_point: {max_correspondence_distance: 5cm, max_iterations: 20}}
-)");
+  write_fast_base(dir, false);
   return dir;
 }
 
@@ -744,16 +750,7 @@ std::string random_cloud_dir(const std::string& name) {
     cloud.push_back(p);
   }
   save_cloud(dir + "/cloud.pcd", cloud);
-  test::write_file(dir + "/base.yaml", R"(reglab: 1
-name: base
-preprocess:
-  - voxel_grid: {leaf: 2cm}
-  - normals: {radius: 3res}
-detector:   {test_crash: {mode: ok, step: 20}}
-descriptor: {fpfh: {radius: 8cm}}
-aligner:    {ransac: {max_iterations: 10000, inlier_threshold: 3cm}}
-refiner:    {icp_point_to_point: {max_correspondence_distance: 5cm, max_iterations: 20}}
-)");
+  write_fast_base(dir, true);
   return dir;
 }
 

@@ -27,6 +27,9 @@ Harris::ResponseMethod method_of(const std::string& name) {
 
 // The parameters, read once when the plugin is built (a misspelt name fails then,
 // not on the branch that reads it); lengths stay Lengths, resolved per frame.
+// the least response a relative threshold keeps (see detect)
+constexpr float kRelativeFloor = 1e-6f;
+
 struct HarrisSettings {
   Harris::ResponseMethod method;
   reglab::Length radius, normal_radius;
@@ -94,7 +97,11 @@ class Harris3d : public reglab::Detector {
         if (std::isfinite(q.intensity) && q.intensity >= pcl_threshold) all.push_back(q.intensity);
     // relative: strictly above the quantile, so a plateau of equal responses (the
     // planes of a noise-free cloud, each point its own maximum) is not kept whole
-    const float threshold = relative ? reglab::support::quantile(all, s_.response_quantile) : pcl_threshold;
+    // and never below kRelativeFloor: the maxima of a noise-free synthetic scene's
+    // planes are rounding noise, orders below the real scans' (their 10 % quantile
+    // is 1.4e-6 to 3.8e-6 on the mOSD tabletops: build/bin/detector_counts)
+    const float threshold =
+        relative ? std::max(kRelativeFloor, reglab::support::quantile(all, s_.response_quantile)) : pcl_threshold;
     const auto kept = [&](float r) { return relative ? r > threshold : r >= threshold; };
     const Eigen::Vector3f nowhere = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
     std::vector<Eigen::Vector3f> positions;
