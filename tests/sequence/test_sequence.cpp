@@ -162,15 +162,26 @@ TEST_CASE("an odometry edge that slides along a wall at an unchanged fitness is 
   SequenceResult without, with;
   const double off_without = edge_error(false, without);
   INFO("edge 7->8: " << off_without << " m off without the motion check (fitness " << without.views[2].fitness << ")");
-  // the case is real: without the check the wrong edge is kept (so this test can fail)
-  CHECK(off_without > 0.05);
-  CHECK_FALSE(without.views[2].coarse_fallback);
   const double off_with = edge_error(true, with);
   INFO("with it: " << off_with << " m off; " << with.views[2].reason);
-  CHECK(with.views[2].coarse_fallback);
-  CHECK(with.views[2].coarse_vs_guess_m > 0.05);
+  // Whatever the coarse stages gave, the edge kept is right and nothing failed.
   CHECK(off_with < 0.01);
   CHECK(with.failures == 0);
+  // The simulated views differ in their last bits between CPUs (see
+  // tests/refiners/test_icp_golden.cpp): on the machines this case was found on
+  // the coarse edge is 26 cm off, on an AMD EPYC it is right (0.8 mm). Where it is
+  // wrong, the check must catch it; where it is right, the check must keep it.
+  // The fallback rules themselves are tested on hand-built results
+  // (test_motion_prior.cpp), whatever the machine.
+  if (off_without > 0.05) {
+    CHECK_FALSE(without.views[2].coarse_fallback);
+    CHECK(with.views[2].coarse_fallback);
+    CHECK(with.views[2].coarse_vs_guess_m > 0.05);
+  } else {
+    WARN("the coarse edge 7->8 is right on this machine (" << off_without
+                                                          << " m off): the motion check had nothing to catch");
+    CHECK(std::abs(off_with - off_without) < 1e-9);
+  }
 }
 
 TEST_CASE("views of the scanned frag_115 whose geometry leaves one motion weak register, checked by the motion model") {

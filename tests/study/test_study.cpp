@@ -911,15 +911,39 @@ TEST_CASE("paper-full.yaml: the paper's ranges at the captures' resolution under
   CHECK(rep > 0);
 }
 
-TEST_CASE("cell ids: paper-quick.yaml expands to the cells main (1c53082) stored, so older stores resume") {
-  // the study hash (every cell id in order) that main's binary wrote into its
-  // manifest running `reglab study pipelines/studies/paper-quick.yaml` from the
-  // repository root; the paths in the cell configs are relative to it
+TEST_CASE("cell ids: paper-quick.yaml expands to the cells main (1c53082) stored where the plugins kept their defaults") {
+  // the cells main's binary stored running `reglab study
+  // pipelines/studies/paper-quick.yaml` from the repository root; the paths in
+  // the cell configs are relative to it
   const fs::path cwd = fs::current_path();
   fs::current_path(REGLAB_SOURCE_DIR);
   Registry registry = study_registry();
   const auto cells = expand_cells(load_study("pipelines/studies/paper-quick.yaml", registry));
   fs::current_path(cwd);
   CHECK(cells.size() == 68);
-  CHECK(study_hash(cells) == "74c9f012c2ae224e");
+  // The ids of the 60 cells whose plugins kept their defaults: main's store at
+  // 1c53082 (study hash 74c9f012c2ae224e), in order. The 8 harris3d and susan
+  // cells have other ids since those detectors' defaults became relative to the
+  // cloud (issue 22): other parameters, another computation, so not resumed.
+  const std::vector<std::string> kept = {
+      "9e8c3e5e4656cfd7", "332e4da6cdf6e2b1", "f39176789afa0ae2", "94eab05e062ac410", "ca409d01865a3f5c", "3f5bfe12264c6732",
+      "11a8758cb7955959", "f75a1cac11435b9f", "85a82a5cebc6cc73", "fc7ef1f6c81cf435", "2da15816677993f6", "ac65eddd582a78dc",
+      "42a1f25e3ad2e3d0", "138b7e2179c566ae", "f01b4145f0cf11ed", "91618b48b340550b", "461f96980cf6b59a", "9e5c401d907e1290",
+      "7faab5641d84b7e8", "bf81f265ae970450", "941fcc8a7e4f3736", "f538c8b5f302d41e", "3554ff265e1ec0cd", "46f4a063a6d65b0f",
+      "c069c0cb2c32ef27", "81a687e499f135cf", "0d658081376e8df9", "903eb5879e2518e1", "eee1082f955dab96", "76e6feea5407234c",
+      "2dfe7ba200ca10b4", "b0118afa70f1e15c", "aceb3e8107849302", "db10bddcdb14c15a", "551daa3667225ad9", "fba189b831cf9beb",
+      "95525a2f64e2a3d3", "684165b5f713023b", "1786a442ee0f1575", "f53c116e20bc978d", "a4ea2089fc7f793c", "1ad44b947290fed4",
+      "bc5ca5e7385521ce", "fc1a58b75ff00ed6", "d165ae6efe048b7b", "b0e73ea1ff87ec93", "ab860565104c19f1", "4f3598d47e56ed79",
+      "5d492e36200585f8", "7c0bd0aa22670b20", "dcb943213fdac2f2", "cacedde51c4784ea", "b229905f74c1f8cf", "860b4116b41c3ed7",
+      "39fd17950a0428bd", "e8905a516926a7f5", "1c6bf5d30752418b", "02dea5fd7d006baa", "f30f12d60c68390d", "ec20d58233148324",
+  };
+  std::vector<std::string> now;
+  size_t changed = 0;
+  for (const Cell& c : cells)
+    if (c.config.find("harris3d") == std::string::npos && c.config.find("susan") == std::string::npos)
+      now.push_back(c.id);
+    else
+      ++changed;
+  CHECK(changed == 8);
+  CHECK(now == kept);
 }
