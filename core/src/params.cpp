@@ -63,7 +63,7 @@ std::string fmt_length_m(double metres) {
   else if (a < 1e-7) os << metres << " m";  // numerical noise (an exact fit): plain scientific
   else if (a < 1e-3) os << metres * 1e6 << " um";
   else if (a < 1.0) os << metres * 1e3 << " mm";
-  else if (a < 1e4) os << metres << " m";
+  else if (a < 999.5) os << metres << " m";  // from 1000 m (three digits) on: km, not "1e+03 m"
   else os << metres / 1e3 << " km";
   return os.str();
 }

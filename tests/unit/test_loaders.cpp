@@ -461,5 +461,7 @@ TEST_CASE("lengths print with three significant digits in a readable unit") {
   CHECK(fmt_length_m(0.0123456) == "12.3 mm");
   CHECK(fmt_length_m(2.5) == "2.5 m");
   CHECK(fmt_length_m(12345.0) == "12.3 km");
+  CHECK(fmt_length_m(999.0) == "999 m");
+  CHECK(fmt_length_m(1731.3) == "1.73 km");  // was "1.73e+03 m" (three digits of a number in m)
   CHECK(fmt_length_m(8.71e-12) == "8.71e-12 m");  // an exact fit's rounding noise
 }
