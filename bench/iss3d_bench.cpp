@@ -19,7 +19,7 @@
 #include "bench_support.hpp"
 #include "iss3d_reference.hpp"
 #include "reglab/cloud.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/registry.hpp"
 
 namespace {

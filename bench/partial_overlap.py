@@ -38,7 +38,7 @@ pipeline: right answers (recovered, as above) reported ok / weak / failed, and
 wrong ones reported ok / weak / failed. The goals: no wrong answer ok, no right
 answer failed.
 
-Measured here (quoted by reglab/sequence/options.hpp, degeneracy_probe): ICP's
+Measured here (quoted by reglab/engine/sequence/options.hpp, degeneracy_probe): ICP's
 degeneracy probe cannot tell a wrong alignment with a minimum of its own from a
 right one: paper-best's frag 12+3, 129 degrees off, came back within 2 mm.
 """

@@ -21,7 +21,7 @@
 #   REGLAB=/tmp/base/bin/reglab SCENES=room CONFIGS=p2plane+coarse MEMORY=0 nice -n 10 bench/sequence.sh /tmp/before
 #   SCENES=room CONFIGS=p2plane+coarse MEMORY=0 nice -n 10 bench/sequence.sh /tmp/after
 # Figures measured with this benchmark that the sequence engine's comments rely on
-# (moved here from reglab/sequence/*.hpp, issue 18):
+# (moved here from reglab/engine/sequence/*.hpp, issue 18):
 #  - the degenerate prior (SequenceOptions::degenerate_prior_m): a wrong velocity is
 #    carried along the free motion: on the frag_115 orbit point-to-point + coarse
 #    drifted 2.3 cm per view from view 1 on;

@@ -42,10 +42,10 @@
 #include <spdlog/spdlog.h>
 
 #include "reglab/cloud.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/nearest.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/threads.hpp"
 #include "stage_floor.hpp"

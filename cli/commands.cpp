@@ -12,11 +12,11 @@
 
 #include "reglab/input_output.hpp"
 #include "reglab/cloud.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
-#include "reglab/study.hpp"
+#include "reglab/engine/study.hpp"
 #include "reglab/yaml_util.hpp"
 
 namespace fs = std::filesystem;

@@ -12,10 +12,10 @@
 #include "commands.hpp"
 #include "options.hpp"
 #include "reglab/input_output.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/params.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/engine/sequence.hpp"
 #include "reglab/threads.hpp"
 
 namespace fs = std::filesystem;

@@ -1,4 +1,4 @@
-// `reglab study` and `reglab merge`: thin wrappers over reglab/study.hpp. The
+// `reglab study` and `reglab merge`: thin wrappers over reglab/engine/study.hpp. The
 // progress line is the CLI's: live (\r) on a terminal, plain lines otherwise.
 #include <unistd.h>
 
@@ -8,7 +8,7 @@
 
 #include "commands.hpp"
 #include "options.hpp"
-#include "reglab/study.hpp"
+#include "reglab/engine/study.hpp"
 
 namespace reglab::cli {
 

@@ -1,4 +1,4 @@
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/input_output.hpp"
 
 #include <yaml-cpp/yaml.h>

@@ -1,4 +1,4 @@
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>

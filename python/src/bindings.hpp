@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/types.hpp"
 

@@ -6,9 +6,9 @@
 #include "bindings.hpp"
 #include "errors.hpp"
 #include "reglab/cloud.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/threads.hpp"
 #include "reglab/yaml_util.hpp"
 

@@ -6,9 +6,9 @@
 #include <cstdint>
 
 #include "bindings.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/input_output.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/engine/sequence.hpp"
 #include "reglab/threads.hpp"
 
 namespace reglab::python {

@@ -4,7 +4,7 @@
 #include <filesystem>
 
 #include "bindings.hpp"
-#include "reglab/study.hpp"
+#include "reglab/engine/study.hpp"
 
 namespace fs = std::filesystem;
 

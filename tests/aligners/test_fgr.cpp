@@ -4,8 +4,8 @@
 #include "aligner_cases.hpp"
 #include <set>
 
-#include "reglab/data.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/data.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/support/feature_pairs.hpp"
 
 using namespace reglab;

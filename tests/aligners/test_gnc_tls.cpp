@@ -4,7 +4,7 @@
 #include <chrono>
 
 #include "aligner_cases.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 
 using namespace reglab;
 

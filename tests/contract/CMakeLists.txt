@@ -14,3 +14,8 @@ endforeach()
 # every plugin README's parameter table is the one scripts/plugin-readmes generates
 add_test(NAME docs.plugin_readmes
          COMMAND python3 ${PROJECT_SOURCE_DIR}/scripts/plugin-readmes --check $<TARGET_FILE:reglab_cli>)
+
+# plugins (in-tree, the kit and the third-party example) include only the plugin ABI
+add_test(NAME docs.plugins_include_only_the_abi
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/abi_includes.py
+                 ${PROJECT_SOURCE_DIR}/plugins ${PROJECT_SOURCE_DIR}/examples/third_party_plugin)

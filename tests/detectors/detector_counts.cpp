@@ -25,7 +25,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/threads.hpp"
 

@@ -10,7 +10,7 @@
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 

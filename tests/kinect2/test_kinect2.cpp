@@ -12,7 +12,7 @@
 #include <map>
 
 #include "reglab/cloud.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "test_support.hpp"
 
 namespace fs = std::filesystem;

@@ -19,7 +19,7 @@
 // with the reason beside each. None is skipped.
 #include "reglab/cloud.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 

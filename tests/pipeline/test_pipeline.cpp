@@ -7,7 +7,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/synthetic.hpp"
 #include "reglab/threads.hpp"
 #include "test_support.hpp"

@@ -10,7 +10,7 @@
 #include <random>
 
 #include "reglab/cloud.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/nearest.hpp"
 #include "reglab/synthetic.hpp"

@@ -1,7 +1,7 @@
 // The motion prior and the odometry's fallback rules, on hand-built registration
 // results: the constant-velocity guess, the departure check, the coarse recheck
 // and who wins it, and the degenerate prior.
-#include "reglab/sequence/motion_prior.hpp"
+#include "reglab/engine/sequence/motion_prior.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 

@@ -4,7 +4,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/engine/sequence.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 

@@ -5,9 +5,9 @@
 #include <nlohmann/json.hpp>
 
 #include "reglab/cloud.hpp"
-#include "reglab/data.hpp"
+#include "reglab/engine/data.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/engine/sequence.hpp"
 #include "reglab/synthetic.hpp"
 #include "reglab/threads.hpp"
 #include "test_support.hpp"

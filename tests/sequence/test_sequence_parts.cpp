@@ -4,9 +4,9 @@
 #include <limits>
 
 #include "reglab/errors.hpp"
-#include "reglab/sequence/keyframes.hpp"
-#include "reglab/sequence/loop_closure.hpp"
-#include "reglab/sequence/voxel_model.hpp"
+#include "reglab/engine/sequence/keyframes.hpp"
+#include "reglab/engine/sequence/loop_closure.hpp"
+#include "reglab/engine/sequence/voxel_model.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 

@@ -5,7 +5,7 @@
 
 #include "reglab/errors.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/engine/sequence.hpp"
 #include "reglab/synthetic.hpp"
 #include "reglab/trajectory_io.hpp"
 #include "test_support.hpp"

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "reglab/errors.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/engine/sequence.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "../../core/src/sequence/caption.hpp"
-#include "reglab/sequence/up_axis.hpp"
+#include "reglab/engine/sequence/up_axis.hpp"
 #include "test_support.hpp"
 
 using namespace reglab;

@@ -18,8 +18,8 @@
 #include <nlohmann/json.hpp>
 
 #include "reglab/cloud.hpp"
-#include "reglab/sequence.hpp"
-#include "reglab/study.hpp"
+#include "reglab/engine/sequence.hpp"
+#include "reglab/engine/study.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
 

@@ -1,7 +1,7 @@
 // Pipeline YAML validation: every error names file:line:column and a fix.
 #include <filesystem>
 
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "test_support.hpp"
 
 using namespace reglab;

@@ -1,5 +1,5 @@
-// The frame feed (reglab/sequence/feed.hpp).
-#include "reglab/sequence/feed.hpp"
+// The frame feed (reglab/engine/sequence/feed.hpp).
+#include "reglab/engine/sequence/feed.hpp"
 
 #include <condition_variable>
 #include <functional>

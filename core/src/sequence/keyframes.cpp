@@ -1,11 +1,11 @@
-// The keyframe set (reglab/sequence/keyframes.hpp).
-#include "reglab/sequence/keyframes.hpp"
+// The keyframe set (reglab/engine/sequence/keyframes.hpp).
+#include "reglab/engine/sequence/keyframes.hpp"
 
 #include <algorithm>
 
 #include "reglab/cloud.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/sequence/voxel_model.hpp"
+#include "reglab/engine/sequence/voxel_model.hpp"
 
 namespace reglab {
 

@@ -1,10 +1,10 @@
-// Loop closure (reglab/sequence/loop_closure.hpp).
-#include "reglab/sequence/loop_closure.hpp"
+// Loop closure (reglab/engine/sequence/loop_closure.hpp).
+#include "reglab/engine/sequence/loop_closure.hpp"
 
 #include <spdlog/spdlog.h>
 
 #include "reglab/metrics.hpp"
-#include "reglab/sequence/pipelines.hpp"
+#include "reglab/engine/sequence/pipelines.hpp"
 
 namespace reglab {
 

@@ -1,5 +1,5 @@
-// The motion prior and the fallback rules (reglab/sequence/motion_prior.hpp).
-#include "reglab/sequence/motion_prior.hpp"
+// The motion prior and the fallback rules (reglab/engine/sequence/motion_prior.hpp).
+#include "reglab/engine/sequence/motion_prior.hpp"
 
 #include "reglab/metrics.hpp"
 

@@ -1,6 +1,6 @@
-// Odometry (reglab/sequence/odometry.hpp). Registration is the pipeline's
+// Odometry (reglab/engine/sequence/odometry.hpp). Registration is the pipeline's
 // (Pipeline::register_prepared); nothing here re-implements it.
-#include "reglab/sequence/odometry.hpp"
+#include "reglab/engine/sequence/odometry.hpp"
 
 #include <algorithm>
 

@@ -14,7 +14,7 @@
 
 #include "reglab/cloud.hpp"
 #include "reglab/errors.hpp"
-#include "reglab/sequence/outputs.hpp"
+#include "reglab/engine/sequence/outputs.hpp"
 #include "caption.hpp"
 
 namespace fs = std::filesystem;

@@ -1,5 +1,5 @@
-// The pipelines a sequence runs (reglab/sequence/pipelines.hpp).
-#include "reglab/sequence/pipelines.hpp"
+// The pipelines a sequence runs (reglab/engine/sequence/pipelines.hpp).
+#include "reglab/engine/sequence/pipelines.hpp"
 
 #include "reglab/errors.hpp"
 

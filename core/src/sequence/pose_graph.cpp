@@ -11,8 +11,8 @@
 #include "reglab/errors.hpp"
 #include "reglab/information.hpp"
 #include "reglab/nearest.hpp"
-#include "reglab/pipeline.hpp"
-#include "reglab/sequence/pose_graph.hpp"
+#include "reglab/engine/pipeline.hpp"
+#include "reglab/engine/sequence/pose_graph.hpp"
 #include "reglab/threads.hpp"
 
 namespace reglab {

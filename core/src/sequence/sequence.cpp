@@ -1,6 +1,6 @@
 // The sequence engine's driver (DESIGN 6b): the frame feed, the odometry,
 // keyframes, loop closure, the pose graph, the merged model and the metrics, each
-// a part of its own under reglab/sequence/; this file only runs them in order.
+// a part of its own under reglab/engine/sequence/; this file only runs them in order.
 #include <spdlog/spdlog.h>
 
 #include <memory>
@@ -8,14 +8,14 @@
 
 #include "../clock.hpp"
 #include "reglab/errors.hpp"
-#include "reglab/sequence.hpp"
-#include "reglab/sequence/up_axis.hpp"
-#include "reglab/sequence/feed.hpp"
-#include "reglab/sequence/keyframes.hpp"
-#include "reglab/sequence/loop_closure.hpp"
-#include "reglab/sequence/motion_prior.hpp"
-#include "reglab/sequence/odometry.hpp"
-#include "reglab/sequence/pipelines.hpp"
+#include "reglab/engine/sequence.hpp"
+#include "reglab/engine/sequence/up_axis.hpp"
+#include "reglab/engine/sequence/feed.hpp"
+#include "reglab/engine/sequence/keyframes.hpp"
+#include "reglab/engine/sequence/loop_closure.hpp"
+#include "reglab/engine/sequence/motion_prior.hpp"
+#include "reglab/engine/sequence/odometry.hpp"
+#include "reglab/engine/sequence/pipelines.hpp"
 #include "reglab/threads.hpp"
 
 namespace reglab {

@@ -7,8 +7,8 @@
 
 #include "reglab/errors.hpp"
 #include "reglab/metrics.hpp"
-#include "reglab/sequence/result.hpp"
-#include "reglab/sequence/trajectory_metrics.hpp"
+#include "reglab/engine/sequence/result.hpp"
+#include "reglab/engine/sequence/trajectory_metrics.hpp"
 
 namespace reglab {
 

@@ -1,4 +1,4 @@
-#include "reglab/sequence/up_axis.hpp"
+#include "reglab/engine/sequence/up_axis.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <cmath>

@@ -1,5 +1,5 @@
-// The voxel model (reglab/sequence/voxel_model.hpp).
-#include "reglab/sequence/voxel_model.hpp"
+// The voxel model (reglab/engine/sequence/voxel_model.hpp).
+#include "reglab/engine/sequence/voxel_model.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -7,8 +7,8 @@
 #include <string>
 #include <utility>
 
-#include "reglab/pipeline.hpp"
-#include "reglab/study.hpp"
+#include "reglab/engine/pipeline.hpp"
+#include "reglab/engine/study.hpp"
 #include "study_internal.hpp"
 
 namespace reglab {

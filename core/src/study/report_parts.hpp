@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "reglab/study.hpp"
+#include "reglab/engine/study.hpp"
 
 namespace reglab {
 

@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
-#include "reglab/study.hpp"
+#include "reglab/engine/study.hpp"
 #include "reglab/yaml_util.hpp"
 #include "kind.hpp"
 #include "study_internal.hpp"

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "reglab/study.hpp"
+#include "reglab/engine/study.hpp"
 #include "../clock.hpp"
 
 struct sqlite3;

@@ -7,7 +7,7 @@
 #include "../paper.hpp"
 #include "../report_parts.hpp"
 #include "reglab/cloud.hpp"
-#include "reglab/sequence.hpp"
+#include "reglab/engine/sequence.hpp"
 #include "reglab/yaml_util.hpp"
 
 using nlohmann::json;

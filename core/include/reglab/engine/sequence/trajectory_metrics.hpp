@@ -23,7 +23,7 @@ struct TrajectoryMetrics {
 TrajectoryMetrics trajectory_metrics(const std::vector<Eigen::Isometry3d>& est,
                                      const std::vector<Eigen::Isometry3d>& gt, int rpe_delta = 1);
 
-struct ViewRecord;  // reglab/sequence/result.hpp
+struct ViewRecord;  // reglab/engine/sequence/result.hpp
 
 // A sequence's views against their ground truth: the odometry alone and the poses
 // after the pose graph. Both empty, with a warning when only some views have a

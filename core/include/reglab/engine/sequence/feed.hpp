@@ -9,8 +9,8 @@
 #include <optional>
 
 #include "reglab/interfaces.hpp"
-#include "reglab/sequence/pipelines.hpp"
-#include "reglab/sequence/result.hpp"
+#include "reglab/engine/sequence/pipelines.hpp"
+#include "reglab/engine/sequence/result.hpp"
 
 namespace reglab {
 

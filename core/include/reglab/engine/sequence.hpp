@@ -11,19 +11,19 @@
 // pose), not by the sequence length. write_sequence_outputs() writes the files
 // `reglab reconstruct` produces.
 //
-// The parts, each a header of its own under reglab/sequence/: options and result,
+// The parts, each a header of its own under reglab/engine/sequence/: options and result,
 // the frame feed (feed.hpp), odometry, the motion prior and its fallback rules,
 // the voxel model, the keyframe set, loop closure, the pose graph, trajectory
 // metrics and outputs. This header includes what a user of run_sequence needs.
 #include "reglab/interfaces.hpp"
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
-#include "reglab/sequence/options.hpp"
-#include "reglab/sequence/outputs.hpp"
-#include "reglab/sequence/pose_graph.hpp"
-#include "reglab/sequence/result.hpp"
-#include "reglab/sequence/trajectory_metrics.hpp"
-#include "reglab/sequence/voxel_model.hpp"
+#include "reglab/engine/sequence/options.hpp"
+#include "reglab/engine/sequence/outputs.hpp"
+#include "reglab/engine/sequence/pose_graph.hpp"
+#include "reglab/engine/sequence/result.hpp"
+#include "reglab/engine/sequence/trajectory_metrics.hpp"
+#include "reglab/engine/sequence/voxel_model.hpp"
 
 namespace reglab {
 

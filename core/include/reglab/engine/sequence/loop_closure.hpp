@@ -8,12 +8,12 @@
 #include <utility>
 #include <vector>
 
-#include "reglab/pipeline.hpp"
-#include "reglab/sequence/keyframes.hpp"
-#include "reglab/sequence/options.hpp"
-#include "reglab/sequence/pipelines.hpp"
-#include "reglab/sequence/pose_graph.hpp"
-#include "reglab/sequence/result.hpp"
+#include "reglab/engine/pipeline.hpp"
+#include "reglab/engine/sequence/keyframes.hpp"
+#include "reglab/engine/sequence/options.hpp"
+#include "reglab/engine/sequence/pipelines.hpp"
+#include "reglab/engine/sequence/pose_graph.hpp"
+#include "reglab/engine/sequence/result.hpp"
 
 namespace reglab {
 

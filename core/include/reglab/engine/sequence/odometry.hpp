@@ -7,12 +7,12 @@
 #include <optional>
 #include <string>
 
-#include "reglab/pipeline.hpp"
-#include "reglab/sequence/motion_prior.hpp"
-#include "reglab/sequence/options.hpp"
-#include "reglab/sequence/pipelines.hpp"
-#include "reglab/sequence/pose_graph.hpp"
-#include "reglab/sequence/voxel_model.hpp"
+#include "reglab/engine/pipeline.hpp"
+#include "reglab/engine/sequence/motion_prior.hpp"
+#include "reglab/engine/sequence/options.hpp"
+#include "reglab/engine/sequence/pipelines.hpp"
+#include "reglab/engine/sequence/pose_graph.hpp"
+#include "reglab/engine/sequence/voxel_model.hpp"
 
 namespace reglab {
 

@@ -1,13 +1,13 @@
 #pragma once
-// What a sequence run returns (reglab/sequence.hpp's run_sequence): a record per
+// What a sequence run returns (reglab/engine/sequence.hpp's run_sequence): a record per
 // view, the pose graph's edges, the loop candidates, the merged model, the metrics.
 #include <Eigen/Geometry>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include "reglab/sequence/pose_graph.hpp"
-#include "reglab/sequence/trajectory_metrics.hpp"
+#include "reglab/engine/sequence/pose_graph.hpp"
+#include "reglab/engine/sequence/trajectory_metrics.hpp"
 #include "reglab/types.hpp"
 
 namespace reglab {

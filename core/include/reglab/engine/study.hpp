@@ -9,7 +9,7 @@
 // a class derived from StudyKind that parses its own options, says which data
 // shapes it runs, runs a cell, names its figure metric and writes its report
 // section and findings, registered by a REGLAB_STUDY_KIND line in that file. The
-// `sequence` kind (experiment 4, reglab/sequence.hpp) is one such class: a data
+// `sequence` kind (experiment 4, reglab/engine/sequence.hpp) is one such class: a data
 // entry with `pairs: sequence` is one whole sequence, each cell runs the sequence
 // module over it (frames preprocessed once per worker and shared by the cells)
 // and returns rows "cumulative_error" over x = view index (odometry alone, i.e.
@@ -23,7 +23,7 @@
 #include <string>
 #include <vector>
 
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
 
 namespace reglab {

@@ -5,9 +5,9 @@
 #include <string>
 #include <vector>
 
-#include "reglab/pipeline.hpp"
-#include "reglab/sequence/options.hpp"
-#include "reglab/sequence/result.hpp"
+#include "reglab/engine/pipeline.hpp"
+#include "reglab/engine/sequence/options.hpp"
+#include "reglab/engine/sequence/result.hpp"
 
 namespace reglab {
 

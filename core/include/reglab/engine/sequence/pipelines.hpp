@@ -5,9 +5,9 @@
 // pipeline prepared from a guess.
 #include <optional>
 
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
-#include "reglab/sequence/options.hpp"
+#include "reglab/engine/sequence/options.hpp"
 
 namespace reglab {
 

@@ -3,7 +3,7 @@
 #include <Eigen/Core>
 #include <string>
 
-#include "reglab/sequence/result.hpp"
+#include "reglab/engine/sequence/result.hpp"
 
 namespace reglab {
 

@@ -1,11 +1,11 @@
 #pragma once
-// What a sequence run is asked to do (reglab/sequence.hpp's run_sequence): the
+// What a sequence run is asked to do (reglab/engine/sequence.hpp's run_sequence): the
 // odometry, its fallback rules, keyframes, loop closure and the pose graph.
 #include <cstddef>
 #include <functional>
 #include <string>
 
-#include "reglab/sequence/pose_graph.hpp"
+#include "reglab/engine/sequence/pose_graph.hpp"
 
 namespace reglab {
 

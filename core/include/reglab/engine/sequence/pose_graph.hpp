@@ -12,7 +12,7 @@
 
 namespace reglab {
 
-struct PairResult;  // reglab/pipeline.hpp
+struct PairResult;  // reglab/engine/pipeline.hpp
 
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 

@@ -11,7 +11,7 @@
 #include <optional>
 #include <string>
 
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
 
 namespace reglab {

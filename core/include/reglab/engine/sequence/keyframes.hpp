@@ -5,7 +5,7 @@
 #include <Eigen/Geometry>
 #include <vector>
 
-#include "reglab/pipeline.hpp"
+#include "reglab/engine/pipeline.hpp"
 
 namespace reglab {
 
