@@ -137,18 +137,12 @@ void write_atomically(const std::string& path, const std::string& ext,
 }  // namespace io
 
 void write_file_atomic(const std::string& path, const std::string& text) {
-  const std::string tmp = create_temp_beside(path, ".tmp");
-  {
+  io::write_atomically(path, ".tmp", [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     out << text;
     out.flush();
-    if (!out) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      throw RuntimeError("could not write " + path + " (disk full?)");
-    }
-  }
-  commit_temp(tmp, path);
+    if (!out) throw RuntimeError("the disk may be full");
+  });
 }
 
 }  // namespace reglab
