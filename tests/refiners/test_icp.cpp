@@ -331,6 +331,35 @@ TEST_CASE("degeneracy: the weakest motion of a floor and a wall is the slide alo
   CHECK(support::displacement_along_weakest(d, start, along * start) == Approx(0.05).margin(1e-9));
 }
 
+TEST_CASE("degeneracy: photometric rows on a textured plane raise the ratio, never lower it, hand-computed",
+          "[icp][credibility]") {
+  // the plane z = 0 on a symmetric 21 x 21 grid over [-1, 1]^2, normals z. With
+  // c = 0 and L^2 = mean(x^2 + y^2), sum x^2 = sum y^2 = N L^2 / 2, so the
+  // geometric rows [(q / L) x n; n] give H = diag(N/2, N/2, 0, 0, 0, N) over
+  // (rx, ry, rz, tx, ty, tz): the slides and the turn in the plane are free.
+  // Photometric rows g = (s, 0, 0) and (0, s, 0) at every point add
+  // [0, 0, -y s / L, s, 0, 0] and [0, 0, x s / L, 0, s, 0]: s^2 N on rz, tx, ty.
+  // With s = 10 the joint eigenvalues are N/2, N/2, N, 100 N (x3): over the joint
+  // largest the ratio would be 0.005 (below the default threshold 0.01, as if the
+  // texture made the plane weaker); over the geometric largest N it is 0.5.
+  std::vector<Eigen::Vector3d> q, n, row_q, row_g;
+  const double s = 10;
+  for (int i = -10; i <= 10; ++i)
+    for (int j = -10; j <= 10; ++j) {
+      q.emplace_back(0.1 * i, 0.1 * j, 0), n.emplace_back(0, 0, 1);
+      row_q.push_back(q.back()), row_g.emplace_back(s, 0, 0);
+      row_q.push_back(q.back()), row_g.emplace_back(0, s, 0);
+    }
+  const support::Degeneracy plain = support::degeneracy(q, n);
+  CHECK(plain.ratio < 1e-12);
+  CHECK(plain.motions_below(0.01) == 3);
+  const support::Degeneracy textured = support::degeneracy(q, n, row_q, row_g);
+  CHECK(textured.ratio == Approx(0.5).margin(1e-9));
+  CHECK(textured.ratios[2] == Approx(1.0).margin(1e-9));  // N / N
+  CHECK(textured.ratios[5] == 1.0);                        // 100 N / N, at most 1
+  CHECK(textured.motions_below(0.01) == 0);
+}
+
 TEST_CASE("ICP credibility: a line against a shifted line is degenerate, not converged", "[icp][credibility]") {
   const std::string name = GENERATE(from_range(kRefiners));
   auto line = [](double shift) {

@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -119,14 +120,24 @@ Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n, co
     j << ((q[i] - c) / L).cross(nn), nn;
     H.noalias() += j * j.transpose();
   }
-  for (size_t i = 0; i < row_q.size(); ++i) {
-    Vec6 j;
-    j << ((row_q[i] - c) / L).cross(row_g[i]), row_g[i];
-    H.noalias() += j * j.transpose();
+  // The ratios are taken against the geometric rows' largest eigenvalue: further
+  // rows (coloured ICP's photometric ones) can then only raise the weakest
+  // motion's constraint, never lower every ratio by adding a strong direction of
+  // their own (a wall's texture slides it; it does not make the wall's normal
+  // weaker). Without further rows this is the plain smallest / largest.
+  double geometric_largest = 0;
+  if (!row_q.empty()) {
+    geometric_largest = Eigen::SelfAdjointEigenSolver<Mat6>(H, Eigen::EigenvaluesOnly).eigenvalues()[5];
+    for (size_t i = 0; i < row_q.size(); ++i) {
+      Vec6 j;
+      j << ((row_q[i] - c) / L).cross(row_g[i]), row_g[i];
+      H.noalias() += j * j.transpose();
+    }
   }
   const Eigen::SelfAdjointEigenSolver<Mat6> eig(H);
   const Vec6 lambda = eig.eigenvalues();
-  for (int i = 0; i < 6; ++i) d.ratios[i] = lambda[5] > 0 ? std::max(0.0, lambda[i]) / lambda[5] : 0.0;
+  const double largest = row_q.empty() ? lambda[5] : geometric_largest;
+  for (int i = 0; i < 6; ++i) d.ratios[i] = largest > 0 ? std::min(1.0, std::max(0.0, lambda[i]) / largest) : 0.0;
   d.ratio = d.ratios[0];
   const Vec6 e = eig.eigenvectors().col(0);
   d.weakest_motion = e;

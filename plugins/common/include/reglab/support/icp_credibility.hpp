@@ -52,7 +52,9 @@ struct Degeneracy {
   }
 };
 // With rows (row_q, row_g), an estimator's further constraint rows (FinalPairs)
-// join them, j = [((row_q - c) / L) x row_g ; row_g], unnormalised.
+// join them, j = [((row_q - c) / L) x row_g ; row_g], unnormalised; the ratios
+// are then eigenvalues of the joint matrix over the largest of the geometric
+// rows alone (at most 1), so further rows never lower a ratio.
 Degeneracy degeneracy(const std::vector<Eigen::Vector3d>& q, const std::vector<Eigen::Vector3d>& n,
                       const std::vector<Eigen::Vector3d>& row_q = {}, const std::vector<Eigen::Vector3d>& row_g = {});
 
