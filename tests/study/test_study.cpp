@@ -819,6 +819,50 @@ TEST_CASE("exact_copy: under a pure translation every key point matches its own 
                          Catch::Contains("| dataset | transform | series | x | cells | success_rate | keypoints_source |"));
 }
 
+TEST_CASE("which wins: the highest recall, then the lowest mean RTE, with the runner-up (hand-computed)") {
+  auto cell = [](const std::string& refiner, const std::string& transform, double success, double rte) {
+    StoredCell s;
+    s.cell.id = refiner + transform + std::to_string(success) + std::to_string(rte);
+    s.cell.experiment_name = "refiners";
+    s.cell.kind = "alignment";
+    s.cell.dataset = "copies";
+    s.cell.detector = "iss3d";
+    s.cell.descriptor = "fpfh";
+    s.cell.refiner = refiner;
+    s.cell.transform_label = transform;
+    s.result.ok = true;
+    s.result.rows = {{"success", {}, success}, {"rte_m", {}, rte}};
+    return s;
+  };
+  // under "rotate z 5deg": gicp recovers 2 of 2 (RTE 0.01, 0.03: mean 0.02), point-to-plane
+  // 2 of 2 (0.01, 0.05: mean 0.03), colored_icp 1 of 2 (0.001 and 0.9): gicp wins on
+  // RTE at equal recall. Under "translate 1m": colored_icp 2 of 2 wins on recall over
+  // gicp 1 of 2, although gicp's one pair is closer. A failed cell never counts.
+  std::vector<StoredCell> cells = {
+      cell("gicp", "rotate z 5deg", 1, 0.01),        cell("gicp", "rotate z 5deg", 1, 0.03),
+      cell("icp_point_to_plane", "rotate z 5deg", 1, 0.01), cell("icp_point_to_plane", "rotate z 5deg", 1, 0.05),
+      cell("colored_icp", "rotate z 5deg", 1, 0.001), cell("colored_icp", "rotate z 5deg", 0, 0.9),
+      cell("colored_icp", "translate 1m", 1, 0.02),  cell("colored_icp", "translate 1m", 1, 0.04),
+      cell("gicp", "translate 1m", 1, 0.001),        cell("gicp", "translate 1m", 0, 0.5)};
+  cells.push_back(cell("icp_point_to_plane", "translate 1m", 1, 0.0));
+  cells.back().result.ok = false;  // failed: not a third series under translation
+  const auto w = alignment_winners(cells);
+  REQUIRE(w.size() == 2);
+  CHECK(w[0].transform == "rotate z 5deg");
+  CHECK(w[0].series == "iss3d-fpfh-gicp");
+  CHECK(w[0].recall == 1.0);
+  CHECK(w[0].rte_m == Approx(0.02));
+  CHECK(w[0].runner_up == "iss3d-fpfh-icp_point_to_plane");
+  CHECK(w[0].runner_up_rte_m == Approx(0.03));
+  CHECK(w[0].series_compared == 3);
+  CHECK(w[1].transform == "translate 1m");
+  CHECK(w[1].series == "iss3d-fpfh-colored_icp");
+  CHECK(w[1].recall == 1.0);
+  CHECK(w[1].runner_up == "iss3d-fpfh-gicp");
+  CHECK(w[1].runner_up_recall == Approx(0.5));
+  CHECK(w[1].series_compared == 2);
+}
+
 TEST_CASE("the protocol table: the paper's number, ours under each protocol, a verdict each, why (hand-computed)") {
   auto cell = [](const std::string& dataset, const std::string& pairs, double x, double rate) {
     StoredCell s;
@@ -909,6 +953,26 @@ TEST_CASE("paper-full.yaml: the paper's ranges at the captures' resolution under
       CHECK_THAT(c.config, Catch::Contains("\"kind_params\":{\"eps_steps\":30,\"max_eps\":0.03}"));
     }
   CHECK(rep > 0);
+}
+
+TEST_CASE("beyond.yaml: the paper's best beside every new aligner and refiner, on coloured data, valid") {
+  Registry registry = study_registry();
+  const StudySpec spec = load_study(REGLAB_SOURCE_DIR "/pipelines/studies/beyond.yaml", registry);
+  const auto cells = expand_cells(spec);
+  std::set<std::string> aligners, refiners, kinds, series;
+  for (const Cell& c : cells) {
+    kinds.insert(c.kind);
+    if (c.kind != "alignment") continue;
+    aligners.insert(c.aligner), refiners.insert(c.refiner), series.insert(series_of(c));
+  }
+  CHECK(kinds == std::set<std::string>{"alignment", "sequence"});
+  CHECK(aligners == std::set<std::string>{"ransac", "fgr", "gnc_tls"});
+  CHECK(refiners == std::set<std::string>{"icp_point_to_plane", "gicp", "colored_icp", "symmetric_icp"});
+  // every aligner x refiner is its own series: ransac (the paper's) unnamed
+  CHECK(series.size() == 12);
+  CHECK(series.count("iss3d-shot-icp_point_to_plane"));
+  CHECK(series.count("iss3d-shot-fgr-colored_icp"));
+  CHECK(series.count("iss3d-shot-gnc_tls-symmetric_icp"));
 }
 
 TEST_CASE("cell ids: paper-quick.yaml expands to the cells main (1c53082) stored where the plugins kept their defaults") {

@@ -21,8 +21,12 @@ using nlohmann::json;
 namespace reglab {
 
 std::string series_of(const Cell& c) {
+  // the aligner is named unless it is the paper's sample consensus (ransac),
+  // which every paper series shares: "iss3d-fpfh-icp_point_to_plane" beside
+  // "iss3d-fpfh-fgr-icp_point_to_plane"
+  const std::string aligner = c.aligner == "ransac" ? std::string() : c.aligner;
   std::string s;
-  for (const std::string* p : {&c.detector, &c.descriptor, &c.refiner})
+  for (const std::string* p : {&c.detector, &c.descriptor, &aligner, &c.refiner})
     if (!p->empty()) s += (s.empty() ? "" : "-") + *p;
   if (s.empty()) s = c.aligner;
   if (!c.variant_label.empty()) s += (s.empty() ? "" : " ") + c.variant_label;

@@ -243,8 +243,9 @@ std::vector<TidyRow> tidy_rows(const std::vector<StoredCell>& cells, const std::
 // ---- aggregation (what figures and the report show) -------------------------
 
 // One curve: mean over cells of `metric` against x, for one (experiment, dataset,
-// transform, series) group. series = detector[-descriptor][-refiner] by kind,
-// then the variant label ("iss3d-shot-icp_point_to_plane coarse").
+// transform, series) group. series = detector[-descriptor][-aligner][-refiner]
+// by kind (the aligner only when it is not ransac, the paper's, which every paper
+// series shares), then the variant label ("iss3d-shot-icp_point_to_plane coarse").
 struct Curve {
   std::string experiment, kind, dataset, transform, series, metric;
   std::vector<double> x, mean;
@@ -277,5 +278,20 @@ struct ProtocolFinding {
   std::string why;  // "" when the verdicts agree
 };
 std::vector<ProtocolFinding> protocol_findings(const std::vector<StoredCell>& cells);
+
+// Which method wins where (the alignment kind's report): for every (experiment,
+// dataset, transform) of an alignment experiment with two or more series, the
+// series with the highest recall (the mean of the cells' success: RRE < 15 deg
+// and RTE < 30 cm, registration_success), ties broken by the lower mean RTE, and
+// the runner-up.
+// Failed cells never count. Ordered by experiment, dataset, transform.
+struct Winner {
+  std::string experiment, dataset, transform;
+  std::string series, runner_up;
+  double recall = 0, rte_m = 0;                      // the winner's
+  double runner_up_recall = 0, runner_up_rte_m = 0;  // the runner-up's
+  size_t series_compared = 0;
+};
+std::vector<Winner> alignment_winners(const std::vector<StoredCell>& cells);
 
 }  // namespace reglab

@@ -1,5 +1,6 @@
 // Experiment 3 (paper Fig. 5): the whole pipeline registers the pair (coarse
 // alignment and refinement); the misalignment against the ground truth.
+#include <algorithm>
 #include <array>
 #include <map>
 #include <tuple>
@@ -17,6 +18,27 @@ namespace reglab {
 namespace {
 
 struct NoOptions : KindOptions {};
+
+std::string cm(double m) { return fmt(m * 100, 2) + " cm"; }
+
+// One plain sentence per dataset and transform: which series wins, by how much.
+void write_winners(const std::vector<StoredCell>& cells, const std::string& experiment, std::ostream& md) {
+  bool any = false;
+  for (const Winner& w : alignment_winners(cells)) {
+    if (w.experiment != experiment) continue;
+    if (!any) md << "Which wins (the highest recall, then the lowest mean RTE):\n\n";
+    any = true;
+    md << "- " << w.dataset << ", " << w.transform << ": **" << w.series << "** wins of " << w.series_compared
+       << " (recall " << fmt(w.recall, 2) << ", mean RTE " << cm(w.rte_m) << "); ";
+    if (w.recall > w.runner_up_recall)
+      md << "the runner-up " << w.runner_up << " recovers fewer pairs (recall " << fmt(w.runner_up_recall, 2)
+         << ")\n";
+    else
+      md << "the runner-up " << w.runner_up << " recovers as many (recall " << fmt(w.runner_up_recall, 2)
+         << ") with a mean RTE of " << cm(w.runner_up_rte_m) << "\n";
+  }
+  if (any) md << "\n";
+}
 
 class AlignmentKind : public StudyKind {
  public:
@@ -101,6 +123,7 @@ class AlignmentKind : public StudyKind {
          << (v.unrecorded ? " (" + std::to_string(v.unrecorded) + " unrecorded)" : std::string()) << " |\n";
     }
     md << "\n";
+    write_winners(cells, name, md);
     write_curve_counts(cells, name, "rmse", {"coarse_inliers"}, figure_x_scale(sweep_parameter_of(cells, name)), md);
   }
   std::string protocol_note() const override {
@@ -139,4 +162,45 @@ class AlignmentKind : public StudyKind {
 REGLAB_STUDY_KIND(30, AlignmentKind);
 
 }  // namespace
+
+std::vector<Winner> alignment_winners(const std::vector<StoredCell>& cells) {
+  struct Sums {
+    double success = 0, rte = 0;
+    size_t n = 0;
+  };
+  using Group = std::tuple<std::string, std::string, std::string>;  // experiment, dataset, transform
+  std::map<Group, std::map<std::string, Sums>> groups;
+  for (const auto& s : cells) {
+    if (!s.result.ok || s.cell.kind != "alignment") continue;
+    Sums& a = groups[{s.cell.experiment_name, s.cell.dataset, s.cell.transform_label}][series_of(s.cell)];
+    for (const auto& r : s.result.rows) {
+      if (r.metric == "success") a.success += r.value;
+      if (r.metric == "rte_m") a.rte += r.value;
+    }
+    ++a.n;
+  }
+  std::vector<Winner> out;
+  for (const auto& [g, series] : groups) {
+    if (series.size() < 2) continue;
+    std::vector<std::pair<std::string, Sums>> ranked(series.begin(), series.end());
+    // highest recall first, then the lower mean RTE, then the name (a stable order)
+    std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) {
+      const double ra = a.second.success / a.second.n, rb = b.second.success / b.second.n;
+      if (ra != rb) return ra > rb;
+      return a.second.rte / a.second.n < b.second.rte / b.second.n;
+    });
+    Winner w;
+    std::tie(w.experiment, w.dataset, w.transform) = g;
+    w.series = ranked[0].first;
+    w.recall = ranked[0].second.success / ranked[0].second.n;
+    w.rte_m = ranked[0].second.rte / ranked[0].second.n;
+    w.runner_up = ranked[1].first;
+    w.runner_up_recall = ranked[1].second.success / ranked[1].second.n;
+    w.runner_up_rte_m = ranked[1].second.rte / ranked[1].second.n;
+    w.series_compared = ranked.size();
+    out.push_back(w);
+  }
+  return out;
+}
+
 }  // namespace reglab
