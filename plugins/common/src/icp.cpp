@@ -101,21 +101,34 @@ ParamTable icp_param_table(const ParamTable& own) {
   return table_of(specs);
 }
 
-IcpOptions icp_options(const Params& p, const Frame& source, const std::string& plugin) {
+IcpSettings::IcpSettings(const Params& p)
+    : max_correspondence_distance(p.length("max_correspondence_distance")),
+      reciprocal(p.boolean("use_reciprocal_correspondences")),
+      max_normal_angle(p.angle("max_normal_angle")),
+      kernel(p.str("robust_kernel")),
+      kernel_scale(p.length("kernel_scale")),
+      min_fitness(p.real("min_fitness")),
+      degeneracy_threshold(p.real("degeneracy_threshold")),
+      degeneracy_probe(p.length("degeneracy_probe")),
+      threads(p.integer("threads")) {
+  criteria.max_iterations = static_cast<long>(p.integer("max_iterations"));
+  criteria.transformation_epsilon = p.real("transformation_epsilon");
+  criteria.relative_rmse = p.real("relative_rmse");
+  criteria.fail_after_max_iterations = p.boolean("fail_after_max_iterations");
+}
+
+IcpOptions IcpSettings::options(const Frame& source, const std::string& plugin) const {
   IcpOptions o;
-  o.max_correspondence_distance = length_m(p, "max_correspondence_distance", source, plugin);
-  o.criteria.max_iterations = p.integer("max_iterations");
-  o.criteria.transformation_epsilon = p.real("transformation_epsilon");
-  o.criteria.relative_rmse = p.real("relative_rmse");
-  o.criteria.fail_after_max_iterations = p.boolean("fail_after_max_iterations");
-  o.reciprocal = p.boolean("use_reciprocal_correspondences");
-  o.max_normal_angle = p.angle("max_normal_angle");
-  o.kernel = p.str("robust_kernel");
-  o.kernel_scale = length_m(p, "kernel_scale", source, plugin);
-  o.min_fitness = p.real("min_fitness");
-  o.degeneracy_threshold = p.real("degeneracy_threshold");
-  o.degeneracy_probe = length_m(p, "degeneracy_probe", source, plugin);
-  o.threads = threads(p.integer("threads"));
+  o.max_correspondence_distance = length_m(max_correspondence_distance, "max_correspondence_distance", source, plugin);
+  o.criteria = criteria;
+  o.reciprocal = reciprocal;
+  o.max_normal_angle = max_normal_angle;
+  o.kernel = kernel;
+  o.kernel_scale = length_m(kernel_scale, "kernel_scale", source, plugin);
+  o.min_fitness = min_fitness;
+  o.degeneracy_threshold = degeneracy_threshold;
+  o.degeneracy_probe = length_m(degeneracy_probe, "degeneracy_probe", source, plugin);
+  o.threads = support::threads(threads);
   return o;
 }
 

@@ -121,13 +121,28 @@ Vec3 tangent_gradient(const reglab::Cloud& cloud, const std::vector<double>& I, 
   return d.allFinite() ? d : Vec3::Zero();
 }
 
+// The parameters, read once when the plugin is built (a misspelt name fails there).
+struct Settings {
+  reglab::support::IcpSettings icp;  // the shared ones
+  double lambda;
+  int neighbours;
+  int scales;
+  explicit Settings(const reglab::Params& p)
+      : icp(p),
+        lambda(p.real("lambda_geometric")),
+        neighbours(static_cast<int>(p.integer("gradient_neighbours"))),
+        scales(static_cast<int>(p.integer("scales"))) {}
+};
+
 class ColouredEstimator : public reglab::support::IcpEstimator {
  public:
-  ColouredEstimator(const reglab::Params& p, const reglab::Frame& source)
-      : lambda_(p.real("lambda_geometric")),
-        neighbours_(static_cast<int>(p.integer("gradient_neighbours"))),
-        radius_(2 * reglab::support::length_m(p, "max_correspondence_distance", source, kName)),
-        threads_(reglab::support::threads(p.integer("threads"))) {}
+  // `o`: the options of this registration (its max_correspondence_distance
+  // resolved against the frames this estimator is prepared for).
+  ColouredEstimator(const Settings& s, const reglab::support::IcpOptions& o)
+      : lambda_(s.lambda),
+        neighbours_(s.neighbours),
+        radius_(2 * o.max_correspondence_distance),
+        threads_(o.threads) {}
 
   const char* name() const override { return "coloured"; }
   bool needs_target_normals() const override { return true; }
@@ -241,7 +256,7 @@ void require_colour(const reglab::Frame& f) {
 
 class ColouredIcp : public reglab::Refiner {
  public:
-  explicit ColouredIcp(const reglab::Params& p) : p_(p) {}
+  explicit ColouredIcp(const reglab::Params& p) : s_(p) {}
 
   reglab::RefineResult refine(const reglab::Frame& source, const reglab::Frame& target,
                               const Eigen::Isometry3d& T_init) const override {
@@ -249,8 +264,8 @@ class ColouredIcp : public reglab::Refiner {
     reglab::support::require_points(target, 1, kName);
     require_colour(source);
     require_colour(target);
-    const auto scales = static_cast<int>(p_.integer("scales"));
-    const int threads = reglab::support::threads(p_.integer("threads"));
+    const int scales = s_.scales;
+    const int threads = reglab::support::threads(s_.icp.threads);
     const double res = reglab::cloud_resolution(source);
     Eigen::Isometry3d T = T_init;
     int iterations = 0;
@@ -258,7 +273,7 @@ class ColouredIcp : public reglab::Refiner {
     for (int level = scales - 1; level >= 1 && res > 0; --level) {
       const double leaf = std::ldexp(res, level);
       const reglab::Frame s = coarse(source, leaf, threads), t = coarse(target, leaf, threads);
-      reglab::support::IcpOptions o = reglab::support::icp_options(p_, s, kName);
+      reglab::support::IcpOptions o = s_.icp.options(s, kName);
       o.min_fitness = 0;  // the coarse scales are a way to the fine one: only that one is judged
       o.degeneracy_threshold = 0;
       const reglab::RefineResult r = run(s, t, T, o);
@@ -268,7 +283,7 @@ class ColouredIcp : public reglab::Refiner {
                     r.reason.empty() ? "done" : r.reason);
       if (r.reason.empty()) T = r.T_target_source;
     }
-    reglab::RefineResult r = run(source, target, T, reglab::support::icp_options(p_, source, kName));
+    reglab::RefineResult r = run(source, target, T, s_.icp.options(source, kName));
     r.iterations += iterations;
     rmse.insert(rmse.end(), r.rmse_per_iteration.begin(), r.rmse_per_iteration.end());
     r.rmse_per_iteration = std::move(rmse);
@@ -278,11 +293,11 @@ class ColouredIcp : public reglab::Refiner {
  private:
   reglab::RefineResult run(const reglab::Frame& s, const reglab::Frame& t, const Eigen::Isometry3d& start,
                            const reglab::support::IcpOptions& o) const {
-    ColouredEstimator estimator(p_, s);
+    ColouredEstimator estimator(s_, o);
     return reglab::support::run_icp(s, t, start, estimator, o, kName);
   }
 
-  reglab::Params p_;
+  Settings s_;
 };
 
 }  // namespace

@@ -73,10 +73,16 @@ std::vector<Mat3> covariances(const reglab::Cloud& cloud, int k, double epsilon,
 
 class GicpEstimator : public reglab::support::IcpEstimator {
  public:
-  GicpEstimator(const reglab::Params& p, const reglab::Frame& /*source*/, const std::string& /*plugin*/)
-      : k_(static_cast<int>(p.integer("covariance_neighbours"))),
-        epsilon_(p.real("covariance_epsilon")),
-        threads_(reglab::support::threads(p.integer("threads"))) {}
+  // Its own parameters, read once when the plugin is built.
+  struct Settings {
+    int neighbours;
+    double epsilon;
+    explicit Settings(const reglab::Params& p)
+        : neighbours(static_cast<int>(p.integer("covariance_neighbours"))), epsilon(p.real("covariance_epsilon")) {}
+  };
+
+  GicpEstimator(const Settings& s, const reglab::support::IcpOptions& o)
+      : k_(s.neighbours), epsilon_(s.epsilon), threads_(o.threads) {}
 
   const char* name() const override { return "generalized-ICP"; }
   long min_pairs() const override { return 6; }

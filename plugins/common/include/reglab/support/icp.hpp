@@ -25,8 +25,6 @@ namespace reglab::support {
 ParamTable icp_param_table();
 // A refiner's own parameters (its estimator's), then the shared table.
 ParamTable icp_param_table(const ParamTable& own);
-// The options from a plugin's parameters (lengths resolved against the source frame).
-IcpOptions icp_options(const Params& p, const Frame& source, const std::string& plugin);
 
 // Registers source onto target from T_init: prepares `estimator` for this
 // registration's clouds, iterates, evaluates the final pairs and checks the

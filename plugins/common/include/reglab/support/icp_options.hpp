@@ -2,6 +2,9 @@
 // The options of the one ICP loop: one meaning for every estimator.
 #include <string>
 
+#include "reglab/params.hpp"
+#include "reglab/types.hpp"
+
 namespace reglab::support {
 
 // One set of convergence criteria with one meaning for every estimator.
@@ -16,6 +19,7 @@ struct IcpCriteria {
   bool fail_after_max_iterations = false;
 };
 
+// The options of one registration: lengths in metres, the thread count resolved.
 struct IcpOptions {
   double max_correspondence_distance = 0.03;  // m
   bool reciprocal = false;
@@ -31,6 +35,28 @@ struct IcpOptions {
   // motion (weakly, but to a single minimum) and the result stands. 0 = no probe.
   double degeneracy_probe = 0;
   int threads = 1;
+};
+
+// The shared parameters of every ICP refiner (icp_param_table()), read once when
+// the plugin is built (issue 18.4: a misspelt name fails there, not on the branch
+// that reads it). Lengths stay as given ("3res" too) and the thread count as
+// requested, until options() resolves them for one registration.
+struct IcpSettings {
+  Length max_correspondence_distance;
+  IcpCriteria criteria;
+  bool reciprocal;
+  double max_normal_angle;  // rad
+  std::string kernel;
+  Length kernel_scale;
+  double min_fitness;
+  double degeneracy_threshold;
+  Length degeneracy_probe;
+  long long threads;  // 0 = the calling thread's share of the budget
+
+  explicit IcpSettings(const Params& p);
+  // The options for registering `source` (lengths resolved against its
+  // resolution, warning once below it; the thread count of the calling thread).
+  IcpOptions options(const Frame& source, const std::string& plugin) const;
 };
 
 }  // namespace reglab::support

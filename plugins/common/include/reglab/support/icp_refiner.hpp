@@ -5,9 +5,12 @@
 //
 //   REGLAB_ICP_REFINER(MyEstimator, "my_icp", "1.0.0", "one line: method (reference)")
 //
-// An estimator with parameters of its own declares them and reads them in a
-// constructor Estimator(const Params&, const Frame& source, const std::string& plugin)
-// (lengths resolved against the source frame, as the shared ones):
+// An estimator with parameters of its own declares them, and a nested
+// `Settings` type reading them (constructor Settings(const Params&), called once
+// when the plugin is built, with the shared IcpSettings: a misspelt name fails
+// there); a fresh estimator per registration is then built as
+// Estimator(const Settings&, const IcpOptions&) (the registration's resolved
+// options: lengths in metres, the thread count):
 //
 //   REGLAB_ICP_REFINER_WITH(MyEstimator, "my_icp", "1.0.0", "summary", (ParamTable{p_int(...), ...}))
 //
@@ -15,29 +18,48 @@
 // concurrent refine() calls share nothing.
 #include <string>
 #include <type_traits>
+#include <utility>
 
 #include "reglab/plugin.hpp"
 #include "reglab/support/icp.hpp"
 
 namespace reglab::support {
 
+namespace icp_detail {
+struct NoSettings {
+  explicit NoSettings(const Params& /*p*/) {}
+};
+template <class E, class = void>
+struct SettingsOf {
+  using type = NoSettings;
+};
+template <class E>
+struct SettingsOf<E, std::void_t<typename E::Settings>> {
+  using type = typename E::Settings;
+};
+}  // namespace icp_detail
+
 template <class Estimator>
 class IcpRefiner : public Refiner {
  public:
-  IcpRefiner(const Params& p, std::string name) : p_(p), name_(std::move(name)) {}
+  using OwnSettings = typename icp_detail::SettingsOf<Estimator>::type;
+
+  IcpRefiner(const Params& p, std::string name) : shared_(p), own_(p), name_(std::move(name)) {}
 
   RefineResult refine(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const override {
-    if constexpr (std::is_constructible_v<Estimator, const Params&, const Frame&, const std::string&>) {
-      Estimator estimator(p_, source, name_);
-      return run_icp(source, target, T_init, estimator, icp_options(p_, source, name_), name_);
-    } else {
+    const IcpOptions o = shared_.options(source, name_);
+    if constexpr (std::is_same_v<OwnSettings, icp_detail::NoSettings>) {
       Estimator estimator;
-      return run_icp(source, target, T_init, estimator, icp_options(p_, source, name_), name_);
+      return run_icp(source, target, T_init, estimator, o, name_);
+    } else {
+      Estimator estimator(own_, o);
+      return run_icp(source, target, T_init, estimator, o, name_);
     }
   }
 
  private:
-  Params p_;
+  IcpSettings shared_;
+  OwnSettings own_;
   std::string name_;
 };
 
