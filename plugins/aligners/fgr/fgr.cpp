@@ -15,6 +15,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 #include "reglab/plugin.hpp"
 #include "reglab/support/feature_pairs.hpp"
@@ -26,10 +27,33 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
-reglab::support::FeatureSearch feature_search(const reglab::Params& p) {
-  return p.str("feature_search") == "kdtree" ? reglab::support::FeatureSearch::KdTree
-                                             : reglab::support::FeatureSearch::BruteForce;
-}
+// The parameters, read once (issue 18.4): a misspelt name fails when the plugin is built.
+struct Settings {
+  reglab::Length distance;  // maximum_correspondence_distance, resolved against the source frame per call
+  long iterations;
+  double decrease_factor;
+  bool reciprocity;
+  reglab::support::FeatureSearch search;
+  bool tuple_test;
+  double tuple_scale;
+  long max_tuple_count;
+  long min_inliers;
+  uint64_t seed;
+  long long threads;
+  explicit Settings(const reglab::Params& p)
+      : distance(p.length("maximum_correspondence_distance")),
+        iterations(static_cast<long>(p.integer("iteration_number"))),
+        decrease_factor(p.real("decrease_factor")),
+        reciprocity(p.boolean("reciprocity")),
+        search(p.str("feature_search") == "kdtree" ? reglab::support::FeatureSearch::KdTree
+                                                   : reglab::support::FeatureSearch::BruteForce),
+        tuple_test(p.boolean("tuple_test")),
+        tuple_scale(p.real("tuple_scale")),
+        max_tuple_count(static_cast<long>(p.integer("max_tuple_count"))),
+        min_inliers(static_cast<long>(p.integer("min_inliers"))),
+        seed(static_cast<uint64_t>(p.integer("seed"))),
+        threads(p.integer("threads")) {}
+};
 
 // Key point pairs as double-precision points, one column per correspondence.
 struct PointPairs {
@@ -108,7 +132,7 @@ std::vector<size_t> inliers_of(const PointPairs& pairs, const std::vector<reglab
 
 class Fgr : public reglab::Aligner {
  public:
-  explicit Fgr(const reglab::Params& p) : p_(p) {}
+  explicit Fgr(const reglab::Params& p) : s_(p) {}
 
   reglab::AlignResult align(const reglab::FeatureSet& source, const reglab::FeatureSet& target) const override {
     reglab::AlignResult r;
@@ -118,20 +142,20 @@ class Fgr : public reglab::Aligner {
                                std::to_string(target.descriptors->dim()) + ")",
                                "describe both frames with the same descriptor");
     }
-    const int nthreads = reglab::support::threads(p_.integer("threads"));
-    const long min_inliers = p_.integer("min_inliers");
-    const double distance = reglab::support::length_m(p_, "maximum_correspondence_distance", *source.frame, "fgr");
+    const int nthreads = reglab::support::threads(s_.threads);
+    const long min_inliers = s_.min_inliers;
+    const double distance =
+        reglab::support::length_m(s_.distance, "maximum_correspondence_distance", *source.frame, "fgr");
 
     // Correspondences: reciprocity test, then the tuple test.
     const auto mutual =
-        reglab::support::nearest_feature_pairs(*source.descriptors, *target.descriptors, p_.boolean("reciprocity"), nthreads,
-                                               feature_search(p_));
+        reglab::support::nearest_feature_pairs(*source.descriptors, *target.descriptors, s_.reciprocity, nthreads,
+                                               s_.search);
     r.correspondences = mutual;
     std::vector<reglab::Correspondence> used = mutual;
-    if (p_.boolean("tuple_test"))
+    if (s_.tuple_test)
       used = reglab::support::tuple_test(mutual, source.keypoints->positions, target.keypoints->positions,
-                                         p_.real("tuple_scale"), p_.integer("max_tuple_count"),
-                                         static_cast<uint64_t>(p_.integer("seed")));
+                                         s_.tuple_scale, s_.max_tuple_count, s_.seed);
     spdlog::debug("fgr: {} mutual correspondences, {} after the tuple test", mutual.size(), used.size());
     if (static_cast<long>(used.size()) < std::max<long>(min_inliers, 3)) {
       r.reason = "only " + std::to_string(mutual.size()) + " correspondences pass the reciprocity test and " +
@@ -146,8 +170,8 @@ class Fgr : public reglab::Aligner {
     const double D = extent(source.keypoints->positions, target.keypoints->positions);
     double mu = D * D;
     const double mu_min = distance * distance;
-    const double factor = p_.real("decrease_factor");
-    const long iterations = p_.integer("iteration_number");
+    const double factor = s_.decrease_factor;
+    const long iterations = s_.iterations;
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     for (long it = 0; it < iterations; ++it) {
       if (it > 0 && it % 4 == 0 && mu > mu_min) mu = std::max(mu / factor, mu_min);
@@ -185,7 +209,7 @@ class Fgr : public reglab::Aligner {
   }
 
  private:
-  reglab::Params p_;
+  Settings s_;
 };
 
 }  // namespace

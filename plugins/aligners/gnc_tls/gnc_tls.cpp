@@ -31,10 +31,33 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
-reglab::support::FeatureSearch feature_search(const reglab::Params& p) {
-  return p.str("feature_search") == "kdtree" ? reglab::support::FeatureSearch::KdTree
-                                             : reglab::support::FeatureSearch::BruteForce;
-}
+// The parameters, read once (issue 18.4): a misspelt name fails when the plugin is built.
+struct Settings {
+  reglab::Length noise_bound;  // resolved against the source frame per call
+  double gnc_factor;
+  long max_iterations;
+  double cost_threshold;
+  bool reciprocity;
+  reglab::support::FeatureSearch search;
+  bool max_clique;
+  long long max_clique_correspondences;
+  double max_clique_time_s;
+  long min_inliers;
+  long long threads;
+  explicit Settings(const reglab::Params& p)
+      : noise_bound(p.length("noise_bound")),
+        gnc_factor(p.real("gnc_factor")),
+        max_iterations(static_cast<long>(p.integer("max_iterations"))),
+        cost_threshold(p.real("cost_threshold")),
+        reciprocity(p.boolean("reciprocity")),
+        search(p.str("feature_search") == "kdtree" ? reglab::support::FeatureSearch::KdTree
+                                                   : reglab::support::FeatureSearch::BruteForce),
+        max_clique(p.boolean("max_clique")),
+        max_clique_correspondences(p.integer("max_clique_correspondences")),
+        max_clique_time_s(p.real("max_clique_time_s")),
+        min_inliers(static_cast<long>(p.integer("min_inliers"))),
+        threads(p.integer("threads")) {}
+};
 
 // argmin_T sum w_i |T p_i - q_i|^2 over rigid T (Horn 1987 / Umeyama 1991).
 std::optional<Eigen::Isometry3d> weighted_rigid(const std::vector<Vec3>& p, const std::vector<Vec3>& q,
@@ -118,7 +141,7 @@ GncResult gnc_tls(const std::vector<Vec3>& p, const std::vector<Vec3>& q, const 
 
 class GncTls : public reglab::Aligner {
  public:
-  explicit GncTls(const reglab::Params& p) : p_(p) {}
+  explicit GncTls(const reglab::Params& p) : s_(p) {}
 
   reglab::AlignResult align(const reglab::FeatureSet& source, const reglab::FeatureSet& target) const override {
     reglab::AlignResult r;
@@ -128,12 +151,12 @@ class GncTls : public reglab::Aligner {
                                std::to_string(target.descriptors->dim()) + ")",
                                "describe both frames with the same descriptor");
     }
-    const int nthreads = reglab::support::threads(p_.integer("threads"));
-    const long min_inliers = p_.integer("min_inliers");
-    const double bound = reglab::support::length_m(p_, "noise_bound", *source.frame, "gnc_tls");
+    const int nthreads = reglab::support::threads(s_.threads);
+    const long min_inliers = s_.min_inliers;
+    const double bound = reglab::support::length_m(s_.noise_bound, "noise_bound", *source.frame, "gnc_tls");
     r.correspondences =
-        reglab::support::nearest_feature_pairs(*source.descriptors, *target.descriptors, p_.boolean("reciprocity"), nthreads,
-                                               feature_search(p_));
+        reglab::support::nearest_feature_pairs(*source.descriptors, *target.descriptors, s_.reciprocity, nthreads,
+                                               s_.search);
     const size_t n = r.correspondences.size();
     if (static_cast<long>(n) < min_inliers) {
       r.reason = "only " + std::to_string(n) + " correspondences from feature matching (min_inliers " +
@@ -147,9 +170,9 @@ class GncTls : public reglab::Aligner {
     }
     std::vector<size_t> kept(n);
     for (size_t i = 0; i < n; ++i) kept[i] = i;
-    if (p_.boolean("max_clique")) {
-      const auto clique = gnc_tls::max_consistent_clique(p, q, 2 * bound, p_.integer("max_clique_correspondences"),
-                                                         p_.real("max_clique_time_s"), nthreads);
+    if (s_.max_clique) {
+      const auto clique = gnc_tls::max_consistent_clique(p, q, 2 * bound, s_.max_clique_correspondences,
+                                                         s_.max_clique_time_s, nthreads);
       if (!clique.complete) {
         spdlog::warn("gnc_tls: {}", clique.reason);
         r.reason = clique.reason + "; raise the bound, or set max_clique: false to run GNC-TLS on all correspondences";
@@ -168,9 +191,9 @@ class GncTls : public reglab::Aligner {
     for (size_t i = 0; i < kept.size(); ++i) kp[i] = p[kept[i]], kq[i] = q[kept[i]];
     GncOptions o;
     o.noise_bound2 = bound * bound;
-    o.factor = p_.real("gnc_factor");
-    o.max_iterations = p_.integer("max_iterations");
-    o.cost_threshold = p_.real("cost_threshold");
+    o.factor = s_.gnc_factor;
+    o.max_iterations = s_.max_iterations;
+    o.cost_threshold = s_.cost_threshold;
     const GncResult g = gnc_tls(kp, kq, o);
     r.iterations = g.iterations;
     if (!g.ok) {
@@ -190,7 +213,7 @@ class GncTls : public reglab::Aligner {
   }
 
  private:
-  reglab::Params p_;
+  Settings s_;
 };
 
 }  // namespace
