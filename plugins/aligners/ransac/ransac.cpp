@@ -120,14 +120,66 @@ struct Settings {
         threads(p.integer("threads")) {}
 };
 
+// The candidate correspondences of one alignment: for each source key point its
+// k nearest target descriptors (in knn order: the candidates of one source key
+// point are consecutive), with their key points' positions.
+struct Candidates {
+  std::vector<std::vector<reglab::Correspondence>> knn;  // per source key point
+  std::vector<int> sources;                             // source key points that have candidates
+  std::vector<reglab::Correspondence> all;              // the knn lists, concatenated
+  Eigen::Matrix3Xf src, dst;                            // column c: the positions of all[c]
+  float thr2 = 0;                                       // the inlier threshold, squared
+
+  // Score: number of source key points with at least one candidate within the threshold.
+  void score(const Eigen::Matrix4f& T, Hypothesis& h) const {
+    const Eigen::Matrix3f R = T.topLeftCorner<3, 3>();
+    const Eigen::Vector3f t = T.topRightCorner<3, 1>();
+    long count = 0;
+    double err = 0;
+    int last_source = -1;
+    for (size_t c = 0; c < all.size(); ++c) {
+      const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
+      if (d2 < thr2 && all[c].source != last_source) {
+        ++count;
+        err += d2;
+        last_source = all[c].source;
+      }
+    }
+    h.inliers = count;
+    h.error = err;
+  }
+
+  // The inliers of T: for each source key point its one candidate with the
+  // smallest residual under T, when within the threshold. One per key point, as
+  // the score counts them: a second candidate that happens to land within the
+  // threshold (a neighbour of the true match) is a wrong pair and would bias the
+  // refit (on a frame registered onto itself, by 0.15 mm and 0.005 deg).
+  std::vector<long> inliers_of(const Eigen::Matrix4f& T) const {
+    const Eigen::Matrix3f R = T.topLeftCorner<3, 3>();
+    const Eigen::Vector3f t = T.topRightCorner<3, 1>();
+    std::vector<long> in;
+    float best_d2 = 0;
+    for (size_t c = 0; c < all.size(); ++c) {
+      const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
+      if (!(d2 < thr2)) continue;
+      // candidates of one source key point are consecutive (knn lists in order)
+      if (!in.empty() && all[static_cast<size_t>(in.back())].source == all[c].source) {
+        if (d2 < best_d2) in.back() = static_cast<long>(c), best_d2 = d2;
+        continue;
+      }
+      in.push_back(static_cast<long>(c));
+      best_d2 = d2;
+    }
+    return in;
+  }
+};
+
 class Ransac : public reglab::Aligner {
  public:
   explicit Ransac(const reglab::Params& p) : s_(p) {}
 
   reglab::AlignResult align(const reglab::FeatureSet& source, const reglab::FeatureSet& target) const override {
     reglab::AlignResult r;
-    const int s = s_.sample_size;
-    const int k = s_.correspondence_randomness;
     const int nthreads = reglab::support::threads(s_.threads);
     if (source.descriptors->dim() != target.descriptors->dim()) {
       throw reglab::InputError("ransac: source and target descriptors differ in size (" +
@@ -136,182 +188,171 @@ class Ransac : public reglab::Aligner {
                                "describe both frames with the same descriptor");
     }
     const double threshold = reglab::support::length_m(s_.inlier_threshold, "inlier_threshold", *source.frame, "ransac");
-    const float thr2 = static_cast<float>(threshold * threshold);
-
-    // Candidate correspondences: for each source key point its k nearest target descriptors.
-    const auto knn = reglab::knn_match(*source.descriptors, *target.descriptors, k, nthreads);
-    std::vector<int> sources;  // source key points that have candidates
-    for (size_t i = 0; i < knn.size(); ++i)
-      if (!knn[i].empty()) sources.push_back(static_cast<int>(i));
-    for (const auto& list : knn) r.correspondences.insert(r.correspondences.end(), list.begin(), list.end());
-    if (static_cast<int>(sources.size()) < s) {
-      r.reason = "only " + std::to_string(sources.size()) + " key points have a valid descriptor match (need " +
-                 std::to_string(s) + ")";
+    const Candidates c = candidates(source, target, threshold, nthreads);
+    r.correspondences = c.all;
+    if (static_cast<int>(c.sources.size()) < s_.sample_size) {
+      r.reason = "only " + std::to_string(c.sources.size()) + " key points have a valid descriptor match (need " +
+                 std::to_string(s_.sample_size) + ")";
       return r;
     }
+    long done = 0;
+    const TopHypotheses top = hypotheses(c, source, target, threshold, nthreads, done);
+    r.iterations = static_cast<int>(done);
+    if (top.list().empty()) {
+      r.reason = "no sample passed the pre-rejection test in " + std::to_string(done) +
+                 " iterations (similarity_threshold " + std::to_string(s_.similarity_threshold) + ")";
+      return r;
+    }
+    conclude(c, top, source, target, threshold, nthreads, r);
+    return r;
+  }
+
+ private:
+  // For each source key point its k nearest target descriptors, and the
+  // candidates' key point positions.
+  Candidates candidates(const reglab::FeatureSet& source, const reglab::FeatureSet& target, double threshold,
+                        int nthreads) const {
+    Candidates c;
+    c.thr2 = static_cast<float>(threshold * threshold);
+    c.knn = reglab::knn_match(*source.descriptors, *target.descriptors, s_.correspondence_randomness, nthreads);
+    for (size_t i = 0; i < c.knn.size(); ++i)
+      if (!c.knn[i].empty()) c.sources.push_back(static_cast<int>(i));
+    for (const auto& list : c.knn) c.all.insert(c.all.end(), list.begin(), list.end());
     const auto& P = source.keypoints->positions;
     const auto& Q = target.keypoints->positions;
-    const size_t n_corr = r.correspondences.size();
-    Eigen::Matrix3Xf src(3, static_cast<long>(n_corr)), dst(3, static_cast<long>(n_corr));
-    for (size_t c = 0; c < n_corr; ++c) {
-      src.col(static_cast<long>(c)) = P[static_cast<size_t>(r.correspondences[c].source)];
-      dst.col(static_cast<long>(c)) = Q[static_cast<size_t>(r.correspondences[c].target)];
+    const size_t n_corr = c.all.size();
+    c.src.resize(3, static_cast<long>(n_corr));
+    c.dst.resize(3, static_cast<long>(n_corr));
+    for (size_t m = 0; m < n_corr; ++m) {
+      c.src.col(static_cast<long>(m)) = P[static_cast<size_t>(c.all[m].source)];
+      c.dst.col(static_cast<long>(m)) = Q[static_cast<size_t>(c.all[m].target)];
     }
-    // Score: number of source key points with at least one candidate within the threshold.
-    auto score = [&](const Eigen::Matrix4f& T, Hypothesis& h) {
-      const Eigen::Matrix3f R = T.topLeftCorner<3, 3>();
-      const Eigen::Vector3f t = T.topRightCorner<3, 1>();
-      long count = 0;
-      double err = 0;
-      int last_source = -1;
-      for (size_t c = 0; c < n_corr; ++c) {
-        const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
-        if (d2 < thr2 && r.correspondences[c].source != last_source) {
-          ++count;
-          err += d2;
-          last_source = r.correspondences[c].source;
-        }
-      }
-      h.inliers = count;
-      h.error = err;
-    };
+    return c;
+  }
 
+  // Hypothesis `it`, from a generator of its own: the result does not depend on
+  // the thread count or on which thread draws it. inliers < 0 when the sample
+  // is rejected.
+  Hypothesis draw(const Candidates& c, const reglab::FeatureSet& source, const reglab::FeatureSet& target,
+                  double threshold, long it) const {
+    const int s = s_.sample_size;
+    const auto& P = source.keypoints->positions;
+    const auto& Q = target.keypoints->positions;
+    Hypothesis h;
+    std::mt19937_64 rng(s_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
+    Eigen::Matrix3Xd a(3, s), b(3, s);
+    std::vector<int> picked;
+    std::uniform_int_distribution<size_t> pick(0, c.sources.size() - 1);
+    int guard = 0;
+    while (static_cast<int>(picked.size()) < s && guard++ < 100 * s) {
+      const int i = c.sources[pick(rng)];
+      if (std::find(picked.begin(), picked.end(), i) == picked.end()) picked.push_back(i);
+    }
+    if (static_cast<int>(picked.size()) < s) return h;
+    for (int m = 0; m < s; ++m) {
+      const auto& list = c.knn[static_cast<size_t>(picked[static_cast<size_t>(m)])];
+      std::uniform_int_distribution<size_t> choose(0, list.size() - 1);
+      const auto& pair = list[choose(rng)];
+      a.col(m) = P[static_cast<size_t>(pair.source)].cast<double>();
+      b.col(m) = Q[static_cast<size_t>(pair.target)].cast<double>();
+    }
+    // pre-rejection: a rigid motion preserves edge lengths
+    for (int m = 0; m < s; ++m) {
+      const int n = (m + 1) % s;
+      const double la = (a.col(m) - a.col(n)).norm(), lb = (b.col(m) - b.col(n)).norm();
+      const double lo = std::min(la, lb), hi = std::max(la, lb);
+      if (hi <= 0 || lo / hi < s_.similarity_threshold || la < 2 * threshold) return h;
+    }
+    Hypothesis fit;
+    fit.T = Eigen::umeyama(a, b, false).cast<float>();
+    if (!fit.T.allFinite()) return h;
+    c.score(fit.T, fit);
+    fit.iteration = it;
+    return fit;
+  }
+
+  // The hypothesis loop: the `verify` best distinct hypotheses; `done` receives
+  // the iterations offered. Iterations are drawn in parallel chunks (256 at
+  // first, doubling up to 8192: one parallel region per 256 iterations spent
+  // most of a small pair's time in OpenMP barriers on a loaded machine) and
+  // offered in iteration order; the confidence is checked every `batch`
+  // iterations as they are offered, so where it stops, and with what, does not
+  // depend on the chunks. Iterations drawn past the stop are discarded.
+  TopHypotheses hypotheses(const Candidates& c, const reglab::FeatureSet& source, const reglab::FeatureSet& target,
+                           double threshold, int nthreads, long& done) const {
+    const auto& P = source.keypoints->positions;
     const long max_iter = s_.max_iterations;
-    const double sim = s_.similarity_threshold;
-    const uint64_t seed = s_.seed;
     const long batch = 256;
-    const size_t verify = s_.verify;
     Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
-    for (const int i : sources) centroid += P[static_cast<size_t>(i)];
-    centroid /= static_cast<float>(sources.size());
-    TopHypotheses top(std::max<size_t>(verify, 1), centroid, static_cast<float>(2 * threshold));
-    // One hypothesis per iteration, from a generator of its own: the result does
-    // not depend on the thread count or on which thread draws it.
-    auto draw = [&](long it) {
-      Hypothesis h;
-      std::mt19937_64 rng(seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
-      Eigen::Matrix3Xd a(3, s), b(3, s);
-      std::vector<int> picked;
-      std::uniform_int_distribution<size_t> pick(0, sources.size() - 1);
-      int guard = 0;
-      while (static_cast<int>(picked.size()) < s && guard++ < 100 * s) {
-        const int i = sources[pick(rng)];
-        if (std::find(picked.begin(), picked.end(), i) == picked.end()) picked.push_back(i);
-      }
-      if (static_cast<int>(picked.size()) < s) return h;
-      for (int m = 0; m < s; ++m) {
-        const auto& list = knn[static_cast<size_t>(picked[static_cast<size_t>(m)])];
-        std::uniform_int_distribution<size_t> choose(0, list.size() - 1);
-        const auto& c = list[choose(rng)];
-        a.col(m) = P[static_cast<size_t>(c.source)].cast<double>();
-        b.col(m) = Q[static_cast<size_t>(c.target)].cast<double>();
-      }
-      // pre-rejection: a rigid motion preserves edge lengths
-      for (int m = 0; m < s; ++m) {
-        const int n = (m + 1) % s;
-        const double la = (a.col(m) - a.col(n)).norm(), lb = (b.col(m) - b.col(n)).norm();
-        const double lo = std::min(la, lb), hi = std::max(la, lb);
-        if (hi <= 0 || lo / hi < sim || la < 2 * threshold) return h;
-      }
-      Hypothesis fit;
-      fit.T = Eigen::umeyama(a, b, false).cast<float>();
-      if (!fit.T.allFinite()) return h;
-      score(fit.T, fit);
-      fit.iteration = it;
-      return fit;
-    };
-    // Iterations are drawn in parallel chunks (256 at first, doubling up to 8192:
-    // one parallel region per 256 iterations spent most of a small pair's time in
-    // OpenMP barriers on a loaded machine) and offered in iteration order; the
-    // confidence is checked every `batch` iterations as they are offered, so
-    // where it stops, and with what, does not depend on the chunks. Iterations
-    // drawn past the stop are discarded.
-    long done = 0, needed = max_iter, chunk = batch;
+    for (const int i : c.sources) centroid += P[static_cast<size_t>(i)];
+    centroid /= static_cast<float>(c.sources.size());
+    TopHypotheses top(std::max<size_t>(s_.verify, 1), centroid, static_cast<float>(2 * threshold));
+    done = 0;
+    long needed = max_iter, chunk = batch;
     std::vector<Hypothesis> drawn;
     while (done < std::min(max_iter, needed)) {
       const long first = done, last = std::min(done + chunk, max_iter);
       drawn.assign(static_cast<size_t>(last - first), Hypothesis{});
 #pragma omp parallel for num_threads(nthreads) schedule(dynamic, 32)
-      for (long it = first; it < last; ++it) drawn[static_cast<size_t>(it - first)] = draw(it);
+      for (long it = first; it < last; ++it) drawn[static_cast<size_t>(it - first)] = draw(c, source, target, threshold, it);
       while (done < last && done < std::min(max_iter, needed)) {
         const long end = std::min(done + batch, max_iter);
         for (long it = done; it < end; ++it) top.offer(drawn[static_cast<size_t>(it - first)]);
         done = end;
         const long best_inliers = top.list().empty() ? 0 : top.list().front().inliers;
         if (best_inliers > 0) {
-          const double w = static_cast<double>(best_inliers) / static_cast<double>(n_corr);
-          if (const auto n = reglab::ransac::iterations_needed(w, s, s_.confidence)) needed = *n;
+          const double w = static_cast<double>(best_inliers) / static_cast<double>(c.all.size());
+          if (const auto n = reglab::ransac::iterations_needed(w, s_.sample_size, s_.confidence)) needed = *n;
         }
       }
       chunk = std::min(2 * chunk, 32 * batch);
     }
-    r.iterations = static_cast<int>(done);
-    if (top.list().empty()) {
-      r.reason = "no sample passed the pre-rejection test in " + std::to_string(done) +
-                 " iterations (similarity_threshold " + std::to_string(sim) + ")";
-      return r;
+    return top;
+  }
+
+  // Refit on all inliers, keep the refit while it explains at least as much.
+  Hypothesis refit(const Candidates& c, Hypothesis best) const {
+    for (int round = 0; round < 3; ++round) {
+      const std::vector<long> in = c.inliers_of(best.T);
+      if (static_cast<int>(in.size()) < s_.sample_size) break;
+      Eigen::Matrix3Xd a(3, static_cast<long>(in.size())), b(3, static_cast<long>(in.size()));
+      for (size_t m = 0; m < in.size(); ++m) {
+        a.col(static_cast<long>(m)) = c.src.col(in[m]).cast<double>();
+        b.col(static_cast<long>(m)) = c.dst.col(in[m]).cast<double>();
+      }
+      Hypothesis h;
+      h.T = Eigen::umeyama(a, b, false).cast<float>();
+      c.score(h.T, h);
+      h.iteration = best.iteration;
+      if (!h.T.allFinite() || h.inliers < best.inliers) break;
+      best = h;
     }
-    // The inliers of T: for each source key point its one candidate with the
-    // smallest residual under T, when within the threshold. One per key point, as
-    // the score counts them: a second candidate that happens to land within the
-    // threshold (a neighbour of the true match) is a wrong pair and would bias the
-    // refit (on a frame registered onto itself, by 0.15 mm and 0.005 deg).
-    auto inliers_of = [&](const Eigen::Matrix4f& T) {
-      const Eigen::Matrix3f R = T.topLeftCorner<3, 3>();
-      const Eigen::Vector3f t = T.topRightCorner<3, 1>();
-      std::vector<long> in;
-      float best_d2 = 0;
-      for (size_t c = 0; c < n_corr; ++c) {
-        const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
-        if (!(d2 < thr2)) continue;
-        // candidates of one source key point are consecutive (knn lists in order)
-        if (!in.empty() && r.correspondences[static_cast<size_t>(in.back())].source == r.correspondences[c].source) {
-          if (d2 < best_d2) in.back() = static_cast<long>(c), best_d2 = d2;
-          continue;
-        }
-        in.push_back(static_cast<long>(c));
-        best_d2 = d2;
-      }
-      return in;
-    };
-    // Refit on all inliers, keep the refit while it explains at least as much.
-    auto refit = [&](Hypothesis best) {
-      for (int round = 0; round < 3; ++round) {
-        const std::vector<long> in = inliers_of(best.T);
-        if (static_cast<int>(in.size()) < s) break;
-        Eigen::Matrix3Xd a(3, static_cast<long>(in.size())), b(3, static_cast<long>(in.size()));
-        for (size_t m = 0; m < in.size(); ++m) {
-          a.col(static_cast<long>(m)) = src.col(in[m]).cast<double>();
-          b.col(static_cast<long>(m)) = dst.col(in[m]).cast<double>();
-        }
-        Hypothesis h;
-        h.T = Eigen::umeyama(a, b, false).cast<float>();
-        score(h.T, h);
-        h.iteration = best.iteration;
-        if (!h.T.allFinite() || h.inliers < best.inliers) break;
-        best = h;
-      }
-      return best;
-    };
-    Hypothesis best = refit(top.list().front());
-    if (verify > 1 && top.list().size() > 1) best = verified(top.list(), refit, source, target, threshold, nthreads);
-    for (long c : inliers_of(best.T)) r.inliers.push_back(r.correspondences[static_cast<size_t>(c)]);
+    return best;
+  }
+
+  // The final refit (and verification) of the best hypotheses, the pose, its
+  // inliers and the verdict.
+  void conclude(const Candidates& c, const TopHypotheses& top, const reglab::FeatureSet& source,
+                const reglab::FeatureSet& target, double threshold, int nthreads, reglab::AlignResult& r) const {
+    const auto refit_one = [&](const Hypothesis& h) { return refit(c, h); };
+    Hypothesis best = refit_one(top.list().front());
+    if (s_.verify > 1 && top.list().size() > 1)
+      best = verified(top.list(), refit_one, source, target, threshold, nthreads);
+    for (long m : c.inliers_of(best.T)) r.inliers.push_back(c.all[static_cast<size_t>(m)]);
     // the hypothesis is single precision: re-orthonormalise its rotation
     const Eigen::Matrix3d Rd = best.T.topLeftCorner<3, 3>().cast<double>();
     Eigen::JacobiSVD<Eigen::Matrix3d> svd(Rd, Eigen::ComputeFullU | Eigen::ComputeFullV);
     r.T_target_source.linear() = svd.matrixU() * svd.matrixV().transpose();
     r.T_target_source.translation() = best.T.topRightCorner<3, 1>().cast<double>();
-    const double fraction = static_cast<double>(best.inliers) / static_cast<double>(sources.size());
-    const long min_inliers = s_.min_inliers;
-    if (best.inliers < min_inliers) {
+    const double fraction = static_cast<double>(best.inliers) / static_cast<double>(c.sources.size());
+    if (best.inliers < s_.min_inliers) {
       r.reason = "best hypothesis explains only " + std::to_string(best.inliers) + " key points (min_inliers " +
-                 std::to_string(min_inliers) + ")";
+                 std::to_string(s_.min_inliers) + ")";
     } else if (fraction < s_.inlier_fraction) {
       r.reason = "inlier fraction " + std::to_string(fraction) + " is below inlier_fraction " + s_.inlier_fraction_text;
     } else {
       r.converged = true;
     }
-    return r;
   }
 
   // Refits every candidate and keeps the one whose dense fitness (fraction of
@@ -351,7 +392,6 @@ class Ransac : public reglab::Aligner {
     return best;
   }
 
- private:
   Settings s_;
 };
 
