@@ -296,3 +296,26 @@ TEST_CASE("Nres is range-checked before the stage runs, also in a spec built wit
     CHECK(what.find("study.yaml:7:3") != std::string::npos);
   }
 }
+
+TEST_CASE("the interface queries the engines ask instead of reading parameters by name (issue 18.4)", "[pipeline]") {
+  const Registry& reg = test::registry();
+  // a voxel grid says its leaf as given; other filters have none
+  const ParamTable& vg = reg.require(Kind::Filter, "voxel_grid").info->params;
+  const auto metric = reg.create<Filter>("voxel_grid", vg.with({{"leaf", "2cm"}}))->voxel_leaf();
+  REQUIRE(metric);
+  CHECK_FALSE(metric->in_resolution);
+  CHECK(metric->value == Approx(0.02));
+  const auto relative = reg.create<Filter>("voxel_grid", vg.with({{"leaf", "4res"}}))->voxel_leaf();
+  REQUIRE(relative);
+  CHECK(relative->in_resolution);
+  CHECK(relative->value == 4);
+  const ParamTable& normals = reg.require(Kind::Filter, "normals").info->params;
+  CHECK_FALSE(reg.create<Filter>("normals", normals.defaults())->voxel_leaf());
+  // the pipeline's refiner says its pairing distance at a resolution
+  Registry registry = test::registry();
+  const Pipeline p(parse("reglab: 1\nrefiner: {gicp: {max_correspondence_distance: 5res}}\n", registry), registry);
+  REQUIRE(p.refiner());
+  CHECK(p.refiner()->correspondence_distance_m(0.01) == Approx(0.05));
+  const Pipeline none(parse("reglab: 1\ndetector: iss3d\ndescriptor: fpfh\naligner: ransac\n", registry), registry);
+  CHECK(none.refiner() == nullptr);
+}

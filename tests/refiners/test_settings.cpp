@@ -26,7 +26,8 @@ TEST_CASE("every refiner reads its parameters when it is built: a missing or mis
   INFO("refiner " << refiner);
   const PluginEntry& e = test::registry().require(Kind::Refiner, refiner);
   const Params defaults = e.info->params.defaults();
-  CHECK_NOTHROW(test::registry().create<Refiner>(refiner, defaults));
+  // what the sequence engine pairs its information matrices at: the table's 3res
+  CHECK(test::registry().create<Refiner>(refiner, defaults)->correspondence_distance_m(0.01) == 3 * 0.01);
   REQUIRE(e.info->params.specs().size() >= 13);  // the shared ICP table at least
   for (const auto& spec : e.info->params.specs()) {
     INFO("parameter " << spec.name);
@@ -48,6 +49,8 @@ TEST_CASE("the shared ICP settings: one reader for every refiner, lengths resolv
   CHECK(o.kernel_scale == 0.01);
   CHECK(o.degeneracy_probe == 0);
   CHECK(o.criteria.max_iterations == 50);
+  const support::IcpRefiner<support::PointToPointEstimator> refiner(defaults, "test");
+  CHECK(refiner.correspondence_distance_m(0.02) == 3 * 0.02);
   for (const auto& spec : table.specs()) {
     INFO("parameter " << spec.name);
     CHECK_THROWS_WITH(support::IcpSettings(without(defaults, spec.name)), Catch::Contains("'" + spec.name + "'"));

@@ -82,7 +82,7 @@ TEST_CASE("the ABI key names each part that differs, with both values") {
 // both numbers here to the new ones this test prints.
 TEST_CASE("a layout change without an ABI bump fails here") {
   INFO("kAbiVersion " << kAbiVersion << ", abi_layout_signature() 0x" << std::hex << abi_layout_signature());
-  CHECK(kAbiVersion == 5);
+  CHECK(kAbiVersion == 6);
   CHECK(abi_layout_signature() == 0x581526ddu);
 }
 

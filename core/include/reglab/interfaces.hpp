@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <optional>
 
+#include "reglab/params.hpp"
 #include "reglab/types.hpp"
 
 namespace reglab {
@@ -29,6 +30,10 @@ class Filter : public PluginObject {
  public:
   static constexpr Kind kind = Kind::Filter;
   virtual Frame apply(const Frame& frame) const = 0;
+  // The edge of the voxels this filter samples the cloud onto, as given (metres
+  // or "Nres"), when it is a voxel grid; nullopt otherwise. A study takes its
+  // default tolerances from it (matching's tau = 2 x a metric leaf).
+  virtual std::optional<Length> voxel_leaf() const { return std::nullopt; }
 };
 
 class Detector : public PluginObject {
@@ -53,6 +58,10 @@ class Refiner : public PluginObject {
  public:
   static constexpr Kind kind = Kind::Refiner;
   virtual RefineResult refine(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const = 0;
+  // The distance within which it pairs points, in metres, for frames of this
+  // resolution; nullopt when it has none. The sequence engine's information
+  // matrices pair at it (3 x resolution without one).
+  virtual std::optional<double> correspondence_distance_m(double /*resolution*/) const { return std::nullopt; }
 };
 
 }  // namespace reglab

@@ -18,7 +18,8 @@ namespace reglab {
 // Bump whenever a type in core/include/reglab changes layout or a virtual.
 // tests/registry pins abi_layout_signature() to this number: a layout change
 // without a bump fails there.
-constexpr int kAbiVersion = 5;  // 3: RefineResult's degeneracy fields; 4: the AbiKey; 5: RefineResult::verdict
+constexpr int kAbiVersion = 6;  // 3: RefineResult's degeneracy fields; 4: the AbiKey; 5: RefineResult::verdict;
+                                // 6: Filter::voxel_leaf, Refiner::correspondence_distance_m
 
 namespace abi_detail {
 constexpr std::uint32_t mix(std::uint32_t h, std::uint32_t v) { return (h ^ v) * 16777619u; }  // FNV-1a step

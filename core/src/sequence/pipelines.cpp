@@ -43,9 +43,8 @@ SequencePipelines::SequencePipelines(const Pipeline& given, const Registry& regi
 }
 
 double SequencePipelines::max_correspondence(double resolution) const {
-  const auto& refiner = full().spec().refiner;
-  if (refiner && refiner->params.has("max_correspondence_distance"))
-    return refiner->params.length("max_correspondence_distance").metres(resolution);
+  if (const Refiner* refiner = full().refiner())
+    if (const auto d = refiner->correspondence_distance_m(resolution)) return *d;
   return 3 * resolution;
 }
 

@@ -111,12 +111,10 @@ Cloud::Ptr moved_cloud(const Cloud& in, const Eigen::Affine3d& A) {
   return out;
 }
 
-double voxel_leaf(const PipelineSpec& p) {
+double voxel_leaf(const PipelineSpec& p, const Registry& registry) {
   for (const auto& f : p.preprocess)
-    if (f.plugin == "voxel_grid" && f.params.has("leaf")) {
-      const Length l = f.params.length("leaf");
-      if (!l.in_resolution) return l.value;
-    }
+    if (const auto leaf = registry.create<Filter>(f.plugin, f.params)->voxel_leaf(); leaf && !leaf->in_resolution)
+      return leaf->value;
   return 0;
 }
 
@@ -182,7 +180,7 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
     gt = Eigen::Affine3d((tgt_raw.T_world_frame->inverse() * *src_raw.T_world_frame).matrix());
   }
   out.A_target_source = M * gt;
-  out.voxel_leaf = voxel_leaf(pipeline_spec);
+  out.voxel_leaf = voxel_leaf(pipeline_spec, registry);
 
   const Pipeline pre(pipeline_spec, registry);
   const std::string pk = preprocess_key(pipeline_spec);

@@ -71,8 +71,9 @@ std::pair<std::shared_ptr<const PreparedFrame>, std::shared_ptr<const PreparedFr
 
 // Cache key of a pipeline's preprocessing (the sequence kind shares the pair kinds' keys).
 std::string preprocess_key(const PipelineSpec& p);
-// The metric leaf of the pipeline's voxel_grid filter, 0 without one.
-double voxel_leaf(const PipelineSpec& p);
+// The metric leaf of the pipeline's first voxel-grid filter with one
+// (Filter::voxel_leaf), 0 without one.
+double voxel_leaf(const PipelineSpec& p, const Registry& registry);
 // The cloud moved by a similarity (normals rotated).
 Cloud::Ptr moved_cloud(const Cloud& in, const Eigen::Affine3d& A);
 std::vector<Eigen::Vector3f> moved_points(const std::vector<Eigen::Vector3f>& pts, const Eigen::Affine3d& A);

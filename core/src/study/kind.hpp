@@ -50,7 +50,8 @@ class StudyKind {
   // part of its id, so e.g. repeatability cells do not multiply over refiners)
   virtual bool uses_stage(const std::string& stage) const = 0;
   // InputError (with the experiment's location) for what the kind cannot run
-  virtual void validate(const ExperimentSpec& e, const StudySpec& study, const std::string& file) const = 0;
+  virtual void validate(const ExperimentSpec& e, const StudySpec& study, const std::string& file,
+                        const Registry& registry) const = 0;
   // kind parameters that enter every cell's id
   virtual nlohmann::json config(const ExperimentSpec& e) const = 0;
   // A dimension of the cross-product the kind adds (label, config entering the

@@ -611,7 +611,7 @@ ExperimentSpec parse_experiment(const YAML::Node& n, const YAML::Node& root, con
   if (const YAML::Node s = get("sweep")) e.sweep = parse_sweep(s, file, e.pipelines, registry);
   parse_kind_options(e, *k, n, root, file);
   select_data(e, *k, n, root, study, file);
-  k->validate(e, study, file);
+  k->validate(e, study, file, registry);
   return e;
 }
 

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <tuple>
 #include <unordered_map>
 
@@ -109,6 +110,8 @@ class VoxelGrid : public reglab::Filter {
     }
     return reglab::support::with_filtered_cloud(frame, out);
   }
+
+  std::optional<reglab::Length> voxel_leaf() const override { return leaf_; }
 
  private:
   // the parameters, read once

@@ -32,6 +32,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <optional>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -288,6 +289,10 @@ class ColouredIcp : public reglab::Refiner {
     rmse.insert(rmse.end(), r.rmse_per_iteration.begin(), r.rmse_per_iteration.end());
     r.rmse_per_iteration = std::move(rmse);
     return r;
+  }
+
+  std::optional<double> correspondence_distance_m(double resolution) const override {
+    return s_.icp.max_correspondence_distance.metres(resolution);
   }
 
  private:

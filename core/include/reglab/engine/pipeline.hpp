@@ -82,6 +82,8 @@ class Pipeline {
  public:
   Pipeline(const PipelineSpec& spec, const Registry& registry);
   const PipelineSpec& spec() const { return spec_; }
+  // The refiner this pipeline built, null without one (its interface's queries).
+  const Refiner* refiner() const { return refiner_.get(); }
 
   // Applies the preprocess filters in order and measures the result's resolution
   // once (frame.resolution). Filters see resolution 0 (their input is measured).

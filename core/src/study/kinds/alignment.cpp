@@ -26,7 +26,7 @@ class AlignmentKind : public StudyKind {
   }
   bool runs(DataEntry::Pairs shape) const override { return shape != DataEntry::Pairs::Sequence; }
   bool uses_stage(const std::string&) const override { return true; }
-  void validate(const ExperimentSpec& e, const StudySpec& study, const std::string&) const override {
+  void validate(const ExperimentSpec& e, const StudySpec& study, const std::string&, const Registry&) const override {
     no_scale(e);
     // on an exact copy the copy's key points are the source's moved: the coarse
     // stages must see the preprocessed frame itself, not a coarse_preprocess'ed one

@@ -46,7 +46,8 @@ class MatchingKind : public StudyKind {
   }
   bool runs(DataEntry::Pairs shape) const override { return shape != DataEntry::Pairs::Sequence; }
   bool uses_stage(const std::string& s) const override { return s == "detector" || s == "descriptor"; }
-  void validate(const ExperimentSpec& e, const StudySpec& study, const std::string& file) const override {
+  void validate(const ExperimentSpec& e, const StudySpec& study, const std::string& file,
+                const Registry& registry) const override {
     need_stages(e, file, {"detector", "descriptor"});
     no_scale(e);
     if (e.sweep && e.sweep->stage != "detector" && e.sweep->stage != "descriptor")
@@ -57,7 +58,7 @@ class MatchingKind : public StudyKind {
     for (size_t di : e.data) tolerance = tolerance || study.data[di].pairs != DataEntry::Pairs::ExactCopy;
     if (tolerance && options_of<MatchingOptions>(e).tau <= 0)
       for (const auto& p : e.pipelines)
-        if (voxel_leaf(p) <= 0)
+        if (voxel_leaf(p, registry) <= 0)
           throw InputError("matching needs tau: pipeline '" + p.name + "' has no metric voxel_grid leaf to take 2 x leaf from",
                            "give `tau: 2cm`", e.where);
   }

@@ -39,7 +39,7 @@ class RepeatabilityKind : public StudyKind {
   }
   bool runs(DataEntry::Pairs shape) const override { return shape != DataEntry::Pairs::Sequence; }
   bool uses_stage(const std::string& s) const override { return s == "detector"; }
-  void validate(const ExperimentSpec& e, const StudySpec&, const std::string& file) const override {
+  void validate(const ExperimentSpec& e, const StudySpec&, const std::string& file, const Registry&) const override {
     need_stages(e, file, {"detector"});
     if (e.sweep && e.sweep->stage != "detector")
       throw InputError("a repeatability experiment only runs the detector; the sweep is over " + e.sweep->path(),

@@ -228,7 +228,7 @@ class SequenceKind : public StudyKind {
   bool runs(DataEntry::Pairs shape) const override { return shape == DataEntry::Pairs::Sequence; }
   // the coarse stages register the odometry (with coarse alignment) and the loop candidates
   bool uses_stage(const std::string&) const override { return true; }
-  void validate(const ExperimentSpec& e, const StudySpec&, const std::string& file) const override {
+  void validate(const ExperimentSpec& e, const StudySpec&, const std::string& file, const Registry&) const override {
     for (const auto& t : e.transforms)
       if (t.type != TransformSpec::Type::None)
         throw InputError("a sequence is registered as recorded: kind 'sequence' takes no transforms (" + t.label + ")",

@@ -27,8 +27,9 @@ class SequencePipelines {
   // the keyframes are described for loop closure, which uses the coarse stages when
   // there are any (--no-coarse is about odometry)
   bool describe_keyframes() const { return describe_keyframes_; }
-  // The refiner's max_correspondence_distance at this resolution (3 x resolution
-  // without one): the information matrices' pairing distance.
+  // The refiner's pairing distance at this resolution (Refiner::
+  // correspondence_distance_m: an ICP refiner's max_correspondence_distance; 3 x
+  // resolution without one): the information matrices' pairing distance.
   double max_correspondence(double resolution) const;
   // What a keyframe keeps of a prepared view for loop closure: the view, described
   // by the coarse stages when the odometry did not describe it, without

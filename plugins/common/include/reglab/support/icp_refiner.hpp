@@ -16,6 +16,7 @@
 //
 // A fresh estimator per registration: prepare() may keep per-point data, and
 // concurrent refine() calls share nothing.
+#include <optional>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -55,6 +56,10 @@ class IcpRefiner : public Refiner {
       Estimator estimator(own_, o);
       return run_icp(source, target, T_init, estimator, o, name_);
     }
+  }
+
+  std::optional<double> correspondence_distance_m(double resolution) const override {
+    return shared_.max_correspondence_distance.metres(resolution);
   }
 
  private:
