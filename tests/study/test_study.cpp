@@ -846,21 +846,36 @@ TEST_CASE("which wins: the highest recall, then the lowest mean RTE, with the ru
       cell("gicp", "translate 1m", 1, 0.001),        cell("gicp", "translate 1m", 0, 0.5)};
   cells.push_back(cell("icp_point_to_plane", "translate 1m", 1, 0.0));
   cells.back().result.ok = false;  // failed: not a third series under translation
+  // under "rotate z 40deg": 1.00 and 1.05 mm at recall 1 are a tie (under 0.1 mm apart)
+  cells.push_back(cell("gicp", "rotate z 40deg", 1, 0.00105));
+  cells.push_back(cell("icp_point_to_plane", "rotate z 40deg", 1, 0.001));
   const auto w = alignment_winners(cells);
-  REQUIRE(w.size() == 2);
-  CHECK(w[0].transform == "rotate z 5deg");
-  CHECK(w[0].series == "iss3d-fpfh-gicp");
-  CHECK(w[0].recall == 1.0);
-  CHECK(w[0].rte_m == Approx(0.02));
-  CHECK(w[0].runner_up == "iss3d-fpfh-icp_point_to_plane");
-  CHECK(w[0].runner_up_rte_m == Approx(0.03));
-  CHECK(w[0].series_compared == 3);
-  CHECK(w[1].transform == "translate 1m");
-  CHECK(w[1].series == "iss3d-fpfh-colored_icp");
+  // ordered by experiment, dataset, transform label ("rotate z 40deg" < "rotate z 5deg")
+  REQUIRE(w.size() == 3);
+  CHECK(w[0].transform == "rotate z 40deg");
+  CHECK(w[0].series == "iss3d-fpfh-icp_point_to_plane");
+  CHECK(w[0].tie);
+  CHECK(w[1].transform == "rotate z 5deg");
+  CHECK(w[1].series == "iss3d-fpfh-gicp");
   CHECK(w[1].recall == 1.0);
-  CHECK(w[1].runner_up == "iss3d-fpfh-gicp");
-  CHECK(w[1].runner_up_recall == Approx(0.5));
-  CHECK(w[1].series_compared == 2);
+  CHECK(w[1].rte_m == Approx(0.02));
+  CHECK(w[1].runner_up == "iss3d-fpfh-icp_point_to_plane");
+  CHECK(w[1].runner_up_rte_m == Approx(0.03));
+  CHECK(w[1].series_compared == 3);
+  CHECK_FALSE(w[1].tie);  // 10 mm apart
+  CHECK(w[2].transform == "translate 1m");
+  CHECK(w[2].series == "iss3d-fpfh-colored_icp");
+  CHECK(w[2].recall == 1.0);
+  CHECK(w[2].runner_up == "iss3d-fpfh-gicp");
+  CHECK(w[2].runner_up_recall == Approx(0.5));
+  CHECK(w[2].series_compared == 2);
+  CHECK_FALSE(w[2].tie);
+  // the aligner is named unless it is ransac
+  Cell c;
+  c.detector = "iss3d", c.descriptor = "fpfh", c.refiner = "gicp", c.aligner = "fgr";
+  CHECK(series_of(c) == "iss3d-fpfh-fgr-gicp");
+  c.aligner = "ransac";
+  CHECK(series_of(c) == "iss3d-fpfh-gicp");
 }
 
 TEST_CASE("the protocol table: the paper's number, ours under each protocol, a verdict each, why (hand-computed)") {

@@ -291,6 +291,7 @@ struct Winner {
   double recall = 0, rte_m = 0;                      // the winner's
   double runner_up_recall = 0, runner_up_rte_m = 0;  // the runner-up's
   size_t series_compared = 0;
+  bool tie = false;  // equal recall, mean RTEs under 0.1 mm apart
 };
 std::vector<Winner> alignment_winners(const std::vector<StoredCell>& cells);
 

@@ -19,23 +19,28 @@ namespace {
 
 struct NoOptions : KindOptions {};
 
-std::string cm(double m) { return fmt(m * 100, 2) + " cm"; }
+std::string mm(double m) { return fmt(m * 1000, 2) + " mm"; }
 
-// One plain sentence per dataset and transform: which series wins, by how much.
+// One plain sentence per dataset and transform: which series wins, and by how
+// much; at equal recall, mean RTEs under 0.1 mm apart are called a tie.
 void write_winners(const std::vector<StoredCell>& cells, const std::string& experiment, std::ostream& md) {
   bool any = false;
   for (const Winner& w : alignment_winners(cells)) {
     if (w.experiment != experiment) continue;
     if (!any) md << "Which wins (the highest recall, then the lowest mean RTE):\n\n";
     any = true;
-    md << "- " << w.dataset << ", " << w.transform << ": **" << w.series << "** wins of " << w.series_compared
-       << " (recall " << fmt(w.recall, 2) << ", mean RTE " << cm(w.rte_m) << "); ";
+    md << "- " << w.dataset << ", " << w.transform << ", of " << w.series_compared << ": ";
     if (w.recall > w.runner_up_recall)
-      md << "the runner-up " << w.runner_up << " recovers fewer pairs (recall " << fmt(w.runner_up_recall, 2)
+      md << "**" << w.series << "** (recall " << fmt(w.recall, 2) << ", mean RTE " << mm(w.rte_m)
+         << "); the runner-up " << w.runner_up << " recovers fewer pairs (recall " << fmt(w.runner_up_recall, 2)
          << ")\n";
+    else if (w.tie)
+      md << "**" << w.series << "** and " << w.runner_up << " tie (recall " << fmt(w.recall, 2) << " each, mean RTE "
+         << mm(w.rte_m) << " and " << mm(w.runner_up_rte_m) << ", under 0.1 mm apart)\n";
     else
-      md << "the runner-up " << w.runner_up << " recovers as many (recall " << fmt(w.runner_up_recall, 2)
-         << ") with a mean RTE of " << cm(w.runner_up_rte_m) << "\n";
+      md << "**" << w.series << "** (recall " << fmt(w.recall, 2) << ", mean RTE " << mm(w.rte_m)
+         << "); the runner-up " << w.runner_up << " recovers as many with a mean RTE of " << mm(w.runner_up_rte_m)
+         << "\n";
   }
   if (any) md << "\n";
 }
@@ -198,6 +203,7 @@ std::vector<Winner> alignment_winners(const std::vector<StoredCell>& cells) {
     w.runner_up_recall = ranked[1].second.success / ranked[1].second.n;
     w.runner_up_rte_m = ranked[1].second.rte / ranked[1].second.n;
     w.series_compared = ranked.size();
+    w.tie = w.recall == w.runner_up_recall && w.runner_up_rte_m - w.rte_m < 1e-4;
     out.push_back(w);
   }
   return out;
