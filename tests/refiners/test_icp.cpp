@@ -358,6 +358,8 @@ TEST_CASE("degeneracy: photometric rows on a textured plane raise the ratio, nev
   CHECK(textured.ratios[2] == Approx(1.0).margin(1e-9));  // N / N
   CHECK(textured.ratios[5] == 1.0);                        // 100 N / N, at most 1
   CHECK(textured.motions_below(0.01) == 0);
+  CHECK(textured.further_rows == row_q.size());
+  CHECK(plain.further_rows == 0);
 }
 
 TEST_CASE("ICP credibility: a line against a shifted line is degenerate, not converged", "[icp][credibility]") {

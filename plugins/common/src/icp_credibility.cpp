@@ -79,7 +79,10 @@ void mark_degenerate(RefineResult& r, const Degeneracy& d, const Eigen::Isometry
   if (d.scale > 0) r.weakest_motion_words = d.weakest;
   r.moved_along_weakest_m = moved;
   r.reason = "degenerate geometry: the final pairs constrain " + d.weakest +
-             " hardly at all (smallest/largest eigenvalue of the point-to-plane normal equations " + number(d.ratio) +
+             " hardly at all (" +
+             (d.further_rows > 0 ? "smallest eigenvalue of the joint normal equations over the geometric rows' largest "
+                                 : "smallest/largest eigenvalue of the point-to-plane normal equations ") +
+             number(d.ratio) +
              " < degeneracy_threshold " + number(o.degeneracy_threshold) + "); the refinement moved " +
              fmt_length_m(moved < 1e-6 ? 0.0 : moved) +
              " along it from the initial estimate: along that motion the overlap hardly tells right from wrong" +
@@ -126,6 +129,7 @@ Degeneracy degeneracy(const std::vector<Vec3>& q, const std::vector<Vec3>& n, co
   // their own (a wall's texture slides it; it does not make the wall's normal
   // weaker). Without further rows this is the plain smallest / largest.
   double geometric_largest = 0;
+  d.further_rows = row_q.size();
   if (!row_q.empty()) {
     geometric_largest = Eigen::SelfAdjointEigenSolver<Mat6>(H, Eigen::EigenvaluesOnly).eigenvalues()[5];
     for (size_t i = 0; i < row_q.size(); ++i) {

@@ -38,6 +38,7 @@ struct Degeneracy {
   // every eigenvalue / the largest, ascending (ratios[0] == ratio; zero when fewer than 6 pairs)
   Eigen::Matrix<double, 6, 1> ratios = Eigen::Matrix<double, 6, 1>::Zero();
   size_t pairs = 0;          // pairs with a finite normal
+  size_t further_rows = 0;   // the estimator's further constraint rows (coloured ICP's photometric ones)
   std::string weakest;       // the least constrained motion, in words
   // That motion as a unit vector x = [L w; t] (w rotation vector about c, t
   // translation, both in metres of displacement), with c and L.
