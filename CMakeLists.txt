@@ -12,6 +12,13 @@ endif()
 option(REGLAB_WERROR "Treat warnings as errors on reglab's own targets" ON)
 set(REGLAB_WITH_FREENECT2 auto CACHE STRING "Build the kinect2 live mode: auto, ON or OFF")
 option(REGLAB_BUILD_TESTS "Build the tests" ON)
+# The core, engine, CLI and plugin-kit sources are compiled in batches of
+# REGLAB_UNITY_BATCH files (CMake's unity build): each of their ~70 files spends
+# most of its compile time parsing the same PCL and Eigen headers, so batching is
+# most of a fresh machine's first build (scripts/demo). Turn it off for quicker
+# rebuilds of one edited file.
+option(REGLAB_UNITY_BUILD "Compile the core, engines, CLI and plugin kit in batches (shorter first build)" ON)
+set(REGLAB_UNITY_BATCH 8 CACHE STRING "Files per batch of the unity build")
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -39,6 +46,12 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 
 include(cmake/reglab_add_plugin.cmake)
+
+function(reglab_unity_build target)
+  if(REGLAB_UNITY_BUILD)
+    set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE ${REGLAB_UNITY_BATCH})
+  endif()
+endfunction()
 
 # Every library and executable records only the shared libraries it uses. The
 # core reads and writes clouds itself (core/src/io), so libpcl_io, and the VTK and

@@ -174,6 +174,7 @@ int cmd_validate(const Global& g, const std::string& file) {
   std::cout << file << ": valid pipeline '" << spec.name << "'\n";
   auto line = [](const char* what, const StageSpec& s) { std::cout << "  " << what << ": " << s.plugin << "\n"; };
   for (const auto& f : spec.preprocess) line("filter", f);
+  for (const auto& f : spec.coarse_preprocess) line("coarse filter", f);
   if (spec.detector) line("detector", *spec.detector);
   if (spec.descriptor) line("descriptor", *spec.descriptor);
   if (spec.aligner) line("aligner", *spec.aligner);

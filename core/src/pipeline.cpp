@@ -243,6 +243,12 @@ void warn_far_points(const Frame& f) {
 }
 }  // namespace
 
+double Pipeline::voxel_leaf() const {
+  for (const auto& f : filters_)
+    if (const auto leaf = f->voxel_leaf(); leaf && !leaf->in_resolution) return leaf->value;
+  return 0;
+}
+
 Frame Pipeline::preprocess(const Frame& frame) const {
   Frame f = apply_filters(frame, filters_, spec_.preprocess, filter_tables_);
   warn_far_points(f);

@@ -11,6 +11,7 @@ target_include_directories(reglab_plugin_support PUBLIC $<BUILD_INTERFACE:${CMAK
 target_link_libraries(reglab_plugin_support PUBLIC reglab_core)
 set_target_properties(reglab_plugin_support PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 reglab_target_warnings(reglab_plugin_support)
+reglab_unity_build(reglab_plugin_support)
 add_library(reglab::plugin_support ALIAS reglab_plugin_support)
 set_target_properties(reglab_plugin_support PROPERTIES EXPORT_NAME plugin_support)
 install(TARGETS reglab_plugin_support EXPORT reglabTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -19,3 +19,7 @@ add_test(NAME docs.plugin_readmes
 add_test(NAME docs.plugins_include_only_the_abi
          COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/abi_includes.py
                  ${PROJECT_SOURCE_DIR}/plugins ${PROJECT_SOURCE_DIR}/examples/third_party_plugin)
+
+# scripts/demo builds the CLI and exactly the plugins its pipelines run
+add_test(NAME docs.demo_builds_what_it_runs
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/demo_targets.py $<TARGET_FILE:reglab_cli> ${REGLAB_PLUGIN_OUTPUT_DIR})

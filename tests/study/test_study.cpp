@@ -878,6 +878,55 @@ TEST_CASE("which wins: the highest recall, then the lowest mean RTE, with the ru
   CHECK(series_of(c) == "iss3d-fpfh-gicp");
 }
 
+TEST_CASE("which wins a sequence: the fewest failed views, then the lowest mean ATE, by odometry and with loop closure (hand-computed)") {
+  auto cell = [](const std::string& dataset, const std::string& refiner, double failures, double ate, double ate_loop) {
+    StoredCell s;
+    s.cell.id = dataset + refiner + std::to_string(failures) + std::to_string(ate) + std::to_string(ate_loop);
+    s.cell.experiment_name = "sequence";
+    s.cell.kind = "sequence";
+    s.cell.dataset = dataset;
+    s.cell.detector = "iss3d";
+    s.cell.descriptor = "fpfh";
+    s.cell.refiner = refiner;
+    s.result.ok = true;
+    s.result.rows = {{"failures", {}, failures}, {"ate_rmse_m", {}, ate}};
+    if (ate_loop >= 0) s.result.rows.push_back({"ate_rmse_m_loop", {}, ate_loop});
+    return s;
+  };
+  // pan, two seeds each: gicp 0 failed views, ATE 0.3 and 0.5 mm (mean 0.4); point-to-plane
+  // 0 and 0 failed, ATE 0.8 and 0.6 mm (mean 0.7); colored_icp the lowest ATE (0.1 mm)
+  // but 1 failed view in one run (mean 0.5): gicp wins, point-to-plane is the runner-up.
+  // With loop closure only gicp (0.2, 0.2 mm) and point-to-plane (0.25, 0.27 mm) ran it:
+  // means 0.2 and 0.26 mm, under 0.1 mm apart, a tie. orbit: one series, no sentence.
+  std::vector<StoredCell> cells = {
+      cell("pan", "gicp", 0, 0.0003, 0.0002),          cell("pan", "gicp", 0, 0.0005, 0.0002),
+      cell("pan", "icp_point_to_plane", 0, 0.0008, 0.00025), cell("pan", "icp_point_to_plane", 0, 0.0006, 0.00027),
+      cell("pan", "colored_icp", 1, 0.0001, -1),        cell("pan", "colored_icp", 0, 0.0001, -1),
+      cell("orbit", "gicp", 0, 0.001, -1)};
+  cells.push_back(cell("pan", "symmetric_icp", 0, 0.0, 0.0));
+  cells.back().result.ok = false;  // failed: never counts
+  const auto odometry = sequence_winners(cells, false);
+  REQUIRE(odometry.size() == 1);
+  CHECK(odometry[0].dataset == "pan");
+  CHECK(odometry[0].series == "iss3d-fpfh-gicp");
+  CHECK(odometry[0].ate_m == Approx(0.0004));
+  CHECK(odometry[0].failures == 0);
+  CHECK(odometry[0].runner_up == "iss3d-fpfh-icp_point_to_plane");
+  CHECK(odometry[0].runner_up_ate_m == Approx(0.0007));
+  CHECK(odometry[0].series_compared == 3);
+  CHECK_FALSE(odometry[0].tie);  // 0.3 mm apart
+  const auto loop = sequence_winners(cells, true);
+  REQUIRE(loop.size() == 1);
+  CHECK(loop[0].series == "iss3d-fpfh-gicp");
+  CHECK(loop[0].runner_up == "iss3d-fpfh-icp_point_to_plane");
+  CHECK(loop[0].runner_up_ate_m == Approx(0.00026));
+  CHECK(loop[0].series_compared == 2);
+  CHECK(loop[0].tie);
+  // colored_icp's lower ATE does not beat fewer failures: swap its failed run and it leads
+  cells[4].result.rows[0].value = 0;
+  CHECK(sequence_winners(cells, false)[0].series == "iss3d-fpfh-colored_icp");
+}
+
 TEST_CASE("the protocol table: the paper's number, ours under each protocol, a verdict each, why (hand-computed)") {
   auto cell = [](const std::string& dataset, const std::string& pairs, double x, double rate) {
     StoredCell s;

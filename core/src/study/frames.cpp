@@ -111,12 +111,7 @@ Cloud::Ptr moved_cloud(const Cloud& in, const Eigen::Affine3d& A) {
   return out;
 }
 
-double voxel_leaf(const PipelineSpec& p, const Registry& registry) {
-  for (const auto& f : p.preprocess)
-    if (const auto leaf = registry.create<Filter>(f.plugin, f.params)->voxel_leaf(); leaf && !leaf->in_resolution)
-      return leaf->value;
-  return 0;
-}
+double voxel_leaf(const PipelineSpec& p, const Registry& registry) { return Pipeline(p, registry).voxel_leaf(); }
 
 std::string preprocess_key(const PipelineSpec& p) {
   std::string k;
@@ -180,9 +175,8 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
     gt = Eigen::Affine3d((tgt_raw.T_world_frame->inverse() * *src_raw.T_world_frame).matrix());
   }
   out.A_target_source = M * gt;
-  out.voxel_leaf = voxel_leaf(pipeline_spec, registry);
-
   const Pipeline pre(pipeline_spec, registry);
+  out.voxel_leaf = pre.voxel_leaf();
   const std::string pk = preprocess_key(pipeline_spec);
   out.exact_copy = d.pairs == DataEntry::Pairs::ExactCopy;
   out.source_key = d.id + "/" + std::to_string(cell.source_frame) + "/none/" + pk;

@@ -51,6 +51,8 @@ std::string num(double v) {
 
 }  // namespace
 
+std::string fmt_mm(double m) { return fmt(m * 1000, 2) + " mm"; }
+
 std::string fmt(double v, int digits) {
   if (!std::isfinite(v)) return "n/a";
   char buf[40];

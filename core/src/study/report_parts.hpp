@@ -14,6 +14,8 @@ namespace reglab {
 
 // "0.123" ("n/a" when not finite)
 std::string fmt(double v, int digits = 3);
+// A length in metres written in millimetres, two decimals: "1.25 mm".
+std::string fmt_mm(double m);
 // A finding about one dataset: claim "[dataset] what".
 Finding finding(const std::string& dataset, const std::string& what, const std::string& paper, const std::string& ours,
                 const std::string& verdict);

@@ -4,6 +4,8 @@ find_package(JPEG REQUIRED)
 reglab_add_plugin(kinect2 KIND source
   SOURCES kinect2.cpp sim.cpp scene.cpp replay.cpp trajectory_io.cpp image_io.cpp live.cpp
   LIBS embree PNG::PNG JPEG::JPEG)
+# its seven files in batches, as the core's (REGLAB_UNITY_BUILD): the demo builds it
+reglab_unity_build(reglab_source_kinect2)
 
 # Live capture only when libfreenect2 is there (REGLAB_WITH_FREENECT2 = auto | ON | OFF).
 string(TOUPPER "${REGLAB_WITH_FREENECT2}" _k2_fn2)

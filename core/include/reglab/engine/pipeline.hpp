@@ -84,6 +84,9 @@ class Pipeline {
   const PipelineSpec& spec() const { return spec_; }
   // The refiner this pipeline built, null without one (its interface's queries).
   const Refiner* refiner() const { return refiner_.get(); }
+  // The metric leaf of the first preprocess filter that answers Filter::voxel_leaf
+  // with one in metres, 0 when none does (the study's default tau and overlap).
+  double voxel_leaf() const;
 
   // Applies the preprocess filters in order and measures the result's resolution
   // once (frame.resolution). Filters see resolution 0 (their input is measured).

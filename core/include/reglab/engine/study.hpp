@@ -295,4 +295,20 @@ struct Winner {
 };
 std::vector<Winner> alignment_winners(const std::vector<StoredCell>& cells);
 
+// Which configuration wins a sequence experiment (the sequence kind's report): for
+// every (experiment, dataset) with two or more series, the series with the fewest
+// failed views (mean `failures` of its cells), ties broken by the lower mean ATE
+// RMSE: by odometry alone (`ate_rmse_m`), or with `loop` after loop closure
+// (`ate_rmse_m_loop`, over the series that ran it), and the runner-up. Failed
+// cells never count. Ordered by experiment, dataset.
+struct SequenceWinner {
+  std::string experiment, dataset;
+  std::string series, runner_up;
+  double failures = 0, ate_m = 0;                      // the winner's means
+  double runner_up_failures = 0, runner_up_ate_m = 0;  // the runner-up's
+  size_t series_compared = 0;
+  bool tie = false;  // equal failures, mean ATEs under 0.1 mm apart
+};
+std::vector<SequenceWinner> sequence_winners(const std::vector<StoredCell>& cells, bool loop);
+
 }  // namespace reglab

@@ -19,8 +19,6 @@ namespace {
 
 struct NoOptions : KindOptions {};
 
-std::string mm(double m) { return fmt(m * 1000, 2) + " mm"; }
-
 // One plain sentence per dataset and transform: which series wins, and by how
 // much; at equal recall, mean RTEs under 0.1 mm apart are called a tie.
 void write_winners(const std::vector<StoredCell>& cells, const std::string& experiment, std::ostream& md) {
@@ -31,15 +29,15 @@ void write_winners(const std::vector<StoredCell>& cells, const std::string& expe
     any = true;
     md << "- " << w.dataset << ", " << w.transform << ", of " << w.series_compared << ": ";
     if (w.recall > w.runner_up_recall)
-      md << "**" << w.series << "** (recall " << fmt(w.recall, 2) << ", mean RTE " << mm(w.rte_m)
+      md << "**" << w.series << "** (recall " << fmt(w.recall, 2) << ", mean RTE " << fmt_mm(w.rte_m)
          << "); the runner-up " << w.runner_up << " recovers fewer pairs (recall " << fmt(w.runner_up_recall, 2)
          << ")\n";
     else if (w.tie)
       md << "**" << w.series << "** and " << w.runner_up << " tie (recall " << fmt(w.recall, 2) << " each, mean RTE "
-         << mm(w.rte_m) << " and " << mm(w.runner_up_rte_m) << ", under 0.1 mm apart)\n";
+         << fmt_mm(w.rte_m) << " and " << fmt_mm(w.runner_up_rte_m) << ", under 0.1 mm apart)\n";
     else
-      md << "**" << w.series << "** (recall " << fmt(w.recall, 2) << ", mean RTE " << mm(w.rte_m)
-         << "); the runner-up " << w.runner_up << " recovers as many with a mean RTE of " << mm(w.runner_up_rte_m)
+      md << "**" << w.series << "** (recall " << fmt(w.recall, 2) << ", mean RTE " << fmt_mm(w.rte_m)
+         << "); the runner-up " << w.runner_up << " recovers as many with a mean RTE of " << fmt_mm(w.runner_up_rte_m)
          << "\n";
   }
   if (any) md << "\n";

@@ -52,6 +52,30 @@ std::vector<std::pair<std::pair<std::string, std::string>, std::vector<std::stri
   return out;
 }
 
+// One plain sentence per dataset, by odometry alone and with loop closure: which
+// configuration wins and by how much (sequence_winners).
+void write_sequence_winners(const std::vector<StoredCell>& cells, const std::string& experiment, std::ostream& md) {
+  bool any = false;
+  for (const bool loop : {false, true})
+    for (const SequenceWinner& w : sequence_winners(cells, loop)) {
+      if (w.experiment != experiment) continue;
+      if (!any) md << "Which wins (the fewest failed views, then the lowest ATE RMSE):\n\n";
+      any = true;
+      md << "- " << w.dataset << ", " << (loop ? "with loop closure" : "odometry alone") << ", of "
+         << w.series_compared << ": ";
+      if (w.failures < w.runner_up_failures)
+        md << "**" << w.series << "** (" << fmt(w.failures, 1) << " failed views, ATE " << fmt_mm(w.ate_m)
+           << "); the runner-up " << w.runner_up << " fails more views (" << fmt(w.runner_up_failures, 1) << ")\n";
+      else if (w.tie)
+        md << "**" << w.series << "** and " << w.runner_up << " tie (ATE " << fmt_mm(w.ate_m) << " and "
+           << fmt_mm(w.runner_up_ate_m) << ", under 0.1 mm apart)\n";
+      else
+        md << "**" << w.series << "** (ATE " << fmt_mm(w.ate_m) << "); the runner-up " << w.runner_up << " reaches "
+           << fmt_mm(w.runner_up_ate_m) << "\n";
+    }
+  if (any) md << "\n";
+}
+
 // The series of a group that is configuration `c` ("" when the study has none).
 std::string series_for(const std::vector<std::string>& series, const paper::SequenceConfig& c) {
   const std::string suffix = std::string(" ") + c.variant;
@@ -343,6 +367,7 @@ class SequenceKind : public StudyKind {
       }
     }
     md << "\n";
+    write_sequence_winners(cells, name, md);
   }
   std::vector<Finding> findings(const std::vector<StoredCell>& cells) const override { return sequence_findings(cells); }
 };
@@ -350,4 +375,42 @@ class SequenceKind : public StudyKind {
 REGLAB_STUDY_KIND(40, SequenceKind);
 
 }  // namespace
+
+std::vector<SequenceWinner> sequence_winners(const std::vector<StoredCell>& cells, bool loop) {
+  std::vector<SequenceWinner> out;
+  for (const auto& [key, series] : sequence_groups(cells)) {
+    const auto& [experiment, dataset] = key;
+    struct Score {
+      std::string series;
+      double failures, ate;
+    };
+    std::vector<Score> ranked;
+    for (const auto& s : series) {
+      const double ate = scalar_mean(cells, experiment, dataset, s, loop ? "ate_rmse_m_loop" : "ate_rmse_m");
+      if (std::isfinite(ate)) ranked.push_back({s, scalar_mean(cells, experiment, dataset, s, "failures"), ate});
+    }
+    if (ranked.size() < 2) continue;
+    // fewest failed views first, then the lower ATE, then cell order (stable)
+    std::stable_sort(ranked.begin(), ranked.end(), [](const Score& a, const Score& b) {
+      if (a.failures != b.failures) return a.failures < b.failures;
+      return a.ate < b.ate;
+    });
+    SequenceWinner w;
+    w.experiment = experiment;
+    w.dataset = dataset;
+    w.series = ranked[0].series;
+    w.failures = ranked[0].failures;
+    w.ate_m = ranked[0].ate;
+    w.runner_up = ranked[1].series;
+    w.runner_up_failures = ranked[1].failures;
+    w.runner_up_ate_m = ranked[1].ate;
+    w.series_compared = ranked.size();
+    w.tie = w.failures == w.runner_up_failures && w.runner_up_ate_m - w.ate_m < 1e-4;
+    out.push_back(w);
+  }
+  std::stable_sort(out.begin(), out.end(), [](const SequenceWinner& a, const SequenceWinner& b) {
+    return std::tie(a.experiment, a.dataset) < std::tie(b.experiment, b.dataset);
+  });
+  return out;
+}
 }  // namespace reglab
