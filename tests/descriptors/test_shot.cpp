@@ -214,3 +214,194 @@ TEST_CASE("shot accepts a separate local reference frame radius", "[shot]") {
   CHECK((a.data - b.data).cwiseAbs().maxCoeff() < 1e-6f);
   CHECK((a.data - c.data).cwiseAbs().maxCoeff() > 1e-3f);
 }
+
+// ---------------------------------------------------------------------------
+// The plugin's own estimator against PCL's SHOTEstimationOMP and
+// SHOTColorEstimationOMP (which compute their own LRFs with
+// SHOTLocalReferenceFrameEstimationOMP) on real captures as paper-best's coarse
+// stages see them. Stated tolerance: none, the values are PCL's bit for bit (the
+// same neighbourhoods, nearest first, and PCL's arithmetic in PCL's order), and
+// the validity flags are PCL's (a PCL column is valid when finite and non-zero).
+#include <pcl/console/print.h>
+#include <pcl/features/shot_lrf_omp.h>
+#include <pcl/features/shot_omp.h>
+#include <pcl/search/kdtree.h>
+
+#include "reglab/support/support.hpp"
+
+namespace {
+
+template <class T>
+std::shared_ptr<T> make(Kind kind, const std::string& name, const std::map<std::string, std::string>& values) {
+  return test::registry().create<T>(name, test::registry().require(kind, name).info->params.with(values));
+}
+
+struct Coarse {
+  Frame frame;
+  Keypoints iss, grid;  // paper-best's ISS3D key points; uniform key points on a 3 cm grid
+};
+
+// A capture after paper-best's preprocessing and coarse copy: 1 cm voxel grid,
+// normals at 3res, 2 cm voxel grid.
+Coarse coarse(const std::string& file) {
+  Frame f = test::frame_of(load_cloud(test::data_file(file)), file);
+  f = make<Filter>(Kind::Filter, "voxel_grid", {{"leaf", "1cm"}})->apply(f);
+  f = make<Filter>(Kind::Filter, "normals", {{"radius", "3res"}})->apply(f);
+  f = make<Filter>(Kind::Filter, "voxel_grid", {{"leaf", "2cm"}})->apply(f);
+  f.resolution = cloud_resolution(f.cloud);
+  Coarse c;
+  c.iss = make<Detector>(Kind::Detector, "iss3d", {{"salient_radius", "4res"}, {"non_max_radius", "2res"}})->detect(f);
+  c.grid = make<Detector>(Kind::Detector, "uniform", {{"leaf", "3cm"}})->detect(f);
+  c.frame = f;
+  return c;
+}
+
+const Coarse& capture() {  // PCL's capture0001: no colour
+  static const Coarse c = coarse("pcl-pairwise/capture0001.pcd");
+  return c;
+}
+const Coarse& coloured() {  // the mOSD scene learn17: colour
+  static const Coarse c = coarse("mosd/learn17.pcd");
+  return c;
+}
+
+// PCL's estimator on the plugin's surface (the frame's points with normals) and
+// key point cloud, with the LRFs of PCL's SHOTLocalReferenceFrameEstimationOMP at
+// the LRF radius (what the plugin did before it had its own estimator; PCL's SHOT
+// estimators compute the same frames themselves when the LRF radius is the
+// support radius, but store a separate LRF radius as a float, so their own frames
+// for 6 cm are those of 0.0599999987 m); PCL's per-point warnings silenced.
+template <class Est, class Sig>
+pcl::PointCloud<Sig> pcl_shot(const Frame& f, const Keypoints& kp, double radius, double lrf_radius, int threads) {
+  const auto surface = support::surface_with_normals(f, "test");
+  const auto input = support::keypoint_cloud(kp);
+  const auto verbosity = pcl::console::getVerbosityLevel();
+  pcl::console::setVerbosityLevel(pcl::console::L_ERROR);
+  pcl::SHOTLocalReferenceFrameEstimationOMP<Point, pcl::ReferenceFrame> lrf;
+  lrf.setNumberOfThreads(static_cast<unsigned>(threads));
+  lrf.setInputCloud(input);
+  lrf.setSearchSurface(surface);
+  lrf.setRadiusSearch(lrf_radius > 0 ? lrf_radius : radius);
+  auto frames = std::make_shared<pcl::PointCloud<pcl::ReferenceFrame>>();
+  lrf.compute(*frames);
+  Est est;
+  est.setNumberOfThreads(static_cast<unsigned>(threads));
+  est.setInputCloud(input);
+  est.setSearchSurface(surface);
+  est.setInputNormals(surface);
+  est.setSearchMethod(std::make_shared<pcl::search::KdTree<Point>>());
+  est.setRadiusSearch(radius);
+  est.setInputReferenceFrames(frames);
+  pcl::PointCloud<Sig> out;
+  est.compute(out);
+  pcl::console::setVerbosityLevel(verbosity);
+  return out;
+}
+
+struct Comparison {
+  size_t valid = 0, same_validity = 0, identical = 0;
+  double max_abs = 0;
+};
+
+template <class Sig>
+Comparison compare(const Descriptors& ours, const pcl::PointCloud<Sig>& ref, long dim) {
+  Comparison c;
+  REQUIRE(ours.dim() == dim);
+  REQUIRE(static_cast<size_t>(ours.size()) == ref.size());
+  for (size_t i = 0; i < ref.size(); ++i) {
+    const Eigen::Map<const Eigen::VectorXf> h(ref[i].descriptor, dim);
+    const bool pcl_valid = h.allFinite() && h.squaredNorm() > 0;
+    c.same_validity += pcl_valid == ours.valid[i];
+    if (!pcl_valid || !ours.valid[i]) continue;
+    ++c.valid;
+    const Eigen::VectorXf diff = ours.data.col(static_cast<long>(i)) - h;
+    c.identical += diff.isZero(0);
+    c.max_abs = std::max(c.max_abs, static_cast<double>(diff.cwiseAbs().maxCoeff()));
+  }
+  return c;
+}
+
+using PclShot = pcl::SHOTEstimationOMP<Point, Point, pcl::SHOT352, pcl::ReferenceFrame>;
+using PclShotColour = pcl::SHOTColorEstimationOMP<Point, Point, pcl::SHOT1344, pcl::ReferenceFrame>;
+
+}  // namespace
+
+TEST_CASE("shot: equals PCL's SHOTEstimationOMP on a real capture at paper-best's settings", "[shot]") {
+  const Coarse& c = capture();
+  const auto& kp = GENERATE(&Coarse::iss, &Coarse::grid);
+  const Keypoints& k = c.*kp;
+  REQUIRE(k.size() > 200);
+  const double radius = 6 * c.frame.resolution;
+  const Descriptors ours =
+      shot({{"radius", "6res"}, {"color", "auto"}, {"threads", "2"}})->describe(c.frame, k);
+  const Comparison cmp = compare(ours, pcl_shot<PclShot, pcl::SHOT352>(c.frame, k, radius, 0, 2), 352);
+  INFO(k.size() << " key points, " << cmp.valid << " valid, " << cmp.identical << " bit-identical, max |diff| "
+                << cmp.max_abs);
+  CHECK(cmp.same_validity == k.size());
+  REQUIRE(cmp.valid > 200);
+  CHECK(cmp.max_abs == 0);
+  CHECK(cmp.identical == cmp.valid);
+}
+
+TEST_CASE("shot: equals PCL's SHOTColorEstimationOMP on a real coloured capture", "[shot]") {
+  const Coarse& c = coloured();
+  REQUIRE(has_colour(*c.frame.cloud));
+  const auto& kp = GENERATE(&Coarse::iss, &Coarse::grid);
+  const Keypoints& k = c.*kp;
+  REQUIRE(k.size() > 200);
+  const double radius = 6 * c.frame.resolution;
+  const Descriptors ours =
+      shot({{"radius", "6res"}, {"color", "auto"}, {"threads", "2"}})->describe(c.frame, k);
+  const Comparison cmp = compare(ours, pcl_shot<PclShotColour, pcl::SHOT1344>(c.frame, k, radius, 0, 2), 1344);
+  INFO(k.size() << " key points, " << cmp.valid << " valid, " << cmp.identical << " bit-identical, max |diff| "
+                << cmp.max_abs);
+  CHECK(cmp.same_validity == k.size());
+  REQUIRE(cmp.valid > 200);
+  CHECK(cmp.max_abs == 0);
+  CHECK(cmp.identical == cmp.valid);
+}
+
+TEST_CASE("shot: equals PCL with a separate LRF radius and with key points PCL cannot describe", "[shot]") {
+  // A support below 3 grid spacings (many key points have fewer than 5 neighbours:
+  // no LRF), an LRF radius larger than the support (valid LRFs over too few
+  // descriptor neighbours) and smaller (the two searches differ), geometry and colour.
+  const auto [radius, lrf] = GENERATE(table<double, double>({{0.035, 0.0}, {0.03, 0.06}, {0.09, 0.05}}));
+  for (const bool colour : {false, true}) {
+    const Coarse& c = colour ? coloured() : capture();
+    const Keypoints& k = c.grid;
+    INFO("radius " << radius << " m, lrf_radius " << lrf << " m, colour " << colour);
+    const Descriptors ours = shot({{"radius", std::to_string(radius)},
+                                   {"lrf_radius", std::to_string(lrf)},
+                                   {"color", colour ? "true" : "false"},
+                                   {"threads", "1"}})
+                                 ->describe(c.frame, k);
+    const Comparison cmp = colour ? compare(ours, pcl_shot<PclShotColour, pcl::SHOT1344>(c.frame, k, radius, lrf, 1), 1344)
+                                  : compare(ours, pcl_shot<PclShot, pcl::SHOT352>(c.frame, k, radius, lrf, 1), 352);
+    INFO(k.size() << " key points, " << cmp.valid << " valid, " << cmp.identical << " bit-identical, max |diff| "
+                  << cmp.max_abs);
+    CHECK(cmp.same_validity == k.size());
+    CHECK(cmp.valid > 50);
+    if (radius < 0.04 && !colour) CHECK(cmp.valid < k.size());  // the capture: some have fewer than 5 neighbours
+    CHECK(cmp.max_abs == 0);
+    CHECK(cmp.identical == cmp.valid);
+    REQUIRE(ours.data.allFinite());
+    for (long i = 0; i < ours.size(); ++i)
+      if (!ours.valid[static_cast<size_t>(i)]) CHECK(ours.data.col(i).isZero(0));
+  }
+}
+
+TEST_CASE("shot: 1 and 2 threads give bit-identical descriptors", "[shot]") {
+  for (const bool colour : {false, true}) {
+    const Coarse& c = colour ? coloured() : capture();
+    INFO("colour " << colour);
+    const std::map<std::string, std::string> p{{"radius", "6res"}, {"color", colour ? "true" : "false"}};
+    auto with = [&](const char* threads) {
+      auto q = p;
+      q["threads"] = threads;
+      return shot(q)->describe(c.frame, c.grid);
+    };
+    const Descriptors one = with("1"), two = with("2");
+    CHECK(one.valid == two.valid);
+    CHECK((one.data.array() == two.data.array()).all());
+  }
+}
