@@ -36,6 +36,10 @@
 #include <cmath>
 #include <limits>
 
+#ifdef __linux__
+#include <sys/mman.h>
+#endif
+
 #include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
@@ -98,11 +102,31 @@ Lab rgb_to_cielab(unsigned char R, unsigned char G, unsigned char B) {
   return out;
 }
 
+// A zero matrix of dim x n for the descriptors. SHOT's columns are large (352 or
+// 1344 floats: 20 MB for 3800 SHOT-colour key points), and the freshly mapped
+// zero pages Eigen's Zero() gets from calloc are faulted in one 4 KiB page at a
+// time on first write: measured 50 ms for 20 MB on the benchmark machine (a
+// virtual machine), more than the descriptors' own arithmetic. Where the kernel
+// allows it, the buffer asks for transparent huge pages (2 MiB; 7 ms for the same
+// 20 MB). Only how the pages are mapped changes, never a value.
+Eigen::MatrixXf zero_columns(long dim, long n) {
+  Eigen::MatrixXf m = Eigen::MatrixXf::Zero(dim, n);
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr uintptr_t kPage = 4096;
+  const size_t bytes = static_cast<size_t>(m.size()) * sizeof(float);
+  if (bytes >= (size_t{4} << 20)) {
+    const auto begin = (reinterpret_cast<uintptr_t>(m.data()) + kPage - 1) & ~(kPage - 1);
+    const auto end = (reinterpret_cast<uintptr_t>(m.data()) + bytes) & ~(kPage - 1);
+    if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);  // a hint only
+  }
+#endif
+  return m;
+}
+
 // Per-thread scratch, sized on first use.
 struct Scratch {
   Eigen::Matrix<double, Eigen::Dynamic, 4> vij;
   std::vector<double> shape, colour;
-  Eigen::VectorXf shot;
 };
 
 // PCL SHOTLocalReferenceFrameEstimation::getLocalRF for the key point `centre`
@@ -185,11 +209,10 @@ struct Radii {
 // bins precomputed in s.shape / s.colour.
 template <bool kColour>
 void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const Eigen::Matrix3f& rf,
-                 const std::vector<int>& nn, const std::vector<float>& d2, const Radii& R, Scratch& s) {
+                 const std::vector<int>& nn, const std::vector<float>& d2, const Radii& R, Scratch& s, float* shot) {
   constexpr int nr_bins_shape = kShapeBins;
   constexpr int nr_bins_color = kColourBins;
   constexpr int shapeToColorStride = kSectors * (nr_bins_shape + 1);
-  Eigen::VectorXf& shot = s.shot;
   const Eigen::Vector4f current_frame_x(rf(0, 0), rf(0, 1), rf(0, 2), 0);
   const Eigen::Vector4f current_frame_y(rf(1, 0), rf(1, 1), rf(1, 2), 0);
   const Eigen::Vector4f current_frame_z(rf(2, 0), rf(2, 1), rf(2, 2), 0);
@@ -338,14 +361,17 @@ void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_po
 }
 
 // PCL SHOTEstimation(Color)::computePointSHOT after the neighbour count check:
-// the bins, the interpolation, L2 normalisation (PCL normalizeHistogram).
+// the bins, the interpolation, L2 normalisation (PCL normalizeHistogram), into
+// `shot` (dim floats, zero on entry: a column of the output). Returns the norm
+// PCL divides by. PCL's column is finite and non-zero (the plugin's test of a
+// valid descriptor) exactly when that norm is finite and positive: a bin whose
+// float square is 0 (or infinite) leaves 0 / 0, x / 0 (or x / inf = 0 everywhere)
+// in PCL's column, and a NaN bin makes the norm NaN.
 template <bool kColour>
-void point_shot(const reglab::Cloud& surface, const std::vector<Lab>& lab, const Eigen::Vector4f& central_point,
+double point_shot(const reglab::Cloud& surface, const std::vector<Lab>& lab, const Eigen::Vector4f& central_point,
                 const Lab& ref, const Eigen::Matrix3f& rf, const std::vector<int>& nn, const std::vector<float>& d2,
-                const Radii& R, Scratch& s) {
-  const int dim = kColour ? kColourDim : kShapeDim;
-  if (s.shot.size() != dim) s.shot.resize(dim);
-  s.shot.setZero();
+                const Radii& R, Scratch& s, float* shot) {
+  constexpr int dim = kColour ? kColourDim : kShapeDim;
   // createBinDistanceShape
   s.shape.resize(nn.size());
   const Eigen::Vector4f current_frame_z(rf(2, 0), rf(2, 1), rf(2, 2), 0);
@@ -370,11 +396,13 @@ void point_shot(const reglab::Cloud& surface, const std::vector<Lab>& lab, const
       s.colour[i_idx] = colorDistance * kColourBins;
     }
   }
-  interpolate<kColour>(surface, central_point, rf, nn, d2, R, s);
+  interpolate<kColour>(surface, central_point, rf, nn, d2, R, s, shot);
   double acc_norm = 0;
-  for (int j = 0; j < dim; j++) acc_norm += s.shot[j] * s.shot[j];
+  for (int j = 0; j < dim; j++) acc_norm += shot[j] * shot[j];
   acc_norm = std::sqrt(acc_norm);
-  for (int j = 0; j < dim; j++) s.shot[j] /= static_cast<float>(acc_norm);
+  const float norm = static_cast<float>(acc_norm);
+  for (int j = 0; j < dim; j++) shot[j] /= norm;
+  return acc_norm;
 }
 
 class Shot : public reglab::Descriptor {
@@ -388,7 +416,7 @@ class Shot : public reglab::Descriptor {
     const bool color = colour_mode_ == "true" || (colour_mode_ == "auto" && reglab::has_colour(*frame.cloud));
     const long dim = color ? kColourDim : kShapeDim;
     reglab::Descriptors d;
-    d.data = Eigen::MatrixXf::Zero(dim, static_cast<long>(kp.size()));
+    d.data = zero_columns(dim, static_cast<long>(kp.size()));
     d.valid.assign(kp.size(), false);
     if (kp.size() == 0) return d;
     reglab::support::require_points(frame, 1, "shot");
@@ -428,23 +456,21 @@ class Shot : public reglab::Descriptor {
     const auto& lrf_nn = shared ? nn : lrf_nn_own;
     const auto& lrf_dist = shared ? d2 : lrf_d2;
 
-    // CIELab once per surface point (SHOT-colour).
-    std::vector<Lab> lab;
-    if (color) {
-      lab.resize(surface.size());
-#pragma omp parallel for num_threads(nthreads) schedule(static)
-      for (long i = 0; i < static_cast<long>(surface.size()); ++i) {
-        const auto& p = surface[static_cast<size_t>(i)];
-        lab[static_cast<size_t>(i)] = rgb_to_cielab(p.r, p.g, p.b);
-      }
-    }
-
+    // CIELab once per surface point (SHOT-colour), in the descriptor loop's parallel region.
+    std::vector<Lab> lab(color ? surface.size() : 0);
     const Radii R(radius);
     // 0 described, 1 no valid LRF, 2 too few neighbours, 3 empty or non-finite descriptor
     std::vector<char> status(finite.size(), 0);
 #pragma omp parallel num_threads(nthreads)
     {
       Scratch s;
+      if (color) {
+#pragma omp for schedule(static)
+        for (long i = 0; i < static_cast<long>(surface.size()); ++i) {
+          const auto& p = surface[static_cast<size_t>(i)];
+          lab[static_cast<size_t>(i)] = rgb_to_cielab(p.r, p.g, p.b);
+        }
+      }
 #pragma omp for schedule(dynamic, 16)
       for (long n = 0; n < static_cast<long>(finite.size()); ++n) {
         const auto q = static_cast<size_t>(n);
@@ -460,16 +486,15 @@ class Shot : public reglab::Descriptor {
           status[q] = 2;
           continue;
         }
-        if (color)
-          point_shot<true>(surface, lab, central_point, rgb_to_cielab(input.r, input.g, input.b), rf, nn[q], d2[q], R,
-                           s);
-        else
-          point_shot<false>(surface, lab, central_point, Lab{}, rf, nn[q], d2[q], R, s);
-        if (!s.shot.allFinite() || !(s.shot.squaredNorm() > 0)) {
+        float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
+        const double norm =
+            color ? point_shot<true>(surface, lab, central_point, rgb_to_cielab(input.r, input.g, input.b), rf, nn[q],
+                                     d2[q], R, s, column)
+                  : point_shot<false>(surface, lab, central_point, Lab{}, rf, nn[q], d2[q], R, s, column);
+        if (!(std::isfinite(norm) && norm > 0)) {
           status[q] = 3;
-          continue;
+          d.data.col(static_cast<long>(i)).setZero();
         }
-        d.data.col(static_cast<long>(i)) = s.shot;
       }
     }
     size_t bad_lrf = kp.size() - finite.size(), sparse = 0, non_finite = 0;
