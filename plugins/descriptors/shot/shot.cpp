@@ -441,59 +441,68 @@ class Shot : public reglab::Descriptor {
     // the positions, w = 1, colour black.
     const auto keypoints = reglab::support::keypoint_cloud(kp);
 
-    // One tree, one batched search per key point (two when the LRF has its own radius).
+    // One tree, one batched search per key point (two when the LRF has its own
+    // radius), in blocks of key points that bound the neighbour lists' memory.
     // surface is dense: its indices are the tree's.
     const reglab::NearestNeighbours index(surface);
     std::vector<int> finite;
-    std::vector<Eigen::Vector3f> queries;
     for (size_t i = 0; i < kp.size(); ++i)
-      if (kp.positions[i].allFinite()) finite.push_back(static_cast<int>(i)), queries.push_back(kp.positions[i]);
-    std::vector<std::vector<float>> d2, lrf_d2;
-    const auto nn = index.neighbours(queries, radius, 0, nthreads, &d2);
+      if (kp.positions[i].allFinite()) finite.push_back(static_cast<int>(i));
     const bool shared = lrf_radius == radius;
-    std::vector<std::vector<int>> lrf_nn_own;
-    if (!shared) lrf_nn_own = index.neighbours(queries, lrf_radius, 0, nthreads, &lrf_d2);
-    const auto& lrf_nn = shared ? nn : lrf_nn_own;
-    const auto& lrf_dist = shared ? d2 : lrf_d2;
 
-    // CIELab once per surface point (SHOT-colour), in the descriptor loop's parallel region.
+    // CIELab once per surface point (SHOT-colour).
     std::vector<Lab> lab(color ? surface.size() : 0);
+    if (color) {
+#pragma omp parallel for num_threads(nthreads) schedule(static)
+      for (long i = 0; i < static_cast<long>(surface.size()); ++i) {
+        const auto& p = surface[static_cast<size_t>(i)];
+        lab[static_cast<size_t>(i)] = rgb_to_cielab(p.r, p.g, p.b);
+      }
+    }
+
     const Radii R(radius);
     // 0 described, 1 no valid LRF, 2 too few neighbours, 3 empty or non-finite descriptor
     std::vector<char> status(finite.size(), 0);
+    constexpr size_t kBlock = 4096;  // the tests' 12624 uniform key points on a capture: 4 blocks
+    std::vector<Eigen::Vector3f> queries;
+    for (size_t start = 0; start < finite.size(); start += kBlock) {
+      const size_t len = std::min(kBlock, finite.size() - start);
+      queries.resize(len);
+      for (size_t j = 0; j < len; ++j) queries[j] = kp.positions[static_cast<size_t>(finite[start + j])];
+      std::vector<std::vector<float>> d2, lrf_d2;
+      const auto nn = index.neighbours(queries, radius, 0, nthreads, &d2);
+      std::vector<std::vector<int>> lrf_nn_own;
+      if (!shared) lrf_nn_own = index.neighbours(queries, lrf_radius, 0, nthreads, &lrf_d2);
+      const auto& lrf_nn = shared ? nn : lrf_nn_own;
+      const auto& lrf_dist = shared ? d2 : lrf_d2;
 #pragma omp parallel num_threads(nthreads)
-    {
-      Scratch s;
-      if (color) {
-#pragma omp for schedule(static)
-        for (long i = 0; i < static_cast<long>(surface.size()); ++i) {
-          const auto& p = surface[static_cast<size_t>(i)];
-          lab[static_cast<size_t>(i)] = rgb_to_cielab(p.r, p.g, p.b);
-        }
-      }
+      {
+        Scratch s;
 #pragma omp for schedule(dynamic, 16)
-      for (long n = 0; n < static_cast<long>(finite.size()); ++n) {
-        const auto q = static_cast<size_t>(n);
-        const auto i = static_cast<size_t>(finite[q]);
-        const reglab::Point& input = (*keypoints)[i];
-        const Eigen::Vector4f central_point = input.getVector4fMap();
-        Eigen::Matrix3f rf;
-        if (!local_rf(surface, central_point, lrf_nn[q], lrf_dist[q], lrf_radius, s, rf)) {
-          status[q] = 1;
-          continue;
-        }
-        if (nn[q].size() < kMinNeighbours) {
-          status[q] = 2;
-          continue;
-        }
-        float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
-        const double norm =
-            color ? point_shot<true>(surface, lab, central_point, rgb_to_cielab(input.r, input.g, input.b), rf, nn[q],
-                                     d2[q], R, s, column)
-                  : point_shot<false>(surface, lab, central_point, Lab{}, rf, nn[q], d2[q], R, s, column);
-        if (!(std::isfinite(norm) && norm > 0)) {
-          status[q] = 3;
-          d.data.col(static_cast<long>(i)).setZero();
+        for (long j = 0; j < static_cast<long>(len); ++j) {
+          const auto b = static_cast<size_t>(j);  // in the block
+          const auto q = start + b;               // in finite
+          const auto i = static_cast<size_t>(finite[q]);
+          const reglab::Point& input = (*keypoints)[i];
+          const Eigen::Vector4f central_point = input.getVector4fMap();
+          Eigen::Matrix3f rf;
+          if (!local_rf(surface, central_point, lrf_nn[b], lrf_dist[b], lrf_radius, s, rf)) {
+            status[q] = 1;
+            continue;
+          }
+          if (nn[b].size() < kMinNeighbours) {
+            status[q] = 2;
+            continue;
+          }
+          float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
+          const double norm =
+              color ? point_shot<true>(surface, lab, central_point, rgb_to_cielab(input.r, input.g, input.b), rf,
+                                       nn[b], d2[b], R, s, column)
+                    : point_shot<false>(surface, lab, central_point, Lab{}, rf, nn[b], d2[b], R, s, column);
+          if (!(std::isfinite(norm) && norm > 0)) {
+            status[q] = 3;
+            d.data.col(static_cast<long>(i)).setZero();
+          }
         }
       }
     }
