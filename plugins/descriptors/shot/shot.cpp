@@ -9,14 +9,19 @@
 // pcl/features/impl/shot_lrf.hpp and shot.hpp), computed faster:
 //  - one k-d tree over the surface and one batched radius search per key point
 //    (reglab::NearestNeighbours), shared by the LRF and the descriptor when
-//    lrf_radius equals radius; the plugin used to build PCL's FLANN tree three
-//    times (its own, then PCL's LRF and SHOT estimators rebuild it in
-//    initCompute) and search every key point's neighbourhood three times, each
+//    lrf_radius equals radius; the plugin used to search every key point's
+//    neighbourhood four times through PCL (SHOTLocalReferenceFrameEstimationOMP
+//    searches twice, then the plugin's neighbour count, then the descriptor), each
 //    per-point query opening a FLANN parallel region;
+//  - the histogram accumulates in the output column; the output asks for
+//    transparent huge pages (zero_columns);
 //  - the CIELab colour of every surface point once (PCL converts each neighbour's
 //    RGB again for every key point whose support contains it);
 //  - no per-key-point allocation (scratch buffers per thread).
-// Equal to PCL's estimators bit for bit on a real capture (tests/descriptors).
+// Equal to PCL's estimators bit for bit on real captures (tests/descriptors), with
+// the LRFs of PCL's SHOTLocalReferenceFrameEstimationOMP at lrf_radius (PCL's SHOT
+// estimators, left to compute their own LRFs, store a separate LRF radius as a
+// float).
 // Every key point's column depends on its own neighbourhood only, so the thread
 // count does not change it.
 //
