@@ -143,31 +143,6 @@ TEST_CASE("shot-colour gives 1344 floats and needs colour", "[shot]") {
   CHECK((automatic.data - plain.data).cwiseAbs().maxCoeff() == 0.0f);
 }
 
-TEST_CASE("shot-colour compares each neighbour with the key point's own colour: one colour everywhere fills only the zero-difference bins", "[shot]") {
-  // Every point (200, 120, 40): every colour distance from the key point's own colour
-  // is 0, so each sector's colour histogram has its weight in bin 0 alone (the
-  // interpolation's other share is 1 - 1 = 0). Measured against black, as before
-  // 2026-12-18, the distance is ~0.27 and the weight lands in bins 7-9.
-  const Frame f = scene();
-  auto orange = std::make_shared<Cloud>(*f.cloud);
-  for (auto& p : *orange) p.r = 200, p.g = 120, p.b = 40;
-  const Frame g = test::frame_of(orange, "orange");
-  const Keypoints k = every_nth(g, 11);
-  const Descriptors d = shot({{"color", "true"}})->describe(g, k);
-  check_columns(d, 1344, k.size());
-  size_t described = 0;
-  for (long c = 0; c < d.data.cols(); ++c) {
-    if (!d.valid[static_cast<size_t>(c)]) continue;
-    ++described;
-    double zero_bins = 0, other_bins = 0;
-    for (int bin = 352; bin < 1344; ++bin) ((bin - 352) % 31 == 0 ? zero_bins : other_bins) += d.data(bin, c);
-    INFO("key point " << c);
-    CHECK(zero_bins > 0);
-    CHECK(other_bins == 0);
-  }
-  CHECK(described >= k.size() / 2);
-}
-
 TEST_CASE("shot marks key points without a local reference frame invalid, in one log line", "[shot]") {
   const Frame f = scene();
   Keypoints k = every_nth(f, 50);
@@ -300,13 +275,6 @@ template <class Est, class Sig>
 pcl::PointCloud<Sig> pcl_shot(const Frame& f, const Keypoints& kp, double radius, double lrf_radius, int threads) {
   const auto surface = support::surface_with_normals(f, "test");
   const auto input = support::keypoint_cloud(kp);
-  // each key point's own colour, as the plugin takes it: its nearest surface point's
-  pcl::search::KdTree<Point> nearest;
-  nearest.setInputCloud(surface);
-  std::vector<int> idx(1);
-  std::vector<float> sq(1);
-  for (auto& p : *input)
-    if (p.getVector3fMap().allFinite() && nearest.nearestKSearch(p, 1, idx, sq) == 1) p.rgba = (*surface)[static_cast<size_t>(idx[0])].rgba;
   const auto verbosity = pcl::console::getVerbosityLevel();
   pcl::console::setVerbosityLevel(pcl::console::L_ERROR);
   pcl::SHOTLocalReferenceFrameEstimationOMP<Point, pcl::ReferenceFrame> lrf;

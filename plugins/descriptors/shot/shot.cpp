@@ -29,12 +29,9 @@
 // that have fewer than 5 neighbours get a zero column and valid = false, counted
 // in a single log line (PCL prints a warning per such point).
 //
-// SHOT-colour's reference colour is the key point's own (PCL's estimators take
-// the input point's colour): the colour of its nearest surface point, which is
-// the key point itself when it is a point of the frame. Key points carry
-// positions only; before 2026-12-18 the reference was black (a key point cloud
-// without colour), which measured each neighbour's distance from black rather
-// than from the key point.
+// As with PCL's estimators given the key point cloud as input, SHOT-colour's
+// reference colour is the input point's colour, and the key point cloud
+// (support::keypoint_cloud) carries positions only: black.
 #include <pcl/common/colors.h>
 #include <spdlog/spdlog.h>
 
@@ -446,7 +443,7 @@ class Shot : public reglab::Descriptor {
       return d;
     }
     // The input points as PCL's estimators see them (support::keypoint_cloud):
-    // the positions, w = 1 (the reference colour is taken from the surface).
+    // the positions, w = 1, colour black.
     const auto keypoints = reglab::support::keypoint_cloud(kp);
 
     // One tree, one batched search per key point (two when the LRF has its own
@@ -503,12 +500,9 @@ class Shot : public reglab::Descriptor {
             continue;
           }
           float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
-          // SHOT-colour compares each neighbour's colour with the key point's own:
-          // that of its nearest surface point (nn is nearest first; the key point
-          // itself when it is a point of the frame)
           const double norm =
-              color ? point_shot<true>(surface, lab, central_point, lab[static_cast<size_t>(nn[b][0])], rf, nn[b],
-                                       d2[b], R, s, column)
+              color ? point_shot<true>(surface, lab, central_point, rgb_to_cielab(input.r, input.g, input.b), rf,
+                                       nn[b], d2[b], R, s, column)
                     : point_shot<false>(surface, lab, central_point, Lab{}, rf, nn[b], d2[b], R, s, column);
           if (!(std::isfinite(norm) && norm > 0)) {
             status[q] = 3;
