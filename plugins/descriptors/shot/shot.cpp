@@ -31,7 +31,8 @@
 //
 // As with PCL's estimators given the key point cloud as input, SHOT-colour's
 // reference colour is the input point's colour, and the key point cloud
-// (support::keypoint_cloud) carries positions only: black.
+// (support::keypoint_cloud) carries positions only: black. The key point's own
+// colour (Tombari 2011's definition) was tried and registered worse: README.
 #include <pcl/common/colors.h>
 #include <spdlog/spdlog.h>
 
