@@ -326,15 +326,17 @@ using PclShotColour = pcl::SHOTColorEstimationOMP<Point, Point, pcl::SHOT1344, p
 
 }  // namespace
 
-TEST_CASE("shot: equals PCL's SHOTEstimationOMP on a real capture at paper-best's settings", "[shot]") {
-  const Coarse& c = capture();
-  const auto& kp = GENERATE(&Coarse::iss, &Coarse::grid);
-  const Keypoints& k = c.*kp;
+namespace {
+
+// Ours against PCL's estimator `Est` at paper-best's 6res support: the same validity
+// for every key point, over 200 valid, and every valid column bit-identical.
+template <class Est, class Sig>
+void check_equals_pcl(const Coarse& c, const Keypoints& k, long dim) {
   REQUIRE(k.size() > 200);
   const double radius = 6 * c.frame.resolution;
   const Descriptors ours =
       shot({{"radius", "6res"}, {"color", "auto"}, {"threads", "2"}})->describe(c.frame, k);
-  const Comparison cmp = compare(ours, pcl_shot<PclShot, pcl::SHOT352>(c.frame, k, radius, 0, 2), 352);
+  const Comparison cmp = compare(ours, pcl_shot<Est, Sig>(c.frame, k, radius, 0, 2), dim);
   INFO(k.size() << " key points, " << cmp.valid << " valid, " << cmp.identical << " bit-identical, max |diff| "
                 << cmp.max_abs);
   CHECK(cmp.same_validity == k.size());
@@ -343,22 +345,19 @@ TEST_CASE("shot: equals PCL's SHOTEstimationOMP on a real capture at paper-best'
   CHECK(cmp.identical == cmp.valid);
 }
 
+}  // namespace
+
+TEST_CASE("shot: equals PCL's SHOTEstimationOMP on a real capture at paper-best's settings", "[shot]") {
+  const Coarse& c = capture();
+  const auto& kp = GENERATE(&Coarse::iss, &Coarse::grid);
+  check_equals_pcl<PclShot, pcl::SHOT352>(c, c.*kp, 352);
+}
+
 TEST_CASE("shot: equals PCL's SHOTColorEstimationOMP on a real coloured capture", "[shot]") {
   const Coarse& c = coloured();
   REQUIRE(has_colour(*c.frame.cloud));
   const auto& kp = GENERATE(&Coarse::iss, &Coarse::grid);
-  const Keypoints& k = c.*kp;
-  REQUIRE(k.size() > 200);
-  const double radius = 6 * c.frame.resolution;
-  const Descriptors ours =
-      shot({{"radius", "6res"}, {"color", "auto"}, {"threads", "2"}})->describe(c.frame, k);
-  const Comparison cmp = compare(ours, pcl_shot<PclShotColour, pcl::SHOT1344>(c.frame, k, radius, 0, 2), 1344);
-  INFO(k.size() << " key points, " << cmp.valid << " valid, " << cmp.identical << " bit-identical, max |diff| "
-                << cmp.max_abs);
-  CHECK(cmp.same_validity == k.size());
-  REQUIRE(cmp.valid > 200);
-  CHECK(cmp.max_abs == 0);
-  CHECK(cmp.identical == cmp.valid);
+  check_equals_pcl<PclShotColour, pcl::SHOT1344>(c, c.*kp, 1344);
 }
 
 TEST_CASE("shot: equals PCL with a separate LRF radius and with key points PCL cannot describe", "[shot]") {

@@ -176,28 +176,22 @@ bool local_rf(const reglab::Cloud& surface, const Eigen::Vector4f& central_point
     dp = vij.row(ne).dot(v3);
     if (dp >= 0) plusNormal++;
   }
-  // tangent
-  plusTangentDirection1 = 2 * plusTangentDirection1 - valid_nn_points;
-  if (plusTangentDirection1 == 0) {
-    const int points = 5;
-    const int medianIndex = valid_nn_points / 2;
-    for (int i = -points / 2; i <= points / 2; i++)
-      if (vij.row(medianIndex - i).dot(v1) > 0) plusTangentDirection1++;
-    if (plusTangentDirection1 < points / 2 + 1) v1 *= -1;
-  } else if (plusTangentDirection1 < 0) {
-    v1 *= -1;
-  }
-  // normal
-  plusNormal = 2 * plusNormal - valid_nn_points;
-  if (plusNormal == 0) {
-    const int points = 5;
-    const int medianIndex = valid_nn_points / 2;
-    for (int i = -points / 2; i <= points / 2; i++)
-      if (vij.row(medianIndex - i).dot(v3) > 0) plusNormal++;
-    if (plusNormal < points / 2 + 1) v3 *= -1;
-  } else if (plusNormal < 0) {
-    v3 *= -1;
-  }
+  // PCL's sign disambiguation of an axis: towards the majority of the neighbours,
+  // at a tie towards the majority of the 5 around the median one
+  const auto disambiguate = [&](int plus, auto& axis) {
+    plus = 2 * plus - valid_nn_points;
+    if (plus == 0) {
+      const int points = 5;
+      const int medianIndex = valid_nn_points / 2;
+      for (int i = -points / 2; i <= points / 2; i++)
+        if (vij.row(medianIndex - i).dot(axis) > 0) plus++;
+      if (plus < points / 2 + 1) axis *= -1;
+    } else if (plus < 0) {
+      axis *= -1;
+    }
+  };
+  disambiguate(plusTangentDirection1, v1);  // tangent
+  disambiguate(plusNormal, v3);             // normal
   rf.row(0).matrix() = v1.head<3>().cast<float>();
   rf.row(2).matrix() = v3.head<3>().cast<float>();
   rf.row(1).matrix() = rf.row(2).cross(rf.row(0));
