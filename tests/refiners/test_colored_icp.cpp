@@ -15,12 +15,58 @@ TEST_CASE("colored_icp recovers the motion between neighbouring simulated views"
   const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
   const RefineResult r = test::refiner("colored_icp", {{"scales", scales}})->refine(pair.source, pair.target, start);
   // the paper refiners' tolerances (test_icp.cpp), but 1 cm at 30 % overlap
-  // (measured 7.0 mm, point-to-plane 2.8 mm: the simulated room's colours are
+  // (measured 5.5 mm, point-to-plane 2.8 mm: the simulated room's colours are
   // flat per surface, so the photometric term pulls at colour edges, where the
   // linear model of the target's colour fails, and a third of the pairs sit near
   // the overlap's border); the RMSE is not compared (the coarse scales' come first)
   test::check_recovers(r, pair, views, "colored_icp, scales " + scales,
                        test::ViewTolerance().rte_at_30(0.01).rmse_not_compared());
+}
+
+TEST_CASE("colored_icp: no colour gradient from fewer than three neighbours", "[colored_icp][gradient]") {
+  // Open3D's rule: a target point's colour gradient needs four points within
+  // twice max_correspondence_distance, itself counted. Two neighbours fit a
+  // gradient exactly, and a point at a depth edge with two neighbours a few
+  // millimetres off in another colour got one of 500-1600 per metre that
+  // outweighed the rest of the photometric term: on bench/beyond_refiners.py's
+  // room views 1 -> 0 coloured ICP ended 23 mm off where Open3D's ended 0.7 mm
+  // off (with the rule: 0.66 mm, both). Here: the textured wall and 30 isolated
+  // triangles 15 cm in front of it, 3 mm a side, black, white and grey corners
+  // (a two-neighbour gradient of about 330 per metre); the wall with them
+  // registered onto itself. The photometric rows of the information matrix are
+  // the gradients' (add_constraint_rows): the triangles must add only their
+  // geometric unit rows (one per pair and axis), not (1 - lambda) / lambda |d|^2
+  // per pair (about 3500 each).
+  const Cloud::Ptr wall = test::textured_wall(2.0, 1.5, 0, 0, 1);
+  auto with_triangles = std::make_shared<Cloud>(*wall);
+  int corners = 0;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 5; ++j)
+      for (int c = 0; c < 3; ++c) {
+        Point p;
+        p.x = static_cast<float>(0.15 + 0.3 * i + (c == 1 ? 0.003 : 0.0));
+        p.y = static_cast<float>(0.15 + 0.3 * j + (c == 2 ? 0.003 : 0.0));
+        p.z = 1.85f;
+        p.normal_x = 0, p.normal_y = 0, p.normal_z = -1;
+        p.r = p.g = p.b = static_cast<uint8_t>(c == 0 ? 0 : c == 1 ? 255 : 128);
+        with_triangles->push_back(p);
+        ++corners;
+      }
+  with_triangles->width = static_cast<uint32_t>(with_triangles->size());
+  const auto icp = test::refiner("colored_icp", {{"scales", "1"}, {"max_correspondence_distance", "2cm"}});
+  const Frame a = test::frame_of(wall, "wall"), b = test::frame_of(with_triangles, "wall and triangles");
+  const RefineResult plain = icp->refine(a, a, Eigen::Isometry3d::Identity());
+  const RefineResult both = icp->refine(b, b, Eigen::Isometry3d::Identity());
+  INFO("information (tx, ty): wall " << plain.information(3, 3) << ", " << plain.information(4, 4)
+                                     << "; with the triangles " << both.information(3, 3) << ", "
+                                     << both.information(4, 4) << "; pairs " << plain.correspondences << " and "
+                                     << both.correspondences);
+  REQUIRE(both.correspondences == plain.correspondences + static_cast<size_t>(corners));
+  // in-plane translation: the triangles' geometric unit rows and nothing more
+  // (tolerance 1 per corner; the gradients of two neighbours would add ~1e5)
+  CHECK(both.information(3, 3) < plain.information(3, 3) + 2.0 * corners);
+  CHECK(both.information(4, 4) < plain.information(4, 4) + 2.0 * corners);
+  CHECK(both.information(3, 3) >= plain.information(3, 3) + 0.5 * corners);
 }
 
 TEST_CASE("colored_icp coarse to fine from 3 degrees and 3.7 cm off", "[colored_icp][partial]") {

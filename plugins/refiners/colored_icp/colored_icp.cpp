@@ -90,7 +90,13 @@ std::vector<double> intensities(const reglab::Cloud& cloud) {
 }
 
 // The least-squares gradient of intensity on the tangent plane of point i from
-// its neighbours; zero when they do not span the plane.
+// its neighbours; zero when fewer than three (Open3D's rule: four points with q)
+// or when they do not span the plane. Two neighbours fit a gradient exactly, with
+// nothing to average their noise: an isolated point at a depth edge with two
+// neighbours a few millimetres off in another colour got gradients of 500-1600
+// per metre (intensity 0-1) that outweighed the rest of the photometric term,
+// and coloured ICP ended 23 mm off where Open3D's ends 0.7 mm off (the
+// simulated room's views 1 -> 0, bench/beyond_refiners.py).
 Vec3 tangent_gradient(const reglab::Cloud& cloud, const std::vector<double>& I, size_t i, const std::vector<int>& list,
                       const std::vector<float>& d2, double max_d2) {
   const reglab::Point& q = cloud[i];
@@ -114,9 +120,9 @@ Vec3 tangent_gradient(const reglab::Cloud& cloud, const std::vector<double>& I, 
     b += u * (I[static_cast<size_t>(list[k])] - cq);
     ++used;
   }
-  // two neighbours at least, and not on one line through q (relative conditioning)
+  // three neighbours at least, and not on one line through q (relative conditioning)
   const double trace = A.trace();
-  if (used < 2 || !(A.determinant() > 1e-6 * trace * trace)) return Vec3::Zero();
+  if (used < 3 || !(A.determinant() > 1e-6 * trace * trace)) return Vec3::Zero();
   const Eigen::Vector2d g = A.ldlt().solve(b);
   const Vec3 d = g.x() * t1 + g.y() * t2;
   return d.allFinite() ? d : Vec3::Zero();
@@ -150,8 +156,9 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
   long min_pairs() const override { return 6; }
 
   // Intensities of both clouds; the target's gradients from its nearest
-  // `gradient_neighbours` within twice max_correspondence_distance (Open3D's
-  // neighbourhood), each from its own neighbours: independent of the thread count.
+  // `gradient_neighbours` (q itself counted, as Open3D's max_nn) within twice
+  // max_correspondence_distance (Open3D's neighbourhood), each from its own
+  // neighbours: independent of the thread count.
   void prepare(const reglab::Cloud& source, const reglab::Cloud& target) override {
     IcpEstimator::prepare(source, target);
     source_intensity_ = intensities(source);
@@ -165,7 +172,7 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
       queries.resize(len);
       for (size_t j = 0; j < len; ++j) queries[j] = target[start + j].getVector3fMap();
       std::vector<std::vector<float>> d2;
-      const auto nn = index.neighbours(queries, 0, neighbours_ + 1, threads_, &d2);  // + 1: q itself
+      const auto nn = index.neighbours(queries, 0, neighbours_, threads_, &d2);  // q itself among them
 #pragma omp parallel for num_threads(threads_) schedule(static)
       for (long j = 0; j < static_cast<long>(len); ++j) {
         const auto k = static_cast<size_t>(j);
@@ -313,9 +320,10 @@ REGLAB_PLUGIN(
         reglab::p_double("lambda_geometric", 0.968, 1e-3, 1.0,
                          "weight of the geometric (point-to-plane) term, 1 - this the photometric term's (Open3D's "
                          "default)"),
-        reglab::p_int("gradient_neighbours", 30, 3, 200,
-                      "nearest neighbours (within twice max_correspondence_distance) a target point's colour gradient "
-                      "is fitted on (Open3D's max_nn)"),
+        reglab::p_int("gradient_neighbours", 30, 4, 200,
+                      "nearest neighbours, the point itself counted (Open3D's max_nn), within twice "
+                      "max_correspondence_distance that a target point's colour gradient is fitted on (no gradient "
+                      "with fewer than 4)"),
         reglab::p_int("scales", 3, 1, 6,
                       "coarse-to-fine levels: voxel copies at 2^(scales-1), ..., 2 res before the frames as given (1 = "
                       "the frames only)")}))
