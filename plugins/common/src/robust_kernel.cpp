@@ -59,7 +59,9 @@ const std::vector<std::string>& RobustKernel::names() {
 }
 
 void RobustEstimator::add(const IcpPair& pair, double w, IcpAccumulator& a) const {
-  const double weight = w * kernel_.weight(inner_.residual(pair));
+  // without a kernel the residual is not computed (for GICP it costs a 3x3
+  // inverse per pair); w * 1 is w, so the sums are the same to the bit
+  const double weight = kernel_.is_none() ? w : w * kernel_.weight(inner_.residual(pair));
   if (!(weight > 0)) return;
   inner_.add(pair, weight, a);
   ++a.pairs;

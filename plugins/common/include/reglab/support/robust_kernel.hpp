@@ -26,6 +26,8 @@ class RobustKernel {
   double weight(double residual) const { return weight_(residual, scale_); }
   const std::string& name() const { return name_; }
   double scale() const { return scale_; }
+  // every weight is 1 (no residual needed)
+  bool is_none() const { return name_ == "none"; }
 
  private:
   std::string name_;
