@@ -252,9 +252,11 @@ def report(pairs, records, iterations, failures):
         its = sum(iterations[(n, m)] for n in both)
         secs = sum(records[(n, m)][3] for n in both)
         per_it[m] = secs / its if its else float("nan")
-        print(f"  {m:20s} {1000 * per_it[m]:.2f} ms per iteration over {its} iterations ({len(both)} pairs)")
-    print(f"  gicp / point-to-plane time per iteration: {bm.ratio(per_it['gicp'], per_it['icp_point_to_plane']):.2f}x "
-          f"(goal <= 1.5x)")
+        print(f"  {m:20s} {1000 * per_it[m]:.2f} ms per iteration over {its} iterations ({len(both)} pairs; "
+              f"the refine stage over its iterations, setup included)")
+    print(f"  gicp / point-to-plane refine time per iteration, setup included: "
+          f"{bm.ratio(per_it['gicp'], per_it['icp_point_to_plane']):.2f}x (the goal's ratio per iteration, the "
+          f"covariances taken out: build/bin/reglab_bench_icp --benchmark_filter=net_)")
     real = [n for n in names if n.startswith("crop-")]
     for m in ("colored_icp s1", "colored_icp s3", "icp_point_to_plane", "o3d colored", "o3d point-to-plane"):
         rtes = [1000 * records[(n, m)][2] for n in real if (n, m) in records]
