@@ -12,6 +12,13 @@ name: colour-sequence
 # Neighbouring views are close (10 degrees on the 36-view pans), so one coarser
 # scale (2res) before the 1 cm cloud is enough; ICP stops at the criteria of
 # paper-best.yaml's sequence pipeline.
+#
+# Measured by odometry alone (`WORK=DIR VIEWS=8 SEQUENCES=frag115
+# bench/sequence_odometry.py build/bin/reglab`: the first 8 views of the coloured
+# frag_115 orbit, 10 degrees apart): ATE 3.0 mm, against 7.2 mm with
+# paper-best.yaml's point-to-plane and 30.8 mm with Open3D 0.16's
+# compute_rgbd_odometry (hybrid term, its default depth_diff_max 3 cm; 72.7 mm
+# at 7 cm).
 preprocess:
   - voxel_grid: {leaf: 1cm}
   - normals: {radius: 3res}
