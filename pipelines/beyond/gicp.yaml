@@ -2,8 +2,10 @@ reglab: 1
 name: beyond-gicp
 # default.yaml with Generalized ICP (Segal 2009) as the refiner: the same coarse
 # stages (FPFH and sample consensus on a 2 cm copy, key points on a 5 cm grid),
-# then plane-to-plane ICP with per-point covariances from 20 neighbours on the
-# 1 cm cloud, at the default's correspondence distance and iteration cap.
+# then plane-to-plane ICP on the 1 cm cloud, at the default's correspondence
+# distance and iteration cap, each point's covariance from its normal (the
+# normals filter's 3res neighbourhood; `covariance_from: neighbours` takes its
+# 20 nearest neighbours instead, as Open3D does).
 # Measured against Open3D's registration_generalized_icp: bench/beyond_refiners.py.
 preprocess:
   - voxel_grid: {leaf: 1cm}

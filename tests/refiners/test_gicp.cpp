@@ -2,6 +2,8 @@
 // neighbouring simulated views and consecutive real captures, identical clouds
 // give the identity, the thread count changes nothing, bad parameters are
 // InputErrors with the file's line and column.
+#include <limits>
+
 #include "beyond_support.hpp"
 
 using namespace reglab;
@@ -9,10 +11,40 @@ using namespace reglab;
 TEST_CASE("gicp recovers the motion between neighbouring simulated views", "[gicp][partial]") {
   // 24 views: 15 degrees apart, about 75 % overlap; 12: 30 degrees, about 50 %; 8: 45 degrees, about 30 %
   const int views = GENERATE(24, 12, 8);
+  // covariances from the views' normals (auto, the default) and from 20 neighbours
+  const std::string from = GENERATE(as<std::string>(), "auto", "neighbours");
   const test::ViewPair& pair = test::kinect2_pair(views);
   const Eigen::Isometry3d start = test::near(pair.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
   // the paper refiners' tolerances (test_icp.cpp), the RMSE falling
-  test::check_recovers(test::refiner("gicp")->refine(pair.source, pair.target, start), pair, views, "gicp");
+  test::check_recovers(test::refiner("gicp", {{"covariance_from", from}})->refine(pair.source, pair.target, start),
+                       pair, views, "gicp, covariance_from " + from);
+}
+
+TEST_CASE("gicp: points without a normal take their covariance from their neighbours", "[gicp][covariance]") {
+  // auto on frames without normals is neighbours, to the bit (the degeneracy
+  // check off: it would estimate the target's normals)
+  const test::ViewPair& p = test::kinect2_pair(12);
+  auto bare = [](const Frame& f) {
+    auto c = std::make_shared<Cloud>(*f.cloud);
+    for (auto& q : *c) q.normal_x = q.normal_y = q.normal_z = std::numeric_limits<float>::quiet_NaN();
+    Frame out = f;
+    out.cloud = c;
+    return out;
+  };
+  const Frame s = bare(p.source), t = bare(p.target);
+  const Eigen::Isometry3d start = test::near(p.T_target_source, 0.5, Eigen::Vector3d(0.01, -0.01, 0.005));
+  auto run = [&](const char* from) {
+    return test::refiner("gicp", {{"covariance_from", from}, {"degeneracy_threshold", "0"}})->refine(s, t, start);
+  };
+  const RefineResult a = run("auto"), b = run("neighbours");
+  REQUIRE(a.iterations > 2);
+  CHECK(a.T_target_source.matrix() == b.T_target_source.matrix());
+  CHECK(a.rmse_per_iteration == b.rmse_per_iteration);
+  // and the normals are what auto reads: with them the answer differs (in the
+  // last bits at least: another neighbourhood), and is as right
+  const RefineResult n = test::refiner("gicp", {{"degeneracy_threshold", "0"}})->refine(p.source, p.target, start);
+  CHECK(n.T_target_source.matrix() != a.T_target_source.matrix());
+  CHECK(translation_error_m(n.T_target_source, p.T_target_source) < 0.005);
 }
 
 TEST_CASE("gicp from farther away: 3 degrees and 3.7 cm off on 15-degree neighbours", "[gicp][partial]") {

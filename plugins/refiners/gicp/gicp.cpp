@@ -13,7 +13,13 @@
 // The covariances are computed once per registration in prepare(), each from
 // its own neighbourhood (NearestNeighbours returns neighbours sorted by distance
 // and index), so they do not depend on the thread count; the sums are the loop's
-// fixed-chunk reduction.
+// fixed-chunk reduction. Because the two larger eigenvalues are both set to 1,
+// the regularised covariance depends on the neighbourhood only through its
+// smallest eigenvector, the surface normal: U diag(epsilon, 1, 1) U^T =
+// I - (1 - epsilon) n n^T. With `covariance_from: auto` (the default) a point
+// with a normal (the `normals` filter's, from its own neighbourhood) takes its
+// covariance from it, with no neighbour search; the others from their
+// `covariance_neighbours` nearest neighbours.
 //
 // The residual a robust kernel weighs is sqrt(2 epsilon e^T M e): for two samples
 // of one plane (both covariances flat along the same normal, the sum 2 epsilon
@@ -21,6 +27,7 @@
 // what it means for the other refiners.
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -35,20 +42,38 @@ using Mat3 = Eigen::Matrix3d;
 using reglab::support::IcpAccumulator;
 using reglab::support::IcpPair;
 
-// The regularised covariance of every point of `cloud` from its k nearest
-// neighbours (itself included): U diag(epsilon, 1, 1) U^T, U the eigenvectors
-// of the sample covariance, smallest eigenvalue first. With fewer than three
-// neighbours (a cloud of fewer points) the covariance is the identity: no shape.
-std::vector<Mat3> covariances(const reglab::Cloud& cloud, int k, double epsilon, int threads) {
+bool has_normal(const reglab::Point& p) {
+  const Vec3 n = p.getNormalVector3fMap().cast<double>();
+  return n.allFinite() && n.squaredNorm() > 0;
+}
+
+// The regularised covariance of every point of `cloud`: U diag(epsilon, 1, 1)
+// U^T, U the eigenvectors of the sample covariance of its k nearest neighbours
+// (itself included), smallest eigenvalue first; with `from_normals`, for a
+// point with a normal, I - (1 - epsilon) n n^T (the same matrix with the
+// normal's neighbourhood), the neighbour search only for the points without
+// one. With fewer than three neighbours (a cloud of fewer points) the
+// covariance is the identity: no shape.
+std::vector<Mat3> covariances(const reglab::Cloud& cloud, int k, double epsilon, bool from_normals, int threads) {
   std::vector<Mat3> out(cloud.size(), Mat3::Identity());
+  std::vector<size_t> search;  // the points whose covariance needs their neighbours
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    if (from_normals && has_normal(cloud[i])) {
+      const Vec3 n = cloud[i].getNormalVector3fMap().cast<double>().normalized();
+      out[i] = Mat3::Identity() - (1 - epsilon) * n * n.transpose();
+    } else {
+      search.push_back(i);
+    }
+  }
+  if (search.empty()) return out;
   const reglab::NearestNeighbours index(cloud);
   const Vec3 shape(epsilon, 1, 1);
   const size_t block = 16384;  // bounds the neighbour lists' memory
   std::vector<Eigen::Vector3f> queries;
-  for (size_t start = 0; start < cloud.size(); start += block) {
-    const size_t len = std::min(block, cloud.size() - start);
+  for (size_t start = 0; start < search.size(); start += block) {
+    const size_t len = std::min(block, search.size() - start);
     queries.resize(len);
-    for (size_t j = 0; j < len; ++j) queries[j] = cloud[start + j].getVector3fMap();
+    for (size_t j = 0; j < len; ++j) queries[j] = cloud[search[start + j]].getVector3fMap();
     const auto nn = index.neighbours(queries, 0, k, threads);
 #pragma omp parallel for num_threads(threads) schedule(static)
     for (long j = 0; j < static_cast<long>(len); ++j) {
@@ -65,7 +90,7 @@ std::vector<Mat3> covariances(const reglab::Cloud& cloud, int k, double epsilon,
       Eigen::SelfAdjointEigenSolver<Mat3> eig;
       eig.computeDirect(c / static_cast<double>(list.size()));
       const Mat3& U = eig.eigenvectors();
-      if (U.allFinite()) out[start + static_cast<size_t>(j)] = U * shape.asDiagonal() * U.transpose();
+      if (U.allFinite()) out[search[start + static_cast<size_t>(j)]] = U * shape.asDiagonal() * U.transpose();
     }
   }
   return out;
@@ -77,20 +102,23 @@ class GicpEstimator : public reglab::support::IcpEstimator {
   struct Settings {
     int neighbours;
     double epsilon;
+    bool from_normals;  // covariance_from: auto
     explicit Settings(const reglab::Params& p)
-        : neighbours(static_cast<int>(p.integer("covariance_neighbours"))), epsilon(p.real("covariance_epsilon")) {}
+        : neighbours(static_cast<int>(p.integer("covariance_neighbours"))),
+          epsilon(p.real("covariance_epsilon")),
+          from_normals(p.str("covariance_from") == "auto") {}
   };
 
   GicpEstimator(const Settings& s, const reglab::support::IcpOptions& o)
-      : k_(s.neighbours), epsilon_(s.epsilon), threads_(o.threads) {}
+      : k_(s.neighbours), epsilon_(s.epsilon), from_normals_(s.from_normals), threads_(o.threads) {}
 
   const char* name() const override { return "generalized-ICP"; }
   long min_pairs() const override { return 6; }
 
   void prepare(const reglab::Cloud& source, const reglab::Cloud& target) override {
     IcpEstimator::prepare(source, target);
-    source_cov_ = covariances(source, k_, epsilon_, threads_);
-    target_cov_ = covariances(target, k_, epsilon_, threads_);
+    source_cov_ = of(source);
+    target_cov_ = of(target);
   }
 
   double residual(const IcpPair& pair) const override {
@@ -121,8 +149,13 @@ class GicpEstimator : public reglab::support::IcpEstimator {
     return C.inverse();  // 3x3: the closed form; C is positive definite (each term's eigenvalues >= epsilon)
   }
 
+  std::vector<Mat3> of(const reglab::Cloud& cloud) const {
+    return covariances(cloud, k_, epsilon_, from_normals_, threads_);
+  }
+
   int k_;
   double epsilon_;
+  bool from_normals_;
   int threads_;
   std::vector<Mat3> source_cov_, target_cov_;
 };
@@ -136,4 +169,8 @@ REGLAB_ICP_REFINER_WITH(
                       "nearest neighbours (the point itself included) whose covariance is each point's (small_gicp's "
                       "default)"),
         reglab::p_double("covariance_epsilon", 1e-3, 1e-6, 1.0,
-                         "the regularised covariance's eigenvalue along the normal, the others 1 (the paper's epsilon)")}))
+                         "the regularised covariance's eigenvalue along the normal, the others 1 (the paper's epsilon)"),
+        reglab::p_enum("covariance_from", "auto", {"auto", "neighbours"},
+                       "auto: a point with a normal takes I - (1 - epsilon) n n^T (the same regularised "
+                       "covariance, from the normal's neighbourhood; no neighbour search), the others as neighbours; "
+                       "neighbours: every point from its covariance_neighbours nearest neighbours")}))
