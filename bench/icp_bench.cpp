@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 
 #include "reglab/cloud.hpp"
 #include "bench_support.hpp"
@@ -89,7 +90,7 @@ void icp(benchmark::State& state, const std::string& name) {
 // the cost of one more iteration (correspondence search, sums, 6x6 solve).
 // Issue 19's "gicp at most 1.5x point-to-plane's time per iteration" is this
 // counter's ratio.
-void icp_net(benchmark::State& state, const std::string& name) {
+void icp_net(benchmark::State& state, const std::string& name, const std::map<std::string, std::string>& extra = {}) {
   const Pair& p = pair();
   if (!p.ok) {
     state.SkipWithError("data/pcl-pairwise/capture0001.pcd or capture0002.pcd absent");
@@ -97,11 +98,12 @@ void icp_net(benchmark::State& state, const std::string& name) {
   }
   const long kNet = 20;
   auto refiner_of = [&](long iterations) {
-    return make<reglab::Refiner>(reglab::Kind::Refiner, name,
-                                 {{"max_iterations", std::to_string(iterations)},
-                                  {"transformation_epsilon", "0"},
-                                  {"relative_rmse", "0"},
-                                  {"threads", std::to_string(state.range(0))}});
+    std::map<std::string, std::string> v = extra;
+    v.insert({{"max_iterations", std::to_string(iterations)},
+              {"transformation_epsilon", "0"},
+              {"relative_rmse", "0"},
+              {"threads", std::to_string(state.range(0))}});
+    return make<reglab::Refiner>(reglab::Kind::Refiner, name, v);
   };
   const auto one = refiner_of(1), more = refiner_of(1 + kNet);
   using clock = std::chrono::steady_clock;
@@ -133,6 +135,7 @@ void point_to_point(benchmark::State& s) { icp(s, "icp_point_to_point"); }
 void point_to_plane(benchmark::State& s) { icp(s, "icp_point_to_plane"); }
 void net_point_to_plane(benchmark::State& s) { icp_net(s, "icp_point_to_plane"); }
 void net_gicp(benchmark::State& s) { icp_net(s, "gicp"); }
+void net_gicp_neighbours(benchmark::State& s) { icp_net(s, "gicp", {{"covariance_from", "neighbours"}}); }
 void net_symmetric_icp(benchmark::State& s) { icp_net(s, "symmetric_icp"); }
 
 }  // namespace
@@ -141,5 +144,6 @@ BENCHMARK(point_to_point)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRea
 BENCHMARK(point_to_plane)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(net_point_to_plane)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(net_gicp)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(net_gicp_neighbours)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(net_symmetric_icp)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();
