@@ -117,8 +117,8 @@ class GicpEstimator : public reglab::support::IcpEstimator {
 
   void prepare(const reglab::Cloud& source, const reglab::Cloud& target) override {
     IcpEstimator::prepare(source, target);
-    source_cov_ = of(source);
-    target_cov_ = of(target);
+    source_cov_ = covariances(source, k_, epsilon_, from_normals_, threads_);
+    target_cov_ = covariances(target, k_, epsilon_, from_normals_, threads_);
   }
 
   double residual(const IcpPair& pair) const override {
@@ -147,10 +147,6 @@ class GicpEstimator : public reglab::support::IcpEstimator {
     const Mat3 C = target_cov_[static_cast<size_t>(pair.target)] +
                    R * source_cov_[static_cast<size_t>(pair.source)] * R.transpose();
     return C.inverse();  // 3x3: the closed form; C is positive definite (each term's eigenvalues >= epsilon)
-  }
-
-  std::vector<Mat3> of(const reglab::Cloud& cloud) const {
-    return covariances(cloud, k_, epsilon_, from_normals_, threads_);
   }
 
   int k_;
