@@ -10,9 +10,13 @@ pipeline runs, exactly as shipped, with `reglab run PIPELINE --source S --target
                 the reference is pipelines/paper-best.yaml's answer (held to loop
                 consistency by tests/matrix), computed once and kept in WORK
 
-A pair is recovered when RRE < 2 deg and RTE < 5 cm (bench/partial_overlap.py's
-definition). Prints one row per pipeline and pair (key points, verdict, RRE, RTE)
-and a count of recovered pairs per pipeline.
+A pair is recovered when the verdict is not `failed` and RRE < 2 deg and RTE < 5 cm
+(bench/partial_overlap.py's bounds). A failed coarse alignment falls back to the
+identity, and on the consecutive captures (a few degrees and 11-21 cm apart) ICP
+alone often converges from there: such a pose is right but not the pipeline's
+recovery (its verdict is `failed`); the count "pose" says how many poses were
+within the bounds whatever the verdict. Prints one row per pipeline and pair (key
+points, RANSAC inliers, verdict, RRE, RTE) and the counts per pipeline.
 
 Usage: tests/matrix/paper_pairs.py REGLAB WORK [PIPELINE...]   (from the repository root;
 default: every pipelines/paper/*.yaml). PAIRS=REGEX keeps the pairs whose name matches.
@@ -37,8 +41,51 @@ MAX_RRE, MAX_RTE = 2.0, 0.05
 TAG = os.environ.get("TAG", "run")
 
 
+def viewpoint(path):
+    """A PCD header's VIEWPOINT (tx ty tz qw qx qy qz) as a 4x4 matrix."""
+    with open(path, "rb") as f:
+        for line in f:
+            words = line.split()
+            if words and words[0] == b"VIEWPOINT":
+                t, (w, x, y, z) = np.array(words[1:4], float), np.array(words[4:8], float)
+                V = np.eye(4)
+                V[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+                V[:3, 3] = t
+                return V
+            if words and words[0] == b"DATA":
+                break
+    return np.eye(4)
+
+
+def with_viewpoint(path, V):
+    """Rewrites the VIEWPOINT line of the PCD header at `path` to the pose V (the data
+    after the header is copied as it is)."""
+    data = open(path, "rb").read()
+    start = data.index(b"VIEWPOINT")
+    end = data.index(b"\n", start)
+    R, t = V[:3, :3], V[:3, 3]
+    w = np.sqrt(max(0.0, 1 + np.trace(R))) / 2
+    if w > 1e-6:
+        q = [w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)]
+    else:  # a half turn: the axis from the diagonal
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        v = np.sqrt(max(0.0, 1 + R[i, i] - R[j, j] - R[k, k])) / 2
+        q = [(R[k, j] - R[j, k]) / (4 * v), 0, 0, 0]
+        q[1 + i], q[1 + j], q[1 + k] = v, (R[j, i] + R[i, j]) / (4 * v), (R[k, i] + R[i, k]) / (4 * v)
+    line = "VIEWPOINT " + " ".join(f"{x:.9g}" for x in list(t) + list(q))
+    open(path, "wb").write(data[:start] + line.encode() + data[end:])
+
+
 def moved_copy(path, name):
-    """bench/partial_overlap.py's moved copy: 40 deg about z, then 1.5 m along x."""
+    """bench/partial_overlap.py's moved copy: 40 deg about z, then 1.5 m along x. The
+    sensor moves with the scan (the copy's VIEWPOINT is T times the original's): the
+    normals filter orients normals towards the sensor origin, and a copy that kept
+    the original's (0, 0, 0) had normals flipped where the origin lies behind the
+    moved surfaces (SHOT, whose histograms take the normals' signs, then failed the
+    mOSD copies with every detector; a copy rotated about the sensor alone passed)."""
     a = np.radians(40)
     T = np.eye(4)
     T[:3, :3] = [[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]
@@ -49,6 +96,7 @@ def moved_copy(path, name):
         pc = o3d.io.read_point_cloud(path)
         pc.transform(T)
         o3d.io.write_point_cloud(out, pc, write_ascii=False)
+        with_viewpoint(out, T @ viewpoint(path))
         np.savetxt(truth, T)
     return out, truth
 
@@ -96,7 +144,7 @@ def main():
     cache = json.load(open(cache_file)) if os.path.exists(cache_file) else {}
     todo = pairs()
     recovered = {}
-    print(f"{'pipeline':42s} {'pair':20s} {'keypoints':>11s} {'verdict':8s} {'RRE_deg':>8s} {'RTE_m':>7s} ok")
+    print(f"{'pipeline':42s} {'pair':20s} {'keypoints':>11s} {'inl':>4s} {'verdict':8s} {'RRE_deg':>8s} {'RTE_m':>7s} ok")
     for pipeline in PIPELINES:
         name = os.path.splitext(os.path.basename(pipeline))[0]
         for pair, src, tgt, truth in todo:
@@ -107,18 +155,21 @@ def main():
             r = cache[key]
             if "error" in r:
                 print(f"{name:42s} {pair:20s} error: {r['error']}")
-                recovered.setdefault(name, []).append(False)
+                recovered.setdefault(name, []).append((False, False))
                 continue
             rre, rte = rre_rte(r["T_target_source"], np.loadtxt(truth))
-            ok = rre < MAX_RRE and rte < MAX_RTE
-            recovered.setdefault(name, []).append(ok)
+            pose = rre < MAX_RRE and rte < MAX_RTE
+            ok = pose and r["verdict"] != "failed"
+            recovered.setdefault(name, []).append((ok, pose))
             kp = f"{r['source_keypoints']}/{r['target_keypoints']}"
             why = "" if r["converged"] else " " + r.get("reason", "")[:90]
-            print(f"{name:42s} {pair:20s} {kp:>11s} {r['verdict']:8s} {rre:8.2f} {rte:7.3f} {'yes' if ok else 'NO'}{why}",
+            inl = str(r.get("coarse_inliers", "-"))
+            mark = "yes" if ok else ("NO (pose ok)" if pose else "NO")
+            print(f"{name:42s} {pair:20s} {kp:>11s} {inl:>4s} {r['verdict']:8s} {rre:8.2f} {rte:7.3f} {mark}{why}",
                   flush=True)
     print()
     for name, oks in recovered.items():
-        print(f"{name:42s} recovered {sum(oks)}/{len(oks)}")
+        print(f"{name:42s} recovered {sum(o for o, _ in oks)}/{len(oks)}  (pose within bounds {sum(p for _, p in oks)})")
 
 
 if __name__ == "__main__":
