@@ -3,7 +3,9 @@ name: sift3d-fpfh-icp_point_to_plane
 # One of the paper's sixteen combinations (Amamra & Boumaza): detector x descriptor x
 # refiner, with the same preprocessing and coarse alignment for all of them.
 #   detector:   SIFT 3D (PCL SIFTKeypoint), plugin defaults
-#   descriptor: FPFH, 33 bins
+#   descriptor: FPFH, 33 bins; 10res = about 7.5 cm: with 5res (3.75 cm) RANSAC found
+#               2-5 inliers on PCL's consecutive captures 3->2, 4->3, 5->4 with every
+#               detector, ISS3D included (tests/matrix/paper_pairs.py, issue 22)
 #   aligner:    sample consensus with pre-rejection
 #   refiner:    point-to-plane ICP
 # Radii are multiples of the measured cloud resolution (about 0.75 cm after the
@@ -12,6 +14,6 @@ preprocess:
   - voxel_grid: {leaf: 1cm}
   - normals: {radius: 3res}
 detector:   {sift3d: {}}
-descriptor: {fpfh: {radius: 5res}}
+descriptor: {fpfh: {radius: 10res}}
 aligner:    {ransac: {max_iterations: 50000, inlier_threshold: 2.5res, seed: 42}}
 refiner:    {icp_point_to_plane: {max_correspondence_distance: 3res, max_iterations: 50}}

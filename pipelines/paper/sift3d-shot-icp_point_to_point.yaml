@@ -3,8 +3,10 @@ name: sift3d-shot-icp_point_to_point
 # One of the paper's sixteen combinations (Amamra & Boumaza): detector x descriptor x
 # refiner, with the same preprocessing and coarse alignment for all of them.
 #   detector:   SIFT 3D (PCL SIFTKeypoint), plugin defaults
-#   descriptor: SHOT, 352 floats; 10res = about 7.5 cm (the paper's best, 3.5-4.5 cm,
-#               is 5-6res here and fails on PCL's real Kinect pairs: see plugins/descriptors/shot)
+#   descriptor: SHOT, 352 floats; 15res = about 11 cm (the paper's best, 3.5-4.5 cm,
+#               is 5-6res here and fails on PCL's real Kinect pairs: see plugins/descriptors/shot;
+#               10res left Harris3D and SIFT3D 2-4 RANSAC inliers on consecutive captures:
+#               tests/matrix/paper_pairs.py, issue 22)
 #   aligner:    sample consensus with pre-rejection
 #   refiner:    point-to-point ICP (PCL IterativeClosestPoint, SVD)
 # Radii are multiples of the measured cloud resolution (about 0.75 cm after the
@@ -13,6 +15,6 @@ preprocess:
   - voxel_grid: {leaf: 1cm}
   - normals: {radius: 3res}
 detector:   {sift3d: {}}
-descriptor: {shot: {radius: 10res}}
+descriptor: {shot: {radius: 15res}}
 aligner:    {ransac: {max_iterations: 50000, inlier_threshold: 2.5res, seed: 42}}
 refiner:    {icp_point_to_point: {max_correspondence_distance: 3res, max_iterations: 50}}

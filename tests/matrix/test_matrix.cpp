@@ -118,29 +118,21 @@ void run_matrix(const std::string& detector, const std::string& descriptor, cons
     // partial overlap: view 1 onto view 0 (15 degrees of pan, about 75 % overlap).
     // Not view 2 (30 degrees): there iss3d-fpfh lands 0.74-0.82 m off at this 2 cm
     // voxel, sliding along a wall while reporting converged, and susan-fpfh fails
-    // its coarse alignment (27-30 degrees off); the other 12 pass (measured). The
-    // shipped pipelines are held to 30 and 45 degrees below.
+    // its coarse alignment (27-30 degrees off); the other 12 pass (measured with FPFH
+    // at 5res, before issue 22; not remeasured since). The shipped pipelines are held
+    // to 30 and 45 degrees below.
     //
-    // harris3d-fpfh: on this view pair Harris3D's defaults give 311/332 key points
-    // whose FPFH matches leave RANSAC 3 inliers (min_inliers 5), and the pair ends
-    // not converged, 10.6 degrees off (measured 2026-12-17 with the code of 081b4bb
-    // and of today alike; it passed on the machine of an earlier session, so the
-    // simulated views differ in their last bits between machines and this pair is
-    // on the edge). Issue 22 (detector defaults that starve the comparison) owns
-    // the fix; until then this case asserts the honest outcome: converged within
-    // the tolerance, or not converged with its reason (never a silent wrong answer).
-    const bool may_fail_honestly = detector == "harris3d" && descriptor == "fpfh";
+    // harris3d-fpfh: with FPFH at 5res this pair left RANSAC 3 inliers of 311/332 key
+    // points and ended not converged, 10.6 degrees off (2026-12-17); with the paper
+    // pipelines' FPFH at 10res (issue 22) it converges, 0.02 deg / 0.3 mm (point-to-plane)
+    // and 0.04 deg / 2.3 mm (point-to-point), 346/354 key points, so it is held to the
+    // tolerance like the others.
     const auto& v = room_views();
     const PreparedFrame target = pipeline.prepare(v[0]);
     for (size_t k : {1}) {
       const PreparedFrame source = pipeline.prepare(v[k], target.frame.resolution);
       const PairResult r = pipeline.register_prepared(source, target);
       const std::string label = "room view " + std::to_string(k) + " onto view 0 (" + std::to_string(15 * k) + " deg apart)";
-      if (may_fail_honestly && !r.converged) {
-        INFO(label << ": not converged: " << r.reason);
-        CHECK_FALSE(r.reason.empty());
-        continue;
-      }
       check(label, r, truth_of(v[k], v[0]), tol);
     }
     return;
