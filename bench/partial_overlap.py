@@ -58,6 +58,7 @@ import open3d as o3d
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import open3d_pair  # noqa: E402  (the one copy of Open3D's tutorial pipeline)
 from open3d_pair import rre_rte  # noqa: E402
+import moved_scan  # noqa: E402  (the moved copies, their sensor pose moved with them)
 
 REGLAB, RUNS, PIPELINES = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
 DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
@@ -173,14 +174,9 @@ def simulate(work, name, scene, views):
 
 
 def moved_copy(work, path, name):
-    a = np.radians(40)
-    T = np.eye(4)
-    T[:3, :3] = [[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]
-    T[0, 3] = 1.5
-    pc = o3d.io.read_point_cloud(path)
-    pc.transform(T)
+    T = moved_scan.rotation_z_then_x(40, 1.5)
     out = os.path.join(work, name + "_moved.pcd")
-    o3d.io.write_point_cloud(out, pc, write_ascii=False)
+    moved_scan.moved_copy(path, out, T)
     return out, T
 
 

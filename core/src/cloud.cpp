@@ -92,7 +92,17 @@ Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T) {
     p.getVector3fMap() = R * p.getVector3fMap() + t;
     p.getNormalVector3fMap() = R * p.getNormalVector3fMap();
   }
+  move_sensor(*out, T);
   return out;
+}
+
+void move_sensor(Cloud& cloud, const Eigen::Affine3d& A) {
+  // the rotation of a similarity (a scaled copy): its linear part over the scale
+  const Eigen::Matrix3d R = A.linear() / std::cbrt(A.linear().determinant());
+  const Eigen::Vector3d o = A * cloud.sensor_origin_.head<3>().cast<double>();
+  cloud.sensor_origin_.head<3>() = o.cast<float>();
+  cloud.sensor_orientation_ = Eigen::Quaternionf((R * cloud.sensor_orientation_.toRotationMatrix().cast<double>()).cast<float>());
+  cloud.sensor_orientation_.normalize();
 }
 
 // ---- resolution ------------------------------------------------------------

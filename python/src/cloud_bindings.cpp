@@ -102,7 +102,7 @@ non-contiguous array, mismatched rows or no finite point.)doc")
             py::gil_scoped_release release;
             return transformed(c, iso);
           },
-          "T"_a, "A copy with points and normals mapped by the 4x4 rigid transform T.")
+          "T"_a, "A copy with points, normals and the sensor pose mapped by the 4x4 rigid transform T.")
       .def(
           "remove_non_finite", [](const Cloud& c) { return remove_non_finite(c); },
           "A copy without the NaN / infinite points (unorganized).")

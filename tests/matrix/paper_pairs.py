@@ -31,72 +31,25 @@ import subprocess
 import sys
 
 import numpy as np
-import open3d as o3d
 
 REGLAB, WORK = sys.argv[1], sys.argv[2]
 PIPELINES = sys.argv[3:] or sorted(glob.glob("pipelines/paper/*.yaml"))
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DATA = os.path.join(ROOT, "data")
+sys.path.insert(0, os.path.join(ROOT, "bench"))
+import moved_scan  # noqa: E402  (bench/partial_overlap.py's moved copies)
 MAX_RRE, MAX_RTE = 2.0, 0.05
 TAG = os.environ.get("TAG", "run")
 
 
-def viewpoint(path):
-    """A PCD header's VIEWPOINT (tx ty tz qw qx qy qz) as a 4x4 matrix."""
-    with open(path, "rb") as f:
-        for line in f:
-            words = line.split()
-            if words and words[0] == b"VIEWPOINT":
-                t, (w, x, y, z) = np.array(words[1:4], float), np.array(words[4:8], float)
-                V = np.eye(4)
-                V[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
-                V[:3, 3] = t
-                return V
-            if words and words[0] == b"DATA":
-                break
-    return np.eye(4)
-
-
-def with_viewpoint(path, V):
-    """Rewrites the VIEWPOINT line of the PCD header at `path` to the pose V (the data
-    after the header is copied as it is)."""
-    data = open(path, "rb").read()
-    start = data.index(b"VIEWPOINT")
-    end = data.index(b"\n", start)
-    R, t = V[:3, :3], V[:3, 3]
-    w = np.sqrt(max(0.0, 1 + np.trace(R))) / 2
-    if w > 1e-6:
-        q = [w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)]
-    else:  # a half turn: the axis from the diagonal
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        v = np.sqrt(max(0.0, 1 + R[i, i] - R[j, j] - R[k, k])) / 2
-        q = [(R[k, j] - R[j, k]) / (4 * v), 0, 0, 0]
-        q[1 + i], q[1 + j], q[1 + k] = v, (R[j, i] + R[i, j]) / (4 * v), (R[k, i] + R[i, k]) / (4 * v)
-    line = "VIEWPOINT " + " ".join(f"{x:.9g}" for x in list(t) + list(q))
-    open(path, "wb").write(data[:start] + line.encode() + data[end:])
-
-
 def moved_copy(path, name):
-    """bench/partial_overlap.py's moved copy: 40 deg about z, then 1.5 m along x. The
-    sensor moves with the scan (the copy's VIEWPOINT is T times the original's): the
-    normals filter orients normals towards the sensor origin, and a copy that kept
-    the original's (0, 0, 0) had normals flipped where the origin lies behind the
-    moved surfaces (SHOT, whose histograms take the normals' signs, then failed the
-    mOSD copies with every detector; a copy rotated about the sensor alone passed)."""
-    a = np.radians(40)
-    T = np.eye(4)
-    T[:3, :3] = [[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]
-    T[0, 3] = 1.5
+    """bench/partial_overlap.py's moved copy (bench/moved_scan.py: 40 deg about z, then
+    1.5 m along x, the sensor pose moved with the scan)."""
+    T = moved_scan.rotation_z_then_x(40, 1.5)
     out = os.path.join(WORK, name + "_moved.pcd")
     truth = os.path.join(WORK, name + "_truth.txt")
     if not os.path.exists(out):
-        pc = o3d.io.read_point_cloud(path)
-        pc.transform(T)
-        o3d.io.write_point_cloud(out, pc, write_ascii=False)
-        with_viewpoint(out, T @ viewpoint(path))
+        moved_scan.moved_copy(path, out, T)
         np.savetxt(truth, T)
     return out, truth
 

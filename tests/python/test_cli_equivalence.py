@@ -76,7 +76,9 @@ def test_arrays_equal_clouds(tmp_path):
     pts = np.ascontiguousarray(cloud.points[::7])
     moved = reglab.Cloud(pts).transformed(np.array([[1, 0, 0, 0.03], [0, 1, 0, 0], [0, 0, 1, 0.01], [0, 0, 0, 1.0]]))
     reglab.write_cloud(tmp_path / "a.pcd", reglab.Cloud(pts))
-    reglab.write_cloud(tmp_path / "b.pcd", moved)
+    # the array holds points only: the file gets the same floats without the moved
+    # sensor pose `transformed` carries (normals are oriented towards it)
+    reglab.write_cloud(tmp_path / "b.pcd", reglab.Cloud(np.ascontiguousarray(moved.points)))
     pipeline = PIPELINES / "paper-best.yaml"
     cli = cli_json("run", pipeline, "--source", tmp_path / "a.pcd", "--target", tmp_path / "b.pcd")
     r = reglab.Pipeline.from_yaml(pipeline).register(pts, np.ascontiguousarray(moved.points))

@@ -201,3 +201,53 @@ TEST_CASE("load_transform reads a 4x4 matrix and rejects non-rigid ones") {
   test::write_file(dir + "/word.txt", "1 0 0 x\n");
   CHECK_THROWS_WITH(load_transform(dir + "/word.txt"), Contains("word.txt:1"));
 }
+
+TEST_CASE("transformed moves the sensor pose with the cloud") {
+  // hand-computed: origin (1, 0, 0), no rotation; T = 90 degrees about z, then
+  // (0, 0, 2): origin (0, 1, 2), orientation the 90-degree turn
+  auto c = grid_50x50();
+  c->sensor_origin_ = Eigen::Vector4f(1, 0, 0, 0);
+  c->sensor_orientation_ = Eigen::Quaternionf::Identity();
+  const Eigen::Isometry3d T = make_transform(90, Eigen::Vector3d::UnitZ(), {0, 0, 2});
+  const Cloud::Ptr m = transformed(*c, T);
+  CHECK((m->sensor_origin_.head<3>() - Eigen::Vector3f(0, 1, 2)).norm() < 1e-6f);
+  CHECK(m->sensor_origin_[3] == 0);
+  CHECK((m->sensor_orientation_.toRotationMatrix() - T.linear().cast<float>()).cwiseAbs().maxCoeff() < 1e-6f);
+  // a similarity (the study's scaled copies): the origin scaled, the orientation the rotation alone
+  Cloud s = *c;
+  move_sensor(s, Eigen::Affine3d(Eigen::Scaling(2.0)));
+  CHECK((s.sensor_origin_.head<3>() - Eigen::Vector3f(2, 0, 0)).norm() < 1e-6f);
+  CHECK(s.sensor_orientation_.angularDistance(Eigen::Quaternionf::Identity()) < 1e-6f);
+}
+
+TEST_CASE("normals estimated on a moved copy are the original's turned, none flipped") {
+  // mOSD learn17 moved by 40 degrees about z and 1.5 m along x (the moved copies
+  // of the studies and benchmarks), normals estimated after the move and oriented
+  // towards the sensor: with the sensor moved along (transformed), every normal is
+  // the original's rotated; with the original's sensor pose kept (the old copies),
+  // some surfaces' normals come out flipped (SHOT reads their signs: issue 22)
+  const Registry& reg = test::registry();
+  auto normals = reg.create<Filter>("normals", reg.require(Kind::Filter, "normals").info->params.with({{"radius", "3cm"}}));
+  const Frame raw = test::frame_of(load_cloud(test::data_file("mosd/learn17.pcd")), "learn17");
+  const Eigen::Isometry3d T = make_transform(40, Eigen::Vector3d::UnitZ(), {1.5, 0, 0});
+  auto flipped = [&](const Cloud::Ptr& moved) {
+    const Frame a = normals->apply(raw), b = normals->apply(test::frame_of(moved, "moved"));
+    REQUIRE(a.cloud->size() == b.cloud->size());
+    long n = 0, flips = 0;
+    for (size_t i = 0; i < a.cloud->size(); ++i) {
+      const Eigen::Vector3d na = (*a.cloud)[i].getNormalVector3fMap().cast<double>();
+      const Eigen::Vector3d nb = (*b.cloud)[i].getNormalVector3fMap().cast<double>();
+      if (!na.allFinite() || !nb.allFinite()) continue;
+      ++n;
+      flips += (T.linear() * na).dot(nb) < 0;
+    }
+    REQUIRE(n > 10000);
+    return flips;
+  };
+  const Cloud::Ptr moved = transformed(*raw.cloud, T);
+  CHECK(flipped(moved) == 0);
+  Cloud::Ptr kept = std::make_shared<Cloud>(*moved);
+  kept->sensor_origin_ = raw.cloud->sensor_origin_;
+  kept->sensor_orientation_ = raw.cloud->sensor_orientation_;
+  CHECK(flipped(kept) > 100);
+}

@@ -42,7 +42,13 @@ FarPoints far_points(const Cloud& cloud, double factor = 20.0);
 // A copy without non-finite points (unorganized).
 Cloud::Ptr remove_non_finite(const Cloud& cloud);
 // Transforms points and normals.
+// The cloud moved by T: points, normals and the sensor pose (sensor_origin_,
+// sensor_orientation_), so that normals oriented towards the viewpoint after the
+// move point as on a scan taken from the moved sensor.
 Cloud::Ptr transformed(const Cloud& cloud, const Eigen::Isometry3d& T);
+// The sensor pose of `cloud` moved by A (a rigid motion or a similarity: the
+// origin by A, the orientation by A's rotation).
+void move_sensor(Cloud& cloud, const Eigen::Affine3d& A);
 
 }  // namespace reglab
 

@@ -108,6 +108,12 @@ Cloud::Ptr moved_cloud(const Cloud& in, const Eigen::Affine3d& A) {
     p.normal_y = static_cast<float>(nn.y());
     p.normal_z = static_cast<float>(nn.z());
   }
+  // the sensor moves with the scan: normals estimated on the copy are oriented
+  // towards the moved viewpoint, as on a scan taken from there (with the
+  // original's, some surfaces of a copy moved 1.5 m had their normals flipped,
+  // and SHOT, which reads their signs, matched 3 of 357 key points of mOSD
+  // learn17 instead of 22: tests/matrix/paper_pairs.py, issue 22)
+  move_sensor(*out, A);
   return out;
 }
 

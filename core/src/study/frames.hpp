@@ -74,7 +74,7 @@ std::string preprocess_key(const PipelineSpec& p);
 // The metric leaf of the pipeline's first voxel-grid filter with one
 // (Filter::voxel_leaf), 0 without one.
 double voxel_leaf(const PipelineSpec& p, const Registry& registry);
-// The cloud moved by a similarity (normals rotated).
+// The cloud moved by a similarity (normals rotated, the sensor pose moved).
 Cloud::Ptr moved_cloud(const Cloud& in, const Eigen::Affine3d& A);
 std::vector<Eigen::Vector3f> moved_points(const std::vector<Eigen::Vector3f>& pts, const Eigen::Affine3d& A);
 
