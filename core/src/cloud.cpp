@@ -101,7 +101,8 @@ void move_sensor(Cloud& cloud, const Eigen::Affine3d& A) {
   const Eigen::Matrix3d R = A.linear() / std::cbrt(A.linear().determinant());
   const Eigen::Vector3d o = A * cloud.sensor_origin_.head<3>().cast<double>();
   cloud.sensor_origin_.head<3>() = o.cast<float>();
-  cloud.sensor_orientation_ = Eigen::Quaternionf((R * cloud.sensor_orientation_.toRotationMatrix().cast<double>()).cast<float>());
+  const Eigen::Matrix3d turned = R * cloud.sensor_orientation_.toRotationMatrix().cast<double>();
+  cloud.sensor_orientation_ = Eigen::Quaternionf(turned.cast<float>());
   cloud.sensor_orientation_.normalize();
 }
 

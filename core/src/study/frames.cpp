@@ -110,9 +110,9 @@ Cloud::Ptr moved_cloud(const Cloud& in, const Eigen::Affine3d& A) {
   }
   // the sensor moves with the scan: normals estimated on the copy are oriented
   // towards the moved viewpoint, as on a scan taken from there (with the
-  // original's, some surfaces of a copy moved 1.5 m had their normals flipped,
-  // and SHOT, which reads their signs, matched 3 of 357 key points of mOSD
-  // learn17 instead of 22: tests/matrix/paper_pairs.py, issue 22)
+  // original's, most normals of mOSD learn17 moved 40 degrees and 1.5 m came
+  // out flipped, and SHOT, which reads their signs, lost the copies:
+  // tests/matrix/paper_pairs.py, issue 22)
   move_sensor(*out, A);
   return out;
 }
