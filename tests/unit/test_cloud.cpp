@@ -221,14 +221,15 @@ TEST_CASE("transformed moves the sensor pose with the cloud") {
 }
 
 TEST_CASE("normals estimated on a moved copy are the original's turned, none flipped") {
-  // mOSD learn17 moved by 40 degrees about z and 1.5 m along x (the moved copies
+  // mOSD learn17 on a 1 cm voxel grid moved by 40 degrees about z and 1.5 m along x (the moved copies
   // of the studies and benchmarks), normals estimated after the move and oriented
   // towards the sensor: with the sensor moved along (transformed), every normal is
   // the original's rotated; with the original's sensor pose kept (the old copies),
   // some surfaces' normals come out flipped (SHOT reads their signs: issue 22)
   const Registry& reg = test::registry();
   auto normals = reg.create<Filter>("normals", reg.require(Kind::Filter, "normals").info->params.with({{"radius", "3cm"}}));
-  const Frame raw = test::frame_of(load_cloud(test::data_file("mosd/learn17.pcd")), "learn17");
+  auto voxel = reg.create<Filter>("voxel_grid", reg.require(Kind::Filter, "voxel_grid").info->params.with({{"leaf", "1cm"}}));
+  const Frame raw = voxel->apply(test::frame_of(load_cloud(test::data_file("mosd/learn17.pcd")), "learn17"));
   const Eigen::Isometry3d T = make_transform(40, Eigen::Vector3d::UnitZ(), {1.5, 0, 0});
   auto flipped = [&](const Cloud::Ptr& moved) {
     const Frame a = normals->apply(raw), b = normals->apply(test::frame_of(moved, "moved"));
@@ -241,7 +242,7 @@ TEST_CASE("normals estimated on a moved copy are the original's turned, none fli
       ++n;
       flips += (T.linear() * na).dot(nb) < 0;
     }
-    REQUIRE(n > 10000);
+    REQUIRE(n > 5000);
     return flips;
   };
   const Cloud::Ptr moved = transformed(*raw.cloud, T);
