@@ -59,6 +59,16 @@ const Pair& pair() {
   return p;
 }
 
+// `name` running exactly `iterations` iterations (criteria off) on state.range(0) threads.
+std::shared_ptr<reglab::Refiner> capped(const std::string& name, long iterations, const benchmark::State& state,
+                                        std::map<std::string, std::string> values = {}) {
+  values.insert({{"max_iterations", std::to_string(iterations)},
+                 {"transformation_epsilon", "0"},
+                 {"relative_rmse", "0"},
+                 {"threads", std::to_string(state.range(0))}});
+  return make<reglab::Refiner>(reglab::Kind::Refiner, name, values);
+}
+
 void icp(benchmark::State& state, const std::string& name) {
   const Pair& p = pair();
   if (!p.ok) {
@@ -66,11 +76,7 @@ void icp(benchmark::State& state, const std::string& name) {
     return;
   }
   const long iterations = 20;
-  auto refiner = make<reglab::Refiner>(reglab::Kind::Refiner, name,
-                                       {{"max_iterations", std::to_string(iterations)},
-                                        {"transformation_epsilon", "0"},
-                                        {"relative_rmse", "0"},
-                                        {"threads", std::to_string(state.range(0))}});
+  auto refiner = capped(name, iterations, state);
   int done = 0;
   for (auto _ : state) {
     const auto r = refiner->refine(p.source, p.target, Eigen::Isometry3d::Identity());
@@ -97,15 +103,7 @@ void icp_net(benchmark::State& state, const std::string& name, const std::map<st
     return;
   }
   const long kNet = 20;
-  auto refiner_of = [&](long iterations) {
-    std::map<std::string, std::string> v = extra;
-    v.insert({{"max_iterations", std::to_string(iterations)},
-              {"transformation_epsilon", "0"},
-              {"relative_rmse", "0"},
-              {"threads", std::to_string(state.range(0))}});
-    return make<reglab::Refiner>(reglab::Kind::Refiner, name, v);
-  };
-  const auto one = refiner_of(1), more = refiner_of(1 + kNet);
+  const auto one = capped(name, 1, state, extra), more = capped(name, 1 + kNet, state, extra);
   using clock = std::chrono::steady_clock;
   double net = 0, setup = 0;
   int done = 0;

@@ -18,11 +18,13 @@ size_t count_finite(const Cloud& cloud) {
   return static_cast<size_t>(std::count_if(cloud.begin(), cloud.end(), [](const Point& p) { return is_finite(p); }));
 }
 
+bool has_normal(const Point& p) {
+  return is_finite(p) && std::isfinite(p.normal_x) && std::isfinite(p.normal_y) && std::isfinite(p.normal_z) &&
+         (p.normal_x != 0 || p.normal_y != 0 || p.normal_z != 0);
+}
+
 bool has_normals(const Cloud& cloud) {
-  return std::any_of(cloud.begin(), cloud.end(), [](const Point& p) {
-    return is_finite(p) && std::isfinite(p.normal_x) && std::isfinite(p.normal_y) && std::isfinite(p.normal_z) &&
-           (p.normal_x != 0 || p.normal_y != 0 || p.normal_z != 0);
-  });
+  return std::any_of(cloud.begin(), cloud.end(), [](const Point& p) { return has_normal(p); });
 }
 
 bool has_colour(const Cloud& cloud) {

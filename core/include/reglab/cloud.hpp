@@ -10,7 +10,8 @@ namespace reglab {
 
 bool is_finite(const Point& p);
 size_t count_finite(const Cloud& cloud);
-bool has_normals(const Cloud& cloud);  // at least one finite normal
+bool has_normal(const Point& p);       // a finite point with a finite, non-zero normal
+bool has_normals(const Cloud& cloud);  // at least one finite normal (has_normal)
 bool has_colour(const Cloud& cloud);   // at least one non-black point
 
 // Mean distance to the nearest neighbour over finite points (PCL's

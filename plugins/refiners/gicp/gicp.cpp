@@ -42,11 +42,6 @@ using Mat3 = Eigen::Matrix3d;
 using reglab::support::IcpAccumulator;
 using reglab::support::IcpPair;
 
-bool has_normal(const reglab::Point& p) {
-  const Vec3 n = p.getNormalVector3fMap().cast<double>();
-  return n.allFinite() && n.squaredNorm() > 0;
-}
-
 // The regularised covariance of every point of `cloud`: U diag(epsilon, 1, 1)
 // U^T, U the eigenvectors of the sample covariance of its k nearest neighbours
 // (itself included), smallest eigenvalue first; with `from_normals`, for a
@@ -58,7 +53,7 @@ std::vector<Mat3> covariances(const reglab::Cloud& cloud, int k, double epsilon,
   std::vector<Mat3> out(cloud.size(), Mat3::Identity());
   std::vector<size_t> search;  // the points whose covariance needs their neighbours
   for (size_t i = 0; i < cloud.size(); ++i) {
-    if (from_normals && has_normal(cloud[i])) {
+    if (from_normals && reglab::has_normal(cloud[i])) {
       const Vec3 n = cloud[i].getNormalVector3fMap().cast<double>().normalized();
       out[i] = Mat3::Identity() - (1 - epsilon) * n * n.transpose();
     } else {
