@@ -48,6 +48,7 @@
 #include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/threads.hpp"
+#include "ransac_score.hpp"
 #include "stage_floor.hpp"
 
 namespace {
@@ -156,6 +157,7 @@ double verify_seconds(const AlignResult& a, const Keypoints& skp, const Keypoint
     src.col(static_cast<long>(c)) = skp.positions[static_cast<size_t>(a.correspondences[c].source)];
     dst.col(static_cast<long>(c)) = tkp.positions[static_cast<size_t>(a.correspondences[c].target)];
   }
+  const ransac::Residuals residuals(src, dst);  // the aligner's own scoring loop
   const Eigen::Matrix3f R = a.T_target_source.linear().cast<float>();
   const Eigen::Vector3f t = a.T_target_source.translation().cast<float>();
   const float thr2 = static_cast<float>(threshold * threshold);
@@ -164,15 +166,15 @@ double verify_seconds(const AlignResult& a, const Keypoints& skp, const Keypoint
   const int reps = static_cast<int>(std::max<size_t>(200, 2000000 / std::max<size_t>(1, n)));
   long sink = 0;
   double best = std::numeric_limits<double>::infinity();
+  std::vector<float> d2;
   for (int trial = 0; trial < 5; ++trial) {
     const double s = seconds([&] {
       for (int r = 0; r < reps; ++r) {
+        residuals.squared(R, t, d2);
         long count = 0;
         int last = -1;
-        for (size_t c = 0; c < n; ++c) {
-          const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
-          if (d2 < thr2 && a.correspondences[c].source != last) ++count, last = a.correspondences[c].source;
-        }
+        for (size_t c = 0; c < n; ++c)
+          if (d2[c] < thr2 && a.correspondences[c].source != last) ++count, last = a.correspondences[c].source;
         sink += count;
       }
     });

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <limits>
+#include <utility>
+#include <vector>
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -40,27 +42,55 @@ int thread_count(int threads) {
 #endif
 }
 
+// The k smallest (distance, index) pairs of one query, in order: an insertion
+// scan over the query's distances (k is small: 1-10). Ties go to the lower index,
+// as std::partial_sort over (distance, index) pairs orders them.
+class KBest {
+ public:
+  explicit KBest(int k) : k_(k) { best_.reserve(static_cast<size_t>(k) + 1); }
+  void clear() { best_.clear(); }
+  void offer(float d, int j) {
+    if (static_cast<int>(best_.size()) == k_ && !(d < best_.back().first)) return;  // j only grows: ties lose
+    auto at = best_.end();
+    while (at != best_.begin() && d < (at - 1)->first) --at;
+    best_.insert(at, {d, j});
+    if (static_cast<int>(best_.size()) > k_) best_.pop_back();
+  }
+  const std::vector<std::pair<float, int>>& best() const { return best_; }
+
+ private:
+  int k_;
+  std::vector<std::pair<float, int>> best_;
+};
+
 // Exact kNN by blocked distance matrices (GEMM); k smallest per query column.
+// Each block's distances are laid out one query per column (nr x len), so a
+// query's scan reads contiguous memory; blocks of 64 queries keep the matrix in
+// cache (12k references: 3 MB).
 std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, int k, int threads) {
   const long nq = q.data.cols(), nr = r.data.cols();
   std::vector<std::vector<Correspondence>> out(static_cast<size_t>(nq));
   if (nq == 0 || nr == 0 || k <= 0) return out;
-  const long block = 256;
+  const long block = 64;
   const long nblocks = (nq + block - 1) / block;
   const int kk = static_cast<int>(std::min<long>(k, nr));
-#pragma omp parallel for schedule(dynamic) num_threads(thread_count(threads))
-  for (long b = 0; b < nblocks; ++b) {
-    const long start = b * block, len = std::min(block, nq - start);
-    // squared distances: |q|^2 + |r|^2 - 2 q.r  (len x nr)
-    Eigen::MatrixXf d2 = -2.0f * (q.data.middleCols(start, len).transpose() * r.data);
-    d2.colwise() += q.sq_norm.segment(start, len);
-    d2.rowwise() += r.sq_norm.transpose();
-    std::vector<std::pair<float, int>> row(static_cast<size_t>(nr));
-    for (long i = 0; i < len; ++i) {
-      for (long j = 0; j < nr; ++j) row[static_cast<size_t>(j)] = {std::max(0.0f, d2(i, j)), static_cast<int>(j)};
-      std::partial_sort(row.begin(), row.begin() + kk, row.end());
-      auto& list = out[static_cast<size_t>(start + i)];
-      for (int m = 0; m < kk; ++m) list.push_back({-1, row[m].second, std::sqrt(row[m].first)});
+#pragma omp parallel num_threads(thread_count(threads))
+  {
+    Eigen::MatrixXf d2;
+    KBest best(kk);
+#pragma omp for schedule(dynamic)
+    for (long b = 0; b < nblocks; ++b) {
+      const long start = b * block, len = std::min(block, nq - start);
+      // squared distances: (-2 q.r + |q|^2) + |r|^2, in that order (nr x len)
+      d2.noalias() = r.data.transpose() * q.data.middleCols(start, len);
+      for (long i = 0; i < len; ++i) {
+        const float qn = q.sq_norm[start + i];
+        const float* col = d2.col(i).data();
+        best.clear();
+        for (long j = 0; j < nr; ++j) best.offer(std::max(0.0f, (-2.0f * col[j] + qn) + r.sq_norm[j]), static_cast<int>(j));
+        auto& list = out[static_cast<size_t>(start + i)];
+        for (const auto& [d, j] : best.best()) list.push_back({-1, j, std::sqrt(d)});
+      }
     }
   }
   return out;

@@ -1,11 +1,16 @@
 // The ransac aligner's verification step: key-point inliers cannot tell a pose
 // from a decoy that more (wrong) correspondences vote for; the frames can.
 #include <cmath>
+#include <cstring>
+#include <random>
+
+#include <Eigen/Geometry>
 
 #include "reglab/cloud.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/synthetic.hpp"
+#include "ransac_score.hpp"
 #include "test_support.hpp"
 
 using namespace reglab;
@@ -83,4 +88,31 @@ TEST_CASE("ransac's dense verification picks the pose the frames agree on", "[ra
     CHECK(translation_error_m(r.T_target_source, s.truth) < 1e-4);
     CHECK(r.inliers.size() == 6);
   }
+}
+
+// The scoring loop (ransac_score.hpp) lays the positions out one coordinate per
+// array so it vectorises; its residuals must be Eigen's (R s + t - d).squaredNorm()
+// to the bit, or the hypotheses' scores and their tie-breaks would change.
+TEST_CASE("ransac's scoring residuals equal Eigen's squaredNorm to the bit", "[ransac]") {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-3.0f, 3.0f);
+  const long n = 20000;
+  Eigen::Matrix3Xf src(3, n), dst(3, n);
+  for (long c = 0; c < n; ++c)
+    for (int a = 0; a < 3; ++a) src(a, c) = u(rng), dst(a, c) = u(rng);
+  const ransac::Residuals residuals(src, dst);
+  std::vector<float> d2;
+  long differ = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::Matrix3f R =
+        Eigen::AngleAxisf(u(rng), Eigen::Vector3f(u(rng), u(rng), u(rng)).normalized()).toRotationMatrix();
+    const Eigen::Vector3f t(u(rng), u(rng), u(rng));
+    residuals.squared(R, t, d2);
+    REQUIRE(d2.size() == static_cast<size_t>(n));
+    for (long c = 0; c < n; ++c) {
+      const float eigen = (R * src.col(c) + t - dst.col(c)).squaredNorm();
+      differ += std::memcmp(&eigen, &d2[static_cast<size_t>(c)], sizeof(float)) != 0;
+    }
+  }
+  CHECK(differ == 0);
 }

@@ -30,6 +30,7 @@
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
 #include "ransac_iterations.hpp"
+#include "ransac_score.hpp"
 
 #include <spdlog/spdlog.h>
 
@@ -130,18 +131,18 @@ struct Candidates {
   Eigen::Matrix3Xf src, dst;                            // column c: the positions of all[c]
   float thr2 = 0;                                       // the inlier threshold, squared
 
+  reglab::ransac::Residuals residuals;                  // the same positions, for the scoring loop
+
   // Score: number of source key points with at least one candidate within the threshold.
   void score(const Eigen::Matrix4f& T, Hypothesis& h) const {
-    const Eigen::Matrix3f R = T.topLeftCorner<3, 3>();
-    const Eigen::Vector3f t = T.topRightCorner<3, 1>();
+    const std::vector<float>& d2 = squared(T);
     long count = 0;
     double err = 0;
     int last_source = -1;
     for (size_t c = 0; c < all.size(); ++c) {
-      const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
-      if (d2 < thr2 && all[c].source != last_source) {
+      if (d2[c] < thr2 && all[c].source != last_source) {
         ++count;
-        err += d2;
+        err += d2[c];
         last_source = all[c].source;
       }
     }
@@ -155,22 +156,28 @@ struct Candidates {
   // threshold (a neighbour of the true match) is a wrong pair and would bias the
   // refit (on a frame registered onto itself, by 0.15 mm and 0.005 deg).
   std::vector<long> inliers_of(const Eigen::Matrix4f& T) const {
-    const Eigen::Matrix3f R = T.topLeftCorner<3, 3>();
-    const Eigen::Vector3f t = T.topRightCorner<3, 1>();
+    const std::vector<float>& d2 = squared(T);
     std::vector<long> in;
     float best_d2 = 0;
     for (size_t c = 0; c < all.size(); ++c) {
-      const float d2 = (R * src.col(static_cast<long>(c)) + t - dst.col(static_cast<long>(c))).squaredNorm();
-      if (!(d2 < thr2)) continue;
+      if (!(d2[c] < thr2)) continue;
       // candidates of one source key point are consecutive (knn lists in order)
       if (!in.empty() && all[static_cast<size_t>(in.back())].source == all[c].source) {
-        if (d2 < best_d2) in.back() = static_cast<long>(c), best_d2 = d2;
+        if (d2[c] < best_d2) in.back() = static_cast<long>(c), best_d2 = d2[c];
         continue;
       }
       in.push_back(static_cast<long>(c));
-      best_d2 = d2;
+      best_d2 = d2[c];
     }
     return in;
+  }
+
+ private:
+  // The squared residuals under T, in a buffer of the calling thread's own.
+  const std::vector<float>& squared(const Eigen::Matrix4f& T) const {
+    thread_local std::vector<float> d2;
+    residuals.squared(T.topLeftCorner<3, 3>(), T.topRightCorner<3, 1>(), d2);
+    return d2;
   }
 };
 
@@ -227,6 +234,7 @@ class Ransac : public reglab::Aligner {
       c.src.col(static_cast<long>(m)) = P[static_cast<size_t>(c.all[m].source)];
       c.dst.col(static_cast<long>(m)) = Q[static_cast<size_t>(c.all[m].target)];
     }
+    c.residuals = reglab::ransac::Residuals(c.src, c.dst);
     return c;
   }
 
