@@ -42,54 +42,63 @@ int thread_count(int threads) {
 #endif
 }
 
-// The k smallest (distance, index) pairs of one query, in order: an insertion
-// scan over the query's distances (k is small: 1-10). Ties go to the lower index,
-// as std::partial_sort over (distance, index) pairs orders them.
+// The k smallest (distance, index) pairs of one query, in order, offered in
+// increasing index: an insertion into a short sorted list (k is small: 1-10),
+// with the k-th distance kept apart for the quick rejection of most offers. Ties
+// go to the lower index, as std::partial_sort over (distance, index) pairs orders them.
 class KBest {
  public:
   explicit KBest(int k) : k_(k) { best_.reserve(static_cast<size_t>(k) + 1); }
-  void clear() { best_.clear(); }
+  void clear() { best_.clear(), worst_ = std::numeric_limits<float>::infinity(); }
+  bool wants(float d) const { return d < worst_ || static_cast<int>(best_.size()) < k_; }
   void offer(float d, int j) {
-    if (static_cast<int>(best_.size()) == k_ && !(d < best_.back().first)) return;  // j only grows: ties lose
     auto at = best_.end();
     while (at != best_.begin() && d < (at - 1)->first) --at;
     best_.insert(at, {d, j});
     if (static_cast<int>(best_.size()) > k_) best_.pop_back();
+    if (static_cast<int>(best_.size()) == k_) worst_ = best_.back().first;
   }
   const std::vector<std::pair<float, int>>& best() const { return best_; }
 
  private:
   int k_;
+  float worst_ = std::numeric_limits<float>::infinity();
   std::vector<std::pair<float, int>> best_;
 };
 
 // Exact kNN by blocked distance matrices (GEMM); k smallest per query column.
-// Each block's distances are laid out one query per column (nr x len), so a
-// query's scan reads contiguous memory; blocks of 64 queries keep the matrix in
-// cache (12k references: 3 MB).
+// The block's matrix is read column by column (contiguous), each of its rows
+// feeding that query's k-best list, rather than row by row across the whole matrix.
 std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, int k, int threads) {
   const long nq = q.data.cols(), nr = r.data.cols();
   std::vector<std::vector<Correspondence>> out(static_cast<size_t>(nq));
   if (nq == 0 || nr == 0 || k <= 0) return out;
-  const long block = 64;
+  const long block = 256;
   const long nblocks = (nq + block - 1) / block;
   const int kk = static_cast<int>(std::min<long>(k, nr));
 #pragma omp parallel num_threads(thread_count(threads))
   {
     Eigen::MatrixXf d2;
-    KBest best(kk);
+    std::vector<KBest> best(static_cast<size_t>(block), KBest(kk));
 #pragma omp for schedule(dynamic)
     for (long b = 0; b < nblocks; ++b) {
       const long start = b * block, len = std::min(block, nq - start);
-      // squared distances: (-2 q.r + |q|^2) + |r|^2, in that order (nr x len)
-      d2.noalias() = r.data.transpose() * q.data.middleCols(start, len);
+      // squared distances: |q|^2 + |r|^2 - 2 q.r  (len x nr)
+      d2 = -2.0f * (q.data.middleCols(start, len).transpose() * r.data);
+      d2.colwise() += q.sq_norm.segment(start, len);
+      d2.rowwise() += r.sq_norm.transpose();
+      for (long i = 0; i < len; ++i) best[static_cast<size_t>(i)].clear();
+      for (long j = 0; j < nr; ++j) {
+        const float* col = d2.col(j).data();
+        for (long i = 0; i < len; ++i) {
+          const float d = std::max(0.0f, col[i]);
+          KBest& list = best[static_cast<size_t>(i)];
+          if (list.wants(d)) list.offer(d, static_cast<int>(j));
+        }
+      }
       for (long i = 0; i < len; ++i) {
-        const float qn = q.sq_norm[start + i];
-        const float* col = d2.col(i).data();
-        best.clear();
-        for (long j = 0; j < nr; ++j) best.offer(std::max(0.0f, (-2.0f * col[j] + qn) + r.sq_norm[j]), static_cast<int>(j));
         auto& list = out[static_cast<size_t>(start + i)];
-        for (const auto& [d, j] : best.best()) list.push_back({-1, j, std::sqrt(d)});
+        for (const auto& [d, j] : best[static_cast<size_t>(i)].best()) list.push_back({-1, j, std::sqrt(d)});
       }
     }
   }

@@ -44,7 +44,6 @@ class NearestNeighbours {
 
  private:
   struct Impl;
-  void build();
   std::unique_ptr<Impl> impl_;
 };
 

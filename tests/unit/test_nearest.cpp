@@ -1,0 +1,90 @@
+// NearestNeighbours' radius search (a uniform grid since issue 20) promises
+// pcl::search::KdTree's radiusSearch: the same neighbours, the same squared
+// distances, in the same order. Checked on real scans at the radii the shipped
+// pipelines use and beyond, for queries on, off and far from the data.
+#include <pcl/filters/voxel_grid.h>
+#include <pcl/search/kdtree.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "reglab/cloud.hpp"
+#include "reglab/engine/data.hpp"
+#include "reglab/nearest.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+
+namespace {
+
+bool same_bits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+// Lists that differ from PCL's (indices, order or squared distance bits).
+size_t differing(const Cloud& cloud, const std::vector<Eigen::Vector3f>& queries, double radius, int threads) {
+  const NearestNeighbours nn(cloud);
+  std::vector<std::vector<float>> d2;
+  const auto lists = nn.neighbours(queries, radius, 0, threads, &d2);
+  pcl::search::KdTree<Point> tree;  // sorted results
+  tree.setInputCloud(cloud.makeShared());
+  size_t differ = 0;
+  std::vector<int> ref;
+  std::vector<float> ref_d2;
+  for (size_t i = 0; i < queries.size(); ++i) {
+    Point q;
+    q.getVector3fMap() = queries[i];
+    tree.radiusSearch(q, radius, ref, ref_d2);
+    bool same = ref.size() == lists[i].size() && ref == lists[i] && d2[i].size() == ref_d2.size();
+    for (size_t m = 0; same && m < ref_d2.size(); ++m) same = same_bits(ref_d2[m], d2[i][m]);
+    differ += !same;
+  }
+  return differ;
+}
+
+}  // namespace
+
+TEST_CASE("radius neighbours equal pcl::search::KdTree's on real scans, bit for bit", "[nearest]") {
+  const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0001.pcd"));
+  const Cloud::Ptr raw = remove_non_finite(*capture.cloud);
+  Cloud::Ptr voxel(new Cloud);
+  pcl::VoxelGrid<Point> grid;
+  grid.setInputCloud(raw);
+  grid.setLeafSize(0.01f, 0.01f, 0.01f);
+  grid.filter(*voxel);
+  for (const Cloud* cloud : {voxel.get(), raw.get()}) {
+    // every 7th point as a query, each also moved off the data by a third of the radius
+    for (const double radius : {0.004, 0.025, 0.0751, 0.15}) {
+      std::vector<Eigen::Vector3f> queries;
+      for (size_t i = 0; i < cloud->size(); i += cloud == raw.get() ? 97 : 7) {
+        const Eigen::Vector3f p = (*cloud)[i].getVector3fMap();
+        queries.push_back(p);
+        queries.push_back(p + Eigen::Vector3f(1, -1, 1).normalized() * static_cast<float>(radius / 3));
+      }
+      queries.push_back(Eigen::Vector3f(50, 50, 50));  // far from everything: no neighbours
+      INFO("points " << cloud->size() << ", radius " << radius << ", queries " << queries.size());
+      CHECK(differing(*cloud, queries, radius, 2) == 0);
+    }
+  }
+}
+
+TEST_CASE("radius neighbours: non-finite queries find nothing, tiny radii over a wide extent still work",
+          "[nearest]") {
+  Cloud cloud;
+  for (int i = 0; i < 200; ++i) {
+    Point p;
+    p.x = static_cast<float>(i) * 1e3f;  // 200 km wide: a 1 mm grid would not fit its cell keys
+    p.y = static_cast<float>(i % 7) * 1e-4f;
+    p.z = 0;
+    cloud.push_back(p);
+  }
+  std::vector<Eigen::Vector3f> queries = {cloud[5].getVector3fMap(), cloud[77].getVector3fMap(),
+                                          Eigen::Vector3f(std::numeric_limits<float>::quiet_NaN(), 0, 0)};
+  const NearestNeighbours nn(cloud);
+  const auto lists = nn.neighbours(queries, 0.001, 0, 1);
+  REQUIRE(lists.size() == 3);
+  CHECK(lists[0] == std::vector<int>{5});
+  CHECK(lists[1] == std::vector<int>{77});
+  CHECK(lists[2].empty());
+  CHECK(differing(cloud, {queries[0], queries[1]}, 0.001, 1) == 0);
+  CHECK(differing(cloud, {queries[0], queries[1]}, 2500.0, 1) == 0);  // a radius spanning the cloud
+}
