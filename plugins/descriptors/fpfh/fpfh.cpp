@@ -13,7 +13,7 @@
 // Equal to PCL's FPFHEstimation bit for bit on a real capture
 // (tests/descriptors). Every key point's histogram depends on its own
 // neighbourhood only, so the thread count does not change it.
-#include <pcl/features/pfh_tools.h>
+#include <Eigen/Core>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -37,6 +37,47 @@ struct Settings {
   explicit Settings(const reglab::Params& p) : radius(p.length("radius")), threads(p.integer("threads")) {}
 };
 
+// pcl::computePairFeatures (pfh_tools.h), the same arithmetic in the same order,
+// inlined, with one shortcut: PCL orders the pair by comparing
+// acos(|angle1|) > acos(|angle2|); acos is decreasing, so that is |angle1| <
+// |angle2| unless the two are so close that acosf's rounding could tie them,
+// and only then are the two arccosines computed (the same test, the same bits;
+// tests/descriptors compares with PCL's FPFHEstimation).
+inline bool pair_features(const Eigen::Vector4f& p1, const Eigen::Vector4f& n1, const Eigen::Vector4f& p2,
+                          const Eigen::Vector4f& n2, float& f1, float& f2, float& f3) {
+  Eigen::Vector4f dp2p1 = p2 - p1;
+  dp2p1[3] = 0.0f;
+  const float f4 = dp2p1.norm();
+  if (f4 == 0.0f) return false;
+  Eigen::Vector4f n1_copy = n1, n2_copy = n2;
+  n1_copy[3] = n2_copy[3] = 0.0f;
+  const float angle1 = n1_copy.dot(dp2p1) / f4;
+  const float angle2 = n2_copy.dot(dp2p1) / f4;
+  const float a1 = std::fabs(angle1), a2 = std::fabs(angle2);
+  // |d acos / dx| >= 1: a gap of 1e-3 is far beyond acosf's error
+  const bool swap = a2 - a1 > 1e-3f ? true : a1 - a2 > 1e-3f ? false : std::acos(a1) > std::acos(a2);
+  if (swap) {
+    n1_copy = n2;
+    n2_copy = n1;
+    n1_copy[3] = n2_copy[3] = 0.0f;
+    dp2p1 *= (-1);
+    f3 = -angle2;
+  } else {
+    f3 = angle1;
+  }
+  Eigen::Vector4f v = dp2p1.cross3(n1_copy);
+  v[3] = 0.0f;
+  const float v_norm = v.norm();
+  if (v_norm == 0.0f) return false;
+  v /= v_norm;
+  Eigen::Vector4f w = n1_copy.cross3(v);
+  v[3] = 0.0f;
+  f2 = v.dot(n2_copy);
+  w[3] = 0.0f;
+  f1 = std::atan2(w.dot(n2_copy), n1_copy.dot(n2_copy));
+  return true;
+}
+
 // PCL FPFHEstimation::computePointSPFHSignature for point `p` of `surface` over
 // its neighbourhood `nn` (which includes p itself).
 Histogram spfh(const reglab::Cloud& surface, int p, const std::vector<int>& nn) {
@@ -47,9 +88,9 @@ Histogram spfh(const reglab::Cloud& surface, int p, const std::vector<int>& nn) 
   for (const int q : nn) {
     if (q == p) continue;
     const auto& b = surface[static_cast<size_t>(q)];
-    float f1, f2, f3, f4;
-    if (!pcl::computePairFeatures(a.getVector4fMap(), a.getNormalVector4fMap(), b.getVector4fMap(),
-                                  b.getNormalVector4fMap(), f1, f2, f3, f4))
+    float f1, f2, f3;
+    if (!pair_features(a.getVector4fMap(), a.getNormalVector4fMap(), b.getVector4fMap(), b.getNormalVector4fMap(), f1,
+                       f2, f3))
       continue;
     int i = static_cast<int>(std::floor(kBins * ((f1 + M_PI) * d_pi)));
     h[static_cast<size_t>(std::clamp(i, 0, kBins - 1))] += hist_incr;
