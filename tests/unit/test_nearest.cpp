@@ -88,3 +88,41 @@ TEST_CASE("radius neighbours: non-finite queries find nothing, tiny radii over a
   CHECK(differing(cloud, {queries[0], queries[1]}, 0.001, 1) == 0);
   CHECK(differing(cloud, {queries[0], queries[1]}, 2500.0, 1) == 0);  // a radius spanning the cloud
 }
+
+TEST_CASE("bounded nearest neighbour equals pcl::search::KdTree's nearest on a real scan", "[nearest]") {
+  const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0002.pcd"));
+  const Cloud::Ptr cloud = remove_non_finite(*capture.cloud);
+  pcl::search::KdTree<Point> tree;
+  tree.setInputCloud(cloud);
+  const NearestNeighbours nn(*cloud);
+  // ICP's queries: the points moved off the surface, some farther than the bound
+  std::vector<Eigen::Vector3f> queries;
+  for (size_t i = 0; i < cloud->size(); i += 5)
+    queries.push_back((*cloud)[i].getVector3fMap() + Eigen::Vector3f(0.004f, -0.011f, 0.007f) * static_cast<float>(i % 7));
+  for (const float bound : {0.02f, 0.05f}) {
+    std::vector<int> index;
+    std::vector<float> d2;
+    nn.nearest(queries, index, d2, 2, bound);
+    size_t differ = 0, found = 0, ties = 0;
+    std::vector<int> ref(1);
+    std::vector<float> ref_d2(1);
+    for (size_t i = 0; i < queries.size(); ++i) {
+      Point q;
+      q.getVector3fMap() = queries[i];
+      tree.nearestKSearch(q, 1, ref, ref_d2);
+      const bool within = ref_d2[0] < bound * bound;
+      found += within;
+      // the same distance to the bit (so an equally near point when not the same one)
+      if (within) {
+        differ += !(index[i] >= 0 && same_bits(d2[i], ref_d2[0]));
+        ties += index[i] >= 0 && index[i] != ref[0];
+      } else {
+        differ += index[i] != -1 || !std::isinf(d2[i]);
+      }
+    }
+    INFO("bound " << bound << ": " << found << " of " << queries.size() << " queries have a point within it, " << ties
+                   << " an equally near other one");
+    CHECK(found > queries.size() / 2);
+    CHECK(differ == 0);
+  }
+}
