@@ -15,4 +15,5 @@ I=${SLURM_ARRAY_TASK_ID:?submit with sbatch --array=0-N}
 N=${SLURM_ARRAY_TASK_COUNT:?submit with sbatch --array=0-N}
 JOBS=${SLURM_CPUS_PER_TASK:-1}
 mkdir -p "$OUT"
-exec "$REGLAB" study "$STUDY" -o "$OUT/shard-$I" --shard "$I/$N" --jobs "$JOBS" --resume
+# --threads: the task's CPUs, not the node's (without cgroups a task sees every core)
+exec "$REGLAB" --threads "$JOBS" study "$STUDY" -o "$OUT/shard-$I" --shard "$I/$N" --jobs "$JOBS" --resume

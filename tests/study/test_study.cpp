@@ -300,6 +300,23 @@ TEST_CASE("expansion: the cross-product, stable ids, per-cell seeds, shards") {
     for (const Cell& c : shard_cells(m, s, 3)) seen.insert(c.id);
   CHECK(seen.size() == m.size());
   CHECK(std::set<std::string>(seen.begin(), seen.end()).size() == m.size());
+  // a shard is a run of whole groups (data, pair, transform: the cells that share
+  // a worker's cached frames and features), n/N cells each: 4 transforms x 3 radii
+  // on 4 shards are one transform each, on 2 shards two whole transforms each
+  std::set<std::string> labels;
+  for (int s = 0; s < 4; ++s) {
+    const auto part = shard_cells(m, s, 4);
+    REQUIRE(part.size() == 3);
+    for (const Cell& c : part) CHECK(c.transform_label == part[0].transform_label);
+    labels.insert(part[0].transform_label);
+  }
+  CHECK(labels.size() == 4);
+  for (int s = 0; s < 2; ++s) {
+    std::set<std::string> in;
+    for (const Cell& c : shard_cells(m, s, 2)) in.insert(c.transform_label);
+    CHECK(in.size() == 2);
+  }
+  CHECK(shard_cells(m, 0, 3).size() == 4);
   // reglab validate tells a study from a pipeline and prints its size and an estimate
   test::write_file(dir + "/s.yaml", text);
   const auto v = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "validate", dir + "/s.yaml"});

@@ -2,10 +2,12 @@
 // expansion into cells with stable ids and per-cell seeds.
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <tuple>
 
 #include "reglab/engine/study.hpp"
 #include "reglab/yaml_util.hpp"
@@ -857,9 +859,22 @@ PipelineSpec cell_pipeline(const StudySpec& spec, const Cell& cell, const Regist
 }
 
 std::vector<Cell> shard_cells(const std::vector<Cell>& cells, int shard, int shards) {
+  // A worker caches what cells of one data entry, pair and transform share (the
+  // prepared frames, key points and descriptors of both sides; the untransformed
+  // source side serves every transform of its entry), whatever their experiment.
+  // A slice of every N-th cell would make each shard recompute nearly all of it
+  // (paper-full.yaml: each shard would detect and describe every side at every
+  // radius), so a shard is a run of consecutive cells in that grouping.
+  std::vector<const Cell*> order;
+  order.reserve(cells.size());
+  for (const Cell& c : cells) order.push_back(&c);
+  std::stable_sort(order.begin(), order.end(), [](const Cell* a, const Cell* b) {
+    return std::tie(a->data, a->source_frame, a->target_frame, a->transform_label, a->index) <
+           std::tie(b->data, b->source_frame, b->target_frame, b->transform_label, b->index);
+  });
+  const size_t n = order.size(), k = static_cast<size_t>(shard), m = static_cast<size_t>(shards);
   std::vector<Cell> out;
-  for (const Cell& c : cells)
-    if (static_cast<int>(c.index % static_cast<size_t>(shards)) == shard) out.push_back(c);
+  for (size_t i = n * k / m; i < n * (k + 1) / m; ++i) out.push_back(*order[i]);
   return out;
 }
 

@@ -123,7 +123,9 @@ std::vector<Cell> expand_cells(const StudySpec& spec);
 std::string study_hash(const std::vector<Cell>& cells);
 // The pipeline a cell runs: the experiment's matrix entry with the sweep value and the cell seed applied.
 PipelineSpec cell_pipeline(const StudySpec& spec, const Cell& cell, const Registry& registry);
-// Deterministic slice I of N (cells whose index % N == I).
+// Deterministic slice I of N: the cells ordered by data entry, pair, transform
+// label and index (the cells that share a worker's cached frames, key points and
+// descriptors stay together), cut into N consecutive runs of n/N cells, in that order.
 std::vector<Cell> shard_cells(const std::vector<Cell>& cells, int shard, int shards);
 
 // Seconds per cell of each kind, measured on this 2-core machine (validate's estimate).
