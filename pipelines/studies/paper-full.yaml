@@ -14,7 +14,13 @@ description: >
   of the room come from three seeds under one label, so every curve point of that
   dataset is a mean over three seeds and the report gives its spread.
   paper.yaml is the quick 2 cm version; this one is long on 2 cores: shard it
-  (`reglab study ... --shard I/N`, examples/slurm/) and merge.
+  (`reglab study ... --shard I/N`, examples/slurm/) and merge. Measured (2160
+  cells, one thread per shard, on a 2-core machine whose other core was busy):
+  4 SLURM shards of 540 cells took 1100, 1161, 1257 and 1276 s (21 min on 4
+  nodes; 80 min one after another on one core, 4793 s), the merge 3 s. Cell
+  seconds: alignment 2569 (room ICP refinement 1599 of them), matching 1577
+  (FPFH description most of it), repeatability 642; per data entry: capture
+  exact copies 807, moved copies 935, each room seed about 1015.
 seed: 7
 data:
   - {files: {paths: [../../data/pcl-pairwise/capture0001.pcd]}, pairs: exact_copy, label: capture exact copies}
