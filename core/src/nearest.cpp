@@ -37,10 +37,10 @@ class RadiusGrid {
     const size_t n = xyz.size() / 3;
     if (n == 0 || !(radius > 0)) return false;
     cell_ = static_cast<double>(radius) * 1.0001;  // a neighbour is at most one cell away whatever the rounding
-    for (int a = 0; a < 3; ++a) {
-      float lo = xyz[static_cast<size_t>(a)], hi = lo;
-      for (size_t i = 0; i < n; ++i) lo = std::min(lo, xyz[3 * i + static_cast<size_t>(a)]), hi = std::max(hi, xyz[3 * i + static_cast<size_t>(a)]);
-      origin_[static_cast<size_t>(a)] = lo;
+    for (size_t a = 0; a < 3; ++a) {
+      float lo = xyz[a], hi = lo;
+      for (size_t i = 0; i < n; ++i) lo = std::min(lo, xyz[3 * i + a]), hi = std::max(hi, xyz[3 * i + a]);
+      origin_[a] = lo;
       if (!((static_cast<double>(hi) - lo) / cell_ < static_cast<double>(kSpan / 2))) return false;
     }
     std::vector<std::pair<uint64_t, int>> order(n);
@@ -80,7 +80,8 @@ class RadiusGrid {
       if (!queries[i].allFinite()) continue;  // FLANN's NaN distances pass no test
       int64_t c[3];
       bool inside = true;
-      for (size_t a = 0; a < 3; ++a) c[a] = cell_of(queries[i][static_cast<long>(a)], a), inside &= c[a] >= 1 && c[a] < kSpan - 1;
+      for (size_t a = 0; a < 3; ++a)
+        c[a] = cell_of(queries[i][static_cast<long>(a)], a), inside &= c[a] >= 1 && c[a] < kSpan - 1;
       if (inside) order.emplace_back(pack(c[0], c[1], c[2]), static_cast<int>(i));  // else nothing is near
     }
     std::sort(order.begin(), order.end());
