@@ -172,9 +172,8 @@ double verify_seconds(const AlignResult& a, const Keypoints& skp, const Keypoint
       for (int r = 0; r < reps; ++r) {
         residuals.squared(R, t, d2);
         long count = 0;
-        int last = -1;
-        for (size_t c = 0; c < n; ++c)
-          if (d2[c] < thr2 && a.correspondences[c].source != last) ++count, last = a.correspondences[c].source;
+        double err = 0;
+        ransac::score(d2, a.correspondences, thr2, count, err);
         sink += count;
       }
     });

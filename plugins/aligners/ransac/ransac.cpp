@@ -135,19 +135,7 @@ struct Candidates {
 
   // Score: number of source key points with at least one candidate within the threshold.
   void score(const Eigen::Matrix4f& T, Hypothesis& h) const {
-    const std::vector<float>& d2 = squared(T);
-    long count = 0;
-    double err = 0;
-    int last_source = -1;
-    for (size_t c = 0; c < all.size(); ++c) {
-      if (d2[c] < thr2 && all[c].source != last_source) {
-        ++count;
-        err += d2[c];
-        last_source = all[c].source;
-      }
-    }
-    h.inliers = count;
-    h.error = err;
+    reglab::ransac::score(squared(T), all, thr2, h.inliers, h.error);
   }
 
   // The inliers of T: for each source key point its one candidate with the

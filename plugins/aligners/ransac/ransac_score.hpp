@@ -13,6 +13,8 @@
 #include <array>
 #include <vector>
 
+#include "reglab/types.hpp"
+
 namespace reglab::ransac {
 
 class Residuals {
@@ -53,5 +55,21 @@ class Residuals {
  private:
   std::array<std::vector<float>, 3> s_, d_;
 };
+
+// A hypothesis' score from its residuals `d2` over the candidates `all` (the
+// candidates of one source key point consecutive): the number of source key points
+// with a candidate within the threshold, and the sum of those candidates' residuals.
+inline void score(const std::vector<float>& d2, const std::vector<Correspondence>& all, float thr2, long& count,
+                  double& err) {
+  count = 0;
+  err = 0;
+  int last_source = -1;
+  for (size_t c = 0; c < all.size(); ++c)
+    if (d2[c] < thr2 && all[c].source != last_source) {
+      ++count;
+      err += d2[c];
+      last_source = all[c].source;
+    }
+}
 
 }  // namespace reglab::ransac
