@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <fstream>
 #include <random>
 #include <set>
@@ -834,6 +835,43 @@ TEST_CASE("exact_copy: under a pure translation every key point matches its own 
   CHECK_THAT(report, Catch::Contains("## The paper's protocol beside ours") &&
                          Catch::Contains("| copies exact / copies moved | best descriptor radius for test_crash-fpfh |") &&
                          Catch::Contains("| dataset | transform | series | x | cells | success_rate | keypoints_source |"));
+}
+
+TEST_CASE("one cell id, one motion: a random translation does not depend on where its data entry is written") {
+  // the direction of `translate: {random: ...}` is drawn from what the cell id
+  // hashes; it was drawn from the entry's position, so the moved copy below (entry
+  // 1 in one file, entry 0 in the other) had one id and two motions
+  const std::string dir = random_cloud_dir("study_motion_seed");
+  const std::string exact = "  - {files: {paths: [cloud.pcd]}, pairs: exact_copy, label: copies exact}\n";
+  const std::string moved = "  - {files: {paths: [cloud.pcd]}, pairs: moved_copy, label: copies moved}\n";
+  const std::string swapped = replace(replace(kProtocols, exact + moved, moved + exact), "descriptor: [fpfh, shot]",
+                                      "descriptor: [fpfh]");
+  const std::string first = replace(kProtocols, "descriptor: [fpfh, shot]", "descriptor: [fpfh]");
+  REQUIRE(swapped != first);
+  std::map<std::string, std::vector<ResultRow>> rows[2];
+  int k = 0;
+  for (const std::string& text : {first, swapped}) {
+    const std::string file = dir + "/s" + std::to_string(k) + ".yaml";
+    test::write_file(file, text);
+    const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", file, "-o",
+                                  dir + "/out" + std::to_string(k), "--jobs", "1"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    for (const StoredCell& s : read_results(dir + "/out" + std::to_string(k) + "/results.sqlite"))
+      rows[k][s.cell.id] = s.result.rows;
+    ++k;
+  }
+  REQUIRE(rows[0].size() == 2);
+  for (const auto& [id, r0] : rows[0]) {
+    REQUIRE(rows[1].count(id));
+    const auto& r1 = rows[1].at(id);
+    REQUIRE(r0.size() == r1.size());
+    for (size_t i = 0; i < r0.size(); ++i) {
+      INFO(id << " " << r0[i].metric);
+      CHECK(r0[i].metric == r1[i].metric);
+      CHECK(r0[i].value == r1[i].value);  // bit for bit: the same copy, moved the same way
+    }
+  }
 }
 
 TEST_CASE("which wins: the highest recall, then the lowest mean RTE, with the runner-up (hand-computed)") {

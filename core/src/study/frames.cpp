@@ -166,8 +166,7 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
   const TransformSpec& t = e.transforms[cell.transform];
   const Frame& src_raw = raw_frame(d, cell.source_frame, registry, cache);
   const Frame& tgt_raw = raw_frame(d, cell.target_frame, registry, cache);
-  const unsigned long long tseed =
-      mix_seed(spec.seed, d.id + "/" + std::to_string(cell.target_frame) + "/" + t.label + "/" + std::to_string(cell.repeat));
+  const unsigned long long tseed = motion_seed(spec.seed, d, cell.target_frame, t, cell.repeat);
   if (!tgt_raw.cloud || !src_raw.cloud)
     throw InputError("data '" + d.label + "' gave a frame without a cloud", "check the source", d.where);
   const Eigen::Affine3d M = transform_matrix(t, *tgt_raw.cloud, tseed);

@@ -730,6 +730,21 @@ unsigned long long mix_seed(unsigned long long a, const std::string& b) {
   return z & ((1ULL << 52) - 1);  // fits every plugin's integer `seed` range
 }
 
+json transform_json(const TransformSpec& t) {
+  return {{"type", static_cast<int>(t.type)},
+          {"axis", {t.axis.x(), t.axis.y(), t.axis.z()}},
+          {"degrees", t.degrees},
+          {"distance_m", t.distance_m},
+          {"factor", t.factor}};
+}
+
+unsigned long long motion_seed(unsigned long long study_seed, const DataEntry& d, size_t target_frame,
+                               const TransformSpec& t, int repeat) {
+  const json motion = {{"source", stage_json(d.source)}, {"frame", target_frame}, {"transform", transform_json(t)},
+                       {"repeat", repeat}};
+  return mix_seed(study_seed, motion.dump());
+}
+
 json stage_json(const StageSpec& s) {
   json p = json::object();
   for (const auto& [k, v] : s.params.values()) p[k] = value_to_string(v);
@@ -778,11 +793,7 @@ std::vector<Cell> expand_cells(const StudySpec& spec) {
                                {"pairs", shape_name(d.pairs)},
                                {"source_frame", src},
                                {"target_frame", tgt}};
-                cfg["transform"] = {{"type", static_cast<int>(t.type)},
-                                    {"axis", {t.axis.x(), t.axis.y(), t.axis.z()}},
-                                    {"degrees", t.degrees},
-                                    {"distance_m", t.distance_m},
-                                    {"factor", t.factor}};
+                cfg["transform"] = transform_json(t);
                 json pj;
                 json pre = json::array();
                 for (const auto& f : p.preprocess) pre.push_back(stage_json(f));

@@ -22,6 +22,12 @@ unsigned long long mix_seed(unsigned long long a, const std::string& b);
 Kind kind_of_stage(const std::string& stage);
 // {plugin, params} with every parameter's value as text (cell configs, the manifest)
 nlohmann::json stage_json(const StageSpec& s);
+nlohmann::json transform_json(const TransformSpec& t);  // the transform as the cell config holds it
+// The seed of a cell's random translation direction: from what the cell id hashes
+// (the data source, the moved frame, the transform, the repeat), not from the data
+// entry's position in the file, so one cell id always means one motion.
+unsigned long long motion_seed(unsigned long long study_seed, const DataEntry& d, size_t target_frame,
+                               const TransformSpec& t, int repeat);
 
 // ---- the store ---------------------------------------------------------------
 
