@@ -305,6 +305,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
     out["rmse_per_iteration"] = r.refine->rmse_per_iteration;
     if (r.refine->degeneracy_ratio >= 0) out["degeneracy_ratio"] = r.refine->degeneracy_ratio;
   }
+  if (r.free_space_violation >= 0) out["free_space_violation"] = r.free_space_violation;
   if (truth) {
     out["T_target_source_truth"] = matrix_json(*truth);
     out["rotation_error_deg"] = rotation_error_deg(r.T_target_source, *truth);

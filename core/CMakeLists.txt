@@ -58,6 +58,7 @@ file(GLOB reglab_study_kinds CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/
 add_library(reglab SHARED
   "${CMAKE_CURRENT_BINARY_DIR}/default_pipeline.cpp"
   src/data.cpp
+  src/free_space.cpp
   src/pipeline.cpp
   src/sequence/caption.cpp
   src/sequence/feed.cpp

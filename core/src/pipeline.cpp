@@ -272,6 +272,47 @@ void log_resolved_lengths(const std::optional<StageSpec>& stage, const char* kin
 }
 }  // namespace
 
+namespace {
+
+std::shared_ptr<const DepthView> shared_depth_view(const Frame& raw) {
+  if (!raw.cloud) return nullptr;
+  std::string why;
+  auto v = depth_view(*raw.cloud, &why);
+  if (!v) {
+    spdlog::debug("frame {}: no free-space check against it: {}", raw.id, why);
+    return nullptr;
+  }
+  return std::make_shared<const DepthView>(std::move(*v));
+}
+
+// DESIGN 9: a pose that puts one frame's surfaces where the other camera saw
+// empty space is wrong, whatever its fitness (reglab/engine/free_space.hpp).
+void check_free_space(PairResult& r, const PreparedFrame& s, const PreparedFrame& t, const Eigen::Isometry3d& T,
+                      Verdict& verdict) {
+  const double res = r.source.resolution;
+  const auto side = [&](const DepthView& view, const char* camera, const Frame& points, const char* which,
+                        const Eigen::Isometry3d& T_view_points) {
+    if (!points.cloud) return;
+    const FreeSpace f = free_space(view, *points.cloud, T_view_points, res);
+    r.free_space_violation = std::max(r.free_space_violation, f.fraction());
+    spdlog::debug("free space: {} of {} {} points the {} camera sees are in front of its measurements", f.violations,
+                  f.seen, which, camera);
+    if (verdict == Verdict::failed || f.violations < kFreeSpaceMinViolations || !(f.fraction() > kFreeSpaceMaxFraction))
+      return;
+    verdict = Verdict::failed;
+    char pct[32];
+    std::snprintf(pct, sizeof pct, "%.1f", 100 * f.fraction());
+    r.reason = std::string("the pose puts ") + pct + " % of the " + which + "'s points (" +
+               std::to_string(f.violations) + " of " + std::to_string(f.seen) + " the " + camera +
+               " camera sees) in front of what that camera measured: it saw empty space there, so the pose is wrong" +
+               (r.reason.empty() ? std::string() : "; " + r.reason);
+  };
+  if (t.view) side(*t.view, "target", s.frame, "source", T);
+  if (s.view) side(*s.view, "source", t.frame, "target", T.inverse());
+}
+
+}  // namespace
+
 PreparedFrame Pipeline::detect_describe(Frame dense, Frame coarse) const {
   PreparedFrame p;
   p.frame = std::move(dense);
@@ -306,6 +347,7 @@ PreparedFrame Pipeline::prepare(const Frame& frame, double resolution, double co
   const double preprocess_s = seconds_since(t0);
   PreparedFrame p = features(f, resolution, coarse_resolution);
   p.preprocess_s += preprocess_s;
+  p.view = shared_depth_view(frame);
   return p;
 }
 
@@ -362,6 +404,8 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
                        [&] { return detect_describe(t, std::move(c.second.first)); });
   prepared.first.preprocess_s = pre.first.second + c.first.second;
   prepared.second.preprocess_s = pre.second.second + c.second.second;
+  prepared.first.view = shared_depth_view(source);
+  prepared.second.view = shared_depth_view(target);
   return register_prepared(prepared.first, prepared.second, T_init);
 }
 
@@ -434,6 +478,12 @@ PairResult Pipeline::register_prepared(const PreparedFrame& s, const PreparedFra
     const Fit fit = evaluate_fit(*r.source.cloud, *r.target.cloud, T, 3 * res);
     r.fitness = fit.fitness;
     r.inlier_rmse = fit.inlier_rmse;
+  }
+  if (verdict != Verdict::failed) check_free_space(r, s, t, T, verdict);
+  if (verdict == Verdict::failed) {
+    r.weak_motion.clear();
+    r.weak_twist.setZero();
+    r.weak_motions = 0;
   }
   r.T_target_source = T;
   r.verdict = verdict;

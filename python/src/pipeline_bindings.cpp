@@ -222,6 +222,7 @@ py::dict result_dict(const Registration& g) {
     d["rmse_per_iteration"] = r.refine->rmse_per_iteration;
     if (r.refine->degeneracy_ratio >= 0) d["degeneracy_ratio"] = r.refine->degeneracy_ratio;
   }
+  if (r.free_space_violation >= 0) d["free_space_violation"] = r.free_space_violation;
   if (g.truth) {
     d["T_target_source_truth"] = matrix_rows(*g.truth);
     d["rotation_error_deg"] = rotation_error_deg(r.T_target_source, *g.truth);

@@ -7,6 +7,7 @@
 #include <utility>
 #include <vector>
 
+#include "reglab/engine/free_space.hpp"
 #include "reglab/registry.hpp"
 
 namespace reglab {
@@ -59,6 +60,10 @@ struct PairResult {
   std::string weak_motion;
   Eigen::Matrix<double, 6, 1> weak_twist = Eigen::Matrix<double, 6, 1>::Zero();
   int weak_motions = 0;  // how many motions are that weak (RefineResult::weak_motions; >= 1 when weak)
+  // The larger fraction of one frame's registered points in the other camera's
+  // free space (reglab/engine/free_space.hpp); -1 when neither frame has a depth
+  // view or the pair failed before. Above kFreeSpaceMaxFraction the verdict is failed.
+  double free_space_violation = -1;
   // stage name -> seconds, in order; source and target are prepared concurrently, so
   // preprocess/detect/describe report the longer of the two sides
   std::vector<std::pair<std::string, double>> timings_s;
@@ -76,6 +81,9 @@ struct PreparedFrame {
   Keypoints keypoints;  // indices into coarse.cloud
   Descriptors descriptors;
   double preprocess_s = 0, detect_s = 0, describe_s = 0;
+  // The camera's depth image of the frame before preprocessing (depth_view of the
+  // organized raw cloud), null when it has none: the free-space check's evidence.
+  std::shared_ptr<const DepthView> view;
 };
 
 class Pipeline {
@@ -99,6 +107,7 @@ class Pipeline {
   // the measured values of the dense / coarse frame: pass the pair's one value.
   PreparedFrame features(const Frame& preprocessed, double resolution = 0, double coarse_resolution = 0) const;
   // preprocess() then features(): one side, computed once, registered against many.
+  // Keeps the raw frame's depth view (PreparedFrame::view).
   // A study or sequence passes one value for all frames that meet in pairs.
   PreparedFrame prepare(const Frame& frame, double resolution = 0, double coarse_resolution = 0) const;
   // Aligns and refines two prepared frames. "Nres" lengths resolve against one

@@ -1,0 +1,119 @@
+// The free-space check (reglab/engine/free_space.hpp): which clouds give a depth
+// view, and the counts of points in front of a measured wall (hand-computed).
+#include <cmath>
+
+#include "reglab/cloud.hpp"
+#include "reglab/engine/free_space.hpp"
+#include "reglab/synthetic.hpp"
+#include "test_support.hpp"
+
+using namespace reglab;
+
+namespace {
+
+// A pinhole (fx = fy = 100, cx = 31.5, cy = 23.5) of 64 x 48 pixels looking at a
+// wall at z = 2 m: pixel (u, v) holds ((u - cx) z / fx, (v - cy) z / fy, z).
+Cloud::Ptr wall_view(double z = 2.0) {
+  Cloud::Ptr c(new Cloud);
+  c->width = 64;
+  c->height = 48;
+  c->resize(64 * 48);
+  for (int v = 0; v < 48; ++v)
+    for (int u = 0; u < 64; ++u) {
+      Point& p = (*c)[static_cast<size_t>(v) * 64 + static_cast<size_t>(u)];
+      p.x = static_cast<float>((u - 31.5) * z / 100.0);
+      p.y = static_cast<float>((v - 23.5) * z / 100.0);
+      p.z = static_cast<float>(z);
+    }
+  return c;
+}
+
+Cloud points_at(const std::vector<Eigen::Vector3f>& ps) {
+  Cloud c;
+  for (const auto& q : ps) {
+    Point p;
+    p.x = q.x();
+    p.y = q.y();
+    p.z = q.z();
+    c.push_back(p);
+  }
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("depth view: an organized cloud on a pinhole's rays from its viewpoint, and no view otherwise") {
+  const auto wall = wall_view();
+  std::string why;
+  const auto v = depth_view(*wall, &why);
+  INFO(why);
+  REQUIRE(v);
+  CHECK(v->ax == Approx(0.01).margin(1e-9));  // 1 / fx
+  CHECK(v->bx == Approx(-0.315).margin(1e-9));
+  CHECK(v->ay == Approx(0.01).margin(1e-9));
+  CHECK(v->z[0] == Approx(2.0f));
+
+  // an unorganized cloud: no depth image
+  Cloud flat = *wall;
+  flat.width = static_cast<uint32_t>(flat.size());
+  flat.height = 1;
+  CHECK_FALSE(depth_view(flat, &why));
+  CHECK(why.find("organized") != std::string::npos);
+
+  // points moved without their viewpoint (as PCL's transformPointCloud does): the
+  // rays no longer meet at the sensor origin. A wall seen square on and moved
+  // along its own plane would still fit a pinhole, so the wall is tilted here
+  // (depth growing with u)
+  Cloud::Ptr tilted = wall_view();
+  for (int v2 = 0; v2 < 48; ++v2)
+    for (int u = 0; u < 64; ++u) {
+      Point& p = (*tilted)[static_cast<size_t>(v2) * 64 + static_cast<size_t>(u)];
+      const double z = 1.5 + 0.02 * u;
+      p.x = static_cast<float>((u - 31.5) * z / 100.0);
+      p.y = static_cast<float>((v2 - 23.5) * z / 100.0);
+      p.z = static_cast<float>(z);
+    }
+  REQUIRE(depth_view(*tilted));
+  const Eigen::Isometry3d A = make_transform(10, Eigen::Vector3d::UnitY(), {1.0, 0.2, 0.5});
+  Cloud stale = *transformed(*tilted, A);
+  stale.sensor_origin_ = tilted->sensor_origin_;
+  stale.sensor_orientation_ = tilted->sensor_orientation_;
+  CHECK_FALSE(depth_view(stale, &why));
+  CHECK(why.find("pinhole") != std::string::npos);
+  // moved with its viewpoint (reglab's transformed): the same camera, moved
+  const auto moved = depth_view(*transformed(*tilted, A));
+  REQUIRE(moved);
+  CHECK(moved->ax == Approx(0.01).margin(1e-6));
+  CHECK((moved->T_frame_camera.translation() - A.translation()).norm() < 1e-5);
+}
+
+TEST_CASE("free space: points in front of the measured wall by more than the tolerance, counted by hand") {
+  const auto view = depth_view(*wall_view(2.0));
+  REQUIRE(view);
+  // tolerance at 2 m with a 1 cm resolution: max(3 cm, 5 cm) + 0.005 * 4 = 7 cm
+  CHECK(free_space_tolerance(2.0, 0.01) == Approx(0.07));
+  std::vector<Eigen::Vector3f> ps;
+  // 10 points at 1 m straight ahead (in front of the wall by 1 m: violations)
+  for (int i = 0; i < 10; ++i) ps.emplace_back(0.01f * i, 0.0f, 1.0f);
+  // 5 points at 1.95 m (5 cm in front: within the tolerance)
+  for (int i = 0; i < 5; ++i) ps.emplace_back(0.0f, 0.01f * i, 1.95f);
+  // 4 behind the wall (occluded: seen, no contradiction)
+  for (int i = 0; i < 4; ++i) ps.emplace_back(0.0f, 0.0f, 3.0f + i);
+  // 3 outside the field of view and 2 behind the camera: not seen
+  ps.emplace_back(5.0f, 0.0f, 1.0f);
+  ps.emplace_back(0.0f, -5.0f, 1.0f);
+  ps.emplace_back(-5.0f, 0.0f, 1.0f);
+  ps.emplace_back(0.0f, 0.0f, -1.0f);
+  ps.emplace_back(0.1f, 0.0f, -2.0f);
+  const Cloud pts = points_at(ps);
+  const FreeSpace f = free_space(*view, pts, Eigen::Isometry3d::Identity(), 0.01);
+  CHECK(f.seen == 19);
+  CHECK(f.violations == 10);
+  CHECK(f.fraction() == Approx(10.0 / 19.0));
+  // the same points given in a frame 1 m further back (T moves them 1 m forward,
+  // to z = 2, 2.95, 4..7): none in front any more
+  const Eigen::Isometry3d T(Eigen::Translation3d(0, 0, 1.0));
+  const FreeSpace g = free_space(*view, pts, T, 0.01);
+  CHECK(g.violations == 0);
+  CHECK(g.seen == 19);  // the points behind the camera stay behind it (z = 0 and -1)
+}
