@@ -213,6 +213,20 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
           return pre_side(moved);
         });
   }
+  auto& views = StudyCacheAccess::of(cache).views;
+  const auto view_of = [&](const Frame& raw, size_t frame) {
+    const std::string key = d.id + "/" + std::to_string(frame);
+    if (!views.count(key)) {
+      auto v = raw.cloud ? depth_view(*raw.cloud) : std::nullopt;
+      views[key] = v ? std::make_shared<const DepthView>(std::move(*v)) : nullptr;
+    }
+    return views.at(key);
+  };
+  out.source_view = view_of(src_raw, cell.source_frame);
+  if (out.rigid) {
+    const auto camera = out.exact_copy ? out.source_view : view_of(tgt_raw, cell.target_frame);
+    if (camera) out.target_view = std::make_shared<const DepthView>(camera->moved(Eigen::Isometry3d(M.matrix())));
+  }
   const auto& src = sp.first;
   const auto& tgt = tp.first;
   const double s_src = sp.second, s_tgt = tp.second;
@@ -324,22 +338,28 @@ std::pair<std::shared_ptr<const PreparedFrame>, std::shared_ptr<const PreparedFr
       p->preprocess_s = pf.preprocess_s;
       p->detect_s = k.second;
       p->describe_s = dd.second;
-      return std::shared_ptr<const PreparedFrame>(p);
+      return p;
     };
-    return {make(pf.source, kp.first, d.first), make(pf.target, kp.second, d.second)};
+    auto s = make(pf.source, kp.first, d.first), t = make(pf.target, kp.second, d.second);
+    s->view = pf.source_view;
+    t->view = pf.target_view;
+    return {s, t};
   }
   const std::string d = "/" + stage_key(pipeline.spec().detector) + "/" + stage_key(pipeline.spec().descriptor);
-  const auto side = [&](const Frame& f) {
+  // the keys name the frame as moved (the target's transform and seed), so the
+  // cached target carries the camera of that move
+  const auto side = [&](const Frame& f, const std::shared_ptr<const DepthView>& view) {
     return timed([&] {
       auto p = std::make_shared<PreparedFrame>(pipeline.features(f, f.resolution));
       p->preprocess_s = pf.preprocess_s;
+      p->view = view;
       return std::shared_ptr<const PreparedFrame>(p);
     });
   };
   const auto r = cached_pair(
       StudyCacheAccess::of(cache).features, pf.source_key + "/" + res_key(*pf.source) + d,
-      pf.target_key + "/" + res_key(*pf.target) + d, [&] { return side(*pf.source); },
-      [&] { return side(*pf.target); });
+      pf.target_key + "/" + res_key(*pf.target) + d, [&] { return side(*pf.source, pf.source_view); },
+      [&] { return side(*pf.target, pf.target_view); });
   return {r.first.first, r.second.first};
 }
 

@@ -23,6 +23,8 @@ struct StudyCache::Impl {
   std::map<std::string, Timed<Keypoints>> keypoints;
   std::map<std::string, Timed<PreparedFrame>> features;
   std::map<std::string, Timed<Descriptors>> descriptors;
+  // per data entry and frame: the raw frame's depth view (null: none), for the free-space check
+  std::map<std::string, std::shared_ptr<const DepthView>> views;
   // plugin objects by kind, name and every parameter: one object per distinct
   // configuration serves all the cells of a worker (stateless kinds only: not sources)
   std::map<std::string, std::shared_ptr<PluginObject>> plugins;
@@ -46,6 +48,10 @@ struct PairFrames {
   bool exact_copy = false;
   double preprocess_s = 0;  // the longer side
   double voxel_leaf = 0;    // of the pipeline's voxel_grid filter, 0 without one
+  // The cameras' depth views (PreparedFrame::view): the source frame's, and the
+  // target's moved with it (an exact copy's is the source camera moved); null
+  // when the raw frame has none or the transform is not rigid.
+  std::shared_ptr<const DepthView> source_view, target_view;
 };
 
 // Reads, transforms and preprocesses the two frames of `cell` (cached).
