@@ -1,6 +1,7 @@
 // Free-space evidence against a registration: see reglab/engine/free_space.hpp.
 #include "reglab/engine/free_space.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,41 +10,10 @@ namespace reglab {
 
 DepthView DepthView::moved(const Eigen::Isometry3d& A) const {
   DepthView v = *this;
-  v.T_frame_camera = A * T_frame_camera;
+  v.origin = A * origin;
+  v.P = P * A.linear().transpose();  // offsets turn with the frame
   return v;
 }
-
-namespace {
-
-// Least squares y = a x + b over (x, y) pairs, and the fraction of pairs off the
-// line by more than `half` of a step of x (|a| / 2).
-struct Line {
-  double a = 0, b = 0;
-  double off = 1;  // fraction of pairs more than half a pixel off
-};
-
-Line fit_line(const std::vector<double>& x, const std::vector<double>& y) {
-  Line l;
-  const double n = static_cast<double>(x.size());
-  double sx = 0, sy = 0, sxx = 0, sxy = 0;
-  for (size_t i = 0; i < x.size(); ++i) {
-    sx += x[i];
-    sy += y[i];
-    sxx += x[i] * x[i];
-    sxy += x[i] * y[i];
-  }
-  const double det = n * sxx - sx * sx;
-  if (!(det > 0)) return l;
-  l.a = (n * sxy - sx * sy) / det;
-  l.b = (sy - l.a * sx) / n;
-  if (!(std::abs(l.a) > 0) || !std::isfinite(l.a) || !std::isfinite(l.b)) return l;
-  size_t far = 0;
-  for (size_t i = 0; i < x.size(); ++i) far += std::abs(y[i] - (l.a * x[i] + l.b)) > 0.5 * std::abs(l.a);
-  l.off = static_cast<double>(far) / n;
-  return l;
-}
-
-}  // namespace
 
 std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
   const auto no = [why](const std::string& reason) -> std::optional<DepthView> {
@@ -55,40 +25,68 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
   DepthView v;
   v.width = static_cast<int>(cloud.width);
   v.height = static_cast<int>(cloud.height);
-  v.T_frame_camera.linear() = cloud.sensor_orientation_.normalized().toRotationMatrix().cast<double>();
-  v.T_frame_camera.translation() = cloud.sensor_origin_.head<3>().cast<double>();
-  const Eigen::Isometry3d T_camera_frame = v.T_frame_camera.inverse();
-  v.z.assign(cloud.size(), std::numeric_limits<float>::quiet_NaN());
-  std::vector<double> us, xs, vs, ys;
-  size_t behind = 0;
+  v.origin = cloud.sensor_origin_.head<3>().cast<double>();
+  const auto finite = [&](size_t i) {
+    return std::isfinite(cloud[i].x) && std::isfinite(cloud[i].y) && std::isfinite(cloud[i].z);
+  };
+  const auto offset = [&](size_t i) -> Eigen::Vector3d {
+    return Eigen::Vector3d(cloud[i].x, cloud[i].y, cloud[i].z) - v.origin;
+  };
+  // The projection by direct linear transform (Hartley & Zisserman 4.1): each
+  // pixel's offset x gives u (m3 x) = m1 x and v (m3 x) = m2 x, pixels scaled to
+  // about [-1, 1]; m is the normal matrix's eigenvector of the smallest eigenvalue.
+  const double cu = 0.5 * (v.width - 1), cv = 0.5 * (v.height - 1), scale = 0.5 * std::max(v.width, v.height);
+  Eigen::Matrix<double, 9, 9> N = Eigen::Matrix<double, 9, 9>::Zero();
+  size_t valid = 0;
   for (int r = 0; r < v.height; ++r)
     for (int c = 0; c < v.width; ++c) {
       const size_t i = static_cast<size_t>(r) * cloud.width + static_cast<size_t>(c);
-      const Point& p = cloud[i];
-      if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
-      const Eigen::Vector3d q = T_camera_frame * Eigen::Vector3d(p.x, p.y, p.z);
-      if (!(q.z() > 1e-6)) {
-        ++behind;
+      if (!finite(i)) continue;
+      const Eigen::Vector3d x = offset(i);
+      const double un = (c - cu) / scale, vn = (r - cv) / scale;
+      Eigen::Matrix<double, 9, 1> a = Eigen::Matrix<double, 9, 1>::Zero(), b = a;
+      a.head<3>() = x;
+      a.tail<3>() = -un * x;
+      b.segment<3>(3) = x;
+      b.tail<3>() = -vn * x;
+      N.noalias() += a * a.transpose() + b * b.transpose();
+      ++valid;
+    }
+  if (valid < 1000) return no("fewer than 1000 valid pixels");
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(N);
+  const Eigen::Matrix<double, 9, 1> m = eig.eigenvectors().col(0);
+  Eigen::Matrix3d Mn;
+  Mn << m.segment<3>(0).transpose(), m.segment<3>(3).transpose(), m.segment<3>(6).transpose();
+  Eigen::Matrix3d denorm;
+  denorm << scale, 0, cu, 0, scale, cv, 0, 0, 1;
+  v.P = denorm * Mn;
+  const double n3 = v.P.row(2).norm();
+  if (!(n3 > 0) || !v.P.allFinite()) return no("the pixel rays fit no pinhole");
+  v.P /= n3;
+  // the depth along the optical axis is positive in front of the camera
+  size_t in_front = 0;
+  for (size_t i = 0; i < cloud.size(); ++i)
+    if (finite(i)) in_front += v.P.row(2).dot(offset(i)) > 0;
+  if (in_front < valid / 2) v.P = -v.P;
+  v.z.assign(cloud.size(), std::numeric_limits<float>::quiet_NaN());
+  size_t off = 0;
+  for (int r = 0; r < v.height; ++r)
+    for (int c = 0; c < v.width; ++c) {
+      const size_t i = static_cast<size_t>(r) * cloud.width + static_cast<size_t>(c);
+      if (!finite(i)) continue;
+      const Eigen::Vector3d w = v.P * offset(i);
+      if (!(w.z() > 1e-9) || std::abs(w.x() / w.z() - c) > 0.5 || std::abs(w.y() / w.z() - r) > 0.5) {
+        ++off;
         continue;
       }
-      v.z[i] = static_cast<float>(q.z());
-      us.push_back(c);
-      xs.push_back(q.x() / q.z());
-      vs.push_back(r);
-      ys.push_back(q.y() / q.z());
+      v.z[i] = static_cast<float>(w.z());
     }
-  if (us.size() < 1000) return no("fewer than 1000 valid pixels");
-  if (behind > us.size() / 100) return no("points behind the sensor pose: the viewpoint is not the camera's");
-  const Line lx = fit_line(us, xs), ly = fit_line(vs, ys);
   // a point moved with its cloud but not its viewpoint, or a cloud in world
-  // coordinates, leaves the rays of neighbouring pixels far from a pinhole's
-  if (lx.off > 0.01 || ly.off > 0.01)
-    return no("the points do not lie on a pinhole's pixel rays seen from the sensor pose (" +
-              std::to_string(100 * std::max(lx.off, ly.off)) + " % more than half a pixel off)");
-  v.ax = lx.a;
-  v.bx = lx.b;
-  v.ay = ly.a;
-  v.by = ly.b;
+  // coordinates, leaves the pixel rays far from meeting at the sensor origin
+  if (off > valid / 100)
+    return no("the points do not lie on a pinhole's pixel rays from the sensor origin (" +
+              std::to_string(100.0 * static_cast<double>(off) / static_cast<double>(valid)) +
+              " % of them behind it or more than half a pixel off their own pixel)");
   return v;
 }
 
@@ -100,14 +98,16 @@ FreeSpace free_space(const DepthView& view, const Cloud& points, const Eigen::Is
                      double resolution, size_t max_points) {
   FreeSpace out;
   if (view.width <= 0 || points.empty()) return out;
-  const Eigen::Isometry3d T = view.T_frame_camera.inverse() * T_view_points;
+  // w = P (T p - origin) = (P R) p + P (t - origin)
+  const Eigen::Matrix3d A = view.P * T_view_points.linear();
+  const Eigen::Vector3d b = view.P * (T_view_points.translation() - view.origin);
   const size_t stride = std::max<size_t>(1, (points.size() + max_points - 1) / std::max<size_t>(1, max_points));
   for (size_t i = 0; i < points.size(); i += stride) {
     const Point& p = points[i];
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
-    const Eigen::Vector3d q = T * Eigen::Vector3d(p.x, p.y, p.z);
+    const Eigen::Vector3d q = A * Eigen::Vector3d(p.x, p.y, p.z) + b;
     if (!(q.z() > 1e-6)) continue;
-    const double u = (q.x() / q.z() - view.bx) / view.ax, v = (q.y() / q.z() - view.by) / view.ay;
+    const double u = q.x() / q.z(), v = q.y() / q.z();
     if (!(u > -0.5 && u < view.width - 0.5 && v > -0.5 && v < view.height - 0.5)) continue;
     const int cu = static_cast<int>(std::lround(u)), cv = static_cast<int>(std::lround(v));
     // the nearest measurement of the 3x3 pixels: a depth edge or a mixed pixel

@@ -874,6 +874,35 @@ TEST_CASE("one cell id, one motion: a random translation does not depend on wher
   }
 }
 
+TEST_CASE("free space in studies: each camera moves with its frame, so right answers keep their ok") {
+  // capture0001 (an organized Kinect capture) against copies of itself, resampled
+  // after the move and moved point for point: the target camera is the capture's
+  // moved by the cell's transform. Were it left where the capture was taken, the
+  // registered source would stand in front of it (a false failure), or the copy
+  // would have no view at all (no row).
+  const std::string dir = test::temp_dir("study_free_space");
+  const std::string capture = test::data_file("pcl-pairwise/capture0001.pcd");
+  test::write_file(dir + "/free.yaml", "reglab: 1\nstudy: free\nkind: alignment\nseed: 3\ndata:\n"
+                                       "  - {files: {paths: [" + capture + "]}, pairs: moved_copy, label: moved}\n"
+                                       "  - {files: {paths: [" + capture + "]}, pairs: exact_copy, label: exact}\n"
+                                       "transforms:\n  - {rotate: {axis: [z], degrees: [40]}}\n"
+                                       "  - {translate: {random: [1m]}}\n"
+                                       "matrix: {base: " + std::string(REGLAB_SOURCE_DIR) +
+                                       "/pipelines/studies/base-2cm.yaml}\n");
+  const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/free.yaml", "-o",
+                                dir + "/out", "--jobs", "1"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const auto cells = read_results(dir + "/out/results.sqlite");
+  REQUIRE(cells.size() == 4);
+  for (const StoredCell& c : cells) {
+    INFO(c.cell.dataset << " " << c.cell.transform_label << ": " << c.result.reason);
+    CHECK(c.result.verdict == "ok");
+    CHECK(row_value(c.result, "rte_m") < 0.01);
+    CHECK(row_value(c.result, "free_space_violation") < 0.01);  // a row: both cameras were there
+  }
+}
+
 TEST_CASE("which wins: the highest recall, then the lowest mean RTE, with the runner-up (hand-computed)") {
   auto cell = [](const std::string& refiner, const std::string& transform, double success, double rte) {
     StoredCell s;

@@ -48,10 +48,18 @@ TEST_CASE("depth view: an organized cloud on a pinhole's rays from its viewpoint
   const auto v = depth_view(*wall, &why);
   INFO(why);
   REQUIRE(v);
-  CHECK(v->ax == Approx(0.01).margin(1e-9));  // 1 / fx
-  CHECK(v->bx == Approx(-0.315).margin(1e-9));
-  CHECK(v->ay == Approx(0.01).margin(1e-9));
+  // the fitted projection is K (fx = fy = 100, cx = 31.5, cy = 23.5) up to scale,
+  // with a unit last row: depth along the optical axis
+  Eigen::Matrix3d K;
+  K << 100, 0, 31.5, 0, 100, 23.5, 0, 0, 1;
+  CHECK((v->P - K).norm() < 1e-6);
   CHECK(v->z[0] == Approx(2.0f));
+  // a file's sensor orientation is not needed (PCL's captures carry 180 degrees about x)
+  Cloud turned = *wall;
+  turned.sensor_orientation_ = Eigen::Quaternionf(0, 1, 0, 0);
+  const auto t = depth_view(turned);
+  REQUIRE(t);
+  CHECK((t->P - K).norm() < 1e-6);
 
   // an unorganized cloud: no depth image
   Cloud flat = *wall;
@@ -61,30 +69,35 @@ TEST_CASE("depth view: an organized cloud on a pinhole's rays from its viewpoint
   CHECK(why.find("organized") != std::string::npos);
 
   // points moved without their viewpoint (as PCL's transformPointCloud does): the
-  // rays no longer meet at the sensor origin. A wall seen square on and moved
-  // along its own plane would still fit a pinhole, so the wall is tilted here
-  // (depth growing with u)
-  Cloud::Ptr tilted = wall_view();
+  // rays no longer meet at the sensor origin. A plane moved so still fits a
+  // pinhole (a homography), so the surface here is corrugated
+  Cloud::Ptr bumpy = wall_view();
   for (int v2 = 0; v2 < 48; ++v2)
     for (int u = 0; u < 64; ++u) {
-      Point& p = (*tilted)[static_cast<size_t>(v2) * 64 + static_cast<size_t>(u)];
-      const double z = 1.5 + 0.02 * u;
+      Point& p = (*bumpy)[static_cast<size_t>(v2) * 64 + static_cast<size_t>(u)];
+      const double z = 2.0 + 0.3 * std::sin(0.3 * u) + 0.2 * std::cos(0.25 * v2);
       p.x = static_cast<float>((u - 31.5) * z / 100.0);
       p.y = static_cast<float>((v2 - 23.5) * z / 100.0);
       p.z = static_cast<float>(z);
     }
-  REQUIRE(depth_view(*tilted));
+  REQUIRE(depth_view(*bumpy));
   const Eigen::Isometry3d A = make_transform(10, Eigen::Vector3d::UnitY(), {1.0, 0.2, 0.5});
-  Cloud stale = *transformed(*tilted, A);
-  stale.sensor_origin_ = tilted->sensor_origin_;
-  stale.sensor_orientation_ = tilted->sensor_orientation_;
+  Cloud stale = *transformed(*bumpy, A);
+  stale.sensor_origin_ = bumpy->sensor_origin_;
+  stale.sensor_orientation_ = bumpy->sensor_orientation_;
   CHECK_FALSE(depth_view(stale, &why));
   CHECK(why.find("pinhole") != std::string::npos);
   // moved with its viewpoint (reglab's transformed): the same camera, moved
-  const auto moved = depth_view(*transformed(*tilted, A));
+  const auto moved = depth_view(*transformed(*bumpy, A));
   REQUIRE(moved);
-  CHECK(moved->ax == Approx(0.01).margin(1e-6));
-  CHECK((moved->T_frame_camera.translation() - A.translation()).norm() < 1e-5);
+  const auto before = depth_view(*bumpy);
+  CHECK((moved->origin - A.translation()).norm() < 1e-5);
+  CHECK((moved->P - before->moved(A).P).norm() < 1e-4);
+  // a point of the moved cloud projects to its own pixel (row 10, column 20)
+  const Point& p = transformed(*bumpy, A)->at(20, 10);
+  const Eigen::Vector3d w = moved->P * (Eigen::Vector3d(p.x, p.y, p.z) - moved->origin);
+  CHECK(w.x() / w.z() == Approx(20).margin(1e-3));
+  CHECK(w.y() / w.z() == Approx(10).margin(1e-3));
 }
 
 TEST_CASE("free space: points in front of the measured wall by more than the tolerance, counted by hand") {

@@ -9,7 +9,7 @@
 // wrongly placed walls stand in the room the other camera saw empty.
 //
 // It needs the frame as its camera took it: an organized cloud (width x height)
-// whose points, seen from the cloud's sensor pose (PCD VIEWPOINT, moved with the
+// whose points, seen from the cloud's sensor origin (PCD VIEWPOINT, moved with the
 // cloud by reglab), lie on a pinhole's pixel rays. A fused fragment, an
 // unorganized cloud, or one moved without its viewpoint gives no view, and no
 // check (never a false alarm from a wrong camera).
@@ -25,19 +25,24 @@ namespace reglab {
 
 // A frame's depth image as its camera took it, in the frame's coordinates.
 struct DepthView {
-  Eigen::Isometry3d T_frame_camera = Eigen::Isometry3d::Identity();  // the sensor pose
-  // pixel (u, v) sees the ray x/z = ax u + bx, y/z = ay v + by (camera coordinates)
-  double ax = 0, bx = 0, ay = 0, by = 0;
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();  // the camera centre (the cloud's sensor origin)
+  // The camera as a projection of offsets from the origin: w = P (p - origin) has
+  // pixel u = w0 / w2, v = w1 / w2 and depth along the optical axis w2 (K R^T with
+  // the last row of unit length). Fitted to the pixels, so a file's sensor
+  // orientation, often not the camera's (PCL's captures say 180 degrees about x),
+  // is never needed.
+  Eigen::Matrix3d P = Eigen::Matrix3d::Identity();
   int width = 0, height = 0;
-  std::vector<float> z;  // camera-frame depth per pixel (row-major), NaN where none
+  std::vector<float> z;  // depth per pixel (row-major), NaN where none
   // The view of the same camera after the frame moved by A (rigid).
   DepthView moved(const Eigen::Isometry3d& A) const;
 };
 
-// The view of `cloud` (organized, sensor pose from sensor_origin_ /
-// sensor_orientation_), or none with `why` saying why: not organized, too few
-// valid pixels, points behind the sensor, or pixel rays that do not fit a pinhole
-// within a quarter pixel (the viewpoint is not where the camera was).
+// The view of `cloud` (organized, camera centre at sensor_origin_), or none with
+// `why` saying why: not organized, too few valid pixels, or pixel rays that do
+// not meet at the sensor origin as a pinhole's do (more than 1 % of the points
+// project more than half a pixel from their own pixel: the origin is not where
+// the camera was, e.g. points moved without their viewpoint).
 std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why = nullptr);
 
 struct FreeSpace {

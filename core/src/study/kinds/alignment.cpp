@@ -87,6 +87,8 @@ class AlignmentKind : public StudyKind {
     r.rows.push_back({"fitness", x, pr.fitness});
     r.rows.push_back({"inlier_rmse", x, pr.inlier_rmse});
     if (pr.align) r.rows.push_back({"coarse_inliers", x, static_cast<double>(pr.align->inliers.size())});
+    // the free-space evidence (PairResult::free_space_violation), when a camera's view was there
+    if (pr.free_space_violation >= 0) r.rows.push_back({"free_space_violation", x, pr.free_space_violation});
     r.timings_s = pr.timings_s;
     r.ok = true;
     return r;
