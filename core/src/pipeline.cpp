@@ -270,9 +270,6 @@ void log_resolved_lengths(const std::optional<StageSpec>& stage, const char* kin
     if (const auto* l = std::get_if<Length>(&value); l && l->in_resolution)
       spdlog::info("{} {}.{} = {} = {:.4g} m", kind, stage->plugin, name, l->str(), l->metres(resolution));
 }
-}  // namespace
-
-namespace {
 
 std::shared_ptr<const DepthView> shared_depth_view(const Frame& raw) {
   if (!raw.cloud) return nullptr;
@@ -344,10 +341,11 @@ PreparedFrame Pipeline::features(const Frame& preprocessed, double resolution, d
 PreparedFrame Pipeline::prepare(const Frame& frame, double resolution, double coarse_resolution) const {
   const auto t0 = Clock::now();
   const Frame f = preprocess(frame);
+  auto view = shared_depth_view(frame);
   const double preprocess_s = seconds_since(t0);
   PreparedFrame p = features(f, resolution, coarse_resolution);
   p.preprocess_s += preprocess_s;
-  p.view = shared_depth_view(frame);
+  p.view = std::move(view);
   return p;
 }
 
@@ -380,8 +378,17 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
     auto out = f();
     return std::make_pair(std::move(out), seconds_since(t0));
   };
-  auto pre = run_both([&] { return timed([&] { return preprocess(source); }); },
-                  [&] { return timed([&] { return preprocess(target); }); });
+  // each side's camera view (the free-space check's evidence) is taken from the
+  // raw frame with its preprocessing, and counted in it
+  std::shared_ptr<const DepthView> source_view, target_view;
+  const auto prepare_side = [&](const Frame& raw, std::shared_ptr<const DepthView>& view) {
+    return timed([&] {
+      view = shared_depth_view(raw);
+      return preprocess(raw);
+    });
+  };
+  auto pre = run_both([&] { return prepare_side(source, source_view); },
+                      [&] { return prepare_side(target, target_view); });
   Frame& s = pre.first.first;
   Frame& t = pre.second.first;
   if (PairResult r = too_few_points(s, t); !r.reason.empty()) {
@@ -404,8 +411,8 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
                        [&] { return detect_describe(t, std::move(c.second.first)); });
   prepared.first.preprocess_s = pre.first.second + c.first.second;
   prepared.second.preprocess_s = pre.second.second + c.second.second;
-  prepared.first.view = shared_depth_view(source);
-  prepared.second.view = shared_depth_view(target);
+  prepared.first.view = std::move(source_view);
+  prepared.second.view = std::move(target_view);
   return register_prepared(prepared.first, prepared.second, T_init);
 }
 

@@ -222,8 +222,8 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
     }
     return views.at(key);
   };
-  out.source_view = view_of(src_raw, cell.source_frame);
-  if (out.rigid) {
+  if (out.rigid) {  // a scaled copy has no camera that took it
+    out.source_view = view_of(src_raw, cell.source_frame);
     const auto camera = out.exact_copy ? out.source_view : view_of(tgt_raw, cell.target_frame);
     if (camera) out.target_view = std::make_shared<const DepthView>(camera->moved(Eigen::Isometry3d(M.matrix())));
   }
