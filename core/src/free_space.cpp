@@ -35,11 +35,15 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
   // The projection by direct linear transform (Hartley & Zisserman 4.1): each
   // pixel's offset x gives u (m3 x) = m1 x and v (m3 x) = m2 x, pixels scaled to
   // about [-1, 1]; m is the normal matrix's eigenvector of the smallest eigenvalue.
+  // Fitted on every `step`-th pixel each way (about 20000 of a Kinect's 300000; a
+  // pinhole has 11 degrees of freedom), checked on all of them below.
   const double cu = 0.5 * (v.width - 1), cv = 0.5 * (v.height - 1), scale = 0.5 * std::max(v.width, v.height);
+  const int step = std::max(1, static_cast<int>(std::sqrt(static_cast<double>(cloud.size()) / 20000.0)));
   Eigen::Matrix<double, 9, 9> N = Eigen::Matrix<double, 9, 9>::Zero();
-  size_t valid = 0;
-  for (int r = 0; r < v.height; ++r)
-    for (int c = 0; c < v.width; ++c) {
+  size_t valid = 0, sampled = 0;
+  for (size_t i = 0; i < cloud.size(); ++i) valid += finite(i);
+  for (int r = 0; r < v.height; r += step)
+    for (int c = 0; c < v.width; c += step) {
       const size_t i = static_cast<size_t>(r) * cloud.width + static_cast<size_t>(c);
       if (!finite(i)) continue;
       const Eigen::Vector3d x = offset(i);
@@ -50,9 +54,10 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
       b.segment<3>(3) = x;
       b.tail<3>() = -vn * x;
       N.noalias() += a * a.transpose() + b * b.transpose();
-      ++valid;
+      ++sampled;
     }
-  if (valid < 1000) return no("fewer than 1000 valid pixels");
+  if (valid < 1000 || sampled < 100)
+    return no("too few valid pixels (" + std::to_string(valid) + "; a view needs 1000)");
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(N);
   const Eigen::Matrix<double, 9, 1> m = eig.eigenvectors().col(0);
   Eigen::Matrix3d Mn;
@@ -65,9 +70,12 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
   v.P /= n3;
   // the depth along the optical axis is positive in front of the camera
   size_t in_front = 0;
-  for (size_t i = 0; i < cloud.size(); ++i)
-    if (finite(i)) in_front += v.P.row(2).dot(offset(i)) > 0;
-  if (in_front < valid / 2) v.P = -v.P;
+  for (int r = 0; r < v.height; r += step)
+    for (int c = 0; c < v.width; c += step) {
+      const size_t i = static_cast<size_t>(r) * cloud.width + static_cast<size_t>(c);
+      if (finite(i)) in_front += v.P.row(2).dot(offset(i)) > 0;
+    }
+  if (in_front < sampled / 2) v.P = -v.P;
   v.z.assign(cloud.size(), std::numeric_limits<float>::quiet_NaN());
   size_t off = 0;
   for (int r = 0; r < v.height; ++r)
