@@ -50,7 +50,7 @@ struct PairFrames {
   double voxel_leaf = 0;    // of the pipeline's voxel_grid filter, 0 without one
   // The cameras' depth views (PreparedFrame::view): the source frame's, and the
   // target's moved with it (an exact copy's is the source camera moved); null
-  // when the raw frame has none, neither when the transform is not rigid.
+  // when the raw frame has none, and both null when the transform is not rigid.
   std::shared_ptr<const DepthView> source_view, target_view;
 };
 
