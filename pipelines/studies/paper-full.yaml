@@ -17,7 +17,10 @@ description: >
   (`reglab study ... --shard I/N`, examples/slurm/) and merge. Measured (2160
   cells, one thread per shard, on a 2-core machine whose other core was busy):
   4 SLURM shards of 540 cells took 1100, 1161, 1257 and 1276 s (21 min on 4
-  nodes; 80 min one after another on one core, 4793 s), the merge 3 s. Cell
+  nodes; 80 min one after another on one core, 4793 s), the merge 3 s. Unsharded
+  (one process, one thread, the other core busy with builds and tests): 5559 s,
+  93 min; 529 of the 1200 alignment cells ok, 671 failed (the room at full
+  resolution: see the README's paper-full paragraph). Cell
   seconds: alignment 2569 (room ICP refinement 1599 of them), matching 1577
   (FPFH description most of it), repeatability 642; per data entry: capture
   exact copies 807, moved copies 935, each room seed about 1015.
