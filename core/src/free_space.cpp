@@ -6,6 +6,8 @@
 #include <cmath>
 #include <limits>
 
+#include "reglab/cloud.hpp"
+
 namespace reglab {
 
 DepthView DepthView::moved(const Eigen::Isometry3d& A) const {
@@ -26,9 +28,7 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
   v.width = static_cast<int>(cloud.width);
   v.height = static_cast<int>(cloud.height);
   v.origin = cloud.sensor_origin_.head<3>().cast<double>();
-  const auto finite = [&](size_t i) {
-    return std::isfinite(cloud[i].x) && std::isfinite(cloud[i].y) && std::isfinite(cloud[i].z);
-  };
+  const auto finite = [&](size_t i) { return is_finite(cloud[i]); };
   const auto offset = [&](size_t i) -> Eigen::Vector3d {
     return Eigen::Vector3d(cloud[i].x, cloud[i].y, cloud[i].z) - v.origin;
   };
@@ -76,7 +76,7 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
       if (finite(i)) in_front += v.P.row(2).dot(offset(i)) > 0;
     }
   if (in_front < sampled / 2) v.P = -v.P;
-  v.z.assign(cloud.size(), std::numeric_limits<float>::quiet_NaN());
+  auto z = std::make_shared<std::vector<float>>(cloud.size(), std::numeric_limits<float>::quiet_NaN());
   size_t off = 0;
   for (int r = 0; r < v.height; ++r)
     for (int c = 0; c < v.width; ++c) {
@@ -87,7 +87,7 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
         ++off;
         continue;
       }
-      v.z[i] = static_cast<float>(w.z());
+      (*z)[i] = static_cast<float>(w.z());
     }
   // a point moved with its cloud but not its viewpoint, or a cloud in world
   // coordinates, leaves the pixel rays far from meeting at the sensor origin
@@ -95,6 +95,7 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
     return no("the points do not lie on a pinhole's pixel rays from the sensor origin (" +
               std::to_string(100.0 * static_cast<double>(off) / static_cast<double>(valid)) +
               " % of them behind it or more than half a pixel off their own pixel)");
+  v.z = std::move(z);
   return v;
 }
 
@@ -105,14 +106,15 @@ double free_space_tolerance(double z, double resolution) {
 FreeSpace free_space(const DepthView& view, const Cloud& points, const Eigen::Isometry3d& T_view_points,
                      double resolution, size_t max_points) {
   FreeSpace out;
-  if (view.width <= 0 || points.empty()) return out;
+  if (view.width <= 0 || !view.z || points.empty()) return out;
+  const std::vector<float>& depth = *view.z;
   // w = P (T p - origin) = (P R) p + P (t - origin)
   const Eigen::Matrix3d A = view.P * T_view_points.linear();
   const Eigen::Vector3d b = view.P * (T_view_points.translation() - view.origin);
   const size_t stride = std::max<size_t>(1, (points.size() + max_points - 1) / std::max<size_t>(1, max_points));
   for (size_t i = 0; i < points.size(); i += stride) {
     const Point& p = points[i];
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
+    if (!is_finite(p)) continue;
     const Eigen::Vector3d q = A * Eigen::Vector3d(p.x, p.y, p.z) + b;
     if (!(q.z() > 1e-6)) continue;
     const double u = q.x() / q.z(), v = q.y() / q.z();
@@ -125,7 +127,7 @@ FreeSpace free_space(const DepthView& view, const Cloud& points, const Eigen::Is
       for (int du = -1; du <= 1; ++du) {
         const int r = cv + dv, c = cu + du;
         if (r < 0 || r >= view.height || c < 0 || c >= view.width) continue;
-        const float z = view.z[static_cast<size_t>(r) * static_cast<size_t>(view.width) + static_cast<size_t>(c)];
+        const float z = depth[static_cast<size_t>(r) * static_cast<size_t>(view.width) + static_cast<size_t>(c)];
         if (z < zmin) zmin = z;  // false for NaN
       }
     if (!std::isfinite(zmin)) continue;  // nothing measured there: no evidence either way

@@ -63,6 +63,15 @@ std::string scene_dir(const std::string& name) {
   return dir;
 }
 
+// `reglab study FILE -o OUT --jobs N` with the study plugins: it must exit 0; the cells it stored.
+std::vector<StoredCell> run_study(const std::string& file, const std::string& out, int jobs) {
+  const auto r = test::run_cli(
+      {"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", file, "-o", out, "--jobs", std::to_string(jobs)});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  return read_results(out + "/results.sqlite");
+}
+
 const char* kStudy = R"(reglab: 1
 study: small
 kind: repeatability
@@ -373,11 +382,7 @@ TEST_CASE("workers: a detector that segfaults or aborts fails its cell with the 
                    replace(kStudy, "{base: base.yaml}",
                            "{base: base.yaml, detector: [test_crash, {test_crash: {mode: segv}}, "
                            "{test_crash: {mode: abort}}]}"));
-  const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/crash.yaml", "-o",
-                                dir + "/out", "--jobs", "2"});
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  const auto cells = read_results(dir + "/out/results.sqlite");
+  const auto cells = run_study(dir + "/crash.yaml", dir + "/out", 2);
   REQUIRE(cells.size() == 12);
   size_t ok = 0, segv = 0, abrt = 0;
   for (const auto& c : cells) {
@@ -806,11 +811,7 @@ TEST_CASE("exact_copy: under a pure translation every key point matches its own 
   REQUIRE(moved_alone.size() == 2);
   for (const Cell& c : moved_alone) CHECK(moved.count(c.id));
 
-  const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/protocols.yaml", "-o",
-                                dir + "/out", "--jobs", "1"});
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  for (const StoredCell& s : read_results(dir + "/out/results.sqlite")) {
+  for (const StoredCell& s : run_study(dir + "/protocols.yaml", dir + "/out", 1)) {
     INFO(s.cell.dataset << " " << s.cell.descriptor << ": " << s.result.reason);
     REQUIRE(s.result.ok);
     const double rate = row_value(s.result, "success_rate", s.cell.x);
@@ -853,12 +854,7 @@ TEST_CASE("one cell id, one motion: a random translation does not depend on wher
   for (const std::string& text : {first, swapped}) {
     const std::string file = dir + "/s" + std::to_string(k) + ".yaml";
     test::write_file(file, text);
-    const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", file, "-o",
-                                  dir + "/out" + std::to_string(k), "--jobs", "1"});
-    INFO(r.err);
-    REQUIRE(r.exit_code == 0);
-    for (const StoredCell& s : read_results(dir + "/out" + std::to_string(k) + "/results.sqlite"))
-      rows[k][s.cell.id] = s.result.rows;
+    for (const StoredCell& s : run_study(file, dir + "/out" + std::to_string(k), 1)) rows[k][s.cell.id] = s.result.rows;
     ++k;
   }
   REQUIRE(rows[0].size() == 2);
@@ -889,11 +885,7 @@ TEST_CASE("free space in studies: each camera moves with its frame, so right ans
                                        "  - {translate: {random: [1m]}}\n"
                                        "matrix: {base: " + std::string(REGLAB_SOURCE_DIR) +
                                        "/pipelines/studies/base-2cm.yaml}\n");
-  const auto r = test::run_cli({"--plugin-path", REGLAB_STUDY_PLUGIN_DIR, "-q", "study", dir + "/free.yaml", "-o",
-                                dir + "/out", "--jobs", "1"});
-  INFO(r.err);
-  REQUIRE(r.exit_code == 0);
-  const auto cells = read_results(dir + "/out/results.sqlite");
+  const auto cells = run_study(dir + "/free.yaml", dir + "/out", 1);
   REQUIRE(cells.size() == 4);
   for (const StoredCell& c : cells) {
     INFO(c.cell.dataset << " " << c.cell.transform_label << ": " << c.result.reason);

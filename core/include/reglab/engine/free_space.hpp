@@ -33,8 +33,9 @@ struct DepthView {
   // is never needed.
   Eigen::Matrix3d P = Eigen::Matrix3d::Identity();
   int width = 0, height = 0;
-  std::vector<float> z;  // depth per pixel (row-major), NaN where none
-  // The view of the same camera after the frame moved by A (rigid).
+  // depth per pixel (row-major), NaN where none; shared by the moved copies of a view
+  std::shared_ptr<const std::vector<float>> z;
+  // The view of the same camera after the frame moved by A (rigid): the same depth image.
   DepthView moved(const Eigen::Isometry3d& A) const;
 };
 
