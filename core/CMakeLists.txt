@@ -46,6 +46,13 @@ target_include_directories(reglab_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/testi
 target_include_directories(reglab_core SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})
 target_link_libraries(reglab_core PUBLIC Eigen3::Eigen ${PCL_LIBRARIES} yaml-cpp spdlog::spdlog Boost::filesystem
                                          OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
+# Eigen must not start threads of its own: reglab splits one thread budget among
+# its work (threads.hpp), and a large product (knn_match's distance blocks) run
+# inside a one-thread OpenMP region would open a nested team of all cores, giving
+# 8x the time on 2 loaded cores and other bits than the same product run
+# sequentially (tests/unit/test_matching.cpp). PUBLIC: plugins and the kit's users
+# get it too.
+target_compile_definitions(reglab_core PUBLIC EIGEN_DONT_PARALLELIZE)
 # every symbol the core uses is its own or a dependency's: it never reaches into the
 # engines (not checkable in a sanitized build: clang leaves the sanitizer runtime's
 # symbols in shared libraries to the executable)

@@ -10,6 +10,7 @@
 #include "reglab/metrics.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/synthetic.hpp"
+#include "ransac_draws.hpp"
 #include "ransac_score.hpp"
 #include "test_support.hpp"
 
@@ -113,6 +114,48 @@ TEST_CASE("ransac's scoring residuals equal Eigen's squaredNorm to the bit", "[r
       const float eigen = (R * src.col(c) + t - dst.col(c)).squaredNorm();
       differ += std::memcmp(&eigen, &d2[static_cast<size_t>(c)], sizeof(float)) != 0;
     }
+  }
+  CHECK(differ == 0);
+}
+
+// Each iteration draws from its own generator; FirstDraws must give
+// std::mt19937_64's numbers to the bit, also past its hand-over to the full engine
+// (output 156) and through the distributions ransac uses.
+TEST_CASE("ransac's per-iteration generator gives std::mt19937_64's numbers", "[ransac]") {
+  for (const std::uint64_t seed : {0ull, 1ull, 42ull, 42ull * 0x9E3779B97F4A7C15ull + 9215ull, ~0ull}) {
+    std::mt19937_64 reference(seed);
+    ransac::FirstDraws draws(seed);
+    int differ = 0;
+    for (int i = 0; i < 400; ++i) differ += reference() != draws();
+    INFO("seed " << seed);
+    CHECK(differ == 0);
+  }
+  int differ = 0;
+  for (std::uint64_t it = 0; it < 2000; ++it) {
+    std::mt19937_64 reference(it * 7919);
+    ransac::FirstDraws draws(it * 7919);
+    const size_t n = 1 + it % 5000;  // pick among n candidates, then among k of a list
+    std::uniform_int_distribution<size_t> a(0, n - 1), b(0, it % 7);
+    for (int m = 0; m < 12; ++m) differ += a(reference) != a(draws), differ += b(reference) != b(draws);
+  }
+  CHECK(differ == 0);
+}
+
+// A sample lives on the stack (at most 10 columns); the fitted transform must be
+// the one Eigen::umeyama gives on heap matrices, to the bit.
+TEST_CASE("ransac's stack-sized sample fits the same transform as a dynamic one", "[ransac]") {
+  std::mt19937 g(11);
+  std::uniform_real_distribution<double> u(-3, 3);
+  using Stack = Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 10>;
+  int differ = 0;
+  for (int trial = 0; trial < 5000; ++trial) {
+    const int s = 3 + trial % 8;
+    Eigen::Matrix3Xd a(3, s), b(3, s);
+    for (int m = 0; m < s; ++m)
+      for (int r = 0; r < 3; ++r) a(r, m) = u(g), b(r, m) = u(g);
+    const Stack sa = a, sb = b;
+    const Eigen::Matrix4d heap = Eigen::umeyama(a, b, false), stack = Eigen::umeyama(sa, sb, false);
+    differ += std::memcmp(heap.data(), stack.data(), sizeof(double) * 16) != 0;
   }
   CHECK(differ == 0);
 }

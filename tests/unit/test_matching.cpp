@@ -1,6 +1,9 @@
 #include "reglab/matching.hpp"
 #include "test_support.hpp"
 
+#include <cstring>
+#include <random>
+
 using namespace reglab;
 
 static Descriptors make(std::initializer_list<std::vector<float>> cols) {
@@ -86,4 +89,34 @@ TEST_CASE("matching agrees with brute force on random descriptors, whatever the 
   }
   for (size_t i = 0; i < a.size(); ++i)
     for (size_t k = 0; k < 3; ++k) CHECK(a[i][k].target == b[i][k].target);
+}
+
+// Eigen's own threads (its OpenMP GEMM) once ran inside knn_match's one-thread
+// region: the distances then differed in their last bits from the same blocks
+// computed with two threads (on descriptors with ties, the chosen neighbours too),
+// and took 8x the time. reglab_core builds with EIGEN_DONT_PARALLELIZE (PUBLIC).
+TEST_CASE("knn_match: the same neighbours and the same distance bits with 1, 2 and 3 threads") {
+  std::mt19937 g(5);
+  std::uniform_int_distribution<int> level(0, 20);  // quantised values: many equal distances
+  for (const int dim : {33, 352}) {
+    Descriptors s, t;
+    s.data.resize(dim, 900);
+    t.data.resize(dim, 1100);
+    for (long i = 0; i < s.data.size(); ++i) s.data.data()[i] = static_cast<float>(level(g)) * 0.37f;
+    for (long i = 0; i < t.data.size(); ++i) t.data.data()[i] = static_cast<float>(level(g)) * 0.37f;
+    const auto one = knn_match(s, t, 3, 1);
+    for (const int threads : {2, 3}) {
+      const auto many = knn_match(s, t, 3, threads);
+      REQUIRE(many.size() == one.size());
+      size_t differ = 0;
+      for (size_t i = 0; i < one.size(); ++i) {
+        REQUIRE(many[i].size() == one[i].size());
+        for (size_t k = 0; k < one[i].size(); ++k)
+          differ += many[i][k].target != one[i][k].target ||
+                    std::memcmp(&many[i][k].distance, &one[i][k].distance, sizeof(float)) != 0;
+      }
+      INFO("dim " << dim << ", " << threads << " threads");
+      CHECK(differ == 0);
+    }
+  }
 }

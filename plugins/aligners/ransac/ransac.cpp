@@ -4,9 +4,10 @@
 // the sample unless its edge lengths agree (similarity_threshold), fit a rigid
 // transform and score it by the correspondences it explains.
 //
-// Unlike PCL it draws from a seeded std::mt19937 per iteration (no std::rand, no
-// process-wide state), so the same seed gives the same result whatever the
-// thread count, and it stops early once `confidence` is reached.
+// Unlike PCL it draws from a seeded std::mt19937_64 per iteration (no std::rand,
+// no process-wide state; ransac_draws.hpp computes its first numbers without its
+// whole state), so the same seed gives the same result whatever the thread
+// count, and it stops early once `confidence` is reached.
 //
 // Verification: counting key-point inliers cannot tell a symmetric scene from
 // its 180-degree flip when few key points lie in the overlap (ISS3D on a tabletop
@@ -17,6 +18,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numeric>
 #include <random>
@@ -29,12 +31,18 @@
 #include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
+#include "ransac_draws.hpp"
 #include "ransac_iterations.hpp"
 #include "ransac_score.hpp"
 
 #include <spdlog/spdlog.h>
 
 namespace {
+
+// sample_size's upper bound (its parameter range, below), so that a sample fits
+// on the stack
+constexpr int kMaxSample = 10;
+using Sample = Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, kMaxSample>;
 
 struct Hypothesis {
   long inliers = -1;
@@ -228,23 +236,25 @@ class Ransac : public reglab::Aligner {
 
   // Hypothesis `it`, from a generator of its own: the result does not depend on
   // the thread count or on which thread draws it. inliers < 0 when the sample
-  // is rejected.
+  // is rejected. The sample lives on the stack (sample_size is at most
+  // kMaxSample): no allocation per iteration.
   Hypothesis draw(const Candidates& c, const reglab::FeatureSet& source, const reglab::FeatureSet& target,
                   double threshold, long it) const {
     const int s = s_.sample_size;
     const auto& P = source.keypoints->positions;
     const auto& Q = target.keypoints->positions;
     Hypothesis h;
-    std::mt19937_64 rng(s_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
-    Eigen::Matrix3Xd a(3, s), b(3, s);
-    std::vector<int> picked;
+    reglab::ransac::FirstDraws rng(s_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
+    Sample a(3, s), b(3, s);
+    std::array<int, kMaxSample> picked{};
+    int n_picked = 0;
     std::uniform_int_distribution<size_t> pick(0, c.sources.size() - 1);
     int guard = 0;
-    while (static_cast<int>(picked.size()) < s && guard++ < 100 * s) {
+    while (n_picked < s && guard++ < 100 * s) {
       const int i = c.sources[pick(rng)];
-      if (std::find(picked.begin(), picked.end(), i) == picked.end()) picked.push_back(i);
+      if (std::find(picked.begin(), picked.begin() + n_picked, i) == picked.begin() + n_picked) picked[n_picked++] = i;
     }
-    if (static_cast<int>(picked.size()) < s) return h;
+    if (n_picked < s) return h;
     for (int m = 0; m < s; ++m) {
       const auto& list = c.knn[static_cast<size_t>(picked[static_cast<size_t>(m)])];
       std::uniform_int_distribution<size_t> choose(0, list.size() - 1);
@@ -270,10 +280,11 @@ class Ransac : public reglab::Aligner {
   // The hypothesis loop: the `verify` best distinct hypotheses; `done` receives
   // the iterations offered. Iterations are drawn in parallel chunks (256 at
   // first, doubling up to 8192: one parallel region per 256 iterations spent
-  // most of a small pair's time in OpenMP barriers on a loaded machine) and
-  // offered in iteration order; the confidence is checked every `batch`
-  // iterations as they are offered, so where it stops, and with what, does not
-  // depend on the chunks. Iterations drawn past the stop are discarded.
+  // most of a small pair's time in OpenMP barriers on a loaded machine, and no
+  // further than the iterations needed so far) and offered in iteration order;
+  // the confidence is checked every `batch` iterations as they are offered, so
+  // where it stops, and with what, does not depend on the chunks. Iterations
+  // drawn past the stop are discarded.
   TopHypotheses hypotheses(const Candidates& c, const reglab::FeatureSet& source, const reglab::FeatureSet& target,
                            double threshold, int nthreads, long& done) const {
     const auto& P = source.keypoints->positions;
@@ -287,7 +298,9 @@ class Ransac : public reglab::Aligner {
     long needed = max_iter, chunk = batch;
     std::vector<Hypothesis> drawn;
     while (done < std::min(max_iter, needed)) {
-      const long first = done, last = std::min(done + chunk, max_iter);
+      // not past the batch that reaches the iterations needed so far: they only
+      // fall as better hypotheses come, so nothing drawn here goes unoffered then
+      const long first = done, last = std::min({done + chunk, max_iter, (needed + batch - 1) / batch * batch});
       drawn.assign(static_cast<size_t>(last - first), Hypothesis{});
 #pragma omp parallel for num_threads(nthreads) schedule(dynamic, 32)
       for (long it = first; it < last; ++it) drawn[static_cast<size_t>(it - first)] = draw(c, source, target, threshold, it);
@@ -396,7 +409,7 @@ class Ransac : public reglab::Aligner {
 REGLAB_PLUGIN(
     Ransac, "ransac", "1.0.0",
     "Sample consensus initial alignment with pre-rejection (Buch 2013, as PCL SampleConsensusPrerejective)",
-    {reglab::p_int("sample_size", 3, 3, 10, "correspondences per hypothesis (PCL nr_samples)"),
+    {reglab::p_int("sample_size", 3, 3, kMaxSample, "correspondences per hypothesis (PCL nr_samples)"),
      reglab::p_int("correspondence_randomness", 2, 1, 100, "nearest descriptors to choose from per key point (PCL k)"),
      reglab::p_double("similarity_threshold", 0.6, 0.0, 1.0, "edge length ratio a sample must reach (PCL: 0.6)"),
      reglab::p_length("inlier_threshold", "2.5res", 1e-5, 10.0, "distance under which a correspondence is an inlier"),
