@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "reglab/cloud.hpp"
+#include "reglab/nearest.hpp"
 #include "reglab/support/support.hpp"
 #include "test_support.hpp"
 
@@ -111,4 +112,32 @@ TEST_CASE("fpfh: key points without neighbours are invalid, as PCL's NaN histogr
   REQUIRE(ours.data.allFinite());
   for (long i = 0; i < ours.size(); ++i)
     if (!ours.valid[static_cast<size_t>(i)]) CHECK(ours.data.col(i).isZero(0));
+}
+
+// A wide radius: the neighbour lists of the points needing an SPFH hold more
+// entries than one block (fpfh.cpp's kBlockEntries, 2^22), so pairs across blocks
+// are computed on both sides and pairs within one block once; still PCL's bits.
+TEST_CASE("fpfh: equals PCL's FPFHEstimation when the neighbour lists span several blocks", "[fpfh]") {
+  const Coarse& c = capture();
+  const double radius = 16 * c.frame.resolution;
+  const auto surface = support::surface_with_normals(c.frame, "test");
+  const NearestNeighbours index(*surface);
+  std::vector<char> needed(surface->size(), 0);
+  for (const auto& list : index.neighbours(c.kp.positions, radius))
+    for (const int q : list) needed[static_cast<size_t>(q)] = 1;
+  std::vector<Eigen::Vector3f> queries;
+  for (size_t q = 0; q < surface->size(); ++q)
+    if (needed[q]) queries.push_back((*surface)[q].getVector3fMap());
+  size_t entries = 0;
+  for (const auto& list : index.neighbours(queries, radius)) entries += list.size();
+  INFO(queries.size() << " points need an SPFH, " << entries << " neighbour entries");
+  REQUIRE(entries > 2 * (size_t{1} << 22));  // at least three blocks
+  const Descriptors ours = make<Descriptor>(Kind::Descriptor, "fpfh", {{"radius", "16res"}, {"threads", "2"}})
+                               ->describe(c.frame, c.kp);
+  const Comparison cmp = compare(ours, pcl_fpfh(c.frame, c.kp, radius));
+  INFO(cmp.valid << " valid, " << cmp.identical << " bit-identical, max |diff| " << cmp.max_abs);
+  CHECK(cmp.same_validity == c.kp.size());
+  REQUIRE(cmp.valid > 200);
+  CHECK(cmp.max_abs == 0);
+  CHECK(cmp.identical == cmp.valid);
 }

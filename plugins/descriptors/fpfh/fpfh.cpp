@@ -18,6 +18,8 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
+#include <vector>
 #include <cmath>
 
 #include "reglab/nearest.hpp"
@@ -43,8 +45,14 @@ struct Settings {
 // |angle2| unless the two are so close that acosf's rounding could tie them,
 // and only then are the two arccosines computed (the same test, the same bits;
 // tests/descriptors compares with PCL's FPFHEstimation).
+//
+// The pair taken the other way round, (p2, n2, p1, n1), gives the same three
+// values bit for bit, because the test puts both in one order and negation and
+// squares are exact, unless the two arccosines tie, when neither order swaps:
+// `symmetric` is then false.
 inline bool pair_features(const Eigen::Vector4f& p1, const Eigen::Vector4f& n1, const Eigen::Vector4f& p2,
-                          const Eigen::Vector4f& n2, float& f1, float& f2, float& f3) {
+                          const Eigen::Vector4f& n2, float& f1, float& f2, float& f3, bool& symmetric) {
+  symmetric = true;
   Eigen::Vector4f dp2p1 = p2 - p1;
   dp2p1[3] = 0.0f;
   const float f4 = dp2p1.norm();
@@ -55,7 +63,12 @@ inline bool pair_features(const Eigen::Vector4f& p1, const Eigen::Vector4f& n1, 
   const float angle2 = n2_copy.dot(dp2p1) / f4;
   const float a1 = std::fabs(angle1), a2 = std::fabs(angle2);
   // |d acos / dx| >= 1: a gap of 1e-3 is far beyond acosf's error
-  const bool swap = a2 - a1 > 1e-3f ? true : a1 - a2 > 1e-3f ? false : std::acos(a1) > std::acos(a2);
+  bool swap = a2 - a1 > 1e-3f;
+  if (!swap && !(a1 - a2 > 1e-3f)) {
+    const float c1 = std::acos(a1), c2 = std::acos(a2);
+    swap = c1 > c2;
+    symmetric = c1 != c2;
+  }
   if (swap) {
     n1_copy = n2;
     n2_copy = n1;
@@ -78,28 +91,124 @@ inline bool pair_features(const Eigen::Vector4f& p1, const Eigen::Vector4f& n1, 
   return true;
 }
 
-// PCL FPFHEstimation::computePointSPFHSignature for point `p` of `surface` over
-// its neighbourhood `nn` (which includes p itself).
-Histogram spfh(const reglab::Cloud& surface, int p, const std::vector<int>& nn) {
-  Histogram h{};
+// The SPFH bins of one pair (PCL FPFHEstimation::computePointSPFHSignature's
+// binning of the three values), or none when the pair has no features.
+struct PairBins {
+  static constexpr std::uint8_t kNone = 255;
+  std::uint8_t f1 = kNone, f2 = 0, f3 = 0;
+  bool symmetric = true;  // the pair the other way round has the same bins
+};
+
+inline PairBins pair_bins(const reglab::Point& a, const reglab::Point& b) {
+  PairBins out;
+  float f1, f2, f3;
+  if (!pair_features(a.getVector4fMap(), a.getNormalVector4fMap(), b.getVector4fMap(), b.getNormalVector4fMap(), f1,
+                     f2, f3, out.symmetric))
+    return out;
   const float d_pi = 1.0f / (2.0f * static_cast<float>(M_PI));
-  const float hist_incr = 100.0f / static_cast<float>(nn.size() - 1);
-  const auto& a = surface[static_cast<size_t>(p)];
-  for (const int q : nn) {
-    if (q == p) continue;
-    const auto& b = surface[static_cast<size_t>(q)];
-    float f1, f2, f3;
-    if (!pair_features(a.getVector4fMap(), a.getNormalVector4fMap(), b.getVector4fMap(), b.getNormalVector4fMap(), f1,
-                       f2, f3))
-      continue;
-    int i = static_cast<int>(std::floor(kBins * ((f1 + M_PI) * d_pi)));
-    h[static_cast<size_t>(std::clamp(i, 0, kBins - 1))] += hist_incr;
-    i = static_cast<int>(std::floor(kBins * ((f2 + 1.0) * 0.5)));
-    h[static_cast<size_t>(kBins + std::clamp(i, 0, kBins - 1))] += hist_incr;
-    i = static_cast<int>(std::floor(kBins * ((f3 + 1.0) * 0.5)));
-    h[static_cast<size_t>(2 * kBins + std::clamp(i, 0, kBins - 1))] += hist_incr;
+  const auto bin = [](double v) { return static_cast<std::uint8_t>(std::clamp(static_cast<int>(std::floor(v)), 0, kBins - 1)); };
+  out.f1 = bin(kBins * ((f1 + M_PI) * d_pi));
+  out.f2 = bin(kBins * ((f2 + 1.0) * 0.5));
+  out.f3 = bin(kBins * ((f3 + 1.0) * 0.5));
+  return out;
+}
+
+// A point's SPFH from its pairs' bins: PCL adds 100 / (neighbours - 1) to a bin
+// per pair, in the neighbours' order; every addend of a bin is that same value,
+// so the sum is the same in any order, and counting first gives PCL's bits.
+Histogram spfh_of(const PairBins* pairs, size_t n_pairs, size_t n_neighbours) {
+  std::array<int, kDim> count{};
+  for (size_t j = 0; j < n_pairs; ++j) {
+    if (pairs[j].f1 == PairBins::kNone) continue;
+    ++count[pairs[j].f1], ++count[kBins + pairs[j].f2], ++count[2 * kBins + pairs[j].f3];
   }
+  Histogram h{};
+  const float hist_incr = 100.0f / static_cast<float>(n_neighbours - 1);
+  for (int b = 0; b < kDim; ++b)
+    for (int c = 0; c < count[static_cast<size_t>(b)]; ++c) h[static_cast<size_t>(b)] += hist_incr;
   return h;
+}
+
+// The SPFH of every needed point (`needed`: surface indices, ascending; `row_of`:
+// surface index -> row in `table`). A pair of two needed points within the radius
+// of each other is computed once, by the lower index, and read by the other from
+// the first's list (found by its squared distance, the same both ways): half the
+// arccosines and arctangents. Neighbour lists are held for a block of needed
+// points at a time, at most kBlockEntries entries (bounded memory at full
+// resolution, where a list holds thousands); pairs across blocks are computed by
+// both sides.
+constexpr size_t kBlockEntries = size_t{1} << 22;
+
+void spfh_table(const reglab::Cloud& surface, const reglab::NearestNeighbours& index, double radius, int threads,
+                const std::vector<int>& needed, const std::vector<int>& row_of, std::vector<Histogram>& table) {
+  table.assign(needed.size(), Histogram{});
+  const size_t chunk = 8192;  // queries per neighbour batch
+  std::vector<Eigen::Vector3f> queries;
+  size_t first = 0;  // the block's first row
+  while (first < needed.size()) {
+    std::vector<std::vector<int>> nn;
+    std::vector<std::vector<float>> d2;
+    size_t entries = 0;
+    while (first + nn.size() < needed.size() && (nn.empty() || entries < kBlockEntries)) {
+      const size_t start = first + nn.size(), len = std::min(chunk, needed.size() - start);
+      queries.resize(len);
+      for (size_t j = 0; j < len; ++j) queries[j] = surface[static_cast<size_t>(needed[start + j])].getVector3fMap();
+      std::vector<std::vector<float>> chunk_d2;
+      auto chunk_nn = index.neighbours(queries, radius, 0, threads, &chunk_d2);
+      for (size_t j = 0; j < len; ++j) {
+        entries += chunk_nn[j].size();
+        nn.push_back(std::move(chunk_nn[j]));
+        d2.push_back(std::move(chunk_d2[j]));
+      }
+    }
+    const long rows = static_cast<long>(nn.size());
+    const int last = static_cast<int>(first + nn.size());  // rows [first, last) are in this block
+    std::vector<size_t> offset(nn.size() + 1, 0);
+    for (size_t r = 0; r < nn.size(); ++r) offset[r + 1] = offset[r] + nn[r].size();
+    std::vector<PairBins> bins(offset.back());
+    const auto in_block = [&](int q) {
+      const int r = row_of[static_cast<size_t>(q)];
+      return r >= static_cast<int>(first) && r < last;
+    };
+    // each pair by its lower index (and every pair with a point outside the block)
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
+    for (long r = 0; r < rows; ++r) {
+      const int p = needed[first + static_cast<size_t>(r)];
+      const auto& list = nn[static_cast<size_t>(r)];
+      for (size_t j = 0; j < list.size(); ++j) {
+        const int q = list[j];
+        if (q == p || (q < p && in_block(q))) continue;
+        bins[offset[static_cast<size_t>(r)] + j] = pair_bins(surface[static_cast<size_t>(p)], surface[static_cast<size_t>(q)]);
+      }
+    }
+    // the higher index reads its pairs with lower ones, then every histogram
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
+    for (long r = 0; r < rows; ++r) {
+      const int p = needed[first + static_cast<size_t>(r)];
+      const auto& list = nn[static_cast<size_t>(r)];
+      PairBins* mine = bins.data() + offset[static_cast<size_t>(r)];
+      for (size_t j = 0; j < list.size(); ++j) {
+        const int q = list[j];
+        if (!(q < p && in_block(q))) continue;
+        const size_t rq = static_cast<size_t>(row_of[static_cast<size_t>(q)]) - first;
+        const auto& theirs = nn[rq];
+        const auto& their_d2 = d2[rq];
+        // q's list is sorted by (squared distance, index); p is in it at the same distance
+        size_t lo = 0, hi = theirs.size();
+        const float d = d2[static_cast<size_t>(r)][j];
+        while (lo < hi) {
+          const size_t mid = (lo + hi) / 2;
+          if (their_d2[mid] < d || (their_d2[mid] == d && theirs[mid] < p)) lo = mid + 1; else hi = mid;
+        }
+        const PairBins* found = lo < theirs.size() && theirs[lo] == p ? bins.data() + offset[rq] + lo : nullptr;
+        mine[j] = found && found->symmetric
+                      ? *found
+                      : pair_bins(surface[static_cast<size_t>(p)], surface[static_cast<size_t>(q)]);
+      }
+      if (!list.empty()) table[first + static_cast<size_t>(r)] = spfh_of(mine, list.size(), list.size());
+    }
+    first = static_cast<size_t>(last);
+  }
 }
 
 // PCL FPFHEstimation::weightPointSPFHSignature: the SPFHs of the neighbours
@@ -153,21 +262,9 @@ class Fpfh : public reglab::Descriptor {
     std::sort(needed.begin(), needed.end());
     for (size_t r = 0; r < needed.size(); ++r) row_of[static_cast<size_t>(needed[r])] = static_cast<int>(r);
 
-    // The SPFH of every needed point, in blocks that bound the neighbour lists' memory.
-    std::vector<Histogram> table(needed.size());
-    const size_t block = 8192;
-    std::vector<Eigen::Vector3f> queries;
-    for (size_t start = 0; start < needed.size(); start += block) {
-      const size_t len = std::min(block, needed.size() - start);
-      queries.resize(len);
-      for (size_t j = 0; j < len; ++j) queries[j] = (*surface)[static_cast<size_t>(needed[start + j])].getVector3fMap();
-      const auto nn = index.neighbours(queries, radius, 0, threads);
-#pragma omp parallel for num_threads(threads) schedule(static)
-      for (long j = 0; j < static_cast<long>(len); ++j) {
-        const auto k = static_cast<size_t>(j);
-        if (!nn[k].empty()) table[start + k] = spfh(*surface, needed[start + k], nn[k]);
-      }
-    }
+    // The SPFH of every needed point.
+    std::vector<Histogram> table;
+    spfh_table(*surface, index, radius, threads, needed, row_of, table);
 
     std::vector<char> ok(kp.size(), 0);  // not std::vector<bool>: threads write neighbouring entries
 #pragma omp parallel for num_threads(threads) schedule(static)

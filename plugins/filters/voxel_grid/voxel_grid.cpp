@@ -60,6 +60,7 @@ reglab::Cloud hashed_voxel_grid(const reglab::Cloud& input, float leaf, unsigned
   std::vector<VoxelKey> keys;
   std::vector<pcl::CentroidPoint<reglab::Point>> sums;
   for (const auto& p : input) {
+    if (!reglab::is_finite(p)) continue;
     const VoxelKey k{cell(p.x), cell(p.y), cell(p.z)};
     const auto [it, fresh] = slot.emplace(k, sums.size());
     if (fresh) keys.push_back(k), sums.emplace_back();
@@ -90,7 +91,12 @@ class VoxelGrid : public reglab::Filter {
     reglab::support::require_points(frame, 1, "voxel_grid");
     // not support::length_m: a leaf below the resolution is legal (it keeps every point)
     const double leaf = leaf_.metres(leaf_.in_resolution ? reglab::cloud_resolution(frame) : 0.0);
-    auto input = reglab::remove_non_finite(*frame.cloud);
+    // PCL's grid skips the non-finite points of a cloud not marked dense, as the
+    // hashed grid does: copying the finite ones out first (a camera frame's
+    // 198 thousand points of 307 thousand pixels, mOSD learn17) was a fifth of the
+    // preprocessing. Only a cloud marked dense that is not is copied.
+    reglab::Cloud::ConstPtr input = frame.cloud;
+    if (input->is_dense && reglab::count_finite(*input) != input->size()) input = reglab::remove_non_finite(*input);
     const auto leaf_f = static_cast<float>(leaf);
     auto out = std::make_shared<reglab::Cloud>();
     if (pcl_grid_overflows(*input, leaf_f)) {
