@@ -24,8 +24,9 @@
 // degrees about z and 1.5 m along x, and neighbouring simulated Kinect V2 views
 // of the built-in room 15 degrees apart (kinect2 source, ground truth from its poses).
 //
-// Run: build/bin/reglab_bench_stage_floor [--repeat N] [--plugins DIR] [PIPELINE.yaml ...]
-// (--plugins: another build's plugin folder, for a before/after comparison in one command)
+// Run: build/bin/reglab_bench_stage_floor [--repeat N] [--plugins DIR] [--threads N] [PIPELINE.yaml ...]
+// (--plugins: another build's plugin folder, for a before/after comparison in one command;
+// --threads: the thread budget of stages and floors, e.g. 1 while the other core is busy)
 #include <unistd.h>
 
 #include <chrono>
@@ -324,6 +325,8 @@ int main(int argc, char** argv) {
       repeat = std::max(1, std::atoi(argv[++i]));
     else if (a == "--plugins" && i + 1 < argc)
       plugins = argv[++i];
+    else if (a == "--threads" && i + 1 < argc)
+      set_process_thread_budget(std::atoi(argv[++i]));  // stages and floors alike
     else
       files.push_back(a);
   }

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Each stage of the shipped pipelines against its floor (issue 20): the table of
 # build/bin/reglab_bench_stage_floor (what each floor is: bench/stage_floor.cpp).
-#   Usage: bench/stage_floor.sh [REPEAT] [PIPELINE...]
+#   Usage: bench/stage_floor.sh [REPEAT] [--threads N] [PIPELINE...]
 #   default: 3 runs of pipelines/default.yaml and pipelines/paper-best.yaml
 #   BEFORE=DIR  first the same table with another build's plugin folder (e.g. a
 #               checkout of main's build/lib/reglab/plugins): before and after in

@@ -113,15 +113,12 @@ inline PairBins pair_bins(const reglab::Point& a, const reglab::Point& b) {
   return out;
 }
 
-// A point's SPFH from its pairs' bins: PCL adds 100 / (neighbours - 1) to a bin
+// A point's SPFH from its bin counts: PCL adds 100 / (neighbours - 1) to a bin
 // per pair, in the neighbours' order; every addend of a bin is that same value,
 // so the sum is the same in any order, and counting first gives PCL's bits.
-Histogram spfh_of(const PairBins* pairs, size_t n_pairs, size_t n_neighbours) {
-  std::array<int, kDim> count{};
-  for (size_t j = 0; j < n_pairs; ++j) {
-    if (pairs[j].f1 == PairBins::kNone) continue;
-    ++count[pairs[j].f1], ++count[kBins + pairs[j].f2], ++count[2 * kBins + pairs[j].f3];
-  }
+using Counts = std::array<int, kDim>;
+
+Histogram spfh_of(const Counts& count, size_t n_neighbours) {
   Histogram h{};
   const float hist_incr = 100.0f / static_cast<float>(n_neighbours - 1);
   for (int b = 0; b < kDim; ++b)
@@ -129,14 +126,28 @@ Histogram spfh_of(const PairBins* pairs, size_t n_pairs, size_t n_neighbours) {
   return h;
 }
 
+inline void count_bins(const PairBins& b, int* count) {
+  if (b.f1 == PairBins::kNone) return;
+  ++count[b.f1], ++count[kBins + b.f2], ++count[2 * kBins + b.f3];
+}
+
+// The same, into counts other threads add to as well (integers: the order of
+// the additions does not matter).
+inline void count_bins_shared(const PairBins& b, int* count) {
+  if (b.f1 == PairBins::kNone) return;
+  __atomic_fetch_add(&count[b.f1], 1, __ATOMIC_RELAXED);
+  __atomic_fetch_add(&count[kBins + b.f2], 1, __ATOMIC_RELAXED);
+  __atomic_fetch_add(&count[2 * kBins + b.f3], 1, __ATOMIC_RELAXED);
+}
+
 // The SPFH of every needed point (`needed`: surface indices, ascending; `row_of`:
 // surface index -> row in `table`). A pair of two needed points within the radius
-// of each other is computed once, by the lower index, and read by the other from
-// the first's list (found by its squared distance, the same both ways): half the
-// arccosines and arctangents. Neighbour lists are held for a block of needed
-// points at a time, at most kBlockEntries entries (bounded memory at full
-// resolution, where a list holds thousands); pairs across blocks are computed by
-// both sides.
+// of each other (the radius test is symmetric: FLANN's squared distance is the
+// same both ways) is computed once, by the lower index, which counts its bins for
+// both: half the arccosines and arctangents. Neighbour lists are held for a block
+// of needed points at a time, at most kBlockEntries entries (bounded memory at
+// full resolution, where a list holds thousands); a pair across two blocks is
+// computed by each side for itself.
 constexpr size_t kBlockEntries = size_t{1} << 22;
 
 void spfh_table(const reglab::Cloud& surface, const reglab::NearestNeighbours& index, double radius, int threads,
@@ -147,65 +158,43 @@ void spfh_table(const reglab::Cloud& surface, const reglab::NearestNeighbours& i
   size_t first = 0;  // the block's first row
   while (first < needed.size()) {
     std::vector<std::vector<int>> nn;
-    std::vector<std::vector<float>> d2;
     size_t entries = 0;
     while (first + nn.size() < needed.size() && (nn.empty() || entries < kBlockEntries)) {
       const size_t start = first + nn.size(), len = std::min(chunk, needed.size() - start);
       queries.resize(len);
       for (size_t j = 0; j < len; ++j) queries[j] = surface[static_cast<size_t>(needed[start + j])].getVector3fMap();
-      std::vector<std::vector<float>> chunk_d2;
-      auto chunk_nn = index.neighbours(queries, radius, 0, threads, &chunk_d2);
-      for (size_t j = 0; j < len; ++j) {
-        entries += chunk_nn[j].size();
-        nn.push_back(std::move(chunk_nn[j]));
-        d2.push_back(std::move(chunk_d2[j]));
-      }
+      auto chunk_nn = index.neighbours(queries, radius, 0, threads);
+      for (auto& list : chunk_nn) entries += list.size(), nn.push_back(std::move(list));
     }
     const long rows = static_cast<long>(nn.size());
     const int last = static_cast<int>(first + nn.size());  // rows [first, last) are in this block
-    std::vector<size_t> offset(nn.size() + 1, 0);
-    for (size_t r = 0; r < nn.size(); ++r) offset[r + 1] = offset[r] + nn[r].size();
-    std::vector<PairBins> bins(offset.back());
-    const auto in_block = [&](int q) {
-      const int r = row_of[static_cast<size_t>(q)];
-      return r >= static_cast<int>(first) && r < last;
-    };
-    // each pair by its lower index (and every pair with a point outside the block)
+    // per row: what its own pairs count (its thread only) and what lower rows count for it
+    std::vector<Counts> own(nn.size(), Counts{}), given(nn.size(), Counts{});
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
     for (long r = 0; r < rows; ++r) {
       const int p = needed[first + static_cast<size_t>(r)];
-      const auto& list = nn[static_cast<size_t>(r)];
-      for (size_t j = 0; j < list.size(); ++j) {
-        const int q = list[j];
-        if (q == p || (q < p && in_block(q))) continue;
-        bins[offset[static_cast<size_t>(r)] + j] = pair_bins(surface[static_cast<size_t>(p)], surface[static_cast<size_t>(q)]);
+      const reglab::Point& a = surface[static_cast<size_t>(p)];
+      int* mine = own[static_cast<size_t>(r)].data();
+      for (const int q : nn[static_cast<size_t>(r)]) {
+        if (q == p) continue;
+        const int rq = row_of[static_cast<size_t>(q)];
+        const bool in_block = rq >= static_cast<int>(first) && rq < last;
+        if (in_block && q < p) continue;  // q's pair: counted by q
+        const reglab::Point& b = surface[static_cast<size_t>(q)];
+        const PairBins bins = pair_bins(a, b);
+        count_bins(bins, mine);
+        if (!in_block) continue;  // q counts its side itself, in its own block
+        int* theirs = given[static_cast<size_t>(rq) - first].data();
+        count_bins_shared(bins.symmetric ? bins : pair_bins(b, a), theirs);
       }
     }
-    // the higher index reads its pairs with lower ones, then every histogram
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
+#pragma omp parallel for num_threads(threads) schedule(static)
     for (long r = 0; r < rows; ++r) {
-      const int p = needed[first + static_cast<size_t>(r)];
-      const auto& list = nn[static_cast<size_t>(r)];
-      PairBins* mine = bins.data() + offset[static_cast<size_t>(r)];
-      for (size_t j = 0; j < list.size(); ++j) {
-        const int q = list[j];
-        if (!(q < p && in_block(q))) continue;
-        const size_t rq = static_cast<size_t>(row_of[static_cast<size_t>(q)]) - first;
-        const auto& theirs = nn[rq];
-        const auto& their_d2 = d2[rq];
-        // q's list is sorted by (squared distance, index); p is in it at the same distance
-        size_t lo = 0, hi = theirs.size();
-        const float d = d2[static_cast<size_t>(r)][j];
-        while (lo < hi) {
-          const size_t mid = (lo + hi) / 2;
-          if (their_d2[mid] < d || (their_d2[mid] == d && theirs[mid] < p)) lo = mid + 1; else hi = mid;
-        }
-        const PairBins* found = lo < theirs.size() && theirs[lo] == p ? bins.data() + offset[rq] + lo : nullptr;
-        mine[j] = found && found->symmetric
-                      ? *found
-                      : pair_bins(surface[static_cast<size_t>(p)], surface[static_cast<size_t>(q)]);
-      }
-      if (!list.empty()) table[first + static_cast<size_t>(r)] = spfh_of(mine, list.size(), list.size());
+      const auto k = static_cast<size_t>(r);
+      if (nn[k].empty()) continue;
+      Counts c = own[k];
+      for (int b = 0; b < kDim; ++b) c[static_cast<size_t>(b)] += given[k][static_cast<size_t>(b)];
+      table[first + k] = spfh_of(c, nn[k].size());
     }
     first = static_cast<size_t>(last);
   }
