@@ -8,6 +8,8 @@
 
 #include "reglab/cloud.hpp"
 
+#include <spdlog/spdlog.h>
+
 namespace reglab {
 
 DepthView DepthView::moved(const Eigen::Isometry3d& A) const {
@@ -95,7 +97,30 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
     return no("the points do not lie on a pinhole's pixel rays from the sensor origin (" +
               std::to_string(100.0 * static_cast<double>(off) / static_cast<double>(valid)) +
               " % of them behind it or more than half a pixel off their own pixel)");
+  // the nearest measurement within kFreeSpaceWindow pixels: a separable minimum
+  // (rows, then columns), NaN read as nothing measured
+  const int k = kFreeSpaceWindow;
+  const float inf = std::numeric_limits<float>::infinity();
+  std::vector<float> rows(z->size(), inf);
+  for (int r = 0; r < v.height; ++r)
+    for (int c = 0; c < v.width; ++c) {
+      float m = inf;
+      for (int d = std::max(0, c - k); d <= std::min(v.width - 1, c + k); ++d) {
+        const float x = (*z)[static_cast<size_t>(r) * cloud.width + static_cast<size_t>(d)];
+        if (x < m) m = x;  // false for NaN
+      }
+      rows[static_cast<size_t>(r) * cloud.width + static_cast<size_t>(c)] = m;
+    }
+  auto near = std::make_shared<std::vector<float>>(z->size(), std::numeric_limits<float>::quiet_NaN());
+  for (int r = 0; r < v.height; ++r)
+    for (int c = 0; c < v.width; ++c) {
+      float m = inf;
+      for (int d = std::max(0, r - k); d <= std::min(v.height - 1, r + k); ++d)
+        m = std::min(m, rows[static_cast<size_t>(d) * cloud.width + static_cast<size_t>(c)]);
+      if (m < inf) (*near)[static_cast<size_t>(r) * cloud.width + static_cast<size_t>(c)] = m;
+    }
   v.z = std::move(z);
+  v.near = std::move(near);
   return v;
 }
 
@@ -106,8 +131,8 @@ double free_space_tolerance(double z, double resolution) {
 FreeSpace free_space(const DepthView& view, const Cloud& points, const Eigen::Isometry3d& T_view_points,
                      double resolution, size_t max_points) {
   FreeSpace out;
-  if (view.width <= 0 || !view.z || points.empty()) return out;
-  const std::vector<float>& depth = *view.z;
+  if (view.width <= 0 || !view.near || points.empty()) return out;
+  const std::vector<float>& near = *view.near;
   // w = P (T p - origin) = (P R) p + P (t - origin)
   const Eigen::Matrix3d A = view.P * T_view_points.linear();
   const Eigen::Vector3d b = view.P * (T_view_points.translation() - view.origin);
@@ -119,22 +144,27 @@ FreeSpace free_space(const DepthView& view, const Cloud& points, const Eigen::Is
     if (!(q.z() > 1e-6)) continue;
     const double u = q.x() / q.z(), v = q.y() / q.z();
     if (!(u > -0.5 && u < view.width - 0.5 && v > -0.5 && v < view.height - 0.5)) continue;
-    const int cu = static_cast<int>(std::lround(u)), cv = static_cast<int>(std::lround(v));
-    // the nearest measurement of the 3x3 pixels: a depth edge or a mixed pixel
-    // next to the ray never counts against the pose
-    float zmin = std::numeric_limits<float>::infinity();
-    for (int dv = -1; dv <= 1; ++dv)
-      for (int du = -1; du <= 1; ++du) {
-        const int r = cv + dv, c = cu + du;
-        if (r < 0 || r >= view.height || c < 0 || c >= view.width) continue;
-        const float z = depth[static_cast<size_t>(r) * static_cast<size_t>(view.width) + static_cast<size_t>(c)];
-        if (z < zmin) zmin = z;  // false for NaN
-      }
+    const int cu = std::clamp(static_cast<int>(std::lround(u)), 0, view.width - 1);
+    const int cv = std::clamp(static_cast<int>(std::lround(v)), 0, view.height - 1);
+    // the nearest measurement near the pixel: a depth edge, or a mixed pixel, beside
+    // the ray never counts against the pose
+    const float zmin = near[static_cast<size_t>(cv) * static_cast<size_t>(view.width) + static_cast<size_t>(cu)];
     if (!std::isfinite(zmin)) continue;  // nothing measured there: no evidence either way
     ++out.seen;
     if (q.z() < zmin - free_space_tolerance(zmin, resolution)) ++out.violations;
   }
   return out;
+}
+
+std::shared_ptr<const DepthView> shared_depth_view(const Frame& raw) {
+  if (!raw.cloud) return nullptr;
+  std::string why;
+  auto v = depth_view(*raw.cloud, &why);
+  if (!v) {
+    spdlog::debug("frame {}: no free-space check against it: {}", raw.id, why);
+    return nullptr;
+  }
+  return std::make_shared<const DepthView>(std::move(*v));
 }
 
 }  // namespace reglab

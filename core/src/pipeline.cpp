@@ -271,17 +271,6 @@ void log_resolved_lengths(const std::optional<StageSpec>& stage, const char* kin
       spdlog::info("{} {}.{} = {} = {:.4g} m", kind, stage->plugin, name, l->str(), l->metres(resolution));
 }
 
-std::shared_ptr<const DepthView> shared_depth_view(const Frame& raw) {
-  if (!raw.cloud) return nullptr;
-  std::string why;
-  auto v = depth_view(*raw.cloud, &why);
-  if (!v) {
-    spdlog::debug("frame {}: no free-space check against it: {}", raw.id, why);
-    return nullptr;
-  }
-  return std::make_shared<const DepthView>(std::move(*v));
-}
-
 // DESIGN 9: a pose that puts one frame's surfaces where the other camera saw
 // empty space is wrong, whatever its fitness (reglab/engine/free_space.hpp).
 void check_free_space(PairResult& r, const PreparedFrame& s, const PreparedFrame& t, const Eigen::Isometry3d& T,
@@ -297,6 +286,7 @@ void check_free_space(PairResult& r, const PreparedFrame& s, const PreparedFrame
     if (verdict == Verdict::failed || f.violations < kFreeSpaceMinViolations || !(f.fraction() > kFreeSpaceMaxFraction))
       return;
     verdict = Verdict::failed;
+    r.free_space_failed = true;
     char pct[32];
     std::snprintf(pct, sizeof pct, "%.1f", 100 * f.fraction());
     r.reason = std::string("the pose puts ") + pct + " % of the " + which + "'s points (" +

@@ -6,6 +6,11 @@
 // equal bit for bit (tests/determinism) and as the "old" side of
 // bench/iss3d_bench.cpp. `stock_pcl` runs PCL's own ISSKeypoint3D instead (its
 // loop is well defined with one thread unless a point is skipped).
+// PCL's ISS implementation calls omp_* without including omp.h (it used to come
+// through Eigen, which reglab builds with EIGEN_DONT_PARALLELIZE)
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 #include <pcl/keypoints/iss_3d.h>
 #include <pcl/search/kdtree.h>
 

@@ -133,6 +133,34 @@ TEST_CASE("the frame feed names an empty view, also when the read-ahead thread m
   CHECK_THROWS_WITH(feed.read(), Contains("frame 1 ('empty') has no points"));
 }
 
+// The free-space check (reglab/engine/free_space.hpp) needs each view's camera,
+// which only the raw organized frame has: the feed takes it before preprocessing.
+TEST_CASE("the frame feed keeps an organized view's camera for the free-space check, none for an unorganized one") {
+  Registry registry = test::registry();
+  const Pipeline pipeline = refiner_pipeline(registry);
+  SequenceOptions o;
+  o.loop_closure = false;
+  const SequencePipelines pipelines(pipeline, registry, o);
+  std::vector<Frame> frames;
+  for (const char* name : {"capture0001", "capture0002"})
+    frames.push_back(test::frame_of(load_cloud(test::data_file(std::string("pcl-pairwise/") + name + ".pcd")), name));
+  frames.push_back(room_views(1).front());
+  ThreadBudget budget(2);
+  ScriptedSource source(frames);
+  FrameFeed feed(source, pipelines, o);
+  const auto views = read_all(feed);
+  REQUIRE(views.size() == 3);
+  for (size_t k = 0; k < 2; ++k) {
+    INFO("view " << k);
+    REQUIRE(views[k].prepared.view);
+    CHECK(views[k].prepared.view->width == 640);
+    CHECK(views[k].prepared.view->height == 480);
+    // the preprocessed cloud is no image any more: the view is the raw frame's
+    CHECK(views[k].prepared.frame.cloud->height == 1);
+  }
+  CHECK_FALSE(views[2].prepared.view);
+}
+
 TEST_CASE("frame-to-frame and frame-to-model odometry register each step within 2 mm and 0.1 degree, or fail onto the guess") {
   Registry registry = test::registry();
   const Pipeline pipeline = refiner_pipeline(registry);

@@ -167,6 +167,9 @@ TEST_CASE("the degenerate prior completes a result that failed only the degenera
   PairResult coarse_failed = degenerate(near, 0.6, v);
   coarse_failed.align->converged = false;
   CHECK_FALSE(prior_fixes(coarse_failed, near, p, o));
+  PairResult contradicted = degenerate(near, 0.6, v);
+  contradicted.free_space_failed = true;  // a camera saw empty space where the pose puts the other view
+  CHECK_FALSE(prior_fixes(contradicted, near, p, o));
   SequenceOptions off = o;
   off.degenerate_prior_m = 0;
   CHECK_FALSE(prior_fixes(degenerate(near, 0.6, v), near, p, off));

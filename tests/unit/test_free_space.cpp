@@ -131,3 +131,39 @@ TEST_CASE("free space: points in front of the measured wall by more than the tol
   CHECK(g.violations == 0);
   CHECK(g.seen == 19);  // the points behind the camera stay behind it (z = 0 and -1)
 }
+
+// A depth edge: columns u < 32 measured at 1 m, the others at 3 m. A point at
+// 1 m (in front of the far wall by 2 m) that projects within kFreeSpaceWindow (4)
+// pixels of the edge may be the near wall's, its edge moved by lateral noise: not
+// counted. Five and more pixels away it is a violation.
+TEST_CASE("free space: a point beside a depth edge is tested against the nearest depth within 4 pixels") {
+  Cloud::Ptr c = wall_view(3.0);
+  for (int v = 0; v < 48; ++v)
+    for (int u = 0; u < 32; ++u) {
+      Point& p = (*c)[static_cast<size_t>(v) * 64 + static_cast<size_t>(u)];
+      p.x = static_cast<float>((u - 31.5) * 1.0 / 100.0);
+      p.y = static_cast<float>((v - 23.5) * 1.0 / 100.0);
+      p.z = 1.0f;
+    }
+  const auto view = depth_view(*c);
+  REQUIRE(view);
+  REQUIRE(kFreeSpaceWindow == 4);
+  const auto at_column = [&](int u) {  // a point at 1 m on pixel (u, 24)
+    return points_at({Eigen::Vector3f(static_cast<float>((u - 31.5) / 100.0), static_cast<float>(0.5 / 100.0), 1.0f)});
+  };
+  for (int u = 32; u <= 35; ++u) {  // 1 to 4 pixels past the edge (the last near pixel is 31)
+    INFO("column " << u);
+    const FreeSpace f = free_space(*view, at_column(u), Eigen::Isometry3d::Identity(), 0.01);
+    CHECK(f.seen == 1);
+    CHECK(f.violations == 0);
+  }
+  for (int u : {36, 40, 63}) {
+    INFO("column " << u);
+    const FreeSpace f = free_space(*view, at_column(u), Eigen::Isometry3d::Identity(), 0.01);
+    CHECK(f.seen == 1);
+    CHECK(f.violations == 1);
+  }
+  // near[] is the 9 x 9 minimum of z: 1 m up to column 35, 3 m from 36 on
+  CHECK((*view->near)[24 * 64 + 35] == Approx(1.0f));
+  CHECK((*view->near)[24 * 64 + 36] == Approx(3.0f));
+}

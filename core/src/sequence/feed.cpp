@@ -125,11 +125,14 @@ std::optional<IncomingView> FrameFeed::read_view(Source& source, size_t k, FeedS
     throw InputError("frame " + std::to_string(k) + " ('" + v.id + "') has no points",
                      "remove the empty frame from the sequence or fix its file", {v.id});
   const Frame pre = s.pipeline->preprocess(*frame);
+  // the camera's depth image (the free-space check's evidence), from the raw frame
+  std::shared_ptr<const DepthView> view = shared_depth_view(*frame);
   frame.reset();
   v.preprocess_s = seconds_since(t0);
   // one resolution for the whole sequence: every pair resolves Nres alike
   if (k == 0) s.resolution = s.resolution_m > 0 ? s.resolution_m : pre.resolution;
   in.prepared = s.features->features(pre, s.resolution, s.coarse_resolution);
+  in.prepared.view = std::move(view);
   if (k == 0 && s.has_coarse && !s.pipeline->spec().coarse_preprocess.empty())  // loop candidates use it without coarse odometry
     s.coarse_resolution = s.coarse_odometry ? in.prepared.coarse.resolution : s.pipeline->coarsen(pre).resolution;
   v.preprocess_s += in.prepared.preprocess_s;  // coarse_preprocess

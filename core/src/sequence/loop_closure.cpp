@@ -61,6 +61,7 @@ LoopVerdict LoopVerifier::verify(const Keyframe& kf, const PreparedFrame& curren
   }
   if (r) {
     c.fitness = r->fitness;
+    c.free_space_violation = r->free_space_violation;
     c.inlier_rmse = r->inlier_rmse;
     c.rotation_vs_odometry_deg = rotation_error_deg(r->T_target_source, predicted);
     c.translation_vs_odometry_m = translation_error_m(r->T_target_source, predicted);

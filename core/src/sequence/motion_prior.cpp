@@ -49,8 +49,9 @@ std::string why_guess_won(const PairResult& coarse, const PairResult& g, double 
 }
 
 bool prior_fixes(const PairResult& r, const Eigen::Isometry3d& rel, const MotionPrior& prior, const SequenceOptions& o) {
+  // never a pose a camera contradicts (the free-space check): no prior makes it right
   if (!(o.degenerate_prior_m > 0 && o.degenerate_prior_deg > 0 && r.refine && verdict_of(*r.refine) == Verdict::weak &&
-        (!r.align || r.align->converged) && r.fitness >= o.min_fitness))
+        (!r.align || r.align->converged) && r.fitness >= o.min_fitness && !r.free_space_failed))
     return false;
   auto near = [&](const Eigen::Isometry3d& guess) {
     return translation_error_m(rel, guess) <= o.degenerate_prior_m && rotation_error_deg(rel, guess) <= o.degenerate_prior_deg;

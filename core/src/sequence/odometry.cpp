@@ -32,6 +32,7 @@ OdometryStep Odometry::conclude(OdometryStep s, const std::optional<PairResult>&
   if (r) {
     if ((r->converged || s.degenerate) && r->fitness >= o_.min_fitness) last_fitness_ = r->fitness;
     s.fitness = r->fitness;
+    s.free_space_violation = r->free_space_violation;
     s.inlier_rmse = r->inlier_rmse;
     if (s.degenerate) reason.clear();  // registered, with one motion from the guess
     else if (!r->converged) reason = r->reason;

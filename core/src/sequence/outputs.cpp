@@ -226,7 +226,8 @@ json poses_json(const SequenceResult& r) {
               {"timestamp", v.timestamp}, {"T_world_frame", matrix_json(v.pose.matrix())},
               {"T_world_frame_odometry", matrix_json(v.odometry.matrix())},
               {"registered", v.registered}, {"fitness", v.fitness},
-              {"inlier_rmse", v.inlier_rmse}, {"points", v.points},
+              {"inlier_rmse", v.inlier_rmse}, {"free_space_violation", v.free_space_violation},
+              {"points", v.points},
               {"keyframe", v.keyframe},     {"seconds", v.seconds},
               {"cpu_seconds", v.cpu_seconds}, {"coarse_fallback", v.coarse_fallback},
               {"degenerate", v.degenerate},
@@ -264,6 +265,7 @@ json pose_graph_json(const SequenceResult& r) {
                           {"reason", c.reason},
                           {"fitness", c.fitness},
                           {"inlier_rmse", c.inlier_rmse},
+                          {"free_space_violation", c.free_space_violation},
                           {"rotation_vs_odometry_deg", c.rotation_vs_odometry_deg},
                           {"translation_vs_odometry_m", c.translation_vs_odometry_m}});
   json graph = {{"nodes", r.views.size()}, {"edges", edges}, {"loop_candidates", candidates}};

@@ -108,6 +108,7 @@ class SequenceRun {
     v.coarse_fallback = s.coarse_fallback;
     v.degenerate = s.degenerate;
     v.fitness = s.fitness;
+    v.free_space_violation = s.free_space_violation;
     v.inlier_rmse = s.inlier_rmse;
     v.reason = s.reason;
     v.registered = s.registered;

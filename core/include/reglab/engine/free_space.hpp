@@ -35,6 +35,9 @@ struct DepthView {
   int width = 0, height = 0;
   // depth per pixel (row-major), NaN where none; shared by the moved copies of a view
   std::shared_ptr<const std::vector<float>> z;
+  // per pixel the nearest depth measured within kFreeSpaceWindow pixels of it (NaN
+  // where none): what a point projected there is tested against; shared as z
+  std::shared_ptr<const std::vector<float>> near;
   // The view of the same camera after the frame moved by A (rigid): the same depth image.
   DepthView moved(const Eigen::Isometry3d& A) const;
 };
@@ -46,9 +49,15 @@ struct DepthView {
 // the camera was, e.g. points moved without their viewpoint).
 std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why = nullptr);
 
+// depth_view of a raw frame, shared (a PreparedFrame's view), or null when it has
+// none; the reason is logged at debug level with the frame's id. What
+// Pipeline::run, Pipeline::prepare and the sequence feed take each side's
+// evidence with, before preprocessing.
+std::shared_ptr<const DepthView> shared_depth_view(const Frame& raw);
+
 struct FreeSpace {
   size_t seen = 0;        // points that project into a pixel with a measured depth near it
-  size_t violations = 0;  // of those, points in front of every measurement of its 3x3 pixels by > tolerance
+  size_t violations = 0;  // of those, points in front of every measurement near its pixel by > tolerance
   double fraction() const { return seen ? static_cast<double>(violations) / static_cast<double>(seen) : 0.0; }
 };
 
@@ -65,6 +74,15 @@ FreeSpace free_space(const DepthView& view, const Cloud& points, const Eigen::Is
 // kFreeSpaceMaxFraction of the points one camera saw placed are in its free
 // space, and at least kFreeSpaceMinViolations of them.
 constexpr double kFreeSpaceMaxFraction = 0.05;
+// How far from its pixel (each way) a point is tested against the nearest
+// measurement: a depth edge moves by the sensor's lateral noise (Kinect V2: 1.6 px
+// standard deviation, Fankhauser 2015), so a foreground point beside an edge may
+// fall on pixels that measured the background. Measured on the simulated frag_115
+// orbit (views 10 degrees apart, 36 registrations): with 1 pixel (3 x 3) right
+// answers (0.1-1.1 degrees, 2-24 mm off) reached 11.5 % violations, with 4
+// (9 x 9) 3.4 %; on the room at full resolution wrong answers (6-86 degrees,
+// 5-76 cm) keep 11-35 % (12-37 % with 3 x 3) and right ones fall from 0.4 % to 0.01 %.
+constexpr int kFreeSpaceWindow = 4;
 constexpr size_t kFreeSpaceMinViolations = 50;
 
 }  // namespace reglab

@@ -64,6 +64,7 @@ struct PairResult {
   // free space (reglab/engine/free_space.hpp); -1 when neither frame has a depth
   // view or the pair failed before. Above kFreeSpaceMaxFraction the verdict is failed.
   double free_space_violation = -1;
+  bool free_space_failed = false;  // the free-space check made the verdict failed
   // stage name -> seconds, in order; source and target are prepared concurrently, so
   // preprocess/detect/describe report the longer of the two sides
   std::vector<std::pair<std::string, double>> timings_s;

@@ -50,7 +50,8 @@ std::string why_guess_won(const PairResult& coarse, const PairResult& from_guess
 
 // The degenerate prior: a registration whose refinement is weak (the degeneracy
 // check left one motion free, every other check passed: RefineResult::verdict),
-// coarse alignment converged if any, fitness at least min_fitness, and whose
+// coarse alignment converged if any, fitness at least min_fitness, not failed by
+// the free-space check (PairResult::free_space_failed), and whose
 // motion `rel` lies within degenerate_prior_m and
 // degenerate_prior_deg of the prior: the pairs fix five motions, the prior the
 // sixth. The prior is the constant-velocity guess, and for view 1 (no velocity

@@ -25,6 +25,7 @@ struct OdometryStep {
   bool degenerate = false;       // ViewRecord::degenerate
   double coarse_vs_guess_m = 0, coarse_vs_guess_deg = 0;
   double fitness = 0, inlier_rmse = 0;
+  double free_space_violation = -1;  // ViewRecord::free_space_violation
   double align_s = 0, refine_s = 0;  // the registrations' stage seconds, summed
   // previous -> this view: information from the registration (along a motion the
   // prior fixed, only a degeneracy_ratio share of it), or a weak guess edge

@@ -30,6 +30,10 @@ struct ViewRecord {
   // the coarse result departed from the constant-velocity guess by (with coarse odometry)
   double coarse_vs_guess_m = 0, coarse_vs_guess_deg = 0;
   double fitness = 0, inlier_rmse = 0;
+  // the registration's free-space violation (PairResult::free_space_violation: the
+  // fraction of one view's points the other camera saw empty space at); -1 when
+  // neither side had a depth image or nothing was registered
+  double free_space_violation = -1;
   size_t points = 0;        // after preprocessing
   bool keyframe = false;
   // wall and process CPU time (all threads; the machine may be shared) from the
@@ -52,6 +56,7 @@ struct LoopCandidate {
   bool accepted = false;
   std::string reason;  // why rejected, or the checks' values
   double fitness = 0, inlier_rmse = 0, rotation_vs_odometry_deg = 0, translation_vs_odometry_m = 0;
+  double free_space_violation = -1;  // as ViewRecord's
 };
 
 struct SequenceResult {
