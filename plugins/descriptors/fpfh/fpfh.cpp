@@ -9,7 +9,9 @@
 //  - each surface point's SPFH is computed once, only for the points within
 //    `radius` of a key point (as PCL's estimator does), and each key point's
 //    neighbourhood is searched once (PCL searches it twice: once to find the
-//    points needing an SPFH, once to weight them).
+//    points needing an SPFH, once to weight them);
+//  - a pair of two such points is computed once for both of their SPFHs, which
+//    are counted in integers and summed as PCL sums them (spfh_table).
 // Equal to PCL's FPFHEstimation bit for bit on a real capture
 // (tests/descriptors). Every key point's histogram depends on its own
 // neighbourhood only, so the thread count does not change it.
@@ -18,9 +20,9 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
-#include <cmath>
 
 #include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
