@@ -17,13 +17,16 @@ description: >
   (`reglab study ... --shard I/N`, examples/slurm/) and merge. Measured (2160
   cells, one thread per shard, on a 2-core machine whose other core was busy):
   4 SLURM shards of 540 cells took 1100, 1161, 1257 and 1276 s (21 min on 4
-  nodes; 80 min one after another on one core, 4793 s), the merge 3 s. Unsharded
-  (one process, one thread, the other core busy with builds and tests): 5559 s,
-  93 min; 529 of the 1200 alignment cells ok, 671 failed (the room at full
-  resolution: see the README's paper-full paragraph). Cell
-  seconds: alignment 2569 (room ICP refinement 1599 of them), matching 1577
-  (FPFH description most of it), repeatability 642; per data entry: capture
-  exact copies 807, moved copies 935, each room seed about 1015.
+  nodes; 80 min one after another on one core, 4793 s), the merge 3 s (an
+  earlier build). Unsharded, at d70855f (one process, one thread, the other core
+  busy with builds, tests and benchmarks most of the time): 69 min; cell seconds
+  alignment 2348, matching 1347, repeatability 458. 519 of the 1200 alignment
+  cells ok, 681 failed, all of them the room: at full resolution two different
+  noisy views of it share few key points (6-12 % repeat within 1 cm, against
+  82-96 % for the capture's copies) and descriptors of 0.5-5 cm find 1-7 correct
+  matches among thousands (success rate 0.001), so RANSAC sees 1.8 inliers on
+  average in the failed cells (11.3 in the 39 that succeed). The capture's 480
+  cells are all ok.
 seed: 7
 data:
   - {files: {paths: [../../data/pcl-pairwise/capture0001.pcd]}, pairs: exact_copy, label: capture exact copies}
