@@ -12,6 +12,26 @@
 
 namespace reglab {
 
+namespace {
+
+// out[i] = the smallest of `in` over the 2k + 1 entries of i's line centred on it
+// (`lines` lines of `length` entries, `step` apart within a line, `stride` apart
+// between lines); NaN is never the smallest, +inf where every entry is NaN.
+void line_min(const std::vector<float>& in, std::vector<float>& out, int lines, int length, size_t stride,
+              size_t step, int k) {
+  for (int l = 0; l < lines; ++l)
+    for (int i = 0; i < length; ++i) {
+      float m = std::numeric_limits<float>::infinity();
+      for (int j = std::max(0, i - k); j <= std::min(length - 1, i + k); ++j) {
+        const float x = in[static_cast<size_t>(l) * stride + static_cast<size_t>(j) * step];
+        if (x < m) m = x;  // false for NaN
+      }
+      out[static_cast<size_t>(l) * stride + static_cast<size_t>(i) * step] = m;
+    }
+}
+
+}  // namespace
+
 DepthView DepthView::moved(const Eigen::Isometry3d& A) const {
   DepthView v = *this;
   v.origin = A * origin;
@@ -78,7 +98,7 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
       if (finite(i)) in_front += v.P.row(2).dot(offset(i)) > 0;
     }
   if (in_front < sampled / 2) v.P = -v.P;
-  auto z = std::make_shared<std::vector<float>>(cloud.size(), std::numeric_limits<float>::quiet_NaN());
+  std::vector<float> z(cloud.size(), std::numeric_limits<float>::quiet_NaN());
   size_t off = 0;
   for (int r = 0; r < v.height; ++r)
     for (int c = 0; c < v.width; ++c) {
@@ -89,7 +109,7 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
         ++off;
         continue;
       }
-      (*z)[i] = static_cast<float>(w.z());
+      z[i] = static_cast<float>(w.z());
     }
   // a point moved with its cloud but not its viewpoint, or a cloud in world
   // coordinates, leaves the pixel rays far from meeting at the sensor origin
@@ -97,29 +117,15 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
     return no("the points do not lie on a pinhole's pixel rays from the sensor origin (" +
               std::to_string(100.0 * static_cast<double>(off) / static_cast<double>(valid)) +
               " % of them behind it or more than half a pixel off their own pixel)");
-  // the nearest measurement within kFreeSpaceWindow pixels: a separable minimum
-  // (rows, then columns), NaN read as nothing measured
-  const int k = kFreeSpaceWindow;
-  const float inf = std::numeric_limits<float>::infinity();
-  std::vector<float> rows(z->size(), inf);
-  for (int r = 0; r < v.height; ++r)
-    for (int c = 0; c < v.width; ++c) {
-      float m = inf;
-      for (int d = std::max(0, c - k); d <= std::min(v.width - 1, c + k); ++d) {
-        const float x = (*z)[static_cast<size_t>(r) * cloud.width + static_cast<size_t>(d)];
-        if (x < m) m = x;  // false for NaN
-      }
-      rows[static_cast<size_t>(r) * cloud.width + static_cast<size_t>(c)] = m;
-    }
-  auto near = std::make_shared<std::vector<float>>(z->size(), std::numeric_limits<float>::quiet_NaN());
-  for (int r = 0; r < v.height; ++r)
-    for (int c = 0; c < v.width; ++c) {
-      float m = inf;
-      for (int d = std::max(0, r - k); d <= std::min(v.height - 1, r + k); ++d)
-        m = std::min(m, rows[static_cast<size_t>(d) * cloud.width + static_cast<size_t>(c)]);
-      if (m < inf) (*near)[static_cast<size_t>(r) * cloud.width + static_cast<size_t>(c)] = m;
-    }
-  v.z = std::move(z);
+  // the nearest measurement within kFreeSpaceWindow pixels: a separable minimum,
+  // along the rows, then down the columns
+  const size_t row = cloud.width;
+  std::vector<float> rows(z.size());
+  line_min(z, rows, v.height, v.width, row, 1, kFreeSpaceWindow);
+  auto near = std::make_shared<std::vector<float>>(z.size());
+  line_min(rows, *near, v.width, v.height, 1, row, kFreeSpaceWindow);
+  for (float& x : *near)
+    if (std::isinf(x)) x = std::numeric_limits<float>::quiet_NaN();  // nothing measured near
   v.near = std::move(near);
   return v;
 }
@@ -144,8 +150,7 @@ FreeSpace free_space(const DepthView& view, const Cloud& points, const Eigen::Is
     if (!(q.z() > 1e-6)) continue;
     const double u = q.x() / q.z(), v = q.y() / q.z();
     if (!(u > -0.5 && u < view.width - 0.5 && v > -0.5 && v < view.height - 0.5)) continue;
-    const int cu = std::clamp(static_cast<int>(std::lround(u)), 0, view.width - 1);
-    const int cv = std::clamp(static_cast<int>(std::lround(v)), 0, view.height - 1);
+    const int cu = static_cast<int>(std::lround(u)), cv = static_cast<int>(std::lround(v));
     // the nearest measurement near the pixel: a depth edge, or a mixed pixel, beside
     // the ray never counts against the pose
     const float zmin = near[static_cast<size_t>(cv) * static_cast<size_t>(view.width) + static_cast<size_t>(cu)];

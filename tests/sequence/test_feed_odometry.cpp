@@ -56,6 +56,20 @@ Pipeline refiner_pipeline(Registry& registry) {
   return Pipeline(load_pipeline(file, registry), registry);
 }
 
+SequenceOptions without_loops() {
+  SequenceOptions o;
+  o.loop_closure = false;
+  return o;
+}
+
+// What a feed test builds a FrameFeed from: the refiner pipeline, loop closure off.
+struct FeedSetup {
+  Registry registry = test::registry();
+  Pipeline pipeline = refiner_pipeline(registry);
+  SequenceOptions o = without_loops();
+  SequencePipelines pipelines{pipeline, registry, o};
+};
+
 std::vector<IncomingView> read_all(FrameFeed& feed) {
   std::vector<IncomingView> out;
   for (auto v = feed.read(); v; v = feed.read()) {
@@ -67,11 +81,8 @@ std::vector<IncomingView> read_all(FrameFeed& feed) {
 }  // namespace
 
 TEST_CASE("the frame feed prepares every view against view 0's resolution, read ahead or not, and stops at max_frames") {
-  Registry registry = test::registry();
-  const Pipeline pipeline = refiner_pipeline(registry);
-  SequenceOptions o;
-  o.loop_closure = false;
-  const SequencePipelines pipelines(pipeline, registry, o);
+  const FeedSetup setup;
+  const auto& [registry, pipeline, o, pipelines] = setup;
   const std::vector<Frame> frames = room_views(3);
   ThreadBudget budget(2);
   auto run = [&](bool ahead, size_t max_frames, double resolution_m) {
@@ -136,11 +147,8 @@ TEST_CASE("the frame feed names an empty view, also when the read-ahead thread m
 // The free-space check (reglab/engine/free_space.hpp) needs each view's camera,
 // which only the raw organized frame has: the feed takes it before preprocessing.
 TEST_CASE("the frame feed keeps an organized view's camera for the free-space check, none for an unorganized one") {
-  Registry registry = test::registry();
-  const Pipeline pipeline = refiner_pipeline(registry);
-  SequenceOptions o;
-  o.loop_closure = false;
-  const SequencePipelines pipelines(pipeline, registry, o);
+  const FeedSetup setup;
+  const auto& [registry, pipeline, o, pipelines] = setup;
   std::vector<Frame> frames;
   for (const char* name : {"capture0001", "capture0002"})
     frames.push_back(test::frame_of(load_cloud(test::data_file(std::string("pcl-pairwise/") + name + ".pcd")), name));

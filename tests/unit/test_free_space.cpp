@@ -53,7 +53,7 @@ TEST_CASE("depth view: an organized cloud on a pinhole's rays from its viewpoint
   Eigen::Matrix3d K;
   K << 100, 0, 31.5, 0, 100, 23.5, 0, 0, 1;
   CHECK((v->P - K).norm() < 1e-6);
-  CHECK((*v->z)[0] == Approx(2.0f));
+  CHECK((*v->near)[0] == Approx(2.0f));
   // a file's sensor orientation is not needed (PCL's captures carry 180 degrees about x)
   Cloud turned = *wall;
   turned.sensor_orientation_ = Eigen::Quaternionf(0, 1, 0, 0);
@@ -93,7 +93,7 @@ TEST_CASE("depth view: an organized cloud on a pinhole's rays from its viewpoint
   const auto before = depth_view(*bumpy);
   CHECK((moved->origin - A.translation()).norm() < 1e-5);
   CHECK((moved->P - before->moved(A).P).norm() < 1e-4);
-  CHECK(before->moved(A).z == before->z);  // a moved view shares its depth image
+  CHECK(before->moved(A).near == before->near);  // a moved view shares its depth image
   // a point of the moved cloud projects to its own pixel (row 10, column 20)
   const Point& p = transformed(*bumpy, A)->at(20, 10);
   const Eigen::Vector3d w = moved->P * (Eigen::Vector3d(p.x, p.y, p.z) - moved->origin);

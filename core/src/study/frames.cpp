@@ -216,10 +216,7 @@ PairFrames pair_frames(const StudySpec& spec, const Cell& cell, const PipelineSp
   auto& views = StudyCacheAccess::of(cache).views;
   const auto view_of = [&](const Frame& raw, size_t frame) {
     const std::string key = d.id + "/" + std::to_string(frame);
-    if (!views.count(key)) {
-      auto v = raw.cloud ? depth_view(*raw.cloud) : std::nullopt;
-      views[key] = v ? std::make_shared<const DepthView>(std::move(*v)) : nullptr;
-    }
+    if (!views.count(key)) views[key] = shared_depth_view(raw);
     return views.at(key);
   };
   if (out.rigid) {  // a scaled copy has no camera that took it

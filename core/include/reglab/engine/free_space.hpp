@@ -33,12 +33,11 @@ struct DepthView {
   // is never needed.
   Eigen::Matrix3d P = Eigen::Matrix3d::Identity();
   int width = 0, height = 0;
-  // depth per pixel (row-major), NaN where none; shared by the moved copies of a view
-  std::shared_ptr<const std::vector<float>> z;
-  // per pixel the nearest depth measured within kFreeSpaceWindow pixels of it (NaN
-  // where none): what a point projected there is tested against; shared as z
+  // per pixel (row-major) the nearest depth measured within kFreeSpaceWindow
+  // pixels of it, NaN where none: what a point projected there is tested against;
+  // shared by the moved copies of a view
   std::shared_ptr<const std::vector<float>> near;
-  // The view of the same camera after the frame moved by A (rigid): the same depth image.
+  // The view of the same camera after the frame moved by A (rigid): the same image.
   DepthView moved(const Eigen::Isometry3d& A) const;
 };
 
