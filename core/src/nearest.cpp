@@ -163,16 +163,152 @@ class RadiusGrid {
 
 using radius_grid::RadiusGrid;
 
+namespace nearest_tree {
+
+// The exact nearest neighbour for many queries: a k-d tree over the points
+// (median splits on the widest axis, leaves of at most kLeaf points stored
+// contiguously per axis), searched nearer side first with the squared distance
+// to the far cell as the bound (nanoflann's incremental cell distance). The
+// result is the lexicographic least (squared distance, index) among the points
+// strictly within the bound, so it does not depend on the tree nor on a hint:
+// a hint (an earlier answer, ICP's last iteration's pair) only starts the search
+// with a small bound, and prunes most of the tree at once. The squared distance
+// is flann::L2_Simple's arithmetic ((dx^2 + dy^2) + dz^2 in float) and the cell
+// distance is summed in the same order from per-axis terms no larger than a
+// point's, so a cell is never pruned that holds a point as near as the best.
+class KdTree {
+ public:
+  static constexpr int kLeaf = 32;
+
+  void build(const std::vector<float>& xyz) {
+    const auto n = static_cast<int>(xyz.size() / 3);
+    std::vector<int> perm(static_cast<size_t>(n));
+    for (int i = 0; i < n; ++i) perm[static_cast<size_t>(i)] = i;
+    nodes_.clear();
+    nodes_.reserve(static_cast<size_t>(2 * n / kLeaf + 2));
+    if (n > 0) build_node(xyz, perm, 0, n);
+    for (auto& v : coord_) v.resize(static_cast<size_t>(n));
+    index_.resize(static_cast<size_t>(n));
+    for (size_t j = 0; j < perm.size(); ++j) {
+      const auto p = static_cast<size_t>(perm[j]);
+      for (size_t a = 0; a < 3; ++a) coord_[a][j] = xyz[3 * p + a];
+      index_[j] = perm[j];
+    }
+  }
+
+  // The best (squared distance, packed index) for q: index -1 and `bound2` when
+  // no point is strictly within sqrt(bound2); `hint` >= 0 a packed index to start from.
+  std::pair<float, int> nearest(const float* q, float bound2, int hint, const std::vector<float>& xyz) const {
+    Best best{bound2, -1};
+    if (hint >= 0) best.offer(distance2(q, &xyz[3 * static_cast<size_t>(hint)]), hint);
+    if (!nodes_.empty()) {
+      float axis[3] = {0, 0, 0};
+      search(0, q, axis, best);
+    }
+    return {best.d2, best.index};
+  }
+
+ private:
+  struct Node {
+    int dim;  // -1: a leaf of points [a, b); else children a (<= split) and b (>= split)
+    float split;
+    int a, b;
+  };
+  struct Best {
+    float d2;
+    int index;
+    void offer(float e, int i) {
+      if (e < d2 || (e == d2 && index >= 0 && i < index)) d2 = e, index = i;
+    }
+    // whether a cell at squared distance e may hold a point offer() would take
+    bool reaches(float e) const { return e < d2 || (e == d2 && index >= 0); }
+  };
+
+  static float distance2(const float* q, const float* p) {
+    const float ex = q[0] - p[0], ey = q[1] - p[1], ez = q[2] - p[2];
+    return (ex * ex + ey * ey) + ez * ez;
+  }
+
+  int build_node(const std::vector<float>& xyz, std::vector<int>& perm, int begin, int end) {
+    const int id = static_cast<int>(nodes_.size());
+    nodes_.push_back({-1, 0.0f, begin, end});
+    if (end - begin <= kLeaf) return id;
+    float lo[3], hi[3];
+    for (size_t a = 0; a < 3; ++a) lo[a] = hi[a] = xyz[3 * static_cast<size_t>(perm[static_cast<size_t>(begin)]) + a];
+    for (int j = begin; j < end; ++j)
+      for (size_t a = 0; a < 3; ++a) {
+        const float v = xyz[3 * static_cast<size_t>(perm[static_cast<size_t>(j)]) + a];
+        lo[a] = std::min(lo[a], v), hi[a] = std::max(hi[a], v);
+      }
+    int dim = 0;
+    for (int a = 1; a < 3; ++a)
+      if (hi[a] - lo[a] > hi[dim] - lo[dim]) dim = a;
+    if (!(hi[dim] > lo[dim])) return id;  // every point at one position: one leaf
+    const int mid = begin + (end - begin) / 2;
+    const auto d = static_cast<size_t>(dim);
+    std::nth_element(perm.begin() + begin, perm.begin() + mid, perm.begin() + end, [&](int x, int y) {
+      const float vx = xyz[3 * static_cast<size_t>(x) + d], vy = xyz[3 * static_cast<size_t>(y) + d];
+      return vx < vy || (vx == vy && x < y);
+    });
+    const float split = xyz[3 * static_cast<size_t>(perm[static_cast<size_t>(mid)]) + d];
+    const int left = build_node(xyz, perm, begin, mid);
+    const int right = build_node(xyz, perm, mid, end);
+    nodes_[static_cast<size_t>(id)] = {dim, split, left, right};
+    return id;
+  }
+
+  // axis[a]: the squared distance from q to the cell along axis a (0 inside it)
+  void search(int id, const float* q, float* axis, Best& best) const {
+    const Node& node = nodes_[static_cast<size_t>(id)];
+    if (node.dim < 0) {
+      const float *px = coord_[0].data(), *py = coord_[1].data(), *pz = coord_[2].data();
+      for (int j = node.a; j < node.b; ++j) {
+        const float ex = q[0] - px[j], ey = q[1] - py[j], ez = q[2] - pz[j];
+        best.offer((ex * ex + ey * ey) + ez * ez, index_[static_cast<size_t>(j)]);
+      }
+      return;
+    }
+    const auto d = static_cast<size_t>(node.dim);
+    const float diff = q[d] - node.split;
+    search(diff < 0 ? node.a : node.b, q, axis, best);
+    const float saved = axis[d];
+    axis[d] = diff * diff;
+    if (best.reaches((axis[0] + axis[1]) + axis[2])) search(diff < 0 ? node.b : node.a, q, axis, best);
+    axis[d] = saved;
+  }
+
+  std::vector<Node> nodes_;
+  std::array<std::vector<float>, 3> coord_;  // the points, leaf by leaf
+  std::vector<int> index_;                   // their packed indices
+};
+
+}  // namespace nearest_tree
+
+using nearest_tree::KdTree;
+
 struct NearestNeighbours::Impl {
   std::vector<float> xyz;       // packed finite points
   std::vector<int> original;    // packed index -> cloud index
   // the k-d tree, built on first use (a radius search alone never needs it)
   mutable std::once_flag index_built;
   mutable std::unique_ptr<flann::Index<flann::L2_Simple<float>>> index;
+  // the nearest-neighbour tree, built on first use
+  mutable std::once_flag nearest_built;
+  mutable KdTree nearest_tree;
   // radius grids, one per squared radius asked for (nullptr: the grid does not fit)
   mutable std::mutex grids_mutex;
   mutable std::map<float, std::shared_ptr<const RadiusGrid>> grids;
 
+  const KdTree& nearest_index() const {
+    std::call_once(nearest_built, [this] { nearest_tree.build(xyz); });
+    return nearest_tree;
+  }
+  // the packed index of the point behind an index into the cloud (-1: not indexed)
+  int packed(int i) const {
+    if (static_cast<size_t>(i) < original.size() && original[static_cast<size_t>(i)] == i) return i;  // all finite
+    const auto it = std::lower_bound(original.begin(), original.end(), i);
+    return it != original.end() && *it == i ? static_cast<int>(it - original.begin()) : -1;
+  }
   flann::Index<flann::L2_Simple<float>>* tree() const {
     std::call_once(index_built, [this] {
       if (original.empty()) return;
@@ -271,39 +407,28 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
 }
 
 void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index,
-                                std::vector<float>& sq_distance, int threads, float max_distance) const {
-  // The k-d tree, not the radius grid: once the tree holds a near point it prunes
-  // the rest, where a grid query scans its 27 cells whole (tried: ICP's refine
-  // stage took 1.2-1.45x as long).
+                                std::vector<float>& sq_distance, int threads, float max_distance,
+                                const std::vector<int>* hint) const {
   index.assign(queries.size(), -1);
   sq_distance.assign(queries.size(), std::numeric_limits<float>::infinity());
   if (impl_->original.empty() || queries.empty()) return;
-  std::vector<float> q(queries.size() * 3);
-  for (size_t i = 0; i < queries.size(); ++i) {
-    q[3 * i] = queries[i].x();
-    q[3 * i + 1] = queries[i].y();
-    q[3 * i + 2] = queries[i].z();
+  const KdTree& tree = impl_->nearest_index();
+  const float bound2 = std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
+                                                                        : std::numeric_limits<float>::infinity();
+  const bool hinted = hint != nullptr && hint->size() == queries.size();
+  const long n = static_cast<long>(queries.size());
+  const int nthreads = threads > 0 ? threads : thread_budget();
+  (void)nthreads;
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 1024)
+  for (long i = 0; i < n; ++i) {
+    const auto k = static_cast<size_t>(i);
+    if (!queries[k].allFinite()) continue;
+    const int h = hinted && (*hint)[k] >= 0 ? impl_->packed((*hint)[k]) : -1;
+    const auto [d2, found] = tree.nearest(queries[k].data(), bound2, h, impl_->xyz);
+    if (found < 0) continue;
+    index[k] = impl_->original[static_cast<size_t>(found)];
+    sq_distance[k] = d2;
   }
-  flann::Matrix<float> qm(q.data(), queries.size(), 3);
-  flann::Matrix<int> im(index.data(), queries.size(), 1);
-  flann::Matrix<float> dm(sq_distance.data(), queries.size(), 1);
-  flann::SearchParams params = exact_params(threads);
-  if (std::isfinite(max_distance) && max_distance >= 0) {
-    // Bounded: an exact k-d tree search for a query far from every point visits much
-    // of the tree before it can prove the nearest; a radius bound prunes that
-    // (ICP's far-off points on partial overlap were 10x slower than the rest).
-    params.max_neighbors = 1;
-    impl_->tree()->radiusSearch(qm, im, dm, max_distance * max_distance, params);
-    for (size_t i = 0; i < index.size(); ++i)
-      if (index[i] < 0 || static_cast<size_t>(index[i]) >= impl_->original.size()) {
-        index[i] = -1;
-        sq_distance[i] = std::numeric_limits<float>::infinity();
-      }
-  } else {
-    impl_->tree()->knnSearch(qm, im, dm, 1, params);
-  }
-  for (auto& i : index)
-    if (i >= 0) i = impl_->original[static_cast<size_t>(i)];
 }
 
 }  // namespace reglab

@@ -27,6 +27,14 @@
 // "plane slid" entries (how many motions are below the degeneracy threshold);
 // their numbers are unchanged.
 //
+// reglab's own k-d tree for nearest neighbours (core/src/nearest.cpp) took the
+// lowest index of equally near target points where FLANN's took whichever its
+// traversal met first: three entries whose pairs meet such ties (the captures'
+// quantised depth, and a normal-angle case) were rewritten by that build:
+// point-to-point captures 1-2 (162 iterations instead of 160, T by 1.7e-5,
+// fitness 0.920657 -> 0.920693: 3 more pairs), point-to-plane captures 1-2 (T by
+// 1e-11) and views24 normal angle (T by 1.9e-10); the other 21 are unchanged.
+//
 // The simulated pairs are now stored (golden_views/: the 2 cm voxel grid of the
 // views, xyz and colour, and the truth as hex floats), and the record is of those
 // inputs: the simulator gave other last bits again on another machine (an AMD

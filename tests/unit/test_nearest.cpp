@@ -5,6 +5,7 @@
 #include <pcl/filters/voxel_grid.h>
 #include <pcl/search/kdtree.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -124,5 +125,73 @@ TEST_CASE("bounded nearest neighbour equals pcl::search::KdTree's nearest on a r
                    << " an equally near other one");
     CHECK(found > queries.size() / 2);
     CHECK(differ == 0);
+  }
+}
+
+TEST_CASE("nearest: the lowest index of equally near points, the same answer with any hint, brute force's bits",
+          "[nearest]") {
+  // A 3 cm lattice with every point stored twice (a merged cloud: ties at every
+  // query) and a non-finite point among them; the queries sit on and between the
+  // lattice points, some beyond the bound, one NaN.
+  Cloud cloud;
+  for (int copy = 0; copy < 2; ++copy)
+    for (int x = 0; x < 20; ++x)
+      for (int y = 0; y < 15; ++y)
+        for (int z = 0; z < 4; ++z) {
+          Point p;
+          p.x = 0.03f * static_cast<float>(x), p.y = 0.03f * static_cast<float>(y), p.z = 1.0f + 0.03f * static_cast<float>(z);
+          cloud.push_back(p);
+        }
+  const size_t half = cloud.size() / 2;  // indices below: the first copies
+  Point bad;
+  bad.x = bad.y = bad.z = std::numeric_limits<float>::quiet_NaN();
+  cloud.push_back(bad);
+  const NearestNeighbours nn(cloud);
+  std::vector<Eigen::Vector3f> queries;
+  for (int i = 0; i < 3000; ++i) {
+    const float u = static_cast<float>(i % 47) / 47.0f, v = static_cast<float>(i % 31) / 31.0f,
+                w = static_cast<float>(i % 13) / 13.0f;
+    queries.emplace_back(0.7f * u - 0.05f, 0.5f * v - 0.05f, 0.95f + 0.2f * w);
+    if (i % 5 == 0) queries.back() = cloud[static_cast<size_t>(i) % half].getVector3fMap();  // exactly on a point
+  }
+  queries.emplace_back(std::numeric_limits<float>::quiet_NaN(), 0.0f, 1.0f);
+  const float bound = 0.02f;
+  // brute force: the least (squared distance, index) strictly within the bound
+  std::vector<int> want(queries.size(), -1);
+  std::vector<float> want_d2(queries.size(), std::numeric_limits<float>::infinity());
+  for (size_t i = 0; i < queries.size(); ++i) {
+    float best = bound * bound;
+    for (size_t j = 0; j < cloud.size(); ++j) {
+      if (!is_finite(cloud[j])) continue;
+      const float ex = queries[i].x() - cloud[j].x, ey = queries[i].y() - cloud[j].y, ez = queries[i].z() - cloud[j].z;
+      const float d2 = (ex * ex + ey * ey) + ez * ez;
+      if (d2 < best) best = d2, want[i] = static_cast<int>(j), want_d2[i] = d2;
+    }
+  }
+  // hints: none, the answer, its copy (the tie's higher index), a far point, and mixed
+  std::vector<std::vector<int>> hints(4, std::vector<int>(queries.size(), -1));
+  for (size_t i = 0; i < queries.size(); ++i) {
+    if (want[i] >= 0) hints[0][i] = want[i], hints[1][i] = want[i] + static_cast<int>(half);
+    hints[2][i] = static_cast<int>(cloud.size()) - 2;  // the last lattice point
+    hints[3][i] = i % 3 == 0 ? -1 : static_cast<int>((i * 7919) % cloud.size());
+  }
+  hints[3][7] = static_cast<int>(cloud.size()) - 1;  // the NaN point
+  size_t found = 0;
+  for (size_t i = 0; i < queries.size(); ++i) found += want[i] >= 0;
+  CHECK(found > queries.size() / 4);
+  for (const int threads : {1, 2}) {
+    for (int h = -1; h < 4; ++h) {
+      std::vector<int> index;
+      std::vector<float> d2;
+      nn.nearest(queries, index, d2, threads, bound, h < 0 ? nullptr : &hints[static_cast<size_t>(h)]);
+      size_t differ = 0;
+      for (size_t i = 0; i < queries.size(); ++i)
+        differ += index[i] != want[i] || !(want[i] < 0 ? std::isinf(d2[i]) : same_bits(d2[i], want_d2[i]));
+      INFO("hint set " << h << ", " << threads << " threads: " << found << " queries with a point within "
+                       << bound << " m, every one a tie of two copies");
+      CHECK(differ == 0);
+      // the first copy: every answer is below half
+      CHECK(std::all_of(index.begin(), index.end(), [&](int j) { return j < static_cast<int>(half); }));
+    }
   }
 }

@@ -26,11 +26,16 @@ class NearestNeighbours {
 
   size_t size() const;
   // For each query its nearest indexed point: index (-1 when the index is empty, or
-  // nothing lies within `max_distance`) and squared distance (infinity then).
-  // `threads` 0 = the caller's thread budget. A finite `max_distance` makes queries
-  // far from the data cheap: give it whenever farther pairs are discarded anyway.
+  // nothing lies strictly within `max_distance`) and squared distance (infinity
+  // then); of equally near points, the lowest index. `threads` 0 = the caller's
+  // thread budget. A finite `max_distance` makes queries far from the data cheap:
+  // give it whenever farther pairs are discarded anyway. `hint` (one index per
+  // query, -1 for none: an earlier answer, as ICP's last iteration's pairs) makes
+  // queries whose answer is near the hinted point cheap; the answer is the same.
+  // From a k-d tree of our own (nearest.cpp: 2x FLANN's on ICP's queries).
   void nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index, std::vector<float>& sq_distance,
-               int threads = 0, float max_distance = std::numeric_limits<float>::infinity()) const;
+               int threads = 0, float max_distance = std::numeric_limits<float>::infinity(),
+               const std::vector<int>* hint = nullptr) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:
   // what a per-point search (pcl::KdTreeFLANN in an OpenMP loop) costs one FLANN

@@ -80,7 +80,10 @@ void CorrespondenceSearch::nearest(const Eigen::Isometry3d& T, Correspondences& 
     c.moved[static_cast<size_t>(i)] = (R * src[static_cast<size_t>(i)].getVector3fMap().cast<double>() + t).cast<float>();
   // bounded: far-off points (partial overlap) cost as little as the rest
   const double max_d = o_.max_correspondence_distance;
-  tree_.nearest(c.moved, c.target, c.d2, threads, static_cast<float>(max_d));
+  // hinted by the last search's pairs: the estimate moves little between
+  // iterations, so the last partner bounds the search closely (the same answer)
+  tree_.nearest(c.moved, c.target, c.d2, threads, static_cast<float>(max_d), &c.nearest);
+  c.nearest = c.target;
   const auto max_d2 = static_cast<float>(max_d * max_d);
   for (size_t i = 0; i < c.target.size(); ++i)
     if (c.target[i] >= 0 && c.d2[i] > max_d2) c.target[i] = -1;
