@@ -7,8 +7,9 @@
 namespace reglab::support {
 
 FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d& T, RefineResult& r,
-                    const IcpEstimator* estimator) {
+                    const IcpEstimator* estimator, const std::vector<int>* hint) {
   Correspondences c;
+  if (hint) c.nearest = *hint;
   search.nearest(T, c);
   const Cloud& tgt = *search.clouds().target;
   const Eigen::Vector3d& ref = search.clouds().reference;

@@ -98,6 +98,7 @@ IcpIterations iterate(const CorrespondenceSearch& search, const IcpEstimator& es
     }
   }
   orthonormalise(T);
+  out.nearest = std::move(pairs.nearest);
   return out;
 }
 
