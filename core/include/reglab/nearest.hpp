@@ -2,8 +2,8 @@
 // Exact nearest-neighbour search in 3D for many queries at once, one parallel
 // batch: radius queries from a uniform grid of cells as wide as the radius (built
 // once per radius asked for; 1.8-2.9x faster than the k-d tree on a 1 cm room view
-// at 2.5 and 7.5 cm, the same results to the bit), nearest and k-nearest queries
-// from a FLANN k-d tree (built on first use). Per-point queries through
+// at 2.5 and 7.5 cm, the same results to the bit), nearest queries from a k-d tree
+// of our own and k-nearest ones from a FLANN k-d tree (each built on first use). Per-point queries through
 // pcl::KdTreeFLANN inside an OpenMP loop open a nested parallel region per query
 // in FLANN; batching them is what makes ICP iterations and fit evaluation cheap.
 #include <limits>
@@ -32,7 +32,9 @@ class NearestNeighbours {
   // give it whenever farther pairs are discarded anyway. `hint` (one index per
   // query, -1 for none: an earlier answer, as ICP's last iteration's pairs) makes
   // queries whose answer is near the hinted point cheap; the answer is the same.
-  // From a k-d tree of our own (nearest.cpp: 2x FLANN's on ICP's queries).
+  // From a k-d tree of our own (nearest.cpp): with ICP's hints, an iteration of
+  // point-to-plane on 83k points took 15.5 ms where FLANN's tree took 22.8 ms
+  // (build/bin/reglab_bench_icp, one thread).
   void nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index, std::vector<float>& sq_distance,
                int threads = 0, float max_distance = std::numeric_limits<float>::infinity(),
                const std::vector<int>* hint = nullptr) const;
