@@ -229,9 +229,9 @@ REGLAB_PLUGIN(
                       "stop once the weights are binary and the TLS cost changes by less than this x noise_bound^2 x "
                       "correspondences"),
      reglab::p_bool("reciprocity", true, "keep only mutual nearest neighbours in feature space"),
-     reglab::p_enum("feature_search", "kdtree", {"kdtree", "brute_force"},
-                    "exact nearest descriptors: a FLANN k-d tree per direction (Open3D's way), or one pass of blocked "
-                    "distance matrices for both directions"),
+     reglab::p_enum("feature_search", "brute_force", {"brute_force", "kdtree"},
+                    "exact nearest descriptors: one pass of blocked distance matrices for both directions, or a FLANN "
+                    "k-d tree per direction (Open3D's way; 1.9-2.3x slower on FPFH)"),
      reglab::p_bool("max_clique", true,
                     "keep only the maximum clique of the pairwise-consistency graph first (TEASER++); over a bound the "
                     "alignment is not converged"),
