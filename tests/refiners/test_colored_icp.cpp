@@ -185,6 +185,29 @@ TEST_CASE("colored_icp: 1 and 2 threads give bit-identical results", "[colored_i
   CHECK(a.degeneracy_ratio == b.degeneracy_ratio);
 }
 
+TEST_CASE("colored_icp: the stall test ends a cycling estimate early, at the same pose", "[colored_icp][stall]") {
+  // The photometric term makes the estimate cycle between poses of one RMSE (to
+  // 1e-6), so neither the step nor the RMSE test ends a scale: measured on
+  // bench/beyond_refiners.py's 16 coloured pairs, 1358 iterations at 3 scales
+  // without the stall test, 326 with it (stall_iterations 3), mean RTE 1.73 and
+  // 1.72 mm. Here: the 45-degree simulated neighbours from 3 degrees off.
+  const test::ViewPair& p = test::kinect2_pair(8);
+  const Eigen::Isometry3d start = test::near(p.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01));
+  auto run = [&](const char* stall) {
+    return test::refiner("colored_icp", {{"stall_iterations", stall}})->refine(p.source, p.target, start);
+  };
+  const RefineResult off = run("0"), on = run("3");
+  const Eigen::Isometry3d d = off.T_target_source.inverse() * on.T_target_source;
+  const double angle_deg = Eigen::AngleAxisd(d.linear()).angle() * 180 / M_PI;
+  INFO("iterations without the stall test " << off.iterations << ", with it " << on.iterations << "; the poses "
+                                            << angle_deg << " deg and " << 1e3 * d.translation().norm() << " mm apart");
+  CHECK(on.iterations < off.iterations);
+  // the two stop within the cycle: the same pose to 0.01 degrees and 0.1 mm
+  CHECK(angle_deg < 0.01);
+  CHECK(d.translation().norm() < 1e-4);
+  CHECK(on.verdict == off.verdict);
+}
+
 TEST_CASE("colored_icp: bad parameters are InputErrors, in a pipeline with file:line:column", "[colored_icp][params]") {
   const auto& table = test::registry().require(Kind::Refiner, "colored_icp").info->params;
   CHECK_THROWS_AS(table.with({{"lambda_geometric", "1.5"}}), InputError);

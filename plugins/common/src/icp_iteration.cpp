@@ -64,7 +64,8 @@ IcpIterations iterate(const CorrespondenceSearch& search, const IcpEstimator& es
   const Eigen::Vector3d& c = search.clouds().reference;
   const long need = estimator.min_pairs();
   Correspondences pairs;
-  double prev_rmse = -1;
+  double prev_rmse = -1, least_rmse = -1;
+  long stalled = 0;
   for (long it = 0; it < o.criteria.max_iterations; ++it) {
     search.pair_up(T, pairs);
     const IterationSums sums = sum_pairs(pairs, search.clouds(), estimator, T, std::max(1, o.threads));
@@ -92,7 +93,14 @@ IcpIterations iterate(const CorrespondenceSearch& search, const IcpEstimator& es
                             angle * angle < o.criteria.transformation_epsilon;
     const bool flat = prev_rmse >= 0 && std::abs(prev_rmse - rmse) <= o.criteria.relative_rmse * prev_rmse;
     prev_rmse = rmse;
-    if (small_step || flat) {
+    if (least_rmse >= 0 && rmse >= least_rmse * (1 - o.criteria.relative_rmse)) {
+      ++stalled;
+    } else {
+      stalled = 0;
+    }
+    least_rmse = least_rmse < 0 ? rmse : std::min(least_rmse, rmse);
+    const bool stall = o.criteria.stall_iterations > 0 && stalled >= o.criteria.stall_iterations;
+    if (small_step || flat || stall) {
       out.criteria = true;
       break;
     }

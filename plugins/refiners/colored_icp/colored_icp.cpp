@@ -134,11 +134,19 @@ struct Settings {
   double lambda;
   int neighbours;
   int scales;
+  long stall;
   explicit Settings(const reglab::Params& p)
       : icp(p),
         lambda(p.real("lambda_geometric")),
         neighbours(static_cast<int>(p.integer("gradient_neighbours"))),
-        scales(static_cast<int>(p.integer("scales"))) {}
+        scales(static_cast<int>(p.integer("scales"))),
+        stall(p.integer("stall_iterations")) {}
+  // the shared options of a registration on `f`, with this refiner's stall test
+  reglab::support::IcpOptions options(const reglab::Frame& f) const {
+    reglab::support::IcpOptions o = icp.options(f, kName);
+    o.criteria.stall_iterations = stall;
+    return o;
+  }
 };
 
 class ColouredEstimator : public reglab::support::IcpEstimator {
@@ -281,7 +289,7 @@ class ColouredIcp : public reglab::Refiner {
     for (int level = scales - 1; level >= 1 && res > 0; --level) {
       const double leaf = std::ldexp(res, level);
       const reglab::Frame s = coarse(source, leaf, threads), t = coarse(target, leaf, threads);
-      reglab::support::IcpOptions o = s_.icp.options(s, kName);
+      reglab::support::IcpOptions o = s_.options(s);
       o.min_fitness = 0;  // the coarse scales are a way to the fine one: only that one is judged
       o.degeneracy_threshold = 0;
       const reglab::RefineResult r = run(s, t, T, o);
@@ -291,7 +299,7 @@ class ColouredIcp : public reglab::Refiner {
                     r.reason.empty() ? "done" : r.reason);
       if (r.reason.empty()) T = r.T_target_source;
     }
-    reglab::RefineResult r = run(source, target, T, s_.icp.options(source, kName));
+    reglab::RefineResult r = run(source, target, T, s_.options(source));
     r.iterations += iterations;
     rmse.insert(rmse.end(), r.rmse_per_iteration.begin(), r.rmse_per_iteration.end());
     r.rmse_per_iteration = std::move(rmse);
@@ -326,4 +334,7 @@ REGLAB_PLUGIN(
                       "with fewer than 4)"),
         reglab::p_int("scales", 3, 1, 6,
                       "coarse-to-fine levels: voxel copies at 2^(scales-1), ..., 2 res before the frames as given (1 = "
-                      "the frames only)")}))
+                      "the frames only)"),
+        reglab::p_int("stall_iterations", 3, 0, 100000,
+                      "stop a scale when this many iterations in a row have not lowered the RMSE below its least by "
+                      "more than relative_rmse (the photometric term makes the estimate cycle; 0 = off)")}))

@@ -15,6 +15,10 @@ struct IcpCriteria {
   double transformation_epsilon = 1e-10;
   // Stop when the correspondences' RMSE changes by at most this fraction.
   double relative_rmse = 1e-6;
+  // With n > 0: stop when n iterations in a row have not brought the RMSE below
+  // its least value so far by more than relative_rmse (the estimate cycles
+  // between poses of one RMSE, which neither test above ends). 0: off.
+  long stall_iterations = 0;
   // Reaching max_iterations counts as converged unless this is set (as PCL).
   bool fail_after_max_iterations = false;
 };
