@@ -139,7 +139,8 @@ TEST_CASE("nearest: the lowest index of equally near points, the same answer wit
       for (int y = 0; y < 15; ++y)
         for (int z = 0; z < 4; ++z) {
           Point p;
-          p.x = 0.03f * static_cast<float>(x), p.y = 0.03f * static_cast<float>(y), p.z = 1.0f + 0.03f * static_cast<float>(z);
+          p.x = 0.03f * static_cast<float>(x), p.y = 0.03f * static_cast<float>(y);
+          p.z = 1.0f + 0.03f * static_cast<float>(z);
           cloud.push_back(p);
         }
   const size_t half = cloud.size() / 2;  // indices below: the first copies

@@ -2,10 +2,11 @@
 // Exact nearest-neighbour search in 3D for many queries at once, one parallel
 // batch: radius queries from a uniform grid of cells as wide as the radius (built
 // once per radius asked for; 1.8-2.9x faster than the k-d tree on a 1 cm room view
-// at 2.5 and 7.5 cm, the same results to the bit), nearest queries from a k-d tree
-// of our own and k-nearest ones from a FLANN k-d tree (each built on first use). Per-point queries through
-// pcl::KdTreeFLANN inside an OpenMP loop open a nested parallel region per query
-// in FLANN; batching them is what makes ICP iterations and fit evaluation cheap.
+// at 2.5 and 7.5 cm, the same results to the bit), nearest queries from a k-d
+// tree of our own and k-nearest ones from a FLANN k-d tree (each built on first
+// use). Per-point queries through pcl::KdTreeFLANN inside an OpenMP loop open a
+// nested parallel region per query in FLANN; batching them is what makes ICP
+// iterations and fit evaluation cheap.
 #include <limits>
 #include <memory>
 #include <vector>
