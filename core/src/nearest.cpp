@@ -407,15 +407,51 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
 }
 
 void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index,
-                                std::vector<float>& sq_distance, int threads, float max_distance,
-                                const std::vector<int>* hint) const {
+                                std::vector<float>& sq_distance, int threads, float max_distance) const {
+  // The k-d tree, not the radius grid: once the tree holds a near point it prunes
+  // the rest, where a grid query scans its 27 cells whole (tried: ICP's refine
+  // stage took 1.2-1.45x as long).
+  index.assign(queries.size(), -1);
+  sq_distance.assign(queries.size(), std::numeric_limits<float>::infinity());
+  if (impl_->original.empty() || queries.empty()) return;
+  std::vector<float> q(queries.size() * 3);
+  for (size_t i = 0; i < queries.size(); ++i) {
+    q[3 * i] = queries[i].x();
+    q[3 * i + 1] = queries[i].y();
+    q[3 * i + 2] = queries[i].z();
+  }
+  flann::Matrix<float> qm(q.data(), queries.size(), 3);
+  flann::Matrix<int> im(index.data(), queries.size(), 1);
+  flann::Matrix<float> dm(sq_distance.data(), queries.size(), 1);
+  flann::SearchParams params = exact_params(threads);
+  if (std::isfinite(max_distance) && max_distance >= 0) {
+    // Bounded: an exact k-d tree search for a query far from every point visits much
+    // of the tree before it can prove the nearest; a radius bound prunes that
+    // (ICP's far-off points on partial overlap were 10x slower than the rest).
+    params.max_neighbors = 1;
+    impl_->tree()->radiusSearch(qm, im, dm, max_distance * max_distance, params);
+    for (size_t i = 0; i < index.size(); ++i)
+      if (index[i] < 0 || static_cast<size_t>(index[i]) >= impl_->original.size()) {
+        index[i] = -1;
+        sq_distance[i] = std::numeric_limits<float>::infinity();
+      }
+  } else {
+    impl_->tree()->knnSearch(qm, im, dm, 1, params);
+  }
+  for (auto& i : index)
+    if (i >= 0) i = impl_->original[static_cast<size_t>(i)];
+}
+
+void NearestNeighbours::nearest_from(const std::vector<int>& hint, const std::vector<Eigen::Vector3f>& queries,
+                                     std::vector<int>& index, std::vector<float>& sq_distance, int threads,
+                                     float max_distance) const {
   index.assign(queries.size(), -1);
   sq_distance.assign(queries.size(), std::numeric_limits<float>::infinity());
   if (impl_->original.empty() || queries.empty()) return;
   const KdTree& tree = impl_->nearest_index();
   const float bound2 = std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
                                                                         : std::numeric_limits<float>::infinity();
-  const bool hinted = hint != nullptr && hint->size() == queries.size();
+  const bool hinted = hint.size() == queries.size();
   const long n = static_cast<long>(queries.size());
   const int nthreads = threads > 0 ? threads : thread_budget();
   (void)nthreads;
@@ -423,7 +459,7 @@ void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std
   for (long i = 0; i < n; ++i) {
     const auto k = static_cast<size_t>(i);
     if (!queries[k].allFinite()) continue;
-    const int h = hinted && (*hint)[k] >= 0 ? impl_->packed((*hint)[k]) : -1;
+    const int h = hinted && hint[k] >= 0 ? impl_->packed(hint[k]) : -1;
     const auto [d2, found] = tree.nearest(queries[k].data(), bound2, h, impl_->xyz);
     if (found < 0) continue;
     index[k] = impl_->original[static_cast<size_t>(found)];

@@ -128,7 +128,7 @@ TEST_CASE("bounded nearest neighbour equals pcl::search::KdTree's nearest on a r
   }
 }
 
-TEST_CASE("nearest: the lowest index of equally near points, the same answer with any hint, brute force's bits",
+TEST_CASE("nearest_from: the lowest index of equally near points, the same answer with any hint, brute force's bits",
           "[nearest]") {
   // A 3 cm lattice with every point stored twice (a merged cloud: ties at every
   // query) and a non-finite point among them; the queries sit on and between the
@@ -184,7 +184,7 @@ TEST_CASE("nearest: the lowest index of equally near points, the same answer wit
     for (int h = -1; h < 4; ++h) {
       std::vector<int> index;
       std::vector<float> d2;
-      nn.nearest(queries, index, d2, threads, bound, h < 0 ? nullptr : &hints[static_cast<size_t>(h)]);
+      nn.nearest_from(h < 0 ? std::vector<int>() : hints[static_cast<size_t>(h)], queries, index, d2, threads, bound);
       size_t differ = 0;
       for (size_t i = 0; i < queries.size(); ++i)
         differ += index[i] != want[i] || !(want[i] < 0 ? std::isinf(d2[i]) : same_bits(d2[i], want_d2[i]));

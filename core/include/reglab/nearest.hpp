@@ -2,9 +2,9 @@
 // Exact nearest-neighbour search in 3D for many queries at once, one parallel
 // batch: radius queries from a uniform grid of cells as wide as the radius (built
 // once per radius asked for; 1.8-2.9x faster than the k-d tree on a 1 cm room view
-// at 2.5 and 7.5 cm, the same results to the bit), nearest queries from a k-d
-// tree of our own and k-nearest ones from a FLANN k-d tree (each built on first
-// use). Per-point queries through pcl::KdTreeFLANN inside an OpenMP loop open a
+// at 2.5 and 7.5 cm, the same results to the bit), nearest and k-nearest queries
+// from a FLANN k-d tree, and ICP's hinted nearest queries from a k-d tree of our
+// own (each built on first use). Per-point queries through pcl::KdTreeFLANN inside an OpenMP loop open a
 // nested parallel region per query in FLANN; batching them is what makes ICP
 // iterations and fit evaluation cheap.
 #include <limits>
@@ -27,18 +27,24 @@ class NearestNeighbours {
 
   size_t size() const;
   // For each query its nearest indexed point: index (-1 when the index is empty, or
-  // nothing lies strictly within `max_distance`) and squared distance (infinity
-  // then); of equally near points, the lowest index. `threads` 0 = the caller's
-  // thread budget. A finite `max_distance` makes queries far from the data cheap:
-  // give it whenever farther pairs are discarded anyway. `hint` (one index per
-  // query, -1 for none: an earlier answer, as ICP's last iteration's pairs) makes
-  // queries whose answer is near the hinted point cheap; the answer is the same.
-  // From a k-d tree of our own (nearest.cpp): with ICP's hints, an iteration of
-  // point-to-plane on 83k points took 15.5 ms where FLANN's tree took 22.8 ms
-  // (build/bin/reglab_bench_icp, one thread).
+  // nothing lies within `max_distance`) and squared distance (infinity then).
+  // `threads` 0 = the caller's thread budget. A finite `max_distance` makes queries
+  // far from the data cheap: give it whenever farther pairs are discarded anyway.
+  // From FLANN's k-d tree: of equally near points, the one its traversal meets first.
   void nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index, std::vector<float>& sq_distance,
-               int threads = 0, float max_distance = std::numeric_limits<float>::infinity(),
-               const std::vector<int>* hint = nullptr) const;
+               int threads = 0, float max_distance = std::numeric_limits<float>::infinity()) const;
+  // nearest(), from a k-d tree of our own searched from a hint: `hint` holds one
+  // index per query (-1 for none; empty: no hints), an earlier answer such as ICP's
+  // last iteration's partners, and queries whose answer is near the hinted point
+  // are cheap. The answer is the least (squared distance, index) strictly within
+  // `max_distance`, so the same with any hint or none; ties may resolve otherwise
+  // than nearest()'s. ICP's correspondences come from here: an iteration of
+  // point-to-plane on 83k points took 15.5 ms where FLANN's tree took 22.8 ms
+  // (build/bin/reglab_bench_icp, one thread). The other callers keep nearest(), so
+  // their answers (key points snapped to the cloud, metrics) are FLANN's as before.
+  void nearest_from(const std::vector<int>& hint, const std::vector<Eigen::Vector3f>& queries,
+                    std::vector<int>& index, std::vector<float>& sq_distance, int threads = 0,
+                    float max_distance = std::numeric_limits<float>::infinity()) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:
   // what a per-point search (pcl::KdTreeFLANN in an OpenMP loop) costs one FLANN

@@ -82,7 +82,7 @@ void CorrespondenceSearch::nearest(const Eigen::Isometry3d& T, Correspondences& 
   const double max_d = o_.max_correspondence_distance;
   // hinted by the last search's pairs: the estimate moves little between
   // iterations, so the last partner bounds the search closely (the same answer)
-  tree_.nearest(c.moved, c.target, c.d2, threads, static_cast<float>(max_d), &c.nearest);
+  tree_.nearest_from(c.nearest, c.moved, c.target, c.d2, threads, static_cast<float>(max_d));
   c.nearest = c.target;
   const auto max_d2 = static_cast<float>(max_d * max_d);
   for (size_t i = 0; i < c.target.size(); ++i)
