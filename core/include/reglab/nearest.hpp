@@ -4,9 +4,9 @@
 // once per radius asked for; 1.8-2.9x faster than the k-d tree on a 1 cm room view
 // at 2.5 and 7.5 cm, the same results to the bit), nearest and k-nearest queries
 // from a FLANN k-d tree, and ICP's hinted nearest queries from a k-d tree of our
-// own (each built on first use). Per-point queries through pcl::KdTreeFLANN inside an OpenMP loop open a
-// nested parallel region per query in FLANN; batching them is what makes ICP
-// iterations and fit evaluation cheap.
+// own (each built on first use). Per-point queries through pcl::KdTreeFLANN
+// inside an OpenMP loop open a nested parallel region per query in FLANN;
+// batching them is what makes ICP iterations and fit evaluation cheap.
 #include <limits>
 #include <memory>
 #include <vector>
