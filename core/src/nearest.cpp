@@ -200,7 +200,10 @@ class KdTree {
   // no point is strictly within sqrt(bound2); `hint` >= 0 a packed index to start from.
   std::pair<float, int> nearest(const float* q, float bound2, int hint, const std::vector<float>& xyz) const {
     Best best{bound2, -1};
-    if (hint >= 0) best.offer(distance2(q, &xyz[3 * static_cast<size_t>(hint)]), hint);
+    if (hint >= 0) {
+      const float* p = &xyz[3 * static_cast<size_t>(hint)];
+      best.offer(distance2(q, p[0], p[1], p[2]), hint);
+    }
     if (!nodes_.empty()) {
       float axis[3] = {0, 0, 0};
       search(0, q, axis, best);
@@ -224,8 +227,8 @@ class KdTree {
     bool reaches(float e) const { return e < d2 || (e == d2 && index >= 0); }
   };
 
-  static float distance2(const float* q, const float* p) {
-    const float ex = q[0] - p[0], ey = q[1] - p[1], ez = q[2] - p[2];
+  static float distance2(const float* q, float x, float y, float z) {
+    const float ex = q[0] - x, ey = q[1] - y, ez = q[2] - z;
     return (ex * ex + ey * ey) + ez * ez;
   }
 
@@ -262,10 +265,8 @@ class KdTree {
     const Node& node = nodes_[static_cast<size_t>(id)];
     if (node.dim < 0) {
       const float *px = coord_[0].data(), *py = coord_[1].data(), *pz = coord_[2].data();
-      for (int j = node.a; j < node.b; ++j) {
-        const float ex = q[0] - px[j], ey = q[1] - py[j], ez = q[2] - pz[j];
-        best.offer((ex * ex + ey * ey) + ez * ez, index_[static_cast<size_t>(j)]);
-      }
+      for (int j = node.a; j < node.b; ++j)
+        best.offer(distance2(q, px[j], py[j], pz[j]), index_[static_cast<size_t>(j)]);
       return;
     }
     const auto d = static_cast<size_t>(node.dim);
