@@ -3,6 +3,7 @@
 
 #include <flann/flann.hpp>
 #include <algorithm>
+#include <cstring>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -95,6 +96,10 @@ class RadiusGrid {
     {
       std::vector<std::pair<int, int>> runs;
       std::vector<std::pair<float, int>> found;
+      // (squared distance, index) as one integer, the distance's bits above the
+      // index's: for distances >= 0 (+0 included, -0 impossible: a sum of squares)
+      // the integers sort as the pairs do, and faster
+      std::vector<uint64_t> keys;
 #pragma omp for schedule(dynamic, 16)
       for (long g = 0; g < ngroups; ++g) {
         const uint64_t key = order[groups[static_cast<size_t>(g)]].first;
@@ -115,14 +120,24 @@ class RadiusGrid {
         for (size_t m = groups[static_cast<size_t>(g)]; m < groups[static_cast<size_t>(g) + 1]; ++m) {
           const int i = order[m].second;
           const float* q = queries[static_cast<size_t>(i)].data();
-          found.clear();
+          keys.clear();
           for (const auto& [b, e] : runs)
             for (int j = b; j < e; ++j) {
               const float ex = q[0] - px[j], ey = q[1] - py[j], ez = q[2] - pz[j];
               const float d2 = (ex * ex + ey * ey) + ez * ez;
-              if (d2 < r2) found.emplace_back(d2, index_[static_cast<size_t>(j)]);
+              if (d2 < r2) {
+                uint32_t bits;
+                std::memcpy(&bits, &d2, sizeof bits);
+                keys.push_back(uint64_t{bits} << 32 | static_cast<uint32_t>(index_[static_cast<size_t>(j)]));
+              }
             }
-          std::sort(found.begin(), found.end());
+          std::sort(keys.begin(), keys.end());
+          found.resize(keys.size());
+          for (size_t n = 0; n < keys.size(); ++n) {
+            const auto bits = static_cast<uint32_t>(keys[n] >> 32);
+            std::memcpy(&found[n].first, &bits, sizeof bits);
+            found[n].second = static_cast<int>(keys[n] & 0xffffffffu);
+          }
           emit(static_cast<size_t>(i), found);
         }
       }

@@ -120,3 +120,37 @@ TEST_CASE("knn_match: the same neighbours and the same distance bits with 1, 2 a
     }
   }
 }
+
+// The kernel sums q.r one multiply and one add at a time (no fused multiply-add),
+// so its AVX2 copy and its baseline copy (SSE2 on x86-64; what a machine without
+// AVX2 runs) give the same bits: a result does not depend on the machine's vector
+// width. Sizes that are not multiples of the kernel's 16 queries or 4 references.
+TEST_CASE("knn_match: the same neighbours and distance bits at every vector width") {
+  std::mt19937 g(11);
+  std::uniform_int_distribution<int> level(0, 20);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  for (const bool quantised : {true, false})
+    for (const int dim : {3, 33, 352}) {
+      Descriptors s, t;
+      s.data.resize(dim, 533);
+      t.data.resize(dim, 1001);
+      for (Eigen::MatrixXf* m : {&s.data, &t.data})
+        for (long i = 0; i < m->size(); ++i)
+          m->data()[i] = quantised ? static_cast<float>(level(g)) * 0.37f : normal(g);
+      const auto wide = knn_match(s, t, 4, 2);
+      detail::allow_wide_matching_kernel(false);
+      const auto narrow = knn_match(s, t, 4, 1);
+      detail::allow_wide_matching_kernel(true);
+      REQUIRE(wide.size() == narrow.size());
+      size_t differ = 0, pairs = 0;
+      for (size_t i = 0; i < wide.size(); ++i) {
+        REQUIRE(wide[i].size() == 4);
+        REQUIRE(narrow[i].size() == 4);
+        for (size_t k = 0; k < 4; ++k, ++pairs)
+          differ += wide[i][k].target != narrow[i][k].target ||
+                    std::memcmp(&wide[i][k].distance, &narrow[i][k].distance, sizeof(float)) != 0;
+      }
+      INFO("dim " << dim << (quantised ? ", quantised" : ", normal") << ": " << differ << " of " << pairs);
+      CHECK(differ == 0);
+    }
+}

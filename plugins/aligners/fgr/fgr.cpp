@@ -224,8 +224,8 @@ REGLAB_PLUGIN(
                       "mu is divided by this every 4 iterations (Open3D division_factor: 1.4)"),
      reglab::p_bool("reciprocity", true, "keep only mutual nearest neighbours in feature space"),
      reglab::p_enum("feature_search", "brute_force", {"brute_force", "kdtree"},
-                    "exact nearest descriptors: one pass of blocked distance matrices for both directions, or a FLANN "
-                    "k-d tree per direction (Open3D's way; 1.9-2.3x slower on FPFH)"),
+                    "exact nearest descriptors: core matching's distance kernel (reglab::match), or a FLANN k-d tree "
+                    "per direction (Open3D's way; slower on FPFH: see the README)"),
      reglab::p_bool("tuple_test", true, "keep only correspondence triples whose edge lengths agree (Open3D: true)"),
      reglab::p_double("tuple_scale", 0.95, 0.0, 0.9999, "edge length ratio a tuple must reach (Open3D: 0.95)"),
      reglab::p_int("max_tuple_count", 1000, 1, 1e9, "accepted tuples after which the tuple test stops (Open3D: 1000)"),

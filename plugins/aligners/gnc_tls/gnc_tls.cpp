@@ -230,8 +230,8 @@ REGLAB_PLUGIN(
                       "correspondences"),
      reglab::p_bool("reciprocity", true, "keep only mutual nearest neighbours in feature space"),
      reglab::p_enum("feature_search", "brute_force", {"brute_force", "kdtree"},
-                    "exact nearest descriptors: one pass of blocked distance matrices for both directions, or a FLANN "
-                    "k-d tree per direction (Open3D's way; 1.9-2.3x slower on FPFH)"),
+                    "exact nearest descriptors: core matching's distance kernel (reglab::match), or a FLANN k-d tree "
+                    "per direction (Open3D's way; slower on FPFH: see the README)"),
      reglab::p_bool("max_clique", true,
                     "keep only the maximum clique of the pairwise-consistency graph first (TEASER++); over a bound the "
                     "alignment is not converged"),

@@ -1,7 +1,8 @@
 #pragma once
 // Correspondences from descriptors for the correspondence-based aligners (fgr,
-// gnc_tls): nearest neighbours in feature space by an exact FLANN k-d tree (as
-// Open3D's KDTreeFlann on its Feature), the reciprocity test and the tuple test of
+// gnc_tls): nearest neighbours in feature space, exact (core matching's distance
+// kernel, reglab/matching.hpp, or a FLANN k-d tree as Open3D's KDTreeFlann on its
+// Feature), the reciprocity test and the tuple test of
 // Zhou, Park, Koltun, "Fast Global Registration", ECCV 2016. Header only: the
 // plugin kit's library keeps its source list.
 #include <flann/flann.hpp>
@@ -14,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "reglab/matching.hpp"
 #include "reglab/types.hpp"
 
 namespace reglab::support {
@@ -58,54 +60,6 @@ inline std::vector<int> nearest_rows(PackedFeatures& data, PackedFeatures& query
   return out;
 }
 
-// Both directions of the nearest-neighbour search in one pass of blocked
-// distance matrices (GEMM, |a|^2 + |b|^2 - 2 a.b, as core matching): a block of
-// source rows gives their nearest targets and, per target, the nearest source in
-// the block; the blocks' column minima are merged in block order, so the result
-// does not depend on the thread count. Ties go to the lower index.
-inline void nearest_both_ways(const PackedFeatures& s, const PackedFeatures& t, std::vector<int>& forward,
-                              std::vector<int>& backward, int threads) {
-  const long ns = static_cast<long>(s.original.size()), nt = static_cast<long>(t.original.size());
-  const long dim = static_cast<long>(s.dim);
-  forward.assign(static_cast<size_t>(ns), -1);
-  backward.assign(static_cast<size_t>(nt), -1);
-  if (ns == 0 || nt == 0 || dim == 0) return;
-  const Eigen::Map<const Eigen::MatrixXf> S(s.data.data(), dim, ns), T(t.data.data(), dim, nt);
-  const Eigen::VectorXf s2 = S.colwise().squaredNorm().transpose(), t2 = T.colwise().squaredNorm().transpose();
-  const long block = 256, nblocks = (ns + block - 1) / block;
-  std::vector<float> col_best(static_cast<size_t>(nblocks * nt));
-  std::vector<int> col_arg(static_cast<size_t>(nblocks * nt));
-#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, threads))
-  for (long b = 0; b < nblocks; ++b) {
-    const long start = b * block, len = std::min(block, ns - start);
-    Eigen::MatrixXf d2 = -2.0f * (T.transpose() * S.middleCols(start, len));  // nt x len
-    d2.colwise() += t2;
-    d2.rowwise() += s2.segment(start, len).transpose();
-    float* best = col_best.data() + b * nt;
-    int* arg = col_arg.data() + b * nt;
-    std::fill(best, best + nt, std::numeric_limits<float>::infinity());
-    std::fill(arg, arg + nt, -1);
-    for (long i = 0; i < len; ++i) {
-      const float* col = d2.col(i).data();
-      float m = std::numeric_limits<float>::infinity();
-      int mj = -1;
-      for (long j = 0; j < nt; ++j) {
-        const float v = col[j];
-        if (v < m) m = v, mj = static_cast<int>(j);
-        if (v < best[j]) best[j] = v, arg[j] = static_cast<int>(start + i);
-      }
-      forward[static_cast<size_t>(start + i)] = mj;
-    }
-  }
-  for (long j = 0; j < nt; ++j) {
-    float m = std::numeric_limits<float>::infinity();
-    for (long b = 0; b < nblocks; ++b) {
-      const size_t k = static_cast<size_t>(b * nt + j);
-      if (col_best[k] < m) m = col_best[k], backward[static_cast<size_t>(j)] = col_arg[k];
-    }
-  }
-}
-
 }  // namespace feature_pairs_detail
 
 enum class FeatureSearch { KdTree, BruteForce };
@@ -114,23 +68,28 @@ enum class FeatureSearch { KdTree, BruteForce };
 // `reciprocity`, only the pairs that are also each other's nearest source
 // (mutual nearest neighbours, FGR's reciprocity test). In source order; the
 // distance field is the descriptor distance. Exact either way (a FLANN k-d tree,
-// as Open3D's KDTreeFlann on its Feature, or one pass of blocked distance
-// matrices), so the result does not depend on the thread count; the two searches
-// may differ only on exact ties.
+// as Open3D's KDTreeFlann on its Feature, or reglab::match's distance kernel, one
+// pass per direction), so the result does not depend on the thread count; the two
+// searches may differ only on exact ties.
 inline std::vector<Correspondence> nearest_feature_pairs(const Descriptors& source, const Descriptors& target,
                                                          bool reciprocity, int threads,
                                                          FeatureSearch search = FeatureSearch::KdTree) {
   using namespace feature_pairs_detail;
   std::vector<Correspondence> out;
   if (source.dim() != target.dim() || source.dim() == 0) return out;
-  PackedFeatures s = pack(source), t = pack(target);
-  std::vector<int> forward, backward;
   if (search == FeatureSearch::BruteForce) {
-    nearest_both_ways(s, t, forward, backward, threads);
-  } else {
-    forward = nearest_rows(t, s, threads);
-    if (reciprocity) backward = nearest_rows(s, t, threads);
+    MatchOptions o;
+    o.mutual = reciprocity;
+    o.threads = std::max(1, threads);
+    for (Correspondence c : match(source, target, o)) {
+      c.distance = (source.data.col(c.source) - target.data.col(c.target)).norm();
+      out.push_back(c);
+    }
+    return out;
   }
+  PackedFeatures s = pack(source), t = pack(target);
+  std::vector<int> forward = nearest_rows(t, s, threads), backward;
+  if (reciprocity) backward = nearest_rows(s, t, threads);
   for (size_t i = 0; i < forward.size(); ++i) {
     const int j = forward[i];
     if (j < 0 || j >= static_cast<int>(t.original.size())) continue;
