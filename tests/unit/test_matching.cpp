@@ -94,7 +94,8 @@ TEST_CASE("matching agrees with brute force on random descriptors, whatever the 
 // Eigen's own threads (its OpenMP GEMM) once ran inside knn_match's one-thread
 // region: the distances then differed in their last bits from the same blocks
 // computed with two threads (on descriptors with ties, the chosen neighbours too),
-// and took 8x the time. reglab_core builds with EIGEN_DONT_PARALLELIZE (PUBLIC).
+// and took 8x the time. reglab_core builds with EIGEN_DONT_PARALLELIZE (PUBLIC);
+// knn_match has its own kernel since, and the test holds it to the same rule.
 TEST_CASE("knn_match: the same neighbours and the same distance bits with 1, 2 and 3 threads") {
   std::mt19937 g(5);
   std::uniform_int_distribution<int> level(0, 20);  // quantised values: many equal distances
