@@ -3,10 +3,10 @@
 
 #include <flann/flann.hpp>
 #include <algorithm>
-#include <cstring>
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <map>
 #include <mutex>
 #include <utility>
