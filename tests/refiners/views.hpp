@@ -5,6 +5,8 @@
 // pipelines do (voxel grid, normals at 3res), with one resolution per pair. The
 // simulated views use a 2 cm voxel grid for test speed (146k points per view at
 // 1 cm, 40k at 2 cm); the real captures the pipelines' 1 cm.
+#include <unistd.h>
+
 #include <map>
 #include <mutex>
 #include <random>
@@ -41,8 +43,10 @@ inline const ViewPair& kinect2_pair(int views, int source = 1, int target = 0, i
   const auto key = std::make_tuple(views, source, target, seed);
   auto it = cache.find(key);
   if (it != cache.end()) return it->second;
-  const std::string dir = temp_dir("views_" + std::to_string(views) + "_" + std::to_string(source) + "_" +
-                                   std::to_string(target) + "_" + std::to_string(seed));
+  // one folder per process: ctest runs test cases in parallel processes, and two
+  // that asked for the same views at once removed each other's folder
+  const std::string dir = temp_dir("views_" + std::to_string(::getpid()) + "_" + std::to_string(views) + "_" +
+                                   std::to_string(source) + "_" + std::to_string(target) + "_" + std::to_string(seed));
   write_file(dir + "/data.yaml", "reglab: 1\ndata:\n  source: {kinect2: {views: " + std::to_string(views) +
                                      ", seed: " + std::to_string(seed) + "}}\n  frames: {source: " +
                                      std::to_string(source) + ", target: " + std::to_string(target) + "}\n");
