@@ -11,6 +11,7 @@ FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d&
   Correspondences c;
   if (hint) c.nearest = *hint;
   search.nearest(T, c);
+  if (estimator != nullptr) estimator->prepare_targets(c.target);
   const Cloud& tgt = *search.clouds().target;
   const Eigen::Vector3d& ref = search.clouds().reference;
   FinalPairs f;

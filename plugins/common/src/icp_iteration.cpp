@@ -68,6 +68,7 @@ IcpIterations iterate(const CorrespondenceSearch& search, const IcpEstimator& es
   long stalled = 0;
   for (long it = 0; it < o.criteria.max_iterations; ++it) {
     search.pair_up(T, pairs);
+    estimator.prepare_targets(pairs.target);
     const IterationSums sums = sum_pairs(pairs, search.clouds(), estimator, T, std::max(1, o.threads));
     if (sums.a.pairs < need) {
       out.reason = too_few_pairs(sums.a.pairs, need, o.max_correspondence_distance, it, estimator);

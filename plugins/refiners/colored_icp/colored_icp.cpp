@@ -32,6 +32,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <optional>
 #include <unordered_map>
 #include <utility>
@@ -163,28 +164,39 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
   bool needs_target_normals() const override { return true; }
   long min_pairs() const override { return 6; }
 
-  // Intensities of both clouds; the target's gradients from its nearest
-  // `gradient_neighbours` (q itself counted, as Open3D's max_nn) within twice
-  // max_correspondence_distance (Open3D's neighbourhood), each from its own
-  // neighbours: independent of the thread count.
+  // Intensities of both clouds; the gradients wait for prepare_targets().
   void prepare(const reglab::Cloud& source, const reglab::Cloud& target) override {
     IcpEstimator::prepare(source, target);
+    target_ = &target;
     source_intensity_ = intensities(source);
     target_intensity_ = intensities(target);
     gradient_.assign(target.size(), Vec3::Zero());
-    const reglab::NearestNeighbours index(target);
+    ready_.assign(target.size(), 0);
+    index_ = std::make_unique<reglab::NearestNeighbours>(target);
+  }
+
+  // The gradients of the target points paired for the first time, each from its
+  // own nearest `gradient_neighbours` (q itself counted, as Open3D's max_nn)
+  // within twice max_correspondence_distance (Open3D's neighbourhood): the same
+  // whichever points are asked for together, and whatever the thread count. Only
+  // paired points get one (10-50 % of a room view's points at the finest scale).
+  void prepare_targets(const std::vector<int>& targets) const override {
+    std::vector<int> fresh;
+    for (const int t : targets)
+      if (t >= 0 && !ready_[static_cast<size_t>(t)]) ready_[static_cast<size_t>(t)] = 1, fresh.push_back(t);
     const size_t block = 16384;  // bounds the neighbour lists' memory
     std::vector<Eigen::Vector3f> queries;
-    for (size_t start = 0; start < target.size(); start += block) {
-      const size_t len = std::min(block, target.size() - start);
+    for (size_t start = 0; start < fresh.size(); start += block) {
+      const size_t len = std::min(block, fresh.size() - start);
       queries.resize(len);
-      for (size_t j = 0; j < len; ++j) queries[j] = target[start + j].getVector3fMap();
+      for (size_t j = 0; j < len; ++j) queries[j] = (*target_)[static_cast<size_t>(fresh[start + j])].getVector3fMap();
       std::vector<std::vector<float>> d2;
-      const auto nn = index.neighbours(queries, 0, neighbours_, threads_, &d2);  // q itself among them
+      const auto nn = index_->neighbours(queries, 0, neighbours_, threads_, &d2);  // q itself among them
 #pragma omp parallel for num_threads(threads_) schedule(static)
       for (long j = 0; j < static_cast<long>(len); ++j) {
         const auto k = static_cast<size_t>(j);
-        gradient_[start + k] = tangent_gradient(target, target_intensity_, start + k, nn[k], d2[k], radius_ * radius_);
+        const auto i = static_cast<size_t>(fresh[start + k]);
+        gradient_[i] = tangent_gradient(*target_, target_intensity_, i, nn[k], d2[k], radius_ * radius_);
       }
     }
   }
@@ -217,7 +229,11 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
   double radius_;
   int threads_;
   std::vector<double> source_intensity_, target_intensity_;
-  std::vector<Vec3> gradient_;
+  const reglab::Cloud* target_ = nullptr;
+  std::unique_ptr<reglab::NearestNeighbours> index_;  // over the target, for the gradients
+  // filled by prepare_targets() (between iterations, never while pairs are added)
+  mutable std::vector<Vec3> gradient_;
+  mutable std::vector<uint8_t> ready_;
 };
 
 // The voxel-grid copy of a frame at `leaf` (centroids of positions and colours,

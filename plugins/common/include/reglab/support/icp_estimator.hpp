@@ -53,6 +53,13 @@ class IcpEstimator {
   // points; they outlive the registration): precompute per-point data here. The
   // base keeps the two clouds for source_point() and target_point().
   virtual void prepare(const Cloud& source, const Cloud& target);
+  // Before an iteration's pairs (and the final evaluation's) are added: the
+  // target index of each pair (-1: none). Per-point data that only paired target
+  // points need is computed here, once per point, instead of for the whole target
+  // in prepare() (coloured ICP's gradients: a room view pairs 10-50 % of its
+  // points). A point's data must depend on the point alone, so the results are
+  // those of computing it for every point. The default does nothing.
+  virtual void prepare_targets(const std::vector<int>& /*targets*/) const {}
   // The residual a robust kernel weighs (metres).
   virtual double residual(const IcpPair& pair) const = 0;
   // Adds the pair with weight w > 0.

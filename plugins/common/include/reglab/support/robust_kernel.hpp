@@ -45,6 +45,7 @@ class RobustEstimator : public IcpEstimator {
   bool needs_source_normals() const override { return inner_.needs_source_normals(); }
   long min_pairs() const override { return inner_.min_pairs(); }
   void prepare(const Cloud& source, const Cloud& target) override { inner_.prepare(source, target); }
+  void prepare_targets(const std::vector<int>& targets) const override { inner_.prepare_targets(targets); }
   double residual(const IcpPair& pair) const override { return inner_.residual(pair); }
   void add(const IcpPair& pair, double w, IcpAccumulator& a) const override;
   bool solve(const IcpAccumulator& a, Eigen::Isometry3d& increment) const override { return inner_.solve(a, increment); }
