@@ -35,6 +35,12 @@
 // fitness 0.920657 -> 0.920693: 3 more pairs), point-to-plane captures 1-2 (T by
 // 1e-11) and views24 normal angle (T by 1.9e-10); the other 21 are unchanged.
 //
+// The six colored_icp entries (1 and 3 scales, 1 and 2 threads, the stored
+// views) were appended by the build before coloured ICP computed its gradients
+// for the paired target points only (e9ecfd1, which computed them for every
+// point), through the test's case list with the other entries kept; the build
+// after gives them to the bit.
+//
 // The simulated pairs are now stored (golden_views/: the 2 cm voxel grid of the
 // views, xyz and colour, and the truth as hex floats), and the record is of those
 // inputs: the simulator gave other last bits again on another machine (an AMD
@@ -183,6 +189,20 @@ std::vector<Case> cases() {
                                   test::frame_of(test::corner_with_ridge(0, 2), "target"), Eigen::Isometry3d::Identity());
                    }});
   }
+  // coloured ICP (the stored views carry colour): its gradients are computed for
+  // the paired target points only (IcpEstimator::prepare_targets); these entries
+  // were recorded by the build before, which computed them for every point
+  for (const auto& [label, values] :
+       std::vector<std::pair<std::string, Values>>{{"1 scale", {{"scales", "1"}}},
+                                                   {"3 scales", {{"scales", "3"}}},
+                                                   {"3 scales 2 threads", {{"scales", "3"}, {"threads", "2"}}}}) {
+    for (const int n : {24, 8})
+      out.push_back({"colored_icp views" + std::to_string(n) + " " + label, [n, values = values] {
+                       const test::ViewPair& p = stored_pair(n);
+                       return test::refiner("colored_icp", values)
+                           ->refine(p.source, p.target, perturbed(p.T_target_source, 3, Eigen::Vector3d(0.03, -0.02, 0.01)));
+                     }});
+  }
   return out;
 }
 
@@ -205,7 +225,7 @@ std::map<std::string, std::string> read_golden(const std::string& path) {
 
 }  // namespace
 
-TEST_CASE("ICP refactor: both paper refiners give bit-identical results to the pre-refactor code", "[icp][golden]") {
+TEST_CASE("ICP golden record: the paper refiners and colored_icp give the recorded bits", "[icp][golden]") {
   const std::string path = REGLAB_ICP_GOLDEN;
   const std::vector<Case> all = cases();
   if (std::getenv("REGLAB_WRITE_ICP_GOLDEN")) {
