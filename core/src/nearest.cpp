@@ -69,12 +69,12 @@ class RadiusGrid {
   }
 
   // For every finite query, emit(i, found): the points within sqrt(r2) of query i
-  // as (squared distance, packed index), sorted. Queries are grouped by cell, so
+  // as (squared distance, packed index), sorted (or in scan order: `sorted` false). Queries are grouped by cell, so
   // the cells around one are looked up once for all the queries in it; the three
   // cells of a row along x are contiguous in the point arrays, so a query scans
   // at most nine runs of points.
   template <class Emit>
-  void batch(const std::vector<Eigen::Vector3f>& queries, float r2, int threads, Emit&& emit) const {
+  void batch(const std::vector<Eigen::Vector3f>& queries, float r2, int threads, bool sorted, Emit&& emit) const {
     std::vector<std::pair<uint64_t, int>> order;
     order.reserve(queries.size());
     for (size_t i = 0; i < queries.size(); ++i) {
@@ -131,7 +131,7 @@ class RadiusGrid {
                 keys.push_back(uint64_t{bits} << 32 | static_cast<uint32_t>(index_[static_cast<size_t>(j)]));
               }
             }
-          std::sort(keys.begin(), keys.end());
+          if (sorted) std::sort(keys.begin(), keys.end());
           found.resize(keys.size());
           for (size_t n = 0; n < keys.size(); ++n) {
             const auto bits = static_cast<uint32_t>(keys[n] >> 32);
@@ -381,14 +381,15 @@ flann::SearchParams exact_params(int threads) {
 
 std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Eigen::Vector3f>& queries, double radius,
                                                            int k, int threads,
-                                                           std::vector<std::vector<float>>* sq_distances) const {
+                                                           std::vector<std::vector<float>>* sq_distances,
+                                                           bool sorted) const {
   std::vector<std::vector<int>> out(queries.size());
   if (sq_distances) sq_distances->assign(queries.size(), {});
   if (impl_->original.empty() || queries.empty() || (k <= 0 && !(radius > 0))) return out;
   const auto r2 = static_cast<float>(radius * radius);  // as PCL rounds it
   if (k <= 0) {
     if (const auto grid = impl_->grid(static_cast<float>(radius))) {
-      grid->batch(queries, r2, threads > 0 ? threads : thread_budget(),
+      grid->batch(queries, r2, threads > 0 ? threads : thread_budget(), sorted,
                   [&](size_t i, const std::vector<std::pair<float, int>>& found) {
                     auto& list = out[i];
                     list.resize(found.size());

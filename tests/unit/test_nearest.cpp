@@ -42,6 +42,22 @@ size_t differing(const Cloud& cloud, const std::vector<Eigen::Vector3f>& queries
   return differ;
 }
 
+// Lists in the search's own order (`sorted` false) that are not the sorted
+// lists' neighbours (as sets, each once).
+size_t unsorted_differing(const Cloud& cloud, const std::vector<Eigen::Vector3f>& queries, double radius) {
+  const NearestNeighbours nn(cloud);
+  const auto sorted = nn.neighbours(queries, radius, 0, 2);
+  auto scan = nn.neighbours(queries, radius, 0, 2, nullptr, false);
+  size_t differ = 0;
+  for (size_t i = 0; i < queries.size(); ++i) {
+    std::sort(scan[i].begin(), scan[i].end());
+    std::vector<int> ref = sorted[i];
+    std::sort(ref.begin(), ref.end());
+    differ += scan[i] != ref;
+  }
+  return differ;
+}
+
 }  // namespace
 
 TEST_CASE("radius neighbours equal pcl::search::KdTree's on real scans, bit for bit", "[nearest]") {
@@ -64,6 +80,7 @@ TEST_CASE("radius neighbours equal pcl::search::KdTree's on real scans, bit for 
       queries.push_back(Eigen::Vector3f(50, 50, 50));  // far from everything: no neighbours
       INFO("points " << cloud->size() << ", radius " << radius << ", queries " << queries.size());
       CHECK(differing(*cloud, queries, radius, 2) == 0);
+      CHECK(unsorted_differing(*cloud, queries, radius) == 0);
     }
   }
 }

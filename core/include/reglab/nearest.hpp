@@ -56,9 +56,13 @@ class NearestNeighbours {
   // Results are sorted by (squared distance, index), so they do not depend on the
   // search structure: the neighbours within a smaller radius are a prefix of these.
   // With `sq_distances`, each neighbour's squared distance as FLANN computes it.
+  // `sorted` false: the same neighbours of a radius query in an order of the
+  // search's own (for callers that only count or sum in integers, as FPFH's SPFH:
+  // sorting was a tenth of its time).
   std::vector<std::vector<int>> neighbours(const std::vector<Eigen::Vector3f>& queries, double radius, int k = 0,
                                            int threads = 0,
-                                           std::vector<std::vector<float>>* sq_distances = nullptr) const;
+                                           std::vector<std::vector<float>>* sq_distances = nullptr,
+                                           bool sorted = true) const;
 
  private:
   struct Impl;

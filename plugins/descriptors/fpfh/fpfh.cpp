@@ -165,7 +165,8 @@ void spfh_table(const reglab::Cloud& surface, const reglab::NearestNeighbours& i
       const size_t start = first + nn.size(), len = std::min(chunk, needed.size() - start);
       queries.resize(len);
       for (size_t j = 0; j < len; ++j) queries[j] = surface[static_cast<size_t>(needed[start + j])].getVector3fMap();
-      auto chunk_nn = index.neighbours(queries, radius, 0, threads);
+      // in the search's own order: the counts are integers, the order does not matter
+      auto chunk_nn = index.neighbours(queries, radius, 0, threads, nullptr, false);
       for (auto& list : chunk_nn) entries += list.size(), nn.push_back(std::move(list));
     }
     const long rows = static_cast<long>(nn.size());
