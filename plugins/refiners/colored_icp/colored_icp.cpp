@@ -167,7 +167,6 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
   // Intensities of both clouds; the gradients wait for prepare_targets().
   void prepare(const reglab::Cloud& source, const reglab::Cloud& target) override {
     IcpEstimator::prepare(source, target);
-    target_ = &target;
     source_intensity_ = intensities(source);
     target_intensity_ = intensities(target);
     gradient_.assign(target.size(), Vec3::Zero());
@@ -179,7 +178,8 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
   // own nearest `gradient_neighbours` (q itself counted, as Open3D's max_nn)
   // within twice max_correspondence_distance (Open3D's neighbourhood): the same
   // whichever points are asked for together, and whatever the thread count. Only
-  // paired points get one (10-50 % of a room view's points at the finest scale).
+  // paired points get one (on the simulated room pairs 10-50 % of the target lies
+  // within 3 cm of the source).
   void prepare_targets(const std::vector<int>& targets) const override {
     std::vector<int> fresh;
     for (const int t : targets)
@@ -189,14 +189,14 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
     for (size_t start = 0; start < fresh.size(); start += block) {
       const size_t len = std::min(block, fresh.size() - start);
       queries.resize(len);
-      for (size_t j = 0; j < len; ++j) queries[j] = (*target_)[static_cast<size_t>(fresh[start + j])].getVector3fMap();
+      for (size_t j = 0; j < len; ++j) queries[j] = target_cloud()[static_cast<size_t>(fresh[start + j])].getVector3fMap();
       std::vector<std::vector<float>> d2;
       const auto nn = index_->neighbours(queries, 0, neighbours_, threads_, &d2);  // q itself among them
 #pragma omp parallel for num_threads(threads_) schedule(static)
       for (long j = 0; j < static_cast<long>(len); ++j) {
         const auto k = static_cast<size_t>(j);
         const auto i = static_cast<size_t>(fresh[start + k]);
-        gradient_[i] = tangent_gradient(*target_, target_intensity_, i, nn[k], d2[k], radius_ * radius_);
+        gradient_[i] = tangent_gradient(target_cloud(), target_intensity_, i, nn[k], d2[k], radius_ * radius_);
       }
     }
   }
@@ -229,7 +229,6 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
   double radius_;
   int threads_;
   std::vector<double> source_intensity_, target_intensity_;
-  const reglab::Cloud* target_ = nullptr;
   std::unique_ptr<reglab::NearestNeighbours> index_;  // over the target, for the gradients
   // filled by prepare_targets() (between iterations, never while pairs are added)
   mutable std::vector<Vec3> gradient_;

@@ -56,9 +56,10 @@ class IcpEstimator {
   // Before an iteration's pairs (and the final evaluation's) are added: the
   // target index of each pair (-1: none). Per-point data that only paired target
   // points need is computed here, once per point, instead of for the whole target
-  // in prepare() (coloured ICP's gradients: a room view pairs 10-50 % of its
-  // points). A point's data must depend on the point alone, so the results are
-  // those of computing it for every point. The default does nothing.
+  // in prepare() (coloured ICP's gradients: on the simulated room pairs only 10-
+  // 50 % of the target lies within 3 cm of the source). A point's data must
+  // depend on the point alone, so the results are those of computing it for
+  // every point. The default does nothing.
   virtual void prepare_targets(const std::vector<int>& /*targets*/) const {}
   // The residual a robust kernel weighs (metres).
   virtual double residual(const IcpPair& pair) const = 0;
@@ -80,6 +81,7 @@ class IcpEstimator {
  protected:
   const Point& source_point(int i) const { return (*source_)[static_cast<size_t>(i)]; }
   const Point& target_point(int i) const { return (*target_)[static_cast<size_t>(i)]; }
+  const Cloud& target_cloud() const { return *target_; }
   static Eigen::Vector3d normal_of(const Point& x) { return x.getNormalVector3fMap().cast<double>(); }
 
  private:
