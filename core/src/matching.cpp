@@ -96,6 +96,10 @@ struct Block {
   std::vector<float> qnorm;  // group g, lane l at g * kLanes + l
   std::vector<float> worst;  // the same layout: the lists' worst() (-inf beyond len)
   std::vector<KBest> best;
+  // With `back` (the mutual check's single pass): per reference, the least
+  // (distance, query) this thread has met, a lexicographic minimum, so the
+  // threads' minima merge to the same answer in any order.
+  std::vector<std::pair<float, int>>* back = nullptr;
 };
 
 #if defined(__GNUC__)
@@ -141,7 +145,24 @@ REGLAB_ALWAYS_INLINE void store(float* to, const Lanes& lo, const Lanes& hi) {
 
 // T (1, 2 or 4) references from column j of `ref` (dim x nr, column-major)
 // against group g, the accumulators named (held in registers).
-template <long T>
+// The tile's distances of one reference (lo, hi) against its least (distance,
+// query) so far; the lanes beyond the block's queries do not take part.
+REGLAB_ALWAYS_INLINE void backward_step(const Lanes& lo, const Lanes& hi, long j, Block& b, long g) {
+  std::pair<float, int>& least = (*b.back)[static_cast<size_t>(j)];
+  const long lanes = std::min(kLanes, b.len - g * kLanes);
+  const int n = static_cast<int>(lanes);
+  const LaneMask lane = {0, 1, 2, 3, 4, 5, 6, 7};
+  const LaneMask hit = ((lo <= least.first) & (lane < n)) | ((hi <= least.first) & (lane + 8 < n));
+  const LaneBits bits = reinterpret_cast<LaneBits>(hit);
+  if ((bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
+  for (long l = 0; l < lanes; ++l) {
+    const float d = l < 8 ? lo[l] : hi[l - 8];
+    const int i = static_cast<int>(b.start + g * kLanes + l);
+    if (d < least.first || (d == least.first && i < least.second)) least = {d, i};
+  }
+}
+
+template <long T, bool Backward>
 REGLAB_ALWAYS_INLINE void tile_step(const float* ref, const float* rnorm, long dim, long j, long open_until, Block& b,
                                     long g) {
   static_assert(T == 1 || T == 2 || T == 4, "tile width");
@@ -180,6 +201,14 @@ REGLAB_ALWAYS_INLINE void tile_step(const float* ref, const float* rnorm, long d
     finish(a2, b2, qn_lo, qn_hi, rnorm[j + 2], w_lo, w_hi, beats);
     finish(a3, b3, qn_lo, qn_hi, rnorm[j + 3], w_lo, w_hi, beats);
   }
+  if constexpr (Backward) {
+    backward_step(a0, b0, j, b, g);
+    if constexpr (T > 1) backward_step(a1, b1, j + 1, b, g);
+    if constexpr (T > 2) {
+      backward_step(a2, b2, j + 2, b, g);
+      backward_step(a3, b3, j + 3, b, g);
+    }
+  }
   const LaneBits bits = reinterpret_cast<LaneBits>(beats);
   if (j >= open_until && (bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
   float tile[T][kLanes];
@@ -194,18 +223,27 @@ REGLAB_ALWAYS_INLINE void tile_step(const float* ref, const float* rnorm, long d
 
 // Tile: references per step (4 where 16 vector registers of 8 floats hold the
 // accumulators, 2 at the baseline's 4 floats); the bits do not depend on it.
-template <long Tile>
-REGLAB_ALWAYS_INLINE void scan_block(const float* ref, const float* rnorm, long dim, long nr, long open_until,
-                                     Block& b) {
+template <long Tile, bool Backward>
+REGLAB_ALWAYS_INLINE void scan_block_as(const float* ref, const float* rnorm, long dim, long nr, long open_until,
+                                        Block& b) {
   const long groups = (b.len + kLanes - 1) / kLanes;
   for (long c0 = 0; c0 < nr; c0 += kChunk) {
     const long c1 = std::min(nr, c0 + kChunk);
     for (long g = 0; g < groups; ++g) {
       long j = c0;
-      for (; j + Tile <= c1; j += Tile) tile_step<Tile>(ref, rnorm, dim, j, open_until, b, g);
-      for (; j < c1; ++j) tile_step<1>(ref, rnorm, dim, j, open_until, b, g);
+      for (; j + Tile <= c1; j += Tile) tile_step<Tile, Backward>(ref, rnorm, dim, j, open_until, b, g);
+      for (; j < c1; ++j) tile_step<1, Backward>(ref, rnorm, dim, j, open_until, b, g);
     }
   }
+}
+
+template <long Tile>
+REGLAB_ALWAYS_INLINE void scan_block(const float* ref, const float* rnorm, long dim, long nr, long open_until,
+                                     Block& b) {
+  if (b.back)
+    scan_block_as<Tile, true>(ref, rnorm, dim, nr, open_until, b);
+  else
+    scan_block_as<Tile, false>(ref, rnorm, dim, nr, open_until, b);
 }
 
 void scan_block_baseline(const float* ref, const float* rnorm, long dim, long nr, long open_until, Block& b) {
@@ -227,16 +265,31 @@ bool avx2_available() { return false; }
 
 std::atomic<bool> wide_allowed{true};
 
-std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, int k, int threads) {
+// The k nearest references of every query; with `backward`, also every
+// reference's nearest query (packed index, -1 for none) from the same distances,
+// in the same pass: the least (distance, query index), so ties go to the lower
+// index whatever the thread count.
+std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, int k, int threads,
+                                             std::vector<int>* backward = nullptr) {
   const long nq = q.data.cols(), nr = r.data.cols(), dim = q.data.rows();
   std::vector<std::vector<Correspondence>> out(static_cast<size_t>(nq));
+  if (backward) backward->assign(static_cast<size_t>(nr), -1);
   if (nq == 0 || nr == 0 || k <= 0) return out;
+  const std::pair<float, int> none{std::numeric_limits<float>::infinity(), -1};
+  std::vector<std::vector<std::pair<float, int>>> least;  // per thread, per reference
+  const int nthreads = thread_count(threads);
+  if (backward) least.assign(static_cast<size_t>(nthreads), std::vector<std::pair<float, int>>(static_cast<size_t>(nr), none));
   const long nblocks = (nq + kBlock - 1) / kBlock;
   const int kk = static_cast<int>(std::min<long>(k, nr));
   const auto scan = wide_allowed.load() && avx2_available() ? scan_block_avx2 : scan_block_baseline;
-#pragma omp parallel num_threads(thread_count(threads))
+#pragma omp parallel num_threads(nthreads)
   {
     Block b;
+#ifdef _OPENMP
+    if (backward) b.back = &least[static_cast<size_t>(omp_get_thread_num())];
+#else
+    if (backward) b.back = &least[0];
+#endif
     b.qt.resize(static_cast<size_t>(kBlock * dim));
     b.qnorm.resize(static_cast<size_t>(kBlock));
     b.worst.resize(static_cast<size_t>(kBlock));
@@ -262,6 +315,15 @@ std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, i
       }
     }
   }
+  if (backward)
+    for (long j = 0; j < nr; ++j) {
+      std::pair<float, int> m = none;
+      for (const auto& mine : least) {
+        const auto& c = mine[static_cast<size_t>(j)];
+        if (c.second >= 0 && (m.second < 0 || c.first < m.first || (c.first == m.first && c.second < m.second))) m = c;
+      }
+      (*backward)[static_cast<size_t>(j)] = m.second;
+    }
   return out;
 }
 
@@ -290,9 +352,9 @@ std::vector<Correspondence> match(const Descriptors& source, const Descriptors& 
   const Packed s = pack(source), t = pack(target);
   const bool ratio = o.ratio < 1.0f;
   const int k = std::max(o.k, ratio ? 2 : 1);
-  auto forward = knn(s, t, k, o.threads);
-  std::vector<std::vector<Correspondence>> backward;
-  if (o.mutual) backward = knn(t, s, 1, o.threads);
+  // the mutual check's nearest sources come from the same pass and distances
+  std::vector<int> backward;
+  auto forward = knn(s, t, k, o.threads, o.mutual ? &backward : nullptr);
   for (size_t i = 0; i < forward.size(); ++i) {
     const auto& list = forward[i];
     if (list.empty()) continue;
@@ -301,8 +363,7 @@ std::vector<Correspondence> match(const Descriptors& source, const Descriptors& 
     for (int m = 0; m < keep; ++m) {
       const auto& c = list[static_cast<size_t>(m)];
       if (o.mutual) {
-        const auto& back = backward[static_cast<size_t>(c.target)];
-        if (back.empty() || back[0].target != static_cast<int>(i)) continue;
+        if (backward[static_cast<size_t>(c.target)] != static_cast<int>(i)) continue;
       }
       result.push_back({s.original[i], t.original[static_cast<size_t>(c.target)], c.distance});
     }

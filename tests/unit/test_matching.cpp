@@ -155,3 +155,47 @@ TEST_CASE("knn_match: the same neighbours and distance bits at every vector widt
       CHECK(differ == 0);
     }
 }
+
+// The mutual check's nearest sources come from the forward pass's own distances
+// (one pass, the least (distance, source index) per target): the pairs equal brute
+// force's mutual nearest neighbours in double on descriptors without near-ties,
+// and on quantised ones (many ties) the same pairs at 1, 2 and 3 threads and at
+// both vector widths.
+TEST_CASE("mutual matching: brute force's mutual pairs, the same at every thread count and vector width") {
+  std::mt19937 g(17);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  Descriptors s, t;
+  s.data.resize(33, 517);
+  t.data.resize(33, 603);
+  for (Eigen::MatrixXf* m : {&s.data, &t.data})
+    for (long i = 0; i < m->size(); ++i) m->data()[i] = normal(g);
+  const Eigen::MatrixXd S = s.data.cast<double>(), T = t.data.cast<double>();
+  std::vector<long> fwd(517), back(603);
+  for (long i = 0; i < 517; ++i) (T.colwise() - S.col(i)).colwise().squaredNorm().minCoeff(&fwd[static_cast<size_t>(i)]);
+  for (long j = 0; j < 603; ++j) (S.colwise() - T.col(j)).colwise().squaredNorm().minCoeff(&back[static_cast<size_t>(j)]);
+  std::vector<std::pair<int, int>> expected;
+  for (long i = 0; i < 517; ++i)
+    if (back[static_cast<size_t>(fwd[static_cast<size_t>(i)])] == i)
+      expected.emplace_back(static_cast<int>(i), static_cast<int>(fwd[static_cast<size_t>(i)]));
+  MatchOptions o;
+  o.mutual = true;
+  auto pairs_of = [&](const Descriptors& a, const Descriptors& b, int threads) {
+    o.threads = threads;
+    std::vector<std::pair<int, int>> out;
+    for (const auto& c : match(a, b, o)) out.emplace_back(c.source, c.target);
+    return out;
+  };
+  REQUIRE(expected.size() > 50);
+  CHECK(pairs_of(s, t, 1) == expected);
+  std::uniform_int_distribution<int> level(0, 3);
+  for (Eigen::MatrixXf* m : {&s.data, &t.data})
+    for (long i = 0; i < m->size(); ++i) m->data()[i] = static_cast<float>(level(g));
+  const auto one = pairs_of(s, t, 1);
+  REQUIRE(one.size() > 10);
+  CHECK(pairs_of(s, t, 2) == one);
+  CHECK(pairs_of(s, t, 3) == one);
+  detail::allow_wide_matching_kernel(false);
+  const auto narrow = pairs_of(s, t, 2);
+  detail::allow_wide_matching_kernel(true);
+  CHECK(narrow == one);
+}

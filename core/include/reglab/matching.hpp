@@ -20,7 +20,9 @@ std::vector<std::vector<Correspondence>> knn_match(const Descriptors& source, co
                                                    int threads = 0);
 
 // Correspondences after the mutual check and ratio test; with k > 1 (and no
-// mutual/ratio filtering) every candidate is returned.
+// mutual/ratio filtering) every candidate is returned. The mutual check's nearest
+// source of each target comes from the same pass and the same distances as the
+// forward search (ties to the lower index either way).
 std::vector<Correspondence> match(const Descriptors& source, const Descriptors& target, const MatchOptions& options);
 
 namespace detail {

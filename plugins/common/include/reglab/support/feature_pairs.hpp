@@ -68,8 +68,8 @@ enum class FeatureSearch { KdTree, BruteForce };
 // (mutual nearest neighbours, FGR's reciprocity test). In source order; the
 // distance field is the descriptor distance. Exact either way (a FLANN k-d tree,
 // as Open3D's KDTreeFlann on its Feature, or reglab::match's distance kernel, one
-// pass per direction), so the result does not depend on the thread count; the two
-// searches may differ only on exact ties.
+// pass for both directions), so the result does not depend on the thread count;
+// the two searches may differ only on exact ties.
 inline std::vector<Correspondence> nearest_feature_pairs(const Descriptors& source, const Descriptors& target,
                                                          bool reciprocity, int threads,
                                                          FeatureSearch search = FeatureSearch::KdTree) {
