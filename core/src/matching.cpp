@@ -143,8 +143,6 @@ REGLAB_ALWAYS_INLINE void store(float* to, const Lanes& lo, const Lanes& hi) {
   std::memcpy(to + 8, &hi, sizeof hi);
 }
 
-// T (1, 2 or 4) references from column j of `ref` (dim x nr, column-major)
-// against group g, the accumulators named (held in registers).
 // The tile's distances of one reference (lo, hi) against its least (distance,
 // query) so far; the lanes beyond the block's queries do not take part.
 REGLAB_ALWAYS_INLINE void backward_step(const Lanes& lo, const Lanes& hi, long j, Block& b, long g) {
@@ -158,10 +156,13 @@ REGLAB_ALWAYS_INLINE void backward_step(const Lanes& lo, const Lanes& hi, long j
   for (long l = 0; l < lanes; ++l) {
     const float d = l < 8 ? lo[l] : hi[l - 8];
     const int i = static_cast<int>(b.start + g * kLanes + l);
-    if (d < least.first || (d == least.first && i < least.second)) least = {d, i};
+    if (least.second < 0 || d < least.first || (d == least.first && i < least.second)) least = {d, i};
   }
 }
 
+// T (1, 2 or 4) references from column j of `ref` (dim x nr, column-major)
+// against group g, the accumulators named (held in registers).
+// With Backward, each reference's least (distance, query) too (backward_step).
 template <long T, bool Backward>
 REGLAB_ALWAYS_INLINE void tile_step(const float* ref, const float* rnorm, long dim, long j, long open_until, Block& b,
                                     long g) {
@@ -278,7 +279,8 @@ std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, i
   const std::pair<float, int> none{std::numeric_limits<float>::infinity(), -1};
   std::vector<std::vector<std::pair<float, int>>> least;  // per thread, per reference
   const int nthreads = thread_count(threads);
-  if (backward) least.assign(static_cast<size_t>(nthreads), std::vector<std::pair<float, int>>(static_cast<size_t>(nr), none));
+  if (backward)
+    least.assign(static_cast<size_t>(nthreads), std::vector<std::pair<float, int>>(static_cast<size_t>(nr), none));
   const long nblocks = (nq + kBlock - 1) / kBlock;
   const int kk = static_cast<int>(std::min<long>(k, nr));
   const auto scan = wide_allowed.load() && avx2_available() ? scan_block_avx2 : scan_block_baseline;
