@@ -256,15 +256,19 @@ __attribute__((target("avx2"))) void scan_block_avx2(const float* ref, const flo
                                                     long open_until, Block& b) {
   scan_block<4>(ref, rnorm, dim, nr, open_until, b);
 }
-bool avx2_available() { return __builtin_cpu_supports("avx2"); }
-#else
-void scan_block_avx2(const float* ref, const float* rnorm, long dim, long nr, long open_until, Block& b) {
-  scan_block<2>(ref, rnorm, dim, nr, open_until, b);
-}
-bool avx2_available() { return false; }
 #endif
 
 std::atomic<bool> wide_allowed{true};
+
+using Scan = void (*)(const float*, const float*, long, long, long, Block&);
+
+// The AVX2 copy where the CPU has it (and the test hook allows it), else the baseline.
+Scan scan_kernel() {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (wide_allowed.load() && __builtin_cpu_supports("avx2")) return scan_block_avx2;
+#endif
+  return scan_block_baseline;
+}
 
 // The k nearest references of every query; with `backward`, also every
 // reference's nearest query (packed index, -1 for none) from the same distances,
@@ -283,7 +287,7 @@ std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, i
     least.assign(static_cast<size_t>(nthreads), std::vector<std::pair<float, int>>(static_cast<size_t>(nr), none));
   const long nblocks = (nq + kBlock - 1) / kBlock;
   const int kk = static_cast<int>(std::min<long>(k, nr));
-  const auto scan = wide_allowed.load() && avx2_available() ? scan_block_avx2 : scan_block_baseline;
+  const Scan scan = scan_kernel();
 #pragma omp parallel num_threads(nthreads)
   {
     Block b;

@@ -68,11 +68,11 @@ class RadiusGrid {
     return true;
   }
 
-  // For every finite query, emit(i, found): the points within sqrt(r2) of query i
-  // as (squared distance, packed index), sorted (or in scan order: `sorted` false). Queries are grouped by cell, so
-  // the cells around one are looked up once for all the queries in it; the three
-  // cells of a row along x are contiguous in the point arrays, so a query scans
-  // at most nine runs of points.
+  // For every finite query, emit(i, keys): the points within sqrt(r2) of query i
+  // as key(squared distance, packed index), sorted (in scan order with `sorted`
+  // false). Queries are grouped by cell, so the cells around one are looked up
+  // once for all the queries in it; the three cells of a row along x are
+  // contiguous in the point arrays, so a query scans at most nine runs of points.
   template <class Emit>
   void batch(const std::vector<Eigen::Vector3f>& queries, float r2, int threads, bool sorted, Emit&& emit) const {
     std::vector<std::pair<uint64_t, int>> order;
@@ -95,10 +95,6 @@ class RadiusGrid {
 #pragma omp parallel num_threads(threads)
     {
       std::vector<std::pair<int, int>> runs;
-      std::vector<std::pair<float, int>> found;
-      // (squared distance, index) as one integer, the distance's bits above the
-      // index's: for distances >= 0 (+0 included, -0 impossible: a sum of squares)
-      // the integers sort as the pairs do, and faster
       std::vector<uint64_t> keys;
 #pragma omp for schedule(dynamic, 16)
       for (long g = 0; g < ngroups; ++g) {
@@ -125,23 +121,29 @@ class RadiusGrid {
             for (int j = b; j < e; ++j) {
               const float ex = q[0] - px[j], ey = q[1] - py[j], ez = q[2] - pz[j];
               const float d2 = (ex * ex + ey * ey) + ez * ez;
-              if (d2 < r2) {
-                uint32_t bits;
-                std::memcpy(&bits, &d2, sizeof bits);
-                keys.push_back(uint64_t{bits} << 32 | static_cast<uint32_t>(index_[static_cast<size_t>(j)]));
-              }
+              if (d2 < r2) keys.push_back(pair_key(d2, index_[static_cast<size_t>(j)]));
             }
           if (sorted) std::sort(keys.begin(), keys.end());
-          found.resize(keys.size());
-          for (size_t n = 0; n < keys.size(); ++n) {
-            const auto bits = static_cast<uint32_t>(keys[n] >> 32);
-            std::memcpy(&found[n].first, &bits, sizeof bits);
-            found[n].second = static_cast<int>(keys[n] & 0xffffffffu);
-          }
-          emit(static_cast<size_t>(i), found);
+          emit(static_cast<size_t>(i), keys);
         }
       }
     }
+  }
+
+  // (squared distance, index) as one integer, the distance's bits above the
+  // index's: for distances >= 0 (+0 included, -0 impossible: a sum of squares)
+  // the integers sort as the pairs do, and faster
+  static uint64_t pair_key(float d2, int index) {
+    uint32_t bits;
+    std::memcpy(&bits, &d2, sizeof bits);
+    return uint64_t{bits} << 32 | static_cast<uint32_t>(index);
+  }
+  static int index_of(uint64_t key) { return static_cast<int>(key & 0xffffffffu); }
+  static float distance_of(uint64_t key) {
+    const auto bits = static_cast<uint32_t>(key >> 32);
+    float d2;
+    std::memcpy(&d2, &bits, sizeof d2);
+    return d2;
   }
 
  private:
@@ -390,15 +392,15 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
   if (k <= 0) {
     if (const auto grid = impl_->grid(static_cast<float>(radius))) {
       grid->batch(queries, r2, threads > 0 ? threads : thread_budget(), sorted,
-                  [&](size_t i, const std::vector<std::pair<float, int>>& found) {
+                  [&](size_t i, const std::vector<uint64_t>& keys) {
                     auto& list = out[i];
-                    list.resize(found.size());
-                    for (size_t m = 0; m < found.size(); ++m)
-                      list[m] = impl_->original[static_cast<size_t>(found[m].second)];
+                    list.resize(keys.size());
+                    for (size_t m = 0; m < keys.size(); ++m)
+                      list[m] = impl_->original[static_cast<size_t>(RadiusGrid::index_of(keys[m]))];
                     if (sq_distances) {
                       auto& d = (*sq_distances)[i];
-                      d.resize(found.size());
-                      for (size_t m = 0; m < found.size(); ++m) d[m] = found[m].first;
+                      d.resize(keys.size());
+                      for (size_t m = 0; m < keys.size(); ++m) d[m] = RadiusGrid::distance_of(keys[m]);
                     }
                   });
       return out;
@@ -426,8 +428,8 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
 void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index,
                                 std::vector<float>& sq_distance, int threads, float max_distance) const {
   // The k-d tree, not the radius grid: once the tree holds a near point it prunes
-  // the rest, where a grid query scans its 27 cells whole (tried: ICP's refine
-  // stage took 1.2-1.45x as long).
+  // the rest, where a grid query scans its 27 cells whole (tried when ICP's pairs
+  // came from here: its refine stage took 1.2-1.45x as long).
   index.assign(queries.size(), -1);
   sq_distance.assign(queries.size(), std::numeric_limits<float>::infinity());
   if (impl_->original.empty() || queries.empty()) return;
