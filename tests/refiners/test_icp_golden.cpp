@@ -39,7 +39,11 @@
 // views) were appended by the build before coloured ICP computed its gradients
 // for the paired target points only (e9ecfd1, which computed them for every
 // point), through the test's case list with the other entries kept; the build
-// after gives them to the bit.
+// after gives them to the bit. The four 3-scale entries were rewritten when the
+// coarse copies took the mean of the frames' own normals instead of estimating
+// them again (the 1-scale entries and the flat hash of the intensities kept
+// their bits): views24 RRE 0.0417 deg and RTE 1.569 -> 1.570 mm, 30 iterations;
+// views8 0.2219 -> 0.2222 deg, 5.422 -> 5.401 mm, 33 -> 31 iterations.
 //
 // The simulated pairs are now stored (golden_views/: the 2 cm voxel grid of the
 // views, xyz and colour, and the truth as hex floats), and the record is of those

@@ -23,18 +23,19 @@
 //
 // Coarse to fine (the schedule of Open3D's coloured-ICP tutorial, 4, 2 and 1 cm):
 // with `scales` = S > 1 the loop first runs on voxel-grid copies of both frames
-// at leaves 2^(S-1), ..., 2 times the pair's resolution (normals estimated at
-// twice the leaf, lengths in `res` resolved against the leaf), each from the one
-// before, then on the frames as given. Only the last is judged (fitness floor,
+// at leaves 2^(S-1), ..., 2 times the pair's resolution (normals: each cell's
+// mean of the frame's own, estimated at twice the leaf only for a frame without
+// them; lengths in `res` resolved against the leaf), each from the one before,
+// then on the frames as given. Only the last is judged (fitness floor,
 // degeneracy, probe): the coarse ones are a way to get there.
 #include <spdlog/spdlog.h>
 
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <optional>
-#include <unordered_map>
 #include <utility>
 #include <vector>
 
@@ -53,6 +54,39 @@ const char* const kName = "colored_icp";
 
 double intensity(const reglab::Point& x) { return (x.r + x.g + x.b) / (3.0 * 255.0); }
 
+// Dense ids for distinct keys, in order of first appearance: open addressing
+// with linear probing over a power-of-two table at most half full. Replaces
+// std::unordered_map for the per-point lookups of intensities() and coarse()
+// (a node allocation per key: 4 % of three-scale coloured ICP on a room pair).
+template <class Key>
+class FirstSeen {
+ public:
+  explicit FirstSeen(size_t n) {
+    while ((size_t{1} << bits_) < 2 * n + 2) ++bits_;
+    slots_.assign(size_t{1} << bits_, -1);
+    keys_.reserve(n);
+  }
+  // The id of `key` (hash: any 64-bit mix of it), and whether it is new.
+  std::pair<int, bool> emplace(const Key& key, uint64_t hash) {
+    const size_t mask = slots_.size() - 1;
+    for (size_t h = (hash * 0x9e3779b97f4a7c15ULL) >> (64 - bits_);; h = (h + 1) & mask) {
+      const int id = slots_[h];
+      if (id < 0) {
+        slots_[h] = static_cast<int>(keys_.size());
+        keys_.push_back(key);
+        return {slots_[h], true};
+      }
+      if (keys_[static_cast<size_t>(id)] == key) return {id, false};
+    }
+  }
+  size_t size() const { return keys_.size(); }
+
+ private:
+  int bits_ = 1;
+  std::vector<int> slots_;
+  std::vector<Key> keys_;
+};
+
 // The intensity of every point, points at exactly one position sharing the
 // mean of theirs: they are one surface sample seen twice (an edge two surfaces
 // share, a merged cloud), and with colours of their own the photometric term
@@ -63,29 +97,30 @@ std::vector<double> intensities(const reglab::Cloud& cloud) {
     uint32_t x, y, z;
     bool operator==(const Key& o) const { return x == o.x && y == o.y && z == o.z; }
   };
-  struct Hash {
-    size_t operator()(const Key& k) const {
-      return (static_cast<size_t>(k.x) * 0x9e3779b97f4a7c15ULL) ^ (static_cast<size_t>(k.y) * 0xc2b2ae3d27d4eb4fULL) ^ k.z;
-    }
-  };
   auto bits = [](float v) {
     v += 0.0f;  // -0 and +0 are one position
     uint32_t b;
     std::memcpy(&b, &v, sizeof b);
     return b;
   };
-  std::unordered_map<Key, std::pair<double, int>, Hash> at;
-  std::vector<Key> keys(cloud.size());
-  for (size_t i = 0; i < cloud.size(); ++i) {
-    keys[i] = Key{bits(cloud[i].x), bits(cloud[i].y), bits(cloud[i].z)};
-    auto& [sum, n] = at[keys[i]];
-    sum += intensity(cloud[i]);
-    ++n;
-  }
+  FirstSeen<Key> seen(cloud.size());
+  std::vector<int> position(cloud.size());  // the id of each point's position
   std::vector<double> out(cloud.size());
   for (size_t i = 0; i < cloud.size(); ++i) {
-    const auto& [sum, n] = at[keys[i]];
-    out[i] = n == 1 ? intensity(cloud[i]) : sum / n;
+    const Key k{bits(cloud[i].x), bits(cloud[i].y), bits(cloud[i].z)};
+    position[i] = seen.emplace(k, (uint64_t{k.x} << 32 | k.y) ^ (uint64_t{k.z} * 0xc2b2ae3d27d4eb4fULL)).first;
+    out[i] = intensity(cloud[i]);
+  }
+  if (seen.size() == cloud.size()) return out;  // no position twice
+  std::vector<double> sum(seen.size(), 0.0);
+  std::vector<int> n(seen.size(), 0);
+  for (size_t i = 0; i < cloud.size(); ++i) {  // in point order, as the mean's bits depend on it
+    sum[static_cast<size_t>(position[i])] += out[i];
+    ++n[static_cast<size_t>(position[i])];
+  }
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const auto id = static_cast<size_t>(position[i]);
+    if (n[id] > 1) out[i] = sum[id] / n[id];
   }
   return out;
 }
@@ -236,30 +271,44 @@ class ColouredEstimator : public reglab::support::IcpEstimator {
 };
 
 // The voxel-grid copy of a frame at `leaf` (centroids of positions and colours,
-// cells in order of first appearance), normals estimated at twice the leaf (as
-// Open3D's tutorial), its resolution the leaf.
+// cells in order of first appearance), its resolution the leaf. Normals: the
+// mean of the frame's own normals in each cell, renormalised (as the
+// voxel_grid filter gives them), when the frame has normals; a cell whose
+// normals are all missing or cancel (length of the sum below 1e-6 of their
+// count) has none. Only a frame without normals gets them estimated, at twice
+// the leaf (Open3D's tutorial estimates them at every scale): that estimate was
+// a fifth of three-scale coloured ICP's time on the simulated room pairs, and the
+// fine normals are the better evidence of the surface the coarse cells sample.
 reglab::Frame coarse(const reglab::Frame& f, double leaf, int threads) {
   struct Cell {
-    Vec3 sum = Vec3::Zero(), rgb = Vec3::Zero();
-    long n = 0;
+    Vec3 sum = Vec3::Zero(), rgb = Vec3::Zero(), normal = Vec3::Zero();
+    double curvature = 0;
+    long n = 0, normals = 0;
   };
-  std::unordered_map<long long, size_t> slot;
+  const bool given = reglab::has_normals(*f.cloud);
+  FirstSeen<long long> slot(f.cloud->size());
   std::vector<Cell> cells;
   auto cell = [&](float v) { return static_cast<long long>(std::floor(static_cast<double>(v) / leaf)); };
   for (const auto& p : *f.cloud) {
     if (!reglab::is_finite(p)) continue;
     // 21 bits per axis: distinct cells within 1e6 leaves of the origin (40 km at 4 cm)
     const long long key = ((cell(p.x) & 0x1fffff) << 42) | ((cell(p.y) & 0x1fffff) << 21) | (cell(p.z) & 0x1fffff);
-    const auto [it, fresh] = slot.emplace(key, cells.size());
+    const auto [id, fresh] = slot.emplace(key, static_cast<uint64_t>(key));
     if (fresh) cells.emplace_back();
-    Cell& c = cells[it->second];
+    Cell& c = cells[static_cast<size_t>(id)];
     c.sum += p.getVector3fMap().cast<double>();
     c.rgb += Vec3(p.r, p.g, p.b);
     ++c.n;
+    if (given && p.getNormalVector3fMap().allFinite()) {
+      c.normal += p.getNormalVector3fMap().cast<double>();
+      c.curvature += std::isfinite(p.curvature) ? p.curvature : 0.0;
+      ++c.normals;
+    }
   }
   auto out = std::make_shared<reglab::Cloud>();
   out->sensor_origin_ = f.cloud->sensor_origin_;
   out->sensor_orientation_ = f.cloud->sensor_orientation_;
+  constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
   for (const Cell& c : cells) {
     reglab::Point p;
     const Vec3 x = c.sum / static_cast<double>(c.n), rgb = c.rgb / static_cast<double>(c.n);
@@ -267,11 +316,21 @@ reglab::Frame coarse(const reglab::Frame& f, double leaf, int threads) {
     p.r = static_cast<uint8_t>(std::lround(rgb.x()));
     p.g = static_cast<uint8_t>(std::lround(rgb.y()));
     p.b = static_cast<uint8_t>(std::lround(rgb.z()));
+    if (given) {
+      const double length = c.normal.norm();
+      const bool has = c.normals > 0 && length > 1e-6 * static_cast<double>(c.normals);
+      if (has) {
+        p.getNormalVector3fMap() = (c.normal / length).cast<float>();
+        p.curvature = static_cast<float>(c.curvature / static_cast<double>(c.normals));
+      } else {
+        p.normal_x = p.normal_y = p.normal_z = p.curvature = kNaN;
+      }
+    }
     out->push_back(p);
   }
   out->width = static_cast<uint32_t>(out->size());
   out->height = 1;
-  if (out->size() >= 3) reglab::support::estimate_normals(*out, 2 * leaf, 0, threads);
+  if (!given && out->size() >= 3) reglab::support::estimate_normals(*out, 2 * leaf, 0, threads);
   reglab::Frame c = f;
   c.cloud = out;
   c.resolution = leaf;
