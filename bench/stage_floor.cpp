@@ -167,14 +167,12 @@ double verify_seconds(const AlignResult& a, const Keypoints& skp, const Keypoint
   const int reps = static_cast<int>(std::max<size_t>(200, 2000000 / std::max<size_t>(1, n)));
   long sink = 0;
   double best = std::numeric_limits<double>::infinity();
-  std::vector<float> d2;
   for (int trial = 0; trial < 5; ++trial) {
     const double s = seconds([&] {
       for (int r = 0; r < reps; ++r) {
-        residuals.squared(R, t, d2);
         long count = 0;
         double err = 0;
-        ransac::score(d2, a.correspondences, thr2, count, err);
+        residuals.score(R, t, a.correspondences, thr2, count, err);
         sink += count;
       }
     });

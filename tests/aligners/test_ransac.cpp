@@ -2,6 +2,7 @@
 // from a decoy that more (wrong) correspondences vote for; the frames can.
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <random>
 
 #include <Eigen/Geometry>
@@ -116,6 +117,63 @@ TEST_CASE("ransac's scoring residuals equal Eigen's squaredNorm to the bit", "[r
     }
   }
   CHECK(differ == 0);
+}
+
+// The score (Residuals::score: residuals formed 8 at a time in registers, never
+// stored; an AVX2 copy where the CPU has it) must count and sum exactly as the
+// rule applied to squared()'s residuals one by one: a source key point counts
+// once, by its first candidate below the threshold, and the sum adds those
+// residuals in candidate order. Candidates come in runs of 1-5 per source (knn
+// lists); one in 20 lies near its source's image (most groups of 8 hold none or
+// one inlier, as on real pairs; a few sources have two); a few positions are NaN;
+// n covers a partial last group and tiny n.
+TEST_CASE("ransac's score equals the rule on the stored residuals, to the bit, at both widths", "[ransac]") {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  long inliers = 0;
+  for (const long n : {1L, 7L, 8L, 9L, 4099L}) {
+    Eigen::Matrix3Xf src(3, n), dst(3, n);
+    std::vector<Correspondence> all;
+    int source = 0, left = 0;
+    for (long c = 0; c < n; ++c) {
+      if (left == 0) left = 1 + static_cast<int>(rng() % 5), ++source;
+      --left;
+      all.push_back({source, static_cast<int>(c), 0.0f});
+      for (int a = 0; a < 3; ++a) src(a, c) = u(rng);
+      const bool near = rng() % 20 == 0 || n < 10;
+      for (int a = 0; a < 3; ++a) dst(a, c) = near ? src(a, c) + 0.03f * u(rng) : u(rng);
+      if (rng() % 97 == 0) src(static_cast<long>(rng() % 3), c) = std::numeric_limits<float>::quiet_NaN();
+    }
+    const ransac::Residuals residuals(src, dst);
+    for (int trial = 0; trial < 20; ++trial) {
+      const Eigen::Matrix3f R =
+          trial == 0 ? Eigen::Matrix3f::Identity()
+                     : Eigen::AngleAxisf(0.01f * u(rng), Eigen::Vector3f(u(rng), u(rng), 1).normalized()).toRotationMatrix();
+      const Eigen::Vector3f t = trial == 0 ? Eigen::Vector3f::Zero() : Eigen::Vector3f(0.01f * u(rng), 0, 0);
+      const float thr2 = 0.05f * 0.05f;
+      std::vector<float> d2;
+      residuals.squared(R, t, d2);
+      long want = 0;
+      double want_err = 0;
+      int last = -1;
+      for (size_t c = 0; c < all.size(); ++c)
+        if (d2[c] < thr2 && all[c].source != last) ++want, want_err += d2[c], last = all[c].source;
+      inliers += want;
+      INFO("n " << n << " trial " << trial);
+      for (const bool wide : {true, false}) {
+        long count = -1;
+        double err = -1;
+        if (wide)
+          residuals.score(R, t, all, thr2, count, err);
+        else
+          residuals.score_baseline(R, t, all, thr2, count, err);
+        INFO((wide ? "the CPU's kernel" : "the baseline kernel"));
+        CHECK(count == want);
+        CHECK(std::memcmp(&err, &want_err, sizeof err) == 0);
+      }
+    }
+  }
+  CHECK(inliers > 2000);  // the cases have inliers to count
 }
 
 // Each iteration draws from its own generator; FirstDraws must give

@@ -143,7 +143,7 @@ struct Candidates {
 
   // Score: number of source key points with at least one candidate within the threshold.
   void score(const Eigen::Matrix4f& T, Hypothesis& h) const {
-    reglab::ransac::score(squared(T), all, thr2, h.inliers, h.error);
+    residuals.score(T.topLeftCorner<3, 3>(), T.topRightCorner<3, 1>(), all, thr2, h.inliers, h.error);
   }
 
   // The inliers of T: for each source key point its one candidate with the
@@ -390,7 +390,7 @@ class Ransac : public reglab::Aligner {
       const Eigen::Matrix3f R = h.T.topLeftCorner<3, 3>();
       const Eigen::Vector3f t = h.T.topRightCorner<3, 1>();
       for (size_t i = 0; i < sample.size(); ++i) moved[i] = R * sample[i] + t;
-      index.nearest(moved, nn, d2, nthreads, static_cast<float>(threshold));
+      index.nearest_from({}, moved, nn, d2, nthreads, static_cast<float>(threshold));
       const double fitness =
           static_cast<double>(std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; })) /
           static_cast<double>(sample.size());
