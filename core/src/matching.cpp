@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <utility>
@@ -44,62 +45,132 @@ int thread_count(int threads) {
 #endif
 }
 
-// The k smallest (distance, index) pairs of one query, in order, offered in
-// increasing index: an insertion into a short sorted list (k is small: 1-10),
-// with the k-th distance kept apart for the quick rejection of most offers. Ties
-// go to the lower index, as std::partial_sort over (distance, index) pairs orders them.
+// The k smallest (distance, index) pairs of one query, in lexicographic order
+// whatever the order of the offers: an insertion into a short sorted list (k is
+// small: 1-10), with the k-th pair kept apart for the quick rejection of most
+// offers. Ties go to the lower index, as std::partial_sort over (distance,
+// index) pairs orders them.
 class KBest {
  public:
   explicit KBest(int k) : k_(k) { best_.reserve(static_cast<size_t>(k) + 1); }
-  void clear() { best_.clear(), worst_ = std::numeric_limits<float>::infinity(); }
-  bool wants(float d) const { return d < worst_ || static_cast<int>(best_.size()) < k_; }
-  // what an offer must be below to enter a full list (the list is full after its
-  // first k offers; before, every offer enters)
-  float worst() const { return worst_; }
+  void clear() { best_.clear(), worst_ = {std::numeric_limits<float>::infinity(), -1}; }
+  bool wants(float d, int j) const {
+    return static_cast<int>(best_.size()) < k_ || d < worst_.first || (d == worst_.first && j < worst_.second);
+  }
+  // what an offer's distance must be at most to enter the list (infinite until
+  // it holds k)
+  float worst() const { return worst_.first; }
   void offer(float d, int j) {
+    const std::pair<float, int> x{d, j};
     auto at = best_.end();
-    while (at != best_.begin() && d < (at - 1)->first) --at;
-    best_.insert(at, {d, j});
+    while (at != best_.begin() && x < *(at - 1)) --at;
+    best_.insert(at, x);
     if (static_cast<int>(best_.size()) > k_) best_.pop_back();
-    if (static_cast<int>(best_.size()) == k_) worst_ = best_.back().first;
+    if (static_cast<int>(best_.size()) == k_) worst_ = best_.back();
   }
   const std::vector<std::pair<float, int>>& best() const { return best_; }
 
  private:
   int k_;
-  float worst_ = std::numeric_limits<float>::infinity();
+  std::pair<float, int> worst_{std::numeric_limits<float>::infinity(), -1};
   std::vector<std::pair<float, int>> best_;
 };
 
-// Exact kNN, the distance matrix never stored: a group of kLanes queries (held
-// transposed, dimension by dimension, as two vectors of 8 lanes) meets a tile of
-// 1-4 references at a time; their squared distances ((-2 q.r) + |q|^2) + |r|^2
-// (the expression of the Eigen products this replaced) are computed in registers,
-// and the tile goes to the queries' k-best lists only when one of its distances
-// beats a list's worst (rarely, once the lists hold their first k references).
-// q.r is a sequential sum over the dimensions, one multiply and one add each (no
-// fused multiply-add), so the bits are the same whatever the vector width the
-// machine runs it at (the AVX2 copy below, or the baseline: SSE2 on x86-64) and
-// whatever the thread count. References are taken kChunk at a time (their
-// columns stay in cache while every group of the block passes over them); each
-// query still sees them in increasing index, so ties go to the lower index.
+// Exact kNN, the distance matrix never stored, each query meeting only the
+// references that could be among its k nearest.
+//  - The distances. A group of kLanes queries (held transposed, dimension by
+//    dimension, as two vectors of 8 lanes) meets a tile of 1-4 references at a
+//    time; their squared distances ((-2 q.r) + |q|^2) + |r|^2 are formed in
+//    registers, and the tile goes to the k-best lists only when one of them is
+//    at most a list's worst. q.r is a sequential sum over the dimensions, one
+//    multiply and one add each (no fused multiply-add), so the bits are the same
+//    whatever the vector width (the AVX2 copy below, or the baseline: SSE2 on
+//    x86-64) and the thread count.
+//  - The window. References and queries are ordered by their projection p on
+//    the references' first principal axis u (|u| = 1, so |p(q) - p(r)| <= |q - r|:
+//    FPFH's first axis holds about 80 % of its variance). A group starts at the
+//    references nearest its queries' projections and widens the window one tile
+//    at a time on each side; a side stops when, for each of its queries, the next
+//    reference's (p(r) - p(q))^2 exceeds the list's worst distance by more than
+//    the float arithmetic's rounding can move a distance (kRounding): every
+//    reference beyond lies farther in p, so none of them could enter. On a room
+//    pair's 12.5 thousand FPFH key points a group meets about a third of them.
+//  - The answer is the k least (distance, index) pairs, which does not depend on
+//    the order references are met in: the same as scanning them all.
 constexpr long kLanes = 16;
-constexpr long kChunk = 512;
 constexpr long kBlock = 256;  // queries per task (kBlock / kLanes groups)
 using Lanes = float __attribute__((vector_size(8 * sizeof(float))));  // half a group
 using LaneMask = int __attribute__((vector_size(8 * sizeof(int))));
 using LaneBits = unsigned long long __attribute__((vector_size(8 * sizeof(int))));
 
+// The bound on |computed - exact| squared distance, over (|q| + |r|)^2: a dot
+// product of n terms in float is within n u sum |q_i r_i| of the exact one (u =
+// 2^-24), the norms within n u |q|^2 and n u |r|^2, and the two additions within
+// 2 u of their magnitudes; 4 (n + 2) 2^-23 is eight times that.
+double rounding_bound(long dim) { return 4.0 * static_cast<double>(dim + 2) * 0x1p-23; }
+
+// The "reference" side of a search, in order of projection.
+struct Sorted {
+  Eigen::MatrixXf data;       // dim x n: column s is packed column id[s]
+  std::vector<float> norm;    // |r|^2 (the packed sq_norm)
+  std::vector<double> proj;   // ascending
+  std::vector<int> id;        // sorted position -> packed index
+  double max_length = 0;      // the largest |r|
+};
+
+// The first principal axis of `p`'s columns, by power iteration over at most
+// 256 of them taken at a fixed stride (its exactness does not matter: any unit
+// vector gives a valid bound, a good one a narrow window; over every column, the
+// axis of 3700 SHOT-colour descriptors cost more than the window saved).
+Eigen::VectorXd principal_axis(const Packed& p) {
+  const long dim = p.data.rows(), n = p.data.cols();
+  const long stride = std::max<long>(1, (n + 255) / 256);
+  Eigen::MatrixXd x(dim, (n + stride - 1) / stride);
+  for (long c = 0, s = 0; c < n; c += stride, ++s) x.col(s) = p.data.col(c).cast<double>();
+  const Eigen::VectorXd mean = x.rowwise().mean();
+  x.colwise() -= mean;
+  Eigen::VectorXd v = Eigen::VectorXd::Constant(dim, 1.0 / std::sqrt(static_cast<double>(dim)));
+  for (int it = 0; it < 8; ++it) {
+    const Eigen::VectorXd w = x * (x.transpose() * v);
+    const double len = w.norm();
+    if (!(len > 0) || !std::isfinite(len)) break;
+    v = w / len;
+  }
+  return v;
+}
+
+Sorted sort_by(const Packed& p, const Eigen::VectorXd& u) {
+  Sorted s;
+  const long n = p.data.cols();
+  std::vector<double> proj(static_cast<size_t>(n));
+  for (long c = 0; c < n; ++c) proj[static_cast<size_t>(c)] = u.dot(p.data.col(c).cast<double>());
+  s.id.resize(static_cast<size_t>(n));
+  for (long c = 0; c < n; ++c) s.id[static_cast<size_t>(c)] = static_cast<int>(c);
+  std::sort(s.id.begin(), s.id.end(), [&](int a, int b) {
+    return proj[static_cast<size_t>(a)] < proj[static_cast<size_t>(b)] ||
+           (proj[static_cast<size_t>(a)] == proj[static_cast<size_t>(b)] && a < b);
+  });
+  s.data.resize(p.data.rows(), n);
+  s.norm.resize(static_cast<size_t>(n));
+  s.proj.resize(static_cast<size_t>(n));
+  for (long c = 0; c < n; ++c) {
+    const int j = s.id[static_cast<size_t>(c)];
+    s.data.col(c) = p.data.col(j);
+    s.norm[static_cast<size_t>(c)] = p.sq_norm[j];
+    s.proj[static_cast<size_t>(c)] = proj[static_cast<size_t>(j)];
+    s.max_length = std::max(s.max_length, std::sqrt(static_cast<double>(p.sq_norm[j])));
+  }
+  return s;
+}
+
 struct Block {
-  long start = 0, len = 0;
+  long len = 0;
+  std::vector<int> qid;      // lane i -> packed query index
   std::vector<float> qt;     // group g, dimension d, lane l at (g * dim + d) * kLanes + l (0 beyond len)
   std::vector<float> qnorm;  // group g, lane l at g * kLanes + l
   std::vector<float> worst;  // the same layout: the lists' worst() (-inf beyond len)
+  std::vector<double> qproj, slack;  // per lane: the projection, and the rounding slack of its distances
   std::vector<KBest> best;
-  // With `back` (the mutual check's single pass): per reference, the least
-  // (distance, query) this thread has met, a lexicographic minimum, so the
-  // threads' minima merge to the same answer in any order.
-  std::vector<std::pair<float, int>>* back = nullptr;
 };
 
 #if defined(__GNUC__)
@@ -112,30 +183,41 @@ struct Block {
 // with the instruction set)
 REGLAB_ALWAYS_INLINE void load(Lanes& v, const float* p) { std::memcpy(&v, p, sizeof v); }
 
-// Offers a tile's distances (t references from j) to the group's lists and
-// refreshes their thresholds.
-void offer_tile(const float (*tile)[kLanes], long t, long j, Block& b, long g) {
+// Offers a tile's distances (t references from sorted position j) to the group's
+// lists and refreshes their thresholds.
+void offer_tile(const float (*tile)[kLanes], long t, long j, const Sorted& r, Block& b, long g) {
   const long lanes = std::min(kLanes, b.len - g * kLanes);
-  for (long r = 0; r < t; ++r)
+  for (long m = 0; m < t; ++m) {
+    const int id = r.id[static_cast<size_t>(j + m)];
     for (long l = 0; l < lanes; ++l) {
       KBest& list = b.best[static_cast<size_t>(g * kLanes + l)];
-      const float d = tile[r][l];
-      if (list.wants(d)) list.offer(d, static_cast<int>(j + r));
+      const float d = tile[m][l];
+      if (list.wants(d, id)) list.offer(d, id);
     }
+  }
   for (long l = 0; l < lanes; ++l)
     b.worst[static_cast<size_t>(g * kLanes + l)] = b.best[static_cast<size_t>(g * kLanes + l)].worst();
 }
 
 // lo, hi: one reference's dot products with the group's two halves, made its
-// squared distances; `beats` gets the lanes where one is below the list's worst.
+// squared distances ((-2 q.r) + |q|^2) + |r|^2; `beats` gets the lanes where one
+// is at most the list's worst. With Swapped the lanes hold the search's
+// references and `rn` its query's norm (the mutual check's backward search): the
+// same sum in the same order, so the same bits as the forward search's.
+template <bool Swapped>
 REGLAB_ALWAYS_INLINE void finish(Lanes& lo, Lanes& hi, const Lanes& qn_lo, const Lanes& qn_hi, float rn,
                                  const Lanes& w_lo, const Lanes& w_hi, LaneMask& beats) {
   const Lanes zero = {};
-  lo = (-2.0f * lo + qn_lo) + rn;
-  hi = (-2.0f * hi + qn_hi) + rn;
+  if constexpr (Swapped) {
+    lo = (-2.0f * lo + rn) + qn_lo;
+    hi = (-2.0f * hi + rn) + qn_hi;
+  } else {
+    lo = (-2.0f * lo + qn_lo) + rn;
+    hi = (-2.0f * hi + qn_hi) + rn;
+  }
   lo = lo > zero ? lo : zero;  // std::max(0, d): rounding can make it negative
   hi = hi > zero ? hi : zero;
-  beats |= (lo < w_lo) | (hi < w_hi);
+  beats |= (lo <= w_lo) | (hi <= w_hi);
 }
 
 REGLAB_ALWAYS_INLINE void store(float* to, const Lanes& lo, const Lanes& hi) {
@@ -143,32 +225,13 @@ REGLAB_ALWAYS_INLINE void store(float* to, const Lanes& lo, const Lanes& hi) {
   std::memcpy(to + 8, &hi, sizeof hi);
 }
 
-// The tile's distances of one reference (lo, hi) against its least (distance,
-// query) so far; the lanes beyond the block's queries do not take part.
-REGLAB_ALWAYS_INLINE void backward_step(const Lanes& lo, const Lanes& hi, long j, Block& b, long g) {
-  std::pair<float, int>& least = (*b.back)[static_cast<size_t>(j)];
-  const long lanes = std::min(kLanes, b.len - g * kLanes);
-  const int n = static_cast<int>(lanes);
-  const LaneMask lane = {0, 1, 2, 3, 4, 5, 6, 7};
-  const LaneMask hit = ((lo <= least.first) & (lane < n)) | ((hi <= least.first) & (lane + 8 < n));
-  const LaneBits bits = reinterpret_cast<LaneBits>(hit);
-  if ((bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
-  for (long l = 0; l < lanes; ++l) {
-    const float d = l < 8 ? lo[l] : hi[l - 8];
-    const int i = static_cast<int>(b.start + g * kLanes + l);
-    if (least.second < 0 || d < least.first || (d == least.first && i < least.second)) least = {d, i};
-  }
-}
-
-// T (1, 2 or 4) references from column j of `ref` (dim x nr, column-major)
-// against group g, the accumulators named (held in registers).
-// With Backward, each reference's least (distance, query) too (backward_step).
-template <long T, bool Backward>
-REGLAB_ALWAYS_INLINE void tile_step(const float* ref, const float* rnorm, long dim, long j, long open_until, Block& b,
-                                    long g) {
+// T (1, 2 or 4) references from sorted position j against group g, the
+// accumulators named (held in registers).
+template <long T, bool Swapped>
+REGLAB_ALWAYS_INLINE void tile_step(const Sorted& r, long dim, long j, Block& b, long g) {
   static_assert(T == 1 || T == 2 || T == 4, "tile width");
   const float* qt = b.qt.data() + g * dim * kLanes;
-  const float* r0 = ref + j * dim;
+  const float* r0 = r.data.data() + j * dim;
   const float* r1 = r0 + (T > 1 ? dim : 0);
   const float* r2 = r0 + (T > 2 ? 2 * dim : 0);
   const float* r3 = r0 + (T > 2 ? 3 * dim : 0);
@@ -195,23 +258,16 @@ REGLAB_ALWAYS_INLINE void tile_step(const float* ref, const float* rnorm, long d
   load(qn_hi, b.qnorm.data() + g * kLanes + 8);
   load(w_lo, b.worst.data() + g * kLanes);
   load(w_hi, b.worst.data() + g * kLanes + 8);
+  const float* rn = r.norm.data() + j;
   LaneMask beats = {};
-  finish(a0, b0, qn_lo, qn_hi, rnorm[j], w_lo, w_hi, beats);
-  if constexpr (T > 1) finish(a1, b1, qn_lo, qn_hi, rnorm[j + 1], w_lo, w_hi, beats);
+  finish<Swapped>(a0, b0, qn_lo, qn_hi, rn[0], w_lo, w_hi, beats);
+  if constexpr (T > 1) finish<Swapped>(a1, b1, qn_lo, qn_hi, rn[1], w_lo, w_hi, beats);
   if constexpr (T > 2) {
-    finish(a2, b2, qn_lo, qn_hi, rnorm[j + 2], w_lo, w_hi, beats);
-    finish(a3, b3, qn_lo, qn_hi, rnorm[j + 3], w_lo, w_hi, beats);
-  }
-  if constexpr (Backward) {
-    backward_step(a0, b0, j, b, g);
-    if constexpr (T > 1) backward_step(a1, b1, j + 1, b, g);
-    if constexpr (T > 2) {
-      backward_step(a2, b2, j + 2, b, g);
-      backward_step(a3, b3, j + 3, b, g);
-    }
+    finish<Swapped>(a2, b2, qn_lo, qn_hi, rn[2], w_lo, w_hi, beats);
+    finish<Swapped>(a3, b3, qn_lo, qn_hi, rn[3], w_lo, w_hi, beats);
   }
   const LaneBits bits = reinterpret_cast<LaneBits>(beats);
-  if (j >= open_until && (bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
+  if ((bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
   float tile[T][kLanes];
   store(tile[0], a0, b0);
   if constexpr (T > 1) store(tile[1], a1, b1);
@@ -219,48 +275,92 @@ REGLAB_ALWAYS_INLINE void tile_step(const float* ref, const float* rnorm, long d
     store(tile[2], a2, b2);
     store(tile[3], a3, b3);
   }
-  offer_tile(tile, T, j, b, g);
+  offer_tile(tile, T, j, r, b, g);
 }
 
-// Tile: references per step (4 where 16 vector registers of 8 floats hold the
-// accumulators, 2 at the baseline's 4 floats); the bits do not depend on it.
-template <long Tile, bool Backward>
-REGLAB_ALWAYS_INLINE void scan_block_as(const float* ref, const float* rnorm, long dim, long nr, long open_until,
-                                        Block& b) {
+// True when no reference at sorted position j or beyond it on its side (Right:
+// positions >= j, else <= j) can enter a list of group g: for each of the
+// group's queries the gap in projection, squared, exceeds the list's worst plus
+// the rounding slack (and the gap has the side's sign).
+template <bool Right>
+REGLAB_ALWAYS_INLINE bool beyond_reach(const Sorted& r, long j, const Block& b, long g) {
+  const long lanes = std::min(kLanes, b.len - g * kLanes);
+  const double p = r.proj[static_cast<size_t>(j)];
+  for (long l = 0; l < lanes; ++l) {
+    const auto i = static_cast<size_t>(g * kLanes + l);
+    const double gap = Right ? p - b.qproj[i] : b.qproj[i] - p;
+    if (!(gap > 0 && gap * gap > static_cast<double>(b.worst[i]) + b.slack[i])) return false;
+  }
+  return true;
+}
+
+// The references of [from, to) (sorted positions) against group g, Tile at a time.
+template <long Tile, bool Swapped>
+REGLAB_ALWAYS_INLINE void scan_range(const Sorted& r, long dim, long from, long to, Block& b, long g) {
+  long j = from;
+  for (; j + Tile <= to; j += Tile) tile_step<Tile, Swapped>(r, dim, j, b, g);
+  for (; j < to; ++j) tile_step<1, Swapped>(r, dim, j, b, g);
+}
+
+// Every group of the block: its window grows from the references whose
+// projections are nearest its queries', a tile per side in turn, until both
+// sides are beyond reach.
+template <long Tile, bool Swapped>
+REGLAB_ALWAYS_INLINE void scan_block_as(const Sorted& r, long dim, Block& b) {
+  const long nr = r.data.cols();
   const long groups = (b.len + kLanes - 1) / kLanes;
-  for (long c0 = 0; c0 < nr; c0 += kChunk) {
-    const long c1 = std::min(nr, c0 + kChunk);
-    for (long g = 0; g < groups; ++g) {
-      long j = c0;
-      for (; j + Tile <= c1; j += Tile) tile_step<Tile, Backward>(ref, rnorm, dim, j, open_until, b, g);
-      for (; j < c1; ++j) tile_step<1, Backward>(ref, rnorm, dim, j, open_until, b, g);
+  for (long g = 0; g < groups; ++g) {
+    const long lanes = std::min(kLanes, b.len - g * kLanes);
+    const double mid = b.qproj[static_cast<size_t>(g * kLanes + (lanes - 1) / 2)];
+    long right = std::lower_bound(r.proj.begin(), r.proj.end(), mid) - r.proj.begin();
+    long left = right;  // the window is [left, right)
+    bool go_right = right < nr, go_left = left > 0;
+    while (go_right || go_left) {
+      if (go_right) {
+        if (beyond_reach<true>(r, right, b, g)) {
+          go_right = false;
+        } else {
+          const long to = std::min(nr, right + Tile);
+          scan_range<Tile, Swapped>(r, dim, right, to, b, g);
+          right = to;
+          go_right = right < nr;
+        }
+      }
+      if (go_left) {
+        if (beyond_reach<false>(r, left - 1, b, g)) {
+          go_left = false;
+        } else {
+          const long from = std::max(0L, left - Tile);
+          scan_range<Tile, Swapped>(r, dim, from, left, b, g);
+          left = from;
+          go_left = left > 0;
+        }
+      }
     }
   }
 }
 
 template <long Tile>
-REGLAB_ALWAYS_INLINE void scan_block(const float* ref, const float* rnorm, long dim, long nr, long open_until,
-                                     Block& b) {
-  if (b.back)
-    scan_block_as<Tile, true>(ref, rnorm, dim, nr, open_until, b);
+REGLAB_ALWAYS_INLINE void scan_block(const Sorted& r, long dim, bool swapped, Block& b) {
+  if (swapped)
+    scan_block_as<Tile, true>(r, dim, b);
   else
-    scan_block_as<Tile, false>(ref, rnorm, dim, nr, open_until, b);
+    scan_block_as<Tile, false>(r, dim, b);
 }
 
-void scan_block_baseline(const float* ref, const float* rnorm, long dim, long nr, long open_until, Block& b) {
-  scan_block<2>(ref, rnorm, dim, nr, open_until, b);
-}
+// Tile: references per step (4 where 16 vector registers of 8 floats hold the
+// accumulators, 2 at the baseline's 4 floats); the bits do not depend on it.
+void scan_block_baseline(const Sorted& r, long dim, bool swapped, Block& b) { scan_block<2>(r, dim, swapped, b); }
 
 #if defined(__GNUC__) && defined(__x86_64__)
-__attribute__((target("avx2"))) void scan_block_avx2(const float* ref, const float* rnorm, long dim, long nr,
-                                                    long open_until, Block& b) {
-  scan_block<4>(ref, rnorm, dim, nr, open_until, b);
+__attribute__((target("avx2"))) void scan_block_avx2(const Sorted& r, long dim, bool swapped, Block& b) {
+  scan_block<4>(r, dim, swapped, b);
 }
 #endif
 
 std::atomic<bool> wide_allowed{true};
 
-using Scan = void (*)(const float*, const float*, long, long, long, Block&);
+using Scan = void (*)(const Sorted&, long, bool, Block&);
 
 // The AVX2 copy where the CPU has it (and the test hook allows it), else the baseline.
 Scan scan_kernel() {
@@ -270,67 +370,71 @@ Scan scan_kernel() {
   return scan_block_baseline;
 }
 
-// The k nearest references of every query; with `backward`, also every
-// reference's nearest query (packed index, -1 for none) from the same distances,
-// in the same pass: the least (distance, query index), so ties go to the lower
-// index whatever the thread count.
+// The k nearest references (packed indices) of every query, nearest first; ties
+// to the lower index. `swapped`: the distances summed as the search with the
+// roles the other way round sums them (the mutual check's backward search).
 std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, int k, int threads,
-                                             std::vector<int>* backward = nullptr) {
+                                             bool swapped = false) {
   const long nq = q.data.cols(), nr = r.data.cols(), dim = q.data.rows();
   std::vector<std::vector<Correspondence>> out(static_cast<size_t>(nq));
-  if (backward) backward->assign(static_cast<size_t>(nr), -1);
   if (nq == 0 || nr == 0 || k <= 0) return out;
-  const std::pair<float, int> none{std::numeric_limits<float>::infinity(), -1};
-  std::vector<std::vector<std::pair<float, int>>> least;  // per thread, per reference
+  const Eigen::VectorXd u = principal_axis(r);
+  const Sorted refs = sort_by(r, u);
+  const Sorted queries = sort_by(q, u);  // groups of queries near in projection share a window
+  const double bound = rounding_bound(dim);
   const int nthreads = thread_count(threads);
-  if (backward)
-    least.assign(static_cast<size_t>(nthreads), std::vector<std::pair<float, int>>(static_cast<size_t>(nr), none));
   const long nblocks = (nq + kBlock - 1) / kBlock;
   const int kk = static_cast<int>(std::min<long>(k, nr));
   const Scan scan = scan_kernel();
 #pragma omp parallel num_threads(nthreads)
   {
     Block b;
-#ifdef _OPENMP
-    if (backward) b.back = &least[static_cast<size_t>(omp_get_thread_num())];
-#else
-    if (backward) b.back = &least[0];
-#endif
+    b.qid.resize(static_cast<size_t>(kBlock));
     b.qt.resize(static_cast<size_t>(kBlock * dim));
     b.qnorm.resize(static_cast<size_t>(kBlock));
     b.worst.resize(static_cast<size_t>(kBlock));
+    b.qproj.resize(static_cast<size_t>(kBlock));
+    b.slack.resize(static_cast<size_t>(kBlock));
     b.best.assign(static_cast<size_t>(kBlock), KBest(kk));
 #pragma omp for schedule(dynamic)
     for (long blk = 0; blk < nblocks; ++blk) {
-      b.start = blk * kBlock;
-      b.len = std::min(kBlock, nq - b.start);
+      const long start = blk * kBlock;
+      b.len = std::min(kBlock, nq - start);
       for (long i = 0; i < kBlock; ++i) {
         const long g = i / kLanes, l = i % kLanes;
         const bool in = i < b.len;
+        const auto si = static_cast<size_t>(i);
         for (long d = 0; d < dim; ++d)
-          b.qt[static_cast<size_t>((g * dim + d) * kLanes + l)] = in ? q.data(d, b.start + i) : 0.0f;
-        b.qnorm[static_cast<size_t>(i)] = in ? q.sq_norm[b.start + i] : 0.0f;
-        b.worst[static_cast<size_t>(i)] = in ? std::numeric_limits<float>::infinity()
-                                             : -std::numeric_limits<float>::infinity();
-        b.best[static_cast<size_t>(i)].clear();
+          b.qt[static_cast<size_t>((g * dim + d) * kLanes + l)] = in ? queries.data(d, start + i) : 0.0f;
+        b.qnorm[si] = in ? queries.norm[static_cast<size_t>(start + i)] : 0.0f;
+        b.worst[si] = in ? std::numeric_limits<float>::infinity() : -std::numeric_limits<float>::infinity();
+        b.qid[si] = in ? queries.id[static_cast<size_t>(start + i)] : -1;
+        b.qproj[si] = in ? queries.proj[static_cast<size_t>(start + i)] : 0.0;
+        const double reach = in ? std::sqrt(static_cast<double>(b.qnorm[si])) + refs.max_length : 0.0;
+        b.slack[si] = bound * reach * reach;  // infinite for an infinite norm: never beyond reach
+        b.best[si].clear();
       }
-      scan(r.data.data(), r.sq_norm.data(), dim, nr, kk, b);
+      scan(refs, dim, swapped, b);
       for (long i = 0; i < b.len; ++i) {
-        auto& list = out[static_cast<size_t>(b.start + i)];
+        auto& list = out[static_cast<size_t>(b.qid[static_cast<size_t>(i)])];
         for (const auto& [d, j] : b.best[static_cast<size_t>(i)].best()) list.push_back({-1, j, std::sqrt(d)});
       }
     }
   }
-  if (backward)
-    for (long j = 0; j < nr; ++j) {
-      std::pair<float, int> m = none;
-      for (const auto& mine : least) {
-        const auto& c = mine[static_cast<size_t>(j)];
-        if (c.second >= 0 && (m.second < 0 || c.first < m.first || (c.first == m.first && c.second < m.second))) m = c;
-      }
-      (*backward)[static_cast<size_t>(j)] = m.second;
-    }
   return out;
+}
+
+// The columns `cols` of `p`, as a Packed of their own (original: their indices in p).
+Packed subset(const Packed& p, const std::vector<int>& cols) {
+  Packed s;
+  s.original = cols;
+  s.data.resize(p.data.rows(), static_cast<long>(cols.size()));
+  s.sq_norm.resize(static_cast<long>(cols.size()));
+  for (size_t c = 0; c < cols.size(); ++c) {
+    s.data.col(static_cast<long>(c)) = p.data.col(cols[c]);
+    s.sq_norm[static_cast<long>(c)] = p.sq_norm[cols[c]];
+  }
+  return s;
 }
 
 }  // namespace
@@ -358,9 +462,23 @@ std::vector<Correspondence> match(const Descriptors& source, const Descriptors& 
   const Packed s = pack(source), t = pack(target);
   const bool ratio = o.ratio < 1.0f;
   const int k = std::max(o.k, ratio ? 2 : 1);
-  // the mutual check's nearest sources come from the same pass and distances
+  auto forward = knn(s, t, k, o.threads);
+  // the mutual check: each first candidate's own nearest source, searched the
+  // other way round with the forward search's distance bits (ties to the lower
+  // source index), for the targets that are some source's first candidate only
   std::vector<int> backward;
-  auto forward = knn(s, t, k, o.threads, o.mutual ? &backward : nullptr);
+  if (o.mutual) {
+    std::vector<int> firsts;
+    std::vector<char> seen(static_cast<size_t>(t.data.cols()), 0);
+    for (const auto& list : forward)
+      if (!list.empty() && !seen[static_cast<size_t>(list[0].target)])
+        seen[static_cast<size_t>(list[0].target)] = 1, firsts.push_back(list[0].target);
+    std::sort(firsts.begin(), firsts.end());
+    const auto back = knn(subset(t, firsts), s, 1, o.threads, true);
+    backward.assign(static_cast<size_t>(t.data.cols()), -1);
+    for (size_t c = 0; c < firsts.size(); ++c)
+      if (!back[c].empty()) backward[static_cast<size_t>(firsts[c])] = back[c][0].target;
+  }
   for (size_t i = 0; i < forward.size(); ++i) {
     const auto& list = forward[i];
     if (list.empty()) continue;

@@ -1,7 +1,10 @@
 #include "reglab/matching.hpp"
 #include "test_support.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
+#include <limits>
 #include <random>
 
 using namespace reglab;
@@ -156,8 +159,8 @@ TEST_CASE("knn_match: the same neighbours and distance bits at every vector widt
     }
 }
 
-// The mutual check's nearest sources come from the forward pass's own distances
-// (one pass, the least (distance, source index) per target): the pairs equal brute
+// The mutual check's nearest sources come from the forward search's own distance
+// bits (the least (distance, source index) per target): the pairs equal brute
 // force's mutual nearest neighbours in double on descriptors without near-ties,
 // and on quantised ones (many ties) the same pairs at 1, 2 and 3 threads and at
 // both vector widths.
@@ -198,4 +201,82 @@ TEST_CASE("mutual matching: brute force's mutual pairs, the same at every thread
   const auto narrow = pairs_of(s, t, 2);
   detail::allow_wide_matching_kernel(true);
   CHECK(narrow == one);
+}
+
+// The kernel meets only the references within reach of each query's projection
+// on the first principal axis (matching.cpp). Its answer must be a full scan's:
+// the k least (distance, index) pairs of the kernel's own float distances,
+// ((-2 q.r) + |q|^2) + |r|^2 with q.r summed in order, over every reference. The
+// case is built to make a too-tight window show: large norms (about 1700) with
+// small spreads, so float rounding moves a distance by as much as its size; a
+// strong principal axis, so the window prunes; exact duplicates and queries equal
+// to references, so ties decide. The mutual pairs must be those of the same
+// distances (each target's least (distance, source index)).
+TEST_CASE("knn_match's projection window: a full scan's answer on the kernel's own distances") {
+  std::mt19937 g(23);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  const long dim = 33, ns = 700, nt = 900;
+  Eigen::VectorXf base(dim), axis(dim);
+  for (long d = 0; d < dim; ++d) base[d] = 300.0f + 10.0f * normal(g), axis[d] = normal(g);
+  axis.normalize();
+  Descriptors s, t;
+  s.data.resize(dim, ns);
+  t.data.resize(dim, nt);
+  for (Eigen::MatrixXf* m : {&s.data, &t.data})
+    for (long c = 0; c < m->cols(); ++c) {
+      const float along = 3.0f * normal(g);
+      for (long d = 0; d < dim; ++d) (*m)(d, c) = base[d] + along * axis[d] + 0.05f * normal(g);
+    }
+  for (long c = 0; c < nt / 3; ++c) t.data.col(nt - 1 - c) = t.data.col(c);  // duplicate references
+  for (long c = 0; c < ns / 4; ++c) s.data.col(c) = t.data.col(3 * c);       // queries equal to references
+  s.valid.assign(ns, true);
+  t.valid.assign(nt, true);
+  const Eigen::VectorXf sn = s.data.colwise().squaredNorm().transpose(), tn = t.data.colwise().squaredNorm().transpose();
+  auto distance = [&](long i, long j) {
+    float dot = 0;
+    for (long d = 0; d < dim; ++d) dot += s.data(d, i) * t.data(d, j);
+    const float v = (-2.0f * dot + sn[i]) + tn[j];
+    return v > 0 ? v : 0.0f;
+  };
+  const int k = 3;
+  std::vector<std::vector<std::pair<float, int>>> full(ns);
+  std::vector<std::pair<float, int>> least(nt, {std::numeric_limits<float>::infinity(), -1});
+  for (long i = 0; i < ns; ++i) {
+    auto& row = full[static_cast<size_t>(i)];
+    for (long j = 0; j < nt; ++j) {
+      const float d = distance(i, j);
+      row.emplace_back(d, static_cast<int>(j));
+      auto& l = least[static_cast<size_t>(j)];
+      if (l.second < 0 || std::make_pair(d, static_cast<int>(i)) < l) l = {d, static_cast<int>(i)};
+    }
+    std::partial_sort(row.begin(), row.begin() + k, row.end());
+    row.resize(k);
+  }
+  std::vector<std::pair<int, int>> mutual;
+  for (long i = 0; i < ns; ++i)
+    if (least[static_cast<size_t>(full[static_cast<size_t>(i)][0].second)].second == i)
+      mutual.emplace_back(static_cast<int>(i), full[static_cast<size_t>(i)][0].second);
+  MatchOptions o;
+  o.mutual = true;
+  for (const bool wide : {true, false})
+    for (const int threads : {1, 2}) {
+      detail::allow_wide_matching_kernel(wide);
+      const auto got = knn_match(s, t, k, threads);
+      o.threads = threads;
+      std::vector<std::pair<int, int>> pairs;
+      for (const auto& c : match(s, t, o)) pairs.emplace_back(c.source, c.target);
+      detail::allow_wide_matching_kernel(true);
+      size_t differ = 0;
+      for (long i = 0; i < ns; ++i)
+        for (int m = 0; m < k; ++m) {
+          const auto& c = got[static_cast<size_t>(i)][static_cast<size_t>(m)];
+          const float want = std::sqrt(full[static_cast<size_t>(i)][static_cast<size_t>(m)].first);
+          differ += c.target != full[static_cast<size_t>(i)][static_cast<size_t>(m)].second ||
+                    std::memcmp(&c.distance, &want, sizeof want) != 0;
+        }
+      INFO((wide ? "wide" : "baseline") << ", " << threads << " threads");
+      CHECK(differ == 0);
+      CHECK(pairs == mutual);
+    }
+  CHECK(mutual.size() > 20);
 }

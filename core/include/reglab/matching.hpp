@@ -15,14 +15,17 @@ struct MatchOptions {
 };
 
 // For every valid source descriptor, its k nearest valid target descriptors,
-// nearest first (exact, L2). Invalid descriptors get an empty list.
+// nearest first, ties to the lower index (exact, L2: each source meets only the
+// targets within reach of it along the descriptors' first principal axis, which
+// gives the answer of comparing it with all of them). Invalid descriptors get an
+// empty list.
 std::vector<std::vector<Correspondence>> knn_match(const Descriptors& source, const Descriptors& target, int k,
                                                    int threads = 0);
 
 // Correspondences after the mutual check and ratio test; with k > 1 (and no
 // mutual/ratio filtering) every candidate is returned. The mutual check's nearest
-// source of each target comes from the same pass and the same distances as the
-// forward search (ties to the lower index either way).
+// source of each first candidate comes from a search the other way round with the
+// forward search's distance bits (ties to the lower index either way).
 std::vector<Correspondence> match(const Descriptors& source, const Descriptors& target, const MatchOptions& options);
 
 namespace detail {
