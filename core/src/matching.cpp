@@ -92,7 +92,7 @@ class KBest {
 //    references nearest its queries' projections and widens the window one tile
 //    at a time on each side; a side stops when, for each of its queries, the next
 //    reference's (p(r) - p(q))^2 exceeds the list's worst distance by more than
-//    the float arithmetic's rounding can move a distance (kRounding): every
+//    the float arithmetic's rounding can move a distance (rounding_bound): every
 //    reference beyond lies farther in p, so none of them could enter. On a room
 //    pair's 12.5 thousand FPFH key points a group meets about a third of them.
 //  - The answer is the k least (distance, index) pairs, which does not depend on
