@@ -112,17 +112,25 @@ class RadiusGrid {
               else
                 runs.emplace_back(slot.begin, slot.end);
             }
+        size_t candidates = 0;
+        for (const auto& [b, e] : runs) candidates += static_cast<size_t>(e - b);
         const float *px = coord_[0].data(), *py = coord_[1].data(), *pz = coord_[2].data();
         for (size_t m = groups[static_cast<size_t>(g)]; m < groups[static_cast<size_t>(g) + 1]; ++m) {
           const int i = order[m].second;
           const float* q = queries[static_cast<size_t>(i)].data();
-          keys.clear();
+          // every candidate written, the count advanced only for those within the
+          // radius: no branch to mispredict on the test (a third of the candidates
+          // pass), the same keys in the same order
+          keys.resize(candidates);
+          size_t n = 0;
           for (const auto& [b, e] : runs)
             for (int j = b; j < e; ++j) {
               const float ex = q[0] - px[j], ey = q[1] - py[j], ez = q[2] - pz[j];
               const float d2 = (ex * ex + ey * ey) + ez * ez;
-              if (d2 < r2) keys.push_back(pair_key(d2, index_[static_cast<size_t>(j)]));
+              keys[n] = pair_key(d2, index_[static_cast<size_t>(j)]);
+              n += d2 < r2;
             }
+          keys.resize(n);
           if (sorted) std::sort(keys.begin(), keys.end());
           emit(static_cast<size_t>(i), keys);
         }
