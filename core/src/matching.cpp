@@ -111,7 +111,7 @@ double rounding_bound(long dim) { return 4.0 * static_cast<double>(dim + 2) * 0x
 
 // The "reference" side of a search, in order of projection.
 struct Sorted {
-  Eigen::MatrixXf data;       // dim x n: column s is packed column id[s]
+  Eigen::MatrixXf data;       // dim x n: column s is packed column id[s] (empty for the queries)
   std::vector<float> norm;    // |r|^2 (the packed sq_norm)
   std::vector<double> proj;   // ascending
   std::vector<int> id;        // sorted position -> packed index
@@ -139,7 +139,9 @@ Eigen::VectorXd principal_axis(const Packed& p) {
   return v;
 }
 
-Sorted sort_by(const Packed& p, const Eigen::VectorXd& u) {
+// `p` in order of projection on u; `columns` false leaves data empty (the queries:
+// a block reads their packed columns through id).
+Sorted sort_by(const Packed& p, const Eigen::VectorXd& u, bool columns) {
   Sorted s;
   const long n = p.data.cols();
   std::vector<double> proj(static_cast<size_t>(n));
@@ -150,12 +152,12 @@ Sorted sort_by(const Packed& p, const Eigen::VectorXd& u) {
     return proj[static_cast<size_t>(a)] < proj[static_cast<size_t>(b)] ||
            (proj[static_cast<size_t>(a)] == proj[static_cast<size_t>(b)] && a < b);
   });
-  s.data.resize(p.data.rows(), n);
+  if (columns) s.data.resize(p.data.rows(), n);
   s.norm.resize(static_cast<size_t>(n));
   s.proj.resize(static_cast<size_t>(n));
   for (long c = 0; c < n; ++c) {
     const int j = s.id[static_cast<size_t>(c)];
-    s.data.col(c) = p.data.col(j);
+    if (columns) s.data.col(c) = p.data.col(j);
     s.norm[static_cast<size_t>(c)] = p.sq_norm[j];
     s.proj[static_cast<size_t>(c)] = proj[static_cast<size_t>(j)];
     s.max_length = std::max(s.max_length, std::sqrt(static_cast<double>(p.sq_norm[j])));
@@ -379,8 +381,8 @@ std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, i
   std::vector<std::vector<Correspondence>> out(static_cast<size_t>(nq));
   if (nq == 0 || nr == 0 || k <= 0) return out;
   const Eigen::VectorXd u = principal_axis(r);
-  const Sorted refs = sort_by(r, u);
-  const Sorted queries = sort_by(q, u);  // groups of queries near in projection share a window
+  const Sorted refs = sort_by(r, u, true);
+  const Sorted queries = sort_by(q, u, false);  // groups of queries near in projection share a window
   const double bound = rounding_bound(dim);
   const int nthreads = thread_count(threads);
   const long nblocks = (nq + kBlock - 1) / kBlock;
@@ -404,11 +406,12 @@ std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, i
         const long g = i / kLanes, l = i % kLanes;
         const bool in = i < b.len;
         const auto si = static_cast<size_t>(i);
+        const long qcol = in ? queries.id[static_cast<size_t>(start + i)] : 0;  // the packed column
         for (long d = 0; d < dim; ++d)
-          b.qt[static_cast<size_t>((g * dim + d) * kLanes + l)] = in ? queries.data(d, start + i) : 0.0f;
+          b.qt[static_cast<size_t>((g * dim + d) * kLanes + l)] = in ? q.data(d, qcol) : 0.0f;
         b.qnorm[si] = in ? queries.norm[static_cast<size_t>(start + i)] : 0.0f;
         b.worst[si] = in ? std::numeric_limits<float>::infinity() : -std::numeric_limits<float>::infinity();
-        b.qid[si] = in ? queries.id[static_cast<size_t>(start + i)] : -1;
+        b.qid[si] = in ? static_cast<int>(qcol) : -1;
         b.qproj[si] = in ? queries.proj[static_cast<size_t>(start + i)] : 0.0;
         const double reach = in ? std::sqrt(static_cast<double>(b.qnorm[si])) + refs.max_length : 0.0;
         b.slack[si] = bound * reach * reach;  // infinite for an infinite norm: never beyond reach

@@ -59,6 +59,7 @@ class Residuals {
                       float thr2, long& count, double& err) const {
     kernel_baseline(Motion(R, t), all.data(), thr2, count, err);
   }
+ private:
   static bool wide_score_allowed() {
 #if defined(__x86_64__)
     return __builtin_cpu_supports("avx2");
@@ -67,7 +68,6 @@ class Residuals {
 #endif
   }
 
- private:
   struct Motion {
     float r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2;
     Motion(const Eigen::Matrix3f& R, const Eigen::Vector3f& t)

@@ -67,9 +67,9 @@ enum class FeatureSearch { KdTree, BruteForce };
 // `reciprocity`, only the pairs that are also each other's nearest source
 // (mutual nearest neighbours, FGR's reciprocity test). In source order; the
 // distance field is the descriptor distance. Exact either way (a FLANN k-d tree,
-// as Open3D's KDTreeFlann on its Feature, or reglab::match's distance kernel, one
-// pass for both directions), so the result does not depend on the thread count;
-// the two searches may differ only on exact ties.
+// as Open3D's KDTreeFlann on its Feature, or reglab::match with its mutual
+// check), so the result does not depend on the thread count; the two searches
+// may differ only on exact ties.
 inline std::vector<Correspondence> nearest_feature_pairs(const Descriptors& source, const Descriptors& target,
                                                          bool reciprocity, int threads,
                                                          FeatureSearch search = FeatureSearch::KdTree) {
