@@ -5,6 +5,8 @@
 #include <cstring>
 #include <future>
 
+#include <pcl/filters/voxel_grid.h>
+
 #include "reglab/cloud.hpp"
 #include "reglab/metrics.hpp"
 #include "reglab/engine/pipeline.hpp"
@@ -247,6 +249,49 @@ TEST_CASE("voxel_grid keeps a cloud with one far point: the grid's voxels plus t
              std::abs(int(a.r) - int(b.r)) > 1 || std::abs(int(a.g) - int(b.g)) > 1 || std::abs(int(a.b) - int(b.b)) > 1;
   }
   CHECK(worse == 0);
+}
+
+// The plugin instantiates PCL's VoxelGrid from its headers (PCL_NO_PRECOMPILE,
+// so that libpcl_filters is not loaded); this test's VoxelGrid is the library's
+// precompiled one. Both must give the same points, bit for bit: a real capture
+// with its NaN pixels at 1 cm, and the room view with normals at 2 cm (the
+// plugin renormalises averaged normals; so does the reference here).
+TEST_CASE("voxel_grid: the same points, bit for bit, as libpcl_filters' precompiled VoxelGrid",
+          "[pipeline][voxel_grid]") {
+  Registry registry = test::registry();
+  Frame capture = test::frame_of(load_cloud(test::data_file("pcl-pairwise/capture0001.pcd")), "capture0001");
+  Frame room = room_views().source;
+  room = registry.create<Filter>("normals", registry.require(Kind::Filter, "normals").info->params.with({{"radius", "3cm"}}))
+             ->apply(room);
+  for (const auto& [frame, leaf] : {std::pair<const Frame*, float>{&capture, 0.01f}, {&room, 0.02f}}) {
+    const auto grid = registry.create<Filter>(
+        "voxel_grid", registry.require(Kind::Filter, "voxel_grid")
+                          .info->params.with({{"leaf", std::to_string(leaf * 100) + "cm"}}));
+    const Frame ours = grid->apply(*frame);
+    Cloud::ConstPtr input = frame->cloud;
+    if (input->is_dense && count_finite(*input) != input->size()) input = remove_non_finite(*input);
+    pcl::VoxelGrid<Point> vg;
+    vg.setInputCloud(input);
+    vg.setLeafSize(leaf, leaf, leaf);
+    Cloud reference;
+    vg.filter(reference);
+    for (auto& q : reference) {
+      const Eigen::Vector3f n = q.getNormalVector3fMap();
+      const float len = n.norm();
+      if (std::isfinite(len) && len > 1e-6f) q.getNormalVector3fMap() = n / len;
+    }
+    REQUIRE(reference.size() > 1000);
+    REQUIRE(ours.cloud->size() == reference.size());
+    size_t differ = 0;
+    for (size_t i = 0; i < reference.size(); ++i) {
+      const Point &a = (*ours.cloud)[i], &b = reference[i];
+      const float fa[8] = {a.x, a.y, a.z, a.normal_x, a.normal_y, a.normal_z, a.curvature, a.rgb};
+      const float fb[8] = {b.x, b.y, b.z, b.normal_x, b.normal_y, b.normal_z, b.curvature, b.rgb};
+      differ += std::memcmp(fa, fb, sizeof fa) != 0;  // bits: NaN normals compare equal too
+    }
+    INFO(frame->cloud->size() << " points at " << leaf << " m: " << reference.size() << " voxels");
+    CHECK(differ == 0);
+  }
 }
 
 TEST_CASE("the built-in default pipeline is pipelines/default.yaml", "[pipeline][default]") {

@@ -2,6 +2,7 @@
 // covariance of the surface normals in a neighbourhood replaces the image
 // gradient covariance of the 2D Harris detector; corners are where normals
 // vary in every direction.
+#define PCL_NO_PRECOMPILE  // PCL's templates from their headers: no libpcl_* to load (see voxel_grid.cpp)
 #include <pcl/keypoints/harris_3d.h>
 #include <pcl/search/kdtree.h>
 

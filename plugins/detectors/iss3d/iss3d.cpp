@@ -14,6 +14,7 @@
 //    reglab::NearestNeighbours in batches (the same FLANN tree parameters, exact
 //    and sorted as pcl::search::KdTree's, so the same neighbours in the same order,
 //    and the scatter sums are bit-identical to PCL's getScatterMatrix).
+#define PCL_NO_PRECOMPILE  // PCL's templates from their headers: no libpcl_* to load (see voxel_grid.cpp)
 #include <Eigen/Eigenvalues>
 #include <pcl/features/boundary.h>
 

@@ -3,6 +3,7 @@
 // the cloud voxel-downsampled once per octave. The scalar field is the colour
 // intensity when the cloud has colour, otherwise the surface curvature (PCL's
 // PointNormal example) or the depth z (PCL's PointXYZ example).
+#define PCL_NO_PRECOMPILE  // PCL's templates from their headers: no libpcl_* to load (see voxel_grid.cpp)
 #include <pcl/keypoints/sift_keypoint.h>
 #include <pcl/search/kdtree.h>
 #include <spdlog/spdlog.h>

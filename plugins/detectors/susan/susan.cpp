@@ -10,6 +10,7 @@
 // - its non-maximum suppression indexes the response cloud with indices of the
 //   input cloud (reads past the end) and keeps minima of the response: it is
 //   done here instead, keeping maxima of the response (smallest USAN).
+#define PCL_NO_PRECOMPILE  // PCL's templates from their headers: no libpcl_* to load (see voxel_grid.cpp)
 #include <pcl/keypoints/susan.h>
 #include <pcl/search/kdtree.h>
 #include <spdlog/spdlog.h>

@@ -1,6 +1,7 @@
 // Statistical outlier removal (Rusu et al. 2008, PCL StatisticalOutlierRemoval):
 // drops points whose mean distance to their k neighbours is more than
 // stddev_mul standard deviations above the cloud's mean.
+#define PCL_NO_PRECOMPILE  // PCL's templates from their headers: no libpcl_* to load (see voxel_grid.cpp)
 #include <pcl/filters/statistical_outlier_removal.h>
 
 #include "reglab/plugin.hpp"

@@ -1,5 +1,11 @@
 // Voxel-grid downsampling: one point per occupied voxel, the centroid of its
 // points (positions, colours and normals averaged), as PCL's VoxelGrid.
+//
+// PCL's VoxelGrid is instantiated here from its headers (PCL_NO_PRECOMPILE), not
+// taken from libpcl_filters: loading that library and the four it needs was 27
+// of the default pipeline's 70 ms of start-up (issue 20). The same template,
+// compiled here: the same points.
+#define PCL_NO_PRECOMPILE
 #include <pcl/common/centroid.h>
 #include <pcl/common/common.h>
 #include <pcl/filters/voxel_grid.h>
