@@ -95,6 +95,10 @@ class KBest {
 //    the float arithmetic's rounding can move a distance (rounding_bound): every
 //    reference beyond lies farther in p, so none of them could enter. On a room
 //    pair's 12.5 thousand FPFH key points a group meets about a third of them.
+//  - Mostly zero references (SHOT, SHOT-colour) are read through their nonzero
+//    entries only, which gives the same sums (tile_step_sparse): paper-best's
+//    align stage on a room pair (SHOT-colour, 1344 bins, 87 % zeros) went from
+//    0.45 to 0.25 s at one thread.
 //  - The answer is the k least (distance, index) pairs, which does not depend on
 //    the order references are met in: the same as scanning them all.
 constexpr long kLanes = 16;
@@ -116,7 +120,32 @@ struct Sorted {
   std::vector<double> proj;   // ascending
   std::vector<int> id;        // sorted position -> packed index
   double max_length = 0;      // the largest |r|
+  // Mostly zero references (SHOT: 75 % of its entries are zero on a PCL capture,
+  // SHOT-colour 87 % on a room view): column s's nonzero entries, in dimension
+  // order, are nz_dim / nz_val [nz_start[s], nz_start[s + 1]); empty when dense.
+  std::vector<int> nz_start, nz_dim;
+  std::vector<float> nz_val;
+  bool sparse() const { return !nz_start.empty(); }
 };
+
+// The nonzero entries of r's columns, when at most half of its entries are nonzero
+// (a dot product then skips the rest: see tile_step_sparse).
+void index_nonzeros(Sorted& r) {
+  const long dim = r.data.rows(), n = r.data.cols();
+  long nonzero = 0;
+  for (long c = 0; c < n; ++c)
+    for (long d = 0; d < dim; ++d) nonzero += r.data(d, c) != 0.0f;
+  if (n == 0 || 2 * nonzero > dim * n) return;
+  r.nz_start.reserve(static_cast<size_t>(n + 1));
+  r.nz_dim.reserve(static_cast<size_t>(nonzero));
+  r.nz_val.reserve(static_cast<size_t>(nonzero));
+  for (long c = 0; c < n; ++c) {
+    r.nz_start.push_back(static_cast<int>(r.nz_dim.size()));
+    for (long d = 0; d < dim; ++d)
+      if (r.data(d, c) != 0.0f) r.nz_dim.push_back(static_cast<int>(d)), r.nz_val.push_back(r.data(d, c));
+  }
+  r.nz_start.push_back(static_cast<int>(r.nz_dim.size()));
+}
 
 // The first principal axis of `p`'s columns, by power iteration over at most
 // 256 of them taken at a fixed stride (its exactness does not matter: any unit
@@ -280,6 +309,73 @@ REGLAB_ALWAYS_INLINE void tile_step(const Sorted& r, long dim, long j, Block& b,
   offer_tile(tile, T, j, r, b, g);
 }
 
+// tile_step over the references' nonzero entries only. The dense sum adds
+// q_d r_d for every d in order from +0; a term with r_d = 0 is a zero (q is
+// finite), and adding a zero to a sum that is not -0 leaves it unchanged (a sum
+// from +0 is never -0 in round-to-nearest), so skipping those terms gives the
+// same bits. The T references' sums run side by side over their common length
+// (independent chains), then each finishes alone.
+template <long T, bool Swapped>
+REGLAB_ALWAYS_INLINE void tile_step_sparse(const Sorted& r, long dim, long j, Block& b, long g) {
+  static_assert(T == 1 || T == 2 || T == 4, "tile width");
+  const float* qt = b.qt.data() + g * dim * kLanes;
+  const int* start = r.nz_start.data() + j;
+  const int* nd = r.nz_dim.data();
+  const float* nv = r.nz_val.data();
+  Lanes a0 = {}, b0 = {}, a1 = {}, b1 = {}, a2 = {}, b2 = {}, a3 = {}, b3 = {};
+  const auto term = [&](Lanes& lo_sum, Lanes& hi_sum, int k) {
+    Lanes lo, hi;
+    const float* q = qt + static_cast<long>(nd[k]) * kLanes;
+    load(lo, q);
+    load(hi, q + 8);
+    lo_sum += lo * nv[k];
+    hi_sum += hi * nv[k];
+  };
+  int k0 = start[0], k1 = T > 1 ? start[1] : 0, k2 = T > 2 ? start[2] : 0, k3 = T > 2 ? start[3] : 0;
+  const int e0 = start[1], e1 = T > 1 ? start[2] : 0, e2 = T > 2 ? start[3] : 0, e3 = T > 2 ? start[4] : 0;
+  int common = e0 - k0;
+  if constexpr (T > 1) common = std::min(common, e1 - k1);
+  if constexpr (T > 2) common = std::min({common, e2 - k2, e3 - k3});
+  for (int t = 0; t < common; ++t) {
+    term(a0, b0, k0 + t);
+    if constexpr (T > 1) term(a1, b1, k1 + t);
+    if constexpr (T > 2) {
+      term(a2, b2, k2 + t);
+      term(a3, b3, k3 + t);
+    }
+  }
+  for (int k = k0 + common; k < e0; ++k) term(a0, b0, k);
+  if constexpr (T > 1)
+    for (int k = k1 + common; k < e1; ++k) term(a1, b1, k);
+  if constexpr (T > 2) {
+    for (int k = k2 + common; k < e2; ++k) term(a2, b2, k);
+    for (int k = k3 + common; k < e3; ++k) term(a3, b3, k);
+  }
+  Lanes qn_lo, qn_hi, w_lo, w_hi;
+  load(qn_lo, b.qnorm.data() + g * kLanes);
+  load(qn_hi, b.qnorm.data() + g * kLanes + 8);
+  load(w_lo, b.worst.data() + g * kLanes);
+  load(w_hi, b.worst.data() + g * kLanes + 8);
+  const float* rn = r.norm.data() + j;
+  LaneMask beats = {};
+  finish<Swapped>(a0, b0, qn_lo, qn_hi, rn[0], w_lo, w_hi, beats);
+  if constexpr (T > 1) finish<Swapped>(a1, b1, qn_lo, qn_hi, rn[1], w_lo, w_hi, beats);
+  if constexpr (T > 2) {
+    finish<Swapped>(a2, b2, qn_lo, qn_hi, rn[2], w_lo, w_hi, beats);
+    finish<Swapped>(a3, b3, qn_lo, qn_hi, rn[3], w_lo, w_hi, beats);
+  }
+  const LaneBits bits = reinterpret_cast<LaneBits>(beats);
+  if ((bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
+  float tile[T][kLanes];
+  store(tile[0], a0, b0);
+  if constexpr (T > 1) store(tile[1], a1, b1);
+  if constexpr (T > 2) {
+    store(tile[2], a2, b2);
+    store(tile[3], a3, b3);
+  }
+  offer_tile(tile, T, j, r, b, g);
+}
+
 // True when no reference at sorted position j or beyond it on its side (Right:
 // positions >= j, else <= j) can enter a list of group g: for each of the
 // group's queries the gap in projection, squared, exceeds the list's worst plus
@@ -300,6 +396,11 @@ REGLAB_ALWAYS_INLINE bool beyond_reach(const Sorted& r, long j, const Block& b, 
 template <long Tile, bool Swapped>
 REGLAB_ALWAYS_INLINE void scan_range(const Sorted& r, long dim, long from, long to, Block& b, long g) {
   long j = from;
+  if (r.sparse()) {
+    for (; j + Tile <= to; j += Tile) tile_step_sparse<Tile, Swapped>(r, dim, j, b, g);
+    for (; j < to; ++j) tile_step_sparse<1, Swapped>(r, dim, j, b, g);
+    return;
+  }
   for (; j + Tile <= to; j += Tile) tile_step<Tile, Swapped>(r, dim, j, b, g);
   for (; j < to; ++j) tile_step<1, Swapped>(r, dim, j, b, g);
 }
@@ -381,7 +482,8 @@ std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, i
   std::vector<std::vector<Correspondence>> out(static_cast<size_t>(nq));
   if (nq == 0 || nr == 0 || k <= 0) return out;
   const Eigen::VectorXd u = principal_axis(r);
-  const Sorted refs = sort_by(r, u, true);
+  Sorted refs = sort_by(r, u, true);
+  index_nonzeros(refs);
   const Sorted queries = sort_by(q, u, false);  // groups of queries near in projection share a window
   const double bound = rounding_bound(dim);
   const int nthreads = thread_count(threads);

@@ -212,25 +212,13 @@ TEST_CASE("mutual matching: brute force's mutual pairs, the same at every thread
 // strong principal axis, so the window prunes; exact duplicates and queries equal
 // to references, so ties decide. The mutual pairs must be those of the same
 // distances (each target's least (distance, source index)).
-TEST_CASE("knn_match's projection window: a full scan's answer on the kernel's own distances") {
-  std::mt19937 g(23);
-  std::normal_distribution<float> normal(0.0f, 1.0f);
-  const long dim = 33, ns = 700, nt = 900;
-  Eigen::VectorXf base(dim), axis(dim);
-  for (long d = 0; d < dim; ++d) base[d] = 300.0f + 10.0f * normal(g), axis[d] = normal(g);
-  axis.normalize();
-  Descriptors s, t;
-  s.data.resize(dim, ns);
-  t.data.resize(dim, nt);
-  for (Eigen::MatrixXf* m : {&s.data, &t.data})
-    for (long c = 0; c < m->cols(); ++c) {
-      const float along = 3.0f * normal(g);
-      for (long d = 0; d < dim; ++d) (*m)(d, c) = base[d] + along * axis[d] + 0.05f * normal(g);
-    }
-  for (long c = 0; c < nt / 3; ++c) t.data.col(nt - 1 - c) = t.data.col(c);  // duplicate references
-  for (long c = 0; c < ns / 4; ++c) s.data.col(c) = t.data.col(3 * c);       // queries equal to references
-  s.valid.assign(ns, true);
-  t.valid.assign(nt, true);
+// The k least (distance, index) pairs of the kernel's own float distances,
+// ((-2 q.r) + |q|^2) + |r|^2 with q.r summed in order over every dimension and
+// every reference, and the mutual pairs of the same distances (each target's
+// least (distance, source index)): what knn_match and match must return, to the
+// bit, at both vector widths and at 1 and 2 threads. Returns the mutual pairs' count.
+static size_t check_full_scan(const Descriptors& s, const Descriptors& t, int k) {
+  const long dim = s.data.rows(), ns = s.data.cols(), nt = t.data.cols();
   const Eigen::VectorXf sn = s.data.colwise().squaredNorm().transpose(), tn = t.data.colwise().squaredNorm().transpose();
   auto distance = [&](long i, long j) {
     float dot = 0;
@@ -238,7 +226,6 @@ TEST_CASE("knn_match's projection window: a full scan's answer on the kernel's o
     const float v = (-2.0f * dot + sn[i]) + tn[j];
     return v > 0 ? v : 0.0f;
   };
-  const int k = 3;
   std::vector<std::vector<std::pair<float, int>>> full(ns);
   std::vector<std::pair<float, int>> least(nt, {std::numeric_limits<float>::infinity(), -1});
   for (long i = 0; i < ns; ++i) {
@@ -278,5 +265,55 @@ TEST_CASE("knn_match's projection window: a full scan's answer on the kernel's o
       CHECK(differ == 0);
       CHECK(pairs == mutual);
     }
-  CHECK(mutual.size() > 20);
+  return mutual.size();
+}
+
+TEST_CASE("knn_match's projection window: a full scan's answer on the kernel's own distances") {
+  std::mt19937 g(23);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  const long dim = 33, ns = 700, nt = 900;
+  Eigen::VectorXf base(dim), axis(dim);
+  for (long d = 0; d < dim; ++d) base[d] = 300.0f + 10.0f * normal(g), axis[d] = normal(g);
+  axis.normalize();
+  Descriptors s, t;
+  s.data.resize(dim, ns);
+  t.data.resize(dim, nt);
+  for (Eigen::MatrixXf* m : {&s.data, &t.data})
+    for (long c = 0; c < m->cols(); ++c) {
+      const float along = 3.0f * normal(g);
+      for (long d = 0; d < dim; ++d) (*m)(d, c) = base[d] + along * axis[d] + 0.05f * normal(g);
+    }
+  for (long c = 0; c < nt / 3; ++c) t.data.col(nt - 1 - c) = t.data.col(c);  // duplicate references
+  for (long c = 0; c < ns / 4; ++c) s.data.col(c) = t.data.col(3 * c);       // queries equal to references
+  s.valid.assign(ns, true);
+  t.valid.assign(nt, true);
+  CHECK(check_full_scan(s, t, 3) > 20);
+}
+
+// Mostly zero descriptors (SHOT's 352 bins are 75 % zeros on a capture) take the
+// kernel's sparse path, which skips the references' zero entries: the same bits
+// as the dense sum. Queries have negative entries too (their products with a
+// zero are -0), some columns are all zero, some references repeat.
+TEST_CASE("knn_match on mostly zero descriptors: a full scan's answer on the kernel's own distances") {
+  std::mt19937 g(29);
+  std::uniform_real_distribution<float> value(0.0f, 1.0f);
+  const long dim = 352, ns = 400, nt = 600;
+  Descriptors s, t;
+  s.data = Eigen::MatrixXf::Zero(dim, ns);
+  t.data = Eigen::MatrixXf::Zero(dim, nt);
+  for (Eigen::MatrixXf* m : {&s.data, &t.data})
+    for (long c = 0; c < m->cols(); ++c) {
+      const long block = static_cast<long>(value(g) * 8);  // neighbouring columns share some blocks
+      for (long d = 0; d < dim; ++d)
+        if (value(g) < (d / 44 == block ? 0.6f : 0.1f)) (*m)(d, c) = value(g) * (m == &s.data && value(g) < 0.2f ? -1.0f : 1.0f);
+    }
+  for (long c = 0; c < 5; ++c) t.data.col(c).setZero(), s.data.col(ns - 1 - c).setZero();  // empty columns
+  for (long c = 0; c < nt / 4; ++c) t.data.col(nt - 1 - c) = t.data.col(10 + c);            // duplicate references
+  for (long c = 0; c < ns / 5; ++c) s.data.col(c) = t.data.col(2 * c + 7);                   // queries equal to references
+  s.valid.assign(ns, true);
+  t.valid.assign(nt, true);
+  const double zeros = (t.data.array() == 0.0f).cast<double>().mean();
+  INFO("zero fraction of the references " << zeros);
+  REQUIRE(zeros > 0.6);  // the sparse path: more than half zero
+  CHECK(check_full_scan(s, t, 5) > 20);
 }
