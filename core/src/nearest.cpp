@@ -236,6 +236,32 @@ class KdTree {
     return {best.d2, best.index};
   }
 
+  // The kTrack least (squared distance, packed index) for q strictly within
+  // sqrt(bound2), in that order (fewer when fewer are); `start`: packed indices
+  // offered first (an earlier answer), which bound the search closely.
+  static constexpr int kTrack = 4;
+  struct Least {
+    std::array<float, kTrack> d2;
+    std::array<int, kTrack> index;
+    int size = 0;
+  };
+  Least nearest_k(const float* q, float bound2, const int* start, int starts, const std::vector<float>& xyz) const {
+    BestK best(bound2);
+    for (int s = 0; s < starts; ++s)
+      if (start[s] >= 0) best.offer(distance2_to(q, start[s], xyz), start[s]);
+    if (!nodes_.empty()) {
+      float axis[3] = {0, 0, 0};
+      search(0, q, axis, best);
+    }
+    return best.least;
+  }
+
+  // q's squared distance to packed point p, as the search computes it
+  static float distance2_to(const float* q, int p, const std::vector<float>& xyz) {
+    const float* x = &xyz[3 * static_cast<size_t>(p)];
+    return distance2(q, x[0], x[1], x[2]);
+  }
+
  private:
   struct Node {
     int dim;  // -1: a leaf of points [a, b); else children a (<= split) and b (>= split)
@@ -250,6 +276,30 @@ class KdTree {
     }
     // whether a cell at squared distance e may hold a point offer() would take
     bool reaches(float e) const { return e < d2 || (e == d2 && index >= 0); }
+    bool beats(float e, int i) const { return e < d2 || (e == d2 && index >= 0 && i < index); }
+  };
+  // The kTrack least, in (squared distance, index) order: an insertion into a
+  // short sorted list; a point already in it is not taken twice.
+  struct BestK {
+    Least least;
+    Best last;  // the kTrack-th, or the bound while fewer are held
+    explicit BestK(float bound2) : last{bound2, -1} {}
+    void offer(float e, int i) {
+      if (!last.beats(e, i)) return;
+      int m = least.size;
+      for (int j = 0; j < least.size; ++j)
+        if (least.index[static_cast<size_t>(j)] == i) return;
+      if (m == kTrack) --m;  // the last one leaves
+      while (m > 0 && Best{least.d2[static_cast<size_t>(m - 1)], least.index[static_cast<size_t>(m - 1)]}.beats(e, i)) {
+        least.d2[static_cast<size_t>(m)] = least.d2[static_cast<size_t>(m - 1)];
+        least.index[static_cast<size_t>(m)] = least.index[static_cast<size_t>(m - 1)];
+        --m;
+      }
+      least.d2[static_cast<size_t>(m)] = e, least.index[static_cast<size_t>(m)] = i;
+      least.size = std::min(least.size + 1, kTrack);
+      if (least.size == kTrack) last = {least.d2[kTrack - 1], least.index[kTrack - 1]};
+    }
+    bool reaches(float e) const { return last.reaches(e); }
   };
 
   static float distance2(const float* q, float x, float y, float z) {
@@ -286,7 +336,8 @@ class KdTree {
   }
 
   // axis[a]: the squared distance from q to the cell along axis a (0 inside it)
-  void search(int id, const float* q, float* axis, Best& best) const {
+  template <class B>
+  void search(int id, const float* q, float* axis, B& best) const {
     const Node& node = nodes_[static_cast<size_t>(id)];
     if (node.dim < 0) {
       const float *px = coord_[0].data(), *py = coord_[1].data(), *pz = coord_[2].data();
@@ -491,6 +542,72 @@ void NearestNeighbours::nearest_from(const std::vector<int>& hint, const std::ve
     if (found < 0) continue;
     index[k] = impl_->original[static_cast<size_t>(found)];
     sq_distance[k] = d2;
+  }
+}
+
+void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& t, int threads,
+                                        float max_distance) const {
+  constexpr int K = KdTree::kTrack;
+  const size_t n = queries.size();
+  const float bound2 = std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
+                                                                        : std::numeric_limits<float>::infinity();
+  const float reach2 = 4 * bound2;
+  if (t.at.size() != n || t.per_query != K || !(t.max_distance == max_distance)) {
+    t.at.assign(n, Eigen::Vector3f::Zero());
+    t.near.assign(n * K, -1);
+    t.reach.assign(n, 0.0f);  // 0: not searched yet
+    t.per_query = K;
+    t.max_distance = max_distance;
+  }
+  t.index.assign(n, -1);
+  t.sq_distance.assign(n, std::numeric_limits<float>::infinity());
+  if (impl_->original.empty() || n == 0) return;
+  const KdTree& tree = impl_->nearest_index();
+  const std::vector<float>& xyz = impl_->xyz;
+  const int nthreads = threads > 0 ? threads : thread_budget();
+  (void)nthreads;
+  // e bounds the relative float rounding of a squared distance (about 6e-7)
+  constexpr double e = 1e-5;
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 1024)
+  for (long i = 0; i < static_cast<long>(n); ++i) {
+    const auto k = static_cast<size_t>(i);
+    const Eigen::Vector3f& q = queries[k];
+    int* near = &t.near[k * K];
+    if (!q.allFinite()) {
+      std::fill(near, near + K, -1);
+      t.reach[k] = 0;
+      continue;
+    }
+    // The points found near the last search's place `at`: the least of their
+    // squared distances at q, (d, j). Every other point was at least sqrt(reach)
+    // from `at` there (float; so truly at least sqrt(reach (1 - e))), so at least
+    // far = sqrt(reach (1 - e)) - |q - at| from q, and its float squared distance
+    // at least far^2 (1 - e): when d is below that, (d, j) is the least of all
+    // the points, no search needed.
+    float d = std::numeric_limits<float>::infinity();
+    int j = -1;
+    for (int c = 0; c < K && near[c] >= 0; ++c) {
+      const float dc = KdTree::distance2_to(q.data(), near[c], xyz);
+      if (j < 0 || dc < d || (dc == d && near[c] < j)) d = dc, j = near[c];
+    }
+    if (t.reach[k] > 0) {
+      const double far = std::sqrt(static_cast<double>(t.reach[k]) * (1 - e)) -
+                         (q.cast<double>() - t.at[k].cast<double>()).norm();
+      const double others = far > 0 ? far * far * (1 - e) : 0;  // no other point's float squared distance is below
+      if (j >= 0 && d < bound2 && static_cast<double>(d) < others) {
+        t.index[k] = impl_->original[static_cast<size_t>(j)], t.sq_distance[k] = d;
+        continue;
+      }
+      if (!(d < bound2) && others >= static_cast<double>(bound2)) continue;  // nothing within the bound
+    }
+    // the search reaches twice as far as the bound, so a point with no partner
+    // (partial overlap) keeps knowing it has none while it moves less than the bound
+    const KdTree::Least least = tree.nearest_k(q.data(), reach2, near, K, xyz);
+    t.at[k] = q;
+    for (int c = 0; c < K; ++c) near[c] = c < least.size ? least.index[static_cast<size_t>(c)] : -1;
+    t.reach[k] = least.size == K ? least.d2[K - 1] : reach2;
+    if (least.size > 0 && least.d2[0] < bound2)
+      t.index[k] = impl_->original[static_cast<size_t>(least.index[0])], t.sq_distance[k] = least.d2[0];
   }
 }
 

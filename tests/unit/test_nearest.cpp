@@ -9,6 +9,9 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <random>
+
+#include <Eigen/Geometry>
 
 #include "reglab/cloud.hpp"
 #include "reglab/engine/data.hpp"
@@ -212,4 +215,64 @@ TEST_CASE("nearest_from: the lowest index of equally near points, the same answe
       CHECK(std::all_of(index.begin(), index.end(), [&](int j) { return j < static_cast<int>(half); }));
     }
   }
+}
+
+// ICP's searches (nearest_tracked) skip the search while a query's kept
+// candidates prove the nearest has not changed. The answers must be
+// nearest_from's, bit for bit, after every motion: on a real capture at 1 cm
+// (with a copy of a fifth of it: exact ties), queries from the next capture
+// moved by a sequence of small steps (0.05-3 mm, most queries then reuse their
+// candidates), steps of about the bound (2 cm) and large jumps, with some NaN
+// queries and points far from the cloud, bounded and unbounded, at 1 and 2
+// threads. Stated tolerance: none.
+TEST_CASE("nearest_tracked: nearest_from's answers after every motion, with most queries not searched again",
+          "[nearest]") {
+  const Cloud target = [] {
+    Cloud c = *load_frame(test::data_file("pcl-pairwise/capture0001.pcd")).cloud;
+    pcl::VoxelGrid<Point> vg;
+    vg.setInputCloud(remove_non_finite(c));
+    vg.setLeafSize(0.01f, 0.01f, 0.01f);
+    Cloud out;
+    vg.filter(out);
+    for (size_t i = 0; i < out.size(); i += 5) out.push_back(out[i]);  // exact duplicates: ties
+    return out;
+  }();
+  std::vector<Eigen::Vector3f> base;
+  {
+    const Cloud src = *remove_non_finite(*load_frame(test::data_file("pcl-pairwise/capture0002.pcd")).cloud);
+    for (size_t i = 0; i < src.size(); i += 7) base.push_back(src[i].getVector3fMap());
+    for (size_t i = 0; i < 50; ++i) base.push_back(base[i] + Eigen::Vector3f(0.5f, 0, 0));  // far from the cloud
+  }
+  const NearestNeighbours nn(target);
+  std::mt19937 g(31);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  for (const float bound : {0.02f, std::numeric_limits<float>::infinity()})
+    for (const int threads : {1, 2}) {
+      NearestTrack track;
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      size_t differ = 0, reused = 0, total = 0;
+      for (int step = 0; step < 40; ++step) {
+        // mostly small steps, every 10th about the bound, every 13th a jump
+        const double size = step % 13 == 12 ? 0.2 : step % 10 == 9 ? 0.02 : 0.0005 * (1 + step % 6);
+        Eigen::Vector3d w(normal(g), normal(g), normal(g)), t(normal(g), normal(g), normal(g));
+        T = Eigen::Translation3d(size * t.normalized()) * Eigen::AngleAxisd(size * 0.5, w.normalized()) * T;
+        std::vector<Eigen::Vector3f> queries(base.size());
+        for (size_t i = 0; i < base.size(); ++i) queries[i] = (T * base[i].cast<double>()).cast<float>();
+        if (step % 7 == 3) queries[5] = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
+        nn.nearest_tracked(queries, track, threads, bound);
+        std::vector<int> want;
+        std::vector<float> want_d2;
+        nn.nearest_from({}, queries, want, want_d2, threads, bound);
+        for (size_t i = 0; i < queries.size(); ++i) {
+          differ += track.index[i] != want[i] ||
+                    !(want[i] < 0 ? std::isinf(track.sq_distance[i]) : same_bits(track.sq_distance[i], want_d2[i]));
+          reused += step > 0 && track.at[i] != queries[i];  // not searched at this call
+        }
+        total += step > 0 ? queries.size() : 0;
+      }
+      INFO("bound " << bound << ", " << threads << " threads: " << reused << " of " << total
+                    << " answers without a search");
+      CHECK(differ == 0);
+      CHECK(reused > total / 2);
+    }
 }

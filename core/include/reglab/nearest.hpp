@@ -3,7 +3,7 @@
 // batch: radius queries from a uniform grid of cells as wide as the radius (built
 // once per radius asked for; 1.8-2.9x faster than the k-d tree on a 1 cm room view
 // at 2.5 and 7.5 cm, the same results to the bit), nearest and k-nearest queries
-// from a FLANN k-d tree, and ICP's hinted nearest queries from a k-d tree of our
+// from a FLANN k-d tree, and ICP's hinted and tracked nearest queries from a k-d tree of our
 // own (each built on first use). Per-point queries through pcl::KdTreeFLANN
 // inside an OpenMP loop open a nested parallel region per query in FLANN;
 // batching them is what makes ICP iterations and fit evaluation cheap.
@@ -14,6 +14,22 @@
 #include "reglab/types.hpp"
 
 namespace reglab {
+
+// What one sequence of searches for the same queries (ICP's iterations: each
+// source point moved a little by each estimate) carries from one call of
+// NearestNeighbours::nearest_tracked to the next.
+struct NearestTrack {
+  std::vector<int> index;          // the answers: indices into the cloud (-1: none within max_distance)
+  std::vector<float> sq_distance;  // their squared distances (infinity for none)
+  // per query: where it was last searched, the (packed) indices of the
+  // per_query nearest points found there (-1 past the last found), and the
+  // squared distance of the per_query-th (max_distance squared when fewer)
+  std::vector<Eigen::Vector3f> at;
+  std::vector<int> near;
+  std::vector<float> reach;
+  int per_query = 0;
+  float max_distance = -1;  // the bound the state was found with
+};
 
 class NearestNeighbours {
  public:
@@ -38,13 +54,24 @@ class NearestNeighbours {
   // last iteration's partners, and queries whose answer is near the hinted point
   // are cheap. The answer is the least (squared distance, index) strictly within
   // `max_distance`, so the same with any hint or none; ties may resolve otherwise
-  // than nearest()'s. ICP's correspondences come from here: an iteration of
-  // point-to-plane on 83k points took 15.5 ms where FLANN's tree took 22.8 ms
-  // (build/bin/reglab_bench_icp, one thread). The other callers keep nearest(), so
-  // their answers (key points snapped to the cloud, metrics) are FLANN's as before.
+  // than nearest()'s. ICP's correspondences come from this tree (through
+  // nearest_tracked): an iteration of point-to-plane on 83k points took 15.5 ms
+  // where FLANN's tree took 22.8 ms (build/bin/reglab_bench_icp, one thread). The
+  // other callers keep nearest(), so their answers (key points snapped to the
+  // cloud, metrics) are FLANN's as before.
   void nearest_from(const std::vector<int>& hint, const std::vector<Eigen::Vector3f>& queries,
                     std::vector<int>& index, std::vector<float>& sq_distance, int threads = 0,
                     float max_distance = std::numeric_limits<float>::infinity()) const;
+  // nearest_from()'s answers for queries that move a little from one call to the
+  // next, into track.index / track.sq_distance. Where a query was last searched
+  // the search kept its 8 nearest points; while the least of their distances
+  // from the query is below what any other point could have come to (the 8th's
+  // distance there less how far the query moved, less a margin for float
+  // rounding: triangle inequality), that least is the answer and no search is
+  // needed. The same answers as nearest_from's, whatever the track held:
+  // tests/unit/test_nearest.cpp. A track of another size or bound starts over.
+  void nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& track, int threads = 0,
+                       float max_distance = std::numeric_limits<float>::infinity()) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:
   // what a per-point search (pcl::KdTreeFLANN in an OpenMP loop) costs one FLANN

@@ -80,10 +80,11 @@ void CorrespondenceSearch::nearest(const Eigen::Isometry3d& T, Correspondences& 
     c.moved[static_cast<size_t>(i)] = (R * src[static_cast<size_t>(i)].getVector3fMap().cast<double>() + t).cast<float>();
   // bounded: far-off points (partial overlap) cost as little as the rest
   const double max_d = o_.max_correspondence_distance;
-  // hinted by the last search's pairs: the estimate moves little between
-  // iterations, so the last partner bounds the search closely (the same answer)
-  tree_.nearest_from(c.nearest, c.moved, c.target, c.d2, threads, static_cast<float>(max_d));
-  c.nearest = c.target;
+  // tracked from the last searches: the estimate moves little between
+  // iterations, so most points keep their partner without a search (the same answer)
+  tree_.nearest_tracked(c.moved, c.track, threads, static_cast<float>(max_d));
+  c.target = c.track.index;
+  c.d2 = c.track.sq_distance;
   const auto max_d2 = static_cast<float>(max_d * max_d);
   for (size_t i = 0; i < c.target.size(); ++i)
     if (c.target[i] >= 0 && c.d2[i] > max_d2) c.target[i] = -1;

@@ -7,9 +7,9 @@
 namespace reglab::support {
 
 FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d& T, RefineResult& r,
-                    const IcpEstimator* estimator, const std::vector<int>* hint) {
+                    const IcpEstimator* estimator, const NearestTrack* track) {
   Correspondences c;
-  if (hint) c.nearest = *hint;
+  if (track) c.track = *track;
   search.nearest(T, c);
   if (estimator != nullptr) estimator->prepare_targets(c.target);
   const Cloud& tgt = *search.clouds().target;

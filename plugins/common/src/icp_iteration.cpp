@@ -107,7 +107,7 @@ IcpIterations iterate(const CorrespondenceSearch& search, const IcpEstimator& es
     }
   }
   orthonormalise(T);
-  out.nearest = std::move(pairs.nearest);
+  out.track = std::move(pairs.track);
   return out;
 }
 

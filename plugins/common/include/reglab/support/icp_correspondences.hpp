@@ -36,7 +36,7 @@ struct Correspondences {
   std::vector<Eigen::Vector3f> moved;  // the source points moved by the estimate
   std::vector<int> target;             // index of the paired target point, -1 when none or rejected
   std::vector<float> d2;               // squared distance of the nearest target point
-  std::vector<int> nearest;            // the nearest target point before the rejectors (the next search's hint)
+  NearestTrack track;                  // the searches so far (the nearest target points before the rejectors)
 };
 
 class CorrespondenceSearch {

@@ -21,9 +21,9 @@ struct FinalPairs {
 
 // Sets r.fitness, r.inlier_rmse, r.correspondences and r.information for the
 // estimate T; with `estimator`, its constraint rows at the final pairs are
-// collected and added to r.information. `hint`: the loop's last nearest target
-// points (IcpIterations::nearest), which make the search cheap, not different.
+// collected and added to r.information. `track`: the loop's searches
+// (IcpIterations::track), which make the search cheap, not different.
 FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d& T, RefineResult& r,
-                    const IcpEstimator* estimator = nullptr, const std::vector<int>* hint = nullptr);
+                    const IcpEstimator* estimator = nullptr, const NearestTrack* track = nullptr);
 
 }  // namespace reglab::support

@@ -17,7 +17,7 @@ struct IcpIterations {
   std::vector<double> rmse_per_iteration;  // RMSE of each iteration's accepted pairs, before its update
   bool criteria = false;                   // the convergence criteria were met
   std::string reason;                      // why the loop stopped early (too few pairs, undetermined estimate)
-  std::vector<int> nearest;                // the last search's nearest target points (a hint for the next search)
+  NearestTrack track;                      // the searches' state (the final evaluation continues it)
 };
 
 // Iterates from T_init. `estimator` has been prepared with the search's clouds.
