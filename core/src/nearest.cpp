@@ -552,12 +552,13 @@ void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& quer
   const float bound2 = std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
                                                                         : std::numeric_limits<float>::infinity();
   const float reach2 = 4 * bound2;
-  if (t.at.size() != n || t.per_query != K || !(t.max_distance == max_distance)) {
+  if (t.at.size() != n || t.per_query != K || !(t.max_distance == max_distance) || t.owner != impl_.get()) {
     t.at.assign(n, Eigen::Vector3f::Zero());
     t.near.assign(n * K, -1);
     t.reach.assign(n, 0.0f);  // 0: not searched yet
     t.per_query = K;
     t.max_distance = max_distance;
+    t.owner = impl_.get();
   }
   t.index.assign(n, -1);
   t.sq_distance.assign(n, std::numeric_limits<float>::infinity());

@@ -28,7 +28,8 @@ struct NearestTrack {
   std::vector<int> near;
   std::vector<float> reach;
   int per_query = 0;
-  float max_distance = -1;  // the bound the state was found with
+  float max_distance = -1;      // the bound the state was found with
+  const void* owner = nullptr;  // the index it was found in
 };
 
 class NearestNeighbours {
@@ -69,7 +70,7 @@ class NearestNeighbours {
   // distance there less how far the query moved, less a margin for float
   // rounding: triangle inequality), that least is the answer and no search is
   // needed. The same answers as nearest_from's, whatever the track held:
-  // tests/unit/test_nearest.cpp. A track of another size or bound starts over.
+  // tests/unit/test_nearest.cpp. A track of another size, bound or index starts over.
   void nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& track, int threads = 0,
                        float max_distance = std::numeric_limits<float>::infinity()) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
