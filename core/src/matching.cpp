@@ -1,4 +1,5 @@
 #include "reglab/matching.hpp"
+#include "reglab/cpu.hpp"
 #include "reglab/threads.hpp"
 
 #include <algorithm>
@@ -256,6 +257,37 @@ REGLAB_ALWAYS_INLINE void store(float* to, const Lanes& lo, const Lanes& hi) {
   std::memcpy(to + 8, &hi, sizeof hi);
 }
 
+// The T dot products of the references from sorted position j with group g
+// (accumulators a_t, b_t: the group's two halves) made squared distances, and
+// offered to the group's lists when one of them is at most a list's worst.
+template <long T, bool Swapped>
+REGLAB_ALWAYS_INLINE void offer_sums(const Sorted& r, long j, Block& b, long g, Lanes& a0, Lanes& b0, Lanes& a1,
+                                     Lanes& b1, Lanes& a2, Lanes& b2, Lanes& a3, Lanes& b3) {
+  Lanes qn_lo, qn_hi, w_lo, w_hi;
+  load(qn_lo, b.qnorm.data() + g * kLanes);
+  load(qn_hi, b.qnorm.data() + g * kLanes + 8);
+  load(w_lo, b.worst.data() + g * kLanes);
+  load(w_hi, b.worst.data() + g * kLanes + 8);
+  const float* rn = r.norm.data() + j;
+  LaneMask beats = {};
+  finish<Swapped>(a0, b0, qn_lo, qn_hi, rn[0], w_lo, w_hi, beats);
+  if constexpr (T > 1) finish<Swapped>(a1, b1, qn_lo, qn_hi, rn[1], w_lo, w_hi, beats);
+  if constexpr (T > 2) {
+    finish<Swapped>(a2, b2, qn_lo, qn_hi, rn[2], w_lo, w_hi, beats);
+    finish<Swapped>(a3, b3, qn_lo, qn_hi, rn[3], w_lo, w_hi, beats);
+  }
+  const LaneBits bits = reinterpret_cast<LaneBits>(beats);
+  if ((bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
+  float tile[T][kLanes];
+  store(tile[0], a0, b0);
+  if constexpr (T > 1) store(tile[1], a1, b1);
+  if constexpr (T > 2) {
+    store(tile[2], a2, b2);
+    store(tile[3], a3, b3);
+  }
+  offer_tile(tile, T, j, r, b, g);
+}
+
 // T (1, 2 or 4) references from sorted position j against group g, the
 // accumulators named (held in registers).
 template <long T, bool Swapped>
@@ -284,29 +316,7 @@ REGLAB_ALWAYS_INLINE void tile_step(const Sorted& r, long dim, long j, Block& b,
       b3 += hi * r3[d];
     }
   }
-  Lanes qn_lo, qn_hi, w_lo, w_hi;
-  load(qn_lo, b.qnorm.data() + g * kLanes);
-  load(qn_hi, b.qnorm.data() + g * kLanes + 8);
-  load(w_lo, b.worst.data() + g * kLanes);
-  load(w_hi, b.worst.data() + g * kLanes + 8);
-  const float* rn = r.norm.data() + j;
-  LaneMask beats = {};
-  finish<Swapped>(a0, b0, qn_lo, qn_hi, rn[0], w_lo, w_hi, beats);
-  if constexpr (T > 1) finish<Swapped>(a1, b1, qn_lo, qn_hi, rn[1], w_lo, w_hi, beats);
-  if constexpr (T > 2) {
-    finish<Swapped>(a2, b2, qn_lo, qn_hi, rn[2], w_lo, w_hi, beats);
-    finish<Swapped>(a3, b3, qn_lo, qn_hi, rn[3], w_lo, w_hi, beats);
-  }
-  const LaneBits bits = reinterpret_cast<LaneBits>(beats);
-  if ((bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
-  float tile[T][kLanes];
-  store(tile[0], a0, b0);
-  if constexpr (T > 1) store(tile[1], a1, b1);
-  if constexpr (T > 2) {
-    store(tile[2], a2, b2);
-    store(tile[3], a3, b3);
-  }
-  offer_tile(tile, T, j, r, b, g);
+  offer_sums<T, Swapped>(r, j, b, g, a0, b0, a1, b1, a2, b2, a3, b3);
 }
 
 // tile_step over the references' nonzero entries only. The dense sum adds
@@ -351,29 +361,7 @@ REGLAB_ALWAYS_INLINE void tile_step_sparse(const Sorted& r, long dim, long j, Bl
     for (int k = k2 + common; k < e2; ++k) term(a2, b2, k);
     for (int k = k3 + common; k < e3; ++k) term(a3, b3, k);
   }
-  Lanes qn_lo, qn_hi, w_lo, w_hi;
-  load(qn_lo, b.qnorm.data() + g * kLanes);
-  load(qn_hi, b.qnorm.data() + g * kLanes + 8);
-  load(w_lo, b.worst.data() + g * kLanes);
-  load(w_hi, b.worst.data() + g * kLanes + 8);
-  const float* rn = r.norm.data() + j;
-  LaneMask beats = {};
-  finish<Swapped>(a0, b0, qn_lo, qn_hi, rn[0], w_lo, w_hi, beats);
-  if constexpr (T > 1) finish<Swapped>(a1, b1, qn_lo, qn_hi, rn[1], w_lo, w_hi, beats);
-  if constexpr (T > 2) {
-    finish<Swapped>(a2, b2, qn_lo, qn_hi, rn[2], w_lo, w_hi, beats);
-    finish<Swapped>(a3, b3, qn_lo, qn_hi, rn[3], w_lo, w_hi, beats);
-  }
-  const LaneBits bits = reinterpret_cast<LaneBits>(beats);
-  if ((bits[0] | bits[1] | bits[2] | bits[3]) == 0) return;
-  float tile[T][kLanes];
-  store(tile[0], a0, b0);
-  if constexpr (T > 1) store(tile[1], a1, b1);
-  if constexpr (T > 2) {
-    store(tile[2], a2, b2);
-    store(tile[3], a3, b3);
-  }
-  offer_tile(tile, T, j, r, b, g);
+  offer_sums<T, Swapped>(r, j, b, g, a0, b0, a1, b1, a2, b2, a3, b3);
 }
 
 // True when no reference at sorted position j or beyond it on its side (Right:
@@ -468,7 +456,7 @@ using Scan = void (*)(const Sorted&, long, bool, Block&);
 // The AVX2 copy where the CPU has it (and the test hook allows it), else the baseline.
 Scan scan_kernel() {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (wide_allowed.load() && __builtin_cpu_supports("avx2")) return scan_block_avx2;
+  if (wide_allowed.load() && cpu_has_avx2()) return scan_block_avx2;
 #endif
   return scan_block_baseline;
 }

@@ -545,7 +545,8 @@ void NearestNeighbours::nearest_from(const std::vector<int>& hint, const std::ve
   }
 }
 
-void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& t, int threads,
+void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& t,
+                                        std::vector<int>& index, std::vector<float>& sq_distance, int threads,
                                         float max_distance) const {
   constexpr int K = KdTree::kTrack;
   const size_t n = queries.size();
@@ -560,8 +561,8 @@ void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& quer
     t.max_distance = max_distance;
     t.owner = impl_.get();
   }
-  t.index.assign(n, -1);
-  t.sq_distance.assign(n, std::numeric_limits<float>::infinity());
+  index.assign(n, -1);
+  sq_distance.assign(n, std::numeric_limits<float>::infinity());
   if (impl_->original.empty() || n == 0) return;
   const KdTree& tree = impl_->nearest_index();
   const std::vector<float>& xyz = impl_->xyz;
@@ -596,7 +597,7 @@ void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& quer
                          (q.cast<double>() - t.at[k].cast<double>()).norm();
       const double others = far > 0 ? far * far * (1 - e) : 0;  // no other point's float squared distance is below
       if (j >= 0 && d < bound2 && static_cast<double>(d) < others) {
-        t.index[k] = impl_->original[static_cast<size_t>(j)], t.sq_distance[k] = d;
+        index[k] = impl_->original[static_cast<size_t>(j)], sq_distance[k] = d;
         continue;
       }
       if (!(d < bound2) && others >= static_cast<double>(bound2)) continue;  // nothing within the bound
@@ -608,7 +609,7 @@ void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& quer
     for (int c = 0; c < K; ++c) near[c] = c < least.size ? least.index[static_cast<size_t>(c)] : -1;
     t.reach[k] = least.size == K ? least.d2[K - 1] : reach2;
     if (least.size > 0 && least.d2[0] < bound2)
-      t.index[k] = impl_->original[static_cast<size_t>(least.index[0])], t.sq_distance[k] = least.d2[0];
+      index[k] = impl_->original[static_cast<size_t>(least.index[0])], sq_distance[k] = least.d2[0];
   }
 }
 

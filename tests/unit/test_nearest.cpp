@@ -259,13 +259,14 @@ TEST_CASE("nearest_tracked: nearest_from's answers after every motion, with most
         std::vector<Eigen::Vector3f> queries(base.size());
         for (size_t i = 0; i < base.size(); ++i) queries[i] = (T * base[i].cast<double>()).cast<float>();
         if (step % 7 == 3) queries[5] = Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN());
-        nn.nearest_tracked(queries, track, threads, bound);
+        std::vector<int> got;
+        std::vector<float> got_d2;
+        nn.nearest_tracked(queries, track, got, got_d2, threads, bound);
         std::vector<int> want;
         std::vector<float> want_d2;
         nn.nearest_from({}, queries, want, want_d2, threads, bound);
         for (size_t i = 0; i < queries.size(); ++i) {
-          differ += track.index[i] != want[i] ||
-                    !(want[i] < 0 ? std::isinf(track.sq_distance[i]) : same_bits(track.sq_distance[i], want_d2[i]));
+          differ += got[i] != want[i] || !(want[i] < 0 ? std::isinf(got_d2[i]) : same_bits(got_d2[i], want_d2[i]));
           reused += step > 0 && track.at[i] != queries[i];  // not searched at this call
         }
         total += step > 0 ? queries.size() : 0;

@@ -19,8 +19,6 @@ namespace reglab {
 // source point moved a little by each estimate) carries from one call of
 // NearestNeighbours::nearest_tracked to the next.
 struct NearestTrack {
-  std::vector<int> index;          // the answers: indices into the cloud (-1: none within max_distance)
-  std::vector<float> sq_distance;  // their squared distances (infinity for none)
   // per query: where it was last searched, the (packed) indices of the
   // per_query nearest points found there (-1 past the last found), and the
   // squared distance of the per_query-th (max_distance squared when fewer)
@@ -63,15 +61,16 @@ class NearestNeighbours {
   void nearest_from(const std::vector<int>& hint, const std::vector<Eigen::Vector3f>& queries,
                     std::vector<int>& index, std::vector<float>& sq_distance, int threads = 0,
                     float max_distance = std::numeric_limits<float>::infinity()) const;
-  // nearest_from()'s answers for queries that move a little from one call to the
-  // next, into track.index / track.sq_distance. Where a query was last searched
+  // nearest_from()'s answers (index, sq_distance) for queries that move a little
+  // from one call to the next, `track` carried between the calls. Where a query was last searched
   // the search kept its 8 nearest points; while the least of their distances
   // from the query is below what any other point could have come to (the 8th's
   // distance there less how far the query moved, less a margin for float
   // rounding: triangle inequality), that least is the answer and no search is
   // needed. The same answers as nearest_from's, whatever the track held:
   // tests/unit/test_nearest.cpp. A track of another size, bound or index starts over.
-  void nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& track, int threads = 0,
+  void nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& track, std::vector<int>& index,
+                       std::vector<float>& sq_distance, int threads = 0,
                        float max_distance = std::numeric_limits<float>::infinity()) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:

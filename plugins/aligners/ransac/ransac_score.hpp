@@ -13,6 +13,7 @@
 #include <array>
 #include <vector>
 
+#include "reglab/cpu.hpp"
 #include "reglab/types.hpp"
 
 namespace reglab::ransac {
@@ -51,7 +52,7 @@ class Residuals {
   // rule on squared()'s residuals (tests/aligners), with the AVX2 copy or without.
   void score(const Eigen::Matrix3f& R, const Eigen::Vector3f& t, const std::vector<Correspondence>& all, float thr2,
              long& count, double& err) const {
-    static const auto kernel = wide_score_allowed() ? &Residuals::kernel_avx2 : &Residuals::kernel_baseline;
+    static const auto kernel = cpu_has_avx2() ? &Residuals::kernel_avx2 : &Residuals::kernel_baseline;
     (this->*kernel)(Motion(R, t), all.data(), thr2, count, err);
   }
   // The kernel without AVX2, whatever the CPU (the tests compare the two).
@@ -60,13 +61,6 @@ class Residuals {
     kernel_baseline(Motion(R, t), all.data(), thr2, count, err);
   }
  private:
-  static bool wide_score_allowed() {
-#if defined(__x86_64__)
-    return __builtin_cpu_supports("avx2");
-#else
-    return false;
-#endif
-  }
 
   struct Motion {
     float r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2;

@@ -82,9 +82,7 @@ void CorrespondenceSearch::nearest(const Eigen::Isometry3d& T, Correspondences& 
   const double max_d = o_.max_correspondence_distance;
   // tracked from the last searches: the estimate moves little between
   // iterations, so most points keep their partner without a search (the same answer)
-  tree_.nearest_tracked(c.moved, c.track, threads, static_cast<float>(max_d));
-  c.target = c.track.index;
-  c.d2 = c.track.sq_distance;
+  tree_.nearest_tracked(c.moved, c.track, c.target, c.d2, threads, static_cast<float>(max_d));
   const auto max_d2 = static_cast<float>(max_d * max_d);
   for (size_t i = 0; i < c.target.size(); ++i)
     if (c.target[i] >= 0 && c.d2[i] > max_d2) c.target[i] = -1;

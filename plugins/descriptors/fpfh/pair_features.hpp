@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <cstring>
 
+#include "reglab/cpu.hpp"
 #include "reglab/types.hpp"
 
 #if defined(__SSE2__)
@@ -120,7 +121,7 @@ class PairBatch {
 
   // The pairs (a, b[l]) for l < n (n <= kLanes).
   static void pairs(const Point& a, const Point* const* b, int n, Result& out) {
-    static const auto kernel = wide_allowed() ? &kernel_avx2 : &kernel_baseline;
+    static const auto kernel = cpu_has_avx2() ? &kernel_avx2 : &kernel_baseline;
     kernel(a, b, n, out);
   }
   // The kernel without AVX2, whatever the CPU (the tests compare the two).
@@ -133,14 +134,6 @@ class PairBatch {
   using Mask = int __attribute__((vector_size(kLanes * sizeof(int))));
   using Half = double __attribute__((vector_size(4 * sizeof(double))));
   using HalfInt = int __attribute__((vector_size(4 * sizeof(int))));
-
-  static bool wide_allowed() {
-#if defined(__x86_64__)
-    return __builtin_cpu_supports("avx2");
-#else
-    return false;
-#endif
-  }
 
   // Lane-wise square root (correctly rounded, as sqrtss).
   __attribute__((always_inline)) static void root(Lanes& v) {
