@@ -49,32 +49,34 @@ class RadiusGrid {
     std::sort(order.begin(), order.end());
     for (auto& v : coord_) v.resize(n);
     index_.resize(n);
-    size_t cells = 0;
-    for (size_t i = 0; i < n; ++i) cells += i == 0 || order[i].first != order[i - 1].first;
-    capacity_ = 16;
-    while (capacity_ < 2 * cells) capacity_ *= 2;
-    slots_.assign(capacity_, Slot{});
-    for (size_t i = 0; i < n;) {
-      size_t j = i;
-      for (; j < n && order[j].first == order[i].first; ++j) {
-        const auto p = static_cast<size_t>(order[j].second);
-        for (size_t a = 0; a < 3; ++a) coord_[a][j] = xyz[3 * p + a];
-        index_[j] = order[j].second;
+    cell_key_.clear();
+    cell_begin_.clear();
+    for (size_t j = 0; j < n; ++j) {
+      const auto p = static_cast<size_t>(order[j].second);
+      for (size_t a = 0; a < 3; ++a) coord_[a][j] = xyz[3 * p + a];
+      index_[j] = order[j].second;
+      if (j == 0 || order[j].first != order[j - 1].first) {
+        cell_key_.push_back(order[j].first);
+        cell_begin_.push_back(static_cast<int>(j));
       }
-      Slot& slot = slots_[find(order[i].first)];
-      slot = {order[i].first, static_cast<int>(i), static_cast<int>(j)};
-      i = j;
     }
+    cell_begin_.push_back(static_cast<int>(n));
     return true;
   }
 
-  // For every finite query, emit(i, keys): the points within sqrt(r2) of query i
-  // as key(squared distance, packed index), sorted (in scan order with `sorted`
-  // false). Queries are grouped by cell, so the cells around one are looked up
-  // once for all the queries in it; the three cells of a row along x are
-  // contiguous in the point arrays, so a query scans at most nine runs of points.
+  // For every finite query with a neighbour, emit(i, neighbourhood): the points
+  // within sqrt(r2) of query i (their indices through `original`), sorted by
+  // (squared distance, index) (in scan order with `sorted` false). Queries are
+  // grouped by cell and the groups taken in key order (z, then y, then x cell);
+  // the three cells of a row along x are contiguous in the point arrays, so a
+  // group reads nine runs of points, one per row (y + dy, z + dz). The first and
+  // last cell of each row's run only move forward from one group to the next (the
+  // keys they are looked for at increase with the group's), so they are found by
+  // nine pairs of cursors walking the sorted cell keys, where a hash table's 27
+  // random lookups per group missed the cache (a fifth of the batch's time).
   template <class Emit>
-  void batch(const std::vector<Eigen::Vector3f>& queries, float r2, int threads, bool sorted, Emit&& emit) const {
+  void batch(const std::vector<Eigen::Vector3f>& queries, float r2, int threads, bool sorted,
+             const std::vector<int>& original, Emit&& emit) const {
     std::vector<std::pair<uint64_t, int>> order;
     order.reserve(queries.size());
     for (size_t i = 0; i < queries.size(); ++i) {
@@ -86,53 +88,78 @@ class RadiusGrid {
       if (inside) order.emplace_back(pack(c[0], c[1], c[2]), static_cast<int>(i));  // else nothing is near
     }
     std::sort(order.begin(), order.end());
+    // the queries in group order, contiguous (read in the scan's inner loop)
+    std::vector<float> qxyz(3 * order.size());
+    for (size_t m = 0; m < order.size(); ++m)
+      std::memcpy(&qxyz[3 * m], queries[static_cast<size_t>(order[m].second)].data(), 3 * sizeof(float));
     std::vector<size_t> groups;  // where each cell's queries start in `order`
     for (size_t i = 0; i < order.size(); ++i)
       if (i == 0 || order[i].first != order[i - 1].first) groups.push_back(i);
     groups.push_back(order.size());
     const long ngroups = static_cast<long>(groups.size()) - 1;
+    constexpr long kChunk = 64;  // groups per task: the cursors start with a binary search per task
+    const long nchunks = (ngroups + kChunk - 1) / kChunk;
+    const uint64_t* ck = cell_key_.data();
+    const size_t ncells = cell_key_.size();
     (void)threads;
 #pragma omp parallel num_threads(threads)
     {
       std::vector<std::pair<int, int>> runs;
       std::vector<uint64_t> keys;
-#pragma omp for schedule(dynamic, 16)
-      for (long g = 0; g < ngroups; ++g) {
-        const uint64_t key = order[groups[static_cast<size_t>(g)]].first;
-        const auto x = static_cast<int64_t>(key & (kSpan - 1)), y = static_cast<int64_t>((key >> kBits) & (kSpan - 1)),
-                   z = static_cast<int64_t>(key >> (2 * kBits));
-        runs.clear();
-        for (int64_t dz = -1; dz <= 1; ++dz)
-          for (int64_t dy = -1; dy <= 1; ++dy)
-            for (int64_t dx = -1; dx <= 1; ++dx) {
-              const Slot& slot = slots_[find(pack(x + dx, y + dy, z + dz))];
-              if (slot.begin < 0) continue;
-              if (!runs.empty() && runs.back().second == slot.begin)
-                runs.back().second = slot.end;  // the next cell along x: one run
-              else
-                runs.emplace_back(slot.begin, slot.end);
+      std::vector<int> index;
+      std::vector<float> d2s;
+      size_t lo[9], hi[9];  // per row: the first cell at or after x - 1, the first after x + 1
+#pragma omp for schedule(dynamic, 1)
+      for (long chunk = 0; chunk < nchunks; ++chunk) {
+        const long g0 = chunk * kChunk, g1 = std::min(ngroups, g0 + kChunk);
+        for (long g = g0; g < g1; ++g) {
+          const uint64_t key = order[groups[static_cast<size_t>(g)]].first;
+          const auto x = static_cast<int64_t>(key & (kSpan - 1)),
+                     y = static_cast<int64_t>((key >> kBits) & (kSpan - 1)), z = static_cast<int64_t>(key >> (2 * kBits));
+          runs.clear();
+          int row = 0;
+          for (int64_t dz = -1; dz <= 1; ++dz)
+            for (int64_t dy = -1; dy <= 1; ++dy, ++row) {
+              const uint64_t first = pack(x - 1, y + dy, z + dz), last = pack(x + 1, y + dy, z + dz);
+              size_t& l = lo[row];
+              size_t& h = hi[row];
+              if (g == g0) {
+                l = static_cast<size_t>(std::lower_bound(ck, ck + ncells, first) - ck);
+                h = static_cast<size_t>(std::upper_bound(ck + l, ck + ncells, last) - ck);
+              } else {
+                while (l < ncells && ck[l] < first) ++l;
+                if (h < l) h = l;
+                while (h < ncells && ck[h] <= last) ++h;
+              }
+              if (h > l) runs.emplace_back(cell_begin_[l], cell_begin_[h]);
             }
-        size_t candidates = 0;
-        for (const auto& [b, e] : runs) candidates += static_cast<size_t>(e - b);
-        const float *px = coord_[0].data(), *py = coord_[1].data(), *pz = coord_[2].data();
-        for (size_t m = groups[static_cast<size_t>(g)]; m < groups[static_cast<size_t>(g) + 1]; ++m) {
-          const int i = order[m].second;
-          const float* q = queries[static_cast<size_t>(i)].data();
-          // every candidate written, the count advanced only for those within the
-          // radius: no branch to mispredict on the test (a third of the candidates
-          // pass), the same keys in the same order
+          size_t candidates = 0;
+          for (const auto& [b, e] : runs) candidates += static_cast<size_t>(e - b);
+          const float *px = coord_[0].data(), *py = coord_[1].data(), *pz = coord_[2].data();
           keys.resize(candidates);
-          size_t n = 0;
-          for (const auto& [b, e] : runs)
-            for (int j = b; j < e; ++j) {
-              const float ex = q[0] - px[j], ey = q[1] - py[j], ez = q[2] - pz[j];
-              const float d2 = (ex * ex + ey * ey) + ez * ez;
-              keys[n] = pair_key(d2, index_[static_cast<size_t>(j)]);
-              n += d2 < r2;
+          for (size_t m = groups[static_cast<size_t>(g)]; m < groups[static_cast<size_t>(g) + 1]; ++m) {
+            const float* q = &qxyz[3 * m];
+            // every candidate written, the count advanced only for those within the
+            // radius: no branch to mispredict on the test (a third of the candidates
+            // pass), the same keys in the same order
+            size_t n = 0;
+            for (const auto& [b, e] : runs)
+              for (int j = b; j < e; ++j) {
+                const float ex = q[0] - px[j], ey = q[1] - py[j], ez = q[2] - pz[j];
+                const float d2 = (ex * ex + ey * ey) + ez * ez;
+                keys[n] = pair_key(d2, index_[static_cast<size_t>(j)]);
+                n += d2 < r2;
+              }
+            if (n == 0) continue;
+            if (sorted) std::sort(keys.begin(), keys.begin() + static_cast<std::ptrdiff_t>(n));
+            index.resize(n);
+            d2s.resize(n);
+            for (size_t k = 0; k < n; ++k) {
+              index[k] = original[static_cast<size_t>(index_of(keys[k]))];
+              d2s[k] = distance_of(keys[k]);
             }
-          keys.resize(n);
-          if (sorted) std::sort(keys.begin(), keys.end());
-          emit(static_cast<size_t>(i), keys);
+            emit(static_cast<size_t>(order[m].second), Neighbourhood{index.data(), d2s.data(), n});
+          }
         }
       }
     }
@@ -155,10 +182,6 @@ class RadiusGrid {
   }
 
  private:
-  struct Slot {
-    uint64_t key = ~uint64_t{0};
-    int begin = -1, end = -1;
-  };
   // In double: the float difference to the origin could round a neighbour two cells
   // away on a wide scan. Far-off queries clamp to cells no point is in.
   int64_t cell_of(float v, size_t a) const {
@@ -169,19 +192,13 @@ class RadiusGrid {
     return static_cast<uint64_t>(x) | (static_cast<uint64_t>(y) << kBits) | (static_cast<uint64_t>(z) << (2 * kBits));
   }
   uint64_t key_of(const float* p) const { return pack(cell_of(p[0], 0), cell_of(p[1], 1), cell_of(p[2], 2)); }
-  // The slot of `key`: where it is, or the empty slot where it would go (linear probing).
-  size_t find(uint64_t key) const {
-    size_t h = static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> 20) & (capacity_ - 1);
-    while (slots_[h].begin >= 0 && slots_[h].key != key) h = (h + 1) & (capacity_ - 1);
-    return h;
-  }
 
   double cell_ = 0;
   std::array<double, 3> origin_{};
   std::array<std::vector<float>, 3> coord_;  // the points, cell by cell
   std::vector<int> index_;                   // their packed indices
-  std::vector<Slot> slots_;
-  size_t capacity_ = 0;
+  std::vector<uint64_t> cell_key_;           // the occupied cells' keys, ascending
+  std::vector<int> cell_begin_;              // where each cell's points start (and the end)
 };
 
 }  // namespace radius_grid
@@ -450,21 +467,22 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
   const auto r2 = static_cast<float>(radius * radius);  // as PCL rounds it
   if (k <= 0) {
     if (const auto grid = impl_->grid(static_cast<float>(radius))) {
-      grid->batch(queries, r2, threads > 0 ? threads : thread_budget(), sorted,
-                  [&](size_t i, const std::vector<uint64_t>& keys) {
-                    auto& list = out[i];
-                    list.resize(keys.size());
-                    for (size_t m = 0; m < keys.size(); ++m)
-                      list[m] = impl_->original[static_cast<size_t>(RadiusGrid::index_of(keys[m]))];
-                    if (sq_distances) {
-                      auto& d = (*sq_distances)[i];
-                      d.resize(keys.size());
-                      for (size_t m = 0; m < keys.size(); ++m) d[m] = RadiusGrid::distance_of(keys[m]);
-                    }
+      grid->batch(queries, r2, threads > 0 ? threads : thread_budget(), sorted, impl_->original,
+                  [&](size_t i, const Neighbourhood& n) {
+                    out[i].assign(n.begin(), n.end());
+                    if (sq_distances) (*sq_distances)[i].assign(n.sq_distance, n.sq_distance + n.n);
                   });
       return out;
     }
   }
+  return flann_neighbours(queries, radius, k, threads, sq_distances);
+}
+
+std::vector<std::vector<int>> NearestNeighbours::flann_neighbours(const std::vector<Eigen::Vector3f>& queries,
+                                                                 double radius, int k, int threads,
+                                                                 std::vector<std::vector<float>>* sq_distances) const {
+  std::vector<std::vector<int>> out(queries.size());
+  const auto r2 = static_cast<float>(radius * radius);
   std::vector<float> q(queries.size() * 3);
   for (size_t i = 0; i < queries.size(); ++i) {
     q[3 * i] = queries[i].x();
@@ -481,6 +499,77 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
   for (auto& list : out)
     for (auto& i : list) i = impl_->original[static_cast<size_t>(i)];
   if (sq_distances) *sq_distances = std::move(d2);
+  return out;
+}
+
+void NearestNeighbours::visit_neighbours_impl(const std::vector<Eigen::Vector3f>& queries, double radius, int threads,
+                                              bool sorted, void* visitor, VisitFn fn) const {
+  if (impl_->original.empty() || queries.empty() || !(radius > 0)) return;
+  const int nthreads = threads > 0 ? threads : thread_budget();
+  if (const auto grid = impl_->grid(static_cast<float>(radius))) {
+    grid->batch(queries, static_cast<float>(radius * radius), nthreads, sorted, impl_->original,
+                [&](size_t i, const Neighbourhood& n) { fn(visitor, i, n); });
+    return;
+  }
+  // a radius too small for the grid's keys against the extent: FLANN's tree, in
+  // blocks that bound the lists' memory
+  constexpr size_t kBlock = 16384;
+  std::vector<std::vector<float>> d2;
+  std::vector<Eigen::Vector3f> block;
+  for (size_t start = 0; start < queries.size(); start += kBlock) {
+    const size_t len = std::min(kBlock, queries.size() - start);
+    block.assign(queries.begin() + static_cast<std::ptrdiff_t>(start),
+                 queries.begin() + static_cast<std::ptrdiff_t>(start + len));
+    const auto lists = flann_neighbours(block, radius, 0, nthreads, &d2);
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 256)
+    for (long j = 0; j < static_cast<long>(len); ++j) {
+      const auto b = static_cast<size_t>(j);
+      if (!lists[b].empty()) fn(visitor, start + b, Neighbourhood{lists[b].data(), d2[b].data(), lists[b].size()});
+    }
+  }
+}
+
+Neighbourhoods NearestNeighbours::neighbourhoods(const std::vector<Eigen::Vector3f>& queries, double radius,
+                                                 int threads, bool sorted, bool distances) const {
+  // Each thread appends the lists it finds to its own arrays; then every list is
+  // copied to its query's place.
+  const int nthreads = threads > 0 ? threads : thread_budget();
+  struct Found {
+    std::vector<int> index;
+    std::vector<float> sq_distance;
+  };
+  std::vector<Found> found(static_cast<size_t>(std::max(1, nthreads)));
+  std::vector<std::pair<int, size_t>> where(queries.size(), {-1, 0});  // (thread, position)
+  Neighbourhoods out;
+  out.offset.assign(queries.size() + 1, 0);
+  visit_neighbours(queries, radius, nthreads, sorted, [&](size_t i, const Neighbourhood& n) {
+#ifdef _OPENMP
+    const int t = omp_get_thread_num();
+#else
+    const int t = 0;
+#endif
+    Found& f = found[static_cast<size_t>(t)];
+    where[i] = {t, f.index.size()};
+    out.offset[i + 1] = n.n;
+    f.index.insert(f.index.end(), n.begin(), n.end());
+    if (distances) f.sq_distance.insert(f.sq_distance.end(), n.sq_distance, n.sq_distance + n.n);
+  });
+  for (size_t i = 0; i < queries.size(); ++i) out.offset[i + 1] += out.offset[i];
+  out.index.resize(out.offset.back());
+  if (distances) out.sq_distance.resize(out.offset.back());
+#pragma omp parallel for num_threads(nthreads) schedule(static)
+  for (long j = 0; j < static_cast<long>(queries.size()); ++j) {
+    const auto i = static_cast<size_t>(j);
+    const auto [t, at] = where[i];
+    if (t < 0) continue;
+    const Found& f = found[static_cast<size_t>(t)];
+    const size_t n = out.offset[i + 1] - out.offset[i];
+    std::copy_n(f.index.begin() + static_cast<std::ptrdiff_t>(at), n,
+                out.index.begin() + static_cast<std::ptrdiff_t>(out.offset[i]));
+    if (distances)
+      std::copy_n(f.sq_distance.begin() + static_cast<std::ptrdiff_t>(at), n,
+                  out.sq_distance.begin() + static_cast<std::ptrdiff_t>(out.offset[i]));
+  }
   return out;
 }
 

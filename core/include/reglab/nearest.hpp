@@ -9,6 +9,7 @@
 // batching them is what makes ICP iterations and fit evaluation cheap.
 #include <limits>
 #include <memory>
+#include <type_traits>
 #include <vector>
 
 #include "reglab/types.hpp"
@@ -28,6 +29,37 @@ struct NearestTrack {
   int per_query = 0;
   float max_distance = -1;      // the bound the state was found with
   const void* owner = nullptr;  // the index it was found in
+};
+
+// One query's neighbours as a radius search hands them over: n indices (as
+// NearestNeighbours' results: into the indexed cloud or points) and their squared
+// distances, nearest first when the search was sorted. Valid during the call only.
+struct Neighbourhood {
+  const int* index = nullptr;
+  const float* sq_distance = nullptr;
+  size_t n = 0;
+  size_t size() const { return n; }
+  bool empty() const { return n == 0; }
+  const int* begin() const { return index; }
+  const int* end() const { return index + n; }
+  int operator[](size_t m) const { return index[m]; }
+};
+
+// The neighbour lists of many queries in flat arrays: query i's neighbours are
+// index[offset[i], offset[i + 1]), with their squared distances at the same
+// positions of sq_distance (empty when not asked for). One allocation for all
+// lists, where a std::vector per query costs two allocations and two frees per
+// query: a third of a radius batch's time on a 1 cm room view (148k queries of
+// 15 neighbours: 0.17 s as vectors).
+struct Neighbourhoods {
+  std::vector<size_t> offset;  // queries + 1 entries
+  std::vector<int> index;
+  std::vector<float> sq_distance;
+  size_t size() const { return offset.empty() ? 0 : offset.size() - 1; }
+  size_t count(size_t i) const { return offset[i + 1] - offset[i]; }
+  Neighbourhood operator[](size_t i) const {
+    return {index.data() + offset[i], sq_distance.empty() ? nullptr : sq_distance.data() + offset[i], count(i)};
+  }
 };
 
 class NearestNeighbours {
@@ -90,8 +122,30 @@ class NearestNeighbours {
                                            int threads = 0,
                                            std::vector<std::vector<float>>* sq_distances = nullptr,
                                            bool sorted = true) const;
+  // The radius search of neighbours(queries, radius, 0, ..., sorted), its lists in
+  // one Neighbourhoods (`distances` false leaves sq_distance empty): the same
+  // neighbours in the same order.
+  Neighbourhoods neighbourhoods(const std::vector<Eigen::Vector3f>& queries, double radius, int threads = 0,
+                                bool sorted = true, bool distances = true) const;
+  // The same search, each list handed to `visit(query, neighbourhood)` as it is
+  // found, never stored: for callers that reduce a list to a few numbers (a
+  // normal, a count). `visit` is called concurrently from up to `threads` threads,
+  // once for each finite query that has a neighbour, in no particular order; it
+  // must only write what belongs to its query.
+  template <class Visit>
+  void visit_neighbours(const std::vector<Eigen::Vector3f>& queries, double radius, int threads, bool sorted,
+                        Visit&& visit) const {
+    visit_neighbours_impl(queries, radius, threads, sorted, &visit, [](void* v, size_t i, const Neighbourhood& n) {
+      (*static_cast<std::remove_reference_t<Visit>*>(v))(i, n);
+    });
+  }
 
  private:
+  using VisitFn = void (*)(void*, size_t, const Neighbourhood&);
+  std::vector<std::vector<int>> flann_neighbours(const std::vector<Eigen::Vector3f>& queries, double radius, int k,
+                                                 int threads, std::vector<std::vector<float>>* sq_distances) const;
+  void visit_neighbours_impl(const std::vector<Eigen::Vector3f>& queries, double radius, int threads, bool sorted,
+                             void* visitor, VisitFn fn) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

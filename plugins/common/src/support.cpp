@@ -63,9 +63,10 @@ void estimate_normals(Cloud& cloud, double radius, int knn, int nthreads) {
   // pcl::computePointNormal and viewpoint flip), with the neighbour searches batched:
   // its per-point pcl::KdTreeFLANN query opens a FLANN OpenMP region per point, a
   // futex system call each, about 60 % of this filter's time on a 148k-point Kinect
-  // frame (measured with perf on the room pan). Blocks bound the neighbour lists'
-  // memory; every point's result depends on its own neighbourhood only, so the
-  // thread count does not change it.
+  // frame (measured with perf on the room pan). A radius neighbourhood becomes its
+  // normal as the search finds it (NearestNeighbours::visit_neighbours), never
+  // stored: storing the lists took as long as finding them. Every point's result
+  // depends on its own neighbourhood only, so the thread count does not change it.
   const NearestNeighbours index(cloud);
   const Eigen::Vector4f o = cloud.sensor_origin_;
   constexpr float nan = std::numeric_limits<float>::quiet_NaN();
@@ -74,23 +75,35 @@ void estimate_normals(Cloud& cloud, double radius, int knn, int nthreads) {
   for (size_t i = 0; i < cloud.size(); ++i)
     if (is_finite(cloud[i])) finite.push_back(static_cast<int>(i));
   std::vector<Eigen::Vector4f> result(cloud.size(), Eigen::Vector4f::Constant(nan));  // normal, curvature
-  const size_t block = 16384;
-  std::vector<Eigen::Vector3f> queries;
-  for (size_t start = 0; start < finite.size(); start += block) {
-    const size_t len = std::min(block, finite.size() - start);
-    queries.resize(len);
-    for (size_t j = 0; j < len; ++j) queries[j] = cloud[static_cast<size_t>(finite[start + j])].getVector3fMap();
-    const auto nn = index.neighbours(queries, static_cast<float>(radius), knn, nthreads);
+  const auto normal_of = [&](size_t i, const pcl::Indices& list) {
+    Eigen::Vector4f n;
+    float curvature = nan;
+    if (list.empty() || !pcl::computePointNormal(cloud, list, n, curvature)) return;
+    pcl::flipNormalTowardsViewpoint(cloud[i], o.x(), o.y(), o.z(), n[0], n[1], n[2]);
+    result[i] = Eigen::Vector4f(n[0], n[1], n[2], curvature);
+  };
+  std::vector<Eigen::Vector3f> queries(finite.size());
+  for (size_t j = 0; j < finite.size(); ++j) queries[j] = cloud[static_cast<size_t>(finite[j])].getVector3fMap();
+  if (knn > 0) {
+    // k nearest: FLANN's k-d tree, in blocks that bound the lists' memory
+    const size_t block = 16384;
+    std::vector<Eigen::Vector3f> part;
+    for (size_t start = 0; start < finite.size(); start += block) {
+      const size_t len = std::min(block, finite.size() - start);
+      part.assign(queries.begin() + static_cast<std::ptrdiff_t>(start),
+                  queries.begin() + static_cast<std::ptrdiff_t>(start + len));
+      const auto nn = index.neighbours(part, 0, knn, nthreads);
 #pragma omp parallel for num_threads(nthreads) schedule(static)
-    for (long j = 0; j < static_cast<long>(len); ++j) {
-      const auto i = static_cast<size_t>(finite[start + static_cast<size_t>(j)]);
-      Eigen::Vector4f n;
-      float curvature = nan;
-      const pcl::Indices& list = nn[static_cast<size_t>(j)];
-      if (list.empty() || !pcl::computePointNormal(cloud, list, n, curvature)) continue;
-      pcl::flipNormalTowardsViewpoint(cloud[i], o.x(), o.y(), o.z(), n[0], n[1], n[2]);
-      result[i] = Eigen::Vector4f(n[0], n[1], n[2], curvature);
+      for (long j = 0; j < static_cast<long>(len); ++j)
+        normal_of(static_cast<size_t>(finite[start + static_cast<size_t>(j)]), nn[static_cast<size_t>(j)]);
     }
+  } else {
+    // the radius as a float, as PCL passes it
+    index.visit_neighbours(queries, static_cast<float>(radius), nthreads, true, [&](size_t j, const Neighbourhood& nb) {
+      thread_local pcl::Indices list;  // PCL takes its indices as a vector
+      list.assign(nb.begin(), nb.end());
+      normal_of(static_cast<size_t>(finite[j]), list);
+    });
   }
   for (size_t i = 0; i < cloud.size(); ++i) {
     cloud[i].normal_x = result[i][0];

@@ -80,75 +80,58 @@ inline void count_bins_shared(const PairBins& b, int* count) {
 // surface index -> row in `table`). A pair of two needed points within the radius
 // of each other (the radius test is symmetric: FLANN's squared distance is the
 // same both ways) is computed once, by the lower index, which counts its bins for
-// both: half the arccosines and arctangents. Neighbour lists are held for a block
-// of needed points at a time, at most kBlockEntries entries (bounded memory at
-// full resolution, where a list holds thousands); a pair across two blocks is
-// computed by each side for itself.
-constexpr size_t kBlockEntries = size_t{1} << 22;
-
+// both: half the arccosines and arctangents. Each needed point's pairs are
+// computed as the search finds its neighbourhood (visit_neighbours, in the
+// search's own order: the counts are integers, the order does not matter), so no
+// list is stored.
 void spfh_table(const reglab::Cloud& surface, const reglab::NearestNeighbours& index, double radius, int threads,
                 const std::vector<int>& needed, const std::vector<int>& row_of, std::vector<Histogram>& table) {
   table.assign(needed.size(), Histogram{});
-  const size_t chunk = 8192;  // queries per neighbour batch
-  std::vector<Eigen::Vector3f> queries;
-  size_t first = 0;  // the block's first row
-  while (first < needed.size()) {
-    std::vector<std::vector<int>> nn;
-    size_t entries = 0;
-    while (first + nn.size() < needed.size() && (nn.empty() || entries < kBlockEntries)) {
-      const size_t start = first + nn.size(), len = std::min(chunk, needed.size() - start);
-      queries.resize(len);
-      for (size_t j = 0; j < len; ++j) queries[j] = surface[static_cast<size_t>(needed[start + j])].getVector3fMap();
-      // in the search's own order: the counts are integers, the order does not matter
-      auto chunk_nn = index.neighbours(queries, radius, 0, threads, nullptr, false);
-      for (auto& list : chunk_nn) entries += list.size(), nn.push_back(std::move(list));
-    }
-    const long rows = static_cast<long>(nn.size());
-    const int last = static_cast<int>(first + nn.size());  // rows [first, last) are in this block
-    // per row: what its own pairs count (its thread only) and what lower rows count for it
-    std::vector<Counts> own(nn.size(), Counts{}), given(nn.size(), Counts{});
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 64)
-    for (long r = 0; r < rows; ++r) {
-      const int p = needed[first + static_cast<size_t>(r)];
-      const reglab::Point& a = surface[static_cast<size_t>(p)];
-      int* mine = own[static_cast<size_t>(r)].data();
-      // the pairs this row computes, PairBatch::kLanes at a time: the partner,
-      // and its row in `given` when it is in this block (else -1)
-      const reglab::Point* partner[PairBatch::kLanes];
-      long partner_row[PairBatch::kLanes];
-      PairBatch::Result batch;
-      const PairBins* bins = batch.bins;
-      int n = 0;
-      const auto flush = [&] {
-        PairBatch::pairs(a, partner, n, batch);
-        for (int l = 0; l < n; ++l) {
-          count_bins(bins[l], mine);
-          if (partner_row[l] < 0) continue;  // the partner counts its side itself, in its own block
-          int* theirs = given[static_cast<size_t>(partner_row[l])].data();
-          count_bins_shared(bins[l].symmetric ? bins[l] : pair_bins(*partner[l], a), theirs);
-        }
-        n = 0;
-      };
-      for (const int q : nn[static_cast<size_t>(r)]) {
-        if (q == p) continue;
-        const int rq = row_of[static_cast<size_t>(q)];
-        const bool in_block = rq >= static_cast<int>(first) && rq < last;
-        if (in_block && q < p) continue;  // q's pair: counted by q
-        partner[n] = &surface[static_cast<size_t>(q)];
-        partner_row[n] = in_block ? static_cast<long>(rq) - static_cast<long>(first) : -1;
-        if (++n == PairBatch::kLanes) flush();
+  std::vector<Eigen::Vector3f> queries(needed.size());
+  for (size_t r = 0; r < needed.size(); ++r) queries[r] = surface[static_cast<size_t>(needed[r])].getVector3fMap();
+  // per row: its neighbour count, what its own pairs count (its visit only) and
+  // what lower rows count for it (from any thread)
+  std::vector<size_t> neighbours(needed.size(), 0);
+  std::vector<Counts> own(needed.size(), Counts{}), given(needed.size(), Counts{});
+  index.visit_neighbours(queries, radius, threads, false, [&](size_t r, const reglab::Neighbourhood& nn) {
+    const int p = needed[r];
+    const reglab::Point& a = surface[static_cast<size_t>(p)];
+    int* mine = own[r].data();
+    neighbours[r] = nn.size();
+    // the pairs this row computes, PairBatch::kLanes at a time: the partner, and
+    // its row when it is a needed point (else -1: it needs no SPFH)
+    const reglab::Point* partner[PairBatch::kLanes];
+    long partner_row[PairBatch::kLanes];
+    PairBatch::Result batch;
+    const PairBins* bins = batch.bins;
+    int n = 0;
+    const auto flush = [&] {
+      PairBatch::pairs(a, partner, n, batch);
+      for (int l = 0; l < n; ++l) {
+        count_bins(bins[l], mine);
+        if (partner_row[l] < 0) continue;
+        int* theirs = given[static_cast<size_t>(partner_row[l])].data();
+        count_bins_shared(bins[l].symmetric ? bins[l] : pair_bins(*partner[l], a), theirs);
       }
-      if (n > 0) flush();
+      n = 0;
+    };
+    for (const int q : nn) {
+      if (q == p) continue;
+      const int rq = row_of[static_cast<size_t>(q)];
+      if (rq >= 0 && q < p) continue;  // q's pair: counted by q
+      partner[n] = &surface[static_cast<size_t>(q)];
+      partner_row[n] = rq;
+      if (++n == PairBatch::kLanes) flush();
     }
+    if (n > 0) flush();
+  });
 #pragma omp parallel for num_threads(threads) schedule(static)
-    for (long r = 0; r < rows; ++r) {
-      const auto k = static_cast<size_t>(r);
-      if (nn[k].empty()) continue;
-      Counts c = own[k];
-      for (int b = 0; b < kDim; ++b) c[static_cast<size_t>(b)] += given[k][static_cast<size_t>(b)];
-      table[first + k] = spfh_of(c, nn[k].size());
-    }
-    first = static_cast<size_t>(last);
+  for (long r = 0; r < static_cast<long>(needed.size()); ++r) {
+    const auto k = static_cast<size_t>(r);
+    if (neighbours[k] == 0) continue;
+    Counts c = own[k];
+    for (int b = 0; b < kDim; ++b) c[static_cast<size_t>(b)] += given[k][static_cast<size_t>(b)];
+    table[k] = spfh_of(c, neighbours[k]);
   }
 }
 
@@ -156,12 +139,13 @@ void spfh_table(const reglab::Cloud& surface, const reglab::NearestNeighbours& i
 // (not the point itself: squared distance 0), weighted by 1 / squared distance,
 // each third normalised to sum to 100.
 Eigen::VectorXf weighted(const std::vector<Histogram>& table, const std::vector<int>& row_of,
-                         const std::vector<int>& nn, const std::vector<float>& d2) {
+                         const reglab::Neighbourhood& nn) {
   Eigen::VectorXf out = Eigen::VectorXf::Zero(kDim);
   std::array<double, 3> sum{0.0, 0.0, 0.0};
   for (size_t n = 0; n < nn.size(); ++n) {
-    if (d2[n] == 0) continue;
-    const float weight = 1.0f / d2[n];
+    const float d2 = nn.sq_distance[n];
+    if (d2 == 0) continue;
+    const float weight = 1.0f / d2;
     const Histogram& h = table[static_cast<size_t>(row_of[static_cast<size_t>(nn[n])])];
     for (int b = 0; b < kDim; ++b) {
       const float v = h[static_cast<size_t>(b)] * weight;
@@ -192,31 +176,30 @@ class Fpfh : public reglab::Descriptor {
     if (surface->empty()) return d;
     const reglab::NearestNeighbours index(*surface);  // surface is dense: its indices are the tree's
 
-    // Each key point's neighbourhood, once; the surface points in any of them need an SPFH.
-    std::vector<std::vector<float>> kp_d2;
-    const auto kp_nn = index.neighbours(kp.positions, radius, 0, threads, &kp_d2);
+    // The surface points within the radius of a key point need an SPFH: found
+    // by a first search of the key points' neighbourhoods, unsorted; a second,
+    // sorted, weights them (PCL weights in the search's order). Searching twice
+    // costs less than keeping the lists.
+    std::vector<char> near_key(surface->size(), 0);
+    index.visit_neighbours(kp.positions, radius, threads, false, [&](size_t, const reglab::Neighbourhood& nn) {
+      for (const int q : nn) __atomic_store_n(&near_key[static_cast<size_t>(q)], char{1}, __ATOMIC_RELAXED);
+    });
     std::vector<int> row_of(surface->size(), -1);
     std::vector<int> needed;
-    for (const auto& list : kp_nn)
-      for (const int q : list)
-        if (row_of[static_cast<size_t>(q)] < 0) row_of[static_cast<size_t>(q)] = 0, needed.push_back(q);
-    std::sort(needed.begin(), needed.end());
-    for (size_t r = 0; r < needed.size(); ++r) row_of[static_cast<size_t>(needed[r])] = static_cast<int>(r);
+    for (size_t q = 0; q < surface->size(); ++q)
+      if (near_key[q]) row_of[q] = static_cast<int>(needed.size()), needed.push_back(static_cast<int>(q));
 
     // The SPFH of every needed point.
     std::vector<Histogram> table;
     spfh_table(*surface, index, radius, threads, needed, row_of, table);
 
     std::vector<char> ok(kp.size(), 0);  // not std::vector<bool>: threads write neighbouring entries
-#pragma omp parallel for num_threads(threads) schedule(static)
-    for (long i = 0; i < static_cast<long>(kp.size()); ++i) {
-      const auto k = static_cast<size_t>(i);
-      if (kp_nn[k].empty()) continue;
-      const Eigen::VectorXf h = weighted(table, row_of, kp_nn[k], kp_d2[k]);
-      if (!h.allFinite() || !(h.squaredNorm() > 0)) continue;
-      d.data.col(i) = h;
+    index.visit_neighbours(kp.positions, radius, threads, true, [&](size_t k, const reglab::Neighbourhood& nn) {
+      const Eigen::VectorXf h = weighted(table, row_of, nn);
+      if (!h.allFinite() || !(h.squaredNorm() > 0)) return;
+      d.data.col(static_cast<long>(k)) = h;
       ok[k] = 1;
-    }
+    });
     size_t invalid = 0;
     for (size_t k = 0; k < kp.size(); ++k) d.valid[k] = ok[k] != 0, invalid += ok[k] == 0;
     if (invalid)

@@ -138,8 +138,9 @@ struct Scratch {
 // PCL SHOTLocalReferenceFrameEstimation::getLocalRF for the key point `centre`
 // over its neighbourhood (nn, d2) on `surface` at radius `r`. False when PCL
 // returns a NaN frame.
-bool local_rf(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const std::vector<int>& nn,
-              const std::vector<float>& d2, double r, Scratch& s, Eigen::Matrix3f& rf) {
+bool local_rf(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const reglab::Neighbourhood& nn,
+              double r, Scratch& s, Eigen::Matrix3f& rf) {
+  const float* d2 = nn.sq_distance;
   auto& vij = s.vij;
   if (vij.rows() < static_cast<long>(nn.size())) vij.resize(static_cast<long>(nn.size()), 4);
   Eigen::Matrix3d cov_m = Eigen::Matrix3d::Zero();
@@ -209,7 +210,8 @@ struct Radii {
 // bins precomputed in s.shape / s.colour.
 template <bool kColour>
 void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const Eigen::Matrix3f& rf,
-                 const std::vector<int>& nn, const std::vector<float>& d2, const Radii& R, Scratch& s, float* shot) {
+                 const reglab::Neighbourhood& nn, const Radii& R, Scratch& s, float* shot) {
+  const float* d2 = nn.sq_distance;
   constexpr int nr_bins_shape = kShapeBins;
   constexpr int nr_bins_color = kColourBins;
   constexpr int shapeToColorStride = kSectors * (nr_bins_shape + 1);
@@ -369,8 +371,8 @@ void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_po
 // in PCL's column, and a NaN bin makes the norm NaN.
 template <bool kColour>
 double point_shot(const reglab::Cloud& surface, const std::vector<Lab>& lab, const Eigen::Vector4f& central_point,
-                const Lab& ref, const Eigen::Matrix3f& rf, const std::vector<int>& nn, const std::vector<float>& d2,
-                const Radii& R, Scratch& s, float* shot) {
+                const Lab& ref, const Eigen::Matrix3f& rf, const reglab::Neighbourhood& nn, const Radii& R, Scratch& s,
+                float* shot) {
   constexpr int dim = kColour ? kColourDim : kShapeDim;
   // createBinDistanceShape
   s.shape.resize(nn.size());
@@ -396,7 +398,7 @@ double point_shot(const reglab::Cloud& surface, const std::vector<Lab>& lab, con
       s.colour[i_idx] = colorDistance * kColourBins;
     }
   }
-  interpolate<kColour>(surface, central_point, rf, nn, d2, R, s, shot);
+  interpolate<kColour>(surface, central_point, rf, nn, R, s, shot);
   double acc_norm = 0;
   for (int j = 0; j < dim; j++) acc_norm += shot[j] * shot[j];
   acc_norm = std::sqrt(acc_norm);
@@ -441,13 +443,15 @@ class Shot : public reglab::Descriptor {
     // the positions, w = 1, colour black.
     const auto keypoints = reglab::support::keypoint_cloud(kp);
 
-    // One tree, one batched search per key point (two when the LRF has its own
-    // radius), in blocks of key points that bound the neighbour lists' memory.
-    // surface is dense: its indices are the tree's.
+    // One tree, one batched search of the key points (two when the LRF has its own
+    // radius: the LRFs first), each neighbourhood used as the search finds it
+    // (visit_neighbours), never stored. surface is dense: its indices are the tree's.
     const reglab::NearestNeighbours index(surface);
     std::vector<int> finite;
     for (size_t i = 0; i < kp.size(); ++i)
       if (kp.positions[i].allFinite()) finite.push_back(static_cast<int>(i));
+    std::vector<Eigen::Vector3f> queries(finite.size());
+    for (size_t q = 0; q < finite.size(); ++q) queries[q] = kp.positions[static_cast<size_t>(finite[q])];
     const bool shared = lrf_radius == radius;
 
     // CIELab once per surface point (SHOT-colour).
@@ -461,51 +465,48 @@ class Shot : public reglab::Descriptor {
     }
 
     const Radii R(radius);
-    // 0 described, 1 no valid LRF, 2 too few neighbours, 3 empty or non-finite descriptor
-    std::vector<char> status(finite.size(), 0);
-    constexpr size_t kBlock = 4096;  // the tests' 12624 uniform key points on a capture: 4 blocks
-    std::vector<Eigen::Vector3f> queries;
-    for (size_t start = 0; start < finite.size(); start += kBlock) {
-      const size_t len = std::min(kBlock, finite.size() - start);
-      queries.resize(len);
-      for (size_t j = 0; j < len; ++j) queries[j] = kp.positions[static_cast<size_t>(finite[start + j])];
-      std::vector<std::vector<float>> d2, lrf_d2;
-      const auto nn = index.neighbours(queries, radius, 0, nthreads, &d2);
-      std::vector<std::vector<int>> lrf_nn_own;
-      if (!shared) lrf_nn_own = index.neighbours(queries, lrf_radius, 0, nthreads, &lrf_d2);
-      const auto& lrf_nn = shared ? nn : lrf_nn_own;
-      const auto& lrf_dist = shared ? d2 : lrf_d2;
-#pragma omp parallel num_threads(nthreads)
-      {
-        Scratch s;
-#pragma omp for schedule(dynamic, 16)
-        for (long j = 0; j < static_cast<long>(len); ++j) {
-          const auto b = static_cast<size_t>(j);  // in the block
-          const auto q = start + b;               // in finite
-          const auto i = static_cast<size_t>(finite[q]);
-          const reglab::Point& input = (*keypoints)[i];
-          const Eigen::Vector4f central_point = input.getVector4fMap();
-          Eigen::Matrix3f rf;
-          if (!local_rf(surface, central_point, lrf_nn[b], lrf_dist[b], lrf_radius, s, rf)) {
-            status[q] = 1;
-            continue;
-          }
-          if (nn[b].size() < kMinNeighbours) {
-            status[q] = 2;
-            continue;
-          }
-          float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
-          const double norm =
-              color ? point_shot<true>(surface, lab, central_point, rgb_to_cielab(input.r, input.g, input.b), rf,
-                                       nn[b], d2[b], R, s, column)
-                    : point_shot<false>(surface, lab, central_point, Lab{}, rf, nn[b], d2[b], R, s, column);
-          if (!(std::isfinite(norm) && norm > 0)) {
-            status[q] = 3;
-            d.data.col(static_cast<long>(i)).setZero();
-          }
-        }
+    // 0 described, 1 no valid LRF (also: no neighbour at all, never visited), 2 too
+    // few neighbours, 3 empty or non-finite descriptor; 4 while a valid LRF of its
+    // own radius waits for the descriptor's search
+    std::vector<char> status(finite.size(), 1);
+    std::vector<Eigen::Matrix3f> lrf(shared ? 0 : finite.size());
+    if (!shared)
+      index.visit_neighbours(queries, lrf_radius, nthreads, true, [&](size_t q, const reglab::Neighbourhood& nn) {
+        thread_local Scratch s;
+        const Eigen::Vector4f central_point = (*keypoints)[static_cast<size_t>(finite[q])].getVector4fMap();
+        if (local_rf(surface, central_point, nn, lrf_radius, s, lrf[q])) status[q] = 4;
+      });
+    index.visit_neighbours(queries, radius, nthreads, true, [&](size_t q, const reglab::Neighbourhood& nn) {
+      thread_local Scratch s;
+      const auto i = static_cast<size_t>(finite[q]);
+      const reglab::Point& input = (*keypoints)[i];
+      const Eigen::Vector4f central_point = input.getVector4fMap();
+      Eigen::Matrix3f rf;
+      if (shared) {
+        if (!local_rf(surface, central_point, nn, lrf_radius, s, rf)) return;  // status 1
+      } else {
+        if (status[q] != 4) return;  // no valid LRF
+        rf = lrf[q];
       }
-    }
+      if (nn.size() < kMinNeighbours) {
+        status[q] = 2;
+        return;
+      }
+      status[q] = 0;
+      float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
+      const double norm =
+          color ? point_shot<true>(surface, lab, central_point, rgb_to_cielab(input.r, input.g, input.b), rf, nn, R,
+                                   s, column)
+                : point_shot<false>(surface, lab, central_point, Lab{}, rf, nn, R, s, column);
+      if (!(std::isfinite(norm) && norm > 0)) {
+        status[q] = 3;
+        d.data.col(static_cast<long>(i)).setZero();
+      }
+    });
+    // a key point with a valid LRF of its own radius and no neighbour within
+    // `radius` (never visited by the second search) has too few neighbours
+    for (auto& st : status)
+      if (st == 4) st = 2;
     size_t bad_lrf = kp.size() - finite.size(), sparse = 0, non_finite = 0;
     for (size_t q = 0; q < finite.size(); ++q) {
       if (status[q] == 0) d.valid[static_cast<size_t>(finite[q])] = true;
