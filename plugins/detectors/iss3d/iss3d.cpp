@@ -66,14 +66,6 @@ void for_each_neighbourhood(const reglab::NearestNeighbours& index, const reglab
   }
 }
 
-// A radius squared as pcl::search::KdTree rounds it (NearestNeighbours::neighbours too).
-float squared(double radius) { return static_cast<float>(radius * radius); }
-
-// How many of `d2` (ascending) lie within `radius`: FLANN keeps d2 < radius^2.
-size_t count_within(const std::vector<float>& d2, double radius) {
-  return static_cast<size_t>(std::lower_bound(d2.begin(), d2.end(), squared(radius)) - d2.begin());
-}
-
 std::vector<int> all_indices(size_t n) {
   std::vector<int> v(n);
   for (size_t i = 0; i < n; ++i) v[i] = static_cast<int>(i);
@@ -85,10 +77,9 @@ struct IssResult {
   std::vector<float> scores;
 };
 
-// ISS key points of `cloud` (all finite). Every neighbourhood is one batched
-// search: the salient one of every point; the non-maximum one, when not larger, is
-// its prefix (results are sorted by distance, so a smaller radius keeps a prefix:
-// the very list a search at that radius gives), and the score reuses it too.
+// ISS key points of `cloud` (all finite), from three batched searches: the
+// salient neighbourhood of every point, the non-maximum one of the salient
+// points, the salient one again of the key points (their score).
 IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals, const IssSettings& s,
                         const reglab::NearestNeighbours& index) {
   const size_t n = cloud.size();
@@ -121,22 +112,22 @@ IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals
           break;
         }
   }
-  // The smallest eigenvalue of salient points, 0 for every other point; the salient
-  // neighbourhood of each salient point and how many of it are within the non-max radius.
+  // The smallest eigenvalue of salient points, 0 for every other point. Each
+  // neighbourhood is used as the search finds it (visit_neighbours), never kept:
+  // the non-maximum neighbourhoods and the key points' salient ones are searched
+  // again, which costs less than keeping every salient point's list.
   std::vector<double> third(n, 0.0);
-  std::vector<std::vector<int>> kept(n);
-  std::vector<size_t> within_non_max(n, 0);
-  const bool non_max_is_prefix = s.non_max_radius <= s.salient_radius;
   std::vector<int> candidates;
   candidates.reserve(n);
   for (size_t i = 0; i < n; ++i)
     if (!border[i]) candidates.push_back(static_cast<int>(i));
-  for_each_neighbourhood(index, cloud, candidates, s.salient_radius, s.threads,
-                         [&](int i, std::vector<int>& nn, const std::vector<float>& d2) {
+  index.visit_neighbours(positions(cloud, candidates), s.salient_radius, s.threads, true,
+                         [&](size_t k, const reglab::Neighbourhood& nn) {
     if (static_cast<int>(nn.size()) < s.min_neighbors) return;  // PCL: a zero scatter matrix, not salient
     // PCL's getScatterMatrix: the scatter about the point itself (not the mean), in
     // double, summed in the neighbours' order.
-    const auto& c = cloud[static_cast<size_t>(i)];
+    const auto si = static_cast<size_t>(candidates[k]);
+    const auto& c = cloud[si];
     const double central[3] = {c.x, c.y, c.z};
     double cov[9]{};
     for (const int j : nn) {
@@ -151,48 +142,33 @@ IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals
     const double e1 = solver.eigenvalues()[2], e2 = solver.eigenvalues()[1], e3 = solver.eigenvalues()[0];
     if (!std::isfinite(e1) || !std::isfinite(e2) || !std::isfinite(e3) || e3 < 0) return;
     if (!(e2 / e1 < s.gamma_21 && e3 / e2 < s.gamma_32)) return;
-    const auto si = static_cast<size_t>(i);
     third[si] = e3;
-    if (!(e3 > 0.0)) return;  // cannot be a key point
-    kept[si] = std::move(nn);
-    if (non_max_is_prefix) within_non_max[si] = count_within(d2, s.non_max_radius);
   });
-  // Non-maximum suppression over the salient points only (the others cannot win).
+  // Non-maximum suppression over the salient points only (the others cannot win),
+  // in any order (comparisons only). A point is its own neighbour, so every
+  // salient point is visited.
   std::vector<int> salient;
   for (size_t i = 0; i < n; ++i)
     if (third[i] > 0.0) salient.push_back(static_cast<int>(i));
   std::vector<char> is_max(n, 0);
-  auto suppress = [&](int i, const int* nn, size_t count) {
-    if (static_cast<int>(count) < s.min_neighbors) return;
-    const double e = third[static_cast<size_t>(i)];
-    for (size_t k = 0; k < count; ++k)
-      if (e < third[static_cast<size_t>(nn[k])]) return;
-    is_max[static_cast<size_t>(i)] = 1;
-  };
-  if (non_max_is_prefix) {
-    const int ns = static_cast<int>(salient.size());
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 256)
-    for (int k = 0; k < ns; ++k) {
-      const auto i = static_cast<size_t>(salient[static_cast<size_t>(k)]);
-      suppress(static_cast<int>(i), kept[i].data(), within_non_max[i]);
-    }
-  } else {
-    for_each_neighbourhood(index, cloud, salient, s.non_max_radius, s.threads,
-                           [&](int i, std::vector<int>& nn, const std::vector<float>&) {
-                             suppress(i, nn.data(), nn.size());
-                           });
-  }
+  index.visit_neighbours(positions(cloud, salient), s.non_max_radius, s.threads, false,
+                         [&](size_t k, const reglab::Neighbourhood& nn) {
+    if (static_cast<int>(nn.size()) < s.min_neighbors) return;
+    const auto i = static_cast<size_t>(salient[k]);
+    const double e = third[i];
+    for (const int j : nn)
+      if (e < third[static_cast<size_t>(j)]) return;
+    is_max[i] = 1;
+  });
   IssResult out;
   for (size_t i = 0; i < n; ++i)
     if (is_max[i]) out.keypoints.push_back(static_cast<int>(i));
   // Score: the smallest eigenvalue of the covariance (about the mean) of the
-  // salient neighbourhood (ISS saliency).
+  // salient neighbourhood (ISS saliency), summed in the neighbours' order.
   out.scores.assign(out.keypoints.size(), 0.0f);
-  const int nk = static_cast<int>(out.keypoints.size());
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 64)
-  for (int k = 0; k < nk; ++k) {
-    const auto& nn = kept[static_cast<size_t>(out.keypoints[static_cast<size_t>(k)])];
-    if (nn.size() < 3) continue;
+  index.visit_neighbours(positions(cloud, out.keypoints), s.salient_radius, s.threads, true,
+                         [&](size_t k, const reglab::Neighbourhood& nn) {
+    if (nn.size() < 3) return;
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (int j : nn) mean += cloud[static_cast<size_t>(j)].getVector3fMap().cast<double>();
     mean /= static_cast<double>(nn.size());
@@ -202,9 +178,9 @@ IssResult iss_keypoints(const reglab::Cloud& cloud, const reglab::Cloud* normals
       cov += d * d.transpose();
     }
     cov /= static_cast<double>(nn.size());
-    out.scores[static_cast<size_t>(k)] = static_cast<float>(
+    out.scores[k] = static_cast<float>(
         Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov, Eigen::EigenvaluesOnly).eigenvalues()(0));
-  }
+  });
   return out;
 }
 
