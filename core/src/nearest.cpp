@@ -659,7 +659,8 @@ void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& quer
   (void)nthreads;
   // e bounds the relative float rounding of a squared distance (about 6e-7)
   constexpr double e = 1e-5;
-#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 1024)
+  constexpr long kChunk = 1024;  // queries per task, taken in order by one thread
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, kChunk)
   for (long i = 0; i < static_cast<long>(n); ++i) {
     const auto k = static_cast<size_t>(i);
     const Eigen::Vector3f& q = queries[k];
@@ -693,7 +694,12 @@ void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& quer
     }
     // the search reaches twice as far as the bound, so a point with no partner
     // (partial overlap) keeps knowing it has none while it moves less than the bound
-    const KdTree::Least least = tree.nearest_k(q.data(), reach2, near, K, xyz);
+    // A query never searched starts from the points its predecessor found (its
+    // task's, already searched: consecutive points of a cloud are mostly
+    // neighbours, so these bound the search closely); the answer is the same from
+    // any start.
+    const int* start = near[0] < 0 && i % kChunk != 0 ? near - K : near;
+    const KdTree::Least least = tree.nearest_k(q.data(), reach2, start, K, xyz);
     t.at[k] = q;
     for (int c = 0; c < K; ++c) near[c] = c < least.size ? least.index[static_cast<size_t>(c)] : -1;
     t.reach[k] = least.size == K ? least.d2[K - 1] : reach2;
