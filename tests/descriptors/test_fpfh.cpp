@@ -116,10 +116,13 @@ TEST_CASE("fpfh: key points without neighbours are invalid, as PCL's NaN histogr
     if (!ours.valid[static_cast<size_t>(i)]) CHECK(ours.data.col(i).isZero(0));
 }
 
-// A wide radius: the neighbour lists of the points needing an SPFH hold more
-// entries than one block (fpfh.cpp's kBlockEntries, 2^22), so pairs across blocks
-// are computed on both sides and pairs within one block once; still PCL's bits.
-TEST_CASE("fpfh: equals PCL's FPFHEstimation when the neighbour lists span several blocks", "[fpfh]") {
+// A wide radius at two threads: millions of pairs among the points needing an
+// SPFH, each computed once by its lower point's visit, which counts it for the
+// other point too while that point may be visited by the other thread (the
+// neighbour lists were once held in blocks of 2^22 entries; this case spanned
+// three); still PCL's bits.
+TEST_CASE("fpfh: equals PCL's FPFHEstimation at a wide radius, pairs counted for both points by two threads",
+          "[fpfh]") {
   const Coarse& c = capture();
   const double radius = 16 * c.frame.resolution;
   const auto surface = support::surface_with_normals(c.frame, "test");
@@ -133,7 +136,7 @@ TEST_CASE("fpfh: equals PCL's FPFHEstimation when the neighbour lists span sever
   size_t entries = 0;
   for (const auto& list : index.neighbours(queries, radius)) entries += list.size();
   INFO(queries.size() << " points need an SPFH, " << entries << " neighbour entries");
-  REQUIRE(entries > 2 * (size_t{1} << 22));  // at least three blocks
+  REQUIRE(entries > 2 * (size_t{1} << 22));  // more than 8 million neighbour entries
   const Descriptors ours = make<Descriptor>(Kind::Descriptor, "fpfh", {{"radius", "16res"}, {"threads", "2"}})
                                ->describe(c.frame, c.kp);
   const Comparison cmp = compare(ours, pcl_fpfh(c.frame, c.kp, radius));
