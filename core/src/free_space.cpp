@@ -14,20 +14,34 @@ namespace reglab {
 
 namespace {
 
-// out[i] = the smallest of `in` over the 2k + 1 entries of i's line centred on it
-// (`lines` lines of `length` entries, `step` apart within a line, `stride` apart
-// between lines); NaN is never the smallest, +inf where every entry is NaN.
-void line_min(const std::vector<float>& in, std::vector<float>& out, int lines, int length, size_t stride,
-              size_t step, int k) {
-  for (int l = 0; l < lines; ++l)
-    for (int i = 0; i < length; ++i) {
-      float m = std::numeric_limits<float>::infinity();
-      for (int j = std::max(0, i - k); j <= std::min(length - 1, i + k); ++j) {
-        const float x = in[static_cast<size_t>(l) * stride + static_cast<size_t>(j) * step];
-        if (x < m) m = x;  // false for NaN
+// The smaller of a and m, NaN never the smaller: a < m is false for a NaN a
+// (one instruction in vector lanes).
+inline float smaller(float a, float m) { return a < m ? a : m; }
+
+// out(r, c) = the smallest of `in` (an image of `width` x `height`, row-major)
+// over the 2k + 1 entries of row r centred on column c, `across` true, or of
+// column c centred on row r; NaN is never the smallest, +inf where every entry is
+// NaN. Both passes run along the rows (the column pass row by row, a whole row
+// at a time), so they read memory in order and vectorize.
+void window_min(const std::vector<float>& in, std::vector<float>& out, int width, int height, int k, bool across) {
+  const float inf = std::numeric_limits<float>::infinity();
+  const auto w = static_cast<size_t>(width);
+  for (int r = 0; r < height; ++r) {
+    float* o = &out[static_cast<size_t>(r) * w];
+    std::fill(o, o + w, inf);
+    if (across) {
+      const float* x = &in[static_cast<size_t>(r) * w];
+      for (int d = -k; d <= k; ++d) {
+        const int c0 = std::max(0, -d), c1 = std::min(width, width - d);
+        for (int c = c0; c < c1; ++c) o[c] = smaller(x[c + d], o[c]);
       }
-      out[static_cast<size_t>(l) * stride + static_cast<size_t>(i) * step] = m;
+    } else {
+      for (int j = std::max(0, r - k); j <= std::min(height - 1, r + k); ++j) {
+        const float* x = &in[static_cast<size_t>(j) * w];
+        for (size_t c = 0; c < w; ++c) o[c] = smaller(x[c], o[c]);
+      }
     }
+  }
 }
 
 }  // namespace
@@ -119,11 +133,10 @@ std::optional<DepthView> depth_view(const Cloud& cloud, std::string* why) {
               " % of them behind it or more than half a pixel off their own pixel)");
   // the nearest measurement within kFreeSpaceWindow pixels: a separable minimum,
   // along the rows, then down the columns
-  const size_t row = cloud.width;
   std::vector<float> rows(z.size());
-  line_min(z, rows, v.height, v.width, row, 1, kFreeSpaceWindow);
+  window_min(z, rows, v.width, v.height, kFreeSpaceWindow, true);
   auto near = std::make_shared<std::vector<float>>(z.size());
-  line_min(rows, *near, v.width, v.height, 1, row, kFreeSpaceWindow);
+  window_min(rows, *near, v.width, v.height, kFreeSpaceWindow, false);
   for (float& x : *near)
     if (std::isinf(x)) x = std::numeric_limits<float>::quiet_NaN();  // nothing measured near
   v.near = std::move(near);

@@ -1,8 +1,12 @@
 // The free-space check (reglab/engine/free_space.hpp): which clouds give a depth
 // view, and the counts of points in front of a measured wall (hand-computed).
+#include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 
 #include "reglab/cloud.hpp"
+#include "reglab/cloud_io.hpp"
 #include "reglab/engine/free_space.hpp"
 #include "reglab/synthetic.hpp"
 #include "test_support.hpp"
@@ -166,4 +170,51 @@ TEST_CASE("free space: a point beside a depth edge is tested against the nearest
   // near[] is the 9 x 9 minimum of z: 1 m up to column 35, 3 m from 36 on
   CHECK((*view->near)[24 * 64 + 35] == Approx(1.0f));
   CHECK((*view->near)[24 * 64 + 36] == Approx(3.0f));
+}
+
+// The near image against a brute-force minimum: on a real capture (NaN pixels,
+// depth edges, the image border), each pixel's value is the least depth of the
+// (2 kFreeSpaceWindow + 1)^2 pixels around it, NaN ignored, NaN where all are;
+// the depths computed as depth_view computes them (its projection P, the pixel
+// test). Stated tolerance: none, the same floats.
+TEST_CASE("depth view: the near image is the window minimum of the depths, NaN ignored, to the bit") {
+  const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0001.pcd"));
+  const Cloud& c = *capture.cloud;
+  const auto v = depth_view(c);
+  REQUIRE(v);
+  const int w = v->width, h = v->height, k = kFreeSpaceWindow;
+  std::vector<float> z(c.size(), std::numeric_limits<float>::quiet_NaN());
+  size_t nan = 0;
+  for (int r = 0; r < h; ++r)
+    for (int col = 0; col < w; ++col) {
+      const size_t i = static_cast<size_t>(r) * static_cast<size_t>(w) + static_cast<size_t>(col);
+      if (!is_finite(c[i])) {
+        ++nan;
+        continue;
+      }
+      const Eigen::Vector3d q = v->P * (Eigen::Vector3d(c[i].x, c[i].y, c[i].z) - v->origin);
+      if (q.z() > 1e-9 && std::abs(q.x() / q.z() - col) <= 0.5 && std::abs(q.y() / q.z() - r) <= 0.5)
+        z[i] = static_cast<float>(q.z());
+    }
+  REQUIRE(nan > 10000);  // the capture's invalid pixels: NaN holes and borders to skip
+  size_t differ = 0, all_nan = 0;
+  for (int r = 0; r < h; ++r)
+    for (int col = 0; col < w; ++col) {
+      float m = std::numeric_limits<float>::infinity();
+      for (int j = std::max(0, r - k); j <= std::min(h - 1, r + k); ++j)
+        for (int i = std::max(0, col - k); i <= std::min(w - 1, col + k); ++i) {
+          const float x = z[static_cast<size_t>(j) * static_cast<size_t>(w) + static_cast<size_t>(i)];
+          if (x < m) m = x;
+        }
+      const float got = (*v->near)[static_cast<size_t>(r) * static_cast<size_t>(w) + static_cast<size_t>(col)];
+      if (std::isinf(m)) {
+        ++all_nan;
+        differ += !std::isnan(got);
+      } else {
+        differ += std::memcmp(&m, &got, sizeof m) != 0;
+      }
+    }
+  INFO(all_nan << " pixels with nothing measured within the window");
+  CHECK(all_nan > 0);
+  CHECK(differ == 0);
 }
