@@ -529,50 +529,6 @@ void NearestNeighbours::visit_neighbours_impl(const std::vector<Eigen::Vector3f>
   }
 }
 
-Neighbourhoods NearestNeighbours::neighbourhoods(const std::vector<Eigen::Vector3f>& queries, double radius,
-                                                 int threads, bool sorted, bool distances) const {
-  // Each thread appends the lists it finds to its own arrays; then every list is
-  // copied to its query's place.
-  const int nthreads = threads > 0 ? threads : thread_budget();
-  struct Found {
-    std::vector<int> index;
-    std::vector<float> sq_distance;
-  };
-  std::vector<Found> found(static_cast<size_t>(std::max(1, nthreads)));
-  std::vector<std::pair<int, size_t>> where(queries.size(), {-1, 0});  // (thread, position)
-  Neighbourhoods out;
-  out.offset.assign(queries.size() + 1, 0);
-  visit_neighbours(queries, radius, nthreads, sorted, [&](size_t i, const Neighbourhood& n) {
-#ifdef _OPENMP
-    const int t = omp_get_thread_num();
-#else
-    const int t = 0;
-#endif
-    Found& f = found[static_cast<size_t>(t)];
-    where[i] = {t, f.index.size()};
-    out.offset[i + 1] = n.n;
-    f.index.insert(f.index.end(), n.begin(), n.end());
-    if (distances) f.sq_distance.insert(f.sq_distance.end(), n.sq_distance, n.sq_distance + n.n);
-  });
-  for (size_t i = 0; i < queries.size(); ++i) out.offset[i + 1] += out.offset[i];
-  out.index.resize(out.offset.back());
-  if (distances) out.sq_distance.resize(out.offset.back());
-#pragma omp parallel for num_threads(nthreads) schedule(static)
-  for (long j = 0; j < static_cast<long>(queries.size()); ++j) {
-    const auto i = static_cast<size_t>(j);
-    const auto [t, at] = where[i];
-    if (t < 0) continue;
-    const Found& f = found[static_cast<size_t>(t)];
-    const size_t n = out.offset[i + 1] - out.offset[i];
-    std::copy_n(f.index.begin() + static_cast<std::ptrdiff_t>(at), n,
-                out.index.begin() + static_cast<std::ptrdiff_t>(out.offset[i]));
-    if (distances)
-      std::copy_n(f.sq_distance.begin() + static_cast<std::ptrdiff_t>(at), n,
-                  out.sq_distance.begin() + static_cast<std::ptrdiff_t>(out.offset[i]));
-  }
-  return out;
-}
-
 void NearestNeighbours::nearest(const std::vector<Eigen::Vector3f>& queries, std::vector<int>& index,
                                 std::vector<float>& sq_distance, int threads, float max_distance) const {
   // The k-d tree, not the radius grid: once the tree holds a near point it prunes

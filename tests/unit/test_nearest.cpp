@@ -50,32 +50,24 @@ size_t differing(const Cloud& cloud, const std::vector<Eigen::Vector3f>& queries
   return differing_from_pcl(cloud, queries, radius, lists, d2);
 }
 
-// The same search through neighbourhoods() (flat lists) and visit_neighbours()
-// (each list handed over once, from any thread): lists that differ from PCL's,
-// plus the queries visited other than once when they have a neighbour (never
-// when they have none).
-size_t differing_flat_and_visited(const Cloud& cloud, const std::vector<Eigen::Vector3f>& queries, double radius,
-                                  int threads) {
+// The same search through visit_neighbours() (each list handed over once, from
+// any thread): lists that differ from PCL's, plus the queries visited other than
+// once when they have a neighbour (never when they have none).
+size_t differing_visited(const Cloud& cloud, const std::vector<Eigen::Vector3f>& queries, double radius,
+                         int threads) {
   const NearestNeighbours nn(cloud);
-  const Neighbourhoods flat = nn.neighbourhoods(queries, radius, threads);
-  std::vector<std::vector<int>> lists(queries.size()), visited(queries.size());
-  std::vector<std::vector<float>> d2(queries.size()), visited_d2(queries.size());
+  std::vector<std::vector<int>> visited(queries.size());
+  std::vector<std::vector<float>> visited_d2(queries.size());
   std::vector<int> visits(queries.size(), 0);
-  if (flat.size() != queries.size()) return queries.size();
-  for (size_t i = 0; i < queries.size(); ++i) {
-    const Neighbourhood n = flat[i];
-    lists[i].assign(n.begin(), n.end());
-    d2[i].assign(n.sq_distance, n.sq_distance + n.size());
-  }
   nn.visit_neighbours(queries, radius, threads, true, [&](size_t i, const Neighbourhood& n) {
     __atomic_fetch_add(&visits[i], 1, __ATOMIC_RELAXED);
     visited[i].assign(n.begin(), n.end());
     visited_d2[i].assign(n.sq_distance, n.sq_distance + n.size());
   });
+  const auto lists = nn.neighbours(queries, radius, 0, threads);
   size_t wrong_visits = 0;
   for (size_t i = 0; i < queries.size(); ++i) wrong_visits += visits[i] != (lists[i].empty() ? 0 : 1);
-  return differing_from_pcl(cloud, queries, radius, lists, d2) +
-         differing_from_pcl(cloud, queries, radius, visited, visited_d2) + wrong_visits;
+  return differing_from_pcl(cloud, queries, radius, visited, visited_d2) + wrong_visits;
 }
 
 // Lists in the search's own order (`sorted` false) that are not the sorted
@@ -118,7 +110,7 @@ TEST_CASE("radius neighbours equal pcl::search::KdTree's on real scans, bit for 
       CHECK(differing(*cloud, queries, radius, 2) == 0);
       CHECK(unsorted_differing(*cloud, queries, radius) == 0);
       // 1 and 2 threads, alternately by radius
-      CHECK(differing_flat_and_visited(*cloud, queries, radius, radius < 0.05 ? 2 : 1) == 0);
+      CHECK(differing_visited(*cloud, queries, radius, radius < 0.05 ? 2 : 1) == 0);
     }
   }
 }
@@ -143,18 +135,15 @@ TEST_CASE("radius neighbours: non-finite queries find nothing, tiny radii over a
   CHECK(lists[2].empty());
   CHECK(differing(cloud, {queries[0], queries[1]}, 0.001, 1) == 0);
   CHECK(differing(cloud, {queries[0], queries[1]}, 2500.0, 1) == 0);  // a radius spanning the cloud
-  // the flat lists and the visits, on FLANN's tree where the grid does not fit
+  // the visits, on FLANN's tree where the grid does not fit
   for (const int threads : {1, 2}) {
-    CHECK(differing_flat_and_visited(cloud, {queries[0], queries[1]}, 0.001, threads) == 0);
-    const Neighbourhoods flat = nn.neighbourhoods(queries, 0.001, threads);
-    REQUIRE(flat.size() == 3);
-    CHECK(flat.count(2) == 0);  // the NaN query
+    CHECK(differing_visited(cloud, {queries[0], queries[1]}, 0.001, threads) == 0);
+    CHECK(differing_visited(cloud, {queries[0], queries[1]}, 2500.0, threads) == 0);
     int nan_visits = 0;
     nn.visit_neighbours(queries, 0.001, threads, false, [&](size_t i, const Neighbourhood&) {
       if (i == 2) __atomic_fetch_add(&nan_visits, 1, __ATOMIC_RELAXED);
     });
-    CHECK(nan_visits == 0);
-    CHECK(differing_flat_and_visited(cloud, {queries[0], queries[1]}, 2500.0, threads) == 0);
+    CHECK(nan_visits == 0);  // the NaN query
   }
 }
 

@@ -45,23 +45,6 @@ struct Neighbourhood {
   int operator[](size_t m) const { return index[m]; }
 };
 
-// The neighbour lists of many queries in flat arrays: query i's neighbours are
-// index[offset[i], offset[i + 1]), with their squared distances at the same
-// positions of sq_distance (empty when not asked for). One allocation for all
-// lists, where a std::vector per query costs two allocations and two frees per
-// query: a third of a radius batch's time on a 1 cm room view (148k queries of
-// 15 neighbours: 0.17 s as vectors).
-struct Neighbourhoods {
-  std::vector<size_t> offset;  // queries + 1 entries
-  std::vector<int> index;
-  std::vector<float> sq_distance;
-  size_t size() const { return offset.empty() ? 0 : offset.size() - 1; }
-  size_t count(size_t i) const { return offset[i + 1] - offset[i]; }
-  Neighbourhood operator[](size_t i) const {
-    return {index.data() + offset[i], sq_distance.empty() ? nullptr : sq_distance.data() + offset[i], count(i)};
-  }
-};
-
 class NearestNeighbours {
  public:
   // Indexes the finite points of `cloud`; results are indices into `cloud`.
@@ -122,16 +105,13 @@ class NearestNeighbours {
                                            int threads = 0,
                                            std::vector<std::vector<float>>* sq_distances = nullptr,
                                            bool sorted = true) const;
-  // The radius search of neighbours(queries, radius, 0, ..., sorted), its lists in
-  // one Neighbourhoods (`distances` false leaves sq_distance empty): the same
-  // neighbours in the same order.
-  Neighbourhoods neighbourhoods(const std::vector<Eigen::Vector3f>& queries, double radius, int threads = 0,
-                                bool sorted = true, bool distances = true) const;
-  // The same search, each list handed to `visit(query, neighbourhood)` as it is
-  // found, never stored: for callers that reduce a list to a few numbers (a
-  // normal, a count). `visit` is called concurrently from up to `threads` threads,
-  // once for each finite query that has a neighbour, in no particular order; it
-  // must only write what belongs to its query.
+  // The radius search of neighbours(queries, radius, 0, threads, ..., sorted), each
+  // list handed to `visit(query, neighbourhood)` as it is found, never stored: the
+  // same neighbours in the same order, without a std::vector per query (two
+  // allocations and two frees each). For callers that turn a list into a few
+  // numbers (a normal, a histogram, counts). `visit` is called concurrently from
+  // up to `threads` threads, once for each finite query that has a neighbour, in
+  // no particular order; it must only write what belongs to its query.
   template <class Visit>
   void visit_neighbours(const std::vector<Eigen::Vector3f>& queries, double radius, int threads, bool sorted,
                         Visit&& visit) const {
