@@ -71,22 +71,11 @@ TEST_CASE("far_points finds a stray point kilometres from a tabletop, and nothin
   CHECK(far_points(*c).count == 0);
 }
 
-TEST_CASE("cloud_resolution: the batched search gives the per-point PCL k-d tree value exactly") {
-  // cloud_resolution batches its 5000 sampled 2-nearest searches; the value must stay
-  // what per-point pcl::KdTreeFLANN queries gave (every Nres length resolves against
-  // it), to the bit, on a cloud with noise, NaNs and a duplicated point.
-  const bool with_capture = GENERATE(false, true);
-  Cloud::Ptr c;
-  if (with_capture) {
-    c = load_cloud(test::data_file("pcl-pairwise/capture0001.pcd"));  // 307200 points, with NaNs: the sampling stride is not 1
-  } else {
-    c = std::make_shared<Cloud>(*make_synthetic_scene({0.01}));
-    Point nan;
-    nan.x = nan.y = nan.z = std::numeric_limits<float>::quiet_NaN();
-    c->push_back(nan);
-    c->push_back((*c)[0]);  // a duplicate: distance 0 to its second nearest
-  }
-  auto finite = remove_non_finite(*c);
+// What per-point pcl::KdTreeFLANN 2-nearest queries give: the mean distance to the
+// second nearest (the first is the point itself) over 5000 samples at a fixed
+// stride over the finite points, a zero distance (a duplicate) left out.
+double pcl_resolution(const Cloud& c, size_t* counted) {
+  auto finite = remove_non_finite(c);
   pcl::KdTreeFLANN<Point> tree;
   tree.setInputCloud(finite);
   const size_t n = finite->size(), samples = std::min<size_t>(n, 5000);
@@ -100,9 +89,61 @@ TEST_CASE("cloud_resolution: the batched search gives the per-point PCL k-d tree
       sum += std::sqrt(d2[1]);
       ++count;
     }
-  REQUIRE(count > 1000);
-  const double expected = sum / count;
-  INFO("per-point " << expected << " m");
+  *counted = count;
+  return count ? sum / count : 0;
+}
+
+TEST_CASE("cloud_resolution: the per-point PCL k-d tree value exactly, on real and hostile clouds") {
+  // cloud_resolution finds its 5000 sampled second-nearest distances without a
+  // tree (cells around the samples, widened until each is found); the value must
+  // stay what per-point pcl::KdTreeFLANN queries give (every Nres length resolves
+  // against it), to the bit: a cloud with noise, NaNs and a duplicated point; a
+  // real capture (NaN pixels: the sampling stride is not 1); a flat grid (no
+  // volume: the cells start from its area); a line; a tabletop with one point
+  // 10 km away (the extent the cells start from ignores it) and a second cluster;
+  // a cloud of one position repeated (every distance 0: no value).
+  const int which = GENERATE(0, 1, 2, 3, 4, 5);
+  Cloud::Ptr c = std::make_shared<Cloud>();
+  Point p;
+  size_t minimum = 1000;
+  switch (which) {
+    case 0:
+      c = std::make_shared<Cloud>(*make_synthetic_scene({0.01}));
+      p.x = p.y = p.z = std::numeric_limits<float>::quiet_NaN();
+      c->push_back(p);
+      c->push_back((*c)[0]);  // a duplicate: distance 0 to its second nearest
+      break;
+    case 1:
+      c = load_cloud(test::data_file("pcl-pairwise/capture0001.pcd"));
+      break;
+    case 2:
+      c = grid_50x50();
+      break;
+    case 3:
+      for (int i = 0; i < 3000; ++i) {
+        p.x = 0.5f + static_cast<float>(i) * 0.003f * (1 + 0.3f * static_cast<float>(i % 7)), p.y = 2, p.z = -1;
+        c->push_back(p);
+      }
+      break;
+    case 4:
+      c = grid_50x50();
+      for (int i = 0; i < 40; ++i) {  // a second, sparser cluster 3 m away
+        p.x = 3 + static_cast<float>(i) * 0.05f, p.y = 0.2f, p.z = 1;
+        c->push_back(p);
+      }
+      p.x = 1e4f, p.y = -2e3f, p.z = 7;  // and one point 10 km away
+      c->push_back(p);
+      break;
+    default:
+      p.x = 1, p.y = 2, p.z = 3;
+      for (int i = 0; i < 100; ++i) c->push_back(p);
+      minimum = 0;
+      break;
+  }
+  size_t count = 0;
+  const double expected = pcl_resolution(*c, &count);
+  INFO("case " << which << ": per-point " << expected << " m over " << count << " samples");
+  REQUIRE(count >= minimum);
   CHECK(cloud_resolution(c) == expected);
 }
 
