@@ -17,6 +17,7 @@
 #include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/engine/study.hpp"
+#include "reglab/threads.hpp"
 #include "reglab/yaml_util.hpp"
 
 namespace fs = std::filesystem;
@@ -223,8 +224,11 @@ RunInput read_input(const RunOptions& o, Registry& registry) {
   if (o.source.empty() || o.target.empty())
     throw InputError("run needs --source and --target, or --data",
                      "give --source S.pcd --target T.pcd, or --data DATA.yaml (a source plugin and frame indices)");
-  in.source = load_frame(o.source);
-  in.target = load_frame(o.target);
+  // the two files read concurrently (run_both: one after the other on a budget of
+  // one thread); the source's error is reported first, as when read in turn
+  auto frames = run_both([&] { return load_frame(o.source); }, [&] { return load_frame(o.target); });
+  in.source = std::move(frames.first);
+  in.target = std::move(frames.second);
   in.source_name = o.source;
   in.target_name = o.target;
   return in;
