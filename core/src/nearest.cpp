@@ -464,25 +464,19 @@ std::vector<std::vector<int>> NearestNeighbours::neighbours(const std::vector<Ei
   std::vector<std::vector<int>> out(queries.size());
   if (sq_distances) sq_distances->assign(queries.size(), {});
   if (impl_->original.empty() || queries.empty() || (k <= 0 && !(radius > 0))) return out;
-  const auto r2 = static_cast<float>(radius * radius);  // as PCL rounds it
-  if (k <= 0) {
-    if (const auto grid = impl_->grid(static_cast<float>(radius))) {
-      grid->batch(queries, r2, threads > 0 ? threads : thread_budget(), sorted, impl_->original,
-                  [&](size_t i, const Neighbourhood& n) {
-                    out[i].assign(n.begin(), n.end());
-                    if (sq_distances) (*sq_distances)[i].assign(n.sq_distance, n.sq_distance + n.n);
-                  });
-      return out;
-    }
-  }
-  return flann_neighbours(queries, radius, k, threads, sq_distances);
+  if (k > 0) return flann_neighbours(queries, radius, k, threads, sq_distances);
+  visit_neighbours(queries, radius, threads, sorted, [&](size_t i, const Neighbourhood& n) {
+    out[i].assign(n.begin(), n.end());
+    if (sq_distances) (*sq_distances)[i].assign(n.sq_distance, n.sq_distance + n.n);
+  });
+  return out;
 }
 
 std::vector<std::vector<int>> NearestNeighbours::flann_neighbours(const std::vector<Eigen::Vector3f>& queries,
                                                                  double radius, int k, int threads,
                                                                  std::vector<std::vector<float>>* sq_distances) const {
   std::vector<std::vector<int>> out(queries.size());
-  const auto r2 = static_cast<float>(radius * radius);
+  const auto r2 = static_cast<float>(radius * radius);  // as PCL rounds it
   std::vector<float> q(queries.size() * 3);
   for (size_t i = 0; i < queries.size(); ++i) {
     q[3 * i] = queries[i].x();
@@ -507,7 +501,7 @@ void NearestNeighbours::visit_neighbours_impl(const std::vector<Eigen::Vector3f>
   if (impl_->original.empty() || queries.empty() || !(radius > 0)) return;
   const int nthreads = threads > 0 ? threads : thread_budget();
   if (const auto grid = impl_->grid(static_cast<float>(radius))) {
-    grid->batch(queries, static_cast<float>(radius * radius), nthreads, sorted, impl_->original,
+    grid->batch(queries, static_cast<float>(radius * radius) /* as PCL rounds it */, nthreads, sorted, impl_->original,
                 [&](size_t i, const Neighbourhood& n) { fn(visitor, i, n); });
     return;
   }
@@ -648,10 +642,10 @@ void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& quer
       }
       if (!(d < bound2) && others >= static_cast<double>(bound2)) continue;  // nothing within the bound
     }
-    // the search reaches twice as far as the bound, so a point with no partner
-    // (partial overlap) keeps knowing it has none while it moves less than the bound
-    // A query never searched starts from the points its predecessor found (its
-    // task's, already searched: consecutive points of a cloud are mostly
+    // The search reaches twice as far as the bound, so a point with no partner
+    // (partial overlap) keeps knowing it has none while it moves less than the
+    // bound. A query never searched starts from the points its predecessor found
+    // (its task's, already searched: consecutive points of a cloud are mostly
     // neighbours, so these bound the search closely); the answer is the same from
     // any start.
     const int* start = near[0] < 0 && i % kChunk != 0 ? near - K : near;

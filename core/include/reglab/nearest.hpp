@@ -77,12 +77,12 @@ class NearestNeighbours {
                     std::vector<int>& index, std::vector<float>& sq_distance, int threads = 0,
                     float max_distance = std::numeric_limits<float>::infinity()) const;
   // nearest_from()'s answers (index, sq_distance) for queries that move a little
-  // from one call to the next, `track` carried between the calls. Where a query was last searched
-  // the search kept its 8 nearest points; while the least of their distances
-  // from the query is below what any other point could have come to (the 8th's
-  // distance there less how far the query moved, less a margin for float
-  // rounding: triangle inequality), that least is the answer and no search is
-  // needed. The same answers as nearest_from's, whatever the track held:
+  // from one call to the next, `track` carried between the calls. Where a query
+  // was last searched the search kept its 4 nearest points within twice the bound;
+  // while the least of their distances from the query is below what any other
+  // point could have come to (the 4th's distance there less how far the query
+  // moved, less a margin for float rounding: triangle inequality), that least is
+  // the answer and no search is needed. The same answers as nearest_from's, whatever the track held:
   // tests/unit/test_nearest.cpp. A track of another size, bound or index starts over.
   void nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& track, std::vector<int>& index,
                        std::vector<float>& sq_distance, int threads = 0,

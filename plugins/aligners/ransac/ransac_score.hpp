@@ -61,7 +61,6 @@ class Residuals {
     kernel_baseline(Motion(R, t), all.data(), thr2, count, err);
   }
  private:
-
   struct Motion {
     float r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2;
     Motion(const Eigen::Matrix3f& R, const Eigen::Vector3f& t)

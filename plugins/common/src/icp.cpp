@@ -28,7 +28,7 @@ RefineResult refine_from(const CorrespondenceSearch& search, const IcpEstimator&
   r.rmse_per_iteration = std::move(it.rmse_per_iteration);
   r.reason = std::move(it.reason);
   if (!r.reason.empty()) return r;
-  final_pairs = evaluate(search, r.T_target_source, r, &estimator, &it.track);
+  final_pairs = evaluate(search, r.T_target_source, r, &estimator, std::move(it.track));
   r.converged = it.criteria || !o.criteria.fail_after_max_iterations;
   r.verdict = r.converged ? Verdict::ok : Verdict::failed;
   if (!r.converged)

@@ -1,15 +1,16 @@
 #include "reglab/support/icp_evaluation.hpp"
 
 #include <cmath>
+#include <utility>
 
 #include "reglab/information.hpp"
 
 namespace reglab::support {
 
 FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d& T, RefineResult& r,
-                    const IcpEstimator* estimator, const NearestTrack* track) {
+                    const IcpEstimator* estimator, NearestTrack track) {
   Correspondences c;
-  if (track) c.track = *track;
+  c.track = std::move(track);
   search.nearest(T, c);
   if (estimator != nullptr) estimator->prepare_targets(c.target);
   const Cloud& tgt = *search.clouds().target;

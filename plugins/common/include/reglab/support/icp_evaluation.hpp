@@ -22,8 +22,9 @@ struct FinalPairs {
 // Sets r.fitness, r.inlier_rmse, r.correspondences and r.information for the
 // estimate T; with `estimator`, its constraint rows at the final pairs are
 // collected and added to r.information. `track`: the loop's searches
-// (IcpIterations::track), which make the search cheap, not different.
+// (IcpIterations::track, moved in: the evaluation is its last use), which make
+// the search cheap, not different.
 FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d& T, RefineResult& r,
-                    const IcpEstimator* estimator = nullptr, const NearestTrack* track = nullptr);
+                    const IcpEstimator* estimator = nullptr, NearestTrack track = {});
 
 }  // namespace reglab::support
