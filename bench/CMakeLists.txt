@@ -44,3 +44,13 @@ reglab_target_warnings(reglab_bench_stage_floor)
 add_dependencies(reglab_bench_stage_floor reglab_filter_voxel_grid reglab_filter_normals reglab_detector_uniform
                  reglab_detector_iss3d reglab_descriptor_fpfh reglab_descriptor_shot reglab_aligner_ransac
                  reglab_refiner_icp_point_to_plane reglab_source_kinect2)
+
+if(benchmark_FOUND)
+  # load_cloud per shipped format: binary_compressed, binary, ASCII PCD (issue 20)
+  add_executable(reglab_bench_load load_bench.cpp)
+  target_link_libraries(reglab_bench_load PRIVATE reglab benchmark::benchmark)
+  target_compile_definitions(reglab_bench_load PRIVATE REGLAB_BENCH_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}"
+                                                       REGLAB_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(reglab_bench_load reglab_source_kinect2)
+  reglab_target_warnings(reglab_bench_load)
+endif()

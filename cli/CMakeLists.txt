@@ -1,4 +1,4 @@
-add_executable(reglab_cli main.cpp commands.cpp options.cpp simulate.cpp reconstruct.cpp study.cpp check_plugin.cpp)
+add_executable(reglab_cli main.cpp commands.cpp options.cpp simulate.cpp reconstruct.cpp study.cpp check_plugin.cpp huge_pages.cpp)
 add_executable(reglab::reglab_cli ALIAS reglab_cli)
 set_target_properties(reglab_cli PROPERTIES OUTPUT_NAME reglab)
 target_link_libraries(reglab_cli PRIVATE reglab CLI11::CLI11 nlohmann_json::nlohmann_json)

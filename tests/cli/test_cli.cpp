@@ -372,3 +372,43 @@ TEST_CASE("pipeline plugin paths need --allow-pipeline-plugin-paths") {
   CHECK_THAT(refused.err, Contains("--allow-pipeline-plugin-paths"));
   CHECK(test::run_cli({"validate", dir + "/p.yaml", "--allow-pipeline-plugin-paths"}).exit_code == 0);
 }
+
+TEST_CASE("the command re-runs itself with malloc on transparent huge pages: the same result, the user's tunables kept") {
+  // cli/huge_pages.cpp: on a kernel whose THP mode is "madvise" (Debian 12's
+  // default) reglab execs itself once with glibc.malloc.hugetlb=1 appended to
+  // GLIBC_TUNABLES; -vv says what it did
+  const Files f = small_pair("huge_pages");
+  const std::vector<std::string> args = {"-vv", "run", f.pipeline, "--source", f.source, "--target", f.target, "--json"};
+  const char* saved = std::getenv("GLIBC_TUNABLES");
+  const std::string saved_value = saved ? saved : "";
+  unsetenv("GLIBC_TUNABLES");
+  unsetenv("REGLAB_HUGE_PAGES");
+  const auto plain = test::run_cli(args);
+  setenv("GLIBC_TUNABLES", "glibc.malloc.check=0", 1);
+  const auto user = test::run_cli(args);
+  unsetenv("GLIBC_TUNABLES");
+  setenv("REGLAB_HUGE_PAGES", "0", 1);
+  const auto off = test::run_cli(args);
+  unsetenv("REGLAB_HUGE_PAGES");
+  if (saved) setenv("GLIBC_TUNABLES", saved_value.c_str(), 1);
+  INFO(plain.err);
+  REQUIRE(plain.exit_code == 0);
+  REQUIRE(user.exit_code == 0);
+  REQUIRE(off.exit_code == 0);
+  std::string mode;
+  std::getline(std::ifstream("/sys/kernel/mm/transparent_hugepage/enabled"), mode);
+  const bool sanitized = plain.err.find("not used: a sanitizer build") != std::string::npos;
+  if (!sanitized && mode.find("[madvise]") != std::string::npos) {
+    CHECK_THAT(plain.err, Contains("heap on transparent huge pages: as GLIBC_TUNABLES=glibc.malloc.hugetlb=1 sets"));
+    CHECK_THAT(user.err, Contains("as GLIBC_TUNABLES=glibc.malloc.check=0:glibc.malloc.hugetlb=1 sets"));
+  }
+  CHECK_THAT(off.err, Contains("heap on transparent huge pages: not used: REGLAB_HUGE_PAGES=0"));
+  // the same registration, to the bit, whichever way the heap was backed
+  auto result = [](const std::string& out) {
+    auto j = nlohmann::json::parse(out);
+    j.erase("timings_s");
+    return j.dump();
+  };
+  CHECK(result(plain.out) == result(off.out));
+  CHECK(result(user.out) == result(off.out));
+}
