@@ -11,20 +11,27 @@
 // the stages 0.74 -> 0.67 s, the refine stage 0.19 -> 0.155 s; the same bits.
 //
 // Nothing is done when the tunable is already set (by the user, or by this
-// function before the exec), when THP is not in "madvise" mode ("always" gives
+// code before the exec), for commands that allocate little (--help, --version,
+// plugins, validate, merge), when THP is not in "madvise" mode ("always" gives
 // huge pages without advice; "never" gives none), under valgrind (the exec
 // would leave it) or a sanitizer (its own allocator), or with
 // REGLAB_HUGE_PAGES=0. exec keeps the process id, arguments, open files and
 // the rest of the environment; when it fails the command runs as it is.
+//
+// The check runs from the executable's .preinit_array, before any shared
+// library's initializers, with the C library alone (no iostreams, no
+// std::string: their initializers have not run; the environment from envp),
+// leaving its reason in a literal. The second start costs 7 ms (`reglab
+// --version` forced through it: 10 -> 17 ms, the dynamic linker mapping 37
+// libraries again); a registration of two 12-thousand-point scans still gains
+// (bench/startup.py: run 0.079 -> 0.074 s, its stages 0.061 -> 0.049 s).
 #include "huge_pages.hpp"
 
+#include <fcntl.h>
 #include <unistd.h>
 
-#include <cerrno>
 #include <cstdlib>
 #include <cstring>
-#include <fstream>
-#include <string>
 
 namespace reglab::cli {
 
@@ -32,10 +39,14 @@ namespace {
 
 bool contains(const char* text, const char* word) { return text && std::strstr(text, word) != nullptr; }
 
+// THP's mode, as /sys says it: "always [madvise] never" is madvise
 bool thp_madvise_mode() {
-  std::ifstream in("/sys/kernel/mm/transparent_hugepage/enabled");
-  std::string line;
-  return std::getline(in, line) && line.find("[madvise]") != std::string::npos;
+  const int fd = open("/sys/kernel/mm/transparent_hugepage/enabled", O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  char line[128] = {};
+  const ssize_t n = read(fd, line, sizeof line - 1);
+  close(fd);
+  return n > 0 && std::strstr(line, "[madvise]") != nullptr;
 }
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -50,31 +61,111 @@ constexpr bool kSanitized = false;
 constexpr bool kSanitized = false;
 #endif
 
-}  // namespace
+// why the heap is or is not on huge pages; set once, before main
+const char* g_reason = "not asked for: the check did not run";
 
-std::string use_huge_pages(char** argv) {
+// envp's value of `name`, or null (getenv cannot be trusted this early:
+// the C library has not set environ up for every start-up path yet)
+const char* env_value(char** envp, const char* name) {
+  const size_t n = std::strlen(name);
+  for (char** e = envp; e && *e; ++e)
+    if (std::strncmp(*e, name, n) == 0 && (*e)[n] == '=') return *e + n + 1;
+  return nullptr;
+}
+
+// Commands that allocate little (help, version, listing plugins, validating a
+// file, merging shards' tables) are not worth the second start (7 ms).
+bool allocates_little(int argc, char** argv) {
+  const char* command = nullptr;
+  for (int i = 1; i < argc; ++i) {
+    const char* a = argv[i];
+    if (std::strcmp(a, "--help") == 0 || std::strcmp(a, "-h") == 0 || std::strcmp(a, "--version") == 0) return true;
+    if (a[0] == '-') {
+      // the global options that take a separate value
+      if ((std::strcmp(a, "--plugin-path") == 0 || std::strcmp(a, "--threads") == 0) && i + 1 < argc) ++i;
+      continue;
+    }
+    if (!command) command = a;
+  }
+  if (!command) return true;  // no command: CLI11's message
+  for (const char* quick : {"plugins", "validate", "merge"})
+    if (std::strcmp(command, quick) == 0) return true;
+  return false;
+}
+
+void reexec_with_huge_pages(int argc, char** argv, char** envp) {
 #if defined(__linux__) && defined(__GLIBC__)
-  if (kSanitized) return "not used: a sanitizer build (its own allocator)";
-  const char* setting = std::getenv("REGLAB_HUGE_PAGES");
-  if (setting && std::strcmp(setting, "0") == 0) return "not used: REGLAB_HUGE_PAGES=0";
-  const char* tunables = std::getenv("GLIBC_TUNABLES");
-  if (contains(tunables, "glibc.malloc.hugetlb")) return std::string("as GLIBC_TUNABLES=") + tunables + " sets";
-  if (contains(std::getenv("LD_PRELOAD"), "vgpreload")) return "not used: under valgrind";
-  if (!thp_madvise_mode()) return "not asked for: the kernel's THP mode is not madvise";
-  const std::string before = tunables ? tunables : "";
-  const std::string with = before.empty() ? "glibc.malloc.hugetlb=1" : before + ":glibc.malloc.hugetlb=1";
-  if (setenv("GLIBC_TUNABLES", with.c_str(), 1) != 0) return "not used: setenv failed";
-  execv("/proc/self/exe", argv);
-  // the exec failed: run without huge pages, the environment as it was
-  if (tunables)
-    setenv("GLIBC_TUNABLES", before.c_str(), 1);
-  else
-    unsetenv("GLIBC_TUNABLES");
-  return std::string("not used: re-running /proc/self/exe failed (") + std::strerror(errno) + ")";
+  if (kSanitized) {
+    g_reason = "not used: a sanitizer build (its own allocator)";
+    return;
+  }
+  const char* setting = env_value(envp, "REGLAB_HUGE_PAGES");
+  if (setting && std::strcmp(setting, "0") == 0) {
+    g_reason = "not used: REGLAB_HUGE_PAGES=0";
+    return;
+  }
+  const char* tunables = env_value(envp, "GLIBC_TUNABLES");
+  if (contains(tunables, "glibc.malloc.hugetlb")) {
+    g_reason = nullptr;  // "as GLIBC_TUNABLES sets", read again when asked
+    return;
+  }
+  if (allocates_little(argc, argv)) {
+    g_reason = "not asked for: this command allocates little";
+    return;
+  }
+  if (contains(env_value(envp, "LD_PRELOAD"), "vgpreload")) {
+    g_reason = "not used: under valgrind";
+    return;
+  }
+  if (!thp_madvise_mode()) {
+    g_reason = "not asked for: the kernel's THP mode is not madvise";
+    return;
+  }
+  // the environment as it is, with GLIBC_TUNABLES extended (or added)
+  static const char kName[] = "GLIBC_TUNABLES=", kAdd[] = "glibc.malloc.hugetlb=1";
+  size_t count = 0;
+  while (envp && envp[count]) ++count;
+  const size_t before = tunables ? std::strlen(tunables) : 0;
+  char** env = static_cast<char**>(std::malloc((count + 2) * sizeof(char*)));
+  char* value = static_cast<char*>(std::malloc(sizeof kName + before + sizeof kAdd + 1));
+  if (!env || !value) {
+    std::free(env);
+    std::free(value);
+    g_reason = "not used: out of memory";
+    return;
+  }
+  char* p = value;
+  std::memcpy(p, kName, sizeof kName - 1), p += sizeof kName - 1;
+  if (tunables) std::memcpy(p, tunables, before), p += before, *p++ = ':';
+  std::memcpy(p, kAdd, sizeof kAdd);
+  size_t k = 0;
+  for (size_t i = 0; i < count; ++i)
+    if (std::strncmp(envp[i], kName, sizeof kName - 1) != 0) env[k++] = envp[i];
+  env[k++] = value;
+  env[k] = nullptr;
+  execve("/proc/self/exe", argv, env);
+  // the exec failed: run without huge pages, the environment untouched
+  std::free(env);
+  std::free(value);
+  g_reason = "not used: re-running /proc/self/exe failed";
 #else
+  (void)argc;
   (void)argv;
-  return "not used: not Linux with glibc";
+  (void)envp;
+  g_reason = "not used: not Linux with glibc";
 #endif
 }
 
+}  // namespace
+
+std::string huge_pages_state() {
+  if (g_reason) return g_reason;
+  const char* tunables = std::getenv("GLIBC_TUNABLES");
+  return std::string("as GLIBC_TUNABLES=") + (tunables ? tunables : "") + " sets";
+}
+
 }  // namespace reglab::cli
+
+// run by the dynamic linker before any library's initializers (executables only)
+__attribute__((section(".preinit_array"), used)) static void (*const reglab_preinit_huge_pages)(int, char**, char**) =
+    reglab::cli::reexec_with_huge_pages;

@@ -18,7 +18,6 @@
 
 int main(int argc, char** argv) {
   using namespace reglab::cli;
-  const std::string heap = use_huge_pages(argv);
   CLI::App app{"reglab: coarse-to-dense registration of RGB-D point clouds, plugin-based, YAML-configured"};
   app.set_version_flag("--version", std::string("reglab ") + REGLAB_VERSION);
   app.require_subcommand(1);
@@ -119,7 +118,7 @@ int main(int argc, char** argv) {
                           : verbosity >= 2 ? spdlog::level::debug
                           : verbosity == 1 ? spdlog::level::info
                                            : spdlog::level::warn);
-  spdlog::debug("heap on transparent huge pages: {}", heap);
+  spdlog::debug("heap on transparent huge pages: {}", huge_pages_state());
   reglab::set_process_thread_budget(threads);
   pcl::console::setVerbosityLevel(verbosity >= 2 ? pcl::console::L_DEBUG : pcl::console::L_ALWAYS);
 

@@ -401,6 +401,8 @@ TEST_CASE("the command re-runs itself with malloc on transparent huge pages: the
   if (!sanitized && mode.find("[madvise]") != std::string::npos) {
     CHECK_THAT(plain.err, Contains("heap on transparent huge pages: as GLIBC_TUNABLES=glibc.malloc.hugetlb=1 sets"));
     CHECK_THAT(user.err, Contains("as GLIBC_TUNABLES=glibc.malloc.check=0:glibc.malloc.hugetlb=1 sets"));
+    // listing plugins is not worth a second start
+    CHECK_THAT(test::run_cli({"-vv", "plugins"}).err, Contains("not asked for: this command allocates little"));
   }
   CHECK_THAT(off.err, Contains("heap on transparent huge pages: not used: REGLAB_HUGE_PAGES=0"));
   // the same registration, to the bit, whichever way the heap was backed
