@@ -141,16 +141,19 @@ void check_same_points(const Cloud& a, const Cloud& b) {
 TEST_CASE("binary and binary_compressed PCD bodies load exactly what PCL wrote, viewpoint included") {
   const std::string dir = test::temp_dir("loaders_pcd_bodies");
   Cloud original;
-  for (int i = 0; i < 300; ++i) {
+  // 70001 points of 32 bytes: the reader hands them over a megabyte (32768
+  // points) at a time, so three pieces, the last one short
+  for (int i = 0; i < 70001; ++i) {
     Point p;
-    p.x = 0.01f * i - 1.5f;
-    p.y = std::sin(0.1f * i);
-    p.z = 2.0f + 0.001f * static_cast<float>(i * i % 97);
+    p.x = 0.01f * static_cast<float>(i % 300) - 1.5f;
+    p.y = std::sin(0.1f * static_cast<float>(i));
+    p.z = 2.0f + 0.001f * static_cast<float>(static_cast<long>(i) * i % 97);
     p.normal_x = 0.6f, p.normal_y = 0.0f, p.normal_z = 0.8f, p.curvature = 0.001f * i;
     p.r = static_cast<std::uint8_t>(i), p.g = static_cast<std::uint8_t>(255 - i % 256), p.b = 7, p.a = 255;
     original.push_back(p);
   }
   original[17].x = original[17].y = original[17].z = std::numeric_limits<float>::quiet_NaN();
+  original[32768].x = original[32768].y = original[32768].z = std::numeric_limits<float>::quiet_NaN();
   original.sensor_origin_ = Eigen::Vector4f(0.5f, -0.25f, 1.0f, 0.0f);
   original.sensor_orientation_ = Eigen::Quaternionf(Eigen::AngleAxisf(0.3f, Eigen::Vector3f::UnitY()));
   for (const std::string kind : {"binary", "binary_compressed", "ascii"}) {

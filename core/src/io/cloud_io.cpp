@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <utility>
@@ -24,28 +25,35 @@ namespace {
 
 using namespace io;
 
-// What a reader gives: the points as a PCL blob, the sensor pose when the format
-// stores one (PCD's VIEWPOINT), and with `faces` a mesh's faces (PLY).
+// What a reader gives beside the points: the sensor pose when the format stores
+// one (PCD's VIEWPOINT). With `faces`, a mesh's faces (PLY).
 struct ReadCloud {
-  pcl::PCLPointCloud2 blob;
   Eigen::Vector4f origin = Eigen::Vector4f::Zero();
   Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
 };
 
-ReadCloud read_pcd_file(const std::string& path, std::vector<std::vector<int>>* /*faces: PCD has none*/) {
-  PcdCloud pcd = read_pcd(path);
-  return {std::move(pcd.blob), pcd.origin, pcd.orientation};
+ReadCloud read_pcd_file(const std::string& path, PointRows& out, std::vector<std::vector<int>>* /*faces: none*/) {
+  const PcdViewpoint v = read_pcd(path, out);
+  return {v.origin, v.orientation};
 }
 
-ReadCloud read_ply_file(const std::string& path, std::vector<std::vector<int>>* faces) {
-  return {read_ply(path, faces), Eigen::Vector4f::Zero(), Eigen::Quaternionf::Identity()};
+ReadCloud read_ply_file(const std::string& path, PointRows& out, std::vector<std::vector<int>>* faces) {
+  const pcl::PCLPointCloud2 blob = read_ply(path, faces);
+  const size_t n = static_cast<size_t>(blob.width) * blob.height;
+  out.begin(blob);
+  if (blob.data.size() < n * blob.point_step)
+    throw InputError("the file is truncated (" + std::to_string(blob.data.size()) + " of " +
+                         std::to_string(n * blob.point_step) + " bytes of point data)",
+                     "re-export or re-copy the file", {path});
+  out.rows(blob.data.data(), n);
+  return {};
 }
 
 // The one table from extension to format: a new format is a row here and a file
 // in io/ with its reader and writer.
 struct CloudFormat {
   const char* extension;
-  ReadCloud (*read)(const std::string& path, std::vector<std::vector<int>>* faces);
+  ReadCloud (*read)(const std::string& path, PointRows& out, std::vector<std::vector<int>>* faces);
   void (*write)(const std::string& path, const Cloud& cloud);
 };
 constexpr CloudFormat kFormats[] = {
@@ -73,32 +81,80 @@ std::string known_formats() {
   return "a " + s + " file";
 }
 
-// fromPCLPointCloud2 copies a field only when its type is PointT's (float): a
-// double or integer x stays 0. Convert those fields ourselves.
-void convert_non_float_fields(const pcl::PCLPointCloud2& blob, Cloud& cloud, const Location& where) {
-  const std::pair<const char*, float Point::*> targets[] = {
-      {"x", &Point::x},           {"y", &Point::y},           {"z", &Point::z},
-      {"normal_x", &Point::normal_x}, {"normal_y", &Point::normal_y}, {"normal_z", &Point::normal_z},
-      {"curvature", &Point::curvature}};
-  const size_t n = static_cast<size_t>(blob.width) * blob.height;
-  for (const auto& target : targets) {
-    // not a structured binding: C++17 lambdas cannot capture those (clang)
-    const std::string name = target.first;
-    float Point::*const member = target.second;
-    const auto f = std::find_if(blob.fields.begin(), blob.fields.end(),
-                                [&](const pcl::PCLPointField& pf) { return pf.name == name; });
-    if (f == blob.fields.end() || f->datatype == pcl::PCLPointField::FLOAT32) continue;
-    const size_t size = field_size(f->datatype);
-    if (size == 0 || f->offset + size > blob.point_step || cloud.size() != n)
-      throw InputError("field '" + name + "' has a type reglab cannot read (PCL type " +
-                           std::to_string(f->datatype) + ")",
-                       "write coordinates as float, double or integer fields", where);
-    for (size_t i = 0; i < n; ++i) {
-      const double v = field_value(blob.data.data() + i * blob.point_step + f->offset, f->datatype);
-      cloud[i].*member = static_cast<float>(v);
+// A reader's rows as Points, appended as they come, each point written once:
+// the bytes PCL's fromPCLPointCloud2 copies (its field mapping,
+// pcl::createMapping), the fields it leaves at 0 because they are not float
+// (a double or integer x) converted, and a cloud without normals given NaN
+// normals and curvature, one without colour black and opaque. Converting a
+// whole-file blob afterwards took a zeroed blob, a zeroed cloud, PCL's copy and
+// a pass for the defaults. Read in a fresh process (the page faults included),
+// median of 10: learn17.pcd (binary_compressed) 34 -> 29 ms, a capture 25 -> 22
+// ms, a room view (binary) 17 -> 12 ms.
+class CloudRows : public PointRows {
+ public:
+  CloudRows(Cloud& cloud, Location where) : cloud_(cloud), where_(std::move(where)) {}
+
+  void begin(const pcl::PCLPointCloud2& layout) override {
+    if (!has_field(layout, "x") || !has_field(layout, "y") || !has_field(layout, "z"))
+      throw InputError("the file has no x, y, z fields", "give a point cloud with x y z coordinates", where_);
+    n_ = static_cast<size_t>(layout.width) * layout.height;
+    if (n_ == 0) throw InputError("the cloud has no points", "give a non-empty cloud", where_);
+    pcl::createMapping<Point>(layout.fields, mapping_);
+    converted_.clear();
+    const std::pair<const char*, float Point::*> targets[] = {
+        {"x", &Point::x},           {"y", &Point::y},           {"z", &Point::z},
+        {"normal_x", &Point::normal_x}, {"normal_y", &Point::normal_y}, {"normal_z", &Point::normal_z},
+        {"curvature", &Point::curvature}};
+    for (const auto& [name, member] : targets) {
+      const auto f = std::find_if(layout.fields.begin(), layout.fields.end(),
+                                  [&, name = name](const pcl::PCLPointField& pf) { return pf.name == name; });
+      if (f == layout.fields.end() || f->datatype == pcl::PCLPointField::FLOAT32) continue;
+      const size_t size = field_size(f->datatype);
+      if (size == 0 || f->offset + size > layout.point_step)
+        throw InputError("field '" + std::string(name) + "' has a type reglab cannot read (PCL type " +
+                             std::to_string(f->datatype) + ")",
+                         "write coordinates as float, double or integer fields", where_);
+      converted_.push_back({member, f->offset, f->datatype});
+    }
+    normals_ = has_field(layout, "normal_x");
+    colour_ = has_field(layout, "rgb") || has_field(layout, "rgba") || has_field(layout, "red");
+    step_ = layout.point_step;
+    cloud_.clear();
+    cloud_.points.reserve(n_);
+    cloud_.width = layout.width;
+    cloud_.height = layout.height;
+    cloud_.is_dense = layout.is_dense == 1;
+  }
+
+  void rows(const std::uint8_t* data, size_t count) override {
+    constexpr float nan = std::numeric_limits<float>::quiet_NaN();
+    for (size_t i = 0; i < count; ++i, data += step_) {
+      Point p;
+      auto* bytes = reinterpret_cast<std::uint8_t*>(&p);
+      for (const auto& m : mapping_) copy_field(bytes + m.struct_offset, data + m.serialized_offset, m.size);
+      for (const auto& c : converted_) p.*c.member = static_cast<float>(field_value(data + c.offset, c.datatype));
+      if (!normals_) p.normal_x = p.normal_y = p.normal_z = p.curvature = nan;
+      if (!colour_) p.r = p.g = p.b = 0, p.a = 255;
+      cloud_.points.push_back(p);
     }
   }
-}
+
+  // every row came
+  bool complete() const { return cloud_.size() == n_; }
+
+ private:
+  struct Converted {
+    float Point::*member;
+    std::uint32_t offset;
+    std::uint8_t datatype;
+  };
+  Cloud& cloud_;
+  Location where_;
+  pcl::MsgFieldMap mapping_;
+  std::vector<Converted> converted_;
+  size_t n_ = 0, step_ = 0;
+  bool normals_ = false, colour_ = false;
+};
 
 // load_cloud, and with `faces` the faces of a PLY mesh
 Cloud::Ptr read_cloud_file(const std::string& path, std::vector<std::vector<int>>* faces) {
@@ -115,28 +171,13 @@ Cloud::Ptr read_cloud_file(const std::string& path, std::vector<std::vector<int>
   if (fs::file_size(path, ec) == 0)
     throw InputError("the file is empty", "give a non-empty " + known_formats().substr(2), where);
 
-  ReadCloud read = format->read(path, faces);
-  const pcl::PCLPointCloud2& blob = read.blob;
-  if (!has_field(blob, "x") || !has_field(blob, "y") || !has_field(blob, "z"))
-    throw InputError("the file has no x, y, z fields", "give a point cloud with x y z coordinates", where);
-  const size_t expected = static_cast<size_t>(blob.width) * blob.height * blob.point_step;
-  if (blob.data.size() < expected)
-    throw InputError("the file is truncated (" + std::to_string(blob.data.size()) + " of " +
-                         std::to_string(expected) + " bytes of point data)",
-                     "re-export or re-copy the file", where);
-  if (blob.width * static_cast<size_t>(blob.height) == 0)
-    throw InputError("the cloud has no points", "give a non-empty cloud", where);
-
   auto cloud = std::make_shared<Cloud>();
-  pcl::fromPCLPointCloud2(blob, *cloud);
-  convert_non_float_fields(blob, *cloud, where);
-  const bool normals = has_field(blob, "normal_x");
-  const bool colour = has_field(blob, "rgb") || has_field(blob, "rgba") || has_field(blob, "red");
-  if (!normals || !colour)
-    for (auto& p : *cloud) {
-      if (!normals) p.normal_x = p.normal_y = p.normal_z = p.curvature = std::numeric_limits<float>::quiet_NaN();
-      if (!colour) p.r = p.g = p.b = 0, p.a = 255;
-    }
+  CloudRows rows(*cloud, where);
+  const ReadCloud read = format->read(path, rows, faces);
+  if (!rows.complete())
+    throw InputError("the file is truncated (" + std::to_string(cloud->size()) + " points of " +
+                         std::to_string(static_cast<size_t>(cloud->width) * cloud->height) + ")",
+                     "re-export or re-copy the file", where);
   cloud->sensor_origin_ = read.origin;
   cloud->sensor_orientation_ = read.orientation;
   if (cloud->empty()) throw InputError("the cloud has no points", "give a non-empty cloud", where);

@@ -8,13 +8,14 @@
 //
 // Each reader checks the whole file before it allocates (sizes against
 // input_limits(), every ASCII row, truncation) and throws InputError with
-// file:line:column and a fix; it returns the points as a PCL blob, which
-// cloud_io.cpp converts to Cloud.
+// file:line:column and a fix; it hands the points to a PointRows (cloud_io.cpp
+// turns them into a Cloud as they come: no copy of the whole file's points).
 #include <pcl/PCLPointCloud2.h>
 
 #include <Eigen/Geometry>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <functional>
 #include <string>
 #include <vector>
@@ -24,13 +25,24 @@
 
 namespace reglab::io {
 
-// PCD (ascii, binary, binary_compressed), with the header's VIEWPOINT.
-struct PcdCloud {
-  pcl::PCLPointCloud2 blob;
+// Where a reader's points go: first their layout (a blob's fields, point_step,
+// width, height and is_dense, without data), then their rows, point-major in
+// that layout, in pieces of `count` points, in order.
+class PointRows {
+ public:
+  virtual ~PointRows() = default;
+  virtual void begin(const pcl::PCLPointCloud2& layout) = 0;
+  virtual void rows(const std::uint8_t* data, size_t count) = 0;
+};
+
+// PCD (ascii, binary, binary_compressed): the points to `out`, a megabyte of
+// rows at a time from binary and binary_compressed files; returns the header's
+// VIEWPOINT.
+struct PcdViewpoint {
   Eigen::Vector4f origin = Eigen::Vector4f::Zero();
   Eigen::Quaternionf orientation = Eigen::Quaternionf::Identity();
 };
-PcdCloud read_pcd(const std::string& path);
+PcdViewpoint read_pcd(const std::string& path, PointRows& out);
 // binary PCD of every field of Point (x y z rgb normal_x normal_y normal_z curvature)
 void write_pcd(const std::string& path, const Cloud& cloud);
 
@@ -67,6 +79,17 @@ bool ascii_number(const char* begin, const char* end);
 // One value of any PCL field type as a double; the size of a PCL field type (0 when unknown).
 double field_value(const std::uint8_t* p, std::uint8_t datatype);
 size_t field_size(std::uint8_t datatype);
+// memcpy of a size known only at run time, inlined for a field's usual sizes
+// (a call per 4-byte field was a tenth of reading a compressed PCD)
+inline void copy_field(std::uint8_t* to, const std::uint8_t* from, size_t size) {
+  switch (size) {
+    case 4: std::memcpy(to, from, 4); return;
+    case 8: std::memcpy(to, from, 8); return;
+    case 12: std::memcpy(to, from, 12); return;
+    case 16: std::memcpy(to, from, 16); return;
+    default: std::memcpy(to, from, size);
+  }
+}
 // Stores v (parsed from text) as a value of a PCL field type at p.
 void store_field_value(std::uint8_t* p, std::uint8_t datatype, const char* text);
 

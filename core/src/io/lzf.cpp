@@ -7,6 +7,8 @@
 //            output position; the copy may overlap what it writes.
 // Every read and write is bounds-checked: corrupt data gives 0, never a read or
 // write outside the buffers.
+#include <cstring>
+
 #include "formats.hpp"
 
 namespace reglab::io {
@@ -18,7 +20,8 @@ size_t lzf_decompress(const std::uint8_t* in, size_t in_size, std::uint8_t* out,
     if (c < 32) {
       const size_t n = c + 1;
       if (ip + n > in_size || op + n > out_size) return 0;
-      for (size_t i = 0; i < n; ++i) out[op++] = in[ip++];
+      std::memcpy(out + op, in + ip, n);
+      ip += n, op += n;
       continue;
     }
     size_t n = c >> 5;
@@ -30,7 +33,12 @@ size_t lzf_decompress(const std::uint8_t* in, size_t in_size, std::uint8_t* out,
     if (ip >= in_size) return 0;
     const size_t back = ((c & 31u) << 8) + in[ip++] + 1;
     if (back > op || op + n > out_size) return 0;
-    for (size_t i = 0; i < n; ++i, ++op) out[op] = out[op - back];
+    if (back >= n) {
+      std::memcpy(out + op, out + op - back, n);  // no overlap
+      op += n;
+    } else {
+      for (size_t i = 0; i < n; ++i, ++op) out[op] = out[op - back];  // a repeating pattern
+    }
   }
   return op;
 }

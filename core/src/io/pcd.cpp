@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <vector>
 
@@ -282,10 +283,6 @@ PcdHeader check_pcd_header(const std::string& path) {
   return header;
 }
 
-// The point data of a PCD, from the header check_pcd_header read, at the offset
-// the header ends (PCL's PCDReader went on parsing "header" lines after DATA, so
-// point data whose first bytes looked like a FIELDS line re-defined the layout
-// and crashed it: found by fuzzing).
 // The rows of an ASCII PCD (blank lines skipped), each value stored in its
 // field's type: the same values PCL's reader gives.
 void read_pcd_ascii(std::istream& in, pcl::PCLPointCloud2& blob) {
@@ -305,9 +302,8 @@ void read_pcd_ascii(std::istream& in, pcl::PCLPointCloud2& blob) {
   }
 }
 
-pcl::PCLPointCloud2 read_pcd_body(const std::string& path, const PcdHeader& h) {
-  const Location where{path};
-  const std::string fix = kPcdFix;
+// The layout of the header's fields, as a blob without data.
+pcl::PCLPointCloud2 pcd_layout(const PcdHeader& h) {
   pcl::PCLPointCloud2 blob;
   blob.width = static_cast<std::uint32_t>(h.width);
   blob.height = static_cast<std::uint32_t>(h.height);
@@ -325,52 +321,83 @@ pcl::PCLPointCloud2 read_pcd_body(const std::string& path, const PcdHeader& h) {
   }
   blob.point_step = offset;
   blob.row_step = blob.point_step * blob.width;
-  const size_t bytes = static_cast<size_t>(h.points) * static_cast<size_t>(h.step);
+  return blob;
+}
+
+// A buffer of n bytes left uninitialised (a vector would zero them first: a
+// pass over the memory, and its page faults, for nothing)
+std::unique_ptr<std::uint8_t[]> raw_bytes(size_t n) { return std::unique_ptr<std::uint8_t[]>(new std::uint8_t[n]); }
+
+// Points per piece handed to PointRows: about a megabyte of rows, so the
+// piece's buffer stays in cache and is reused
+size_t piece_points(size_t step) { return std::max<size_t>(1, (size_t{1} << 20) / std::max<size_t>(step, 1)); }
+
+// The point data of a PCD, from the header check_pcd_header read, at the offset
+// the header ends (PCL's PCDReader went on parsing "header" lines after DATA, so
+// point data whose first bytes looked like a FIELDS line re-defined the layout
+// and crashed it: found by fuzzing).
+void read_pcd_body(const std::string& path, const PcdHeader& h, PointRows& out) {
+  const Location where{path};
+  const std::string fix = kPcdFix;
+  pcl::PCLPointCloud2 blob = pcd_layout(h);
+  out.begin(blob);
+  const size_t n = static_cast<size_t>(h.points), step = blob.point_step;
+  const size_t bytes = n * step;
   std::ifstream in(path, std::ios::binary);
   in.seekg(static_cast<std::streamoff>(h.header_bytes));
   if (h.data == "ascii") {
     read_pcd_ascii(in, blob);  // check_pcd_header checked every row
-    return blob;
+    out.rows(blob.data.data(), n);
+    return;
   }
+  const size_t piece = piece_points(step);
   if (h.data == "binary") {
-    blob.data.resize(bytes);
-    if (!in.read(reinterpret_cast<char*>(blob.data.data()), static_cast<std::streamsize>(bytes)))
-      throw InputError("the file is truncated (the point data ends early)", fix, where);
-    return blob;
+    const auto buffer = raw_bytes(std::min(n, piece) * step);
+    for (size_t first = 0; first < n; first += piece) {
+      const size_t count = std::min(piece, n - first);
+      if (!in.read(reinterpret_cast<char*>(buffer.get()), static_cast<std::streamsize>(count * step)))
+        throw InputError("the file is truncated (the point data ends early)", fix, where);
+      out.rows(buffer.get(), count);
+    }
+    return;
   }
   // binary_compressed: two little-endian uint32 (compressed, uncompressed
   // size), then LZF data holding the fields one after another (all x, all y, ...)
   std::uint32_t sizes[2] = {0, 0};
   in.read(reinterpret_cast<char*>(sizes), sizeof sizes);
-  std::vector<char> compressed(sizes[0]);
-  if (!in || !in.read(compressed.data(), static_cast<std::streamsize>(compressed.size())))
+  const auto compressed = raw_bytes(sizes[0]);
+  if (!in || !in.read(reinterpret_cast<char*>(compressed.get()), static_cast<std::streamsize>(sizes[0])))
     throw InputError("the file is truncated (the compressed data ends early)", fix, where);
-  std::vector<std::uint8_t> fields_major(bytes);
-  if (bytes > 0 && lzf_decompress(reinterpret_cast<const std::uint8_t*>(compressed.data()), compressed.size(),
-                                  fields_major.data(), bytes) != bytes)
+  const auto fields_major = raw_bytes(bytes);
+  if (bytes > 0 && lzf_decompress(compressed.get(), sizes[0], fields_major.get(), bytes) != bytes)
     throw InputError("the compressed point data is corrupt (LZF decompression failed)", fix, where);
-  blob.data.resize(bytes);
-  const size_t n = static_cast<size_t>(h.points);
-  size_t field_start = 0;
+  // each piece's rows gathered from the fields' arrays
+  std::vector<size_t> field_start, field_bytes;
+  size_t start = 0;
   for (const auto& f : blob.fields) {
-    const size_t size = field_size(f.datatype) * f.count;
-    for (size_t i = 0; i < n; ++i)
-      std::memcpy(blob.data.data() + i * blob.point_step + f.offset, fields_major.data() + field_start + i * size,
-                  size);
-    field_start += size * n;
+    field_start.push_back(start);
+    field_bytes.push_back(field_size(f.datatype) * f.count);
+    start += field_bytes.back() * n;
   }
-  return blob;
+  const auto rows = raw_bytes(std::min(n, piece) * step);
+  for (size_t first = 0; first < n; first += piece) {
+    const size_t count = std::min(piece, n - first);
+    for (size_t k = 0; k < blob.fields.size(); ++k) {
+      const size_t size = field_bytes[k];
+      const std::uint8_t* from = fields_major.get() + field_start[k] + first * size;
+      std::uint8_t* to = rows.get() + blob.fields[k].offset;
+      for (size_t i = 0; i < count; ++i) copy_field(to + i * step, from + i * size, size);
+    }
+    out.rows(rows.get(), count);
+  }
 }
 
 }  // namespace
 
-PcdCloud read_pcd(const std::string& path) {
+PcdViewpoint read_pcd(const std::string& path, PointRows& out) {
   const PcdHeader h = check_pcd_header(path);
-  PcdCloud c;
-  c.blob = read_pcd_body(path, h);
-  c.origin = h.origin;
-  c.orientation = h.orientation;
-  return c;
+  read_pcd_body(path, h, out);
+  return {h.origin, h.orientation};
 }
 
 void write_pcd(const std::string& path, const Cloud& cloud) {
