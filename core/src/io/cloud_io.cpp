@@ -105,9 +105,12 @@ class CloudRows : public PointRows {
         {"x", &Point::x},           {"y", &Point::y},           {"z", &Point::z},
         {"normal_x", &Point::normal_x}, {"normal_y", &Point::normal_y}, {"normal_z", &Point::normal_z},
         {"curvature", &Point::curvature}};
-    for (const auto& [name, member] : targets) {
+    for (const auto& target : targets) {
+      // not a structured binding: C++17 lambdas cannot capture those (clang)
+      const char* const name = target.first;
+      float Point::*const member = target.second;
       const auto f = std::find_if(layout.fields.begin(), layout.fields.end(),
-                                  [&, name = name](const pcl::PCLPointField& pf) { return pf.name == name; });
+                                  [name](const pcl::PCLPointField& pf) { return pf.name == name; });
       if (f == layout.fields.end() || f->datatype == pcl::PCLPointField::FLOAT32) continue;
       const size_t size = field_size(f->datatype);
       if (size == 0 || f->offset + size > layout.point_step)
