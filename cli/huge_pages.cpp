@@ -28,6 +28,7 @@
 #include "huge_pages.hpp"
 
 #include <fcntl.h>
+#include <sys/auxv.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -99,6 +100,12 @@ void reexec_with_huge_pages(int argc, char** argv, char** envp) {
     g_reason = "not used: a sanitizer build (its own allocator)";
     return;
   }
+  // once only: a set-user-ID start (where the C library may drop the tunable)
+  // or anything else that loses it must not make this a loop
+  if (getauxval(AT_SECURE) != 0) {
+    g_reason = "not used: a secure (set-user-ID) start";
+    return;
+  }
   const char* setting = env_value(envp, "REGLAB_HUGE_PAGES");
   if (setting && std::strcmp(setting, "0") == 0) {
     g_reason = "not used: REGLAB_HUGE_PAGES=0";
@@ -107,6 +114,10 @@ void reexec_with_huge_pages(int argc, char** argv, char** envp) {
   const char* tunables = env_value(envp, "GLIBC_TUNABLES");
   if (contains(tunables, "glibc.malloc.hugetlb")) {
     g_reason = nullptr;  // "as GLIBC_TUNABLES sets", read again when asked
+    return;
+  }
+  if (env_value(envp, "REGLAB_HUGE_PAGES_RERUN")) {
+    g_reason = "not used: the re-run did not keep the tunable";
     return;
   }
   if (allocates_little(argc, argv)) {
@@ -126,7 +137,7 @@ void reexec_with_huge_pages(int argc, char** argv, char** envp) {
   size_t count = 0;
   while (envp && envp[count]) ++count;
   const size_t before = tunables ? std::strlen(tunables) : 0;
-  char** env = static_cast<char**>(std::malloc((count + 2) * sizeof(char*)));
+  char** env = static_cast<char**>(std::malloc((count + 3) * sizeof(char*)));
   char* value = static_cast<char*>(std::malloc(sizeof kName + before + sizeof kAdd + 1));
   if (!env || !value) {
     std::free(env);
@@ -142,6 +153,8 @@ void reexec_with_huge_pages(int argc, char** argv, char** envp) {
   for (size_t i = 0; i < count; ++i)
     if (std::strncmp(envp[i], kName, sizeof kName - 1) != 0) env[k++] = envp[i];
   env[k++] = value;
+  static char kRerun[] = "REGLAB_HUGE_PAGES_RERUN=1";
+  env[k++] = kRerun;
   env[k] = nullptr;
   execve("/proc/self/exe", argv, env);
   // the exec failed: run without huge pages, the environment untouched
@@ -159,6 +172,7 @@ void reexec_with_huge_pages(int argc, char** argv, char** envp) {
 }  // namespace
 
 std::string huge_pages_state() {
+  unsetenv("REGLAB_HUGE_PAGES_RERUN");  // the re-run's marker is not for the command's children
   if (g_reason) return g_reason;
   const char* tunables = std::getenv("GLIBC_TUNABLES");
   return std::string("as GLIBC_TUNABLES=") + (tunables ? tunables : "") + " sets";
