@@ -106,6 +106,7 @@ class RadiusGrid {
     {
       std::vector<std::pair<int, int>> runs;
       std::vector<uint64_t> keys;
+      std::vector<int32_t> split;  // rank_sort's scratch
       std::vector<int> index;
       std::vector<float> d2s;
       size_t lo[9], hi[9];  // per row: the first cell at or after x - 1, the first after x + 1
@@ -151,17 +152,50 @@ class RadiusGrid {
                 n += d2 < r2;
               }
             if (n == 0) continue;
-            if (sorted) std::sort(keys.begin(), keys.begin() + static_cast<std::ptrdiff_t>(n));
             index.resize(n);
             d2s.resize(n);
-            for (size_t k = 0; k < n; ++k) {
-              index[k] = original[static_cast<size_t>(index_of(keys[k]))];
-              d2s[k] = distance_of(keys[k]);
+            if (sorted && n <= kRankSortMax) {
+              rank_sort(keys.data(), n, split, original, index.data(), d2s.data());
+            } else {
+              if (sorted) std::sort(keys.begin(), keys.begin() + static_cast<std::ptrdiff_t>(n));
+              for (size_t k = 0; k < n; ++k) {
+                index[k] = original[static_cast<size_t>(index_of(keys[k]))];
+                d2s[k] = distance_of(keys[k]);
+              }
             }
             emit(static_cast<size_t>(order[m].second), Neighbourhood{index.data(), d2s.data(), n});
           }
         }
       }
+    }
+  }
+
+  // Up to this many neighbours are sorted by rank (n^2 comparisons in vector
+  // lanes, no branch), more by std::sort, whose branches were 4 % of a room
+  // pair's registration. Against std::sort for all, 1 thread, median of 9
+  // alternating runs on a room pair: the default's preprocess (the normals'
+  // lists) 0.215 -> 0.184 s; paper-best's preprocess 0.223 -> 0.187 s and its
+  // SHOT describe 0.096 -> 0.070 s. 128 did better than 48 and 64.
+  static constexpr size_t kRankSortMax = 128;
+
+  // The n distinct keys in increasing order, written out as (original index,
+  // squared distance): each key's place is the number of keys below it. The
+  // keys are compared as their two halves, the distance's bits (a float >= 0,
+  // so below 2^31) then the index (below 2^31), as 32-bit integers, so the
+  // loop vectorizes at the baseline instruction set; that is the 64-bit order.
+  static void rank_sort(const uint64_t* keys, size_t n, std::vector<int32_t>& split, const std::vector<int>& original,
+                        int* index, float* d2) {
+    split.resize(2 * n);
+    int32_t* dist = split.data();
+    int32_t* id = split.data() + n;
+    for (size_t k = 0; k < n; ++k)
+      dist[k] = static_cast<int32_t>(keys[k] >> 32), id[k] = static_cast<int32_t>(keys[k] & 0xffffffffu);
+    for (size_t k = 0; k < n; ++k) {
+      const int32_t dk = dist[k], ik = id[k];
+      int32_t place = 0;
+      for (size_t j = 0; j < n; ++j) place += (dist[j] < dk) | ((dist[j] == dk) & (id[j] < ik));
+      index[place] = original[static_cast<size_t>(ik)];
+      d2[place] = distance_of(keys[k]);
     }
   }
 
