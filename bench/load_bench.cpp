@@ -4,12 +4,19 @@
 //   learn17   the mOSD scene, 640 x 480, binary_compressed x y z rgba
 //   room      a simulated Kinect V2 view, 512 x 424, binary x y z rgb
 //   ascii     the capture written as an ASCII PCD (x y z), once, in a temporary folder
-// A before/after comparison in one command: run it twice, once with
-// LD_LIBRARY_PATH pointing at the other build's libreglab_core.
-// Run: build/bin/reglab_bench_load [--benchmark_filter=...]
+// Its loops read into memory the process has already touched, so they leave out
+// the page faults of a fresh process, which dominate a `reglab run`'s read.
+// `--once FILE...` reads each file once, in this process, and prints the
+// milliseconds: one file per process measures what `reglab run` pays (run it
+// under GLIBC_TUNABLES=glibc.malloc.hugetlb=1, as reglab runs itself). A
+// before/after comparison: alternate runs with LD_LIBRARY_PATH pointing at the
+// other build's libreglab_core.
+// Run: build/bin/reglab_bench_load [--benchmark_filter=...] | --once FILE...
 // Data: the repository's data/ folder; the room view is simulated on first use.
 #include <benchmark/benchmark.h>
 
+#include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -86,6 +93,15 @@ BENCHMARK(BM_load_ascii)->Unit(benchmark::kMillisecond);
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "--once") {
+    for (int i = 2; i < argc; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto cloud = reglab::load_cloud(argv[i]);
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      std::printf("%s %zu points %.2f ms\n", argv[i], cloud->size(), ms);
+    }
+    return 0;
+  }
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

@@ -65,8 +65,10 @@ constexpr bool kSanitized = false;
 // why the heap is or is not on huge pages; set once, before main
 const char* g_reason = "not asked for: the check did not run";
 
-// envp's value of `name`, or null (getenv cannot be trusted this early:
-// the C library has not set environ up for every start-up path yet)
+// envp's value of `name`, or null. The environment is read from the array the
+// dynamic linker hands the .preinit_array functions, not through getenv and
+// setenv (a first version that used them at this point never ended: it re-ran
+// itself over and over; I did not find out why, and envp needs no answer)
 const char* env_value(char** envp, const char* name) {
   const size_t n = std::strlen(name);
   for (char** e = envp; e && *e; ++e)
