@@ -5,6 +5,7 @@
 // addition is not associative, so summing per thread (the usual OpenMP reduction)
 // gives results that change in the last bits with the number of threads.
 #include <algorithm>
+#include <cstddef>
 #include <vector>
 
 namespace reglab::support {
@@ -13,18 +14,30 @@ namespace reglab::support {
 // that two threads get work on a few thousand points.
 constexpr long kReductionChunk = 2048;
 
+// The cache line of the x86-64 and AArch64 cores reglab runs on (bytes).
+constexpr size_t kCacheLine = 64;
+
 // Calls body(begin, end, partial) for consecutive chunks [begin, end) of [0, n)
 // in parallel, then adds the partials in chunk order into one Acc (which needs a
 // default constructor giving zero and operator+=).
+//
+// Each partial sits on cache lines of its own: consecutive chunks go to
+// different threads, and an accumulator is written once per item, so two
+// partials sharing a line (ICP's 488-byte sums did) bounce it between the cores
+// on every item (false sharing: ICP's pair sums took 2.2x the CPU time on two
+// threads that they take on one).
 template <class Acc, class Body>
 Acc chunked_reduce(long n, int threads, Body&& body) {
+  struct alignas(kCacheLine) Partial {
+    Acc acc{};
+  };
   const long chunks = n > 0 ? (n + kReductionChunk - 1) / kReductionChunk : 0;
-  std::vector<Acc> partial(static_cast<size_t>(chunks));
+  std::vector<Partial> partial(static_cast<size_t>(chunks));
 #pragma omp parallel for num_threads(threads > 0 ? threads : 1) schedule(dynamic, 1)
   for (long c = 0; c < chunks; ++c)
-    body(c * kReductionChunk, std::min(n, (c + 1) * kReductionChunk), partial[static_cast<size_t>(c)]);
+    body(c * kReductionChunk, std::min(n, (c + 1) * kReductionChunk), partial[static_cast<size_t>(c)].acc);
   Acc total{};
-  for (const Acc& p : partial) total += p;
+  for (const Partial& p : partial) total += p.acc;
   return total;
 }
 
