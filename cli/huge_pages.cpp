@@ -1,7 +1,7 @@
 // The command's heap on transparent huge pages (issue 20), by re-running the
-// same executable with glibc's malloc tunable `glibc.malloc.hugetlb=1` added to
-// GLIBC_TUNABLES (glibc reads its tunables only at start-up; there is no call
-// that sets one later). With the tunable, malloc advises the kernel
+// same executable with glibc's malloc tunables `glibc.malloc.hugetlb=1`,
+// `top_pad` and `mmap_threshold` (kAdd, below) added to GLIBC_TUNABLES (glibc
+// reads its tunables only at start-up; there is no call that sets one later). With the tunable, malloc advises the kernel
 // (madvise MADV_HUGEPAGE) to back its large mappings and heap growth with 2 MB
 // pages. A registration allocates clouds, grids, trees and tracks of tens of
 // megabytes that it touches once each: on Debian 12's default THP mode
@@ -10,8 +10,8 @@
 // pipeline, 2 threads, 5 alternating runs): `reglab run` wall 0.82 -> 0.72 s,
 // the stages 0.74 -> 0.67 s, the refine stage 0.19 -> 0.155 s; the same bits.
 //
-// Nothing is done when the tunable is already set (by the user, or by this
-// code before the exec), for commands that allocate little (--help, --version,
+// Nothing is done when the hugetlb tunable is already set (by the user, or by
+// this code before the exec), for commands that allocate little (--help, --version,
 // plugins, validate, merge), when THP is not in "madvise" mode ("always" gives
 // huge pages without advice; "never" gives none), under valgrind (the exec
 // would leave it) or a sanitizer (its own allocator), or with
@@ -64,6 +64,30 @@ constexpr bool kSanitized = false;
 
 // why the heap is or is not on huge pages; set once, before main
 const char* g_reason = "not asked for: the check did not run";
+
+// What the re-run adds to GLIBC_TUNABLES, each unless the user's value names it.
+//  - hugetlb=1: malloc advises MADV_HUGEPAGE on the main heap's growth and on
+//    its large mappings.
+//  - top_pad=64 MiB: the heap grows (and trims) 64 MiB at a time. A thread's
+//    heap (the pipeline's second side runs on its own thread, hence its own
+//    malloc arena) is advised only where it is created read-write, so with the
+//    default pad it grew in pages without huge pages: 11 thousand page faults
+//    for a capture pair on 2 threads, 800 with the pad. On the main heap the pad
+//    stops malloc returning freed memory to the kernel only to fault it in again.
+//  - mmap_threshold=32 MiB (glibc's largest): setting top_pad fixes the mmap
+//    threshold, at 128 KiB unless set; blocks of 128 KiB to 2 MiB would then be
+//    fresh 4 KiB-page mappings each time. They come from the heap instead.
+// Measured against hugetlb=1 alone (default pipeline, 2 threads, median of 5
+// alternating runs, `reglab run` wall, the re-run included): room pair 0.70 ->
+// 0.58 s, capture pair 0.43 -> 0.37 s, mOSD learn17 moved 0.14 -> 0.09 s; peak
+// memory 116 -> 125 MB, 89 -> 100 MB, 54 -> 59 MB. The same bits.
+struct Tunable {
+  const char* name;
+  const char* setting;
+};
+constexpr Tunable kAdd[] = {{"glibc.malloc.hugetlb", "glibc.malloc.hugetlb=1"},
+                            {"glibc.malloc.top_pad", "glibc.malloc.top_pad=67108864"},
+                            {"glibc.malloc.mmap_threshold", "glibc.malloc.mmap_threshold=33554432"}};
 
 // envp's value of `name`, or null. The environment is read from the array the
 // dynamic linker hands the .preinit_array functions, not through getenv and
@@ -134,13 +158,16 @@ void reexec_with_huge_pages(int argc, char** argv, char** envp) {
     g_reason = "not asked for: the kernel's THP mode is not madvise";
     return;
   }
-  // the environment as it is, with GLIBC_TUNABLES extended (or added)
-  static const char kName[] = "GLIBC_TUNABLES=", kAdd[] = "glibc.malloc.hugetlb=1";
+  // the environment as it is, with GLIBC_TUNABLES extended (or added): the
+  // tunables of kAdd that the user's value does not name
+  static const char kName[] = "GLIBC_TUNABLES=";
   size_t count = 0;
   while (envp && envp[count]) ++count;
   const size_t before = tunables ? std::strlen(tunables) : 0;
+  size_t extra = 0;
+  for (const Tunable& t : kAdd) extra += std::strlen(t.setting) + 1;
   char** env = static_cast<char**>(std::malloc((count + 3) * sizeof(char*)));
-  char* value = static_cast<char*>(std::malloc(sizeof kName + before + sizeof kAdd + 1));
+  char* value = static_cast<char*>(std::malloc(sizeof kName + before + extra + 1));
   if (!env || !value) {
     std::free(env);
     std::free(value);
@@ -149,8 +176,14 @@ void reexec_with_huge_pages(int argc, char** argv, char** envp) {
   }
   char* p = value;
   std::memcpy(p, kName, sizeof kName - 1), p += sizeof kName - 1;
-  if (tunables) std::memcpy(p, tunables, before), p += before, *p++ = ':';
-  std::memcpy(p, kAdd, sizeof kAdd);
+  if (tunables) std::memcpy(p, tunables, before), p += before;
+  for (const Tunable& t : kAdd) {
+    if (contains(tunables, t.name)) continue;
+    if (p != value + sizeof kName - 1) *p++ = ':';
+    const size_t n = std::strlen(t.setting);
+    std::memcpy(p, t.setting, n), p += n;
+  }
+  *p = '\0';
   size_t k = 0;
   for (size_t i = 0; i < count; ++i)
     if (std::strncmp(envp[i], kName, sizeof kName - 1) != 0) env[k++] = envp[i];

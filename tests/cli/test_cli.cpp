@@ -375,8 +375,9 @@ TEST_CASE("pipeline plugin paths need --allow-pipeline-plugin-paths") {
 
 TEST_CASE("the command re-runs itself with malloc on transparent huge pages: the same result, the user's tunables kept") {
   // cli/huge_pages.cpp: on a kernel whose THP mode is "madvise" (Debian 12's
-  // default) reglab execs itself once with glibc.malloc.hugetlb=1 appended to
-  // GLIBC_TUNABLES; -vv says what it did
+  // default) reglab execs itself once with glibc.malloc.hugetlb=1, top_pad and
+  // mmap_threshold appended to GLIBC_TUNABLES, each unless the user's value
+  // names it; -vv says what it did
   const Files f = small_pair("huge_pages");
   const std::vector<std::string> args = {"-vv", "run", f.pipeline, "--source", f.source, "--target", f.target, "--json"};
   const char* saved = std::getenv("GLIBC_TUNABLES");
@@ -386,6 +387,8 @@ TEST_CASE("the command re-runs itself with malloc on transparent huge pages: the
   const auto plain = test::run_cli(args);
   setenv("GLIBC_TUNABLES", "glibc.malloc.check=0", 1);
   const auto user = test::run_cli(args);
+  setenv("GLIBC_TUNABLES", "glibc.malloc.top_pad=1048576", 1);
+  const auto pad = test::run_cli(args);
   unsetenv("GLIBC_TUNABLES");
   setenv("REGLAB_HUGE_PAGES", "0", 1);
   const auto off = test::run_cli(args);
@@ -394,13 +397,19 @@ TEST_CASE("the command re-runs itself with malloc on transparent huge pages: the
   INFO(plain.err);
   REQUIRE(plain.exit_code == 0);
   REQUIRE(user.exit_code == 0);
+  REQUIRE(pad.exit_code == 0);
   REQUIRE(off.exit_code == 0);
   std::string mode;
   std::getline(std::ifstream("/sys/kernel/mm/transparent_hugepage/enabled"), mode);
   const bool sanitized = plain.err.find("not used: a sanitizer build") != std::string::npos;
   if (!sanitized && mode.find("[madvise]") != std::string::npos) {
-    CHECK_THAT(plain.err, Contains("heap on transparent huge pages: as GLIBC_TUNABLES=glibc.malloc.hugetlb=1 sets"));
-    CHECK_THAT(user.err, Contains("as GLIBC_TUNABLES=glibc.malloc.check=0:glibc.malloc.hugetlb=1 sets"));
+    const std::string added =
+        "glibc.malloc.hugetlb=1:glibc.malloc.top_pad=67108864:glibc.malloc.mmap_threshold=33554432";
+    CHECK_THAT(plain.err, Contains("heap on transparent huge pages: as GLIBC_TUNABLES=" + added + " sets"));
+    CHECK_THAT(user.err, Contains("as GLIBC_TUNABLES=glibc.malloc.check=0:" + added + " sets"));
+    // the user's own pad is kept, not doubled
+    CHECK_THAT(pad.err, Contains("as GLIBC_TUNABLES=glibc.malloc.top_pad=1048576:glibc.malloc.hugetlb=1:"
+                                 "glibc.malloc.mmap_threshold=33554432 sets"));
     // listing plugins is not worth a second start
     CHECK_THAT(test::run_cli({"-vv", "plugins"}).err, Contains("not asked for: this command allocates little"));
   }
@@ -413,4 +422,5 @@ TEST_CASE("the command re-runs itself with malloc on transparent huge pages: the
   };
   CHECK(result(plain.out) == result(off.out));
   CHECK(result(user.out) == result(off.out));
+  CHECK(result(pad.out) == result(off.out));
 }
