@@ -16,7 +16,7 @@ using Vec3 = Eigen::Vector3d;
 // Target: with normals when the estimator or the normal test needs them (only
 // points with finite normals then), otherwise every finite point; normals for
 // the degeneracy check come along when the frame has them, else are estimated.
-Cloud::ConstPtr target_cloud(const Frame& target, bool normals, const IcpOptions& o, const std::string& plugin) {
+Cloud::Ptr target_cloud(const Frame& target, bool normals, const IcpOptions& o, const std::string& plugin) {
   if (normals) return surface_with_normals(target, plugin);
   Cloud::Ptr tgt = remove_non_finite(*target.cloud);
   if (o.degeneracy_threshold > 0 && !has_normals(*tgt) && tgt->size() >= 3) {

@@ -142,17 +142,13 @@ FiniteView finite_view(const Frame& frame) {
   return v;
 }
 
-Cloud::ConstPtr surface_with_normals(const Frame& frame, const std::string& plugin) {
+Cloud::Ptr surface_with_normals(const Frame& frame, const std::string& plugin) {
   const auto cloud = with_normals(frame, plugin);
-  const auto on_surface = [](const Point& q) {
-    return is_finite(q) && std::isfinite(q.normal_x) && std::isfinite(q.normal_y) && std::isfinite(q.normal_z);
-  };
-  // the copy cost a room view's refine 7 MB of fresh memory per side
-  if (cloud->height <= 1 && std::all_of(cloud->begin(), cloud->end(), on_surface)) return cloud;
   auto surface = std::make_shared<Cloud>();
   surface->reserve(cloud->size());
   for (const auto& q : *cloud)
-    if (on_surface(q)) surface->push_back(q);
+    if (is_finite(q) && std::isfinite(q.normal_x) && std::isfinite(q.normal_y) && std::isfinite(q.normal_z))
+      surface->push_back(q);
   surface->width = static_cast<uint32_t>(surface->size());
   surface->height = 1;
   surface->is_dense = true;

@@ -20,7 +20,7 @@ struct IcpClouds {
   // or the normal test needs normals, and then the source too (when it has normals
   // or they are needed: estimated then); the source with normals when the
   // estimator or the normal test needs them.
-  Cloud::ConstPtr source, target;
+  Cloud::Ptr source, target;
   // Target centroid (summed in index order): statistics of points near it keep
   // their precision whatever the clouds' distance from the origin.
   Eigen::Vector3d reference = Eigen::Vector3d::Zero();

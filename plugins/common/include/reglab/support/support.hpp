@@ -29,10 +29,8 @@ double length_m(const Length& length, const std::string& name, const Frame& fram
 Cloud::ConstPtr with_normals(const Frame& frame, const std::string& plugin);
 // The finite points of the frame that have finite normals (normals estimated as
 // with_normals() when the frame has none), dense: the search surface of
-// descriptors and the target of point-to-plane ICP. An unorganized cloud whose
-// every point qualifies (a voxel grid's with normals estimated) is returned as it
-// is, not copied: the same points in the same order.
-Cloud::ConstPtr surface_with_normals(const Frame& frame, const std::string& plugin);
+// descriptors and the target of point-to-plane ICP.
+Cloud::Ptr surface_with_normals(const Frame& frame, const std::string& plugin);
 // The frame with normals for a detector: estimated at `normal_radius` when it is
 // positive (the detector's own choice), otherwise with_normals().
 Frame frame_with_normals(const Frame& frame, double normal_radius, int threads, const std::string& plugin);
