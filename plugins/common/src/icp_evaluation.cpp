@@ -1,5 +1,6 @@
 #include "reglab/support/icp_evaluation.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 
@@ -16,6 +17,10 @@ FinalPairs evaluate(const CorrespondenceSearch& search, const Eigen::Isometry3d&
   const Cloud& tgt = *search.clouds().target;
   const Eigen::Vector3d& ref = search.clouds().reference;
   FinalPairs f;
+  // one allocation each, not a doubling series: two of 3.5 MB for a room view
+  const auto pairs = static_cast<size_t>(std::count_if(c.target.begin(), c.target.end(), [](int t) { return t >= 0; }));
+  f.q.reserve(pairs);
+  f.n.reserve(pairs);
   std::vector<Eigen::Vector3d> directions;
   double sum_d2 = 0;
   for (size_t k = 0; k < c.target.size(); ++k) {
