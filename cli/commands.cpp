@@ -272,14 +272,16 @@ int cmd_run(const Global& g, const RunOptions& o) {
                      "drop --init, or use a refine-only pipeline (no detector, descriptor, aligner) to refine from it",
                      {o.init});
   if (o.output_given) prepare_output_dir(o.output, kOutputFiles);
-  const RunInput in = read_input(o, registry);
+  RunInput in = read_input(o, registry);
   const bool truth_from_data = !truth && in.truth_from_data;
   if (truth_from_data) truth = in.truth_from_data;
   const Pipeline pipeline(spec, registry);
   // total: the wall time of the registration itself (file I/O excluded), not the
   // sum of the stages (the two sides' stages overlap in time)
   const auto t0 = std::chrono::steady_clock::now();
-  const PairResult r = pipeline.run(in.source, in.target, init);
+  // without outputs to write, the raw clouds are not needed once preprocessed
+  const PairResult r = o.output.empty() ? pipeline.run(std::move(in.source), std::move(in.target), init)
+                                        : pipeline.run(in.source, in.target, init);
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   json out = {{"pipeline", spec.name},
               {"source", in.source_name},

@@ -360,6 +360,16 @@ PairResult Pipeline::too_few_points(const Frame& source, const Frame& target) co
 }
 
 PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init) const {
+  return run_frames(source, target, T_init, nullptr, nullptr);
+}
+
+PairResult Pipeline::run(Frame&& source, Frame&& target, const Eigen::Isometry3d& T_init) const {
+  if (&source == &target) return run_frames(source, target, T_init, nullptr, nullptr);  // one frame, both sides
+  return run_frames(source, target, T_init, &source, &target);
+}
+
+PairResult Pipeline::run_frames(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init,
+                                Frame* give_up_source, Frame* give_up_target) const {
   // Source and target are independent until alignment: prepare them concurrently,
   // since much of PCL's work (tree building, serial sections) leaves a core idle.
   // The pair's one resolution (dense, and coarse) is fixed between the phases.
@@ -371,14 +381,16 @@ PairResult Pipeline::run(const Frame& source, const Frame& target, const Eigen::
   // each side's camera view (the free-space check's evidence) is taken from the
   // raw frame with its preprocessing, and counted in it
   std::shared_ptr<const DepthView> source_view, target_view;
-  const auto prepare_side = [&](const Frame& raw, std::shared_ptr<const DepthView>& view) {
+  const auto prepare_side = [&](const Frame& raw, std::shared_ptr<const DepthView>& view, Frame* give_up) {
     return timed([&] {
       view = shared_depth_view(raw);
-      return preprocess(raw);
+      Frame f = preprocess(raw);
+      if (give_up) give_up->cloud.reset();  // raw is give_up: not read from here on
+      return f;
     });
   };
-  auto pre = run_both([&] { return prepare_side(source, source_view); },
-                      [&] { return prepare_side(target, target_view); });
+  auto pre = run_both([&] { return prepare_side(source, source_view, give_up_source); },
+                      [&] { return prepare_side(target, target_view, give_up_target); });
   Frame& s = pre.first.first;
   Frame& t = pre.second.first;
   if (PairResult r = too_few_points(s, t); !r.reason.empty()) {

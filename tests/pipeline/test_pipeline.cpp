@@ -131,6 +131,31 @@ TEST_CASE("one resolution per pair and the coarse stages see the coarse cloud", 
   CHECK(translation_error_m(r.T_target_source, v.truth) < 0.02);
 }
 
+TEST_CASE("run on frames given up frees their raw clouds once preprocessed, with the same result", "[pipeline]") {
+  Registry registry = test::registry();
+  const Pipeline pipeline(parse(kMultiScale, registry), registry);
+  const ViewPair& v = room_views();
+  const PairResult kept = pipeline.run(v.source, v.target);
+  // copies whose clouds only these frames hold (the fixture keeps its own)
+  Frame source = v.source, target = v.target;
+  source.cloud = std::make_shared<const Cloud>(*v.source.cloud);
+  target.cloud = std::make_shared<const Cloud>(*v.target.cloud);
+  const std::weak_ptr<const Cloud> raw_source = source.cloud, raw_target = target.cloud;
+  const PairResult given = pipeline.run(std::move(source), std::move(target));
+  CHECK(raw_source.expired());  // freed, not merely no longer pointed at by the frame
+  CHECK(raw_target.expired());
+  CHECK(given.T_target_source.matrix() == kept.T_target_source.matrix());
+  CHECK(given.fitness == kept.fitness);
+  CHECK(given.verdict == kept.verdict);
+  CHECK(given.source.cloud->size() == kept.source.cloud->size());
+  // one frame on both sides is not given up twice (nor raced over)
+  Frame same = v.source;
+  same.cloud = std::make_shared<const Cloud>(*v.source.cloud);
+  const PairResult self = pipeline.run(std::move(same), std::move(same));
+  CHECK(same.cloud);
+  CHECK(self.verdict != Verdict::failed);
+}
+
 TEST_CASE("the pair's verdict: weak on a floor and a wall slid along both, the slide named, and failed when the coarse "
           "alignment fails",
           "[pipeline][verdict]") {

@@ -124,9 +124,19 @@ class Pipeline {
   // pair at once (verdict failed, the reason naming the side).
   PairResult run(const Frame& source, const Frame& target,
                  const Eigen::Isometry3d& T_init = Eigen::Isometry3d::Identity()) const;
+  // run() on frames the caller gives up: each side's raw cloud is let go once
+  // that side is preprocessed (freed when nothing else holds it), so the later
+  // stages reuse its memory instead of faulting in fresh pages. The same result.
+  // `reglab run` without -o (measured: a room pair's 21 MB of raw clouds).
+  PairResult run(Frame&& source, Frame&& target,
+                 const Eigen::Isometry3d& T_init = Eigen::Isometry3d::Identity()) const;
 
  private:
   PipelineSpec spec_;
+  // run(); `give_up_source` / `give_up_target` (the same frames, or null): their
+  // clouds are reset once preprocessed
+  PairResult run_frames(const Frame& source, const Frame& target, const Eigen::Isometry3d& T_init,
+                        Frame* give_up_source, Frame* give_up_target) const;
   // detect + describe on `coarse` (already coarsened, resolutions final)
   PreparedFrame detect_describe(Frame dense, Frame coarse) const;
   // A failed result when a side has too few points to register; reason "" otherwise.
