@@ -1,9 +1,9 @@
 // The command's heap on transparent huge pages (issue 20), by re-running the
 // same executable with glibc's malloc tunables `glibc.malloc.hugetlb=1`,
 // `top_pad` and `mmap_threshold` (kAdd, below) added to GLIBC_TUNABLES (glibc
-// reads its tunables only at start-up; there is no call that sets one later). With the tunable, malloc advises the kernel
-// (madvise MADV_HUGEPAGE) to back its large mappings and heap growth with 2 MB
-// pages. A registration allocates clouds, grids, trees and tracks of tens of
+// reads its tunables only at start-up; there is no call that sets one later).
+// With hugetlb=1, malloc advises the kernel (madvise MADV_HUGEPAGE) to back its
+// large mappings and heap growth with 2 MB pages. A registration allocates clouds, grids, trees and tracks of tens of
 // megabytes that it touches once each: on Debian 12's default THP mode
 // ("madvise"), every 4 kB page of them is a page fault, and the k-d tree and
 // grid searches miss the TLB. Measured on a simulated room pair (default

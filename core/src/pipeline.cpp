@@ -385,7 +385,7 @@ PairResult Pipeline::run_frames(const Frame& source, const Frame& target, const 
     return timed([&] {
       view = shared_depth_view(raw);
       Frame f = preprocess(raw);
-      if (give_up) give_up->cloud.reset();  // raw is give_up: not read from here on
+      if (give_up) give_up->cloud.reset();  // *give_up is raw, not read from here on
       return f;
     });
   };

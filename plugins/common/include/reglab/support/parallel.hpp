@@ -24,8 +24,8 @@ constexpr size_t kCacheLine = 64;
 // Each partial sits on cache lines of its own: consecutive chunks go to
 // different threads, and an accumulator is written once per item, so two
 // partials sharing a line (ICP's 488-byte sums did) bounce it between the cores
-// on every item (false sharing: ICP's pair sums took 2.2x the CPU time on two
-// threads that they take on one).
+// on every item (false sharing: perf gave ICP's pair sums 2.2x the CPU samples
+// on two threads that they had on one).
 template <class Acc, class Body>
 Acc chunked_reduce(long n, int threads, Body&& body) {
   struct alignas(kCacheLine) Partial {
