@@ -8,7 +8,8 @@
 // the page faults of a fresh process, which dominate a `reglab run`'s read.
 // `--once FILE...` reads each file once, in this process, and prints the
 // milliseconds: one file per process measures what `reglab run` pays (run it
-// under GLIBC_TUNABLES=glibc.malloc.hugetlb=1, as reglab runs itself). A
+// under the GLIBC_TUNABLES value reglab re-runs itself with: cli/huge_pages.cpp,
+// `reglab -vv run` prints it). A
 // before/after comparison: alternate runs with LD_LIBRARY_PATH pointing at the
 // other build's libreglab_core.
 // Run: build/bin/reglab_bench_load [--benchmark_filter=...] | --once FILE...

@@ -3,12 +3,14 @@
 // `top_pad` and `mmap_threshold` (kAdd, below) added to GLIBC_TUNABLES (glibc
 // reads its tunables only at start-up; there is no call that sets one later).
 // With hugetlb=1, malloc advises the kernel (madvise MADV_HUGEPAGE) to back its
-// large mappings and heap growth with 2 MB pages. A registration allocates clouds, grids, trees and tracks of tens of
-// megabytes that it touches once each: on Debian 12's default THP mode
-// ("madvise"), every 4 kB page of them is a page fault, and the k-d tree and
-// grid searches miss the TLB. Measured on a simulated room pair (default
-// pipeline, 2 threads, 5 alternating runs): `reglab run` wall 0.82 -> 0.72 s,
-// the stages 0.74 -> 0.67 s, the refine stage 0.19 -> 0.155 s; the same bits.
+// large mappings and heap growth with 2 MB pages. A registration allocates
+// clouds, grids, trees and tracks of tens of megabytes that it touches once
+// each: on Debian 12's default THP mode ("madvise"), every 4 kB page of them is
+// a page fault, and the k-d tree and grid searches miss the TLB. Measured with
+// hugetlb=1 alone on a simulated room pair (default pipeline, 2 threads, 5
+// alternating runs): `reglab run` wall 0.82 -> 0.72 s, the stages 0.74 -> 0.67
+// s, the refine stage 0.19 -> 0.155 s; the same bits. kAdd says what the other
+// two add.
 //
 // Nothing is done when the hugetlb tunable is already set (by the user, or by
 // this code before the exec), for commands that allocate little (--help, --version,

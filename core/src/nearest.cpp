@@ -189,7 +189,7 @@ class RadiusGrid {
     int32_t* dist = split.data();
     int32_t* id = split.data() + n;
     for (size_t k = 0; k < n; ++k)
-      dist[k] = static_cast<int32_t>(keys[k] >> 32), id[k] = static_cast<int32_t>(keys[k] & 0xffffffffu);
+      dist[k] = static_cast<int32_t>(keys[k] >> 32), id[k] = index_of(keys[k]);
     for (size_t k = 0; k < n; ++k) {
       const int32_t dk = dist[k], ik = id[k];
       int32_t place = 0;
