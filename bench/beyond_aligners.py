@@ -8,10 +8,10 @@ simulated room views 15/30/45 degrees apart, real consecutive PCL captures and
 real scans moved by 40 degrees and 1.5 m (fragment, mOSD learn0/17/33). PAIRS=REGEX
 keeps the pairs whose name matches (default: all but the frag_115 views).
 
-Both sides see the same kind of input: the default pipeline's coarse stages
+Both sides see the same kind of input: pipelines/accurate.yaml's coarse stages
 (1 cm voxel grid, normals at 3res, a 2 cm copy, key points on a 5 cm grid, FPFH at
 5res of the 2 cm copy). reglab computes its own with `reglab run` on each
-aligner's pipeline without its refiner (pipelines/default.yaml for ransac,
+aligner's pipeline without its refiner (pipelines/accurate.yaml for ransac,
 pipelines/beyond/fgr.yaml, pipelines/beyond/gnc_tls.yaml); Open3D computes FPFH
 on its 2 cm copy and keeps the columns of the points nearest a 5 cm voxel grid's.
 Lengths are the same multiples of each side's measured 2 cm resolution: FGR's
@@ -54,7 +54,7 @@ from open3d_pair import rre_rte  # noqa: E402
 
 reg = o3d.pipelines.registration
 o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
-OURS = {"fgr": "pipelines/beyond/fgr.yaml", "gnc_tls": "pipelines/beyond/gnc_tls.yaml", "ransac": "pipelines/default.yaml"}
+OURS = {"fgr": "pipelines/beyond/fgr.yaml", "gnc_tls": "pipelines/beyond/gnc_tls.yaml", "ransac": "pipelines/accurate.yaml"}
 O3D = ["o3d_fgr", "o3d_ransac", "o3d_ransac_mutual"]
 FEATURES = {}  # path -> (1 cm cloud with normals, key point cloud, key point FPFH, 2 cm resolution)
 

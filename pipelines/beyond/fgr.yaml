@@ -1,6 +1,6 @@
 reglab: 1
 name: beyond-fgr
-# pipelines/default.yaml with Fast Global Registration (Zhou 2016) as the
+# pipelines/accurate.yaml (the default before 2026-12) with Fast Global Registration (Zhou 2016) as the
 # aligner in place of sample consensus: the same 1 cm preprocessing, the same
 # 2 cm coarse copy with FPFH on a uniform 5 cm grid of key points, and the same
 # point-to-plane ICP. FGR matches the features once (mutual nearest neighbours,

@@ -1,8 +1,8 @@
 reglab: 1
 name: beyond-gicp
-# default.yaml with Generalized ICP (Segal 2009) as the refiner: the same coarse
+# accurate.yaml (the default before 2026-12) with Generalized ICP (Segal 2009) as the refiner: the same coarse
 # stages (FPFH and sample consensus on a 2 cm copy, key points on a 5 cm grid),
-# then plane-to-plane ICP on the 1 cm cloud, at the default's correspondence
+# then plane-to-plane ICP on the 1 cm cloud, at accurate.yaml's correspondence
 # distance and iteration cap, each point's covariance from its normal (the
 # normals filter's 3res neighbourhood; `covariance_from: neighbours` takes its
 # 20 nearest neighbours instead, as Open3D does).

@@ -1,6 +1,6 @@
 reglab: 1
 name: beyond-gnc_tls
-# pipelines/default.yaml with GNC-TLS (Yang 2020) as the aligner in place of
+# pipelines/accurate.yaml (the default before 2026-12) with GNC-TLS (Yang 2020) as the aligner in place of
 # sample consensus: the same 1 cm preprocessing, the same 2 cm coarse copy with
 # FPFH on a uniform 5 cm grid of key points, and the same point-to-plane ICP.
 # The mutual feature matches are pre-filtered by a maximum clique of their

@@ -6,7 +6,7 @@
 // neighbouring views of the simulated Kinect V2 room 15 degrees apart (about 75 %
 // overlap), with the simulator's ground truth.
 //
-// The shipped pipelines (paper-best.yaml, default.yaml) run exactly as shipped on
+// The shipped pipelines (paper-best.yaml, default.yaml, accurate.yaml) run exactly as shipped on
 // partial overlap: simulated room views 15/30/45 degrees apart, views inside the
 // real scanned mesh frag_115, and PCL's real consecutive captures (no ground truth:
 // the loop T_12 T_23 must agree with T_13).
@@ -242,3 +242,4 @@ std::vector<Frame> frag_views() {
 
 REGLAB_SHIPPED_CASES("paper-best.yaml", 3, 3)
 REGLAB_SHIPPED_CASES("default.yaml", 3, 3)
+REGLAB_SHIPPED_CASES("accurate.yaml", 3, 3)
