@@ -10,9 +10,9 @@ name: accurate
 # sees (about 1.5 cm for the coarse stages, 0.75-0.95 cm for the refiner).
 #
 # Against the default, on bench/partial_overlap.py (21 pairs, one command; the
-# figures in the note of 2026-12-24): 2.3x its computation time; the same pairs
+# figures in the note of 2026-12-24): 2.4x its computation time; the same pairs
 # recovered; on the simulated room pairs RTE 0.01-0.08 cm (default 0.03-0.26 cm),
-# on the frag_115 pairs 0.29-0.46 cm (default 0.39-1.40 cm).
+# on the recovered frag_115 pairs 0.04-0.46 cm (default 0.03-1.40 cm).
 preprocess:
   - voxel_grid: {leaf: 1cm}
   - normals: {radius: 3res}

@@ -10,7 +10,7 @@ name: default
 #
 # Chosen on bench/partial_overlap.py (21 simulated and real pairs against Open3D's
 # fastest configuration that recovers each; issue 20) for speed at no loss of
-# pairs: 0.43x the computation of pipelines/accurate.yaml (this file at 1 / 2 cm,
+# pairs: 0.42x the computation of pipelines/accurate.yaml (this file at 1 / 2 cm,
 # the default before), the same 19 of 21 pairs recovered, and with RANSAC seeds
 # 1-4 as well as 42. The price is accuracy, still within Open3D's on every room
 # pair: RTE 0.03-0.26 cm on the simulated room pairs (accurate.yaml 0.01-0.08 cm,

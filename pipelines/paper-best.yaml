@@ -13,7 +13,7 @@ name: paper-best
 # 50-180 degrees off (too few repeatable ISS3D points in the overlap, and a
 # symmetric scene's flip explains as many key points). What fixed it, measured:
 #  - the coarse stages on a 2 cm copy (coarse_preprocess) with denser ISS3D points
-#    (non_max_radius 2res) and SHOT at 6res (about 9 cm);
+#    (non_max_radius 2res) and SHOT at 6res (about 9 cm; 13 cm on the 3 cm copy);
 #  - SHOT-colour where the frames have colour (color: auto; plain SHOT on the
 #    colourless PCL captures): geometry-only SHOT missed the 30/45-degree frag_115
 #    pairs under every radius and key-point density tried;
@@ -21,7 +21,7 @@ name: paper-best
 # Then (issue 20) the voxels went from 1 / 2 cm (fine / coarse) to 2 / 3 cm: 0.4x
 # the computation, the same 18 of 21 pairs of bench/partial_overlap.py recovered
 # (with RANSAC seeds 1 and 2 as well as 42), RTE on the simulated room pairs
-# 0.03-0.26 cm where it was 0.01-0.07 cm (the note of 2026-12-24).
+# 0.03-0.24 cm where it was 0.01-0.07 cm (the note of 2026-12-24).
 preprocess:
   - voxel_grid: {leaf: 2cm}
   - normals: {radius: 3res}
