@@ -137,27 +137,30 @@ void spfh_table(const reglab::Cloud& surface, const reglab::NearestNeighbours& i
 
 // PCL FPFHEstimation::weightPointSPFHSignature: the SPFHs of the neighbours
 // (not the point itself: squared distance 0), weighted by 1 / squared distance,
-// each third normalised to sum to 100.
-Eigen::VectorXf weighted(const std::vector<Histogram>& table, const std::vector<int>& row_of,
-                         const reglab::Neighbourhood& nn) {
-  Eigen::VectorXf out = Eigen::VectorXf::Zero(kDim);
-  std::array<double, 3> sum{0.0, 0.0, 0.0};
+// each third normalised to sum to 100. Each third's sum is added in PCL's order
+// (neighbours, then bins) in a register of its own, the three side by side: one
+// sum kept in memory and reloaded bin after bin was a chain of store-to-load
+// latencies, 60 % of this loop's samples on a room view. The same additions in
+// the same order: the same bits.
+void weighted(const std::vector<Histogram>& table, const std::vector<int>& row_of, const reglab::Neighbourhood& nn,
+              Histogram& out) {
+  constexpr size_t dim = kDim, bins = kBins;
+  out.fill(0.0f);
+  double s0 = 0, s1 = 0, s2 = 0;
   for (size_t n = 0; n < nn.size(); ++n) {
     const float d2 = nn.sq_distance[n];
     if (d2 == 0) continue;
     const float weight = 1.0f / d2;
     const Histogram& h = table[static_cast<size_t>(row_of[static_cast<size_t>(nn[n])])];
-    for (int b = 0; b < kDim; ++b) {
-      const float v = h[static_cast<size_t>(b)] * weight;
-      sum[static_cast<size_t>(b / kBins)] += v;
-      out[b] += v;
-    }
+    Histogram v;
+    for (size_t b = 0; b < dim; ++b) v[b] = h[b] * weight, out[b] += v[b];
+    for (size_t b = 0; b < bins; ++b) s0 += v[b], s1 += v[bins + b], s2 += v[2 * bins + b];
   }
-  for (int b = 0; b < kDim; ++b) {
-    const double s = sum[static_cast<size_t>(b / kBins)];
+  const double sum[3] = {s0, s1, s2};
+  for (size_t b = 0; b < dim; ++b) {
+    const double s = sum[b / bins];
     out[b] = static_cast<float>(out[b] * (s != 0 ? 100.0 / s : 0.0));
   }
-  return out;
 }
 
 class Fpfh : public reglab::Descriptor {
@@ -195,7 +198,9 @@ class Fpfh : public reglab::Descriptor {
 
     std::vector<char> ok(kp.size(), 0);  // not std::vector<bool>: threads write neighbouring entries
     index.visit_neighbours(kp.positions, radius, threads, true, [&](size_t k, const reglab::Neighbourhood& nn) {
-      const Eigen::VectorXf h = weighted(table, row_of, nn);
+      Histogram out;
+      weighted(table, row_of, nn, out);
+      const Eigen::Map<const Eigen::VectorXf> h(out.data(), kDim);
       if (!h.allFinite() || !(h.squaredNorm() > 0)) return;
       d.data.col(static_cast<long>(k)) = h;
       ok[k] = 1;
