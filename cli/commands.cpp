@@ -278,10 +278,12 @@ int cmd_run(const Global& g, const RunOptions& o) {
   const Pipeline pipeline(spec, registry);
   // total: the wall time of the registration itself (file I/O excluded), not the
   // sum of the stages (the two sides' stages overlap in time)
+  // the outputs are made of the raw clouds; without them the pipeline may free
+  // each raw cloud once it is preprocessed
+  const bool writes = !o.output.empty();
   const auto t0 = std::chrono::steady_clock::now();
-  // without outputs to write, the raw clouds are not needed once preprocessed
-  const PairResult r = o.output.empty() ? pipeline.run(std::move(in.source), std::move(in.target), init)
-                                        : pipeline.run(in.source, in.target, init);
+  const PairResult r = writes ? pipeline.run(in.source, in.target, init)
+                              : pipeline.run(std::move(in.source), std::move(in.target), init);
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   json out = {{"pipeline", spec.name},
               {"source", in.source_name},
@@ -318,7 +320,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
     out["translation_error_m"] = translation_error_m(r.T_target_source, *truth);
   }
 
-  if (!o.output.empty()) {
+  if (writes) {
     auto aligned = transformed(*remove_non_finite(*in.source.cloud), r.T_target_source);
     Cloud merged = *remove_non_finite(*in.target.cloud);
     merged += *aligned;
@@ -347,7 +349,7 @@ int cmd_run(const Global& g, const RunOptions& o) {
       std::cout << std::setprecision(4) << "rotation error:    " << out["rotation_error_deg"].get<double>()
                 << " deg\ntranslation error: " << fmt_length_m(out["translation_error_m"].get<double>())
                 << (truth_from_data ? " (ground truth from the frames' poses)" : "") << "\n";
-    if (!o.output.empty()) std::cout << "wrote " << o.output << "/{aligned_source.ply, merged.ply, result.json}\n";
+    if (writes) std::cout << "wrote " << o.output << "/{aligned_source.ply, merged.ply, result.json}\n";
   }
   return run_exit_code(r, o.strict, in.source_name + " -> " + in.target_name);
 }

@@ -1,13 +1,11 @@
 reglab: 1
 name: accurate
-# reglab's default until 2026-12 (pipelines/default.yaml is now its faster
-# sibling): the same stages, point-to-plane ICP on the 1 cm cloud. Use it when a
-# tenth of a millimetre matters more than time. Multi-scale: FPFH and sample
-# consensus on a 2 cm copy of the cloud (coarse_preprocess), with key points on a
-# uniform 5 cm grid rather than ISS3D's salient points (on 30-50 % overlap ISS3D
-# left 40-60 key points on the scanned-room views and RANSAC landed 180 degrees
-# off). Radii are multiples of the measured resolution of the cloud each stage
-# sees (about 1.5 cm for the coarse stages, 0.75-0.95 cm for the refiner).
+# reglab's default until 2026-12: the stages of pipelines/default.yaml (whose
+# comment says why each), at half its voxel sizes: FPFH and sample consensus on a
+# 2 cm copy, point-to-plane ICP on the 1 cm cloud (radii in res: about 1.5 cm for
+# the coarse stages, 0.75-0.95 cm for the refiner), RANSAC with PCL's two
+# candidate descriptors per key point and 50 000 draws. Use it when a tenth of a
+# millimetre matters more than time.
 #
 # Against the default, on bench/partial_overlap.py (21 pairs, one command; the
 # figures in the note of 2026-12-24): 2.4x its computation time; the same pairs
