@@ -120,17 +120,19 @@ static double measure_resolution(const Cloud& cloud) {
   const double stride = static_cast<double>(n) / samples;
   std::vector<Eigen::Vector3f> queries(samples);
   for (size_t s = 0; s < samples; ++s) queries[s] = cloud[finite[static_cast<size_t>(s * stride)]].getVector3fMap();
-  // One batched search: a pcl::KdTreeFLANN query per sample opened a FLANN OpenMP
-  // region each (a tenth of the preprocessing). The same exact 2 nearest, summed
-  // in the same order, so the same value.
+  // One batched search for each sample's second nearest point (its nearest other
+  // point: the first is itself). A pcl::KdTreeFLANN query per sample opened a
+  // FLANN OpenMP region each (a tenth of the preprocessing); FLANN's batched k = 2
+  // search then handed back two std::vectors per sample (a quarter of a small
+  // scene's preprocessing, issue 20). The same distances, summed in the same
+  // order, so the same value.
   const NearestNeighbours index(cloud);  // indexes the finite points
-  std::vector<std::vector<float>> d2;
-  const auto nn = index.neighbours(queries, 0.0, 2, 0, &d2);
+  const std::vector<float> d2 = index.kth_nearest_sq_distance(queries, 2);
   double sum = 0;
   size_t count = 0;
   for (size_t s = 0; s < samples; ++s)
-    if (nn[s].size() == 2 && d2[s][1] > 0) {
-      sum += std::sqrt(d2[s][1]);
+    if (std::isfinite(d2[s]) && d2[s] > 0) {
+      sum += std::sqrt(d2[s]);
       ++count;
     }
   return count ? sum / count : 0;

@@ -4,7 +4,10 @@
 #include <cmath>
 #include <cstring>
 #include <future>
+#include <map>
+#include <tuple>
 
+#include <pcl/common/centroid.h>
 #include <pcl/filters/voxel_grid.h>
 
 #include "reglab/cloud.hpp"
@@ -235,16 +238,16 @@ TEST_CASE("preprocessing measures each distinct cloud once, with the values meas
 TEST_CASE("voxel_grid keeps a cloud with one far point: the grid's voxels plus the far one (issue 16)",
           "[pipeline][voxel_grid]") {
   // PCL's grid numbers the cells of the bounding box in 32 bits: one point 1.7 km
-  // away at a 2 cm leaf needs 1.25e14 of them, and the plugin refused the cloud
-  // (before that, PCL returned it unfiltered). It now hashes the occupied voxels;
-  // where both work they must agree, so: the room view through the grid, and the
-  // same view plus the far point through the hash, voxel for voxel.
+  // away at a 2 cm leaf needs 1.25e14 of them, and PCL returns such a cloud
+  // unfiltered. The plugin keys occupied voxels only: the room view plus the far
+  // point gives the view's voxels, bit for bit (the same points summed in the
+  // same order), and the far point as one more.
   Registry registry = test::registry();
   const auto grid = registry.create<Filter>(
       "voxel_grid", registry.require(Kind::Filter, "voxel_grid").info->params.with({{"leaf", "2cm"}}));
   Frame raw = room_views().source;
   raw.resolution = 0;
-  const Frame by_grid = grid->apply(raw);
+  const Frame alone = grid->apply(raw);
   auto with_far = std::make_shared<Cloud>(*raw.cloud);
   Point far;
   far.x = far.y = far.z = 1000.f;
@@ -254,45 +257,85 @@ TEST_CASE("voxel_grid keeps a cloud with one far point: the grid's voxels plus t
   with_far->height = 1;
   Frame f = raw;
   f.cloud = with_far;
-  const Frame by_hash = grid->apply(f);
-  REQUIRE(by_grid.cloud->size() > 1000);
-  REQUIRE(by_hash.cloud->size() == by_grid.cloud->size() + 1);
+  const Frame both = grid->apply(f);
+  REQUIRE(alone.cloud->size() > 1000);
+  REQUIRE(both.cloud->size() == alone.cloud->size() + 1);
   // the far voxel sorts last (its z cell is the largest), and is the far point itself
-  const Point& last = by_hash.cloud->back();
+  const Point& last = both.cloud->back();
   CHECK(last.x == 1000.f);
   CHECK(last.r == 200);
-  // Tolerances: a centroid sums a voxel's few points in float, in input order
-  // here and in the grid's sort order there: the sums may differ by rounding,
-  // 1e-6 m on room coordinates of metres (float spacing there is 1.2e-7 m);
-  // unit normals to 1e-5; colour channels are averaged integers: to 1.
-  size_t worse = 0;
-  for (size_t i = 0; i < by_grid.cloud->size(); ++i) {
-    const Point &a = (*by_grid.cloud)[i], &b = (*by_hash.cloud)[i];
-    const bool same_normal = (std::isnan(a.normal_x) && std::isnan(b.normal_x)) ||
-                             (a.getNormalVector3fMap() - b.getNormalVector3fMap()).norm() < 1e-5f;
-    worse += (a.getVector3fMap() - b.getVector3fMap()).norm() > 1e-6f || !same_normal ||
-             std::abs(int(a.r) - int(b.r)) > 1 || std::abs(int(a.g) - int(b.g)) > 1 || std::abs(int(a.b) - int(b.b)) > 1;
+  size_t differ = 0;
+  for (size_t i = 0; i < alone.cloud->size(); ++i) {
+    const Point &a = (*alone.cloud)[i], &b = (*both.cloud)[i];
+    const float fa[8] = {a.x, a.y, a.z, a.normal_x, a.normal_y, a.normal_z, a.curvature, a.rgb};
+    const float fb[8] = {b.x, b.y, b.z, b.normal_x, b.normal_y, b.normal_z, b.curvature, b.rgb};
+    differ += std::memcmp(fa, fb, sizeof fa) != 0;
   }
-  CHECK(worse == 0);
+  CHECK(differ == 0);
 }
 
-// The plugin instantiates PCL's VoxelGrid from its headers (PCL_NO_PRECOMPILE,
-// so that libpcl_filters is not loaded); this test's VoxelGrid is the library's
-// precompiled one. Both must give the same points, bit for bit: a real capture
-// with its NaN pixels at 1 cm, and the room view with normals at 2 cm (the
-// plugin renormalises averaged normals; so does the reference here).
-TEST_CASE("voxel_grid: the same points, bit for bit, as libpcl_filters' precompiled VoxelGrid",
+// What the plugin promises (voxel_grid.cpp): PCL's cells, PCL's averaging
+// (pcl::CentroidPoint) of each voxel's points taken in input order, PCL's
+// output order. Checked two ways, on a real capture with its NaN pixels at 1 cm,
+// the room view with normals and colours at 2 cm, and a handful of points on
+// cell boundaries at negative coordinates:
+//  - bit for bit against that definition written out here: the points grouped
+//    by (floor(x / leaf), ...) in a std::map, fed to CentroidPoint in order;
+//  - against libpcl_filters' precompiled VoxelGrid, which sums in its sort's
+//    order: the same voxels in the same order, centroids within float rounding
+//    (1e-6 m on coordinates of metres, where floats are 1.2e-7 m apart and a
+//    voxel sums tens of points; unit normals to 1e-5; colour channels are
+//    truncated means: to 1).
+TEST_CASE("voxel_grid: PCL's voxels and order, CentroidPoint's sums in input order bit for bit",
           "[pipeline][voxel_grid]") {
   Registry registry = test::registry();
   Frame capture = test::frame_of(load_cloud(test::data_file("pcl-pairwise/capture0001.pcd")), "capture0001");
   Frame room = room_views().source;
   room = registry.create<Filter>("normals", registry.require(Kind::Filter, "normals").info->params.with({{"radius", "3cm"}}))
              ->apply(room);
-  for (const auto& [frame, leaf] : {std::pair<const Frame*, float>{&capture, 0.01f}, {&room, 0.02f}}) {
+  auto edges = std::make_shared<Cloud>();
+  for (const float v : {-0.02f, -0.01f, -0.015f, 0.0f, -0.0f, 0.01f, 0.0199f, 0.02f, -1e-7f})
+    for (const float w : {0.0f, -0.02f}) {
+      Point p;
+      p.x = v, p.y = w, p.z = v + w;
+      p.normal_x = 1, p.normal_y = p.normal_z = 0;
+      p.r = static_cast<std::uint8_t>(100 + 10 * v * 100), p.g = 7, p.b = 250;
+      edges->push_back(p);
+    }
+  const Frame edge = test::frame_of(edges, "edges");
+  for (const auto& [frame, leaf] : {std::pair<const Frame*, float>{&capture, 0.01f}, {&room, 0.02f}, {&edge, 0.01f}}) {
     const auto grid = registry.create<Filter>(
         "voxel_grid", registry.require(Kind::Filter, "voxel_grid")
                           .info->params.with({{"leaf", std::to_string(leaf * 100) + "cm"}}));
     const Frame ours = grid->apply(*frame);
+    auto renormalised = [](Point q) {  // the plugin renormalises averaged normals
+      const Eigen::Vector3f n = q.getNormalVector3fMap();
+      const float len = n.norm();
+      if (std::isfinite(len) && len > 1e-6f) q.getNormalVector3fMap() = n / len;
+      return q;
+    };
+    // the definition, written out
+    const float inverse = 1.0f / leaf;
+    std::map<std::tuple<int, int, int>, pcl::CentroidPoint<Point>> by_cell;  // (z, y, x): PCL's order
+    for (const Point& p : *frame->cloud)
+      if (is_finite(p))
+        by_cell[{static_cast<int>(std::floor(p.z * inverse)), static_cast<int>(std::floor(p.y * inverse)),
+                 static_cast<int>(std::floor(p.x * inverse))}]
+            .add(p);
+    REQUIRE(ours.cloud->size() == by_cell.size());
+    size_t differ = 0, i = 0;
+    for (const auto& [cell, sum] : by_cell) {
+      Point b;
+      sum.get(b);
+      b = renormalised(b);
+      const Point& a = (*ours.cloud)[i++];
+      const float fa[8] = {a.x, a.y, a.z, a.normal_x, a.normal_y, a.normal_z, a.curvature, a.rgb};
+      const float fb[8] = {b.x, b.y, b.z, b.normal_x, b.normal_y, b.normal_z, b.curvature, b.rgb};
+      differ += std::memcmp(fa, fb, sizeof fa) != 0;  // bits: NaN normals compare equal too
+    }
+    INFO(frame->cloud->size() << " points at " << leaf << " m: " << by_cell.size() << " voxels");
+    CHECK(differ == 0);
+    // libpcl_filters' VoxelGrid
     Cloud::ConstPtr input = frame->cloud;
     if (input->is_dense && count_finite(*input) != input->size()) input = remove_non_finite(*input);
     pcl::VoxelGrid<Point> vg;
@@ -300,22 +343,19 @@ TEST_CASE("voxel_grid: the same points, bit for bit, as libpcl_filters' precompi
     vg.setLeafSize(leaf, leaf, leaf);
     Cloud reference;
     vg.filter(reference);
-    for (auto& q : reference) {
-      const Eigen::Vector3f n = q.getNormalVector3fMap();
-      const float len = n.norm();
-      if (std::isfinite(len) && len > 1e-6f) q.getNormalVector3fMap() = n / len;
-    }
-    REQUIRE(reference.size() > 1000);
     REQUIRE(ours.cloud->size() == reference.size());
-    size_t differ = 0;
-    for (size_t i = 0; i < reference.size(); ++i) {
-      const Point &a = (*ours.cloud)[i], &b = reference[i];
-      const float fa[8] = {a.x, a.y, a.z, a.normal_x, a.normal_y, a.normal_z, a.curvature, a.rgb};
-      const float fb[8] = {b.x, b.y, b.z, b.normal_x, b.normal_y, b.normal_z, b.curvature, b.rgb};
-      differ += std::memcmp(fa, fb, sizeof fa) != 0;  // bits: NaN normals compare equal too
+    size_t worse = 0, bits = 0;
+    for (size_t j = 0; j < reference.size(); ++j) {
+      const Point &a = (*ours.cloud)[j], b = renormalised(reference[j]);
+      const bool same_normal = (std::isnan(a.normal_x) && std::isnan(b.normal_x)) ||
+                               (a.getNormalVector3fMap() - b.getNormalVector3fMap()).norm() < 1e-5f;
+      worse += (a.getVector3fMap() - b.getVector3fMap()).norm() > 1e-6f || !same_normal ||
+               std::abs(int(a.r) - int(b.r)) > 1 || std::abs(int(a.g) - int(b.g)) > 1 ||
+               std::abs(int(a.b) - int(b.b)) > 1;
+      bits += std::memcmp(&a.x, &b.x, 3 * sizeof(float)) != 0;
     }
-    INFO(frame->cloud->size() << " points at " << leaf << " m: " << reference.size() << " voxels");
-    CHECK(differ == 0);
+    INFO(bits << " of " << reference.size() << " centroids differ from PCL's in some bit");
+    CHECK(worse == 0);
   }
 }
 

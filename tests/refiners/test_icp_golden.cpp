@@ -45,6 +45,13 @@
 // their bits): views24 RRE 0.0417 deg and RTE 1.569 -> 1.570 mm, 30 iterations;
 // views8 0.2219 -> 0.2222 deg, 5.422 -> 5.401 mm, 33 -> 31 iterations.
 //
+// The voxel grid's own pass (issue 20: each voxel's points summed in input
+// order, where PCL's VoxelGrid summed them in its sort's order) moved the
+// captures' centroids by float rounding, and rewrote the two capture entries:
+// point-to-point 162 -> 161 iterations, fitness 0.920693 -> 0.920681, T by
+// 1.1e-5; point-to-plane 32 -> 34 iterations, fitness 0.925249 -> 0.925213, T by
+// 3.5e-5. The other 28 are unchanged.
+//
 // The simulated pairs are now stored (golden_views/: the 2 cm voxel grid of the
 // views, xyz and colour, and the truth as hex floats), and the record is of those
 // inputs: the simulator gave other last bits again on another machine (an AMD

@@ -185,6 +185,54 @@ TEST_CASE("bounded nearest neighbour equals pcl::search::KdTree's nearest on a r
   }
 }
 
+TEST_CASE("kth_nearest_sq_distance equals FLANN's k nearest's k-th squared distance, bit for bit", "[nearest]") {
+  // What the resolution measure needs (each point's nearest other point): a real
+  // scan's points as queries, and the same points moved off it; k 1 to 4. Then a
+  // lattice stored twice (every query has an equally near twin, distance 0), a
+  // NaN query, a cloud of 1 point (k = 2 finds none) and k out of range.
+  const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0002.pcd"));
+  const Cloud::Ptr cloud = remove_non_finite(*capture.cloud);
+  const NearestNeighbours nn(*cloud);
+  std::vector<Eigen::Vector3f> queries;
+  for (size_t i = 0; i < cloud->size(); i += 7) {
+    queries.push_back((*cloud)[i].getVector3fMap());
+    queries.push_back((*cloud)[i].getVector3fMap() + Eigen::Vector3f(0.004f, -0.011f, 0.007f) * float(i % 5));
+  }
+  for (int k = 1; k <= 4; ++k) {
+    std::vector<std::vector<float>> ref_d2;
+    const auto ref = nn.neighbours(queries, 0.0, k, 0, &ref_d2);
+    const std::vector<float> d2 = nn.kth_nearest_sq_distance(queries, k);
+    REQUIRE(d2.size() == queries.size());
+    size_t differ = 0;
+    for (size_t i = 0; i < queries.size(); ++i)
+      differ += !(ref[i].size() == static_cast<size_t>(k) && same_bits(d2[i], ref_d2[i][static_cast<size_t>(k - 1)]));
+    INFO("k " << k << ", " << queries.size() << " queries");
+    CHECK(differ == 0);
+  }
+  Cloud twice;
+  for (int copy = 0; copy < 2; ++copy)
+    for (int x = 0; x < 10; ++x)
+      for (int y = 0; y < 10; ++y) {
+        Point p;
+        p.x = 0.03f * static_cast<float>(x), p.y = 0.03f * static_cast<float>(y), p.z = 1.0f;
+        twice.push_back(p);
+      }
+  const NearestNeighbours lattice(twice);
+  const std::vector<Eigen::Vector3f> on = {twice[0].getVector3fMap(), twice[55].getVector3fMap(),
+                                           Eigen::Vector3f(std::nanf(""), 0, 1)};
+  const auto second = lattice.kth_nearest_sq_distance(on, 2), third = lattice.kth_nearest_sq_distance(on, 3);
+  CHECK(second[0] == 0.0f);  // the twin
+  CHECK(second[1] == 0.0f);
+  CHECK(same_bits(third[0], 0.03f * 0.03f));  // a lattice neighbour of (0, 0): (0 - 0.03)^2 + 0 + 0 in float
+  CHECK(std::isinf(second[2]));
+  Cloud one;
+  one.push_back(twice[0]);
+  CHECK(std::isinf(NearestNeighbours(one).kth_nearest_sq_distance(on, 2)[0]));
+  CHECK(NearestNeighbours(one).kth_nearest_sq_distance(on, 1)[0] == 0.0f);
+  CHECK(std::isinf(lattice.kth_nearest_sq_distance(on, 5)[0]));
+  CHECK(std::isinf(lattice.kth_nearest_sq_distance(on, 0)[0]));
+}
+
 TEST_CASE("nearest_from: the lowest index of equally near points, the same answer with any hint, brute force's bits",
           "[nearest]") {
   // A 3 cm lattice with every point stored twice (a merged cloud: ties at every

@@ -87,6 +87,14 @@ class NearestNeighbours {
   void nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& track, std::vector<int>& index,
                        std::vector<float>& sq_distance, int threads = 0,
                        float max_distance = std::numeric_limits<float>::infinity()) const;
+  // For each query the squared distance to its k-th nearest indexed point, k from
+  // 1 to 4 (infinity when fewer are indexed, or the query is not finite; a query
+  // that is an indexed point is its own first). From the k-d tree of
+  // nearest_from(), whose distance arithmetic is FLANN's: the same values, bit for
+  // bit, as the k-th of neighbours(queries, 0, k)'s sq_distances, without a
+  // std::vector per query (tests/unit/test_nearest.cpp).
+  std::vector<float> kth_nearest_sq_distance(const std::vector<Eigen::Vector3f>& queries, int k,
+                                             int threads = 0) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:
   // what a per-point search (pcl::KdTreeFLANN in an OpenMP loop) costs one FLANN

@@ -207,7 +207,11 @@ Keypoints keypoints_from_indices(const Frame& frame, const std::vector<int>& ind
 void require_points(const Frame& frame, size_t min_points, const std::string& plugin) {
   if (!frame.cloud || frame.cloud->empty())
     throw InputError(plugin + ": frame '" + frame.id + "' has no points", "give a non-empty cloud");
-  const size_t n = count_finite(*frame.cloud);
+  // counts only up to min_points: a camera frame's 307 thousand pixels are read
+  // once more only when they are too few
+  size_t n = 0;
+  for (const Point& p : *frame.cloud)
+    if (is_finite(p) && ++n >= min_points) return;
   if (n < min_points)
     throw InputError(plugin + ": frame '" + frame.id + "' has " + std::to_string(n) + " finite points, at least " +
                          std::to_string(min_points) + " are needed",

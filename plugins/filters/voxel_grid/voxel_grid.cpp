@@ -1,14 +1,29 @@
 // Voxel-grid downsampling: one point per occupied voxel, the centroid of its
-// points (positions, colours and normals averaged), as PCL's VoxelGrid.
+// points (positions, colours and normals averaged), as PCL's VoxelGrid: the same
+// cells (floor of the coordinate over the leaf, in float), the same averaging
+// (pcl::CentroidPoint), the same output order (z, then y, then x cell).
 //
-// PCL's VoxelGrid is instantiated here from its headers (PCL_NO_PRECOMPILE), not
-// taken from libpcl_filters: loading that library and the four it needs was 27
-// of the default pipeline's 70 ms of start-up (issue 20). The same template,
-// compiled here: the same points.
-#define PCL_NO_PRECOMPILE
-#include <pcl/common/centroid.h>
-#include <pcl/common/common.h>
-#include <pcl/filters/voxel_grid.h>
+// Not PCL's VoxelGrid itself (issue 20). It reads the whole camera frame (307
+// thousand pixels for one Kinect capture) to keep a few thousand points: its
+// passes over that frame (bounds, cell numbers, a sort of every point by cell,
+// the sums) were 80 % of the default pipeline's preprocessing on a small scene.
+// Here one pass sums each point into its voxel, found in a hash table of the
+// occupied voxels, or without a lookup when it is the previous point's (a
+// camera's neighbouring pixels share voxels); only the voxels are sorted. A
+// voxel's points are summed in input order, PCL's in its sort's order: the
+// centroids agree to float rounding (tests/pipeline). And the table holds
+// occupied voxels only, where PCL numbers the cells of the bounding box in 32
+// bits and returns its input unfiltered when they do not fit (one far point, a
+// tiny leaf).
+//
+// The plugins that use PCL's templates compile them from their headers
+// (PCL_NO_PRECOMPILE): loading libpcl_filters and the four libraries it needs,
+// for the VoxelGrid this plugin took from it then, was 27 of the default
+// pipeline's 70 ms of start-up.
+#include <Eigen/Core>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -16,75 +31,172 @@
 #include <limits>
 #include <optional>
 #include <tuple>
-#include <unordered_map>
+#include <vector>
 
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
 
 namespace {
 
-// PCL's VoxelGrid numbers the cells of the bounding box in 32 bits and returns
-// its input unfiltered when they do not fit (one far point, a tiny leaf); it
-// also keeps the first cell's coordinates in an int. True when it would.
-bool pcl_grid_overflows(const reglab::Cloud& cloud, float leaf) {
-  Eigen::Vector4f lo, hi;
-  pcl::getMinMax3D(cloud, lo, hi);
-  const float inverse = 1.0f / leaf;  // PCL's inverse_leaf_size_
-  double cells = 1, far = 0;
-  for (int a = 0; a < 3; ++a) {
-    cells *= std::floor(static_cast<double>((hi[a] - lo[a]) * inverse)) + 1;  // PCL's dx, dy, dz
-    far = std::max({far, std::abs(static_cast<double>(lo[a] * inverse)), std::abs(static_cast<double>(hi[a] * inverse))});
+// A voxel's cell: x, y, z and 0, as int32 (see kMaxCell).
+using Cell = Eigen::Array4i;
+
+// One occupied voxel: its cell and the running sums of its points, as
+// pcl::CentroidPoint<PointXYZRGBNormal> keeps them (xyz, the normal's four
+// floats, curvature, the colour channels as floats; each summed in float), four
+// lanes at a time.
+struct Voxel {
+  Eigen::Array4f xyz = Eigen::Array4f::Zero();     // lane 3 unused
+  Eigen::Array4f normal = Eigen::Array4f::Zero();  // normal_x, normal_y, normal_z, data_n[3]
+  Eigen::Array4f bgra = Eigen::Array4f::Zero();    // the colour bytes in memory order: b, g, r, a
+  Cell cell;
+  float curvature = 0;
+  std::uint32_t count = 0;
+
+  explicit Voxel(const Cell& c) : cell(c) {}
+  void add(const reglab::Point& p) {
+    xyz += Eigen::Map<const Eigen::Array4f>(p.data);
+    normal += Eigen::Map<const Eigen::Array4f>(p.data_n);
+    const auto* c = reinterpret_cast<const std::uint8_t*>(&p.rgba);
+    bgra += Eigen::Array4f(c[0], c[1], c[2], c[3]);
+    curvature += p.curvature;
+    ++count;
   }
-  return cells > static_cast<double>(std::numeric_limits<int32_t>::max()) ||
-         far >= static_cast<double>(std::numeric_limits<int32_t>::max() / 2);
+  // CentroidPoint::get's arithmetic: sums over the count (as float), the normal
+  // normalised as a 4-vector, each colour channel's mean truncated
+  reglab::Point centroid() const {
+    reglab::Point q;
+    const auto n = static_cast<float>(count);
+    q.x = xyz[0] / n, q.y = xyz[1] / n, q.z = xyz[2] / n;
+    q.getNormalVector4fMap() = Eigen::Vector4f(normal.matrix()).normalized();
+    q.curvature = curvature / n;
+    q.rgba = static_cast<std::uint32_t>(bgra[3] / n) << 24 | static_cast<std::uint32_t>(bgra[2] / n) << 16 |
+             static_cast<std::uint32_t>(bgra[1] / n) << 8 | static_cast<std::uint32_t>(bgra[0] / n);
+    return q;
+  }
+};
+
+// Cells are clamped to +-2^30 (an int32 with room): a point farther than 2^30
+// leaves (107 km at the smallest leaf, 0.1 mm; 21 000 km at 2 cm) shares the
+// outermost voxel of its direction with any other such point.
+constexpr float kMaxCell = 1073741824.0f;
+
+// PCL's cell of p, floor(coordinate * inverse) in float, for x, y and z at once
+// (four lanes, the fourth set to 0); clamped to +-kMaxCell, which keeps the
+// conversion defined for the infinite products of huge finite coordinates.
+Cell cell_of(const reglab::Point& p, float inverse) {
+  Cell c;
+#if defined(__SSE2__)
+  // x86-64's baseline has no floor instruction (SSE4.1's roundps): truncate,
+  // then step down where that rounded up (negative fractions); exact, as every
+  // clamped value fits an int32
+  const __m128 v = _mm_min_ps(_mm_max_ps(_mm_mul_ps(_mm_loadu_ps(p.data), _mm_set1_ps(inverse)),
+                                         _mm_set1_ps(-kMaxCell)),
+                              _mm_set1_ps(kMaxCell));
+  const __m128i t = _mm_cvttps_epi32(v);
+  _mm_storeu_si128(reinterpret_cast<__m128i*>(c.data()),
+                   _mm_add_epi32(t, _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(t), v))));
+#else
+  for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(std::floor(std::clamp(p.data[a] * inverse, -kMaxCell, kMaxCell)));
+#endif
+  c[3] = 0;  // whatever the point's fourth float holds
+  return c;
 }
 
-struct VoxelKey {
-  std::int64_t x, y, z;
-  bool operator==(const VoxelKey& o) const { return x == o.x && y == o.y && z == o.z; }
-};
-struct VoxelKeyHash {
-  size_t operator()(const VoxelKey& k) const {
-    return std::hash<std::int64_t>()(k.x) ^ (std::hash<std::int64_t>()(k.y) * 0x9e3779b97f4a7c15ULL) ^
-           (std::hash<std::int64_t>()(k.z) * 0xc2b2ae3d27d4eb4fULL);
+// The occupied voxels, found by cell: open addressing (linear probing) over a
+// power-of-two table of indices into `voxels`, at most half full.
+class VoxelTable {
+ public:
+  std::vector<Voxel> voxels;
+
+  // The index of the voxel of `c`, added when new.
+  std::uint32_t find_or_add(const Cell& c) {
+    for (size_t s = slot(c);; s = (s + 1) & mask_) {
+      const std::uint32_t v = slots_[s];
+      if (v == kEmpty) break;
+      if ((voxels[v].cell == c).all()) return v;
+    }
+    if (2 * (voxels.size() + 1) > slots_.size()) grow();
+    const auto v = static_cast<std::uint32_t>(voxels.size());
+    voxels.emplace_back(c);
+    place(v);
+    return v;
+  }
+
+ private:
+  static constexpr std::uint32_t kEmpty = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> slots_ = std::vector<std::uint32_t>(1024, kEmpty);
+  size_t mask_ = 1023;
+  int shift_ = 64 - 10;  // 64 - log2(slots_.size())
+
+  // the cell's coordinates mixed, then Fibonacci hashing: the slot is the top
+  // bits of a multiplication, which depend on every bit of the key
+  size_t slot(const Cell& c) const {
+    const std::uint64_t h = static_cast<std::uint64_t>(static_cast<std::uint32_t>(c[0])) * 0x9e3779b97f4a7c15ULL ^
+                            static_cast<std::uint64_t>(static_cast<std::uint32_t>(c[1])) * 0xc2b2ae3d27d4eb4fULL ^
+                            static_cast<std::uint64_t>(static_cast<std::uint32_t>(c[2])) * 0x165667b19e3779f9ULL;
+    return static_cast<size_t>((h * 0x9e3779b97f4a7c15ULL) >> shift_);
+  }
+  void place(std::uint32_t v) {
+    size_t s = slot(voxels[v].cell);
+    while (slots_[s] != kEmpty) s = (s + 1) & mask_;
+    slots_[s] = v;
+  }
+  void grow() {
+    slots_.assign(2 * slots_.size(), kEmpty);
+    mask_ = slots_.size() - 1;
+    --shift_;
+    for (std::uint32_t v = 0; v < voxels.size(); ++v) place(v);
   }
 };
 
-// The same voxels and centroids as PCL's grid (cell = floor(p / leaf) in float,
-// pcl::CentroidPoint per cell, output ordered by z, then y, then x cell), but
-// cells keyed in a hash map: memory per occupied voxel, not per cell of the
-// bounding box, so no extent overflows it. Points sum in input order, PCL's in
-// its sort's order: centroids agree to float rounding.
-reglab::Cloud hashed_voxel_grid(const reglab::Cloud& input, float leaf, unsigned min_points) {
-  const float inverse = 1.0f / leaf;
-  // a point 1e11 m away at the smallest leaf (0.1 mm) is cell 1e15: the clamp
-  // only keeps the cast defined for garbage values past that
-  auto cell = [&](float v) {
-    return static_cast<std::int64_t>(std::clamp(std::floor(static_cast<double>(v * inverse)), -1e15, 1e15));
-  };
-  std::unordered_map<VoxelKey, size_t, VoxelKeyHash> slot;
-  std::vector<VoxelKey> keys;
-  std::vector<pcl::CentroidPoint<reglab::Point>> sums;
-  for (const auto& p : input) {
-    if (!reglab::is_finite(p)) continue;
-    const VoxelKey k{cell(p.x), cell(p.y), cell(p.z)};
-    const auto [it, fresh] = slot.emplace(k, sums.size());
-    if (fresh) keys.push_back(k), sums.emplace_back();
-    sums[it->second].add(p);
+// The voxels in PCL's output order: by z cell, then y, then x. One 64-bit key
+// per voxel, its cell's place in the voxels' bounding box, when the box's cells
+// fit in 64 bits (always but for clamped far points); else the cells compared.
+std::vector<std::uint32_t> pcl_order(const std::vector<Voxel>& voxels) {
+  std::vector<std::uint32_t> order(voxels.size());
+  for (std::uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+  if (voxels.empty()) return order;
+  Cell lo = voxels[0].cell, hi = lo;
+  for (const Voxel& v : voxels) lo = lo.min(v.cell), hi = hi.max(v.cell);
+  const Eigen::Array<std::uint64_t, 4, 1> span = (hi.cast<std::int64_t>() - lo.cast<std::int64_t>() + 1).cast<std::uint64_t>();
+  if (span[0] * span[1] <= std::numeric_limits<std::uint64_t>::max() / span[2]) {
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(voxels.size());
+    for (std::uint32_t i = 0; i < keyed.size(); ++i) {
+      const Eigen::Array<std::uint64_t, 4, 1> d =
+          (voxels[i].cell.cast<std::int64_t>() - lo.cast<std::int64_t>()).cast<std::uint64_t>();
+      keyed[i] = {(d[2] * span[1] + d[1]) * span[0] + d[0], i};
+    }
+    std::sort(keyed.begin(), keyed.end());
+    for (size_t i = 0; i < keyed.size(); ++i) order[i] = keyed[i].second;
+    return order;
   }
-  std::vector<size_t> order(keys.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    const VoxelKey &ka = keys[a], &kb = keys[b];
-    return std::tie(ka.z, ka.y, ka.x) < std::tie(kb.z, kb.y, kb.x);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    const Cell &ca = voxels[a].cell, &cb = voxels[b].cell;
+    return std::tie(ca[2], ca[1], ca[0]) < std::tie(cb[2], cb[1], cb[0]);
   });
-  reglab::Cloud out;
-  for (const size_t i : order) {
-    if (sums[i].getSize() < min_points) continue;
-    reglab::Point q;
-    sums[i].get(q);
-    out.push_back(q);
+  return order;
+}
+
+reglab::Cloud voxel_centroids(const reglab::Cloud& input, float leaf, unsigned min_points) {
+  const float inverse = 1.0f / leaf;  // PCL's inverse_leaf_size_
+  VoxelTable table;
+  std::uint32_t last = 0;  // the previous point's voxel
+  Cell last_cell;
+  bool any = false;
+  for (const auto& p : input) {
+    if (!(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z))) continue;  // reglab::is_finite, inline
+    const Cell c = cell_of(p, inverse);
+    if (!any || !(c == last_cell).all()) {
+      last = table.find_or_add(c);
+      last_cell = c, any = true;
+    }
+    table.voxels[last].add(p);
   }
+  reglab::Cloud out;
+  out.reserve(table.voxels.size());
+  for (const std::uint32_t i : pcl_order(table.voxels))
+    if (table.voxels[i].count >= min_points) out.push_back(table.voxels[i].centroid());
   return out;
 }
 
@@ -97,23 +209,7 @@ class VoxelGrid : public reglab::Filter {
     reglab::support::require_points(frame, 1, "voxel_grid");
     // not support::length_m: a leaf below the resolution is legal (it keeps every point)
     const double leaf = leaf_.metres(leaf_.in_resolution ? reglab::cloud_resolution(frame) : 0.0);
-    // PCL's grid skips the non-finite points of a cloud not marked dense, as the
-    // hashed grid does: copying the finite ones out first (a camera frame's
-    // 198 thousand points of 307 thousand pixels, mOSD learn17) was a fifth of the
-    // preprocessing. Only a cloud marked dense that is not is copied.
-    reglab::Cloud::ConstPtr input = frame.cloud;
-    if (input->is_dense && reglab::count_finite(*input) != input->size()) input = reglab::remove_non_finite(*input);
-    const auto leaf_f = static_cast<float>(leaf);
-    auto out = std::make_shared<reglab::Cloud>();
-    if (pcl_grid_overflows(*input, leaf_f)) {
-      *out = hashed_voxel_grid(*input, leaf_f, min_points_);
-    } else {
-      pcl::VoxelGrid<reglab::Point> vg;
-      vg.setInputCloud(input);
-      vg.setLeafSize(leaf_f, leaf_f, leaf_f);
-      vg.setMinimumPointsNumberPerVoxel(min_points_);
-      vg.filter(*out);
-    }
+    auto out = std::make_shared<reglab::Cloud>(voxel_centroids(*frame.cloud, static_cast<float>(leaf), min_points_));
     // averaged normals are no longer unit length
     for (auto& q : *out) {
       Eigen::Vector3f n = q.getNormalVector3fMap();
