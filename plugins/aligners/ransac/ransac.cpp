@@ -380,23 +380,40 @@ class Ransac : public reglab::Aligner {
       if (reglab::is_finite(p) && k++ % stride == 0) sample.push_back(p.getVector3fMap());
     const reglab::NearestNeighbours index(*target.frame->cloud);
     if (sample.empty() || index.size() == 0) return refit(candidates.front());
+    // Samples are counted in blocks; a candidate stops once the samples left
+    // cannot lift it above the best so far (which it must beat strictly): the
+    // same winner and fitness, and a wrong pose is done after a fraction of the
+    // samples (issue 20: the 8 verifications were half of a small pair's align).
+    constexpr size_t kBlock = 512;
+    const size_t n = sample.size();
     Hypothesis best;
-    double best_fitness = -1;
-    std::vector<Eigen::Vector3f> moved(sample.size());
+    long best_hits = -1;
+    std::vector<Eigen::Vector3f> moved;
     std::vector<int> nn;
     std::vector<float> d2;
     for (const auto& c : candidates) {
       const Hypothesis h = refit(c);
       const Eigen::Matrix3f R = h.T.topLeftCorner<3, 3>();
       const Eigen::Vector3f t = h.T.topRightCorner<3, 1>();
-      for (size_t i = 0; i < sample.size(); ++i) moved[i] = R * sample[i] + t;
-      index.nearest_from({}, moved, nn, d2, nthreads, static_cast<float>(threshold));
-      const double fitness =
-          static_cast<double>(std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; })) /
-          static_cast<double>(sample.size());
+      long hits = 0;
+      size_t done = 0;
+      while (done < n && (best_hits < 0 || hits + static_cast<long>(n - done) > best_hits)) {
+        const size_t len = std::min(kBlock, n - done);
+        moved.resize(len);
+        for (size_t i = 0; i < len; ++i) moved[i] = R * sample[done + i] + t;
+        index.nearest_from({}, moved, nn, d2, nthreads, static_cast<float>(threshold));
+        hits += std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; });
+        done += len;
+      }
+      if (done < n) {
+        spdlog::debug("ransac: candidate from iteration {}: {} key-point inliers, dense fitness at most {:.3f} (stopped "
+                      "after {} of {} samples)",
+                      h.iteration, h.inliers, static_cast<double>(hits + static_cast<long>(n - done)) / n, done, n);
+        continue;
+      }
       spdlog::debug("ransac: candidate from iteration {}: {} key-point inliers, dense fitness {:.3f}", h.iteration,
-                    h.inliers, fitness);
-      if (fitness > best_fitness) best = h, best_fitness = fitness;  // candidates come best first: ties keep it
+                    h.inliers, static_cast<double>(hits) / n);
+      if (hits > best_hits) best = h, best_hits = hits;  // candidates come best first: ties keep it
     }
     return best;
   }
