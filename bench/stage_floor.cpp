@@ -3,8 +3,12 @@
 // the stage's time beside a floor measured on the same machine in the same
 // command (definitions and arithmetic in stage_floor.hpp, tested in
 // tests/aligners/test_stage_floor.cpp):
-//   preprocess  per side: a k-d tree over the preprocessed cloud and one radius
-//               query per point at the normals radius (no normals filter: 1-NN)
+//   preprocess  per side: one read of the input frame (every point's finite
+//               test and coordinates summed: a camera frame's 307 thousand
+//               pixels, which any preprocessing reads, for a cloud of a few
+//               thousand points), plus a k-d tree over the preprocessed cloud and
+//               one radius query per point at the normals radius (no normals
+//               filter: 1-NN); the table also prints the ratio without the read
 //   detect      per side: a tree over the coarse cloud and one query per point
 //               (at the detector's salient_radius or radius; 1-NN without one)
 //   describe    per side: a tree over the coarse cloud and one radius query per
@@ -30,6 +34,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <cstdio>
 #include <fstream>
@@ -150,6 +156,22 @@ std::vector<Eigen::Vector3f> spfh_points(const Cloud& cloud, const Keypoints& kp
   return v;
 }
 
+// One read of a cloud: the finite test and the coordinates summed, point by
+// point (the least of 5 trials).
+double read_seconds(const Cloud& cloud) {
+  double best = std::numeric_limits<double>::infinity();
+  volatile float sink = 0;
+  for (int trial = 0; trial < 5; ++trial)
+    best = std::min(best, seconds([&] {
+      float sum = 0;
+      for (const auto& p : cloud)
+        if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) sum += p.x + p.y + p.z;
+      sink = sum;
+    }));
+  (void)sink;
+  return best;
+}
+
 // One RANSAC hypothesis verification, as the plugin scores one.
 double verify_seconds(const AlignResult& a, const Keypoints& skp, const Keypoints& tkp, double threshold) {
   const size_t n = a.correspondences.size();
@@ -237,13 +259,14 @@ Measured measure(const Pipeline& pipe, const Pair& pair, int repeat) {
     const double pre_s = seconds([&] { s = pipe.preprocess(pair.source); });
     const double pre_t = seconds([&] { t = pipe.preprocess(pair.target); });
     // preprocess floor, per side at the side's own measured resolution (what the normals filter sees)
-    double pre_floor = 0;
+    double pre_floor = 0, read = 0;
     for (const Frame* f : {&s, &t}) {
       double radius = 0;
       for (const auto& st : spec.preprocess)
         if (st.plugin == "normals") radius = stage_length(st, {"radius"}, f->resolution);
       pre_floor += neighbour_floor(*f->cloud, points_of(*f->cloud), radius);
     }
+    for (const Frame* f : {&pair.source, &pair.target}) read += read_seconds(*f->cloud);
     const double res = pair_resolution(s.resolution, t.resolution);
     s.resolution = t.resolution = res;
     const Frame cs = pipe.coarsen(s), ct = pipe.coarsen(t);
@@ -251,7 +274,9 @@ Measured measure(const Pipeline& pipe, const Pair& pair, int repeat) {
     PreparedFrame ps, pt;
     ps = pipe.features(s, res, coarse_res);
     pt = pipe.features(t, res, coarse_res);
-    m.add("preprocess", pre_s + pre_t + ps.preprocess_s + pt.preprocess_s, pre_floor);
+    const double pre_time = pre_s + pre_t + ps.preprocess_s + pt.preprocess_s;
+    m.add("preprocess", pre_time, read + pre_floor);
+    m.add("  (floor without the read)", pre_time, pre_floor);
     if (spec.detector && spec.descriptor && spec.aligner) {
       double det_floor = 0, desc_floor = 0;
       for (const PreparedFrame* p : {&ps, &pt}) {
@@ -335,8 +360,13 @@ int main(int argc, char** argv) {
     Registry reg;
     reg.add_directory(plugins);
     const std::vector<Pair> all = pairs(reg);
-    std::printf("stage vs floor (issue 20): plugins %s, median of %d runs; seconds, both sides summed where per side\n",
-                plugins.c_str(), repeat);
+    const char* tunables = std::getenv("GLIBC_TUNABLES");
+    std::printf("stage vs floor (issue 20): plugins %s, median of %d runs; seconds, both sides summed where per side\n"
+                "allocator: %s\n",
+                plugins.c_str(), repeat,
+                tunables && std::strstr(tunables, "glibc.malloc.hugetlb")
+                    ? "GLIBC_TUNABLES as reglab run sets them (bench/stage_floor.sh)"
+                    : "glibc's defaults (reglab run uses huge pages: run bench/stage_floor.sh for its settings)");
     std::map<std::string, std::map<std::string, double>> worst;  // pipeline -> stage -> largest ratio
     for (const auto& file : files) {
       const PipelineSpec spec = load_pipeline(file, reg);
@@ -349,9 +379,10 @@ int main(int argc, char** argv) {
         for (const auto& stage : m.order) {
           const Row& row = m.rows.at(stage);
           const double t = bench::median(row.time), f = bench::median(row.floor);
+          std::printf("%s\n", bench::format_row(stage, t, f).c_str());
+          if (stage[0] == ' ') continue;  // a second view of the row above, not a stage
           total += t;
           total_floor += f;
-          std::printf("%s\n", bench::format_row(stage, t, f).c_str());
           double& w = worst[spec.name][stage];
           w = std::max(w, bench::ratio(t, f));
         }
