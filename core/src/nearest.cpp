@@ -258,9 +258,10 @@ class KdTree {
 
   void build(const std::vector<float>& xyz) {
     const auto n = static_cast<int>(xyz.size() / 3);
-    // the points and their indices side by side, partitioned in place: the
-    // median selections read and move contiguous entries (selecting indices into
-    // xyz was 70 % of a build; issue 20). The same splits, so the same tree.
+    // the points and their indices side by side, partitioned in place: each
+    // split reads and moves contiguous entries (issue 20: a median selection of
+    // indices into xyz was 70 % of a build). The answers do not depend on the
+    // tree (see above), so they are those of the median-split tree before.
     std::vector<Entry> entries(static_cast<size_t>(n));
     for (size_t i = 0; i < entries.size(); ++i)
       entries[i] = {{xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}, static_cast<int>(i)};
