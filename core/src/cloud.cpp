@@ -119,7 +119,11 @@ static double measure_resolution(const Cloud& cloud) {
   const size_t n = finite.size(), samples = std::min<size_t>(n, 5000);
   const double stride = static_cast<double>(n) / samples;
   std::vector<Eigen::Vector3f> queries(samples);
-  for (size_t s = 0; s < samples; ++s) queries[s] = cloud[finite[static_cast<size_t>(s * stride)]].getVector3fMap();
+  std::vector<int> self(samples);  // each sample is a point of the cloud: the search's hint
+  for (size_t s = 0; s < samples; ++s) {
+    self[s] = static_cast<int>(finite[static_cast<size_t>(s * stride)]);
+    queries[s] = cloud[static_cast<size_t>(self[s])].getVector3fMap();
+  }
   // One batched search for each sample's second nearest point (its nearest other
   // point: the first is itself). A pcl::KdTreeFLANN query per sample opened a
   // FLANN OpenMP region each (a tenth of the preprocessing); FLANN's batched k = 2
@@ -127,7 +131,7 @@ static double measure_resolution(const Cloud& cloud) {
   // scene's preprocessing, issue 20). The same distances, summed in the same
   // order, so the same value.
   const NearestNeighbours index(cloud);  // indexes the finite points
-  const std::vector<float> d2 = index.kth_nearest_sq_distance(queries, 2);
+  const std::vector<float> d2 = index.kth_nearest_sq_distance(queries, 2, 0, self);
   double sum = 0;
   size_t count = 0;
   for (size_t s = 0; s < samples; ++s)

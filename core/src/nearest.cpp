@@ -639,7 +639,7 @@ void NearestNeighbours::nearest_from(const std::vector<int>& hint, const std::ve
 }
 
 std::vector<float> NearestNeighbours::kth_nearest_sq_distance(const std::vector<Eigen::Vector3f>& queries, int k,
-                                                              int threads) const {
+                                                              int threads, const std::vector<int>& hint) const {
   std::vector<float> out(queries.size(), std::numeric_limits<float>::infinity());
   if (impl_->original.empty() || queries.empty() || k < 1 || k > KdTree::kTrack) return out;
   const KdTree& tree = impl_->nearest_index();
@@ -650,8 +650,14 @@ std::vector<float> NearestNeighbours::kth_nearest_sq_distance(const std::vector<
   for (long i = 0; i < n; ++i) {
     const auto q = static_cast<size_t>(i);
     if (!queries[q].allFinite()) continue;
+    // the hinted point and the two packed beside it (in a voxel grid's output,
+    // neighbouring voxels), offered first: the search starts with a close bound
+    int start[3] = {-1, -1, -1};
+    const int p = hint.size() == queries.size() && hint[q] >= 0 ? impl_->packed(hint[q]) : -1;
+    const int packed_size = static_cast<int>(impl_->original.size());
+    if (p >= 0) start[0] = p, start[1] = p > 0 ? p - 1 : -1, start[2] = p + 1 < packed_size ? p + 1 : -1;
     const KdTree::Least least =
-        tree.nearest_k(queries[q].data(), std::numeric_limits<float>::infinity(), nullptr, 0, impl_->xyz, k);
+        tree.nearest_k(queries[q].data(), std::numeric_limits<float>::infinity(), start, 3, impl_->xyz, k);
     if (least.size == k) out[q] = least.d2[static_cast<size_t>(k - 1)];
   }
   return out;

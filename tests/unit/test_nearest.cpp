@@ -193,21 +193,29 @@ TEST_CASE("kth_nearest_sq_distance equals FLANN's k nearest's k-th squared dista
   const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0002.pcd"));
   const Cloud::Ptr cloud = remove_non_finite(*capture.cloud);
   const NearestNeighbours nn(*cloud);
+  // hints: the point itself for the queries on the scan, a far point or none
+  // for the moved ones (a hint only seeds the search)
   std::vector<Eigen::Vector3f> queries;
+  std::vector<int> hint;
   for (size_t i = 0; i < cloud->size(); i += 7) {
     queries.push_back((*cloud)[i].getVector3fMap());
+    hint.push_back(static_cast<int>(i));
     queries.push_back((*cloud)[i].getVector3fMap() + Eigen::Vector3f(0.004f, -0.011f, 0.007f) * float(i % 5));
+    hint.push_back(i % 2 ? static_cast<int>((i * 7919) % cloud->size()) : -1);
   }
+  hint.back() = static_cast<int>(cloud->size()) - 1;  // the last point: no packed point after it
   for (int k = 1; k <= 4; ++k) {
     std::vector<std::vector<float>> ref_d2;
     const auto ref = nn.neighbours(queries, 0.0, k, 0, &ref_d2);
-    const std::vector<float> d2 = nn.kth_nearest_sq_distance(queries, k);
-    REQUIRE(d2.size() == queries.size());
-    size_t differ = 0;
-    for (size_t i = 0; i < queries.size(); ++i)
-      differ += !(ref[i].size() == static_cast<size_t>(k) && same_bits(d2[i], ref_d2[i][static_cast<size_t>(k - 1)]));
-    INFO("k " << k << ", " << queries.size() << " queries");
-    CHECK(differ == 0);
+    for (const bool hinted : {false, true}) {
+      const std::vector<float> d2 = nn.kth_nearest_sq_distance(queries, k, 0, hinted ? hint : std::vector<int>{});
+      REQUIRE(d2.size() == queries.size());
+      size_t differ = 0;
+      for (size_t i = 0; i < queries.size(); ++i)
+        differ += !(ref[i].size() == static_cast<size_t>(k) && same_bits(d2[i], ref_d2[i][static_cast<size_t>(k - 1)]));
+      INFO("k " << k << ", " << queries.size() << " queries, hinted " << hinted);
+      CHECK(differ == 0);
+    }
   }
   Cloud twice;
   for (int copy = 0; copy < 2; ++copy)

@@ -92,9 +92,12 @@ class NearestNeighbours {
   // that is an indexed point is its own first). From the k-d tree of
   // nearest_from(), whose distance arithmetic is FLANN's: the same values, bit for
   // bit, as the k-th of neighbours(queries, 0, k)'s sq_distances, without a
-  // std::vector per query (tests/unit/test_nearest.cpp).
-  std::vector<float> kth_nearest_sq_distance(const std::vector<Eigen::Vector3f>& queries, int k,
-                                             int threads = 0) const;
+  // std::vector per query (tests/unit/test_nearest.cpp). `hint`, when it holds
+  // one index into the indexed cloud per query (-1 for none): a point near the
+  // query (the query itself when it is one), which with the points indexed
+  // beside it starts the search with a close bound; the same answers.
+  std::vector<float> kth_nearest_sq_distance(const std::vector<Eigen::Vector3f>& queries, int k, int threads = 0,
+                                             const std::vector<int>& hint = {}) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:
   // what a per-point search (pcl::KdTreeFLANN in an OpenMP loop) costs one FLANN
