@@ -57,8 +57,17 @@ struct Voxel {
   void add(const reglab::Point& p) {
     xyz += Eigen::Map<const Eigen::Array4f>(p.data);
     normal += Eigen::Map<const Eigen::Array4f>(p.data_n);
+#if defined(__SSE2__)
+    // the four colour bytes widened to four int32 lanes, then to float
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i bytes = _mm_cvtsi32_si128(static_cast<int>(p.rgba));
+    Eigen::Array4f channels;
+    _mm_storeu_ps(channels.data(), _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(bytes, zero), zero)));
+    bgra += channels;
+#else
     const auto* c = reinterpret_cast<const std::uint8_t*>(&p.rgba);
     bgra += Eigen::Array4f(c[0], c[1], c[2], c[3]);
+#endif
     curvature += p.curvature;
     ++count;
   }
