@@ -41,19 +41,16 @@ namespace {
 // A voxel's cell: x, y, z and 0, as int32 (see kMaxCell).
 using Cell = Eigen::Array4i;
 
-// One occupied voxel: its cell and the running sums of its points, as
-// pcl::CentroidPoint<PointXYZRGBNormal> keeps them (xyz, the normal's four
-// floats, curvature, the colour channels as floats; each summed in float), four
-// lanes at a time.
-struct Voxel {
+// The running sums of a voxel's points, as pcl::CentroidPoint<PointXYZRGBNormal>
+// keeps them (xyz, the normal's four floats, curvature, the colour channels as
+// floats; each summed in float), four lanes at a time.
+struct Sums {
   Eigen::Array4f xyz = Eigen::Array4f::Zero();     // lane 3 unused
   Eigen::Array4f normal = Eigen::Array4f::Zero();  // normal_x, normal_y, normal_z, data_n[3]
   Eigen::Array4f bgra = Eigen::Array4f::Zero();    // the colour bytes in memory order: b, g, r, a
-  Cell cell;
   float curvature = 0;
   std::uint32_t count = 0;
 
-  explicit Voxel(const Cell& c) : cell(c) {}
   void add(const reglab::Point& p) {
     xyz += Eigen::Map<const Eigen::Array4f>(p.data);
     normal += Eigen::Map<const Eigen::Array4f>(p.data_n);
@@ -83,6 +80,13 @@ struct Voxel {
              static_cast<std::uint32_t>(bgra[1] / n) << 8 | static_cast<std::uint32_t>(bgra[0] / n);
     return q;
   }
+};
+
+// One occupied voxel: its cell and its points' sums.
+struct Voxel {
+  Sums sums;
+  Cell cell;
+  explicit Voxel(const Cell& c) : cell(c) {}
 };
 
 // Cells are clamped to +-2^30 (an int32 with room): a point farther than 2^30
@@ -190,22 +194,30 @@ std::vector<std::uint32_t> pcl_order(const std::vector<Voxel>& voxels) {
 reglab::Cloud voxel_centroids(const reglab::Cloud& input, float leaf, unsigned min_points) {
   const float inverse = 1.0f / leaf;  // PCL's inverse_leaf_size_
   VoxelTable table;
-  std::uint32_t last = 0;  // the previous point's voxel
+  // The previous point's voxel, its sums held here (in registers) while the
+  // points stay in it and stored back when they leave: adding into the table
+  // point after point was a chain of store-to-load latencies. The same
+  // additions in the same order.
+  std::uint32_t last = 0;
   Cell last_cell;
+  Sums run;
   bool any = false;
   for (const auto& p : input) {
     if (!(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z))) continue;  // reglab::is_finite, inline
     const Cell c = cell_of(p, inverse);
     if (!any || !(c == last_cell).all()) {
+      if (any) table.voxels[last].sums = run;
       last = table.find_or_add(c);
       last_cell = c, any = true;
+      run = table.voxels[last].sums;
     }
-    table.voxels[last].add(p);
+    run.add(p);
   }
+  if (any) table.voxels[last].sums = run;
   reglab::Cloud out;
   out.reserve(table.voxels.size());
   for (const std::uint32_t i : pcl_order(table.voxels))
-    if (table.voxels[i].count >= min_points) out.push_back(table.voxels[i].centroid());
+    if (table.voxels[i].sums.count >= min_points) out.push_back(table.voxels[i].sums.centroid());
   return out;
 }
 
