@@ -30,7 +30,6 @@
 #include <cstdint>
 #include <limits>
 #include <optional>
-#include <tuple>
 #include <vector>
 
 #include "reglab/plugin.hpp"
@@ -163,31 +162,20 @@ class VoxelTable {
   }
 };
 
-// The voxels in PCL's output order: by z cell, then y, then x. One 64-bit key
-// per voxel, its cell's place in the voxels' bounding box, when the box's cells
-// fit in 64 bits (always but for clamped far points); else the cells compared.
+// The voxels in PCL's output order: by z cell, then y, then x. Cells lie within
+// +-kMaxCell, so each offset by kMaxCell fits 32 bits unsigned: z, y, x and the
+// voxel's index packed in one 128-bit key, most significant first.
 std::vector<std::uint32_t> pcl_order(const std::vector<Voxel>& voxels) {
-  std::vector<std::uint32_t> order(voxels.size());
-  for (std::uint32_t i = 0; i < order.size(); ++i) order[i] = i;
-  if (voxels.empty()) return order;
-  Cell lo = voxels[0].cell, hi = lo;
-  for (const Voxel& v : voxels) lo = lo.min(v.cell), hi = hi.max(v.cell);
-  const Eigen::Array<std::uint64_t, 4, 1> span = (hi.cast<std::int64_t>() - lo.cast<std::int64_t>() + 1).cast<std::uint64_t>();
-  if (span[0] * span[1] <= std::numeric_limits<std::uint64_t>::max() / span[2]) {
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(voxels.size());
-    for (std::uint32_t i = 0; i < keyed.size(); ++i) {
-      const Eigen::Array<std::uint64_t, 4, 1> d =
-          (voxels[i].cell.cast<std::int64_t>() - lo.cast<std::int64_t>()).cast<std::uint64_t>();
-      keyed[i] = {(d[2] * span[1] + d[1]) * span[0] + d[0], i};
-    }
-    std::sort(keyed.begin(), keyed.end());
-    for (size_t i = 0; i < keyed.size(); ++i) order[i] = keyed[i].second;
-    return order;
+  using Key = unsigned __int128;  // compared without a branch per word
+  const auto offset = [](int v) { return static_cast<Key>(static_cast<std::int64_t>(v) + (1LL << 30)); };
+  std::vector<Key> keys(voxels.size());
+  for (std::uint32_t i = 0; i < keys.size(); ++i) {
+    const Cell& c = voxels[i].cell;
+    keys[i] = offset(c[2]) << 96 | offset(c[1]) << 64 | offset(c[0]) << 32 | i;
   }
-  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-    const Cell &ca = voxels[a].cell, &cb = voxels[b].cell;
-    return std::tie(ca[2], ca[1], ca[0]) < std::tie(cb[2], cb[1], cb[0]);
-  });
+  std::sort(keys.begin(), keys.end());
+  std::vector<std::uint32_t> order(keys.size());
+  for (size_t i = 0; i < keys.size(); ++i) order[i] = static_cast<std::uint32_t>(keys[i]);
   return order;
 }
 
@@ -216,8 +204,16 @@ reglab::Cloud voxel_centroids(const reglab::Cloud& input, float leaf, unsigned m
   if (any) table.voxels[last].sums = run;
   reglab::Cloud out;
   out.reserve(table.voxels.size());
-  for (const std::uint32_t i : pcl_order(table.voxels))
-    if (table.voxels[i].sums.count >= min_points) out.push_back(table.voxels[i].sums.centroid());
+  for (const std::uint32_t i : pcl_order(table.voxels)) {
+    if (table.voxels[i].sums.count < min_points) continue;
+    reglab::Point q = table.voxels[i].sums.centroid();
+    // CentroidPoint normalises the normal's four floats; the plugin, as it did
+    // after PCL's grid, normalises its three components
+    const Eigen::Vector3f n = q.getNormalVector3fMap();
+    const float len = n.norm();
+    if (std::isfinite(len) && len > 1e-6f) q.getNormalVector3fMap() = n / len;
+    out.push_back(q);
+  }
   return out;
 }
 
@@ -231,12 +227,6 @@ class VoxelGrid : public reglab::Filter {
     // not support::length_m: a leaf below the resolution is legal (it keeps every point)
     const double leaf = leaf_.metres(leaf_.in_resolution ? reglab::cloud_resolution(frame) : 0.0);
     auto out = std::make_shared<reglab::Cloud>(voxel_centroids(*frame.cloud, static_cast<float>(leaf), min_points_));
-    // averaged normals are no longer unit length
-    for (auto& q : *out) {
-      Eigen::Vector3f n = q.getNormalVector3fMap();
-      const float len = n.norm();
-      if (std::isfinite(len) && len > 1e-6f) q.getNormalVector3fMap() = n / len;
-    }
     return reglab::support::with_filtered_cloud(frame, out);
   }
 
