@@ -16,6 +16,9 @@
 #ifdef _OPENMP
 #include <omp.h>
 #endif
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace reglab {
 
@@ -334,6 +337,8 @@ class KdTree {
     // whether a cell at squared distance e may hold a point offer() would take
     bool reaches(float e) const { return e < d2 || (e == d2 && index >= 0); }
     bool beats(float e, int i) const { return e < d2 || (e == d2 && index >= 0 && i < index); }
+    // what a squared distance must be at most for offer() to take it
+    float bound() const { return d2; }
   };
   // The k least (k at most kTrack), in (squared distance, index) order: an
   // insertion into a short sorted list; a point already in it is not taken twice.
@@ -359,6 +364,7 @@ class KdTree {
         last = {least.d2[static_cast<size_t>(k - 1)], least.index[static_cast<size_t>(k - 1)]};
     }
     bool reaches(float e) const { return last.reaches(e); }
+    float bound() const { return last.d2; }
   };
 
   static float distance2(const float* q, float x, float y, float z) {
@@ -412,8 +418,31 @@ class KdTree {
     const Node& node = nodes_[static_cast<size_t>(id)];
     if (node.dim < 0) {
       const float *px = coord_[0].data(), *py = coord_[1].data(), *pz = coord_[2].data();
-      for (int j = node.a; j < node.b; ++j)
-        best.offer(distance2(q, px[j], py[j], pz[j]), index_[static_cast<size_t>(j)]);
+      int j = node.a;
+#if defined(__SSE2__)
+      // four points at a time: distance2's arithmetic lane by lane (no fused
+      // multiply-add in the baseline), so the same bits; only the lanes at most
+      // the current bound are offered, in order, so the same answer as offering
+      // all (offer() takes nothing above the bound). Once the search has a close
+      // bound, most points of a leaf are farther (the resolution measure's
+      // searches on mOSD learn17 at 2 cm: 0.59 -> 0.50 ms).
+      const __m128 qx = _mm_set1_ps(q[0]), qy = _mm_set1_ps(q[1]), qz = _mm_set1_ps(q[2]);
+      for (; j + 4 <= node.b; j += 4) {
+        const __m128 ex = _mm_sub_ps(qx, _mm_loadu_ps(px + j));
+        const __m128 ey = _mm_sub_ps(qy, _mm_loadu_ps(py + j));
+        const __m128 ez = _mm_sub_ps(qz, _mm_loadu_ps(pz + j));
+        const __m128 d = _mm_add_ps(_mm_add_ps(_mm_mul_ps(ex, ex), _mm_mul_ps(ey, ey)), _mm_mul_ps(ez, ez));
+        int m = _mm_movemask_ps(_mm_cmple_ps(d, _mm_set1_ps(best.bound())));
+        if (m == 0) continue;
+        alignas(16) float e[4];
+        _mm_store_ps(e, d);
+        for (; m != 0; m &= m - 1) {
+          const int l = __builtin_ctz(static_cast<unsigned>(m));
+          best.offer(e[l], index_[static_cast<size_t>(j + l)]);
+        }
+      }
+#endif
+      for (; j < node.b; ++j) best.offer(distance2(q, px[j], py[j], pz[j]), index_[static_cast<size_t>(j)]);
       return;
     }
     const auto d = static_cast<size_t>(node.dim);

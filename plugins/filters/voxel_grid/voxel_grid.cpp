@@ -28,6 +28,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <optional>
 #include <vector>
@@ -40,29 +41,40 @@ namespace {
 // A voxel's cell: x, y, z and 0, as int32 (see kMaxCell).
 using Cell = Eigen::Array4i;
 
+// Four floats in one register (GCC's vector extension: SSE2 on x86-64, a
+// scalar loop elsewhere), so the running sums never leave registers for
+// Eigen's memory-backed arrays while the points stay in one voxel.
+using Lanes = float __attribute__((vector_size(4 * sizeof(float))));
+using Bytes = std::uint8_t __attribute__((vector_size(4)));
+
+inline Lanes lanes_of(const float* v) {
+  Lanes l;
+  std::memcpy(&l, v, sizeof l);
+  return l;
+}
+
 // The running sums of a voxel's points, as pcl::CentroidPoint<PointXYZRGBNormal>
 // keeps them (xyz, the normal's four floats, curvature, the colour channels as
 // floats; each summed in float), four lanes at a time.
 struct Sums {
-  Eigen::Array4f xyz = Eigen::Array4f::Zero();     // lane 3 unused
-  Eigen::Array4f normal = Eigen::Array4f::Zero();  // normal_x, normal_y, normal_z, data_n[3]
-  Eigen::Array4f bgra = Eigen::Array4f::Zero();    // the colour bytes in memory order: b, g, r, a
+  Lanes xyz = {0, 0, 0, 0};     // lane 3 unused
+  Lanes normal = {0, 0, 0, 0};  // normal_x, normal_y, normal_z, data_n[3]
+  Lanes bgra = {0, 0, 0, 0};    // the colour bytes in memory order: b, g, r, a
   float curvature = 0;
   std::uint32_t count = 0;
 
   void add(const reglab::Point& p) {
-    xyz += Eigen::Map<const Eigen::Array4f>(p.data);
-    normal += Eigen::Map<const Eigen::Array4f>(p.data_n);
+    xyz += lanes_of(p.data);
+    normal += lanes_of(p.data_n);
 #if defined(__SSE2__)
     // the four colour bytes widened to four int32 lanes, then to float
     const __m128i zero = _mm_setzero_si128();
     const __m128i bytes = _mm_cvtsi32_si128(static_cast<int>(p.rgba));
-    Eigen::Array4f channels;
-    _mm_storeu_ps(channels.data(), _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(bytes, zero), zero)));
-    bgra += channels;
+    bgra += reinterpret_cast<Lanes>(_mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(bytes, zero), zero)));
 #else
-    const auto* c = reinterpret_cast<const std::uint8_t*>(&p.rgba);
-    bgra += Eigen::Array4f(c[0], c[1], c[2], c[3]);
+    Bytes colour;
+    std::memcpy(&colour, &p.rgba, sizeof colour);
+    bgra += __builtin_convertvector(colour, Lanes);  // each byte to a float, exactly
 #endif
     curvature += p.curvature;
     ++count;
@@ -73,7 +85,7 @@ struct Sums {
     reglab::Point q;
     const auto n = static_cast<float>(count);
     q.x = xyz[0] / n, q.y = xyz[1] / n, q.z = xyz[2] / n;
-    q.getNormalVector4fMap() = Eigen::Vector4f(normal.matrix()).normalized();
+    q.getNormalVector4fMap() = Eigen::Vector4f(normal[0], normal[1], normal[2], normal[3]).normalized();
     q.curvature = curvature / n;
     q.rgba = static_cast<std::uint32_t>(bgra[3] / n) << 24 | static_cast<std::uint32_t>(bgra[2] / n) << 16 |
              static_cast<std::uint32_t>(bgra[1] / n) << 8 | static_cast<std::uint32_t>(bgra[0] / n);
@@ -106,13 +118,37 @@ Cell cell_of(const reglab::Point& p, float inverse) {
                                          _mm_set1_ps(-kMaxCell)),
                               _mm_set1_ps(kMaxCell));
   const __m128i t = _mm_cvttps_epi32(v);
+  // the fourth lane set to 0 in the register: one 16-byte store, which the
+  // comparison's 16-byte load takes straight from the store buffer
   _mm_storeu_si128(reinterpret_cast<__m128i*>(c.data()),
-                   _mm_add_epi32(t, _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(t), v))));
+                   _mm_and_si128(_mm_add_epi32(t, _mm_castps_si128(_mm_cmpgt_ps(_mm_cvtepi32_ps(t), v))),
+                                 _mm_set_epi32(0, -1, -1, -1)));
 #else
   for (int a = 0; a < 3; ++a) c[a] = static_cast<int>(std::floor(std::clamp(p.data[a] * inverse, -kMaxCell, kMaxCell)));
-#endif
   c[3] = 0;  // whatever the point's fourth float holds
+#endif
   return c;
+}
+
+// reglab::is_finite, inline: x, y and z tested in one comparison (|v| <= FLT_MAX
+// is false for an infinity and for NaN)
+inline bool finite(const reglab::Point& p) {
+#if defined(__SSE2__)
+  const __m128 magnitude = _mm_and_ps(_mm_loadu_ps(p.data), _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff)));
+  return (_mm_movemask_ps(_mm_cmple_ps(magnitude, _mm_set1_ps(std::numeric_limits<float>::max()))) & 7) == 7;
+#else
+  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
+#endif
+}
+
+inline bool same_cell(const Cell& a, const Cell& b) {
+#if defined(__SSE2__)
+  const __m128i x = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a.data()));
+  const __m128i y = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b.data()));
+  return _mm_movemask_epi8(_mm_cmpeq_epi32(x, y)) == 0xffff;
+#else
+  return (a == b).all();
+#endif
 }
 
 // The occupied voxels, found by cell: open addressing (linear probing) over a
@@ -179,29 +215,51 @@ std::vector<std::uint32_t> pcl_order(const std::vector<Voxel>& voxels) {
   return order;
 }
 
+// Sums every finite point of `rows` x `cols` points into its voxel of `table`.
+// The previous point's voxel, its sums held here (in registers) while the points
+// stay in it and stored back when they leave: adding into the table point after
+// point was a chain of store-to-load latencies. The same additions in the same
+// order.
+//
+// A camera frame (kOrganized: rows of pixels): a point whose voxel is not its
+// left neighbour's is most often in the voxel of the pixel above it, so each
+// column remembers the voxel its last point went to, and that one is tried
+// before the hash table (learn17 at 2 cm: 22 thousand changes of voxel among 198
+// thousand points, 63 % of them back to the row above's).
+template <bool kOrganized>
+void accumulate(const reglab::Point* points, size_t rows, size_t cols, float inverse, VoxelTable& table) {
+  constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> above(kOrganized ? cols : 0, kNone);
+  std::uint32_t last = kNone;
+  Cell last_cell = Cell::Zero();
+  Sums run;
+  for (size_t r = 0; r < rows; ++r) {
+    const reglab::Point* const row = points + r * cols;
+    for (size_t column = 0; column < cols; ++column) {
+      const reglab::Point& p = row[column];
+      if (!finite(p)) continue;
+      const Cell c = cell_of(p, inverse);
+      if (last == kNone || !same_cell(c, last_cell)) {
+        if (last != kNone) table.voxels[last].sums = run;
+        const std::uint32_t up = kOrganized ? above[column] : kNone;
+        last = up != kNone && same_cell(table.voxels[up].cell, c) ? up : table.find_or_add(c);
+        last_cell = c;
+        run = table.voxels[last].sums;
+      }
+      if (kOrganized) above[column] = last;
+      run.add(p);
+    }
+  }
+  if (last != kNone) table.voxels[last].sums = run;
+}
+
 reglab::Cloud voxel_centroids(const reglab::Cloud& input, float leaf, unsigned min_points) {
   const float inverse = 1.0f / leaf;  // PCL's inverse_leaf_size_
   VoxelTable table;
-  // The previous point's voxel, its sums held here (in registers) while the
-  // points stay in it and stored back when they leave: adding into the table
-  // point after point was a chain of store-to-load latencies. The same
-  // additions in the same order.
-  std::uint32_t last = 0;
-  Cell last_cell;
-  Sums run;
-  bool any = false;
-  for (const auto& p : input) {
-    if (!(std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z))) continue;  // reglab::is_finite, inline
-    const Cell c = cell_of(p, inverse);
-    if (!any || !(c == last_cell).all()) {
-      if (any) table.voxels[last].sums = run;
-      last = table.find_or_add(c);
-      last_cell = c, any = true;
-      run = table.voxels[last].sums;
-    }
-    run.add(p);
-  }
-  if (any) table.voxels[last].sums = run;
+  if (input.height > 1 && input.size() == size_t{input.width} * input.height)
+    accumulate<true>(input.points.data(), input.height, input.width, inverse, table);
+  else
+    accumulate<false>(input.points.data(), 1, input.size(), inverse, table);
   reglab::Cloud out;
   out.reserve(table.voxels.size());
   for (const std::uint32_t i : pcl_order(table.voxels)) {
@@ -223,10 +281,14 @@ class VoxelGrid : public reglab::Filter {
       : leaf_(p.length("leaf")), min_points_(static_cast<unsigned>(p.integer("min_points"))) {}
 
   reglab::Frame apply(const reglab::Frame& frame) const override {
-    reglab::support::require_points(frame, 1, "voxel_grid");
+    if (!frame.cloud || frame.cloud->empty()) reglab::support::require_points(frame, 1, "voxel_grid");  // throws
     // not support::length_m: a leaf below the resolution is legal (it keeps every point)
     const double leaf = leaf_.metres(leaf_.in_resolution ? reglab::cloud_resolution(frame) : 0.0);
     auto out = std::make_shared<reglab::Cloud>(voxel_centroids(*frame.cloud, static_cast<float>(leaf), min_points_));
+    // no voxel: no finite point, or none in a voxel with min_points (require_points
+    // throws for the first; its scan, up front, read a camera frame's leading
+    // invalid pixels once more)
+    if (out->empty()) reglab::support::require_points(frame, 1, "voxel_grid");
     return reglab::support::with_filtered_cloud(frame, out);
   }
 
