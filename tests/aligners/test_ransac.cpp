@@ -1,5 +1,6 @@
 // The ransac aligner's verification step: key-point inliers cannot tell a pose
 // from a decoy that more (wrong) correspondences vote for; the frames can.
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -195,6 +196,26 @@ TEST_CASE("ransac's per-iteration generator gives std::mt19937_64's numbers", "[
     const size_t n = 1 + it % 5000;  // pick among n candidates, then among k of a list
     std::uniform_int_distribution<size_t> a(0, n - 1), b(0, it % 7);
     for (int m = 0; m < 12; ++m) differ += a(reference) != a(draws), differ += b(reference) != b(draws);
+  }
+  CHECK(differ == 0);
+}
+
+// ransac seeds four iterations' generators side by side (seed_together): each
+// must still give std::mt19937_64's numbers, before and past the words seeded
+// together, for any count of outputs seeded, 156 (every word the seeding alone
+// decides) included.
+TEST_CASE("generators seeded together give std::mt19937_64's numbers", "[ransac]") {
+  int differ = 0;
+  for (const std::size_t outputs : {std::size_t{0}, std::size_t{1}, std::size_t{6}, std::size_t{155}, std::size_t{156},
+                                    std::size_t{400}}) {
+    const std::uint64_t base = outputs * 0x9E3779B97F4A7C15ull + 42;
+    std::array<ransac::FirstDraws, 4> together = {ransac::FirstDraws(base), ransac::FirstDraws(base + 1),
+                                                  ransac::FirstDraws(base + 2), ransac::FirstDraws(base + 3)};
+    ransac::FirstDraws::seed_together<4>({&together[0], &together[1], &together[2], &together[3]}, outputs);
+    for (std::uint64_t j = 0; j < 4; ++j) {
+      std::mt19937_64 reference(base + j);
+      for (int i = 0; i < 400; ++i) differ += reference() != together[j]();
+    }
   }
   CHECK(differ == 0);
 }

@@ -234,17 +234,22 @@ class Ransac : public reglab::Aligner {
     return c;
   }
 
-  // Hypothesis `it`, from a generator of its own: the result does not depend on
-  // the thread count or on which thread draws it. inliers < 0 when the sample
-  // is rejected. The sample lives on the stack (sample_size is at most
+  // Iteration `it`'s generator, its own: the result does not depend on the
+  // thread count or on which thread draws it.
+  reglab::ransac::FirstDraws generator(long it) const {
+    return reglab::ransac::FirstDraws(s_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
+  }
+
+  // Hypothesis `it`, drawn from generator(it) (`rng`). inliers < 0 when the
+  // sample is rejected. The sample lives on the stack (sample_size is at most
   // kMaxSample): no allocation per iteration.
+
   Hypothesis draw(const Candidates& c, const reglab::FeatureSet& source, const reglab::FeatureSet& target,
-                  double threshold, long it) const {
+                  double threshold, long it, reglab::ransac::FirstDraws& rng) const {
     const int s = s_.sample_size;
     const auto& P = source.keypoints->positions;
     const auto& Q = target.keypoints->positions;
     Hypothesis h;
-    reglab::ransac::FirstDraws rng(s_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
     Sample a(3, s), b(3, s);
     std::array<int, kMaxSample> picked{};
     int n_picked = 0;
@@ -302,8 +307,21 @@ class Ransac : public reglab::Aligner {
       // fall as better hypotheses come, so nothing drawn here goes unoffered then
       const long first = done, last = std::min({done + chunk, max_iter, (needed + batch - 1) / batch * batch});
       drawn.assign(static_cast<size_t>(last - first), Hypothesis{});
-#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 32)
-      for (long it = first; it < last; ++it) drawn[static_cast<size_t>(it - first)] = draw(c, source, target, threshold, it);
+      // four iterations at a time, their generators seeded side by side (for the
+      // 2 * sample_size numbers a draw usually takes): one generator's seeding
+      // was a third of a small pair's hypothesis loop, a chain of dependent
+      // multiplications (issue 20)
+      const long groups = (last - first + 3) / 4;
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 8)
+      for (long g = 0; g < groups; ++g) {
+        const long it0 = first + 4 * g;
+        std::array<reglab::ransac::FirstDraws, 4> rng = {generator(it0), generator(it0 + 1), generator(it0 + 2),
+                                                         generator(it0 + 3)};
+        reglab::ransac::FirstDraws::seed_together<4>({&rng[0], &rng[1], &rng[2], &rng[3]},
+                                                     2 * static_cast<size_t>(s_.sample_size));
+        for (long it = it0; it < std::min(last, it0 + 4); ++it)
+          drawn[static_cast<size_t>(it - first)] = draw(c, source, target, threshold, it, rng[static_cast<size_t>(it - it0)]);
+      }
       while (done < last && done < std::min(max_iter, needed)) {
         const long end = std::min(done + batch, max_iter);
         for (long it = done; it < end; ++it) top.offer(drawn[static_cast<size_t>(it - first)]);
@@ -392,6 +410,10 @@ class Ransac : public reglab::Aligner {
     std::vector<int> nn;
     std::vector<float> d2;
     for (const auto& c : candidates) {
+      if (best_hits == static_cast<long>(n)) {  // every sample explained: no candidate can beat it, none is refit
+        spdlog::debug("ransac: the other candidates are not scored: the best explains every sample");
+        break;
+      }
       const Hypothesis h = refit(c);
       const Eigen::Matrix3f R = h.T.topLeftCorner<3, 3>();
       const Eigen::Vector3f t = h.T.topRightCorner<3, 1>();

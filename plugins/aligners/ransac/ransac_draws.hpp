@@ -12,6 +12,11 @@
 // From output 156 on it hands over to a full std::mt19937_64. Header-only: the
 // ransac plugin draws with it; tests/aligners checks it against the standard
 // engine, directly and through std::uniform_int_distribution.
+//
+// The seeding recurrence is one chain of dependent multiplications (about 160
+// of them before the first output): seed_together() runs the chains of several
+// generators side by side, so their multiplications overlap. The same words.
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -27,6 +32,21 @@ class FirstDraws {
   static constexpr result_type max() { return std::mt19937_64::max(); }
 
   explicit FirstDraws(result_type seed) : seed_(seed) { x_[0] = seed; }
+
+  // Seeds the words the first `outputs` outputs read (at most 156) of each of
+  // N new generators, their recurrences interleaved: what their first outputs
+  // would compute one generator after the other, without waiting on each
+  // multiplication.
+  template <std::size_t N>
+  static void seed_together(const std::array<FirstDraws*, N>& g, std::size_t outputs) {
+    const std::size_t words = std::min(outputs, kN - kM) + kM;  // output i reads words up to i + kM
+    for (std::size_t k = 1; k < words; ++k)
+      for (std::size_t j = 0; j < N; ++j) {
+        const result_type p = g[j]->x_[k - 1];
+        g[j]->x_[k] = 6364136223846793005ull * (p ^ (p >> 62)) + k;
+      }
+    for (FirstDraws* r : g) r->seeded_ = std::max(r->seeded_, words);
+  }
 
   result_type operator()() {
     if (next_ >= kN - kM) {  // past the words the seeding alone decides
