@@ -49,7 +49,7 @@ class RadiusGrid {
     }
     std::vector<std::pair<uint64_t, int>> order(n);
     for (size_t i = 0; i < n; ++i) order[i] = {key_of(&xyz[3 * i]), static_cast<int>(i)};
-    std::sort(order.begin(), order.end());
+    sort_by_cell(order);
     for (auto& v : coord_) v.resize(n);
     index_.resize(n);
     cell_key_.clear();
@@ -90,7 +90,7 @@ class RadiusGrid {
         c[a] = cell_of(queries[i][static_cast<long>(a)], a), inside &= c[a] >= 1 && c[a] < kSpan - 1;
       if (inside) order.emplace_back(pack(c[0], c[1], c[2]), static_cast<int>(i));  // else nothing is near
     }
-    std::sort(order.begin(), order.end());
+    sort_by_cell(order);
     // the queries in group order, contiguous (read in the scan's inner loop)
     std::vector<float> qxyz(3 * order.size());
     for (size_t m = 0; m < order.size(); ++m)
@@ -169,6 +169,37 @@ class RadiusGrid {
             emit(static_cast<size_t>(order[m].second), Neighbourhood{index.data(), d2s.data(), n});
           }
         }
+      }
+    }
+  }
+
+  // (cell key, index) pairs in increasing order, as std::sort orders them, for
+  // pairs whose indices increase (as they are made): a stable radix sort on the
+  // key's three fields, x first, each less its smallest value, in digits of at
+  // most 11 bits, as many as the field's range needs (one per field on a small
+  // scene). A few passes over the pairs, where std::sort's comparisons were a
+  // tenth of a small frame's normals (issue 20).
+  static void sort_by_cell(std::vector<std::pair<uint64_t, int>>& order) {
+    if (order.size() < 64) {
+      std::sort(order.begin(), order.end());
+      return;
+    }
+    constexpr int kDigit = 11;
+    std::vector<std::pair<uint64_t, int>> scratch(order.size());
+    std::vector<uint32_t> count(size_t{1} << kDigit);
+    for (int field = 0; field < 3; ++field) {
+      const auto value = [field](uint64_t key) { return (key >> (field * kBits)) & (kSpan - 1); };
+      uint64_t lo = value(order.front().first), hi = lo;
+      for (const auto& o : order) lo = std::min(lo, value(o.first)), hi = std::max(hi, value(o.first));
+      for (int shift = 0; (hi - lo) >> shift != 0; shift += kDigit) {
+        const size_t digits = size_t{1} << kDigit;
+        const auto digit = [&](uint64_t key) { return static_cast<size_t>(((value(key) - lo) >> shift) & (digits - 1)); };
+        std::fill(count.begin(), count.end(), 0u);
+        for (const auto& o : order) ++count[digit(o.first)];
+        uint32_t at = 0;
+        for (size_t d = 0; d < digits; ++d) std::swap(at, count[d]), at += count[d];
+        for (const auto& o : order) scratch[count[digit(o.first)]++] = o;
+        order.swap(scratch);
       }
     }
   }

@@ -147,6 +147,33 @@ TEST_CASE("radius neighbours: non-finite queries find nothing, tiny radii over a
   }
 }
 
+// The grid sorts its cells by radix, a digit of at most 2048 cells at a time:
+// clusters of points 30 m apart along x and 12 m along y at a 5 mm radius span
+// thousands of cells on those axes (two digits), few on z (one).
+TEST_CASE("radius neighbours over thousands of cells per axis equal PCL's", "[nearest]") {
+  std::mt19937 g(5);
+  std::uniform_real_distribution<float> jitter(-0.004f, 0.004f), along(0.0f, 1.0f);
+  Cloud cloud;
+  for (int c = 0; c < 400; ++c) {
+    const Eigen::Vector3f centre(30.0f * along(g), 12.0f * along(g), 0.05f * along(g));
+    for (int k = 0; k < 12; ++k) {
+      Point p;
+      p.getVector3fMap() = centre + Eigen::Vector3f(jitter(g), jitter(g), jitter(g));
+      cloud.push_back(p);
+    }
+  }
+  std::vector<Eigen::Vector3f> queries;
+  for (size_t i = 0; i < cloud.size(); i += 3) queries.push_back(cloud[i].getVector3fMap());
+  for (const int threads : {1, 2}) {
+    CHECK(differing(cloud, queries, 0.005, threads) == 0);
+    CHECK(differing_visited(cloud, queries, 0.005, threads) == 0);
+  }
+  CHECK(unsorted_differing(cloud, queries, 0.005) == 0);
+  size_t found = 0;  // the clusters give the queries neighbours to find
+  for (const auto& list : NearestNeighbours(cloud).neighbours(queries, 0.005, 0, 1)) found += list.size() > 1;
+  CHECK(found > queries.size() / 2);
+}
+
 TEST_CASE("bounded nearest neighbour equals pcl::search::KdTree's nearest on a real scan", "[nearest]") {
   const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0002.pcd"));
   const Cloud::Ptr cloud = remove_non_finite(*capture.cloud);
