@@ -118,20 +118,18 @@ static double measure_resolution(const Cloud& cloud) {
   if (finite.size() < 2) return 0;
   const size_t n = finite.size(), samples = std::min<size_t>(n, 5000);
   const double stride = static_cast<double>(n) / samples;
-  std::vector<Eigen::Vector3f> queries(samples);
-  std::vector<int> self(samples);  // each sample is a point of the cloud: the search's hint
-  for (size_t s = 0; s < samples; ++s) {
-    self[s] = static_cast<int>(finite[static_cast<size_t>(s * stride)]);
-    queries[s] = cloud[static_cast<size_t>(self[s])].getVector3fMap();
-  }
-  // One batched search for each sample's second nearest point (its nearest other
-  // point: the first is itself). A pcl::KdTreeFLANN query per sample opened a
-  // FLANN OpenMP region each (a tenth of the preprocessing); FLANN's batched k = 2
-  // search then handed back two std::vectors per sample (a quarter of a small
-  // scene's preprocessing, issue 20). The same distances, summed in the same
-  // order, so the same value.
+  std::vector<int> sample(samples);
+  for (size_t s = 0; s < samples; ++s) sample[s] = static_cast<int>(finite[static_cast<size_t>(s * stride)]);
+  // Each sample's nearest other point (its second nearest: the first is
+  // itself), the samples of a k-d tree leaf found in one walk of the tree. A
+  // pcl::KdTreeFLANN query per sample opened a FLANN OpenMP region each (a tenth
+  // of the preprocessing); FLANN's batched k = 2 search then handed back two
+  // std::vectors per sample (a quarter of a small scene's preprocessing), and a
+  // search per sample walked the tree once per sample (issue 20: 0.49 -> 0.19
+  // ms on mOSD learn17 at 2 cm). The same distances, summed in the same order,
+  // so the same value.
   const NearestNeighbours index(cloud);  // indexes the finite points
-  const std::vector<float> d2 = index.kth_nearest_sq_distance(queries, 2, 0, self);
+  const std::vector<float> d2 = index.nearest_other_sq_distance(sample);
   double sum = 0;
   size_t count = 0;
   for (size_t s = 0; s < samples; ++s)

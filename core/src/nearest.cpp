@@ -301,6 +301,8 @@ class KdTree {
       entries[i] = {{xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}, static_cast<int>(i)};
     nodes_.clear();
     nodes_.reserve(static_cast<size_t>(2 * n / kLeaf + 2));
+    boxes_.clear();
+    boxes_.reserve(nodes_.capacity());
     if (n > 0) build_node(entries, 0, n);
     for (auto& v : coord_) v.resize(static_cast<size_t>(n));
     index_.resize(static_cast<size_t>(n));
@@ -411,7 +413,6 @@ class KdTree {
   int build_node(std::vector<Entry>& e, int begin, int end) {
     const int id = static_cast<int>(nodes_.size());
     nodes_.push_back({-1, 0.0f, begin, end});
-    if (end - begin <= kLeaf) return id;
     float lo[3], hi[3];
     for (size_t a = 0; a < 3; ++a) lo[a] = hi[a] = e[static_cast<size_t>(begin)].v[a];
     for (int j = begin; j < end; ++j)
@@ -419,6 +420,8 @@ class KdTree {
         const float v = e[static_cast<size_t>(j)].v[a];
         lo[a] = std::min(lo[a], v), hi[a] = std::max(hi[a], v);
       }
+    boxes_.push_back({{lo[0], lo[1], lo[2]}, {hi[0], hi[1], hi[2]}});
+    if (end - begin <= kLeaf) return id;
     int dim = 0;
     for (int a = 1; a < 3; ++a)
       if (hi[a] - lo[a] > hi[dim] - lo[dim]) dim = a;
@@ -488,6 +491,86 @@ class KdTree {
   std::vector<Node> nodes_;
   std::array<std::vector<float>, 3> coord_;  // the points, leaf by leaf
   std::vector<int> index_;                   // their packed indices
+
+  // The bounding box of each node's points (in node order).
+  struct Box {
+    float lo[3], hi[3];
+  };
+  std::vector<Box> boxes_;
+
+  // The squared gap between two boxes, (gx^2 + gy^2) + gz^2 in float: at most
+  // distance2 of any point of one and any point of the other (each axis' gap is
+  // at most the difference of their coordinates, and float rounding is monotonic).
+  static float gap2(const Box& a, const Box& b) {
+    float g[3];
+    for (size_t k = 0; k < 3; ++k) g[k] = std::max({0.0f, a.lo[k] - b.hi[k], b.lo[k] - a.hi[k]});
+    return (g[0] * g[0] + g[1] * g[1]) + g[2] * g[2];
+  }
+
+ public:
+  // For every point of leaf `leaf` marked in `wanted` (by packed index), the
+  // least distance2 to another point, written to out[packed index]. The leaf's
+  // marked points are the queries of one walk of the tree: a node is entered
+  // only while its box lies nearer the queries' box than the largest of their
+  // bounds so far, and its points are met only by the queries whose own bound
+  // its box is nearer than. What each query's own search for its second nearest
+  // point finds, for a walk per leaf instead of one per point.
+  void nearest_other_in_leaf(int leaf, const std::vector<char>& wanted, std::vector<float>& out) const {
+    const Node& home = nodes_[static_cast<size_t>(leaf)];
+    int at[kLeaf];       // the queries' positions
+    float bound[kLeaf];  // their least distance2 to another point so far
+    // (kLeaf queries per walk: a leaf of points at one position may hold more)
+    for (int j = home.a; j < home.b;) {
+      int m = 0;
+      for (; j < home.b && m < kLeaf; ++j)
+        if (wanted[static_cast<size_t>(index_[static_cast<size_t>(j)])]) at[m] = j, bound[m] = kInf, ++m;
+      if (m == 0) continue;
+      Box qbox{{kInf, kInf, kInf}, {-kInf, -kInf, -kInf}};
+      for (int i = 0; i < m; ++i)
+        for (size_t k = 0; k < 3; ++k)
+          qbox.lo[k] = std::min(qbox.lo[k], coord_[k][static_cast<size_t>(at[i])]),
+          qbox.hi[k] = std::max(qbox.hi[k], coord_[k][static_cast<size_t>(at[i])]);
+      float largest = kInf;
+      visit_others(0, qbox, at, bound, m, largest);
+      for (int i = 0; i < m; ++i) out[static_cast<size_t>(index_[static_cast<size_t>(at[i])])] = bound[i];
+    }
+  }
+  // the leaves, for a caller that walks them
+  template <class F>
+  void for_each_leaf(F&& f) const {
+    for (size_t id = 0; id < nodes_.size(); ++id)
+      if (nodes_[id].dim < 0) f(static_cast<int>(id));
+  }
+
+ private:
+  static constexpr float kInf = std::numeric_limits<float>::infinity();
+
+  void visit_others(int id, const Box& qbox, const int* at, float* bound, int m, float& largest) const {
+    if (!(gap2(boxes_[static_cast<size_t>(id)], qbox) < largest)) return;  // nothing nearer than every bound
+    const Node& node = nodes_[static_cast<size_t>(id)];
+    if (node.dim >= 0) {
+      // the nearer child first: its points bring the bounds down before the other is tested
+      const bool a_first = gap2(boxes_[static_cast<size_t>(node.a)], qbox) <= gap2(boxes_[static_cast<size_t>(node.b)], qbox);
+      visit_others(a_first ? node.a : node.b, qbox, at, bound, m, largest);
+      visit_others(a_first ? node.b : node.a, qbox, at, bound, m, largest);
+      return;
+    }
+    const Box& box = boxes_[static_cast<size_t>(id)];
+    const float *px = coord_[0].data(), *py = coord_[1].data(), *pz = coord_[2].data();
+    for (int i = 0; i < m; ++i) {
+      const int self = at[i];
+      const float q[3] = {px[self], py[self], pz[self]};
+      const Box point{{q[0], q[1], q[2]}, {q[0], q[1], q[2]}};
+      if (!(gap2(box, point) < bound[i])) continue;
+      float b = bound[i];
+      for (int j = node.a; j < node.b; ++j) {
+        const float d = distance2(q, px[j], py[j], pz[j]);
+        if (j != self) b = std::min(b, d);
+      }
+      bound[i] = b;
+    }
+    largest = *std::max_element(bound, bound + m);
+  }
 };
 
 }  // namespace nearest_tree
@@ -720,6 +803,31 @@ std::vector<float> NearestNeighbours::kth_nearest_sq_distance(const std::vector<
         tree.nearest_k(queries[q].data(), std::numeric_limits<float>::infinity(), start, 3, impl_->xyz, k);
     if (least.size == k) out[q] = least.d2[static_cast<size_t>(k - 1)];
   }
+  return out;
+}
+
+std::vector<float> NearestNeighbours::nearest_other_sq_distance(const std::vector<int>& points, int threads) const {
+  std::vector<float> out(points.size(), std::numeric_limits<float>::infinity());
+  const size_t n = impl_->original.size();
+  if (n < 2 || points.empty()) return out;
+  const KdTree& tree = impl_->nearest_index();
+  std::vector<char> wanted(n, 0);
+  std::vector<int> packed(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    packed[i] = impl_->packed(points[i]);
+    if (packed[i] >= 0) wanted[static_cast<size_t>(packed[i])] = 1;
+  }
+  std::vector<int> leaves;
+  tree.for_each_leaf([&](int leaf) { leaves.push_back(leaf); });
+  std::vector<float> by_packed(n, std::numeric_limits<float>::infinity());
+  const int nthreads = threads > 0 ? threads : thread_budget();
+  (void)nthreads;
+  // each leaf writes its own points' entries
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 16)
+  for (long l = 0; l < static_cast<long>(leaves.size()); ++l)
+    tree.nearest_other_in_leaf(leaves[static_cast<size_t>(l)], wanted, by_packed);
+  for (size_t i = 0; i < points.size(); ++i)
+    if (packed[i] >= 0) out[i] = by_packed[static_cast<size_t>(packed[i])];
   return out;
 }
 

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <numeric>
 #include <random>
 
 #include <Eigen/Geometry>
@@ -266,6 +267,61 @@ TEST_CASE("kth_nearest_sq_distance equals FLANN's k nearest's k-th squared dista
   CHECK(NearestNeighbours(one).kth_nearest_sq_distance(on, 1)[0] == 0.0f);
   CHECK(std::isinf(lattice.kth_nearest_sq_distance(on, 5)[0]));
   CHECK(std::isinf(lattice.kth_nearest_sq_distance(on, 0)[0]));
+}
+
+// The resolution measure's search, a walk of the tree per leaf: each listed
+// point's nearest other point must be kth_nearest_sq_distance(k = 2)'s bits on
+// real scans (the camera frame with its invalid pixels, listed and not, and
+// every 3rd point of a 1 cm voxel grid), on a lattice stored twice (a twin at
+// distance 0), 100 points at one position (a leaf holding more than a leaf's
+// share), a lone point, and with 1 and 2 threads.
+TEST_CASE("nearest_other_sq_distance equals the second nearest's squared distance, bit for bit", "[nearest]") {
+  const auto check = [](const Cloud& cloud, const std::vector<int>& points) {
+    const NearestNeighbours nn(cloud);
+    std::vector<Eigen::Vector3f> queries;
+    for (const int i : points) queries.push_back(cloud[static_cast<size_t>(i)].getVector3fMap());
+    const std::vector<float> ref = nn.kth_nearest_sq_distance(queries, 2, 1);
+    size_t differ = 0;
+    for (const int threads : {1, 2}) {
+      const std::vector<float> d2 = nn.nearest_other_sq_distance(points, threads);
+      REQUIRE(d2.size() == points.size());
+      for (size_t i = 0; i < points.size(); ++i) differ += !same_bits(d2[i], ref[i]);
+    }
+    return differ;
+  };
+  const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0002.pcd"));
+  std::vector<int> every(capture.cloud->size());
+  std::iota(every.begin(), every.end(), 0);  // NaN pixels included: infinity, as a NaN query's
+  CHECK(check(*capture.cloud, every) == 0);
+  Cloud::Ptr voxel(new Cloud);
+  pcl::VoxelGrid<Point> grid;
+  grid.setInputCloud(remove_non_finite(*capture.cloud));
+  grid.setLeafSize(0.01f, 0.01f, 0.01f);
+  grid.filter(*voxel);
+  std::vector<int> third;
+  for (int i = 0; i < static_cast<int>(voxel->size()); i += 3) third.push_back(i);
+  CHECK(check(*voxel, third) == 0);
+  Cloud twice, heap;
+  for (int copy = 0; copy < 2; ++copy)
+    for (int x = 0; x < 10; ++x)
+      for (int y = 0; y < 10; ++y) {
+        Point p;
+        p.x = 0.03f * static_cast<float>(x), p.y = 0.03f * static_cast<float>(y), p.z = 1.0f;
+        twice.push_back(p);
+        if (copy == 0) heap.push_back(twice[0]);
+      }
+  heap.push_back(twice[11]);
+  std::vector<int> all_twice(twice.size()), all_heap(heap.size());
+  std::iota(all_twice.begin(), all_twice.end(), 0);
+  std::iota(all_heap.begin(), all_heap.end(), 0);
+  CHECK(check(twice, all_twice) == 0);
+  CHECK(NearestNeighbours(twice).nearest_other_sq_distance({0, 57})[1] == 0.0f);  // its twin
+  CHECK(check(heap, all_heap) == 0);
+  CHECK(same_bits(NearestNeighbours(heap).nearest_other_sq_distance({100})[0], 0.03f * 0.03f + 0.03f * 0.03f));
+  Cloud one;
+  one.push_back(twice[0]);
+  CHECK(std::isinf(NearestNeighbours(one).nearest_other_sq_distance({0})[0]));
+  CHECK(NearestNeighbours(twice).nearest_other_sq_distance({}).empty());
 }
 
 TEST_CASE("nearest_from: the lowest index of equally near points, the same answer with any hint, brute force's bits",

@@ -98,6 +98,13 @@ class NearestNeighbours {
   // beside it starts the search with a close bound; the same answers.
   std::vector<float> kth_nearest_sq_distance(const std::vector<Eigen::Vector3f>& queries, int k, int threads = 0,
                                              const std::vector<int>& hint = {}) const;
+  // For each of `points` (indices into the indexed cloud) the squared distance
+  // to the nearest other indexed point: kth_nearest_sq_distance(its position, 2)
+  // (0 when another point shares its position; infinity when it is not indexed
+  // or alone), the same bits, found leaf by leaf of that k-d tree: one walk of
+  // the tree for the points of a leaf, where a search per point walked it once
+  // per point (the resolution measure: tests/unit/test_nearest.cpp).
+  std::vector<float> nearest_other_sq_distance(const std::vector<int>& points, int threads = 0) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:
   // what a per-point search (pcl::KdTreeFLANN in an OpenMP loop) costs one FLANN
