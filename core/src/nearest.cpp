@@ -563,7 +563,28 @@ class KdTree {
       const Box point{{q[0], q[1], q[2]}, {q[0], q[1], q[2]}};
       if (!(gap2(box, point) < bound[i])) continue;
       float b = bound[i];
-      for (int j = node.a; j < node.b; ++j) {
+      int j = node.a;
+#if defined(__SSE2__)
+      // four points at a time, distance2's arithmetic lane by lane (the same
+      // bits), the query's own lane set to infinity; a minimum has no rounding
+      const __m128 qx = _mm_set1_ps(q[0]), qy = _mm_set1_ps(q[1]), qz = _mm_set1_ps(q[2]);
+      const __m128i me = _mm_set1_epi32(self), step = _mm_set1_epi32(4);
+      const __m128 inf = _mm_set1_ps(kInf);
+      __m128i lane = _mm_add_epi32(_mm_set1_epi32(j), _mm_set_epi32(3, 2, 1, 0));
+      __m128 least = _mm_set1_ps(b);
+      for (; j + 4 <= node.b; j += 4, lane = _mm_add_epi32(lane, step)) {
+        const __m128 ex = _mm_sub_ps(qx, _mm_loadu_ps(px + j));
+        const __m128 ey = _mm_sub_ps(qy, _mm_loadu_ps(py + j));
+        const __m128 ez = _mm_sub_ps(qz, _mm_loadu_ps(pz + j));
+        const __m128 d = _mm_add_ps(_mm_add_ps(_mm_mul_ps(ex, ex), _mm_mul_ps(ey, ey)), _mm_mul_ps(ez, ez));
+        const __m128 own = _mm_castsi128_ps(_mm_cmpeq_epi32(lane, me));
+        least = _mm_min_ps(least, _mm_or_ps(_mm_andnot_ps(own, d), _mm_and_ps(own, inf)));
+      }
+      alignas(16) float l4[4];
+      _mm_store_ps(l4, least);
+      b = std::min({l4[0], l4[1], l4[2], l4[3]});
+#endif
+      for (; j < node.b; ++j) {
         const float d = distance2(q, px[j], py[j], pz[j]);
         if (j != self) b = std::min(b, d);
       }
