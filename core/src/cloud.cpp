@@ -53,16 +53,19 @@ FarPoints far_points(const Cloud& cloud, double factor) {
   out.finite = axis[0].size();
   if (out.finite < 4) return out;
   const size_t n = out.finite;
-  auto quantile = [](std::vector<float>& v, size_t k) {  // k-th smallest; reorders v
-    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-    return static_cast<double>(v[k]);
-  };
   Eigen::Vector3d median, q1, q3;
+  std::vector<float> v;
   for (int a = 0; a < 3; ++a) {
-    std::vector<float> v = axis[a];
-    median[a] = quantile(v, n / 2);
-    q1[a] = quantile(v, n / 4);
-    q3[a] = quantile(v, (3 * n) / 4);
+    // the median's selection leaves the smaller values before it and the larger
+    // after: each quartile is then selected within its half (the same values)
+    v = axis[a];
+    const auto at = [&v](size_t k) { return v.begin() + static_cast<std::ptrdiff_t>(k); };
+    std::nth_element(v.begin(), at(n / 2), v.end());
+    median[a] = v[n / 2];
+    std::nth_element(v.begin(), at(n / 4), at(n / 2));
+    q1[a] = v[n / 4];
+    std::nth_element(at(n / 2 + 1), at((3 * n) / 4), v.end());
+    q3[a] = v[(3 * n) / 4];
   }
   const double scale = (q3 - q1).maxCoeff();
   if (!(scale > 0)) return out;
