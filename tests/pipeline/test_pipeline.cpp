@@ -302,6 +302,15 @@ TEST_CASE("voxel_grid: PCL's voxels and order, CentroidPoint's sums in input ord
       p.r = static_cast<std::uint8_t>(100 + 10 * v * 100), p.g = 7, p.b = 250;
       edges->push_back(p);
     }
+  // 300 km out at 1 cm: x cells of 3e7, beyond the 2^24 where a cell's bounds
+  // are exact floats, so these take the plugin's full test; two share a voxel
+  for (const float z : {0.0f, 0.005f, 0.015f}) {
+    Point p;
+    p.x = 3e5f, p.y = 0, p.z = z;
+    p.normal_x = 1, p.normal_y = p.normal_z = 0;
+    p.r = 9, p.g = 7, p.b = 250;
+    edges->push_back(p);
+  }
   const Frame edge = test::frame_of(edges, "edges");
   for (const auto& [frame, leaf] : {std::pair<const Frame*, float>{&capture, 0.01f}, {&room, 0.02f}, {&edge, 0.01f}}) {
     const auto grid = registry.create<Filter>(

@@ -151,6 +151,43 @@ inline bool same_cell(const Cell& a, const Cell& b) {
 #endif
 }
 
+// The previous point's cell as bounds on a point's coordinates over the leaf:
+// floor(v) == c exactly when c <= v < c + 1, which holds in float for |c| < 2^24
+// (c and c + 1 exact). Testing the bounds is half the work of computing a cell
+// and comparing it (a camera's pixels mostly stay in their neighbour's voxel);
+// NaN and infinite coordinates fail it, as do cells beyond 2^24 (bounds empty):
+// those points take the full test.
+class CellBounds {
+ public:
+  void set(const Cell& c) {
+    const bool exact = (c.abs() < (1 << 24)).all();
+    for (int a = 0; a < 4; ++a) {
+      lo_[a] = exact ? static_cast<float>(c[a]) : std::numeric_limits<float>::infinity();
+      hi_[a] = exact ? static_cast<float>(c[a]) + 1.0f : -std::numeric_limits<float>::infinity();
+    }
+  }
+  // whether p lies in the cell (x, y and z)
+  bool holds(const reglab::Point& p, float inverse) const {
+#if defined(__SSE2__)
+    const __m128 v = _mm_mul_ps(_mm_loadu_ps(p.data), _mm_set1_ps(inverse));  // cell_of's product
+    const __m128 in = _mm_and_ps(_mm_cmpge_ps(v, _mm_loadu_ps(lo_)), _mm_cmplt_ps(v, _mm_loadu_ps(hi_)));
+    return (_mm_movemask_ps(in) & 7) == 7;
+#else
+    for (int a = 0; a < 3; ++a) {
+      const float v = p.data[a] * inverse;
+      if (!(v >= lo_[a] && v < hi_[a])) return false;
+    }
+    return true;
+#endif
+  }
+
+ private:
+  float lo_[4] = {std::numeric_limits<float>::infinity(), std::numeric_limits<float>::infinity(),
+                  std::numeric_limits<float>::infinity(), std::numeric_limits<float>::infinity()};
+  float hi_[4] = {-std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity(),
+                  -std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()};
+};
+
 // The occupied voxels, found by cell: open addressing (linear probing) over a
 // power-of-two table of indices into `voxels`, at most half full.
 class VoxelTable {
@@ -232,19 +269,23 @@ void accumulate(const reglab::Point* points, size_t rows, size_t cols, float inv
   std::vector<std::uint32_t> above(kOrganized ? cols : 0, kNone);
   std::uint32_t last = kNone;
   Cell last_cell = Cell::Zero();
+  CellBounds bounds;  // last_cell's (empty while there is none)
   Sums run;
   for (size_t r = 0; r < rows; ++r) {
     const reglab::Point* const row = points + r * cols;
     for (size_t column = 0; column < cols; ++column) {
       const reglab::Point& p = row[column];
-      if (!finite(p)) continue;
-      const Cell c = cell_of(p, inverse);
-      if (last == kNone || !same_cell(c, last_cell)) {
-        if (last != kNone) table.voxels[last].sums = run;
-        const std::uint32_t up = kOrganized ? above[column] : kNone;
-        last = up != kNone && same_cell(table.voxels[up].cell, c) ? up : table.find_or_add(c);
-        last_cell = c;
-        run = table.voxels[last].sums;
+      if (!bounds.holds(p, inverse)) {
+        if (!finite(p)) continue;
+        const Cell c = cell_of(p, inverse);
+        if (last == kNone || !same_cell(c, last_cell)) {
+          if (last != kNone) table.voxels[last].sums = run;
+          const std::uint32_t up = kOrganized ? above[column] : kNone;
+          last = up != kNone && same_cell(table.voxels[up].cell, c) ? up : table.find_or_add(c);
+          last_cell = c;
+          bounds.set(c);
+          run = table.voxels[last].sums;
+        }
       }
       if (kOrganized) above[column] = last;
       run.add(p);
