@@ -349,6 +349,17 @@ class KdTree {
     return best.least;
   }
 
+  // Whether a point lies strictly within sqrt(bound2) of q: the search stops
+  // at the first (what nearest() finding one says, without finding the nearest).
+  bool any_within(const float* q, float bound2) const {
+    Any any{bound2};
+    if (!nodes_.empty()) {
+      float axis[3] = {0, 0, 0};
+      search(0, q, axis, any);
+    }
+    return any.found;
+  }
+
   // q's squared distance to packed point p, as the search computes it
   static float distance2_to(const float* q, int p, const std::vector<float>& xyz) {
     const float* x = &xyz[3 * static_cast<size_t>(p)];
@@ -372,6 +383,15 @@ class KdTree {
     bool beats(float e, int i) const { return e < d2 || (e == d2 && index >= 0 && i < index); }
     // what a squared distance must be at most for offer() to take it
     float bound() const { return d2; }
+  };
+  // One point strictly within the bound, any: once found, no cell is entered
+  // and no point offered (the bound falls to minus infinity).
+  struct Any {
+    float d2;
+    bool found = false;
+    void offer(float e, int) { found |= e < d2; }
+    bool reaches(float e) const { return !found && e < d2; }
+    float bound() const { return found ? -std::numeric_limits<float>::infinity() : d2; }
   };
   // The k least (k at most kTrack), in (squared distance, index) order: an
   // insertion into a short sorted list; a point already in it is not taken twice.
@@ -800,6 +820,24 @@ void NearestNeighbours::nearest_from(const std::vector<int>& hint, const std::ve
     index[k] = impl_->original[static_cast<size_t>(found)];
     sq_distance[k] = d2;
   }
+}
+
+size_t NearestNeighbours::count_within(const std::vector<Eigen::Vector3f>& queries, float max_distance,
+                                       int threads) const {
+  if (impl_->original.empty() || queries.empty()) return 0;
+  const KdTree& tree = impl_->nearest_index();
+  const float bound2 = std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
+                                                                        : std::numeric_limits<float>::infinity();
+  const long n = static_cast<long>(queries.size());
+  const int nthreads = threads > 0 ? threads : thread_budget();
+  (void)nthreads;
+  long count = 0;
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 1024) reduction(+ : count)
+  for (long i = 0; i < n; ++i) {
+    const auto k = static_cast<size_t>(i);
+    count += queries[k].allFinite() && tree.any_within(queries[k].data(), bound2);
+  }
+  return static_cast<size_t>(count);
 }
 
 std::vector<float> NearestNeighbours::kth_nearest_sq_distance(const std::vector<Eigen::Vector3f>& queries, int k,

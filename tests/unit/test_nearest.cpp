@@ -324,6 +324,42 @@ TEST_CASE("nearest_other_sq_distance equals the second nearest's squared distanc
   CHECK(NearestNeighbours(twice).nearest_other_sq_distance({}).empty());
 }
 
+// RANSAC's dense fitness counts the queries with a point strictly within the
+// threshold: count_within must count what nearest_from finds, for queries on,
+// near and far from a real scan (and NaN), at thresholds from below the point
+// spacing to beyond the scan, with 1 and 2 threads, and on points exactly at
+// the threshold (strictly within: not counted).
+TEST_CASE("count_within counts nearest_from's answers within the bound", "[nearest]") {
+  const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0002.pcd"));
+  const NearestNeighbours nn(*capture.cloud);
+  std::vector<Eigen::Vector3f> queries;
+  for (size_t i = 0; i < capture.cloud->size(); i += 37)
+    if (is_finite((*capture.cloud)[i]))
+      queries.push_back((*capture.cloud)[i].getVector3fMap() + Eigen::Vector3f(0.01f, -0.02f, 0.015f) * float(i % 7));
+  queries.push_back(Eigen::Vector3f(std::nanf(""), 0, 0));
+  queries.push_back(Eigen::Vector3f(40, 40, 40));
+  for (const float threshold : {0.001f, 0.01f, 0.03f, 0.1f, 100.0f, std::numeric_limits<float>::infinity()})
+    for (const int threads : {1, 2}) {
+      std::vector<int> index;
+      std::vector<float> d2;
+      nn.nearest_from({}, queries, index, d2, threads, threshold);
+      const auto found = static_cast<size_t>(std::count_if(index.begin(), index.end(), [](int j) { return j >= 0; }));
+      INFO("threshold " << threshold << ", threads " << threads << ", found " << found << " of " << queries.size());
+      CHECK(nn.count_within(queries, threshold, threads) == found);
+    }
+  Cloud line;
+  for (int i = 0; i < 3; ++i) {
+    Point p;
+    p.x = 0.5f * static_cast<float>(i), p.y = p.z = 0;
+    line.push_back(p);
+  }
+  const NearestNeighbours on_line(line);
+  const std::vector<Eigen::Vector3f> between = {Eigen::Vector3f(0.25f, 0, 0)};
+  CHECK(on_line.count_within(between, 0.25f, 1) == 0);  // exactly at the threshold
+  CHECK(on_line.count_within(between, 0.2501f, 1) == 1);
+  CHECK(NearestNeighbours(Cloud()).count_within(between, 1.0f, 1) == 0);
+}
+
 TEST_CASE("nearest_from: the lowest index of equally near points, the same answer with any hint, brute force's bits",
           "[nearest]") {
   // A 3 cm lattice with every point stored twice (a merged cloud: ties at every

@@ -76,6 +76,10 @@ class NearestNeighbours {
   void nearest_from(const std::vector<int>& hint, const std::vector<Eigen::Vector3f>& queries,
                     std::vector<int>& index, std::vector<float>& sq_distance, int threads = 0,
                     float max_distance = std::numeric_limits<float>::infinity()) const;
+  // How many of the queries have an indexed point strictly within `max_distance`
+  // (nearest_from's answers that are not -1, counted): each search stops at the
+  // first such point. For a fitness (RANSAC's dense verification).
+  size_t count_within(const std::vector<Eigen::Vector3f>& queries, float max_distance, int threads = 0) const;
   // nearest_from()'s answers (index, sq_distance) for queries that move a little
   // from one call to the next, `track` carried between the calls. Where a query
   // was last searched the search kept its 4 nearest points within twice the bound;

@@ -407,8 +407,6 @@ class Ransac : public reglab::Aligner {
     Hypothesis best;
     long best_hits = -1;
     std::vector<Eigen::Vector3f> moved;
-    std::vector<int> nn;
-    std::vector<float> d2;
     for (const auto& c : candidates) {
       if (best_hits == static_cast<long>(n)) {  // every sample explained: no candidate can beat it, none is refit
         spdlog::debug("ransac: the other candidates are not scored: the best explains every sample");
@@ -423,8 +421,7 @@ class Ransac : public reglab::Aligner {
         const size_t len = std::min(kBlock, n - done);
         moved.resize(len);
         for (size_t i = 0; i < len; ++i) moved[i] = R * sample[done + i] + t;
-        index.nearest_from({}, moved, nn, d2, nthreads, static_cast<float>(threshold));
-        hits += std::count_if(nn.begin(), nn.end(), [](int j) { return j >= 0; });
+        hits += static_cast<long>(index.count_within(moved, static_cast<float>(threshold), nthreads));
         done += len;
       }
       if (done < n) {
