@@ -27,6 +27,7 @@ struct Packed {
 
 Packed pack(const Descriptors& d) {
   Packed p;
+  p.original.reserve(static_cast<size_t>(d.size()));
   for (long i = 0; i < d.size(); ++i) {
     const bool valid = (i < static_cast<long>(d.valid.size()) ? d.valid[i] : true) && d.data.col(i).allFinite();
     if (valid) p.original.push_back(static_cast<int>(i));
@@ -176,12 +177,13 @@ Sorted sort_by(const Packed& p, const Eigen::VectorXd& u, bool columns) {
   const long n = p.data.cols();
   std::vector<double> proj(static_cast<size_t>(n));
   for (long c = 0; c < n; ++c) proj[static_cast<size_t>(c)] = u.dot(p.data.col(c).cast<double>());
+  // (projection, index) pairs sorted side by side: the order of a sort of the
+  // indices by projection, ties to the lower index, without a lookup per comparison
+  std::vector<std::pair<double, int>> order(static_cast<size_t>(n));
+  for (long c = 0; c < n; ++c) order[static_cast<size_t>(c)] = {proj[static_cast<size_t>(c)], static_cast<int>(c)};
+  std::sort(order.begin(), order.end());
   s.id.resize(static_cast<size_t>(n));
-  for (long c = 0; c < n; ++c) s.id[static_cast<size_t>(c)] = static_cast<int>(c);
-  std::sort(s.id.begin(), s.id.end(), [&](int a, int b) {
-    return proj[static_cast<size_t>(a)] < proj[static_cast<size_t>(b)] ||
-           (proj[static_cast<size_t>(a)] == proj[static_cast<size_t>(b)] && a < b);
-  });
+  for (long c = 0; c < n; ++c) s.id[static_cast<size_t>(c)] = order[static_cast<size_t>(c)].second;
   if (columns) s.data.resize(p.data.rows(), n);
   s.norm.resize(static_cast<size_t>(n));
   s.proj.resize(static_cast<size_t>(n));
@@ -510,7 +512,9 @@ std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, i
       scan(refs, dim, swapped, b);
       for (long i = 0; i < b.len; ++i) {
         auto& list = out[static_cast<size_t>(b.qid[static_cast<size_t>(i)])];
-        for (const auto& [d, j] : b.best[static_cast<size_t>(i)].best()) list.push_back({-1, j, std::sqrt(d)});
+        const auto& best = b.best[static_cast<size_t>(i)].best();
+        list.reserve(best.size());
+        for (const auto& [d, j] : best) list.push_back({-1, j, std::sqrt(d)});
       }
     }
   }
@@ -542,9 +546,10 @@ std::vector<std::vector<Correspondence>> knn_match(const Descriptors& source, co
   if (source.dim() != target.dim()) return out;
   const Packed s = pack(source), t = pack(target);
   auto packed = knn(s, t, k, threads);
-  for (size_t i = 0; i < packed.size(); ++i) {
+  for (size_t i = 0; i < packed.size(); ++i) {  // each list moved to its source, its indices made the originals
     auto& list = out[static_cast<size_t>(s.original[i])];
-    for (auto c : packed[i]) list.push_back({s.original[i], t.original[static_cast<size_t>(c.target)], c.distance});
+    list = std::move(packed[i]);
+    for (auto& c : list) c.source = s.original[i], c.target = t.original[static_cast<size_t>(c.target)];
   }
   return out;
 }
