@@ -128,7 +128,7 @@ static double measure_resolution(const Cloud& cloud) {
   // pcl::KdTreeFLANN query per sample opened a FLANN OpenMP region each (a tenth
   // of the preprocessing); FLANN's batched k = 2 search then handed back two
   // std::vectors per sample (a quarter of a small scene's preprocessing), and a
-  // search per sample walked the tree once per sample (issue 20: 0.49 -> 0.19
+  // search per sample walked the tree once per sample (issue 20: 0.49 -> 0.12
   // ms on mOSD learn17 at 2 cm). The same distances, summed in the same order,
   // so the same value.
   const NearestNeighbours index(cloud);  // indexes the finite points

@@ -243,7 +243,6 @@ class Ransac : public reglab::Aligner {
   // Hypothesis `it`, drawn from generator(it) (`rng`). inliers < 0 when the
   // sample is rejected. The sample lives on the stack (sample_size is at most
   // kMaxSample): no allocation per iteration.
-
   Hypothesis draw(const Candidates& c, const reglab::FeatureSet& source, const reglab::FeatureSet& target,
                   double threshold, long it, reglab::ransac::FirstDraws& rng) const {
     const int s = s_.sample_size;
