@@ -74,6 +74,9 @@ class TopHypotheses {
       : capacity_(capacity), centroid_(std::move(centroid)), tolerance_(tolerance) {}
   void offer(const Hypothesis& h) {
     if (h.inliers < 0) return;
+    // not better than the worst kept, so than none: it changes nothing, and
+    // needs no pose comparison
+    if (list_.size() == capacity_ && !h.better_than(list_.back())) return;
     for (auto& kept : list_)
       if (same_pose(kept.T, h.T, centroid_, tolerance_)) {
         if (h.better_than(kept)) kept = h, sort();
