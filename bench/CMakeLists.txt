@@ -34,9 +34,12 @@ endif()
 
 # Each stage of the shipped pipelines against its floor, on real pairs (issue 20).
 # No Google Benchmark: one table, every number from bench/stage_floor.hpp.
-add_executable(reglab_bench_stage_floor stage_floor.cpp)
+# With the CLI's huge-page start (cli/huge_pages.cpp): the stages run on the heap
+# `reglab run` gives them.
+add_executable(reglab_bench_stage_floor stage_floor.cpp ${PROJECT_SOURCE_DIR}/cli/huge_pages.cpp)
 target_link_libraries(reglab_bench_stage_floor PRIVATE reglab)
-target_include_directories(reglab_bench_stage_floor PRIVATE ${PROJECT_SOURCE_DIR}/plugins/aligners/ransac)
+target_include_directories(reglab_bench_stage_floor PRIVATE ${PROJECT_SOURCE_DIR}/plugins/aligners/ransac
+                                                             ${PROJECT_SOURCE_DIR}/cli)
 target_compile_definitions(reglab_bench_stage_floor PRIVATE REGLAB_BENCH_PLUGIN_DIR="${REGLAB_PLUGIN_OUTPUT_DIR}"
                                                             REGLAB_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 reglab_target_warnings(reglab_bench_stage_floor)

@@ -55,6 +55,7 @@
 #include "reglab/engine/pipeline.hpp"
 #include "reglab/registry.hpp"
 #include "reglab/threads.hpp"
+#include "huge_pages.hpp"
 #include "ransac_score.hpp"
 #include "stage_floor.hpp"
 
@@ -360,13 +361,9 @@ int main(int argc, char** argv) {
     Registry reg;
     reg.add_directory(plugins);
     const std::vector<Pair> all = pairs(reg);
-    const char* tunables = std::getenv("GLIBC_TUNABLES");
     std::printf("stage vs floor (issue 20): plugins %s, median of %d runs; seconds, both sides summed where per side\n"
-                "allocator: %s\n",
-                plugins.c_str(), repeat,
-                tunables && std::strstr(tunables, "glibc.malloc.hugetlb")
-                    ? "GLIBC_TUNABLES as reglab run sets them (bench/stage_floor.sh)"
-                    : "glibc's defaults (reglab run uses huge pages: run bench/stage_floor.sh for its settings)");
+                "heap on huge pages (as reglab run starts): %s\n",
+                plugins.c_str(), repeat, cli::huge_pages_state().c_str());
     std::map<std::string, std::map<std::string, double>> worst;  // pipeline -> stage -> largest ratio
     for (const auto& file : files) {
       const PipelineSpec spec = load_pipeline(file, reg);

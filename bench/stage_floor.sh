@@ -10,12 +10,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${BIN:-build/bin/reglab_bench_stage_floor}
 [ -x "$BIN" ] || { echo "build first: scripts/build (target reglab_bench_stage_floor)" >&2; exit 2; }
-# the stages run as `reglab run` runs them: with the malloc tunables it sets
-# (cli/huge_pages.cpp, kAdd; the heap on transparent huge pages), unless the
-# caller set GLIBC_TUNABLES or REGLAB_HUGE_PAGES=0
-if [ -z "${GLIBC_TUNABLES:-}" ] && [ "${REGLAB_HUGE_PAGES:-1}" != 0 ]; then
-  export GLIBC_TUNABLES=glibc.malloc.hugetlb=1:glibc.malloc.top_pad=67108864:glibc.malloc.mmap_threshold=33554432
-fi
+# (the binary starts as `reglab run` does, with its malloc tunables: cli/huge_pages.cpp;
+# REGLAB_HUGE_PAGES=0 for glibc's defaults; its header line says which)
 REPEAT=${1:-3}
 shift || true
 if [ -n "${BEFORE:-}" ]; then

@@ -336,10 +336,8 @@ class KdTree {
     std::array<int, kTrack> index;
     int size = 0;
   };
-  // ... the k least (k at most kTrack), for a caller that needs no more
-  Least nearest_k(const float* q, float bound2, const int* start, int starts, const std::vector<float>& xyz,
-                  int k = kTrack) const {
-    BestK best(bound2, k);
+  Least nearest_k(const float* q, float bound2, const int* start, int starts, const std::vector<float>& xyz) const {
+    BestK best(bound2);
     for (int s = 0; s < starts; ++s)
       if (start[s] >= 0) best.offer(distance2_to(q, start[s], xyz), start[s]);
     if (!nodes_.empty()) {
@@ -393,28 +391,26 @@ class KdTree {
     bool reaches(float e) const { return !found && e < d2; }
     float bound() const { return found ? -std::numeric_limits<float>::infinity() : d2; }
   };
-  // The k least (k at most kTrack), in (squared distance, index) order: an
-  // insertion into a short sorted list; a point already in it is not taken twice.
+  // The kTrack least, in (squared distance, index) order: an insertion into a
+  // short sorted list; a point already in it is not taken twice.
   struct BestK {
     Least least;
-    Best last;  // the k-th, or the bound while fewer are held
-    int k;
-    BestK(float bound2, int k_) : last{bound2, -1}, k(std::clamp(k_, 1, kTrack)) {}
+    Best last;  // the kTrack-th, or the bound while fewer are held
+    explicit BestK(float bound2) : last{bound2, -1} {}
     void offer(float e, int i) {
       if (!last.beats(e, i)) return;
       int m = least.size;
       for (int j = 0; j < least.size; ++j)
         if (least.index[static_cast<size_t>(j)] == i) return;
-      if (m == k) --m;  // the last one leaves
+      if (m == kTrack) --m;  // the last one leaves
       while (m > 0 && Best{least.d2[static_cast<size_t>(m - 1)], least.index[static_cast<size_t>(m - 1)]}.beats(e, i)) {
         least.d2[static_cast<size_t>(m)] = least.d2[static_cast<size_t>(m - 1)];
         least.index[static_cast<size_t>(m)] = least.index[static_cast<size_t>(m - 1)];
         --m;
       }
       least.d2[static_cast<size_t>(m)] = e, least.index[static_cast<size_t>(m)] = i;
-      least.size = std::min(least.size + 1, k);
-      if (least.size == k)
-        last = {least.d2[static_cast<size_t>(k - 1)], least.index[static_cast<size_t>(k - 1)]};
+      least.size = std::min(least.size + 1, kTrack);
+      if (least.size == kTrack) last = {least.d2[kTrack - 1], least.index[kTrack - 1]};
     }
     bool reaches(float e) const { return last.reaches(e); }
     float bound() const { return last.d2; }
@@ -618,6 +614,12 @@ class KdTree {
 
 using nearest_tree::KdTree;
 
+// A search's squared bound from its max_distance: infinite unless finite and >= 0.
+static float squared_bound(float max_distance) {
+  return std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
+                                                         : std::numeric_limits<float>::infinity();
+}
+
 struct NearestNeighbours::Impl {
   std::vector<float> xyz;       // packed finite points
   std::vector<int> original;    // packed index -> cloud index
@@ -804,8 +806,7 @@ void NearestNeighbours::nearest_from(const std::vector<int>& hint, const std::ve
   sq_distance.assign(queries.size(), std::numeric_limits<float>::infinity());
   if (impl_->original.empty() || queries.empty()) return;
   const KdTree& tree = impl_->nearest_index();
-  const float bound2 = std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
-                                                                        : std::numeric_limits<float>::infinity();
+  const float bound2 = squared_bound(max_distance);
   const bool hinted = hint.size() == queries.size();
   const long n = static_cast<long>(queries.size());
   const int nthreads = threads > 0 ? threads : thread_budget();
@@ -826,8 +827,7 @@ size_t NearestNeighbours::count_within(const std::vector<Eigen::Vector3f>& queri
                                        int threads) const {
   if (impl_->original.empty() || queries.empty()) return 0;
   const KdTree& tree = impl_->nearest_index();
-  const float bound2 = std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
-                                                                        : std::numeric_limits<float>::infinity();
+  const float bound2 = squared_bound(max_distance);
   const long n = static_cast<long>(queries.size());
   const int nthreads = threads > 0 ? threads : thread_budget();
   (void)nthreads;
@@ -838,31 +838,6 @@ size_t NearestNeighbours::count_within(const std::vector<Eigen::Vector3f>& queri
     count += queries[k].allFinite() && tree.any_within(queries[k].data(), bound2);
   }
   return static_cast<size_t>(count);
-}
-
-std::vector<float> NearestNeighbours::kth_nearest_sq_distance(const std::vector<Eigen::Vector3f>& queries, int k,
-                                                              int threads, const std::vector<int>& hint) const {
-  std::vector<float> out(queries.size(), std::numeric_limits<float>::infinity());
-  if (impl_->original.empty() || queries.empty() || k < 1 || k > KdTree::kTrack) return out;
-  const KdTree& tree = impl_->nearest_index();
-  const long n = static_cast<long>(queries.size());
-  const int nthreads = threads > 0 ? threads : thread_budget();
-  (void)nthreads;
-#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 1024)
-  for (long i = 0; i < n; ++i) {
-    const auto q = static_cast<size_t>(i);
-    if (!queries[q].allFinite()) continue;
-    // the hinted point and the two packed beside it (in a voxel grid's output,
-    // neighbouring voxels), offered first: the search starts with a close bound
-    int start[3] = {-1, -1, -1};
-    const int p = hint.size() == queries.size() && hint[q] >= 0 ? impl_->packed(hint[q]) : -1;
-    const int packed_size = static_cast<int>(impl_->original.size());
-    if (p >= 0) start[0] = p, start[1] = p > 0 ? p - 1 : -1, start[2] = p + 1 < packed_size ? p + 1 : -1;
-    const KdTree::Least least =
-        tree.nearest_k(queries[q].data(), std::numeric_limits<float>::infinity(), start, 3, impl_->xyz, k);
-    if (least.size == k) out[q] = least.d2[static_cast<size_t>(k - 1)];
-  }
-  return out;
 }
 
 std::vector<float> NearestNeighbours::nearest_other_sq_distance(const std::vector<int>& points, int threads) const {
@@ -895,8 +870,7 @@ void NearestNeighbours::nearest_tracked(const std::vector<Eigen::Vector3f>& quer
                                         float max_distance) const {
   constexpr int K = KdTree::kTrack;
   const size_t n = queries.size();
-  const float bound2 = std::isfinite(max_distance) && max_distance >= 0 ? max_distance * max_distance
-                                                                        : std::numeric_limits<float>::infinity();
+  const float bound2 = squared_bound(max_distance);
   const float reach2 = 4 * bound2;
   if (t.at.size() != n || t.per_query != K || !(t.max_distance == max_distance) || t.owner != impl_.get()) {
     t.at.assign(n, Eigen::Vector3f::Zero());

@@ -213,74 +213,23 @@ TEST_CASE("bounded nearest neighbour equals pcl::search::KdTree's nearest on a r
   }
 }
 
-TEST_CASE("kth_nearest_sq_distance equals FLANN's k nearest's k-th squared distance, bit for bit", "[nearest]") {
-  // What the resolution measure needs (each point's nearest other point): a real
-  // scan's points as queries, and the same points moved off it; k 1 to 4. Then a
-  // lattice stored twice (every query has an equally near twin, distance 0), a
-  // NaN query, a cloud of 1 point (k = 2 finds none) and k out of range.
-  const Frame capture = load_frame(test::data_file("pcl-pairwise/capture0002.pcd"));
-  const Cloud::Ptr cloud = remove_non_finite(*capture.cloud);
-  const NearestNeighbours nn(*cloud);
-  // hints: the point itself for the queries on the scan, a far point or none
-  // for the moved ones (a hint only seeds the search)
-  std::vector<Eigen::Vector3f> queries;
-  std::vector<int> hint;
-  for (size_t i = 0; i < cloud->size(); i += 7) {
-    queries.push_back((*cloud)[i].getVector3fMap());
-    hint.push_back(static_cast<int>(i));
-    queries.push_back((*cloud)[i].getVector3fMap() + Eigen::Vector3f(0.004f, -0.011f, 0.007f) * float(i % 5));
-    hint.push_back(i % 2 ? static_cast<int>((i * 7919) % cloud->size()) : -1);
-  }
-  hint.back() = static_cast<int>(cloud->size()) - 1;  // the last point: no packed point after it
-  for (int k = 1; k <= 4; ++k) {
-    std::vector<std::vector<float>> ref_d2;
-    const auto ref = nn.neighbours(queries, 0.0, k, 0, &ref_d2);
-    for (const bool hinted : {false, true}) {
-      const std::vector<float> d2 = nn.kth_nearest_sq_distance(queries, k, 0, hinted ? hint : std::vector<int>{});
-      REQUIRE(d2.size() == queries.size());
-      size_t differ = 0;
-      for (size_t i = 0; i < queries.size(); ++i)
-        differ += !(ref[i].size() == static_cast<size_t>(k) && same_bits(d2[i], ref_d2[i][static_cast<size_t>(k - 1)]));
-      INFO("k " << k << ", " << queries.size() << " queries, hinted " << hinted);
-      CHECK(differ == 0);
-    }
-  }
-  Cloud twice;
-  for (int copy = 0; copy < 2; ++copy)
-    for (int x = 0; x < 10; ++x)
-      for (int y = 0; y < 10; ++y) {
-        Point p;
-        p.x = 0.03f * static_cast<float>(x), p.y = 0.03f * static_cast<float>(y), p.z = 1.0f;
-        twice.push_back(p);
-      }
-  const NearestNeighbours lattice(twice);
-  const std::vector<Eigen::Vector3f> on = {twice[0].getVector3fMap(), twice[55].getVector3fMap(),
-                                           Eigen::Vector3f(std::nanf(""), 0, 1)};
-  const auto second = lattice.kth_nearest_sq_distance(on, 2), third = lattice.kth_nearest_sq_distance(on, 3);
-  CHECK(second[0] == 0.0f);  // the twin
-  CHECK(second[1] == 0.0f);
-  CHECK(same_bits(third[0], 0.03f * 0.03f));  // a lattice neighbour of (0, 0): (0 - 0.03)^2 + 0 + 0 in float
-  CHECK(std::isinf(second[2]));
-  Cloud one;
-  one.push_back(twice[0]);
-  CHECK(std::isinf(NearestNeighbours(one).kth_nearest_sq_distance(on, 2)[0]));
-  CHECK(NearestNeighbours(one).kth_nearest_sq_distance(on, 1)[0] == 0.0f);
-  CHECK(std::isinf(lattice.kth_nearest_sq_distance(on, 5)[0]));
-  CHECK(std::isinf(lattice.kth_nearest_sq_distance(on, 0)[0]));
-}
-
 // The resolution measure's search, a walk of the tree per leaf: each listed
-// point's nearest other point must be kth_nearest_sq_distance(k = 2)'s bits on
-// real scans (the camera frame with its invalid pixels, listed and not, and
-// every 3rd point of a 1 cm voxel grid), on a lattice stored twice (a twin at
-// distance 0), 100 points at one position (a leaf holding more than a leaf's
-// share), a lone point, and with 1 and 2 threads.
+// point's nearest other point must be the second of FLANN's k = 2 neighbours'
+// squared distances (the point itself is the first), bit for bit, on real scans
+// (the camera frame with its invalid pixels, listed and not, and every 3rd point
+// of a 1 cm voxel grid), on a lattice stored twice (a twin at distance 0), 100
+// points at one position (a leaf holding more than a leaf's share), a lone point,
+// and with 1 and 2 threads.
 TEST_CASE("nearest_other_sq_distance equals the second nearest's squared distance, bit for bit", "[nearest]") {
   const auto check = [](const Cloud& cloud, const std::vector<int>& points) {
     const NearestNeighbours nn(cloud);
     std::vector<Eigen::Vector3f> queries;
     for (const int i : points) queries.push_back(cloud[static_cast<size_t>(i)].getVector3fMap());
-    const std::vector<float> ref = nn.kth_nearest_sq_distance(queries, 2, 1);
+    std::vector<std::vector<float>> flann_d2;
+    nn.neighbours(queries, 0.0, 2, 1, &flann_d2);
+    std::vector<float> ref(queries.size(), std::numeric_limits<float>::infinity());  // NaN query, lone point
+    for (size_t i = 0; i < queries.size(); ++i)
+      if (flann_d2[i].size() == 2) ref[i] = flann_d2[i][1];
     size_t differ = 0;
     for (const int threads : {1, 2}) {
       const std::vector<float> d2 = nn.nearest_other_sq_distance(points, threads);

@@ -91,23 +91,13 @@ class NearestNeighbours {
   void nearest_tracked(const std::vector<Eigen::Vector3f>& queries, NearestTrack& track, std::vector<int>& index,
                        std::vector<float>& sq_distance, int threads = 0,
                        float max_distance = std::numeric_limits<float>::infinity()) const;
-  // For each query the squared distance to its k-th nearest indexed point, k from
-  // 1 to 4 (infinity when fewer are indexed, or the query is not finite; a query
-  // that is an indexed point is its own first). From the k-d tree of
-  // nearest_from(), whose distance arithmetic is FLANN's: the same values, bit for
-  // bit, as the k-th of neighbours(queries, 0, k)'s sq_distances, without a
-  // std::vector per query (tests/unit/test_nearest.cpp). `hint`, when it holds
-  // one index into the indexed cloud per query (-1 for none): a point near the
-  // query (the query itself when it is one), which with the points indexed
-  // beside it starts the search with a close bound; the same answers.
-  std::vector<float> kth_nearest_sq_distance(const std::vector<Eigen::Vector3f>& queries, int k, int threads = 0,
-                                             const std::vector<int>& hint = {}) const;
   // For each of `points` (indices into the indexed cloud) the squared distance
-  // to the nearest other indexed point: kth_nearest_sq_distance(its position, 2)
-  // (0 when another point shares its position; infinity when it is not indexed
-  // or alone), the same bits, found leaf by leaf of that k-d tree: one walk of
-  // the tree for the points of a leaf, where a search per point walked it once
-  // per point (the resolution measure: tests/unit/test_nearest.cpp).
+  // to the nearest other indexed point: the second of neighbours(its position, 0,
+  // 2)'s sq_distances (0 when another point shares its position; infinity when
+  // it is not indexed or alone), the same bits (FLANN's distance arithmetic),
+  // found leaf by leaf of nearest_from()'s k-d tree: one walk of the tree for the
+  // points of a leaf, where a search per point walked it once per point (the
+  // resolution measure: tests/unit/test_nearest.cpp).
   std::vector<float> nearest_other_sq_distance(const std::vector<int>& points, int threads = 0) const;
   // For each query the indexed points within `radius`, or its `k` nearest when k > 0
   // (radius then ignored), nearest first, as indices as above. One parallel batch:

@@ -41,9 +41,8 @@ namespace {
 // A voxel's cell: x, y, z and 0, as int32 (see kMaxCell).
 using Cell = Eigen::Array4i;
 
-// Four floats in one register (GCC's vector extension: SSE2 on x86-64, a
-// scalar loop elsewhere), so the running sums never leave registers for
-// Eigen's memory-backed arrays while the points stay in one voxel.
+// Four floats as one value (GCC's vector extension: one SSE2 addition on
+// x86-64, four scalar ones elsewhere): a voxel's running sums.
 using Lanes = float __attribute__((vector_size(4 * sizeof(float))));
 using Bytes = std::uint8_t __attribute__((vector_size(4)));
 
