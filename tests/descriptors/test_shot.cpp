@@ -404,3 +404,60 @@ TEST_CASE("shot: 1 and 2 threads give bit-identical descriptors", "[shot]") {
     CHECK((one.data.array() == two.data.array()).all());
   }
 }
+
+// shot_angles.hpp: the plugin's acos and atan2 against glibc's (PCL's), within 1
+// ulp on 4 million arguments each (uniform, small, near +-1 and +-1/2 where the
+// method changes, and on the axes), and exactly glibc's at the values PCL's
+// branches depend on (acos(0) = pi/2 in double, atan2 of the axes).
+#include <cstring>
+#include <limits>
+#include <random>
+
+#include "shot_angles.hpp"
+
+namespace {
+int64_t ulps_apart(double a, double b) {
+  int64_t ia, ib;
+  std::memcpy(&ia, &a, sizeof a);
+  std::memcpy(&ib, &b, sizeof b);
+  if (ia < 0) ia = std::numeric_limits<int64_t>::min() - ia;  // ordered as the doubles
+  if (ib < 0) ib = std::numeric_limits<int64_t>::min() - ib;
+  return ia > ib ? ia - ib : ib - ia;
+}
+}  // namespace
+
+TEST_CASE("shot: its acos and atan2 are within 1 ulp of the library's", "[shot]") {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  int64_t worst_acos = 0, worst_atan2 = 0;
+  long exact = 0;
+  constexpr long kN = 4000000;
+  for (long i = 0; i < kN; ++i) {
+    double c = u(rng);
+    switch (i % 5) {
+      case 1: c = c * c * c * c * c * c * c; break;               // near 0
+      case 2: c = std::copysign(1 - std::abs(c) * 1e-6, c); break;  // near +-1
+      case 3: c = std::copysign(0.5 + c * 1e-3, c); break;          // either side of +-1/2
+      default: break;
+    }
+    const double ours = shot_angles::acos(c), lib = std::acos(c);
+    worst_acos = std::max(worst_acos, ulps_apart(ours, lib));
+    exact += ours == lib;
+    // SHOT's azimuths: doubles of float coordinates, one of them 0 at times
+    float fx = static_cast<float>(u(rng)), fy = static_cast<float>(u(rng));
+    if (i % 7 == 0) fy *= 1e-6f;
+    if (i % 11 == 0) fx = 0;
+    if (i % 13 == 0) fy = 0;
+    if (fx == 0 && fy == 0) continue;
+    worst_atan2 = std::max(worst_atan2, ulps_apart(shot_angles::atan2(fy, fx), std::atan2(double(fy), double(fx))));
+  }
+  INFO(exact << " of " << kN << " acos values exact");
+  CHECK(worst_acos <= 1);
+  CHECK(worst_atan2 <= 1);
+  CHECK(exact > kN * 8 / 10);
+  for (const double c : {0.0, 1.0, -1.0, 0.5, -0.5}) CHECK(shot_angles::acos(c) == std::acos(c));
+  for (const double x : {1.0, -1.0, 0.25})
+    for (const double y : {1.0, -1.0, 0.0, 3.0}) CHECK(shot_angles::atan2(y, x) == std::atan2(y, x));
+  CHECK(shot_angles::atan2(1.0, 0.0) == std::atan2(1.0, 0.0));
+  CHECK(shot_angles::atan2(-2.0, 0.0) == std::atan2(-2.0, 0.0));
+}

@@ -17,7 +17,10 @@
 //    transparent huge pages (zero_columns);
 //  - the CIELab colour of every surface point once (PCL converts each neighbour's
 //    RGB again for every key point whose support contains it);
-//  - no per-key-point allocation (scratch buffers per thread).
+//  - no per-key-point allocation (scratch buffers per thread);
+//  - the neighbours' angles two at a time, from shot_angles.hpp's acos and atan2
+//    (within 1 ulp of the library's), and the interpolation without branches on
+//    the data (interpolate).
 // Equal to PCL's estimators bit for bit on real captures (tests/descriptors), with
 // the LRFs of PCL's SHOTLocalReferenceFrameEstimationOMP at lrf_radius (PCL's SHOT
 // estimators, left to compute their own LRFs, store a separate LRF radius as a
@@ -49,6 +52,7 @@
 #include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
+#include "shot_angles.hpp"
 
 namespace {
 
@@ -129,10 +133,24 @@ Eigen::MatrixXf zero_columns(long dim, long n) {
   return m;
 }
 
+// The neighbours' positions in the LRF and their angles, one array per quantity:
+// the first of interpolate's two passes, a loop without branches or calls that
+// the compiler vectorises.
+struct Frames {
+  std::vector<float> dx, dy, dz;           // neighbour - key point
+  std::vector<double> x, y, z, distance;   // in the LRF (PCL's float dots), |p - key point|
+  std::vector<double> inclination, azimuth;
+  void resize(size_t n) {
+    for (auto* v : {&dx, &dy, &dz}) v->resize(n);
+    for (auto* v : {&x, &y, &z, &distance, &inclination, &azimuth}) v->resize(n);
+  }
+};
+
 // Per-thread scratch, sized on first use.
 struct Scratch {
   Eigen::Matrix<double, Eigen::Dynamic, 4> vij;
   std::vector<double> shape, colour;
+  Frames frames;  // interpolate's first pass
 };
 
 // PCL SHOTLocalReferenceFrameEstimation::getLocalRF for the key point `centre`
@@ -205,160 +223,125 @@ struct Radii {
   explicit Radii(double r) : r1_4(r / 4), r1_2(r / 2), r3_4((r * 3) / 4) {}
 };
 
+// The distances (from their squares, in place), inclinations and azimuths of n
+// neighbours at (x, y, z) in the LRF: a loop the compiler vectorises.
+void angles(const double* __restrict x, const double* __restrict y, const double* __restrict z,
+            double* __restrict distance, double* __restrict inclination, double* __restrict azimuth, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    const double d = std::sqrt(distance[i]);  // PCL: sqrt in double
+    const double c = z[i] / d;
+    distance[i] = d;
+    inclination[i] = reglab::shot_angles::acos(c < -1.0 ? -1.0 : (c > 1.0 ? 1.0 : c));
+    azimuth[i] = reglab::shot_angles::atan2(y[i], x[i]);
+  }
+}
+
+// The first pass: positions in the LRF, distance, inclination (acos) and azimuth
+// (atan2) of every neighbour, as PCL computes them (PCL's float dot products in
+// Eigen's order for a Vector4f, (d0 f0 + d2 f2) + (d1 f1 + d3 f3) with d3 f3 = 0;
+// values below 1e-30 set to 0) but its library acos and atan2 are shot_angles',
+// within 1 ulp of them. Entries a neighbour does not use (no azimuth at the LRF's
+// axis, no angle at distance 0) are computed anyway, NaN or not, and never read.
+void lrf_coordinates(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const Eigen::Matrix3f& rf,
+                     const reglab::Neighbourhood& nn, Frames& f) {
+  const size_t n = nn.size();
+  f.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    const auto& p = surface[static_cast<size_t>(nn[i])];
+    f.dx[i] = p.x - central_point[0];
+    f.dy[i] = p.y - central_point[1];
+    f.dz[i] = p.z - central_point[2];
+  }
+  const float x0 = rf(0, 0), x1 = rf(0, 1), x2 = rf(0, 2);
+  const float y0 = rf(1, 0), y1 = rf(1, 1), y2 = rf(1, 2);
+  const float z0 = rf(2, 0), z1 = rf(2, 1), z2 = rf(2, 2);
+  const float* d2 = nn.sq_distance;
+  const auto flush = [](double v) { return std::abs(v) < 1E-30 ? 0.0 : v; };  // PCL: "to avoid numerical problems"
+  for (size_t i = 0; i < n; ++i) {
+    const float dx = f.dx[i], dy = f.dy[i], dz = f.dz[i];
+    f.x[i] = flush((dx * x0 + dz * x2) + (dy * x1 + 0.0f));
+    f.y[i] = flush((dx * y0 + dz * y2) + (dy * y1 + 0.0f));
+    f.z[i] = flush((dx * z0 + dz * z2) + (dy * z1 + 0.0f));
+    f.distance[i] = static_cast<double>(d2[i]);
+  }
+  angles(f.x.data(), f.y.data(), f.z.data(), f.distance.data(), f.inclination.data(), f.azimuth.data(), n);
+}
+
 // PCL SHOTEstimationBase::interpolateSingleChannel (colour = false) and
 // SHOTColorEstimation::interpolateDoubleChannel (colour = true), shape and colour
-// bins precomputed in s.shape / s.colour.
+// bins precomputed in s.shape / s.colour, into `shot` (dim floats, zero on entry).
+// Without branches on the data (issue 20: the half-and-half branches of PCL's
+// code, mispredicted, were most of its time): each neighbour adds five values to
+// five bins per channel, PCL's, or to a spare float those PCL does not make. A neighbour's bins are
+// distinct (different sectors, or the cosine's neighbour bin in its own sector),
+// and neighbours are added in PCL's order, so each bin sums PCL's floats in PCL's
+// order. PCL's `-= v` is `+= -v`, and `a - b` is `a + -b`.
 template <bool kColour>
 void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const Eigen::Matrix3f& rf,
                  const reglab::Neighbourhood& nn, const Radii& R, Scratch& s, float* shot) {
-  const float* d2 = nn.sq_distance;
-  constexpr int nr_bins_shape = kShapeBins;
-  constexpr int nr_bins_color = kColourBins;
-  constexpr int shapeToColorStride = kSectors * (nr_bins_shape + 1);
-  const Eigen::Vector4f current_frame_x(rf(0, 0), rf(0, 1), rf(0, 2), 0);
-  const Eigen::Vector4f current_frame_y(rf(1, 0), rf(1, 1), rf(1, 2), 0);
-  const Eigen::Vector4f current_frame_z(rf(2, 0), rf(2, 1), rf(2, 2), 0);
-  for (size_t i_idx = 0; i_idx < nn.size(); ++i_idx) {
-    if (!std::isfinite(s.shape[i_idx])) continue;
-    Eigen::Vector4f delta = surface[static_cast<size_t>(nn[i_idx])].getVector4fMap() - central_point;
-    delta[3] = 0;
-    const double distance = std::sqrt(static_cast<double>(d2[i_idx]));  // PCL: sqrt in double
+  constexpr int kShapeStride = kShapeBins + 1, kColourStride = kColourBins + 1;
+  float spare = 0;
+  Frames& f = s.frames;
+  lrf_coordinates(surface, central_point, rf, nn, f);
+  for (size_t i = 0; i < nn.size(); ++i) {
+    if (!std::isfinite(s.shape[i])) continue;
+    const double distance = f.distance[i];
     if (near_zero(distance)) continue;
-    double xInFeatRef = delta.dot(current_frame_x);
-    double yInFeatRef = delta.dot(current_frame_y);
-    double zInFeatRef = delta.dot(current_frame_z);
-    // To avoid numerical problems afterwards
-    if (std::abs(yInFeatRef) < 1E-30) yInFeatRef = 0;
-    if (std::abs(xInFeatRef) < 1E-30) xInFeatRef = 0;
-    if (std::abs(zInFeatRef) < 1E-30) zInFeatRef = 0;
-    const unsigned char bit4 = ((yInFeatRef > 0) || ((yInFeatRef == 0.0) && (xInFeatRef < 0))) ? 1 : 0;
-    const auto bit3 =
-        static_cast<unsigned char>(((xInFeatRef > 0) || ((xInFeatRef == 0.0) && (yInFeatRef > 0))) ? !bit4 : bit4);
-    int desc_index = (bit4 << 3) + (bit3 << 2);
-    desc_index = desc_index << 1;
-    if ((xInFeatRef * yInFeatRef > 0) || (xInFeatRef == 0.0))
-      desc_index += (std::abs(xInFeatRef) >= std::abs(yInFeatRef)) ? 0 : 4;
+    const double x = f.x[i], y = f.y[i], z = f.z[i];
+    const int bit4 = ((y > 0) || ((y == 0.0) && (x < 0))) ? 1 : 0;
+    const int bit3 = ((x > 0) || ((x == 0.0) && (y > 0))) ? !bit4 : bit4;
+    int desc_index = ((bit4 << 3) + (bit3 << 2)) << 1;
+    if ((x * y > 0) || (x == 0.0))
+      desc_index += (std::abs(x) >= std::abs(y)) ? 0 : 4;
     else
-      desc_index += (std::abs(xInFeatRef) > std::abs(yInFeatRef)) ? 4 : 0;
-    desc_index += zInFeatRef > 0 ? 1 : 0;
-    // 2 radii
-    desc_index += (distance > R.r1_2) ? 2 : 0;
+      desc_index += (std::abs(x) > std::abs(y)) ? 4 : 0;
+    desc_index += z > 0 ? 1 : 0;
+    const bool outer = distance > R.r1_2;  // 2 radii
+    desc_index += outer ? 2 : 0;
 
-    double& bin_shape = s.shape[i_idx];
-    const int step_index_shape = static_cast<int>(std::floor(bin_shape + 0.5));
-    const int volume_index_shape = desc_index * (nr_bins_shape + 1);
-    bin_shape -= step_index_shape;
-    double intWeightShape = (1 - std::abs(bin_shape));
-    if (bin_shape > 0)
-      shot[volume_index_shape + ((step_index_shape + 1) % nr_bins_shape)] += static_cast<float>(bin_shape);
-    else
-      shot[volume_index_shape + ((step_index_shape - 1 + nr_bins_shape) % nr_bins_shape)] -=
-          static_cast<float>(bin_shape);  // PCL: += -(float)bin for one channel; the same value
-    int step_index_color = 0, volume_index_color = 0;
-    double intWeightColor = 0;
-    if constexpr (kColour) {
-      double& bin_colour = s.colour[i_idx];
-      step_index_color = static_cast<int>(std::floor(bin_colour + 0.5));
-      volume_index_color = shapeToColorStride + desc_index * (nr_bins_color + 1);
-      bin_colour -= step_index_color;
-      intWeightColor = (1 - std::abs(bin_colour));
-      if (bin_colour > 0)
-        shot[volume_index_color + ((step_index_color + 1) % nr_bins_color)] += static_cast<float>(bin_colour);
-      else
-        shot[volume_index_color + ((step_index_color - 1 + nr_bins_color) % nr_bins_color)] -=
-            static_cast<float>(bin_colour);
-    }
+    // The weight of the neighbour's own bin, PCL's sum in PCL's order, and the
+    // four bins it shares the rest with (sector offsets from desc_index, and the
+    // shares): the cosine's neighbour bin, then the radial, inclination and
+    // azimuth neighbour sectors (offset 0: none).
+    // radial: from the outer husk's middle inwards, from the inner husk's middle outwards
+    const double radial = outer ? (distance - R.r3_4) / R.r1_2 : (distance - R.r1_4) / R.r1_2;
+    const bool radial_share = outer ? !(distance > R.r3_4) : !(distance < R.r1_4);
+    const double radial_weight = outer == radial_share ? 1 + radial : 1 - radial;
+    // PCL: inclination > 90 degrees, or at 90 degrees with z <= 0: exactly z <= 0
+    // (acos(z / d) > pi/2 for z < 0, == pi/2 for z == 0, <= pi/2 for z > 0)
+    const double inclination = f.inclination[i];
+    const bool lower = z <= 0;
+    const double incl = lower ? (inclination - kRad135) / kRad90 : (inclination - kRad45) / kRad90;
+    const bool incl_share = lower ? !(inclination > kRad135) : !(inclination < kRad45);
+    const double incl_weight = (lower == incl_share) ? 1 + incl : 1 - incl;
+    const bool has_azimuth = y != 0.0 || x != 0.0;
+    double azimuth_distance =
+        (f.azimuth[i] - (-kRadPi78 + kRad45 * (desc_index >> 2))) / kRad45;  // PCL: start + span * sel
+    azimuth_distance = (std::max)(-0.5, std::min(azimuth_distance, 0.5));
+    const int azimuth_sector = azimuth_distance > 0 ? (desc_index + 4) % kMaxAngularSectors
+                                                    : (desc_index - 4 + kMaxAngularSectors) % kMaxAngularSectors;
+    const double azimuth_weight = azimuth_distance > 0 ? 1 - azimuth_distance : 1 + azimuth_distance;
 
-    // Interpolation on the distance (adjacent husks)
-    if (distance > R.r1_2) {
-      const double radiusDistance = (distance - R.r3_4) / R.r1_2;
-      if (distance > R.r3_4) {
-        intWeightShape += 1 - radiusDistance;
-        if constexpr (kColour) intWeightColor += 1 - radiusDistance;
-      } else {
-        intWeightShape += 1 + radiusDistance;
-        if constexpr (kColour) intWeightColor += 1 + radiusDistance;
-        shot[(desc_index - 2) * (nr_bins_shape + 1) + step_index_shape] -= static_cast<float>(radiusDistance);
-        if constexpr (kColour)
-          shot[shapeToColorStride + (desc_index - 2) * (nr_bins_color + 1) + step_index_color] -=
-              static_cast<float>(radiusDistance);
-      }
-    } else {
-      const double radiusDistance = (distance - R.r1_4) / R.r1_2;
-      if (distance < R.r1_4) {
-        intWeightShape += 1 + radiusDistance;
-        if constexpr (kColour) intWeightColor += 1 + radiusDistance;
-      } else {
-        intWeightShape += 1 - radiusDistance;
-        if constexpr (kColour) intWeightColor += 1 - radiusDistance;
-        shot[(desc_index + 2) * (nr_bins_shape + 1) + step_index_shape] += static_cast<float>(radiusDistance);
-        if constexpr (kColour)
-          shot[shapeToColorStride + (desc_index + 2) * (nr_bins_color + 1) + step_index_color] +=
-              static_cast<float>(radiusDistance);
-      }
-    }
-
-    // Interpolation on the inclination (adjacent vertical volumes)
-    double inclinationCos = zInFeatRef / distance;
-    if (inclinationCos < -1.0) inclinationCos = -1.0;
-    if (inclinationCos > 1.0) inclinationCos = 1.0;
-    const double inclination = std::acos(inclinationCos);
-    if (inclination > kRad90 || (std::abs(inclination - kRad90) < 1e-30 && zInFeatRef <= 0)) {
-      const double inclinationDistance = (inclination - kRad135) / kRad90;
-      if (inclination > kRad135) {
-        intWeightShape += 1 - inclinationDistance;
-        if constexpr (kColour) intWeightColor += 1 - inclinationDistance;
-      } else {
-        intWeightShape += 1 + inclinationDistance;
-        if constexpr (kColour) intWeightColor += 1 + inclinationDistance;
-        shot[(desc_index + 1) * (nr_bins_shape + 1) + step_index_shape] -= static_cast<float>(inclinationDistance);
-        if constexpr (kColour)
-          shot[shapeToColorStride + (desc_index + 1) * (nr_bins_color + 1) + step_index_color] -=
-              static_cast<float>(inclinationDistance);
-      }
-    } else {
-      const double inclinationDistance = (inclination - kRad45) / kRad90;
-      if (inclination < kRad45) {
-        intWeightShape += 1 + inclinationDistance;
-        if constexpr (kColour) intWeightColor += 1 + inclinationDistance;
-      } else {
-        intWeightShape += 1 - inclinationDistance;
-        if constexpr (kColour) intWeightColor += 1 - inclinationDistance;
-        shot[(desc_index - 1) * (nr_bins_shape + 1) + step_index_shape] += static_cast<float>(inclinationDistance);
-        if constexpr (kColour)
-          shot[shapeToColorStride + (desc_index - 1) * (nr_bins_color + 1) + step_index_color] +=
-              static_cast<float>(inclinationDistance);
-      }
-    }
-
-    if (yInFeatRef != 0.0 || xInFeatRef != 0.0) {
-      // Interpolation on the azimuth (adjacent horizontal volumes)
-      const double azimuth = std::atan2(yInFeatRef, xInFeatRef);
-      const int sel = desc_index >> 2;
-      const double angularSectorSpan = kRad45;
-      const double angularSectorStart = -kRadPi78;
-      double azimuthDistance = (azimuth - (angularSectorStart + angularSectorSpan * sel)) / angularSectorSpan;
-      azimuthDistance = (std::max)(-0.5, std::min(azimuthDistance, 0.5));
-      if (azimuthDistance > 0) {
-        intWeightShape += 1 - azimuthDistance;
-        if constexpr (kColour) intWeightColor += 1 - azimuthDistance;
-        const int interp_index = (desc_index + 4) % kMaxAngularSectors;
-        shot[interp_index * (nr_bins_shape + 1) + step_index_shape] += static_cast<float>(azimuthDistance);
-        if constexpr (kColour)
-          shot[shapeToColorStride + interp_index * (nr_bins_color + 1) + step_index_color] +=
-              static_cast<float>(azimuthDistance);
-      } else {
-        const int interp_index = (desc_index - 4 + kMaxAngularSectors) % kMaxAngularSectors;
-        intWeightShape += 1 + azimuthDistance;
-        if constexpr (kColour) intWeightColor += 1 + azimuthDistance;
-        shot[interp_index * (nr_bins_shape + 1) + step_index_shape] -= static_cast<float>(azimuthDistance);
-        if constexpr (kColour)
-          shot[shapeToColorStride + interp_index * (nr_bins_color + 1) + step_index_color] -=
-              static_cast<float>(azimuthDistance);
-      }
-    }
-    shot[volume_index_shape + step_index_shape] += static_cast<float>(intWeightShape);
-    if constexpr (kColour) shot[volume_index_color + step_index_color] += static_cast<float>(intWeightColor);
+    const auto add_channel = [&](double& bin, int bins, int stride, int offset) {
+      const int step = static_cast<int>(std::floor(bin + 0.5));
+      bin -= step;
+      const int volume = offset + desc_index * stride;
+      const int neighbour_bin = bin > 0 ? (step + 1) % bins : (step - 1 + bins) % bins;
+      double w = 1 - std::abs(bin);
+      w += radial_weight;
+      w += incl_weight;
+      if (has_azimuth) w += azimuth_weight;
+      shot[volume + neighbour_bin] += static_cast<float>(std::abs(bin));
+      *(radial_share ? shot + offset + (desc_index + (outer ? -2 : 2)) * stride + step : &spare) +=
+          outer ? -static_cast<float>(radial) : static_cast<float>(radial);
+      *(incl_share ? shot + offset + (desc_index + (lower ? 1 : -1)) * stride + step : &spare) +=
+          lower ? -static_cast<float>(incl) : static_cast<float>(incl);
+      *(has_azimuth ? shot + offset + azimuth_sector * stride + step : &spare) +=
+          static_cast<float>(std::abs(azimuth_distance));
+      shot[volume + step] += static_cast<float>(w);
+    };
+    add_channel(s.shape[i], kShapeBins, kShapeStride, 0);
+    if constexpr (kColour) add_channel(s.colour[i], kColourBins, kColourStride, kShapeDim);
   }
 }
 

@@ -1,0 +1,88 @@
+#pragma once
+// acos and atan2 in double precision, without branches, for SHOT's per-neighbour
+// angles (issue 20: the library calls were a fifth of SHOT-colour's time on a
+// room view, and they keep the neighbour loop from being vectorised).
+//
+// Accuracy: within 1 ulp of glibc's std::acos / std::atan2 (tests/descriptors
+// checks 10 million arguments each), so a float rounded from a value computed
+// with them differs from PCL's only when that value lies within 1 double ulp of a
+// float rounding boundary (odds of about 2^-29 per float): the descriptors stay
+// PCL's bit for bit on the real captures of the tests.
+//
+// Method: asin(x) = x + x s P(s), s = x^2, for |x| <= 1/2, and acos(x) =
+// 2 asin(sqrt((1 - x) / 2)) above; atan(t) on t <= tan(pi/8), or pi/4 + atan((t -
+// 1) / (t + 1)) above, of t = min(|x|, |y|) / max(|x|, |y|), then the octant.
+// P and Q are Chebyshev fits (mpmath chebyfit, 13 and 11 terms: 1.5e-17 and 3.2e-17
+// worst absolute error on their intervals, [0, 1/4] and [0, tan^2(pi/8)]);
+// pi, pi/2 and pi/4 are split into a double and its remainder.
+#include <cmath>
+
+namespace reglab::shot_angles {
+
+constexpr double kPiHi = 3.141592653589793, kPiLo = 1.2246467991473532e-16;
+constexpr double kPio2Hi = 1.5707963267948966, kPio2Lo = 6.123233995736766e-17;
+constexpr double kPio4Hi = 0.7853981633974483, kPio4Lo = 3.061616997868383e-17;
+constexpr double kTanPi8 = 0.41421356237309503;
+
+// (asin(sqrt(s)) - sqrt(s)) / s^1.5 on [0, 1/4]
+inline double asin_p(double s) {
+  double p = 0.028757851367421566;
+  p = p * s - 0.014851887071247204;
+  p = p * s + 0.01740087944269402;
+  p = p * s + 0.005457506718640358;
+  p = p * s + 0.01032281435018578;
+  p = p * s + 0.011479177415184906;
+  p = p * s + 0.013971212973552933;
+  p = p * s + 0.017352392720869973;
+  p = p * s + 0.02237217294214989;
+  p = p * s + 0.030381944138531247;
+  p = p * s + 0.04464285714635543;
+  p = p * s + 0.07499999999998433;
+  return p * s + 0.16666666666666669;
+}
+
+// (atan(sqrt(v)) - sqrt(v)) / v^1.5 on [0, tan^2(pi/8)]
+inline double atan_q(double v) {
+  double q = -0.01917688711906226;
+  q = q * v + 0.03923165829558719;
+  q = q * v - 0.0508544973794026;
+  q = q * v + 0.0585814891280221;
+  q = q * v - 0.06664511447381948;
+  q = q * v + 0.07692183190826087;
+  q = q * v - 0.09090904578123903;
+  q = q * v + 0.11111111015256361;
+  q = q * v - 0.14285714284666542;
+  q = q * v + 0.1999999999999552;
+  return q * v - 0.3333333333333333;
+}
+
+// acos(c) for c in [-1, 1] (NaN for NaN).
+inline double acos(double c) {
+  const double a = std::fabs(c);
+  const bool big = a > 0.5;
+  const double s = big ? (1 - a) * 0.5 : a * a;  // (1 - a) is exact for a in [1/2, 1]
+  const double x = big ? std::sqrt(s) : a;
+  const double as = x + x * (s * asin_p(s));  // asin(x)
+  const double near_half_pi = kPio2Hi - ((c < 0 ? -as : as) - kPio2Lo);
+  const double near_zero = 2 * as;
+  const double near_pi = kPiHi - (2 * as - kPiLo);
+  return big ? (c < 0 ? near_pi : near_zero) : near_half_pi;
+}
+
+// atan2(y, x), for x and y not both zero (NaN then). Neither may be -0 (SHOT sets
+// coordinates below 1e-30 to +0 first): atan2(+0, x < 0) is +pi, as glibc's.
+inline double atan2(double y, double x) {
+  const double ax = std::fabs(x), ay = std::fabs(y);
+  const bool swap = ay > ax;
+  const double num = swap ? ax : ay, den = swap ? ay : ax;
+  const bool reduce = num > kTanPi8 * den;
+  const double u = (reduce ? num - den : num) / (reduce ? num + den : den);
+  const double v = u * u;
+  const double at = u + u * (v * atan_q(v));
+  const double octant = reduce ? kPio4Hi + (at + kPio4Lo) : at;
+  const double quadrant = swap ? kPio2Hi - (octant - kPio2Lo) : octant;
+  const double half = x < 0 ? kPiHi - (quadrant - kPiLo) : quadrant;
+  return y < 0 ? -half : half;
+}
+
+}  // namespace reglab::shot_angles
