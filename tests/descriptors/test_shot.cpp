@@ -405,7 +405,7 @@ TEST_CASE("shot: 1 and 2 threads give bit-identical descriptors", "[shot]") {
   }
 }
 
-// shot_angles.hpp: the plugin's acos and atan2 against glibc's (PCL's), within 1
+// shot_math.hpp: the plugin's acos and atan2 against glibc's (PCL's), within 1
 // ulp on 4 million arguments each (uniform, small, near +-1 and +-1/2 where the
 // method changes, and on the axes), and exactly glibc's at the values PCL's
 // branches depend on (acos(0) = pi/2 in double, atan2 of the axes).
@@ -413,7 +413,7 @@ TEST_CASE("shot: 1 and 2 threads give bit-identical descriptors", "[shot]") {
 #include <limits>
 #include <random>
 
-#include "shot_angles.hpp"
+#include "shot_math.hpp"
 
 namespace {
 int64_t ulps_apart(double a, double b) {
@@ -440,7 +440,7 @@ TEST_CASE("shot: its acos and atan2 are within 1 ulp of the library's", "[shot]"
       case 3: c = std::copysign(0.5 + c * 1e-3, c); break;          // either side of +-1/2
       default: break;
     }
-    const double ours = shot_angles::acos(c), lib = std::acos(c);
+    const double ours = shot_math::acos(c), lib = std::acos(c);
     worst_acos = std::max(worst_acos, ulps_apart(ours, lib));
     exact += ours == lib;
     // SHOT's azimuths: doubles of float coordinates, one of them 0 at times
@@ -449,15 +449,59 @@ TEST_CASE("shot: its acos and atan2 are within 1 ulp of the library's", "[shot]"
     if (i % 11 == 0) fx = 0;
     if (i % 13 == 0) fy = 0;
     if (fx == 0 && fy == 0) continue;
-    worst_atan2 = std::max(worst_atan2, ulps_apart(shot_angles::atan2(fy, fx), std::atan2(double(fy), double(fx))));
+    worst_atan2 = std::max(worst_atan2, ulps_apart(shot_math::atan2(fy, fx), std::atan2(double(fy), double(fx))));
   }
   INFO(exact << " of " << kN << " acos values exact");
   CHECK(worst_acos <= 1);
   CHECK(worst_atan2 <= 1);
   CHECK(exact > kN * 8 / 10);
-  for (const double c : {0.0, 1.0, -1.0, 0.5, -0.5}) CHECK(shot_angles::acos(c) == std::acos(c));
+  for (const double c : {0.0, 1.0, -1.0, 0.5, -0.5}) CHECK(shot_math::acos(c) == std::acos(c));
   for (const double x : {1.0, -1.0, 0.25})
-    for (const double y : {1.0, -1.0, 0.0, 3.0}) CHECK(shot_angles::atan2(y, x) == std::atan2(y, x));
-  CHECK(shot_angles::atan2(1.0, 0.0) == std::atan2(1.0, 0.0));
-  CHECK(shot_angles::atan2(-2.0, 0.0) == std::atan2(-2.0, 0.0));
+    for (const double y : {1.0, -1.0, 0.0, 3.0}) CHECK(shot_math::atan2(y, x) == std::atan2(y, x));
+  CHECK(shot_math::atan2(1.0, 0.0) == std::atan2(1.0, 0.0));
+  CHECK(shot_math::atan2(-2.0, 0.0) == std::atan2(-2.0, 0.0));
+}
+
+// shot_math::sum_of_squares: the float of its square root is that of PCL's sum
+// (one bin after the other), on sparse histograms with SHOT's kind of values
+// (interpolation weights summed over neighbours: 0 to a few, shares down to
+// 1e-9), and root_settled refuses a sum whose root lies at a float's rounding
+// boundary, where the order of the additions could decide the float.
+namespace {
+template <int dim>
+void check_sum_of_squares(std::mt19937_64& rng, long& settled_everywhere) {
+  std::uniform_real_distribution<float> u(0, 1);
+  std::vector<float> h(dim);
+  for (int trial = 0; trial < 20000; ++trial) {
+    std::fill(h.begin(), h.end(), 0.0f);
+    const int touched = 1 + static_cast<int>(rng() % (dim / 2));
+    for (int t = 0; t < touched; ++t) {
+      float v = 4 * u(rng);
+      if (t % 3 == 0) v *= std::pow(10.0f, -9 * u(rng));
+      h[rng() % dim] += v;
+    }
+    double chain = 0;
+    for (int j = 0; j < dim; ++j) chain += h[j] * h[j];
+    const double ours = shot_math::sum_of_squares<dim>(h.data());
+    REQUIRE(static_cast<float>(std::sqrt(ours)) == static_cast<float>(std::sqrt(chain)));
+    settled_everywhere += shot_math::root_settled(ours, dim);
+  }
+  std::fill(h.begin(), h.end(), 0.0f);
+  CHECK(shot_math::sum_of_squares<dim>(h.data()) == 0);  // an empty histogram: PCL's 0 / 0
+}
+}  // namespace
+
+TEST_CASE("shot: its sum of squares gives PCL's norm, and falls back at a rounding boundary", "[shot]") {
+  std::mt19937_64 rng(11);
+  long settled = 0;
+  check_sum_of_squares<352>(rng, settled);
+  check_sum_of_squares<1344>(rng, settled);
+  CHECK(settled > 39900);  // the lanes' sum is used for nearly all
+  // a sum whose square root is the midpoint of two floats (as a double): any
+  // rounding of the sum can move its root's float either way
+  const float f = 1.2345678f;
+  const double mid = (static_cast<double>(f) + static_cast<double>(std::nextafter(f, 2.0f))) / 2;
+  CHECK_FALSE(shot_math::root_settled(mid * mid, 1344));
+  CHECK_FALSE(shot_math::root_settled(mid * mid, 8));
+  CHECK(shot_math::root_settled(static_cast<double>(f) * f, 1344));  // a float's own square: far from a boundary
 }

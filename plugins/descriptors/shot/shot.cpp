@@ -18,7 +18,7 @@
 //  - the CIELab colour of every surface point once (PCL converts each neighbour's
 //    RGB again for every key point whose support contains it);
 //  - no per-key-point allocation (scratch buffers per thread);
-//  - the neighbours' angles two at a time, from shot_angles.hpp's acos and atan2
+//  - the neighbours' angles two at a time, from shot_math.hpp's acos and atan2
 //    (within 1 ulp of the library's), and the interpolation without branches on
 //    the data (interpolate).
 // Equal to PCL's estimators bit for bit on real captures (tests/descriptors), with
@@ -49,10 +49,11 @@
 #include <sys/mman.h>
 #endif
 
+#include "reglab/cpu.hpp"
 #include "reglab/nearest.hpp"
 #include "reglab/plugin.hpp"
 #include "reglab/support/support.hpp"
-#include "shot_angles.hpp"
+#include "shot_math.hpp"
 
 namespace {
 
@@ -133,16 +134,25 @@ Eigen::MatrixXf zero_columns(long dim, long n) {
   return m;
 }
 
-// The neighbours' positions in the LRF and their angles, one array per quantity:
-// the first of interpolate's two passes, a loop without branches or calls that
-// the compiler vectorises.
+// One key point's neighbours, one array per quantity (interpolate's passes).
 struct Frames {
-  std::vector<float> dx, dy, dz;           // neighbour - key point
-  std::vector<double> x, y, z, distance;   // in the LRF (PCL's float dots), |p - key point|
-  std::vector<double> inclination, azimuth;
+  std::vector<float> dx, dy, dz;                   // neighbour - key point
+  std::vector<double> x, y, z, distance;           // in the LRF (PCL's float dots), |neighbour - key point|
+  std::vector<double> inclination, azimuth;        // PCL's acos and atan2 (shot_math's)
+  std::vector<int> sector;                         // PCL desc_index
+  std::vector<int> radial_to, incl_to, azimuth_to; // the sector the share goes to, -1 for none
+  std::vector<float> radial_share, incl_share, azimuth_share;
+  std::vector<double> radial_weight, incl_weight, azimuth_weight;  // the own bin's terms (azimuth: 0 for none)
+  std::vector<char> skip;                          // PCL's continue: no normal, or at distance 0
+  // one channel (shape or colour) at a time
+  std::vector<int> step, neighbour_bin;
+  std::vector<float> neighbour_share, own;
   void resize(size_t n) {
-    for (auto* v : {&dx, &dy, &dz}) v->resize(n);
-    for (auto* v : {&x, &y, &z, &distance, &inclination, &azimuth}) v->resize(n);
+    for (auto* v : {&dx, &dy, &dz, &radial_share, &incl_share, &azimuth_share, &neighbour_share, &own}) v->resize(n);
+    for (auto* v : {&x, &y, &z, &distance, &inclination, &azimuth, &radial_weight, &incl_weight, &azimuth_weight})
+      v->resize(n);
+    for (auto* v : {&sector, &radial_to, &incl_to, &azimuth_to, &step, &neighbour_bin}) v->resize(n);
+    skip.resize(n);
   }
 };
 
@@ -161,21 +171,32 @@ bool local_rf(const reglab::Cloud& surface, const Eigen::Vector4f& central_point
   const float* d2 = nn.sq_distance;
   auto& vij = s.vij;
   if (vij.rows() < static_cast<long>(nn.size())) vij.resize(static_cast<long>(nn.size()), 4);
-  Eigen::Matrix3d cov_m = Eigen::Matrix3d::Zero();
+  // PCL's cov_m += distance * (v^T v): Eigen makes it (distance v)^T v, element
+  // (i, j) += v_j (distance v_i), and the solver reads the lower triangle only
+  double c00 = 0, c10 = 0, c20 = 0, c11 = 0, c21 = 0, c22 = 0;
   double distance = 0.0;
   double sum = 0.0;
   int valid_nn_points = 0;
   for (size_t i_idx = 0; i_idx < nn.size(); ++i_idx) {
     Eigen::Vector4f pt = surface[static_cast<size_t>(nn[i_idx])].getVector4fMap();
     if (pt.head<3>() == central_point.head<3>()) continue;
-    vij.row(valid_nn_points).matrix() = (pt - central_point).cast<double>();
+    const Eigen::Vector4d v = (pt - central_point).cast<double>();
+    vij.row(valid_nn_points) = v;
     vij(valid_nn_points, 3) = 0;
     distance = r - std::sqrt(static_cast<double>(d2[i_idx]));  // PCL: sqrt in double
-    cov_m += distance * (vij.row(valid_nn_points).head<3>().transpose() * vij.row(valid_nn_points).head<3>());
+    const double w0 = distance * v[0], w1 = distance * v[1], w2 = distance * v[2];
+    c00 += v[0] * w0;
+    c10 += v[0] * w1;
+    c20 += v[0] * w2;
+    c11 += v[1] * w1;
+    c21 += v[1] * w2;
+    c22 += v[2] * w2;
     sum += distance;
     valid_nn_points++;
   }
   if (valid_nn_points < 5) return false;
+  Eigen::Matrix3d cov_m;
+  cov_m << c00, c10, c20, c10, c11, c21, c20, c21, c22;
   cov_m /= sum;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(cov_m);
   const double& e1c = solver.eigenvalues()[0];
@@ -223,27 +244,185 @@ struct Radii {
   explicit Radii(double r) : r1_4(r / 4), r1_2(r / 2), r3_4((r * 3) / 4) {}
 };
 
-// The distances (from their squares, in place), inclinations and azimuths of n
-// neighbours at (x, y, z) in the LRF: a loop the compiler vectorises.
-void angles(const double* __restrict x, const double* __restrict y, const double* __restrict z,
-            double* __restrict distance, double* __restrict inclination, double* __restrict azimuth, size_t n) {
+// interpolate's passes over one key point's neighbours. PCL's interpolation
+// (SHOTEstimationBase::interpolateSingleChannel, SHOTColorEstimation::
+// interpolateDoubleChannel) branches on every neighbour, half one way, half the
+// other (sector, husk, hemisphere, azimuth side), and those mispredicted branches
+// were most of its time (issue 20). Here the same arithmetic runs in lanes:
+//  - geometry: distance, inclination and azimuth (shot_math's acos and atan2,
+//    within 1 ulp of the library's), PCL's sector, and for the radial,
+//    inclination and azimuth interpolation the sector each share goes to (or
+//    none), the share as PCL adds it (a float) and the own bin's weight term;
+//  - channel (shape, then colour): the bin, its neighbour bin and share, and the
+//    own bin's weight, PCL's sum in PCL's order;
+// then one scalar pass per channel adds each neighbour's five floats to their
+// bins, or to a spare float those PCL does not make. A neighbour's five bins are
+// distinct (different sectors, or the cosine's neighbour bin in its own sector),
+// the channels' bins are disjoint, and the neighbours come in PCL's order, so
+// each bin sums PCL's floats in PCL's order. (PCL's `-= v` is `+= -v`, `a - b`
+// is `a + -b`, and `w += 0.0` leaves a positive w as it is.)
+// Each pass is a loop the compiler vectorises: two doubles at a time at the
+// baseline (SSE2), four in the AVX2 copy (the same operations, so the same bits:
+// no FMA).
+#if defined(__GNUC__)
+#define REGLAB_LANES __attribute__((always_inline)) inline
+#else
+#define REGLAB_LANES inline
+#endif
+
+REGLAB_LANES void angle_lanes(const double* __restrict x, const double* __restrict y, const double* __restrict z,
+                              double* __restrict distance, double* __restrict inclination,
+                              double* __restrict azimuth, size_t n) {
   for (size_t i = 0; i < n; ++i) {
-    const double d = std::sqrt(distance[i]);  // PCL: sqrt in double
+    const double d = std::sqrt(distance[i]);  // PCL: sqrt in double (distance: squared on entry)
     const double c = z[i] / d;
     distance[i] = d;
-    inclination[i] = reglab::shot_angles::acos(c < -1.0 ? -1.0 : (c > 1.0 ? 1.0 : c));
-    azimuth[i] = reglab::shot_angles::atan2(y[i], x[i]);
+    inclination[i] = reglab::shot_math::acos(c < -1.0 ? -1.0 : (c > 1.0 ? 1.0 : c));
+    azimuth[i] = reglab::shot_math::atan2(y[i], x[i]);
   }
 }
 
-// The first pass: positions in the LRF, distance, inclination (acos) and azimuth
-// (atan2) of every neighbour, as PCL computes them (PCL's float dot products in
-// Eigen's order for a Vector4f, (d0 f0 + d2 f2) + (d1 f1 + d3 f3) with d3 f3 = 0;
-// values below 1e-30 set to 0) but its library acos and atan2 are shot_angles',
-// within 1 ulp of them. Entries a neighbour does not use (no azimuth at the LRF's
-// axis, no angle at distance 0) are computed anyway, NaN or not, and never read.
-void lrf_coordinates(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const Eigen::Matrix3f& rf,
-                     const reglab::Neighbourhood& nn, Frames& f) {
+REGLAB_LANES void share_lanes(const double* __restrict x, const double* __restrict y, const double* __restrict z,
+                              const double* __restrict distance, const double* __restrict inclination,
+                              const double* __restrict azimuth, const double* __restrict shape, const Radii& R,
+                              int* __restrict sector, int* __restrict radial_to, int* __restrict incl_to,
+                              int* __restrict azimuth_to, float* __restrict radial_share,
+                              float* __restrict incl_share, float* __restrict azimuth_share,
+                              double* __restrict radial_weight, double* __restrict incl_weight,
+                              double* __restrict azimuth_weight, char* __restrict skip, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    const double xi = x[i], yi = y[i], zi = z[i], d = distance[i];
+    skip[i] = (shape[i] < 0) | near_zero(d);  // PCL's continue: no normal (bin -1 here), distance 0
+    // PCL's sector, its conditions combined without short circuits
+    const int bit4 = (yi > 0) | ((yi == 0.0) & (xi < 0));
+    const int bit3 = bit4 ^ ((xi > 0) | ((xi == 0.0) & (yi > 0)));  // PCL: cond ? !bit4 : bit4
+    const int same_sign = (xi * yi > 0) | (xi == 0.0);
+    const double ax = std::abs(xi), ay = std::abs(yi);
+    // PCL: same_sign ? (|x| >= |y| ? 0 : 4) : (|x| > |y| ? 4 : 0), on finite x and y
+    const int half = (same_sign & (ax < ay)) | ((same_sign ^ 1) & (ax > ay));
+    const int outer = d > R.r1_2;  // 2 radii
+    const int desc = (((bit4 << 3) + (bit3 << 2)) << 1) + 4 * half + (zi > 0) + 2 * outer;
+    sector[i] = desc;
+    // radial: from the outer husk's middle inwards, from the inner husk's middle outwards
+    const double radial = (d - (outer ? R.r3_4 : R.r1_4)) / R.r1_2;  // PCL's two expressions, one division
+    const int radial_shares = outer ? !(d > R.r3_4) : !(d < R.r1_4);
+    radial_weight[i] = outer == radial_shares ? 1 + radial : 1 - radial;
+    radial_to[i] = radial_shares ? desc + (outer ? -2 : 2) : -1;
+    radial_share[i] = outer ? -static_cast<float>(radial) : static_cast<float>(radial);
+    // PCL: inclination > 90 degrees, or at 90 degrees with z <= 0: exactly z <= 0
+    // (acos(z / d) > pi/2 for z < 0, == pi/2 for z == 0, <= pi/2 for z > 0)
+    const double inc = inclination[i];
+    const int lower = zi <= 0;
+    const double incl = (inc - (lower ? kRad135 : kRad45)) / kRad90;
+    const int incl_shares = lower ? !(inc > kRad135) : !(inc < kRad45);
+    incl_weight[i] = lower == incl_shares ? 1 + incl : 1 - incl;
+    incl_to[i] = incl_shares ? desc + (lower ? 1 : -1) : -1;
+    incl_share[i] = lower ? -static_cast<float>(incl) : static_cast<float>(incl);
+    // azimuth, when the neighbour is off the LRF's z axis
+    const int has_azimuth = (yi != 0.0) | (xi != 0.0);
+    double azimuth_distance = (azimuth[i] - (-kRadPi78 + kRad45 * (desc >> 2))) / kRad45;  // PCL: start + span * sel
+    azimuth_distance = (std::max)(-0.5, std::min(azimuth_distance, 0.5));
+    const int up = azimuth_distance > 0;
+    // PCL: (desc + 4) % 32 or (desc - 4 + 32) % 32, of non-negative values
+    static_assert(kMaxAngularSectors == 32);
+    azimuth_to[i] = has_azimuth ? (desc + (up ? 4 : kMaxAngularSectors - 4)) & 31 : -1;
+    azimuth_share[i] = static_cast<float>(std::abs(azimuth_distance));
+    azimuth_weight[i] = has_azimuth ? (up ? 1 - azimuth_distance : 1 + azimuth_distance) : 0.0;
+  }
+}
+
+REGLAB_LANES void geometry_lanes(Frames& f, const double* shape, const Radii& R, size_t n) {
+  angle_lanes(f.x.data(), f.y.data(), f.z.data(), f.distance.data(), f.inclination.data(), f.azimuth.data(), n);
+  share_lanes(f.x.data(), f.y.data(), f.z.data(), f.distance.data(), f.inclination.data(), f.azimuth.data(), shape, R,
+              f.sector.data(), f.radial_to.data(), f.incl_to.data(), f.azimuth_to.data(), f.radial_share.data(),
+              f.incl_share.data(), f.azimuth_share.data(), f.radial_weight.data(), f.incl_weight.data(),
+              f.azimuth_weight.data(), f.skip.data(), n);
+}
+
+// One channel's bins (`bins` of them, values 0 to bins: PCL's binDistance; -1 for
+// a neighbour without a normal, skipped).
+REGLAB_LANES void channel_of(const double* __restrict value, int bins, const double* __restrict radial_weight,
+                             const double* __restrict incl_weight, const double* __restrict azimuth_weight,
+                             int* __restrict step, int* __restrict neighbour_bin, float* __restrict neighbour_share,
+                             float* __restrict own, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    const double v = value[i];
+    const int st = static_cast<int>(v + 0.5);  // PCL floor(v + 0.5), of v >= 0 (or -1: skipped, unused)
+    const double step_d = st;
+    const double bin = v - step_d;
+    // PCL: (st + 1) % bins or (st - 1 + bins) % bins, each below 2 bins (in double
+    // lanes, as the doubles they select on)
+    double nb = bin > 0 ? step_d + 1 : step_d - 1 + bins;
+    nb -= nb >= bins ? bins : 0;
+    step[i] = st;
+    neighbour_bin[i] = static_cast<int>(nb);
+    neighbour_share[i] = static_cast<float>(std::abs(bin));
+    double w = 1 - std::abs(bin);
+    w += radial_weight[i];
+    w += incl_weight[i];
+    w += azimuth_weight[i];
+    own[i] = static_cast<float>(w);
+  }
+}
+
+REGLAB_LANES void channel_lanes(Frames& f, const double* value, int bins, size_t n) {
+  channel_of(value, bins, f.radial_weight.data(), f.incl_weight.data(), f.azimuth_weight.data(), f.step.data(),
+             f.neighbour_bin.data(), f.neighbour_share.data(), f.own.data(), n);
+}
+
+void geometry_baseline(Frames& f, const double* shape, const Radii& R, size_t n) { geometry_lanes(f, shape, R, n); }
+void channel_baseline(Frames& f, const double* value, int bins, size_t n) { channel_lanes(f, value, bins, n); }
+#if defined(__GNUC__) && defined(__x86_64__)
+__attribute__((target("avx2"))) void geometry_avx2(Frames& f, const double* shape, const Radii& R, size_t n) {
+  geometry_lanes(f, shape, R, n);
+}
+__attribute__((target("avx2"))) void channel_avx2(Frames& f, const double* value, int bins, size_t n) {
+  channel_lanes(f, value, bins, n);
+}
+const bool kAvx2 = reglab::cpu_has_avx2();
+#else
+const bool kAvx2 = false;
+#endif
+void geometry(Frames& f, const double* shape, const Radii& R, size_t n) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (kAvx2) return geometry_avx2(f, shape, R, n);
+#endif
+  geometry_baseline(f, shape, R, n);
+}
+void channel(Frames& f, const double* value, int bins, size_t n) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (kAvx2) return channel_avx2(f, value, bins, n);
+#endif
+  channel_baseline(f, value, bins, n);
+}
+
+// The scalar pass: one channel's five floats per neighbour into `shot` (at
+// `offset`, sectors of `stride` floats).
+void add_channel(const Frames& f, int offset, int stride, size_t n, float* shot) {
+  float spare = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (f.skip[i]) continue;
+    const int step = f.step[i];
+    float* sector = shot + offset + f.sector[i] * stride;
+    sector[f.neighbour_bin[i]] += f.neighbour_share[i];
+    *(f.radial_to[i] >= 0 ? shot + offset + f.radial_to[i] * stride + step : &spare) += f.radial_share[i];
+    *(f.incl_to[i] >= 0 ? shot + offset + f.incl_to[i] * stride + step : &spare) += f.incl_share[i];
+    *(f.azimuth_to[i] >= 0 ? shot + offset + f.azimuth_to[i] * stride + step : &spare) += f.azimuth_share[i];
+    sector[step] += f.own[i];
+  }
+}
+
+// PCL's interpolation (above) of the neighbourhood `nn` of `central_point` in the
+// LRF `rf`, shape and colour bins precomputed in s.shape / s.colour, into `shot`
+// (dim floats, zero on entry). The neighbours' positions in the LRF are PCL's
+// float dot products in Eigen's order for a Vector4f, (d0 f0 + d2 f2) + (d1 f1 +
+// d3 f3) with d3 f3 = 0, and values below 1e-30 set to 0 ("to avoid numerical
+// problems"). Entries a skipped neighbour would not have (no azimuth on the LRF's
+// z axis, no angle at distance 0) are computed anyway and never added.
+template <bool kColour>
+void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const Eigen::Matrix3f& rf,
+                 const reglab::Neighbourhood& nn, const Radii& R, Scratch& s, float* shot) {
+  Frames& f = s.frames;
   const size_t n = nn.size();
   f.resize(n);
   for (size_t i = 0; i < n; ++i) {
@@ -256,7 +435,7 @@ void lrf_coordinates(const reglab::Cloud& surface, const Eigen::Vector4f& centra
   const float y0 = rf(1, 0), y1 = rf(1, 1), y2 = rf(1, 2);
   const float z0 = rf(2, 0), z1 = rf(2, 1), z2 = rf(2, 2);
   const float* d2 = nn.sq_distance;
-  const auto flush = [](double v) { return std::abs(v) < 1E-30 ? 0.0 : v; };  // PCL: "to avoid numerical problems"
+  const auto flush = [](double v) { return std::abs(v) < 1E-30 ? 0.0 : v; };
   for (size_t i = 0; i < n; ++i) {
     const float dx = f.dx[i], dy = f.dy[i], dz = f.dz[i];
     f.x[i] = flush((dx * x0 + dz * x2) + (dy * x1 + 0.0f));
@@ -264,85 +443,45 @@ void lrf_coordinates(const reglab::Cloud& surface, const Eigen::Vector4f& centra
     f.z[i] = flush((dx * z0 + dz * z2) + (dy * z1 + 0.0f));
     f.distance[i] = static_cast<double>(d2[i]);
   }
-  angles(f.x.data(), f.y.data(), f.z.data(), f.distance.data(), f.inclination.data(), f.azimuth.data(), n);
+  geometry(f, s.shape.data(), R, n);
+  channel(f, s.shape.data(), kShapeBins, n);
+  add_channel(f, 0, kShapeBins + 1, n, shot);
+  if constexpr (kColour) {
+    channel(f, s.colour.data(), kColourBins, n);
+    add_channel(f, kShapeDim, kColourBins + 1, n, shot);
+  }
 }
 
-// PCL SHOTEstimationBase::interpolateSingleChannel (colour = false) and
-// SHOTColorEstimation::interpolateDoubleChannel (colour = true), shape and colour
-// bins precomputed in s.shape / s.colour, into `shot` (dim floats, zero on entry).
-// Without branches on the data (issue 20: the half-and-half branches of PCL's
-// code, mispredicted, were most of its time): each neighbour adds five values to
-// five bins per channel, PCL's, or to a spare float those PCL does not make. A neighbour's bins are
-// distinct (different sectors, or the cosine's neighbour bin in its own sector),
-// and neighbours are added in PCL's order, so each bin sums PCL's floats in PCL's
-// order. PCL's `-= v` is `+= -v`, and `a - b` is `a + -b`.
-template <bool kColour>
-void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const Eigen::Matrix3f& rf,
-                 const reglab::Neighbourhood& nn, const Radii& R, Scratch& s, float* shot) {
-  constexpr int kShapeStride = kShapeBins + 1, kColourStride = kColourBins + 1;
-  float spare = 0;
-  Frames& f = s.frames;
-  lrf_coordinates(surface, central_point, rf, nn, f);
-  for (size_t i = 0; i < nn.size(); ++i) {
-    if (!std::isfinite(s.shape[i])) continue;
-    const double distance = f.distance[i];
-    if (near_zero(distance)) continue;
-    const double x = f.x[i], y = f.y[i], z = f.z[i];
-    const int bit4 = ((y > 0) || ((y == 0.0) && (x < 0))) ? 1 : 0;
-    const int bit3 = ((x > 0) || ((x == 0.0) && (y > 0))) ? !bit4 : bit4;
-    int desc_index = ((bit4 << 3) + (bit3 << 2)) << 1;
-    if ((x * y > 0) || (x == 0.0))
-      desc_index += (std::abs(x) >= std::abs(y)) ? 0 : 4;
-    else
-      desc_index += (std::abs(x) > std::abs(y)) ? 4 : 0;
-    desc_index += z > 0 ? 1 : 0;
-    const bool outer = distance > R.r1_2;  // 2 radii
-    desc_index += outer ? 2 : 0;
-
-    // The weight of the neighbour's own bin, PCL's sum in PCL's order, and the
-    // four bins it shares the rest with (sector offsets from desc_index, and the
-    // shares): the cosine's neighbour bin, then the radial, inclination and
-    // azimuth neighbour sectors (offset 0: none).
-    // radial: from the outer husk's middle inwards, from the inner husk's middle outwards
-    const double radial = outer ? (distance - R.r3_4) / R.r1_2 : (distance - R.r1_4) / R.r1_2;
-    const bool radial_share = outer ? !(distance > R.r3_4) : !(distance < R.r1_4);
-    const double radial_weight = outer == radial_share ? 1 + radial : 1 - radial;
-    // PCL: inclination > 90 degrees, or at 90 degrees with z <= 0: exactly z <= 0
-    // (acos(z / d) > pi/2 for z < 0, == pi/2 for z == 0, <= pi/2 for z > 0)
-    const double inclination = f.inclination[i];
-    const bool lower = z <= 0;
-    const double incl = lower ? (inclination - kRad135) / kRad90 : (inclination - kRad45) / kRad90;
-    const bool incl_share = lower ? !(inclination > kRad135) : !(inclination < kRad45);
-    const double incl_weight = (lower == incl_share) ? 1 + incl : 1 - incl;
-    const bool has_azimuth = y != 0.0 || x != 0.0;
-    double azimuth_distance =
-        (f.azimuth[i] - (-kRadPi78 + kRad45 * (desc_index >> 2))) / kRad45;  // PCL: start + span * sel
-    azimuth_distance = (std::max)(-0.5, std::min(azimuth_distance, 0.5));
-    const int azimuth_sector = azimuth_distance > 0 ? (desc_index + 4) % kMaxAngularSectors
-                                                    : (desc_index - 4 + kMaxAngularSectors) % kMaxAngularSectors;
-    const double azimuth_weight = azimuth_distance > 0 ? 1 - azimuth_distance : 1 + azimuth_distance;
-
-    const auto add_channel = [&](double& bin, int bins, int stride, int offset) {
-      const int step = static_cast<int>(std::floor(bin + 0.5));
-      bin -= step;
-      const int volume = offset + desc_index * stride;
-      const int neighbour_bin = bin > 0 ? (step + 1) % bins : (step - 1 + bins) % bins;
-      double w = 1 - std::abs(bin);
-      w += radial_weight;
-      w += incl_weight;
-      if (has_azimuth) w += azimuth_weight;
-      shot[volume + neighbour_bin] += static_cast<float>(std::abs(bin));
-      *(radial_share ? shot + offset + (desc_index + (outer ? -2 : 2)) * stride + step : &spare) +=
-          outer ? -static_cast<float>(radial) : static_cast<float>(radial);
-      *(incl_share ? shot + offset + (desc_index + (lower ? 1 : -1)) * stride + step : &spare) +=
-          lower ? -static_cast<float>(incl) : static_cast<float>(incl);
-      *(has_azimuth ? shot + offset + azimuth_sector * stride + step : &spare) +=
-          static_cast<float>(std::abs(azimuth_distance));
-      shot[volume + step] += static_cast<float>(w);
-    };
-    add_channel(s.shape[i], kShapeBins, kShapeStride, 0);
-    if constexpr (kColour) add_channel(s.colour[i], kColourBins, kColourStride, kShapeDim);
-  }
+// PCL's normalizeHistogram: the histogram divided by its L2 norm, the square of
+// each float bin, in float, summed in double, the float of its square root
+// (shot_math::sum_of_squares: in lanes, PCL's float). Returns the norm, whose
+// float is the one PCL divides by (finite and positive exactly when PCL's is).
+// The squares and the division run 8 floats at a time in the AVX2 copy (issue
+// 20: PCL's chain of additions and the division were a third of SHOT-colour's
+// time on a small scene).
+template <int dim>
+REGLAB_LANES double normalise_lanes(float* shot) {
+  const double acc_norm = std::sqrt(reglab::shot_math::sum_of_squares<dim>(shot));
+  const float norm = static_cast<float>(acc_norm);
+  for (int j = 0; j < dim; j++) shot[j] /= norm;
+  return acc_norm;
+}
+template <int dim>
+double normalise_baseline(float* shot) {
+  return normalise_lanes<dim>(shot);
+}
+#if defined(__GNUC__) && defined(__x86_64__)
+template <int dim>
+__attribute__((target("avx2"))) double normalise_avx2(float* shot) {
+  return normalise_lanes<dim>(shot);
+}
+#endif
+template <int dim>
+double normalise(float* shot) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (kAvx2) return normalise_avx2<dim>(shot);
+#endif
+  return normalise_baseline<dim>(shot);
 }
 
 // PCL SHOTEstimation(Color)::computePointSHOT after the neighbour count check:
@@ -363,7 +502,7 @@ double point_shot(const reglab::Cloud& surface, const std::vector<Lab>& lab, con
   for (size_t i_idx = 0; i_idx < nn.size(); ++i_idx) {
     const Eigen::Vector4f& normal_vec = surface[static_cast<size_t>(nn[i_idx])].getNormalVector4fMap();
     if (!std::isfinite(normal_vec[0]) || !std::isfinite(normal_vec[1]) || !std::isfinite(normal_vec[2])) {
-      s.shape[i_idx] = std::numeric_limits<double>::quiet_NaN();  // not on a surface_with_normals
+      s.shape[i_idx] = -1;  // not on a surface_with_normals; PCL skips it (NaN there), as interpolate does
     } else {
       double cosineDesc = normal_vec.dot(current_frame_z);
       if (cosineDesc > 1.0) cosineDesc = 1.0;
@@ -382,12 +521,7 @@ double point_shot(const reglab::Cloud& surface, const std::vector<Lab>& lab, con
     }
   }
   interpolate<kColour>(surface, central_point, rf, nn, R, s, shot);
-  double acc_norm = 0;
-  for (int j = 0; j < dim; j++) acc_norm += shot[j] * shot[j];
-  acc_norm = std::sqrt(acc_norm);
-  const float norm = static_cast<float>(acc_norm);
-  for (int j = 0; j < dim; j++) shot[j] /= norm;
-  return acc_norm;
+  return normalise<dim>(shot);
 }
 
 class Shot : public reglab::Descriptor {

@@ -1,7 +1,10 @@
 #pragma once
+// The arithmetic of the shot plugin that is not PCL's code but gives PCL's
+// values (issue 20), in a header so that tests/descriptors checks it directly.
+//
 // acos and atan2 in double precision, without branches, for SHOT's per-neighbour
-// angles (issue 20: the library calls were a fifth of SHOT-colour's time on a
-// room view, and they keep the neighbour loop from being vectorised).
+// angles (the library calls were a fifth of SHOT-colour's time on a room view,
+// and they kept the neighbour loop from being vectorised).
 //
 // Accuracy: within 1 ulp of glibc's std::acos / std::atan2 (tests/descriptors
 // checks 10 million arguments each), so a float rounded from a value computed
@@ -17,7 +20,15 @@
 // pi, pi/2 and pi/4 are split into a double and its remainder.
 #include <cmath>
 
-namespace reglab::shot_angles {
+// Always inlined, so that the vectorised loops calling them (and their AVX2
+// copies) compute them in lanes.
+#if defined(__GNUC__)
+#define REGLAB_SHOT_INLINE __attribute__((always_inline)) inline
+#else
+#define REGLAB_SHOT_INLINE inline
+#endif
+
+namespace reglab::shot_math {
 
 constexpr double kPiHi = 3.141592653589793, kPiLo = 1.2246467991473532e-16;
 constexpr double kPio2Hi = 1.5707963267948966, kPio2Lo = 6.123233995736766e-17;
@@ -25,7 +36,7 @@ constexpr double kPio4Hi = 0.7853981633974483, kPio4Lo = 3.061616997868383e-17;
 constexpr double kTanPi8 = 0.41421356237309503;
 
 // (asin(sqrt(s)) - sqrt(s)) / s^1.5 on [0, 1/4]
-inline double asin_p(double s) {
+REGLAB_SHOT_INLINE double asin_p(double s) {
   double p = 0.028757851367421566;
   p = p * s - 0.014851887071247204;
   p = p * s + 0.01740087944269402;
@@ -42,7 +53,7 @@ inline double asin_p(double s) {
 }
 
 // (atan(sqrt(v)) - sqrt(v)) / v^1.5 on [0, tan^2(pi/8)]
-inline double atan_q(double v) {
+REGLAB_SHOT_INLINE double atan_q(double v) {
   double q = -0.01917688711906226;
   q = q * v + 0.03923165829558719;
   q = q * v - 0.0508544973794026;
@@ -57,7 +68,7 @@ inline double atan_q(double v) {
 }
 
 // acos(c) for c in [-1, 1] (NaN for NaN).
-inline double acos(double c) {
+REGLAB_SHOT_INLINE double acos(double c) {
   const double a = std::fabs(c);
   const bool big = a > 0.5;
   const double s = big ? (1 - a) * 0.5 : a * a;  // (1 - a) is exact for a in [1/2, 1]
@@ -71,7 +82,7 @@ inline double acos(double c) {
 
 // atan2(y, x), for x and y not both zero (NaN then). Neither may be -0 (SHOT sets
 // coordinates below 1e-30 to +0 first): atan2(+0, x < 0) is +pi, as glibc's.
-inline double atan2(double y, double x) {
+REGLAB_SHOT_INLINE double atan2(double y, double x) {
   const double ax = std::fabs(x), ay = std::fabs(y);
   const bool swap = ay > ax;
   const double num = swap ? ax : ay, den = swap ? ay : ax;
@@ -85,4 +96,32 @@ inline double atan2(double y, double x) {
   return y < 0 ? -half : half;
 }
 
-}  // namespace reglab::shot_angles
+// PCL's normalizeHistogram sums the squares of a histogram's float bins (each
+// square in float) in double, one bin after the other: a chain of dim dependent
+// additions. sum_of_squares sums them in 8 lanes instead. The two sums differ by
+// at most 2 dim 2^-53 times the sum (Higham's bound for sums of non-negative
+// terms, each way; 2.5 with a margin), so when the square roots of both ends of
+// that interval round to the same float, that float is the one PCL divides by
+// (sqrt and the conversion to float are monotone): root_settled. When not (odds
+// of about 1 in 10^6 per key point), PCL's own chain gives the sum.
+inline bool root_settled(double sum, int dim) {
+  const double bound = sum * (2.5 * dim * 0x1p-53);
+  return static_cast<float>(std::sqrt(sum - bound)) == static_cast<float>(std::sqrt(sum + bound));
+}
+
+// A sum of the squares of h[0 .. dim) whose square root's float is PCL's (and
+// which is zero, finite or NaN exactly when PCL's is).
+template <int dim>
+REGLAB_SHOT_INLINE double sum_of_squares(const float* h) {
+  static_assert(dim % 8 == 0);
+  double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  for (int j = 0; j < dim; j += 8)
+    for (int k = 0; k < 8; ++k) lane[k] += h[j + k] * h[j + k];
+  const double sum = ((lane[0] + lane[1]) + (lane[2] + lane[3])) + ((lane[4] + lane[5]) + (lane[6] + lane[7]));
+  if (root_settled(sum, dim)) return sum;
+  double chain = 0;  // PCL's order
+  for (int j = 0; j < dim; j++) chain += h[j] * h[j];
+  return chain;
+}
+
+}  // namespace reglab::shot_math
