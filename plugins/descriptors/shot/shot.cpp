@@ -137,6 +137,9 @@ Eigen::MatrixXf zero_columns(long dim, long n) {
 // One key point's neighbours, one array per quantity (interpolate's passes).
 struct Frames {
   std::vector<float> dx, dy, dz;                   // neighbour - key point
+  std::vector<float> nx, ny, nz, nw;               // the neighbour's normal (PCL's 4 floats)
+  std::vector<float> L, A, B;                      // its CIELab colour (SHOT-colour)
+  std::vector<double> shape, colour;               // PCL's binDistanceShape / binDistanceColor (-1: no normal)
   std::vector<double> x, y, z, distance;           // in the LRF (PCL's float dots), |neighbour - key point|
   std::vector<double> inclination, azimuth;        // PCL's acos and atan2 (shot_math's)
   std::vector<int> sector;                         // PCL desc_index
@@ -147,9 +150,16 @@ struct Frames {
   // one channel (shape or colour) at a time
   std::vector<int> step, neighbour_bin;
   std::vector<float> neighbour_share, own;
+  // room for n neighbours: the arrays only grow (their entries are all written
+  // before they are read), so a smaller neighbourhood after a larger one
+  // neither frees nor zero-fills
   void resize(size_t n) {
-    for (auto* v : {&dx, &dy, &dz, &radial_share, &incl_share, &azimuth_share, &neighbour_share, &own}) v->resize(n);
-    for (auto* v : {&x, &y, &z, &distance, &inclination, &azimuth, &radial_weight, &incl_weight, &azimuth_weight})
+    if (skip.size() >= n) return;
+    for (auto* v : {&dx, &dy, &dz, &nx, &ny, &nz, &nw, &L, &A, &B, &radial_share, &incl_share, &azimuth_share,
+                    &neighbour_share, &own})
+      v->resize(n);
+    for (auto* v : {&x, &y, &z, &distance, &shape, &colour, &inclination, &azimuth, &radial_weight, &incl_weight,
+                    &azimuth_weight})
       v->resize(n);
     for (auto* v : {&sector, &radial_to, &incl_to, &azimuth_to, &step, &neighbour_bin}) v->resize(n);
     skip.resize(n);
@@ -158,39 +168,36 @@ struct Frames {
 
 // Per-thread scratch, sized on first use.
 struct Scratch {
-  Eigen::Matrix<double, Eigen::Dynamic, 4> vij;
-  std::vector<double> shape, colour;
-  Frames frames;  // interpolate's first pass
+  std::vector<double> v0, v1, v2;  // local_rf's neighbours
+  Frames frames;                   // the neighbourhood, one array per quantity
 };
 
-// PCL SHOTLocalReferenceFrameEstimation::getLocalRF for the key point `centre`
-// over its neighbourhood (nn, d2) on `surface` at radius `r`. False when PCL
-// returns a NaN frame.
-bool local_rf(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const reglab::Neighbourhood& nn,
-              double r, Scratch& s, Eigen::Matrix3f& rf) {
-  const float* d2 = nn.sq_distance;
-  auto& vij = s.vij;
-  if (vij.rows() < static_cast<long>(nn.size())) vij.resize(static_cast<long>(nn.size()), 4);
+// PCL SHOTLocalReferenceFrameEstimation::getLocalRF over the n neighbours
+// gathered in f (their offsets from the key point, f.dx, f.dy, f.dz, and
+// distances, f.distance) at radius `r`. False when PCL returns a NaN frame.
+bool local_rf(const Frames& f, size_t n, double r, Scratch& s, Eigen::Matrix3f& rf) {
+  if (s.v0.size() < n) s.v0.resize(n), s.v1.resize(n), s.v2.resize(n);
+  double* v0 = s.v0.data();  // PCL's vij, the neighbours other than the key point, in double
+  double* v1 = s.v1.data();
+  double* v2 = s.v2.data();
   // PCL's cov_m += distance * (v^T v): Eigen makes it (distance v)^T v, element
   // (i, j) += v_j (distance v_i), and the solver reads the lower triangle only
   double c00 = 0, c10 = 0, c20 = 0, c11 = 0, c21 = 0, c22 = 0;
-  double distance = 0.0;
   double sum = 0.0;
   int valid_nn_points = 0;
-  for (size_t i_idx = 0; i_idx < nn.size(); ++i_idx) {
-    Eigen::Vector4f pt = surface[static_cast<size_t>(nn[i_idx])].getVector4fMap();
-    if (pt.head<3>() == central_point.head<3>()) continue;
-    const Eigen::Vector4d v = (pt - central_point).cast<double>();
-    vij.row(valid_nn_points) = v;
-    vij(valid_nn_points, 3) = 0;
-    distance = r - std::sqrt(static_cast<double>(d2[i_idx]));  // PCL: sqrt in double
-    const double w0 = distance * v[0], w1 = distance * v[1], w2 = distance * v[2];
-    c00 += v[0] * w0;
-    c10 += v[0] * w1;
-    c20 += v[0] * w2;
-    c11 += v[1] * w1;
-    c21 += v[1] * w2;
-    c22 += v[2] * w2;
+  for (size_t i_idx = 0; i_idx < n; ++i_idx) {
+    const float dx = f.dx[i_idx], dy = f.dy[i_idx], dz = f.dz[i_idx];
+    if ((dx == 0.0f) & (dy == 0.0f) & (dz == 0.0f)) continue;  // PCL: the point is the key point
+    const double a = dx, b = dy, c = dz;
+    v0[valid_nn_points] = a, v1[valid_nn_points] = b, v2[valid_nn_points] = c;
+    const double distance = r - f.distance[i_idx];
+    const double w0 = distance * a, w1 = distance * b, w2 = distance * c;
+    c00 += a * w0;
+    c10 += a * w1;
+    c20 += a * w2;
+    c11 += b * w1;
+    c21 += b * w2;
+    c22 += c * w2;
     sum += distance;
     valid_nn_points++;
   }
@@ -204,17 +211,18 @@ bool local_rf(const reglab::Cloud& surface, const Eigen::Vector4f& central_point
   const double& e3c = solver.eigenvalues()[2];
   if (!std::isfinite(e1c) || !std::isfinite(e2c) || !std::isfinite(e3c)) return false;
 
-  // Disambiguation
-  Eigen::Vector4d v1 = Eigen::Vector4d::Zero();
-  Eigen::Vector4d v3 = Eigen::Vector4d::Zero();
-  v1.head<3>().matrix() = solver.eigenvectors().col(2);
-  v3.head<3>().matrix() = solver.eigenvectors().col(0);
+  // Disambiguation. PCL's vij.row(ne).dot(axis), 4 doubles whose last are 0, is
+  // (v0 a0 + v1 a1) + v2 a2 (Eigen's unrolled sum, (e0 + e1) + (e2 + e3), with
+  // e3 = 0: only the sign is used, and a zero's sign does not change it)
+  Eigen::Vector3d tangent = solver.eigenvectors().col(2);
+  Eigen::Vector3d normal = solver.eigenvectors().col(0);
+  const auto dot = [&](int ne, const Eigen::Vector3d& axis) {
+    return (v0[ne] * axis[0] + v1[ne] * axis[1]) + v2[ne] * axis[2];
+  };
   int plusNormal = 0, plusTangentDirection1 = 0;
   for (int ne = 0; ne < valid_nn_points; ne++) {
-    double dp = vij.row(ne).dot(v1);
-    if (dp >= 0) plusTangentDirection1++;
-    dp = vij.row(ne).dot(v3);
-    if (dp >= 0) plusNormal++;
+    plusTangentDirection1 += dot(ne, tangent) >= 0;
+    plusNormal += dot(ne, normal) >= 0;
   }
   // PCL's sign disambiguation of an axis: towards the majority of the neighbours,
   // at a tie towards the majority of the 5 around the median one
@@ -224,16 +232,16 @@ bool local_rf(const reglab::Cloud& surface, const Eigen::Vector4f& central_point
       const int points = 5;
       const int medianIndex = valid_nn_points / 2;
       for (int i = -points / 2; i <= points / 2; i++)
-        if (vij.row(medianIndex - i).dot(axis) > 0) plus++;
+        if (dot(medianIndex - i, axis) > 0) plus++;
       if (plus < points / 2 + 1) axis *= -1;
     } else if (plus < 0) {
       axis *= -1;
     }
   };
-  disambiguate(plusTangentDirection1, v1);  // tangent
-  disambiguate(plusNormal, v3);             // normal
-  rf.row(0).matrix() = v1.head<3>().cast<float>();
-  rf.row(2).matrix() = v3.head<3>().cast<float>();
+  disambiguate(plusTangentDirection1, tangent);
+  disambiguate(plusNormal, normal);
+  rf.row(0).matrix() = tangent.cast<float>();
+  rf.row(2).matrix() = normal.cast<float>();
   rf.row(1).matrix() = rf.row(2).cross(rf.row(0));
   return rf.allFinite();
 }
@@ -271,12 +279,10 @@ struct Radii {
 #endif
 
 REGLAB_LANES void angle_lanes(const double* __restrict x, const double* __restrict y, const double* __restrict z,
-                              double* __restrict distance, double* __restrict inclination,
+                              const double* __restrict distance, double* __restrict inclination,
                               double* __restrict azimuth, size_t n) {
   for (size_t i = 0; i < n; ++i) {
-    const double d = std::sqrt(distance[i]);  // PCL: sqrt in double (distance: squared on entry)
-    const double c = z[i] / d;
-    distance[i] = d;
+    const double c = z[i] / distance[i];
     inclination[i] = reglab::shot_math::acos(c < -1.0 ? -1.0 : (c > 1.0 ? 1.0 : c));
     azimuth[i] = reglab::shot_math::atan2(y[i], x[i]);
   }
@@ -331,6 +337,63 @@ REGLAB_LANES void share_lanes(const double* __restrict x, const double* __restri
   }
 }
 
+// The neighbours in the LRF: PCL's float dot products in Eigen's order for a
+// Vector4f, (d0 f0 + d2 f2) + (d1 f1 + d3 f3) with d3 f3 = 0 for the positions
+// (values below 1e-30 set to 0, "to avoid numerical problems") and the normal's
+// n3 f3 kept (a NaN there is PCL's NaN bin), and PCL's createBinDistanceShape.
+// dx, dy, dz and nx are overwritten (the float coordinates, the float cosine).
+REGLAB_LANES void frame_of(float* __restrict dx, float* __restrict dy, float* __restrict dz,
+                           float* __restrict nx, const float* __restrict ny, const float* __restrict nz,
+                           const float* __restrict nw, const float* rf, double* __restrict x,
+                           double* __restrict y, double* __restrict z, double* __restrict shape, size_t n) {
+  const float x0 = rf[0], x1 = rf[1], x2 = rf[2], y0 = rf[3], y1 = rf[4], y2 = rf[5], z0 = rf[6], z1 = rf[7],
+              z2 = rf[8];
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const auto finite = [](float v) { return std::abs(v) <= std::numeric_limits<float>::max(); };
+  for (size_t i = 0; i < n; ++i) {  // in float, in place: the dots
+    const float px = (dx[i] * x0 + dz[i] * x2) + (dy[i] * x1 + 0.0f);
+    const float py = (dx[i] * y0 + dz[i] * y2) + (dy[i] * y1 + 0.0f);
+    const float pz = (dx[i] * z0 + dz[i] * z2) + (dy[i] * z1 + 0.0f);
+    const float cosine = (nx[i] * z0 + nz[i] * z2) + (ny[i] * z1 + nw[i] * 0.0f);
+    dx[i] = px, dy[i] = py, dz[i] = pz;
+    nx[i] = (finite(nx[i]) & finite(ny[i]) & finite(nz[i])) ? cosine : nan;
+  }
+  const auto flush = [](double v) { return std::abs(v) < 1E-30 ? 0.0 : v; };
+  for (size_t i = 0; i < n; ++i) {  // in double
+    x[i] = flush(dx[i]);
+    y[i] = flush(dy[i]);
+    z[i] = flush(dz[i]);
+    double cosine = nx[i];
+    cosine = cosine > 1.0 ? 1.0 : cosine;
+    cosine = cosine < -1.0 ? -1.0 : cosine;
+    const double bin = ((1.0 + cosine) * kShapeBins) / 2;
+    shape[i] = bin == bin ? bin : -1.0;  // PCL skips a neighbour whose bin is not finite (NaN: no normal)
+  }
+}
+
+// PCL SHOTColorEstimation's colour bins: the L1 distance of the neighbours' CIELab
+// colours from the reference's (in float, as PCL computes it).
+REGLAB_LANES void colour_of(const float* __restrict L, const float* __restrict A, const float* __restrict B,
+                            float ref_l, float ref_a, float ref_b, double* __restrict colour, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    double d = (std::fabs(ref_l - L[i]) + ((std::fabs(ref_a - A[i]) + std::fabs(ref_b - B[i])) / 2)) / 3;
+    d = d > 1.0 ? 1.0 : d;
+    d = d < 0.0 ? 0.0 : d;
+    colour[i] = d * kColourBins;
+  }
+}
+
+// The neighbours' distances, PCL's sqrt in double of the search's float squares.
+REGLAB_LANES void distance_of(const float* __restrict d2, double* __restrict distance, size_t n) {
+  for (size_t i = 0; i < n; ++i) distance[i] = std::sqrt(static_cast<double>(d2[i]));
+}
+
+REGLAB_LANES void bins_lanes(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
+  frame_of(f.dx.data(), f.dy.data(), f.dz.data(), f.nx.data(), f.ny.data(), f.nz.data(), f.nw.data(), rf,
+           f.x.data(), f.y.data(), f.z.data(), f.shape.data(), n);
+  if (colour) colour_of(f.L.data(), f.A.data(), f.B.data(), ref.L, ref.a, ref.b, f.colour.data(), n);
+}
+
 REGLAB_LANES void geometry_lanes(Frames& f, const double* shape, const Radii& R, size_t n) {
   angle_lanes(f.x.data(), f.y.data(), f.z.data(), f.distance.data(), f.inclination.data(), f.azimuth.data(), n);
   share_lanes(f.x.data(), f.y.data(), f.z.data(), f.distance.data(), f.inclination.data(), f.azimuth.data(), shape, R,
@@ -370,9 +433,19 @@ REGLAB_LANES void channel_lanes(Frames& f, const double* value, int bins, size_t
              f.neighbour_bin.data(), f.neighbour_share.data(), f.own.data(), n);
 }
 
+void distances_baseline(Frames& f, const float* d2, size_t n) { distance_of(d2, f.distance.data(), n); }
+void bins_baseline(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
+  bins_lanes(f, rf, colour, ref, n);
+}
 void geometry_baseline(Frames& f, const double* shape, const Radii& R, size_t n) { geometry_lanes(f, shape, R, n); }
 void channel_baseline(Frames& f, const double* value, int bins, size_t n) { channel_lanes(f, value, bins, n); }
 #if defined(__GNUC__) && defined(__x86_64__)
+__attribute__((target("avx2"))) void distances_avx2(Frames& f, const float* d2, size_t n) {
+  distance_of(d2, f.distance.data(), n);
+}
+__attribute__((target("avx2"))) void bins_avx2(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
+  bins_lanes(f, rf, colour, ref, n);
+}
 __attribute__((target("avx2"))) void geometry_avx2(Frames& f, const double* shape, const Radii& R, size_t n) {
   geometry_lanes(f, shape, R, n);
 }
@@ -383,6 +456,18 @@ const bool kAvx2 = reglab::cpu_has_avx2();
 #else
 const bool kAvx2 = false;
 #endif
+void distances(Frames& f, const float* d2, size_t n) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (kAvx2) return distances_avx2(f, d2, n);
+#endif
+  distances_baseline(f, d2, n);
+}
+void bins(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (kAvx2) return bins_avx2(f, rf, colour, ref, n);
+#endif
+  bins_baseline(f, rf, colour, ref, n);
+}
 void geometry(Frames& f, const double* shape, const Radii& R, size_t n) {
 #if defined(__GNUC__) && defined(__x86_64__)
   if (kAvx2) return geometry_avx2(f, shape, R, n);
@@ -412,17 +497,12 @@ void add_channel(const Frames& f, int offset, int stride, size_t n, float* shot)
   }
 }
 
-// PCL's interpolation (above) of the neighbourhood `nn` of `central_point` in the
-// LRF `rf`, shape and colour bins precomputed in s.shape / s.colour, into `shot`
-// (dim floats, zero on entry). The neighbours' positions in the LRF are PCL's
-// float dot products in Eigen's order for a Vector4f, (d0 f0 + d2 f2) + (d1 f1 +
-// d3 f3) with d3 f3 = 0, and values below 1e-30 set to 0 ("to avoid numerical
-// problems"). Entries a skipped neighbour would not have (no azimuth on the LRF's
-// z axis, no angle at distance 0) are computed anyway and never added.
+// One key point's neighbourhood `nn` into f, one array per quantity: each
+// neighbour's offset from the key point (PCL's Vector4f difference), normal and
+// (kColour) CIELab colour, and its distance.
 template <bool kColour>
-void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_point, const Eigen::Matrix3f& rf,
-                 const reglab::Neighbourhood& nn, const Radii& R, Scratch& s, float* shot) {
-  Frames& f = s.frames;
+void gather(const reglab::Cloud& surface, const std::vector<Lab>& lab, const Eigen::Vector4f& central_point,
+            const reglab::Neighbourhood& nn, Frames& f) {
   const size_t n = nn.size();
   f.resize(n);
   for (size_t i = 0; i < n; ++i) {
@@ -430,24 +510,31 @@ void interpolate(const reglab::Cloud& surface, const Eigen::Vector4f& central_po
     f.dx[i] = p.x - central_point[0];
     f.dy[i] = p.y - central_point[1];
     f.dz[i] = p.z - central_point[2];
+    f.nx[i] = p.data_n[0];
+    f.ny[i] = p.data_n[1];
+    f.nz[i] = p.data_n[2];
+    f.nw[i] = p.data_n[3];
+    if constexpr (kColour) {
+      const Lab& c = lab[static_cast<size_t>(nn[i])];
+      f.L[i] = c.L, f.A[i] = c.a, f.B[i] = c.b;
+    }
   }
-  const float x0 = rf(0, 0), x1 = rf(0, 1), x2 = rf(0, 2);
-  const float y0 = rf(1, 0), y1 = rf(1, 1), y2 = rf(1, 2);
-  const float z0 = rf(2, 0), z1 = rf(2, 1), z2 = rf(2, 2);
-  const float* d2 = nn.sq_distance;
-  const auto flush = [](double v) { return std::abs(v) < 1E-30 ? 0.0 : v; };
-  for (size_t i = 0; i < n; ++i) {
-    const float dx = f.dx[i], dy = f.dy[i], dz = f.dz[i];
-    f.x[i] = flush((dx * x0 + dz * x2) + (dy * x1 + 0.0f));
-    f.y[i] = flush((dx * y0 + dz * y2) + (dy * y1 + 0.0f));
-    f.z[i] = flush((dx * z0 + dz * z2) + (dy * z1 + 0.0f));
-    f.distance[i] = static_cast<double>(d2[i]);
-  }
-  geometry(f, s.shape.data(), R, n);
-  channel(f, s.shape.data(), kShapeBins, n);
+  distances(f, nn.sq_distance, n);
+}
+
+// PCL's interpolation (above) of the n neighbours gathered in f, in the LRF `rf`,
+// into `shot` (dim floats, zero on entry). Entries a skipped neighbour would not
+// have (no azimuth on the LRF's z axis, no angle at distance 0) are computed
+// anyway and never added.
+template <bool kColour>
+void interpolate(Frames& f, size_t n, const Lab& ref, const Eigen::Matrix3f& rf, const Radii& R, float* shot) {
+  const float frame[9] = {rf(0, 0), rf(0, 1), rf(0, 2), rf(1, 0), rf(1, 1), rf(1, 2), rf(2, 0), rf(2, 1), rf(2, 2)};
+  bins(f, frame, kColour, ref, n);
+  geometry(f, f.shape.data(), R, n);
+  channel(f, f.shape.data(), kShapeBins, n);
   add_channel(f, 0, kShapeBins + 1, n, shot);
   if constexpr (kColour) {
-    channel(f, s.colour.data(), kColourBins, n);
+    channel(f, f.colour.data(), kColourBins, n);
     add_channel(f, kShapeDim, kColourBins + 1, n, shot);
   }
 }
@@ -492,35 +579,9 @@ double normalise(float* shot) {
 // float square is 0 (or infinite) leaves 0 / 0, x / 0 (or x / inf = 0 everywhere)
 // in PCL's column, and a NaN bin makes the norm NaN.
 template <bool kColour>
-double point_shot(const reglab::Cloud& surface, const std::vector<Lab>& lab, const Eigen::Vector4f& central_point,
-                const Lab& ref, const Eigen::Matrix3f& rf, const reglab::Neighbourhood& nn, const Radii& R, Scratch& s,
-                float* shot) {
+double point_shot(Frames& f, size_t n, const Lab& ref, const Eigen::Matrix3f& rf, const Radii& R, float* shot) {
   constexpr int dim = kColour ? kColourDim : kShapeDim;
-  // createBinDistanceShape
-  s.shape.resize(nn.size());
-  const Eigen::Vector4f current_frame_z(rf(2, 0), rf(2, 1), rf(2, 2), 0);
-  for (size_t i_idx = 0; i_idx < nn.size(); ++i_idx) {
-    const Eigen::Vector4f& normal_vec = surface[static_cast<size_t>(nn[i_idx])].getNormalVector4fMap();
-    if (!std::isfinite(normal_vec[0]) || !std::isfinite(normal_vec[1]) || !std::isfinite(normal_vec[2])) {
-      s.shape[i_idx] = -1;  // not on a surface_with_normals; PCL skips it (NaN there), as interpolate does
-    } else {
-      double cosineDesc = normal_vec.dot(current_frame_z);
-      if (cosineDesc > 1.0) cosineDesc = 1.0;
-      if (cosineDesc < -1.0) cosineDesc = -1.0;
-      s.shape[i_idx] = ((1.0 + cosineDesc) * kShapeBins) / 2;
-    }
-  }
-  if constexpr (kColour) {
-    s.colour.resize(nn.size());
-    for (size_t i_idx = 0; i_idx < nn.size(); ++i_idx) {
-      const Lab& c = lab[static_cast<size_t>(nn[i_idx])];
-      double colorDistance = (std::fabs(ref.L - c.L) + ((std::fabs(ref.a - c.a) + std::fabs(ref.b - c.b)) / 2)) / 3;
-      if (colorDistance > 1.0) colorDistance = 1.0;
-      if (colorDistance < 0.0) colorDistance = 0.0;
-      s.colour[i_idx] = colorDistance * kColourBins;
-    }
-  }
-  interpolate<kColour>(surface, central_point, rf, nn, R, s, shot);
+  interpolate<kColour>(f, n, ref, rf, R, shot);
   return normalise<dim>(shot);
 }
 
@@ -591,7 +652,8 @@ class Shot : public reglab::Descriptor {
       index.visit_neighbours(queries, lrf_radius, nthreads, true, [&](size_t q, const reglab::Neighbourhood& nn) {
         thread_local Scratch s;
         const Eigen::Vector4f central_point = (*keypoints)[static_cast<size_t>(finite[q])].getVector4fMap();
-        if (local_rf(surface, central_point, nn, lrf_radius, s, lrf[q])) status[q] = 4;
+        gather<false>(surface, lab, central_point, nn, s.frames);
+        if (local_rf(s.frames, nn.size(), lrf_radius, s, lrf[q])) status[q] = 4;
       });
     index.visit_neighbours(queries, radius, nthreads, true, [&](size_t q, const reglab::Neighbourhood& nn) {
       thread_local Scratch s;
@@ -599,8 +661,12 @@ class Shot : public reglab::Descriptor {
       const reglab::Point& input = (*keypoints)[i];
       const Eigen::Vector4f central_point = input.getVector4fMap();
       Eigen::Matrix3f rf;
+      if (color)
+        gather<true>(surface, lab, central_point, nn, s.frames);
+      else
+        gather<false>(surface, lab, central_point, nn, s.frames);
       if (shared) {
-        if (!local_rf(surface, central_point, nn, lrf_radius, s, rf)) return;  // status 1
+        if (!local_rf(s.frames, nn.size(), lrf_radius, s, rf)) return;  // status 1
       } else {
         if (status[q] != 4) return;  // no valid LRF
         rf = lrf[q];
@@ -611,10 +677,9 @@ class Shot : public reglab::Descriptor {
       }
       status[q] = 0;
       float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
-      const double norm =
-          color ? point_shot<true>(surface, lab, central_point, rgb_to_cielab(input.r, input.g, input.b), rf, nn, R,
-                                   s, column)
-                : point_shot<false>(surface, lab, central_point, Lab{}, rf, nn, R, s, column);
+      const double norm = color ? point_shot<true>(s.frames, nn.size(), rgb_to_cielab(input.r, input.g, input.b), rf,
+                                                   R, column)
+                                : point_shot<false>(s.frames, nn.size(), Lab{}, rf, R, column);
       if (!(std::isfinite(norm) && norm > 0)) {
         status[q] = 3;
         d.data.col(static_cast<long>(i)).setZero();
