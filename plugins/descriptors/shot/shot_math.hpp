@@ -35,36 +35,33 @@ constexpr double kPio2Hi = 1.5707963267948966, kPio2Lo = 6.123233995736766e-17;
 constexpr double kPio4Hi = 0.7853981633974483, kPio4Lo = 3.061616997868383e-17;
 constexpr double kTanPi8 = 0.41421356237309503;
 
+// The polynomials are evaluated by Estrin's scheme (pairs, then pairs of pairs
+// with s^2, s^4, s^8): four levels of dependent operations where Horner's rule
+// has twelve, so the lanes of a vectorised loop do not wait on one chain.
+
 // (asin(sqrt(s)) - sqrt(s)) / s^1.5 on [0, 1/4]
 REGLAB_SHOT_INLINE double asin_p(double s) {
-  double p = 0.028757851367421566;
-  p = p * s - 0.014851887071247204;
-  p = p * s + 0.01740087944269402;
-  p = p * s + 0.005457506718640358;
-  p = p * s + 0.01032281435018578;
-  p = p * s + 0.011479177415184906;
-  p = p * s + 0.013971212973552933;
-  p = p * s + 0.017352392720869973;
-  p = p * s + 0.02237217294214989;
-  p = p * s + 0.030381944138531247;
-  p = p * s + 0.04464285714635543;
-  p = p * s + 0.07499999999998433;
-  return p * s + 0.16666666666666669;
+  const double s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
+  const double e0 = 0.16666666666666669 + 0.07499999999998433 * s;
+  const double e1 = 0.04464285714635543 + 0.030381944138531247 * s;
+  const double e2 = 0.02237217294214989 + 0.017352392720869973 * s;
+  const double e3 = 0.013971212973552933 + 0.011479177415184906 * s;
+  const double e4 = 0.01032281435018578 + 0.005457506718640358 * s;
+  const double e5 = 0.01740087944269402 - 0.014851887071247204 * s;
+  const double f0 = e0 + e1 * s2, f1 = e2 + e3 * s2, f2 = e4 + e5 * s2;
+  return (f0 + f1 * s4) + (f2 + 0.028757851367421566 * s4) * s8;
 }
 
 // (atan(sqrt(v)) - sqrt(v)) / v^1.5 on [0, tan^2(pi/8)]
 REGLAB_SHOT_INLINE double atan_q(double v) {
-  double q = -0.01917688711906226;
-  q = q * v + 0.03923165829558719;
-  q = q * v - 0.0508544973794026;
-  q = q * v + 0.0585814891280221;
-  q = q * v - 0.06664511447381948;
-  q = q * v + 0.07692183190826087;
-  q = q * v - 0.09090904578123903;
-  q = q * v + 0.11111111015256361;
-  q = q * v - 0.14285714284666542;
-  q = q * v + 0.1999999999999552;
-  return q * v - 0.3333333333333333;
+  const double v2 = v * v, v4 = v2 * v2, v8 = v4 * v4;
+  const double e0 = -0.3333333333333333 + 0.1999999999999552 * v;
+  const double e1 = -0.14285714284666542 + 0.11111111015256361 * v;
+  const double e2 = -0.09090904578123903 + 0.07692183190826087 * v;
+  const double e3 = -0.06664511447381948 + 0.0585814891280221 * v;
+  const double e4 = -0.0508544973794026 + 0.03923165829558719 * v;
+  const double f0 = e0 + e1 * v2, f1 = e2 + e3 * v2;
+  return (f0 + f1 * v4) + (e4 - 0.01917688711906226 * v2) * v8;
 }
 
 // acos(c) for c in [-1, 1] (NaN for NaN).
