@@ -146,30 +146,38 @@ struct Frames {
   std::vector<int> radial_to, incl_to, azimuth_to; // the sector the share goes to, -1 for none
   std::vector<float> radial_share, incl_share, azimuth_share;
   std::vector<double> radial_weight, incl_weight, azimuth_weight;  // the own bin's terms (azimuth: 0 for none)
-  std::vector<char> skip;                          // PCL's continue: no normal, or at distance 0
-  // one channel (shape or colour) at a time
-  std::vector<int> step, neighbour_bin;
-  std::vector<float> neighbour_share, own;
+  std::vector<int> skip;                           // PCL's continue: no normal, or at distance 0
+  // Per channel (shape, colour), the five bins each neighbour adds to and the
+  // floats it adds (PCL's order: the cosine's neighbour bin, the radial,
+  // inclination and azimuth shares, the own bin), the spare float at dim for
+  // those PCL does not make. The shares' floats are the ones above.
+  struct Channel {
+    std::vector<int> to[5];
+    std::vector<float> neighbour_share, own;
+  } channel[2];
   // room for n neighbours: the arrays only grow (their entries are all written
   // before they are read), so a smaller neighbourhood after a larger one
   // neither frees nor zero-fills
   void resize(size_t n) {
     if (skip.size() >= n) return;
-    for (auto* v : {&dx, &dy, &dz, &nx, &ny, &nz, &nw, &L, &A, &B, &radial_share, &incl_share, &azimuth_share,
-                    &neighbour_share, &own})
+    for (auto* v : {&dx, &dy, &dz, &nx, &ny, &nz, &nw, &L, &A, &B, &radial_share, &incl_share, &azimuth_share})
       v->resize(n);
+    for (auto& c : channel) {
+      for (auto& v : c.to) v.resize(n);
+      c.neighbour_share.resize(n), c.own.resize(n);
+    }
     for (auto* v : {&x, &y, &z, &distance, &shape, &colour, &inclination, &azimuth, &radial_weight, &incl_weight,
                     &azimuth_weight})
       v->resize(n);
-    for (auto* v : {&sector, &radial_to, &incl_to, &azimuth_to, &step, &neighbour_bin}) v->resize(n);
-    skip.resize(n);
+    for (auto* v : {&sector, &radial_to, &incl_to, &azimuth_to, &skip}) v->resize(n);
   }
 };
 
 // Per-thread scratch, sized on first use.
 struct Scratch {
-  std::vector<double> v0, v1, v2;  // local_rf's neighbours
-  Frames frames;                   // the neighbourhood, one array per quantity
+  std::vector<double> v0, v1, v2;               // local_rf's neighbours
+  Frames frames;                                // the neighbourhood, one array per quantity
+  std::vector<float> hist{std::vector<float>(kColourDim + 1)};  // the histogram, and the spare float
 };
 
 // PCL SHOTLocalReferenceFrameEstimation::getLocalRF over the n neighbours
@@ -295,7 +303,7 @@ REGLAB_LANES void share_lanes(const double* __restrict x, const double* __restri
                               int* __restrict azimuth_to, float* __restrict radial_share,
                               float* __restrict incl_share, float* __restrict azimuth_share,
                               double* __restrict radial_weight, double* __restrict incl_weight,
-                              double* __restrict azimuth_weight, char* __restrict skip, size_t n) {
+                              double* __restrict azimuth_weight, int* __restrict skip, size_t n) {
   for (size_t i = 0; i < n; ++i) {
     const double xi = x[i], yi = y[i], zi = z[i], d = distance[i];
     skip[i] = (shape[i] < 0) | near_zero(d);  // PCL's continue: no normal (bin -1 here), distance 0
@@ -403,22 +411,27 @@ REGLAB_LANES void geometry_lanes(Frames& f, const double* shape, const Radii& R,
 }
 
 // One channel's bins (`bins` of them, values 0 to bins: PCL's binDistance; -1 for
-// a neighbour without a normal, skipped).
-REGLAB_LANES void channel_of(const double* __restrict value, int bins, const double* __restrict radial_weight,
+// a neighbour without a normal, skipped): the five bins each neighbour adds to
+// (sectors of `stride` floats from `offset`; `spare` for a share PCL does not
+// make, and for all five of a skipped neighbour) and the two floats of its own.
+REGLAB_LANES void channel_of(const double* __restrict value, int bins, int stride, int offset, int spare,
+                             const int* __restrict sector, const int* __restrict radial_to,
+                             const int* __restrict incl_to, const int* __restrict azimuth_to,
+                             const int* __restrict skip, const double* __restrict radial_weight,
                              const double* __restrict incl_weight, const double* __restrict azimuth_weight,
-                             int* __restrict step, int* __restrict neighbour_bin, float* __restrict neighbour_share,
-                             float* __restrict own, size_t n) {
+                             int* __restrict to0, int* __restrict to1, int* __restrict to2, int* __restrict to3,
+                             int* __restrict to4, float* __restrict neighbour_share, float* __restrict own, size_t n) {
+  // in double lanes: the bin (to4 for now) and its neighbour bin (to0), the floats
   for (size_t i = 0; i < n; ++i) {
     const double v = value[i];
     const int st = static_cast<int>(v + 0.5);  // PCL floor(v + 0.5), of v >= 0 (or -1: skipped, unused)
-    const double step_d = st;
-    const double bin = v - step_d;
-    // PCL: (st + 1) % bins or (st - 1 + bins) % bins, each below 2 bins (in double
-    // lanes, as the doubles they select on)
-    double nb = bin > 0 ? step_d + 1 : step_d - 1 + bins;
+    const double step = st;
+    const double bin = v - step;
+    // PCL: (st + 1) % bins or (st - 1 + bins) % bins, each below 2 bins
+    double nb = bin > 0 ? step + 1 : step - 1 + bins;
     nb -= nb >= bins ? bins : 0;
-    step[i] = st;
-    neighbour_bin[i] = static_cast<int>(nb);
+    to4[i] = st;
+    to0[i] = static_cast<int>(nb);
     neighbour_share[i] = static_cast<float>(std::abs(bin));
     double w = 1 - std::abs(bin);
     w += radial_weight[i];
@@ -426,11 +439,25 @@ REGLAB_LANES void channel_of(const double* __restrict value, int bins, const dou
     w += azimuth_weight[i];
     own[i] = static_cast<float>(w);
   }
+  // in int lanes: the five bins
+  for (size_t i = 0; i < n; ++i) {
+    const int st = to4[i], nb = to0[i], base = offset + sector[i] * stride, skipped = skip[i];
+    to0[i] = skipped ? spare : base + nb;
+    to1[i] = (skipped | (radial_to[i] < 0)) ? spare : offset + radial_to[i] * stride + st;
+    to2[i] = (skipped | (incl_to[i] < 0)) ? spare : offset + incl_to[i] * stride + st;
+    to3[i] = (skipped | (azimuth_to[i] < 0)) ? spare : offset + azimuth_to[i] * stride + st;
+    to4[i] = skipped ? spare : base + st;
+  }
 }
 
-REGLAB_LANES void channel_lanes(Frames& f, const double* value, int bins, size_t n) {
-  channel_of(value, bins, f.radial_weight.data(), f.incl_weight.data(), f.azimuth_weight.data(), f.step.data(),
-             f.neighbour_bin.data(), f.neighbour_share.data(), f.own.data(), n);
+// Channel c's bins of `value` (kShapeBins for the shape, kColourBins for the colour).
+REGLAB_LANES void channel_lanes(Frames& f, int c, const double* value, size_t n) {
+  const int bins = c == 0 ? kShapeBins : kColourBins, offset = c == 0 ? 0 : kShapeDim;
+  auto& ch = f.channel[c];
+  channel_of(value, bins, bins + 1, offset, kColourDim, f.sector.data(), f.radial_to.data(), f.incl_to.data(),
+             f.azimuth_to.data(), f.skip.data(), f.radial_weight.data(), f.incl_weight.data(),
+             f.azimuth_weight.data(), ch.to[0].data(), ch.to[1].data(), ch.to[2].data(), ch.to[3].data(),
+             ch.to[4].data(), ch.neighbour_share.data(), ch.own.data(), n);
 }
 
 void distances_baseline(Frames& f, const float* d2, size_t n) { distance_of(d2, f.distance.data(), n); }
@@ -438,7 +465,7 @@ void bins_baseline(Frames& f, const float* rf, bool colour, const Lab& ref, size
   bins_lanes(f, rf, colour, ref, n);
 }
 void geometry_baseline(Frames& f, const double* shape, const Radii& R, size_t n) { geometry_lanes(f, shape, R, n); }
-void channel_baseline(Frames& f, const double* value, int bins, size_t n) { channel_lanes(f, value, bins, n); }
+void channel_baseline(Frames& f, int c, const double* value, size_t n) { channel_lanes(f, c, value, n); }
 #if defined(__GNUC__) && defined(__x86_64__)
 __attribute__((target("avx2"))) void distances_avx2(Frames& f, const float* d2, size_t n) {
   distance_of(d2, f.distance.data(), n);
@@ -449,8 +476,8 @@ __attribute__((target("avx2"))) void bins_avx2(Frames& f, const float* rf, bool 
 __attribute__((target("avx2"))) void geometry_avx2(Frames& f, const double* shape, const Radii& R, size_t n) {
   geometry_lanes(f, shape, R, n);
 }
-__attribute__((target("avx2"))) void channel_avx2(Frames& f, const double* value, int bins, size_t n) {
-  channel_lanes(f, value, bins, n);
+__attribute__((target("avx2"))) void channel_avx2(Frames& f, int c, const double* value, size_t n) {
+  channel_lanes(f, c, value, n);
 }
 const bool kAvx2 = reglab::cpu_has_avx2();
 #else
@@ -474,26 +501,32 @@ void geometry(Frames& f, const double* shape, const Radii& R, size_t n) {
 #endif
   geometry_baseline(f, shape, R, n);
 }
-void channel(Frames& f, const double* value, int bins, size_t n) {
+void channel(Frames& f, int c, const double* value, size_t n) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kAvx2) return channel_avx2(f, value, bins, n);
+  if (kAvx2) return channel_avx2(f, c, value, n);
 #endif
-  channel_baseline(f, value, bins, n);
+  channel_baseline(f, c, value, n);
 }
 
-// The scalar pass: one channel's five floats per neighbour into `shot` (at
-// `offset`, sectors of `stride` floats).
-void add_channel(const Frames& f, int offset, int stride, size_t n, float* shot) {
-  float spare = 0;
+// The scalar pass: each neighbour's five floats per channel (kChannels: 1 for
+// SHOT, 2 for SHOT-colour) into `hist` (dim + 1 floats: the last is the spare).
+template <int kChannels>
+void add_shares(const Frames& f, size_t n, float* hist) {
+  const Frames::Channel& s = f.channel[0];
+  const Frames::Channel& c = f.channel[kChannels - 1];
   for (size_t i = 0; i < n; ++i) {
-    if (f.skip[i]) continue;
-    const int step = f.step[i];
-    float* sector = shot + offset + f.sector[i] * stride;
-    sector[f.neighbour_bin[i]] += f.neighbour_share[i];
-    *(f.radial_to[i] >= 0 ? shot + offset + f.radial_to[i] * stride + step : &spare) += f.radial_share[i];
-    *(f.incl_to[i] >= 0 ? shot + offset + f.incl_to[i] * stride + step : &spare) += f.incl_share[i];
-    *(f.azimuth_to[i] >= 0 ? shot + offset + f.azimuth_to[i] * stride + step : &spare) += f.azimuth_share[i];
-    sector[step] += f.own[i];
+    hist[s.to[0][i]] += s.neighbour_share[i];
+    hist[s.to[1][i]] += f.radial_share[i];
+    hist[s.to[2][i]] += f.incl_share[i];
+    hist[s.to[3][i]] += f.azimuth_share[i];
+    hist[s.to[4][i]] += s.own[i];
+    if constexpr (kChannels == 2) {
+      hist[c.to[0][i]] += c.neighbour_share[i];
+      hist[c.to[1][i]] += f.radial_share[i];
+      hist[c.to[2][i]] += f.incl_share[i];
+      hist[c.to[3][i]] += f.azimuth_share[i];
+      hist[c.to[4][i]] += c.own[i];
+    }
   }
 }
 
@@ -523,20 +556,17 @@ void gather(const reglab::Cloud& surface, const std::vector<Lab>& lab, const Eig
 }
 
 // PCL's interpolation (above) of the n neighbours gathered in f, in the LRF `rf`,
-// into `shot` (dim floats, zero on entry). Entries a skipped neighbour would not
-// have (no azimuth on the LRF's z axis, no angle at distance 0) are computed
-// anyway and never added.
+// into `hist` (dim + 1 floats, zero on entry; the last is the spare). Entries a
+// skipped neighbour would not have (no azimuth on the LRF's z axis, no angle at
+// distance 0) are computed anyway and never added.
 template <bool kColour>
-void interpolate(Frames& f, size_t n, const Lab& ref, const Eigen::Matrix3f& rf, const Radii& R, float* shot) {
+void interpolate(Frames& f, size_t n, const Lab& ref, const Eigen::Matrix3f& rf, const Radii& R, float* hist) {
   const float frame[9] = {rf(0, 0), rf(0, 1), rf(0, 2), rf(1, 0), rf(1, 1), rf(1, 2), rf(2, 0), rf(2, 1), rf(2, 2)};
   bins(f, frame, kColour, ref, n);
   geometry(f, f.shape.data(), R, n);
-  channel(f, f.shape.data(), kShapeBins, n);
-  add_channel(f, 0, kShapeBins + 1, n, shot);
-  if constexpr (kColour) {
-    channel(f, f.colour.data(), kColourBins, n);
-    add_channel(f, kShapeDim, kColourBins + 1, n, shot);
-  }
+  channel(f, 0, f.shape.data(), n);
+  if constexpr (kColour) channel(f, 1, f.colour.data(), n);
+  add_shares<kColour ? 2 : 1>(f, n, hist);
 }
 
 // PCL's normalizeHistogram: the histogram divided by its L2 norm, the square of
@@ -547,28 +577,28 @@ void interpolate(Frames& f, size_t n, const Lab& ref, const Eigen::Matrix3f& rf,
 // 20: PCL's chain of additions and the division were a third of SHOT-colour's
 // time on a small scene).
 template <int dim>
-REGLAB_LANES double normalise_lanes(float* shot) {
-  const double acc_norm = std::sqrt(reglab::shot_math::sum_of_squares<dim>(shot));
+REGLAB_LANES double normalise_lanes(const float* __restrict hist, float* __restrict shot) {
+  const double acc_norm = std::sqrt(reglab::shot_math::sum_of_squares<dim>(hist));
   const float norm = static_cast<float>(acc_norm);
-  for (int j = 0; j < dim; j++) shot[j] /= norm;
+  for (int j = 0; j < dim; j++) shot[j] = hist[j] / norm;
   return acc_norm;
 }
 template <int dim>
-double normalise_baseline(float* shot) {
-  return normalise_lanes<dim>(shot);
+double normalise_baseline(const float* hist, float* shot) {
+  return normalise_lanes<dim>(hist, shot);
 }
 #if defined(__GNUC__) && defined(__x86_64__)
 template <int dim>
-__attribute__((target("avx2"))) double normalise_avx2(float* shot) {
-  return normalise_lanes<dim>(shot);
+__attribute__((target("avx2"))) double normalise_avx2(const float* hist, float* shot) {
+  return normalise_lanes<dim>(hist, shot);
 }
 #endif
 template <int dim>
-double normalise(float* shot) {
+double normalise(const float* hist, float* shot) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kAvx2) return normalise_avx2<dim>(shot);
+  if (kAvx2) return normalise_avx2<dim>(hist, shot);
 #endif
-  return normalise_baseline<dim>(shot);
+  return normalise_baseline<dim>(hist, shot);
 }
 
 // PCL SHOTEstimation(Color)::computePointSHOT after the neighbour count check:
@@ -579,10 +609,12 @@ double normalise(float* shot) {
 // float square is 0 (or infinite) leaves 0 / 0, x / 0 (or x / inf = 0 everywhere)
 // in PCL's column, and a NaN bin makes the norm NaN.
 template <bool kColour>
-double point_shot(Frames& f, size_t n, const Lab& ref, const Eigen::Matrix3f& rf, const Radii& R, float* shot) {
+double point_shot(Scratch& s, size_t n, const Lab& ref, const Eigen::Matrix3f& rf, const Radii& R, float* shot) {
   constexpr int dim = kColour ? kColourDim : kShapeDim;
-  interpolate<kColour>(f, n, ref, rf, R, shot);
-  return normalise<dim>(shot);
+  float* hist = s.hist.data();  // kColourDim + 1 floats: the spare is the last
+  std::fill(hist, hist + dim, 0.0f);
+  interpolate<kColour>(s.frames, n, ref, rf, R, hist);
+  return normalise<dim>(hist, shot);
 }
 
 class Shot : public reglab::Descriptor {
@@ -677,9 +709,9 @@ class Shot : public reglab::Descriptor {
       }
       status[q] = 0;
       float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
-      const double norm = color ? point_shot<true>(s.frames, nn.size(), rgb_to_cielab(input.r, input.g, input.b), rf,
-                                                   R, column)
-                                : point_shot<false>(s.frames, nn.size(), Lab{}, rf, R, column);
+      const double norm = color ? point_shot<true>(s, nn.size(), rgb_to_cielab(input.r, input.g, input.b), rf, R,
+                                                   column)
+                                : point_shot<false>(s, nn.size(), Lab{}, rf, R, column);
       if (!(std::isfinite(norm) && norm > 0)) {
         status[q] = 3;
         d.data.col(static_cast<long>(i)).setZero();
