@@ -14,7 +14,7 @@
 //    searches twice, then the plugin's neighbour count, then the descriptor), each
 //    per-point query opening a FLANN parallel region;
 //  - the histogram accumulates in the output column; the output asks for
-//    transparent huge pages (zero_columns);
+//    transparent huge pages (columns);
 //  - the CIELab colour of every surface point once (PCL converts each neighbour's
 //    RGB again for every key point whose support contains it);
 //  - no per-key-point allocation (scratch buffers per thread);
@@ -113,15 +113,17 @@ Lab rgb_to_cielab(unsigned char R, unsigned char G, unsigned char B) {
   return out;
 }
 
-// A zero matrix of dim x n for the descriptors. SHOT's columns are large (352 or
-// 1344 floats: 20 MB for 3800 SHOT-colour key points), and the freshly mapped
-// zero pages Eigen's Zero() gets from calloc are faulted in one 4 KiB page at a
-// time on first write: measured 50 ms for 20 MB on the benchmark machine (a
-// virtual machine), more than the descriptors' own arithmetic. Where the kernel
-// allows it, the buffer asks for transparent huge pages (2 MiB; 7 ms for the same
-// 20 MB). Only how the pages are mapped changes, never a value.
-Eigen::MatrixXf zero_columns(long dim, long n) {
-  Eigen::MatrixXf m = Eigen::MatrixXf::Zero(dim, n);
+// The dim x n matrix of the descriptors, uninitialised: describe writes every
+// column once (a described key point's by the normalisation, every other one
+// zeroed at the end), so no pass zeroes it first. SHOT's columns are large (352
+// or 1344 floats: 20 MB for 3800 SHOT-colour key points), and fresh pages are
+// faulted in one 4 KiB page at a time on first write: measured 50 ms for 20 MB
+// on the benchmark machine (a virtual machine), more than the descriptors' own
+// arithmetic. Where the kernel allows it, the buffer asks for transparent huge
+// pages (2 MiB; 7 ms for the same 20 MB). Only how the pages are mapped changes,
+// never a value.
+Eigen::MatrixXf columns(long dim, long n) {
+  Eigen::MatrixXf m(dim, n);
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
   constexpr uintptr_t kPage = 4096;
   const size_t bytes = static_cast<size_t>(m.size()) * sizeof(float);
@@ -628,7 +630,7 @@ class Shot : public reglab::Descriptor {
     const bool color = colour_mode_ == "true" || (colour_mode_ == "auto" && reglab::has_colour(*frame.cloud));
     const long dim = color ? kColourDim : kShapeDim;
     reglab::Descriptors d;
-    d.data = zero_columns(dim, static_cast<long>(kp.size()));
+    d.data = columns(dim, static_cast<long>(kp.size()));
     d.valid.assign(kp.size(), false);
     if (kp.size() == 0) return d;
     reglab::support::require_points(frame, 1, "shot");
@@ -647,6 +649,7 @@ class Shot : public reglab::Descriptor {
     if (surface.size() < kMinNeighbours) {
       spdlog::info("shot: frame '{}' has {} points with normals; all {} key points are marked invalid", frame.id,
                    surface.size(), kp.size());
+      d.data.setZero();
       return d;
     }
     // The input points as PCL's estimators see them (support::keypoint_cloud):
@@ -708,14 +711,11 @@ class Shot : public reglab::Descriptor {
         return;
       }
       status[q] = 0;
-      float* column = d.data.col(static_cast<long>(i)).data();  // zero: the histogram accumulates here
+      float* column = d.data.col(static_cast<long>(i)).data();  // written whole by the normalisation
       const double norm = color ? point_shot<true>(s, nn.size(), rgb_to_cielab(input.r, input.g, input.b), rf, R,
                                                    column)
                                 : point_shot<false>(s, nn.size(), Lab{}, rf, R, column);
-      if (!(std::isfinite(norm) && norm > 0)) {
-        status[q] = 3;
-        d.data.col(static_cast<long>(i)).setZero();
-      }
+      if (!(std::isfinite(norm) && norm > 0)) status[q] = 3;
     });
     // a key point with a valid LRF of its own radius and no neighbour within
     // `radius` (never visited by the second search) has too few neighbours
@@ -728,6 +728,8 @@ class Shot : public reglab::Descriptor {
       sparse += status[q] == 2;
       non_finite += status[q] == 3;
     }
+    for (size_t i = 0; i < kp.size(); ++i)  // the columns no normalisation wrote (or a NaN one)
+      if (!d.valid[i]) d.data.col(static_cast<long>(i)).setZero();
     const size_t invalid = bad_lrf + sparse + non_finite;
     if (invalid)
       spdlog::info(
