@@ -182,6 +182,47 @@ struct Scratch {
   std::vector<float> hist{std::vector<float>(kColourDim + 1)};  // the histogram, and the spare float
 };
 
+#if defined(__GNUC__)
+#define REGLAB_LANES __attribute__((always_inline)) inline
+#else
+#define REGLAB_LANES inline
+#endif
+#if defined(__GNUC__) && defined(__x86_64__)
+const bool kAvx2 = reglab::cpu_has_avx2();
+#else
+const bool kAvx2 = false;
+#endif
+
+// local_rf's sign counts: how many of the n neighbours (v0, v1, v2) lie on the
+// positive side (dot >= 0) of axes t and u, PCL's dot (below).
+REGLAB_LANES void signs_lanes(const double* __restrict v0, const double* __restrict v1, const double* __restrict v2,
+                              const double* t, const double* u, size_t n, long& t_plus, long& u_plus) {
+  const double t0 = t[0], t1 = t[1], t2 = t[2], u0 = u[0], u1 = u[1], u2 = u[2];
+  long tp = 0, up = 0;
+  for (size_t i = 0; i < n; ++i) {
+    tp += ((v0[i] * t0 + v1[i] * t1) + v2[i] * t2) >= 0;
+    up += ((v0[i] * u0 + v1[i] * u1) + v2[i] * u2) >= 0;
+  }
+  t_plus = tp, u_plus = up;
+}
+void signs_baseline(const double* v0, const double* v1, const double* v2, const double* t, const double* u, size_t n,
+                    long& t_plus, long& u_plus) {
+  signs_lanes(v0, v1, v2, t, u, n, t_plus, u_plus);
+}
+#if defined(__GNUC__) && defined(__x86_64__)
+__attribute__((target("avx2"))) void signs_avx2(const double* v0, const double* v1, const double* v2, const double* t,
+                                                const double* u, size_t n, long& t_plus, long& u_plus) {
+  signs_lanes(v0, v1, v2, t, u, n, t_plus, u_plus);
+}
+#endif
+void signs(const double* v0, const double* v1, const double* v2, const double* t, const double* u, size_t n,
+           long& t_plus, long& u_plus) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (kAvx2) return signs_avx2(v0, v1, v2, t, u, n, t_plus, u_plus);
+#endif
+  signs_baseline(v0, v1, v2, t, u, n, t_plus, u_plus);
+}
+
 // PCL SHOTLocalReferenceFrameEstimation::getLocalRF over the n neighbours
 // gathered in f (their offsets from the key point, f.dx, f.dy, f.dz, and
 // distances, f.distance) at radius `r`. False when PCL returns a NaN frame.
@@ -229,11 +270,9 @@ bool local_rf(const Frames& f, size_t n, double r, Scratch& s, Eigen::Matrix3f& 
   const auto dot = [&](int ne, const Eigen::Vector3d& axis) {
     return (v0[ne] * axis[0] + v1[ne] * axis[1]) + v2[ne] * axis[2];
   };
-  int plusNormal = 0, plusTangentDirection1 = 0;
-  for (int ne = 0; ne < valid_nn_points; ne++) {
-    plusTangentDirection1 += dot(ne, tangent) >= 0;
-    plusNormal += dot(ne, normal) >= 0;
-  }
+  long tangent_plus = 0, normal_plus = 0;  // neighbours on each axis' positive side (counts: in any order)
+  signs(v0, v1, v2, tangent.data(), normal.data(), static_cast<size_t>(valid_nn_points), tangent_plus, normal_plus);
+  const int plusNormal = static_cast<int>(normal_plus), plusTangentDirection1 = static_cast<int>(tangent_plus);
   // PCL's sign disambiguation of an axis: towards the majority of the neighbours,
   // at a tie towards the majority of the 5 around the median one
   const auto disambiguate = [&](int plus, auto& axis) {
@@ -282,12 +321,6 @@ struct Radii {
 // Each pass is a loop the compiler vectorises: two doubles at a time at the
 // baseline (SSE2), four in the AVX2 copy (the same operations, so the same bits:
 // no FMA).
-#if defined(__GNUC__)
-#define REGLAB_LANES __attribute__((always_inline)) inline
-#else
-#define REGLAB_LANES inline
-#endif
-
 REGLAB_LANES void angle_lanes(const double* __restrict x, const double* __restrict y, const double* __restrict z,
                               const double* __restrict distance, double* __restrict inclination,
                               double* __restrict azimuth, size_t n) {
@@ -481,9 +514,6 @@ __attribute__((target("avx2"))) void geometry_avx2(Frames& f, const double* shap
 __attribute__((target("avx2"))) void channel_avx2(Frames& f, int c, const double* value, size_t n) {
   channel_lanes(f, c, value, n);
 }
-const bool kAvx2 = reglab::cpu_has_avx2();
-#else
-const bool kAvx2 = false;
 #endif
 void distances(Frames& f, const float* d2, size_t n) {
 #if defined(__GNUC__) && defined(__x86_64__)
