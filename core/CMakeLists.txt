@@ -13,6 +13,7 @@ configure_file(src/default_pipeline.cpp.in "${CMAKE_CURRENT_BINARY_DIR}/default_
 #   plugin never links.
 add_library(reglab_core SHARED
   src/cloud.cpp
+  src/cpu.cpp
   src/contract.cpp
   src/errors.cpp
   src/interfaces.cpp

@@ -3,7 +3,6 @@
 #include "reglab/threads.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -451,14 +450,12 @@ __attribute__((target("avx2"))) void scan_block_avx2(const Sorted& r, long dim, 
 }
 #endif
 
-std::atomic<bool> wide_allowed{true};
-
 using Scan = void (*)(const Sorted&, long, bool, Block&);
 
 // The AVX2 copy where the CPU has it (and the test hook allows it), else the baseline.
 Scan scan_kernel() {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (wide_allowed.load() && cpu_has_avx2()) return scan_block_avx2;
+  if (use_avx2()) return scan_block_avx2;
 #endif
   return scan_block_baseline;
 }
@@ -535,10 +532,6 @@ Packed subset(const Packed& p, const std::vector<int>& cols) {
 }
 
 }  // namespace
-
-namespace detail {
-void allow_wide_matching_kernel(bool allowed) { wide_allowed.store(allowed); }
-}  // namespace detail
 
 std::vector<std::vector<Correspondence>> knn_match(const Descriptors& source, const Descriptors& target, int k,
                                                    int threads) {

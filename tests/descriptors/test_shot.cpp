@@ -505,3 +505,26 @@ TEST_CASE("shot: its sum of squares gives PCL's norm, and falls back at a roundi
   CHECK_FALSE(shot_math::root_settled(mid * mid, 8));
   CHECK(shot_math::root_settled(static_cast<double>(f) * f, 1344));  // a float's own square: far from a boundary
 }
+
+// shot's neighbour passes have a baseline copy (SSE2) and an AVX2 one (the same
+// operations, no FMA): the same bits on a real capture with colour and without.
+#include "reglab/cpu.hpp"
+
+TEST_CASE("shot: its baseline and AVX2 copies give the same bits", "[shot]") {
+  if (!cpu_has_avx2()) {
+    WARN("this CPU has no AVX2: only the baseline copy runs");
+    return;
+  }
+  for (const bool colour : {false, true}) {
+    const Coarse& c = colour ? coloured() : capture();
+    INFO("colour " << colour);
+    const auto est = shot({{"radius", "6res"}, {"color", colour ? "true" : "false"}, {"threads", "1"}});
+    detail::allow_wide_kernels(false);
+    const Descriptors base = est->describe(c.frame, c.iss);
+    detail::allow_wide_kernels(true);
+    const Descriptors wide = est->describe(c.frame, c.iss);
+    REQUIRE(base.valid == wide.valid);
+    CHECK(std::count(base.valid.begin(), base.valid.end(), true) > 200);
+    CHECK((base.data.array() == wide.data.array()).all());
+  }
+}

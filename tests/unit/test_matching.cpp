@@ -1,3 +1,4 @@
+#include "reglab/cpu.hpp"
 #include "reglab/matching.hpp"
 #include "test_support.hpp"
 
@@ -142,9 +143,9 @@ TEST_CASE("knn_match: the same neighbours and distance bits at every vector widt
         for (long i = 0; i < m->size(); ++i)
           m->data()[i] = quantised ? static_cast<float>(level(g)) * 0.37f : normal(g);
       const auto wide = knn_match(s, t, 4, 2);
-      detail::allow_wide_matching_kernel(false);
+      detail::allow_wide_kernels(false);
       const auto narrow = knn_match(s, t, 4, 1);
-      detail::allow_wide_matching_kernel(true);
+      detail::allow_wide_kernels(true);
       REQUIRE(wide.size() == narrow.size());
       size_t differ = 0, pairs = 0;
       for (size_t i = 0; i < wide.size(); ++i) {
@@ -197,9 +198,9 @@ TEST_CASE("mutual matching: brute force's mutual pairs, the same at every thread
   REQUIRE(one.size() > 10);
   CHECK(pairs_of(s, t, 2) == one);
   CHECK(pairs_of(s, t, 3) == one);
-  detail::allow_wide_matching_kernel(false);
+  detail::allow_wide_kernels(false);
   const auto narrow = pairs_of(s, t, 2);
-  detail::allow_wide_matching_kernel(true);
+  detail::allow_wide_kernels(true);
   CHECK(narrow == one);
 }
 
@@ -247,12 +248,12 @@ static size_t check_full_scan(const Descriptors& s, const Descriptors& t, int k)
   o.mutual = true;
   for (const bool wide : {true, false})
     for (const int threads : {1, 2}) {
-      detail::allow_wide_matching_kernel(wide);
+      detail::allow_wide_kernels(wide);
       const auto got = knn_match(s, t, k, threads);
       o.threads = threads;
       std::vector<std::pair<int, int>> pairs;
       for (const auto& c : match(s, t, o)) pairs.emplace_back(c.source, c.target);
-      detail::allow_wide_matching_kernel(true);
+      detail::allow_wide_kernels(true);
       size_t differ = 0;
       for (long i = 0; i < ns; ++i)
         for (int m = 0; m < k; ++m) {

@@ -28,10 +28,4 @@ std::vector<std::vector<Correspondence>> knn_match(const Descriptors& source, co
 // forward search's distance bits (ties to the lower index either way).
 std::vector<Correspondence> match(const Descriptors& source, const Descriptors& target, const MatchOptions& options);
 
-namespace detail {
-// Test hook: with false, knn_match and match run their kernel at the baseline
-// vector width even where the CPU has AVX2 (the results must be the same bits).
-void allow_wide_matching_kernel(bool allowed);
-}  // namespace detail
-
 }  // namespace reglab

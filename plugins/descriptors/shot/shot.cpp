@@ -187,11 +187,6 @@ struct Scratch {
 #else
 #define REGLAB_LANES inline
 #endif
-#if defined(__GNUC__) && defined(__x86_64__)
-const bool kAvx2 = reglab::cpu_has_avx2();
-#else
-const bool kAvx2 = false;
-#endif
 
 // local_rf's sign counts: how many of the n neighbours (v0, v1, v2) lie on the
 // positive side (dot >= 0) of axes t and u, PCL's dot (below).
@@ -218,7 +213,7 @@ __attribute__((target("avx2"))) void signs_avx2(const double* v0, const double* 
 void signs(const double* v0, const double* v1, const double* v2, const double* t, const double* u, size_t n,
            long& t_plus, long& u_plus) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kAvx2) return signs_avx2(v0, v1, v2, t, u, n, t_plus, u_plus);
+  if (reglab::use_avx2()) return signs_avx2(v0, v1, v2, t, u, n, t_plus, u_plus);
 #endif
   signs_baseline(v0, v1, v2, t, u, n, t_plus, u_plus);
 }
@@ -517,25 +512,25 @@ __attribute__((target("avx2"))) void channel_avx2(Frames& f, int c, const double
 #endif
 void distances(Frames& f, const float* d2, size_t n) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kAvx2) return distances_avx2(f, d2, n);
+  if (reglab::use_avx2()) return distances_avx2(f, d2, n);
 #endif
   distances_baseline(f, d2, n);
 }
 void bins(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kAvx2) return bins_avx2(f, rf, colour, ref, n);
+  if (reglab::use_avx2()) return bins_avx2(f, rf, colour, ref, n);
 #endif
   bins_baseline(f, rf, colour, ref, n);
 }
 void geometry(Frames& f, const double* shape, const Radii& R, size_t n) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kAvx2) return geometry_avx2(f, shape, R, n);
+  if (reglab::use_avx2()) return geometry_avx2(f, shape, R, n);
 #endif
   geometry_baseline(f, shape, R, n);
 }
 void channel(Frames& f, int c, const double* value, size_t n) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kAvx2) return channel_avx2(f, c, value, n);
+  if (reglab::use_avx2()) return channel_avx2(f, c, value, n);
 #endif
   channel_baseline(f, c, value, n);
 }
@@ -628,7 +623,7 @@ __attribute__((target("avx2"))) double normalise_avx2(const float* hist, float* 
 template <int dim>
 double normalise(const float* hist, float* shot) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kAvx2) return normalise_avx2<dim>(hist, shot);
+  if (reglab::use_avx2()) return normalise_avx2<dim>(hist, shot);
 #endif
   return normalise_baseline<dim>(hist, shot);
 }
