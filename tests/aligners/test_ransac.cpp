@@ -14,6 +14,7 @@
 #include "reglab/synthetic.hpp"
 #include "ransac_draws.hpp"
 #include "ransac_score.hpp"
+#include "rigid_fit.hpp"
 #include "test_support.hpp"
 
 using namespace reglab;
@@ -237,4 +238,73 @@ TEST_CASE("ransac's stack-sized sample fits the same transform as a dynamic one"
     differ += std::memcmp(heap.data(), stack.data(), sizeof(double) * 16) != 0;
   }
   CHECK(differ == 0);
+}
+
+// rigid_fit.hpp (Horn's closed form with QCP's eigenvalue) against Eigen::umeyama
+// (SVD) on samples of 3 to 10 points: the same least-squares optimum. Stated
+// tolerances: the summed squared residuals equal to 1e-12 of the points' scale
+// (both are the optimum to rounding), the motions' entries within 1e-9 except on
+// nearly collinear samples (a rotation about their line barely changes the
+// residual), counted; exact motions recovered to 1e-9 (Umeyama: 3e-13; the
+// adjugate's eigenvector loses digits on ill-conditioned samples, far below the
+// float a hypothesis is kept in); collinear samples (the largest eigenvalue
+// double) refused, for the caller's Umeyama.
+TEST_CASE("ransac's closed-form sample fit is Umeyama's least-squares optimum", "[ransac]") {
+  std::mt19937 g(13);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::normal_distribution<double> noise(0, 0.01);
+  using Stack = Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, 10>;
+  const auto residual = [](const Eigen::Matrix4d& T, const Stack& a, const Stack& b) {
+    double r = 0;
+    for (long i = 0; i < a.cols(); ++i)
+      r += (T.topLeftCorner<3, 3>() * a.col(i) + T.topRightCorner<3, 1>() - b.col(i)).squaredNorm();
+    return r;
+  };
+  int far = 0, refused = 0;
+  double worst_residual = 0, worst_exact = 0, worst_exact_umeyama = 0;
+  constexpr int kTrials = 30000;
+  for (int trial = 0; trial < kTrials; ++trial) {
+    const int s = 3 + trial % 8;
+    Stack a(3, s), b(3, s);
+    const Eigen::Matrix3d R =
+        Eigen::AngleAxisd(3.1 * u(g), Eigen::Vector3d(u(g), u(g), u(g)).normalized()).toRotationMatrix();
+    const Eigen::Vector3d t(u(g), u(g), u(g));
+    const int kind = trial % 3;  // 0 exact, 1 noisy, 2 unrelated points (a wrong sample)
+    for (int m = 0; m < s; ++m) {
+      a.col(m) = 0.3 * Eigen::Vector3d(u(g), u(g), u(g));
+      b.col(m) = kind == 2 ? Eigen::Vector3d(u(g), u(g), u(g))
+                           : Eigen::Vector3d(R * a.col(m) + t + (kind == 1 ? 1.0 : 0.0) * Eigen::Vector3d(noise(g), noise(g), noise(g)));
+    }
+    Eigen::Matrix4d T;
+    if (!ransac::fit_rigid(a, b, T)) {
+      ++refused;
+      continue;
+    }
+    REQUIRE(T.allFinite());
+    CHECK((T.topLeftCorner<3, 3>().transpose() * T.topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity()).norm() < 1e-12);
+    CHECK(T.topLeftCorner<3, 3>().determinant() > 0);
+    const Eigen::Matrix4d U = Eigen::umeyama(a, b, false);
+    const double scale = (a.squaredNorm() + b.squaredNorm());
+    worst_residual = std::max(worst_residual, std::abs(residual(T, a, b) - residual(U, a, b)) / scale);
+    far += (T - U).cwiseAbs().maxCoeff() > 1e-9;
+    if (kind == 0) {
+      Eigen::Matrix4d truth = Eigen::Matrix4d::Identity();
+      truth.topLeftCorner<3, 3>() = R;
+      truth.topRightCorner<3, 1>() = t;
+      worst_exact = std::max(worst_exact, (T - truth).cwiseAbs().maxCoeff());
+      worst_exact_umeyama = std::max(worst_exact_umeyama, (U - truth).cwiseAbs().maxCoeff());
+    }
+  }
+  INFO(far << " of " << kTrials << " motions differ by more than 1e-9; exact motions recovered to " << worst_exact
+            << " (Umeyama: " << worst_exact_umeyama << ")");
+  CHECK(refused == 0);
+  CHECK(worst_residual < 1e-12);
+  CHECK(worst_exact < 1e-9);
+  CHECK(far < kTrials / 500);
+  // collinear: refused (Umeyama decides the free rotation about the line)
+  Stack a(3, 3), b(3, 3);
+  a << 0, 1, 2, 0, 0, 0, 0, 0, 0;
+  b << 1, 1, 1, 0, 1, 2, 0, 0, 0;
+  Eigen::Matrix4d T;
+  CHECK_FALSE(ransac::fit_rigid(a, b, T));
 }

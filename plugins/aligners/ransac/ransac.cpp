@@ -34,6 +34,7 @@
 #include "ransac_draws.hpp"
 #include "ransac_iterations.hpp"
 #include "ransac_score.hpp"
+#include "rigid_fit.hpp"
 
 #include <spdlog/spdlog.h>
 
@@ -277,7 +278,8 @@ class Ransac : public reglab::Aligner {
       if (hi <= 0 || lo / hi < s_.similarity_threshold || la < 2 * threshold) return h;
     }
     Hypothesis fit;
-    fit.T = Eigen::umeyama(a, b, false).cast<float>();
+    Eigen::Matrix4d T;  // Horn's closed form; Umeyama's SVD where it is ill-posed (collinear samples)
+    fit.T = (reglab::ransac::fit_rigid(a, b, T) ? T : Eigen::umeyama(a, b, false)).cast<float>();
     if (!fit.T.allFinite()) return h;
     c.score(fit.T, fit);
     fit.iteration = it;
