@@ -238,13 +238,11 @@ class Ransac : public reglab::Aligner {
     return c;
   }
 
-  // Iteration `it`'s generator, its own: the result does not depend on the
-  // thread count or on which thread draws it.
-  reglab::ransac::FirstDraws generator(long it) const {
-    return reglab::ransac::FirstDraws(s_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it));
-  }
+  // The seed of iteration `it`'s generator, its own: the result does not depend
+  // on the thread count or on which thread draws it.
+  uint64_t seed_of(long it) const { return s_.seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(it); }
 
-  // Hypothesis `it`, drawn from generator(it) (`rng`). inliers < 0 when the
+  // Hypothesis `it`, drawn from the generator of seed_of(it) (`rng`). inliers < 0 when the
   // sample is rejected. The sample lives on the stack (sample_size is at most
   // kMaxSample): no allocation per iteration.
   Hypothesis draw(const Candidates& c, const reglab::FeatureSet& source, const reglab::FeatureSet& target,
@@ -311,19 +309,22 @@ class Ransac : public reglab::Aligner {
       // fall as better hypotheses come, so nothing drawn here goes unoffered then
       const long first = done, last = std::min({done + chunk, max_iter, (needed + batch - 1) / batch * batch});
       drawn.assign(static_cast<size_t>(last - first), Hypothesis{});
-      // four iterations at a time, their generators seeded side by side (for the
-      // 2 * sample_size numbers a draw usually takes): one generator's seeding
+      // kTogether iterations at a time, their generators seeded side by side (for
+      // the 2 * sample_size numbers a draw usually takes): one generator's seeding
       // was a third of a small pair's hypothesis loop, a chain of dependent
-      // multiplications (issue 20)
-      const long groups = (last - first + 3) / 4;
-#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 8)
+      // multiplications (issue 20); eight chains keep the multiplier busy where
+      // four waited on their latency
+      constexpr long kTogether = 8;
+      const long groups = (last - first + kTogether - 1) / kTogether;
+#pragma omp parallel for num_threads(nthreads) schedule(dynamic, 4)
       for (long g = 0; g < groups; ++g) {
-        const long it0 = first + 4 * g;
-        std::array<reglab::ransac::FirstDraws, 4> rng = {generator(it0), generator(it0 + 1), generator(it0 + 2),
-                                                         generator(it0 + 3)};
-        reglab::ransac::FirstDraws::seed_together<4>({&rng[0], &rng[1], &rng[2], &rng[3]},
-                                                     2 * static_cast<size_t>(s_.sample_size));
-        for (long it = it0; it < std::min(last, it0 + 4); ++it)
+        const long it0 = first + kTogether * g;
+        thread_local std::array<reglab::ransac::FirstDraws, kTogether> rng;  // 20 KB: reset, not rebuilt
+        std::array<reglab::ransac::FirstDraws*, kTogether> together;
+        for (size_t j = 0; j < together.size(); ++j)
+          rng[j].reset(seed_of(it0 + static_cast<long>(j))), together[j] = &rng[j];
+        reglab::ransac::FirstDraws::seed_together(together, 2 * static_cast<size_t>(s_.sample_size));
+        for (long it = it0; it < std::min(last, it0 + kTogether); ++it)
           drawn[static_cast<size_t>(it - first)] = draw(c, source, target, threshold, it, rng[static_cast<size_t>(it - it0)]);
       }
       while (done < last && done < std::min(max_iter, needed)) {
