@@ -289,9 +289,10 @@ class Ransac : public reglab::Aligner {
   // first, doubling up to 8192: one parallel region per 256 iterations spent
   // most of a small pair's time in OpenMP barriers on a loaded machine, and no
   // further than the iterations needed so far) and offered in iteration order;
-  // the confidence is checked every `batch` iterations as they are offered, so
-  // where it stops, and with what, does not depend on the chunks. Iterations
-  // drawn past the stop are discarded.
+  // the confidence is checked after every iteration offered (PCL's and Open3D's
+  // rule; issue 20: it was every 256, 768 draws where learn17 needs 631), so
+  // where it stops, and with what, does not depend on the chunks or the thread
+  // count. Iterations drawn past the stop are discarded.
   TopHypotheses hypotheses(const Candidates& c, const reglab::FeatureSet& source, const reglab::FeatureSet& target,
                            double threshold, int nthreads, long& done) const {
     const auto& P = source.keypoints->positions;
@@ -305,9 +306,9 @@ class Ransac : public reglab::Aligner {
     long needed = max_iter, chunk = batch;
     std::vector<Hypothesis> drawn;
     while (done < std::min(max_iter, needed)) {
-      // not past the batch that reaches the iterations needed so far: they only
-      // fall as better hypotheses come, so nothing drawn here goes unoffered then
-      const long first = done, last = std::min({done + chunk, max_iter, (needed + batch - 1) / batch * batch});
+      // not past the iterations needed so far: they only fall as better
+      // hypotheses come, so nothing drawn here goes unoffered then
+      const long first = done, last = std::min({done + chunk, max_iter, needed});
       drawn.assign(static_cast<size_t>(last - first), Hypothesis{});
       // kTogether iterations at a time, their generators seeded side by side (for
       // the 2 * sample_size numbers a draw usually takes): one generator's seeding
@@ -327,15 +328,14 @@ class Ransac : public reglab::Aligner {
         for (long it = it0; it < std::min(last, it0 + kTogether); ++it)
           drawn[static_cast<size_t>(it - first)] = draw(c, source, target, threshold, it, rng[static_cast<size_t>(it - it0)]);
       }
-      while (done < last && done < std::min(max_iter, needed)) {
-        const long end = std::min(done + batch, max_iter);
-        for (long it = done; it < end; ++it) top.offer(drawn[static_cast<size_t>(it - first)]);
-        done = end;
-        const long best_inliers = top.list().empty() ? 0 : top.list().front().inliers;
-        if (best_inliers > 0) {
-          const double w = static_cast<double>(best_inliers) / static_cast<double>(c.all.size());
-          if (const auto n = reglab::ransac::iterations_needed(w, s_.sample_size, s_.confidence)) needed = *n;
-        }
+      long best_inliers = top.list().empty() ? 0 : top.list().front().inliers;
+      for (; done < last && done < needed; ++done) {
+        top.offer(drawn[static_cast<size_t>(done - first)]);
+        const long now = top.list().empty() ? 0 : top.list().front().inliers;
+        if (now == best_inliers) continue;  // the count needed moves with the best inlier count only
+        best_inliers = now;
+        const double w = static_cast<double>(best_inliers) / static_cast<double>(c.all.size());
+        if (const auto n = reglab::ransac::iterations_needed(w, s_.sample_size, s_.confidence)) needed = *n;
       }
       chunk = std::min(2 * chunk, 32 * batch);
     }
