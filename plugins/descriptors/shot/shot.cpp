@@ -18,9 +18,12 @@
 //  - the CIELab colour of every surface point once (PCL converts each neighbour's
 //    RGB again for every key point whose support contains it);
 //  - no per-key-point allocation (scratch buffers per thread);
-//  - the neighbours' angles two at a time, from shot_math.hpp's acos and atan2
-//    (within 1 ulp of the library's), and the interpolation without branches on
-//    the data (interpolate).
+//  - each neighbourhood gathered once into arrays and passed over in lanes
+//    (SSE2, or an AVX2 copy: the same bits), PCL's branches made selects, the
+//    angles from shot_math.hpp's acos and atan2 (within 1 ulp of the library's),
+//    three quotients by constants as products with their reciprocals (within 1
+//    ulp), the norm summed in lanes (shot_math::sum_of_squares): see interpolate
+//    and the plugin's README.
 // Equal to PCL's estimators bit for bit on real captures (tests/descriptors), with
 // the LRFs of PCL's SHOTLocalReferenceFrameEstimationOMP at lrf_radius (PCL's SHOT
 // estimators, left to compute their own LRFs, store a separate LRF radius as a
@@ -293,7 +296,8 @@ bool local_rf(const Frames& f, size_t n, double r, Scratch& s, Eigen::Matrix3f& 
 // The radii PCL's computeFeature derives from the search radius.
 struct Radii {
   double r1_4, r1_2, r3_4;
-  explicit Radii(double r) : r1_4(r / 4), r1_2(r / 2), r3_4((r * 3) / 4) {}
+  double inv_r1_2;  // 1 / r1_2
+  explicit Radii(double r) : r1_4(r / 4), r1_2(r / 2), r3_4((r * 3) / 4), inv_r1_2(1 / r1_2) {}
 };
 
 // interpolate's passes over one key point's neighbours. PCL's interpolation
@@ -348,7 +352,9 @@ REGLAB_LANES void share_lanes(const double* __restrict x, const double* __restri
     const int desc = (((bit4 << 3) + (bit3 << 2)) << 1) + 4 * half + (zi > 0) + 2 * outer;
     sector[i] = desc;
     // radial: from the outer husk's middle inwards, from the inner husk's middle outwards
-    const double radial = (d - (outer ? R.r3_4 : R.r1_4)) / R.r1_2;  // PCL's two expressions, one division
+    // PCL's (d - r3_4) / r1_2 or (d - r1_4) / r1_2, the quotient as a product with
+    // the reciprocal (within 1 ulp of it, as the two below: README)
+    const double radial = (d - (outer ? R.r3_4 : R.r1_4)) * R.inv_r1_2;
     const int radial_shares = outer ? !(d > R.r3_4) : !(d < R.r1_4);
     radial_weight[i] = outer == radial_shares ? 1 + radial : 1 - radial;
     radial_to[i] = radial_shares ? desc + (outer ? -2 : 2) : -1;
@@ -357,14 +363,14 @@ REGLAB_LANES void share_lanes(const double* __restrict x, const double* __restri
     // (acos(z / d) > pi/2 for z < 0, == pi/2 for z == 0, <= pi/2 for z > 0)
     const double inc = inclination[i];
     const int lower = zi <= 0;
-    const double incl = (inc - (lower ? kRad135 : kRad45)) / kRad90;
+    const double incl = (inc - (lower ? kRad135 : kRad45)) * (1 / kRad90);
     const int incl_shares = lower ? !(inc > kRad135) : !(inc < kRad45);
     incl_weight[i] = lower == incl_shares ? 1 + incl : 1 - incl;
     incl_to[i] = incl_shares ? desc + (lower ? 1 : -1) : -1;
     incl_share[i] = lower ? -static_cast<float>(incl) : static_cast<float>(incl);
     // azimuth, when the neighbour is off the LRF's z axis
     const int has_azimuth = (yi != 0.0) | (xi != 0.0);
-    double azimuth_distance = (azimuth[i] - (-kRadPi78 + kRad45 * (desc >> 2))) / kRad45;  // PCL: start + span * sel
+    double azimuth_distance = (azimuth[i] - (-kRadPi78 + kRad45 * (desc >> 2))) * (1 / kRad45);  // PCL: start + span * sel
     azimuth_distance = (std::max)(-0.5, std::min(azimuth_distance, 0.5));
     const int up = azimuth_distance > 0;
     // PCL: (desc + 4) % 32 or (desc - 4 + 32) % 32, of non-negative values
