@@ -320,7 +320,7 @@ class Ransac : public reglab::Aligner {
 #pragma omp parallel for num_threads(nthreads) schedule(dynamic, 4)
       for (long g = 0; g < groups; ++g) {
         const long it0 = first + kTogether * g;
-        thread_local std::array<reglab::ransac::FirstDraws, kTogether> rng;  // 20 KB: reset, not rebuilt
+        thread_local std::array<reglab::ransac::FirstDraws, kTogether> rng;  // 40 KB: reset, not rebuilt
         std::array<reglab::ransac::FirstDraws*, kTogether> together;
         for (size_t j = 0; j < together.size(); ++j)
           rng[j].reset(seed_of(it0 + static_cast<long>(j))), together[j] = &rng[j];

@@ -13,8 +13,9 @@
 //    neighbourhood four times through PCL (SHOTLocalReferenceFrameEstimationOMP
 //    searches twice, then the plugin's neighbour count, then the descriptor), each
 //    per-point query opening a FLANN parallel region;
-//  - the histogram accumulates in the output column; the output asks for
-//    transparent huge pages (columns);
+//  - the histogram accumulates in a per-thread buffer, which the normalisation
+//    writes to the output column; the output asks for transparent huge pages
+//    (columns);
 //  - the CIELab colour of every surface point once (PCL converts each neighbour's
 //    RGB again for every key point whose support contains it);
 //  - no per-key-point allocation (scratch buffers per thread);
@@ -154,8 +155,9 @@ struct Frames {
   std::vector<int> skip;                           // PCL's continue: no normal, or at distance 0
   // Per channel (shape, colour), the five bins each neighbour adds to and the
   // floats it adds (PCL's order: the cosine's neighbour bin, the radial,
-  // inclination and azimuth shares, the own bin), the spare float at dim for
-  // those PCL does not make. The shares' floats are the ones above.
+  // inclination and azimuth shares, the own bin), the spare float (index
+  // kColourDim of the histogram) for those PCL does not make. The shares' floats
+  // are the ones above.
   struct Channel {
     std::vector<int> to[5];
     std::vector<float> neighbour_share, own;
@@ -304,14 +306,16 @@ struct Radii {
 // (SHOTEstimationBase::interpolateSingleChannel, SHOTColorEstimation::
 // interpolateDoubleChannel) branches on every neighbour, half one way, half the
 // other (sector, husk, hemisphere, azimuth side), and those mispredicted branches
-// were most of its time (issue 20). Here the same arithmetic runs in lanes:
-//  - geometry: distance, inclination and azimuth (shot_math's acos and atan2,
-//    within 1 ulp of the library's), PCL's sector, and for the radial,
-//    inclination and azimuth interpolation the sector each share goes to (or
-//    none), the share as PCL adds it (a float) and the own bin's weight term;
-//  - channel (shape, then colour): the bin, its neighbour bin and share, and the
-//    own bin's weight, PCL's sum in PCL's order;
-// then one scalar pass per channel adds each neighbour's five floats to their
+// were most of its time (issue 20). Here the same arithmetic runs in lanes over
+// the gathered neighbourhood (gather: offsets, normals, colours, distances):
+//  - bins: the positions in the LRF (PCL's float dots) and the shape bins;
+//  - geometry: inclination and azimuth (shot_math's acos and atan2, within 1 ulp
+//    of the library's), PCL's sector, and for the radial, inclination and
+//    azimuth interpolation the sector each share goes to (or none), the share as
+//    PCL adds it (a float) and the own bin's weight term;
+//  - channel (shape, then colour): the five bins each neighbour adds to, its
+//    cosine-neighbour share and the own bin's weight, PCL's sum in PCL's order;
+// then one scalar pass adds each neighbour's five floats per channel to their
 // bins, or to a spare float those PCL does not make. A neighbour's five bins are
 // distinct (different sectors, or the cosine's neighbour bin in its own sector),
 // the channels' bins are disjoint, and the neighbours come in PCL's order, so
