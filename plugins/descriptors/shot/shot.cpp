@@ -397,7 +397,7 @@ REGLAB_LANES void frame_of(float* __restrict dx, float* __restrict dy, float* __
   const float x0 = rf[0], x1 = rf[1], x2 = rf[2], y0 = rf[3], y1 = rf[4], y2 = rf[5], z0 = rf[6], z1 = rf[7],
               z2 = rf[8];
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  const auto finite = [](float v) { return std::abs(v) <= std::numeric_limits<float>::max(); };
+  const auto finite = [](float v) -> int { return std::abs(v) <= std::numeric_limits<float>::max(); };
   for (size_t i = 0; i < n; ++i) {  // in float, in place: the dots
     const float px = (dx[i] * x0 + dz[i] * x2) + (dy[i] * x1 + 0.0f);
     const float py = (dx[i] * y0 + dz[i] * y2) + (dy[i] * y1 + 0.0f);
