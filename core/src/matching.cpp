@@ -63,6 +63,11 @@ class KBest {
   float worst() const { return worst_.first; }
   void offer(float d, int j) {
     const std::pair<float, int> x{d, j};
+    if (k_ == 1) {  // wants() said x comes first: it replaces the list
+      best_.assign(1, x);
+      worst_ = x;
+      return;
+    }
     auto at = best_.end();
     while (at != best_.begin() && x < *(at - 1)) --at;
     best_.insert(at, x);
