@@ -309,7 +309,8 @@ class Ransac : public reglab::Aligner {
       // not past the iterations needed so far: they only fall as better
       // hypotheses come, so nothing drawn here goes unoffered then
       const long first = done, last = std::min({done + chunk, max_iter, needed});
-      drawn.assign(static_cast<size_t>(last - first), Hypothesis{});
+      // every entry of [first, last) is written by its draw below: the buffer only grows
+      if (drawn.size() < static_cast<size_t>(last - first)) drawn.resize(static_cast<size_t>(last - first));
       // kTogether iterations at a time, their generators seeded side by side (for
       // the 2 * sample_size numbers a draw usually takes): one generator's seeding
       // was a third of a small pair's hypothesis loop, a chain of dependent
@@ -395,8 +396,7 @@ class Ransac : public reglab::Aligner {
                              const reglab::FeatureSet& target, double threshold, int nthreads) {
     std::vector<Eigen::Vector3f> sample;
     const auto& cloud = *source.frame->cloud;
-    size_t finite = 0;
-    for (const auto& p : cloud) finite += reglab::is_finite(p);
+    const size_t finite = reglab::count_finite(cloud);
     const size_t stride = std::max<size_t>(1, finite / 4000);
     size_t k = 0;
     for (const auto& p : cloud)
