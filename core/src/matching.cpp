@@ -54,6 +54,7 @@ int thread_count(int threads) {
 class KBest {
  public:
   explicit KBest(int k) : k_(k) { best_.reserve(static_cast<size_t>(k) + 1); }
+  int k() const { return k_; }
   void clear() { best_.clear(), worst_ = {std::numeric_limits<float>::infinity(), -1}; }
   bool wants(float d, int j) const {
     return static_cast<int>(best_.size()) < k_ || d < worst_.first || (d == worst_.first && j < worst_.second);
@@ -484,14 +485,17 @@ std::vector<std::vector<Correspondence>> knn(const Packed& q, const Packed& r, i
   const Scan scan = scan_kernel();
 #pragma omp parallel num_threads(nthreads)
   {
-    Block b;
+    // the thread's block buffers, kept from one search to the next (every entry
+    // is written for each block before it is read: a small pair's search spent
+    // a tenth of its time allocating and zeroing them)
+    thread_local Block b;
     b.qid.resize(static_cast<size_t>(kBlock));
-    b.qt.resize(static_cast<size_t>(kBlock * dim));
+    if (b.qt.size() < static_cast<size_t>(kBlock * dim)) b.qt.resize(static_cast<size_t>(kBlock * dim));
     b.qnorm.resize(static_cast<size_t>(kBlock));
     b.worst.resize(static_cast<size_t>(kBlock));
     b.qproj.resize(static_cast<size_t>(kBlock));
     b.slack.resize(static_cast<size_t>(kBlock));
-    b.best.assign(static_cast<size_t>(kBlock), KBest(kk));
+    if (b.best.empty() || b.best.front().k() != kk) b.best.assign(static_cast<size_t>(kBlock), KBest(kk));
 #pragma omp for schedule(dynamic)
     for (long blk = 0; blk < nblocks; ++blk) {
       const long start = blk * kBlock;
