@@ -20,8 +20,9 @@
 // below the float a hypothesis is kept in, and the final refit on the inliers is
 // Umeyama's). Where the largest eigenvalue is not simple (collinear points) the
 // adjugate vanishes, and fit_rigid returns false: the caller falls back to
-// Eigen::umeyama. On the 21 runs of the shipped pipelines the poses, inliers and
-// iterations are the same bits as with Umeyama for every sample (issue 20).
+// Eigen::umeyama. On 21 runs of the shipped pipelines (captures, moved mOSD
+// scenes and fragment, room views) the results (pose, inliers, verdict) are the
+// same bits as with Umeyama for every sample (issue 20).
 #include <Eigen/Core>
 #include <Eigen/LU>
 #include <cmath>
