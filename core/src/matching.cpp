@@ -180,12 +180,10 @@ Eigen::VectorXd principal_axis(const Packed& p) {
 Sorted sort_by(const Packed& p, const Eigen::VectorXd& u, bool columns) {
   Sorted s;
   const long n = p.data.cols();
-  std::vector<double> proj(static_cast<size_t>(n));
-  for (long c = 0; c < n; ++c) proj[static_cast<size_t>(c)] = u.dot(p.data.col(c).cast<double>());
   // (projection, index) pairs sorted side by side: the order of a sort of the
   // indices by projection, ties to the lower index, without a lookup per comparison
   std::vector<std::pair<double, int>> order(static_cast<size_t>(n));
-  for (long c = 0; c < n; ++c) order[static_cast<size_t>(c)] = {proj[static_cast<size_t>(c)], static_cast<int>(c)};
+  for (long c = 0; c < n; ++c) order[static_cast<size_t>(c)] = {u.dot(p.data.col(c).cast<double>()), static_cast<int>(c)};
   std::sort(order.begin(), order.end());
   s.id.resize(static_cast<size_t>(n));
   for (long c = 0; c < n; ++c) s.id[static_cast<size_t>(c)] = order[static_cast<size_t>(c)].second;
@@ -196,7 +194,7 @@ Sorted sort_by(const Packed& p, const Eigen::VectorXd& u, bool columns) {
     const int j = s.id[static_cast<size_t>(c)];
     if (columns) s.data.col(c) = p.data.col(j);
     s.norm[static_cast<size_t>(c)] = p.sq_norm[j];
-    s.proj[static_cast<size_t>(c)] = proj[static_cast<size_t>(j)];
+    s.proj[static_cast<size_t>(c)] = order[static_cast<size_t>(c)].first;
     s.max_length = std::max(s.max_length, std::sqrt(static_cast<double>(p.sq_norm[j])));
   }
   return s;
@@ -212,11 +210,6 @@ struct Block {
   std::vector<KBest> best;
 };
 
-#if defined(__GNUC__)
-#define REGLAB_ALWAYS_INLINE __attribute__((always_inline)) inline
-#else
-#define REGLAB_ALWAYS_INLINE inline
-#endif
 
 // (by reference: a vector of this width passed by value would change the ABI
 // with the instruction set)

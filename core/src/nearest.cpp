@@ -416,6 +416,17 @@ class KdTree {
     float bound() const { return last.d2; }
   };
 
+#if defined(__SSE2__)
+  // distance2 of q (qx, qy, qz: each coordinate in four lanes) to four
+  // consecutive points, lane by lane: the same arithmetic (no fused
+  // multiply-add at the baseline), so the same bits
+  static __m128 distance2_4(__m128 qx, __m128 qy, __m128 qz, const float* x, const float* y, const float* z) {
+    const __m128 ex = _mm_sub_ps(qx, _mm_loadu_ps(x));
+    const __m128 ey = _mm_sub_ps(qy, _mm_loadu_ps(y));
+    const __m128 ez = _mm_sub_ps(qz, _mm_loadu_ps(z));
+    return _mm_add_ps(_mm_add_ps(_mm_mul_ps(ex, ex), _mm_mul_ps(ey, ey)), _mm_mul_ps(ez, ez));
+  }
+#endif
   static float distance2(const float* q, float x, float y, float z) {
     const float ex = q[0] - x, ey = q[1] - y, ez = q[2] - z;
     return (ex * ex + ey * ey) + ez * ez;
@@ -478,10 +489,7 @@ class KdTree {
       // searches on mOSD learn17 at 2 cm: 0.59 -> 0.50 ms).
       const __m128 qx = _mm_set1_ps(q[0]), qy = _mm_set1_ps(q[1]), qz = _mm_set1_ps(q[2]);
       for (; j + 4 <= node.b; j += 4) {
-        const __m128 ex = _mm_sub_ps(qx, _mm_loadu_ps(px + j));
-        const __m128 ey = _mm_sub_ps(qy, _mm_loadu_ps(py + j));
-        const __m128 ez = _mm_sub_ps(qz, _mm_loadu_ps(pz + j));
-        const __m128 d = _mm_add_ps(_mm_add_ps(_mm_mul_ps(ex, ex), _mm_mul_ps(ey, ey)), _mm_mul_ps(ez, ez));
+        const __m128 d = distance2_4(qx, qy, qz, px + j, py + j, pz + j);
         int m = _mm_movemask_ps(_mm_cmple_ps(d, _mm_set1_ps(best.bound())));
         if (m == 0) continue;
         alignas(16) float e[4];
@@ -589,10 +597,7 @@ class KdTree {
       __m128i lane = _mm_add_epi32(_mm_set1_epi32(j), _mm_set_epi32(3, 2, 1, 0));
       __m128 least = _mm_set1_ps(b);
       for (; j + 4 <= node.b; j += 4, lane = _mm_add_epi32(lane, step)) {
-        const __m128 ex = _mm_sub_ps(qx, _mm_loadu_ps(px + j));
-        const __m128 ey = _mm_sub_ps(qy, _mm_loadu_ps(py + j));
-        const __m128 ez = _mm_sub_ps(qz, _mm_loadu_ps(pz + j));
-        const __m128 d = _mm_add_ps(_mm_add_ps(_mm_mul_ps(ex, ex), _mm_mul_ps(ey, ey)), _mm_mul_ps(ez, ez));
+        const __m128 d = distance2_4(qx, qy, qz, px + j, py + j, pz + j);
         const __m128 own = _mm_castsi128_ps(_mm_cmpeq_epi32(lane, me));
         least = _mm_min_ps(least, _mm_or_ps(_mm_andnot_ps(own, d), _mm_and_ps(own, inf)));
       }

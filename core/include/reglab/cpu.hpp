@@ -3,6 +3,15 @@
 // beside their baseline one (core matching, ransac's scoring, fpfh's pair
 // features, shot's neighbour passes): each copy gives the same bits, so the
 // choice is speed only.
+
+// For the lane functions such a kernel is made of: inlined into each copy, so
+// that every copy compiles them for its own instruction set.
+#if defined(__GNUC__)
+#define REGLAB_ALWAYS_INLINE __attribute__((always_inline)) inline
+#else
+#define REGLAB_ALWAYS_INLINE inline
+#endif
+
 namespace reglab {
 
 // True when this CPU executes AVX2 (x86-64; false elsewhere).

@@ -73,7 +73,7 @@ class Residuals {
   // (the same IEEE operations lane by lane; no fused multiply-add on any target).
   // Vectors go by reference, never by value (no ABI that depends on the target).
   template <class T>
-  __attribute__((always_inline)) static void residual(const Motion& m, const T& sx, const T& sy, const T& sz,
+  REGLAB_ALWAYS_INLINE static void residual(const Motion& m, const T& sx, const T& sy, const T& sz,
                                                       const T& dx, const T& dy, const T& dz, T& d2) {
     const T ex = (m.r00 * sx + (m.r01 * sy + m.r02 * sz) + m.t0) - dx;
     const T ey = (m.r10 * sx + (m.r11 * sy + m.r12 * sz) + m.t1) - dy;
@@ -87,7 +87,7 @@ class Residuals {
   }
 
   using Lanes = float __attribute__((vector_size(8 * sizeof(float))));
-  __attribute__((always_inline)) void score_lanes(const Motion& m, const Correspondence* all, float thr2, long& count,
+  REGLAB_ALWAYS_INLINE void score_lanes(const Motion& m, const Correspondence* all, float thr2, long& count,
                                                   double& err) const {
     count = 0;
     err = 0;

@@ -136,7 +136,7 @@ class PairBatch {
   using HalfInt = int __attribute__((vector_size(4 * sizeof(int))));
 
   // Lane-wise square root (correctly rounded, as sqrtss).
-  __attribute__((always_inline)) static void root(Lanes& v) {
+  REGLAB_ALWAYS_INLINE static void root(Lanes& v) {
 #if defined(__SSE2__)
     __m128 lo, hi;
     std::memcpy(&lo, &v, sizeof lo);
@@ -151,7 +151,7 @@ class PairBatch {
   }
 
   // fabs lane by lane (the sign bit cleared)
-  __attribute__((always_inline)) static void magnitude(const Lanes& v, Lanes& out) {
+  REGLAB_ALWAYS_INLINE static void magnitude(const Lanes& v, Lanes& out) {
     Mask bits;
     std::memcpy(&bits, &v, sizeof bits);
     bits &= 0x7fffffff;
@@ -159,14 +159,14 @@ class PairBatch {
   }
 
   // PCL's dot product of two 4-vectors whose fourth lanes are zero.
-  __attribute__((always_inline)) static void dot(const Lanes& ax, const Lanes& ay, const Lanes& az, const Lanes& bx,
+  REGLAB_ALWAYS_INLINE static void dot(const Lanes& ax, const Lanes& ay, const Lanes& az, const Lanes& bx,
                                                  const Lanes& by, const Lanes& bz, Lanes& out) {
     const Lanes zero = {};
     out = (ax * bx + az * bz) + (ay * by + zero * zero);
   }
 
   // kBins * ((f + offset) * scale) in double, truncated and clamped, for 8 lanes.
-  __attribute__((always_inline)) static void bin_lanes(const Lanes& f, double offset, double scale,
+  REGLAB_ALWAYS_INLINE static void bin_lanes(const Lanes& f, double offset, double scale,
                                                        std::uint8_t* out) {
     for (int h = 0; h < 2; ++h) {
       Half d = {f[4 * h], f[4 * h + 1], f[4 * h + 2], f[4 * h + 3]};
@@ -179,7 +179,7 @@ class PairBatch {
     }
   }
 
-  __attribute__((always_inline)) static void lanes(const Point& a, const Point* const* b, int n, Result& out) {
+  REGLAB_ALWAYS_INLINE static void lanes(const Point& a, const Point* const* b, int n, Result& out) {
     Lanes px, py, pz, nx, ny, nz;  // the second points and their normals
     for (int l = 0; l < kLanes; ++l) {
       const Point& q = *b[l < n ? l : 0];

@@ -187,15 +187,10 @@ struct Scratch {
   std::vector<float> hist{std::vector<float>(kColourDim + 1)};  // the histogram, and the spare float
 };
 
-#if defined(__GNUC__)
-#define REGLAB_LANES __attribute__((always_inline)) inline
-#else
-#define REGLAB_LANES inline
-#endif
 
 // local_rf's sign counts: how many of the n neighbours (v0, v1, v2) lie on the
 // positive side (dot >= 0) of axes t and u, PCL's dot (below).
-REGLAB_LANES void signs_lanes(const double* __restrict v0, const double* __restrict v1, const double* __restrict v2,
+REGLAB_ALWAYS_INLINE void signs_lanes(const double* __restrict v0, const double* __restrict v1, const double* __restrict v2,
                               const double* t, const double* u, size_t n, long& t_plus, long& u_plus) {
   const double t0 = t[0], t1 = t[1], t2 = t[2], u0 = u[0], u1 = u[1], u2 = u[2];
   long tp = 0, up = 0;
@@ -324,7 +319,7 @@ struct Radii {
 // Each pass is a loop the compiler vectorises: two doubles at a time at the
 // baseline (SSE2), four in the AVX2 copy (the same operations, so the same bits:
 // no FMA).
-REGLAB_LANES void angle_lanes(const double* __restrict x, const double* __restrict y, const double* __restrict z,
+REGLAB_ALWAYS_INLINE void angle_lanes(const double* __restrict x, const double* __restrict y, const double* __restrict z,
                               const double* __restrict distance, double* __restrict inclination,
                               double* __restrict azimuth, size_t n) {
   for (size_t i = 0; i < n; ++i) {
@@ -334,7 +329,7 @@ REGLAB_LANES void angle_lanes(const double* __restrict x, const double* __restri
   }
 }
 
-REGLAB_LANES void share_lanes(const double* __restrict x, const double* __restrict y, const double* __restrict z,
+REGLAB_ALWAYS_INLINE void share_lanes(const double* __restrict x, const double* __restrict y, const double* __restrict z,
                               const double* __restrict distance, const double* __restrict inclination,
                               const double* __restrict azimuth, const double* __restrict shape, const Radii& R,
                               int* __restrict sector, int* __restrict radial_to, int* __restrict incl_to,
@@ -390,7 +385,7 @@ REGLAB_LANES void share_lanes(const double* __restrict x, const double* __restri
 // (values below 1e-30 set to 0, "to avoid numerical problems") and the normal's
 // n3 f3 kept (a NaN there is PCL's NaN bin), and PCL's createBinDistanceShape.
 // dx, dy, dz and nx are overwritten (the float coordinates, the float cosine).
-REGLAB_LANES void frame_of(float* __restrict dx, float* __restrict dy, float* __restrict dz,
+REGLAB_ALWAYS_INLINE void frame_of(float* __restrict dx, float* __restrict dy, float* __restrict dz,
                            float* __restrict nx, const float* __restrict ny, const float* __restrict nz,
                            const float* __restrict nw, const float* rf, double* __restrict x,
                            double* __restrict y, double* __restrict z, double* __restrict shape, size_t n) {
@@ -421,7 +416,7 @@ REGLAB_LANES void frame_of(float* __restrict dx, float* __restrict dy, float* __
 
 // PCL SHOTColorEstimation's colour bins: the L1 distance of the neighbours' CIELab
 // colours from the reference's (in float, as PCL computes it).
-REGLAB_LANES void colour_of(const float* __restrict L, const float* __restrict A, const float* __restrict B,
+REGLAB_ALWAYS_INLINE void colour_of(const float* __restrict L, const float* __restrict A, const float* __restrict B,
                             float ref_l, float ref_a, float ref_b, double* __restrict colour, size_t n) {
   for (size_t i = 0; i < n; ++i) {
     double d = (std::fabs(ref_l - L[i]) + ((std::fabs(ref_a - A[i]) + std::fabs(ref_b - B[i])) / 2)) / 3;
@@ -432,17 +427,17 @@ REGLAB_LANES void colour_of(const float* __restrict L, const float* __restrict A
 }
 
 // The neighbours' distances, PCL's sqrt in double of the search's float squares.
-REGLAB_LANES void distance_of(const float* __restrict d2, double* __restrict distance, size_t n) {
+REGLAB_ALWAYS_INLINE void distance_of(const float* __restrict d2, double* __restrict distance, size_t n) {
   for (size_t i = 0; i < n; ++i) distance[i] = std::sqrt(static_cast<double>(d2[i]));
 }
 
-REGLAB_LANES void bins_lanes(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
+REGLAB_ALWAYS_INLINE void bins_lanes(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
   frame_of(f.dx.data(), f.dy.data(), f.dz.data(), f.nx.data(), f.ny.data(), f.nz.data(), f.nw.data(), rf,
            f.x.data(), f.y.data(), f.z.data(), f.shape.data(), n);
   if (colour) colour_of(f.L.data(), f.A.data(), f.B.data(), ref.L, ref.a, ref.b, f.colour.data(), n);
 }
 
-REGLAB_LANES void geometry_lanes(Frames& f, const double* shape, const Radii& R, size_t n) {
+REGLAB_ALWAYS_INLINE void geometry_lanes(Frames& f, const double* shape, const Radii& R, size_t n) {
   angle_lanes(f.x.data(), f.y.data(), f.z.data(), f.distance.data(), f.inclination.data(), f.azimuth.data(), n);
   share_lanes(f.x.data(), f.y.data(), f.z.data(), f.distance.data(), f.inclination.data(), f.azimuth.data(), shape, R,
               f.sector.data(), f.radial_to.data(), f.incl_to.data(), f.azimuth_to.data(), f.radial_share.data(),
@@ -454,7 +449,7 @@ REGLAB_LANES void geometry_lanes(Frames& f, const double* shape, const Radii& R,
 // a neighbour without a normal, skipped): the five bins each neighbour adds to
 // (sectors of `stride` floats from `offset`; `spare` for a share PCL does not
 // make, and for all five of a skipped neighbour) and the two floats of its own.
-REGLAB_LANES void channel_of(const double* __restrict value, int bins, int stride, int offset, int spare,
+REGLAB_ALWAYS_INLINE void channel_of(const double* __restrict value, int bins, int stride, int offset, int spare,
                              const int* __restrict sector, const int* __restrict radial_to,
                              const int* __restrict incl_to, const int* __restrict azimuth_to,
                              const int* __restrict skip, const double* __restrict radial_weight,
@@ -491,7 +486,7 @@ REGLAB_LANES void channel_of(const double* __restrict value, int bins, int strid
 }
 
 // Channel c's bins of `value` (kShapeBins for the shape, kColourBins for the colour).
-REGLAB_LANES void channel_lanes(Frames& f, int c, const double* value, size_t n) {
+REGLAB_ALWAYS_INLINE void channel_lanes(Frames& f, int c, const double* value, size_t n) {
   const int bins = c == 0 ? kShapeBins : kColourBins, offset = c == 0 ? 0 : kShapeDim;
   auto& ch = f.channel[c];
   channel_of(value, bins, bins + 1, offset, kColourDim, f.sector.data(), f.radial_to.data(), f.incl_to.data(),
@@ -500,24 +495,26 @@ REGLAB_LANES void channel_lanes(Frames& f, int c, const double* value, size_t n)
              ch.to[4].data(), ch.neighbour_share.data(), ch.own.data(), n);
 }
 
-void distances_baseline(Frames& f, const float* d2, size_t n) { distance_of(d2, f.distance.data(), n); }
-void bins_baseline(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
+// The lane passes of interpolate, bins to channels, in one kernel: its baseline
+// and AVX2 copies (the same operations, so the same bits), chosen per call.
+REGLAB_ALWAYS_INLINE void passes_lanes(Frames& f, const float* rf, bool colour, const Lab& ref, const Radii& R,
+                                       size_t n) {
   bins_lanes(f, rf, colour, ref, n);
+  geometry_lanes(f, f.shape.data(), R, n);
+  channel_lanes(f, 0, f.shape.data(), n);
+  if (colour) channel_lanes(f, 1, f.colour.data(), n);
 }
-void geometry_baseline(Frames& f, const double* shape, const Radii& R, size_t n) { geometry_lanes(f, shape, R, n); }
-void channel_baseline(Frames& f, int c, const double* value, size_t n) { channel_lanes(f, c, value, n); }
+void distances_baseline(Frames& f, const float* d2, size_t n) { distance_of(d2, f.distance.data(), n); }
+void passes_baseline(Frames& f, const float* rf, bool colour, const Lab& ref, const Radii& R, size_t n) {
+  passes_lanes(f, rf, colour, ref, R, n);
+}
 #if defined(__GNUC__) && defined(__x86_64__)
 __attribute__((target("avx2"))) void distances_avx2(Frames& f, const float* d2, size_t n) {
   distance_of(d2, f.distance.data(), n);
 }
-__attribute__((target("avx2"))) void bins_avx2(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
-  bins_lanes(f, rf, colour, ref, n);
-}
-__attribute__((target("avx2"))) void geometry_avx2(Frames& f, const double* shape, const Radii& R, size_t n) {
-  geometry_lanes(f, shape, R, n);
-}
-__attribute__((target("avx2"))) void channel_avx2(Frames& f, int c, const double* value, size_t n) {
-  channel_lanes(f, c, value, n);
+__attribute__((target("avx2"))) void passes_avx2(Frames& f, const float* rf, bool colour, const Lab& ref,
+                                                 const Radii& R, size_t n) {
+  passes_lanes(f, rf, colour, ref, R, n);
 }
 #endif
 void distances(Frames& f, const float* d2, size_t n) {
@@ -526,23 +523,11 @@ void distances(Frames& f, const float* d2, size_t n) {
 #endif
   distances_baseline(f, d2, n);
 }
-void bins(Frames& f, const float* rf, bool colour, const Lab& ref, size_t n) {
+void passes(Frames& f, const float* rf, bool colour, const Lab& ref, const Radii& R, size_t n) {
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (reglab::use_avx2()) return bins_avx2(f, rf, colour, ref, n);
+  if (reglab::use_avx2()) return passes_avx2(f, rf, colour, ref, R, n);
 #endif
-  bins_baseline(f, rf, colour, ref, n);
-}
-void geometry(Frames& f, const double* shape, const Radii& R, size_t n) {
-#if defined(__GNUC__) && defined(__x86_64__)
-  if (reglab::use_avx2()) return geometry_avx2(f, shape, R, n);
-#endif
-  geometry_baseline(f, shape, R, n);
-}
-void channel(Frames& f, int c, const double* value, size_t n) {
-#if defined(__GNUC__) && defined(__x86_64__)
-  if (reglab::use_avx2()) return channel_avx2(f, c, value, n);
-#endif
-  channel_baseline(f, c, value, n);
+  passes_baseline(f, rf, colour, ref, R, n);
 }
 
 // The scalar pass: each neighbour's five floats per channel (kChannels: 1 for
@@ -599,10 +584,7 @@ void gather(const reglab::Cloud& surface, const std::vector<Lab>& lab, const Eig
 template <bool kColour>
 void interpolate(Frames& f, size_t n, const Lab& ref, const Eigen::Matrix3f& rf, const Radii& R, float* hist) {
   const float frame[9] = {rf(0, 0), rf(0, 1), rf(0, 2), rf(1, 0), rf(1, 1), rf(1, 2), rf(2, 0), rf(2, 1), rf(2, 2)};
-  bins(f, frame, kColour, ref, n);
-  geometry(f, f.shape.data(), R, n);
-  channel(f, 0, f.shape.data(), n);
-  if constexpr (kColour) channel(f, 1, f.colour.data(), n);
+  passes(f, frame, kColour, ref, R, n);
   add_shares<kColour ? 2 : 1>(f, n, hist);
 }
 
@@ -614,7 +596,7 @@ void interpolate(Frames& f, size_t n, const Lab& ref, const Eigen::Matrix3f& rf,
 // 20: PCL's chain of additions and the division were a third of SHOT-colour's
 // time on a small scene).
 template <int dim>
-REGLAB_LANES double normalise_lanes(const float* __restrict hist, float* __restrict shot) {
+REGLAB_ALWAYS_INLINE double normalise_lanes(const float* __restrict hist, float* __restrict shot) {
   const double acc_norm = std::sqrt(reglab::shot_math::sum_of_squares<dim>(hist));
   const float norm = static_cast<float>(acc_norm);
   for (int j = 0; j < dim; j++) shot[j] = hist[j] / norm;

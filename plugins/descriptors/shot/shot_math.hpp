@@ -20,14 +20,10 @@
 // pi, pi/2 and pi/4 are split into a double and its remainder.
 #include <cmath>
 
-// Always inlined, so that the vectorised loops calling them (and their AVX2
-// copies) compute them in lanes.
-#if defined(__GNUC__)
-#define REGLAB_SHOT_INLINE __attribute__((always_inline)) inline
-#else
-#define REGLAB_SHOT_INLINE inline
-#endif
+#include "reglab/cpu.hpp"  // REGLAB_ALWAYS_INLINE
 
+// The functions are always inlined, so that the vectorised loops calling them
+// (and their AVX2 copies) compute them in lanes.
 namespace reglab::shot_math {
 
 constexpr double kPiHi = 3.141592653589793, kPiLo = 1.2246467991473532e-16;
@@ -40,7 +36,7 @@ constexpr double kTanPi8 = 0.41421356237309503;
 // has twelve, so the lanes of a vectorised loop do not wait on one chain.
 
 // (asin(sqrt(s)) - sqrt(s)) / s^1.5 on [0, 1/4]
-REGLAB_SHOT_INLINE double asin_p(double s) {
+REGLAB_ALWAYS_INLINE double asin_p(double s) {
   const double s2 = s * s, s4 = s2 * s2, s8 = s4 * s4;
   const double e0 = 0.16666666666666669 + 0.07499999999998433 * s;
   const double e1 = 0.04464285714635543 + 0.030381944138531247 * s;
@@ -53,7 +49,7 @@ REGLAB_SHOT_INLINE double asin_p(double s) {
 }
 
 // (atan(sqrt(v)) - sqrt(v)) / v^1.5 on [0, tan^2(pi/8)]
-REGLAB_SHOT_INLINE double atan_q(double v) {
+REGLAB_ALWAYS_INLINE double atan_q(double v) {
   const double v2 = v * v, v4 = v2 * v2, v8 = v4 * v4;
   const double e0 = -0.3333333333333333 + 0.1999999999999552 * v;
   const double e1 = -0.14285714284666542 + 0.11111111015256361 * v;
@@ -65,7 +61,7 @@ REGLAB_SHOT_INLINE double atan_q(double v) {
 }
 
 // acos(c) for c in [-1, 1] (NaN for NaN).
-REGLAB_SHOT_INLINE double acos(double c) {
+REGLAB_ALWAYS_INLINE double acos(double c) {
   const double a = std::fabs(c);
   const bool big = a > 0.5;
   const double s = big ? (1 - a) * 0.5 : a * a;  // (1 - a) is exact for a in [1/2, 1]
@@ -79,7 +75,7 @@ REGLAB_SHOT_INLINE double acos(double c) {
 
 // atan2(y, x), for x and y not both zero (NaN then). Neither may be -0 (SHOT sets
 // coordinates below 1e-30 to +0 first): atan2(+0, x < 0) is +pi, as glibc's.
-REGLAB_SHOT_INLINE double atan2(double y, double x) {
+REGLAB_ALWAYS_INLINE double atan2(double y, double x) {
   const double ax = std::fabs(x), ay = std::fabs(y);
   const bool swap = ay > ax;
   const double num = swap ? ax : ay, den = swap ? ay : ax;
@@ -109,7 +105,7 @@ inline bool root_settled(double sum, int dim) {
 // A sum of the squares of h[0 .. dim) whose square root's float is PCL's (and
 // which is zero, finite or NaN exactly when PCL's is).
 template <int dim>
-REGLAB_SHOT_INLINE double sum_of_squares(const float* h) {
+REGLAB_ALWAYS_INLINE double sum_of_squares(const float* h) {
   static_assert(dim % 8 == 0);
   double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   for (int j = 0; j < dim; j += 8)
